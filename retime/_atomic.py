@@ -1,0 +1,38 @@
+"""Atomic output: write beside the destination, then rename over it."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+
+@contextlib.contextmanager
+def atomic_paths(*destinations: Path) -> Iterator[list[Path]]:
+    """Yield temporary paths beside ``destinations``; rename them into place on success.
+
+    Each temporary path keeps its destination's suffix (USD picks the file format by it).
+    On any exception the temporaries are removed and no destination is touched, so nothing
+    half-written is ever left where the real output belongs. Renames are ``os.replace`` on
+    the same filesystem, so each file appears whole; the last one named is renamed last
+    (put the file that references the others there).
+    """
+    temps: list[Path] = []
+    try:
+        for dst in destinations:
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            fd, name = tempfile.mkstemp(
+                prefix=f".{dst.stem}.", suffix=f".retime-tmp{dst.suffix}", dir=dst.parent
+            )
+            os.close(fd)
+            temps.append(Path(name))
+        yield temps
+        for tmp, dst in zip(temps, destinations):
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, dst)
+    finally:
+        for tmp in temps:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()

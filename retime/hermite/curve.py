@@ -1,0 +1,166 @@
+"""Cubic Hermite curves through keys: tangents, file slopes and evaluation.
+
+Notation (method.md): keys ``i = 0..n`` at times ``t_i`` with values ``P_i``; chords
+``d_i = P_{i+1} - P_i``; intervals ``Δ_i = t_{i+1} - t_i``. On segment ``[t_i, t_{i+1}]`` with
+``u = (t - t_i) / Δ_i`` the curve is Chen & Li eq. 8::
+
+    P(u) = h00(u) P_i + h01(u) P_{i+1} + h10(u) T_i + h11(u) T_{i+1}
+    h00 = 2u³ - 3u² + 1,  h01 = -2u³ + 3u²,  h10 = u³ - 2u² + u,  h11 = u³ - u²
+
+where ``T_i`` is a tangent per unit of ``u``. Files store slopes per unit of time on each side
+of a key instead; :func:`slopes` converts exactly, so the written curve *is* eq. 8.
+
+Arrays: ``times`` is ``(..., n)`` and ``values`` ``(..., n, k)``; leading dimensions are
+independent tracks of equal length, processed together without a Python loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._checks import as_keys, as_slopes, choose
+from .ends import ENDS
+from .rules import RULES
+
+Array = NDArray[np.float64]
+
+DEFAULT_RULE = "frame-aware"
+DEFAULT_ENDS = "zero"
+DEFAULT_CONTINUITY = "shape"
+
+
+def blend_weights(times: ArrayLike, values: ArrayLike, rule: str = DEFAULT_RULE) -> Array:
+    """The weights ``w_i`` of ``rule`` at the interior keys, shape ``(..., n - 2)``.
+
+    For ``frame-aware`` these are the paper's ``S_i`` (eq. 6).
+    """
+    func = choose("rule", rule, RULES)
+    t, v = as_keys(times, values, min_keys=2)
+    d = np.diff(v, axis=-2)
+    dt = np.diff(t, axis=-1)
+    return func(d[..., :-1, :], d[..., 1:, :], dt[..., :-1], dt[..., 1:])
+
+
+def tangents(
+    times: ArrayLike,
+    values: ArrayLike,
+    *,
+    rule: str = DEFAULT_RULE,
+    ends: str = DEFAULT_ENDS,
+) -> Array:
+    """Per-segment tangents ``T_i`` (eq. 4/7 at interior keys, ``ends`` at the two ends).
+
+    ``T_i = w_i d_{i-1} + (1 - w_i) d_i`` with ``w_i`` from the named rule. A track with a
+    single key gets a zero tangent.
+    """
+    rule_func = choose("rule", rule, RULES)
+    end_func = choose("ends", ends, ENDS)
+    t, v = as_keys(times, values)
+    out = np.zeros_like(v)
+    if t.shape[-1] < 2:
+        return out
+    d = np.diff(v, axis=-2)
+    dt = np.diff(t, axis=-1)
+    if t.shape[-1] > 2:
+        d_prev, d_next = d[..., :-1, :], d[..., 1:, :]
+        w = rule_func(d_prev, d_next, dt[..., :-1], dt[..., 1:])[..., None]
+        out[..., 1:-1, :] = w * d_prev + (1.0 - w) * d_next
+    out[..., 0, :], out[..., -1, :] = end_func(d[..., 0, :], d[..., -1, :])
+    return out
+
+
+def _shape_slopes(dt: Array, T: Array) -> tuple[Array, Array]:
+    """method.md: in-slope ``T_i / Δ_{i-1}``, out-slope ``T_i / Δ_i``; reproduces eq. 8."""
+    in_s = np.zeros_like(T)
+    out_s = np.zeros_like(T)
+    in_s[..., 1:, :] = T[..., 1:, :] / dt[..., :, None]
+    out_s[..., :-1, :] = T[..., :-1, :] / dt[..., :, None]
+    return in_s, out_s
+
+
+def _velocity_slopes(dt: Array, T: Array) -> tuple[Array, Array]:
+    """One slope ``m_i = 2 T_i / (Δ_{i-1} + Δ_i)`` on both sides: C¹ in time, not eq. 8."""
+    in_s, out_s = _shape_slopes(dt, T)
+    m = 2.0 * T[..., 1:-1, :] / (dt[..., :-1] + dt[..., 1:])[..., None]
+    in_s[..., 1:-1, :] = m
+    out_s[..., 1:-1, :] = m
+    return in_s, out_s
+
+
+CONTINUITY: dict[str, Callable[[Array, Array], tuple[Array, Array]]] = {
+    "shape": _shape_slopes,
+    "velocity": _velocity_slopes,
+}
+
+
+def slopes(
+    times: ArrayLike, tangents: ArrayLike, *, continuity: str = DEFAULT_CONTINUITY
+) -> tuple[Array, Array]:
+    """Convert per-segment tangents to per-time-unit ``(in_slopes, out_slopes)``.
+
+    ``continuity="shape"`` (default) is exact for eq. 8: the glTF CUBICSPLINE formula
+    ``v = h00 v_k + h10 Δ_k b_k + h01 v_{k+1} + h11 Δ_k a_{k+1}`` with ``b_k = T_k / Δ_k`` and
+    ``a_{k+1} = T_{k+1} / Δ_k`` is the paper's curve. The first in-slope and the last
+    out-slope are unused and set to 0.
+    """
+    convert = choose("continuity", continuity, CONTINUITY)
+    t, T = as_keys(times, tangents)
+    if t.shape[-1] < 2:
+        return np.zeros_like(T), np.zeros_like(T)
+    return convert(np.diff(t, axis=-1), T)
+
+
+def hermite_slopes(
+    times: ArrayLike,
+    values: ArrayLike,
+    *,
+    rule: str = DEFAULT_RULE,
+    ends: str = DEFAULT_ENDS,
+    continuity: str = DEFAULT_CONTINUITY,
+) -> tuple[Array, Array]:
+    """Tangents by ``rule`` and ``ends``, converted to file slopes: what the writers store."""
+    choose("continuity", continuity, CONTINUITY)
+    return slopes(times, tangents(times, values, rule=rule, ends=ends), continuity=continuity)
+
+
+def evaluate(
+    times: ArrayLike,
+    values: ArrayLike,
+    in_slopes: ArrayLike,
+    out_slopes: ArrayLike,
+    at: ArrayLike,
+) -> tuple[Array, Array]:
+    """Value and first time-derivative of one keyed Hermite track at times ``at``.
+
+    ``times`` is ``(n,)`` with ``n >= 2``, ``values`` and the slopes ``(n, k)``, ``at`` any
+    shape; the results have shape ``at.shape + (k,)``. On segment ``k`` the curve is the glTF
+    CUBICSPLINE formula with ``b_k = out_slopes[k]`` and ``a_{k+1} = in_slopes[k+1]``.
+    Outside ``[t_0, t_n]`` the value is clamped to the end key and the derivative is 0.
+    """
+    t, v = as_keys(times, values, min_keys=2)
+    if t.ndim != 1:
+        raise ValueError("`times` must be 1-D: evaluate one track at a time")
+    a = as_slopes("in_slopes", in_slopes, v.shape)
+    b = as_slopes("out_slopes", out_slopes, v.shape)
+    x = np.asarray(at, dtype=np.float64)
+    if not np.isfinite(x).all():
+        raise ValueError("`at` must be finite")
+    seg = np.clip(np.searchsorted(t, x, side="right") - 1, 0, t.size - 2)
+    dt = (t[seg + 1] - t[seg])[..., None]
+    u = np.clip((x - t[seg]) / dt[..., 0], 0.0, 1.0)[..., None]
+    p0, p1 = v[seg], v[seg + 1]
+    m0, m1 = b[seg] * dt, a[seg + 1] * dt
+    u2, u3 = u * u, u * u * u
+    value = (
+        (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1
+        + (u3 - u2) * m1
+    )
+    deriv = (
+        (6 * u2 - 6 * u) * p0 + (3 * u2 - 4 * u + 1) * m0 + (-6 * u2 + 6 * u) * p1
+        + (3 * u2 - 2 * u) * m1
+    ) / dt
+    inside = ((x >= t[0]) & (x <= t[-1]))[..., None]
+    return value, np.where(inside, deriv, 0.0)

@@ -1,0 +1,78 @@
+"""Tangent rules: how much of each neighbouring chord goes into an interior key's tangent.
+
+Every rule here is an instance of the general form of Chen & Li (2016), eq. 4::
+
+    T_i = w_i d_{i-1} + (1 - w_i) d_i,      d_i = P_{i+1} - P_i,   Δ_i = t_{i+1} - t_i
+
+so a rule only computes the blend weight ``w_i``. A rule is a function::
+
+    rule(d_prev, d_next, dt_prev, dt_next) -> w
+
+of the chords ``(..., m, k)`` and intervals ``(..., m)`` on either side of ``m`` interior keys,
+returning weights ``(..., m)`` in ``[0, 1]``. Add one by decorating it with
+``@tangent_rule("name")``; nothing else needs to change.
+
+Reference: L. Chen and L. Li, "Optimization of Animation Curve Generation Based on Hermite
+Spline Interpolation", Int. J. of Multimedia and Ubiquitous Engineering 11(5), 2016.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+Rule = Callable[[Array, Array, Array, Array], Array]
+
+RULES: dict[str, Rule] = {}
+
+
+def tangent_rule(name: str) -> Callable[[Rule], Rule]:
+    """Register a blend-weight function under ``name`` (the ``--method`` value)."""
+
+    def register(func: Rule) -> Rule:
+        RULES[name] = func
+        return func
+
+    return register
+
+
+def _share(a: Array, b: Array) -> Array:
+    """``a / (a + b)``, with ``1/2`` where both are zero.
+
+    Both zero means the key repeats both neighbours; the tangent is then zero whatever the
+    weight, and 1/2 keeps the weight symmetric (method.md, "Degenerate keys").
+    """
+    total = a + b
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, a / total, 0.5)
+
+
+@tangent_rule("frame-aware")
+def frame_aware(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) -> Array:
+    """Chen & Li eq. 6, the chord length weighted by the key interval::
+
+        S_i = sqrt(|d_i| Δ_i) / (sqrt(|d_i| Δ_i) + sqrt(|d_{i-1}| Δ_{i-1}))
+
+    The weight on the incoming chord grows with the length and duration of the outgoing one.
+    """
+    ahead = np.sqrt(np.linalg.norm(d_next, axis=-1) * dt_next)
+    behind = np.sqrt(np.linalg.norm(d_prev, axis=-1) * dt_prev)
+    return _share(ahead, behind)
+
+
+@tangent_rule("centripetal")
+def centripetal(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) -> Array:
+    """Chen & Li eq. 5, as the paper defines it (chord lengths only, no key times)::
+
+        a_i = |d_i| / (|d_i| + |d_{i-1}|)
+    """
+    return _share(np.linalg.norm(d_next, axis=-1), np.linalg.norm(d_prev, axis=-1))
+
+
+@tangent_rule("catmull-rom")
+def catmull_rom(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) -> Array:
+    """Uniform Catmull-Rom: ``T_i = (P_{i+1} - P_{i-1}) / 2``, i.e. ``w_i = 1/2``."""
+    return np.full(dt_prev.shape, 0.5)

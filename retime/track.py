@@ -1,0 +1,75 @@
+"""The in-memory track model shared by readers, the Hermite module and writers."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+STEP = "STEP"
+LINEAR = "LINEAR"
+CUBIC = "CUBICSPLINE"  # cubic Hermite with per-side slopes (glTF CUBICSPLINE, USD Ts Hermite)
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """One animated property: keys, how the file interpolates them, and where they came from.
+
+    Attributes:
+        target: what is animated, for people: a glTF node name or a USD prim path.
+        path: the animated property, in glTF words: ``translation``, ``rotation``, ``scale``
+            or ``weights`` (a USD translate op is ``translation``).
+        times: ``(n,)`` float64 key times, strictly increasing, in the file's unit
+            (glTF: seconds; USD: time codes).
+        values: ``(n, k)`` float64 key values.
+        interpolation: :data:`STEP`, :data:`LINEAR` or :data:`CUBIC`.
+        in_slopes, out_slopes: ``(n, k)`` slopes per time unit entering and leaving each key,
+            for :data:`CUBIC` tracks; ``None`` otherwise.
+        source: the reader's reference back into the file (opaque to everything else).
+        label: a short name of the channel as the file calls it (``xformOp:translate``).
+    """
+
+    target: str
+    path: str
+    times: NDArray[np.float64]
+    values: NDArray[np.float64]
+    interpolation: str = LINEAR
+    in_slopes: NDArray[np.float64] | None = None
+    out_slopes: NDArray[np.float64] | None = None
+    source: Any = field(default=None, repr=False)
+    label: str = ""
+
+    @property
+    def keys(self) -> int:
+        """Number of keys."""
+        return int(self.times.shape[0])
+
+    @property
+    def components(self) -> int:
+        """Number of components per value (3 for translation)."""
+        return int(self.values.shape[1])
+
+    def with_slopes(
+        self, in_slopes: NDArray[np.float64], out_slopes: NDArray[np.float64]
+    ) -> Track:
+        """A copy of this track as a cubic Hermite track with the given slopes."""
+        return replace(self, interpolation=CUBIC, in_slopes=in_slopes, out_slopes=out_slopes)
+
+
+def key_problem(times: NDArray[np.float64], values: NDArray[np.float64]) -> str | None:
+    """Why these keys cannot be a track, naming the first bad key; ``None`` if they can."""
+    if times.shape[0] != values.shape[0]:
+        return f"{times.shape[0]} key times but {values.shape[0]} values"
+    bad = np.flatnonzero(~np.isfinite(times))
+    if bad.size:
+        return f"key time {bad[0]} is {times[bad[0]]}"
+    bad = np.flatnonzero(~np.isfinite(values).all(axis=tuple(range(1, values.ndim))))
+    if bad.size:
+        return f"key {bad[0]} (t={times[bad[0]]:g}) has a non-finite value"
+    bad = np.flatnonzero(np.diff(times) <= 0)
+    if bad.size:
+        i = bad[0] + 1
+        return f"key times are not strictly increasing at key {i} ({times[i - 1]:g} then {times[i]:g})"
+    return None
