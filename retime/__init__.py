@@ -19,6 +19,8 @@ _LAZY = {
     "smooth_file": "retime.api",
     "inspect_file": "retime.api",
     "smooth_tracks": "retime.api",
+    "smooth_files": "retime.api",
+    "BatchResult": "retime.api",
     "FileResult": "retime.api",
     "TrackReport": "retime.api",
     "SmoothOptions": "retime.options",
@@ -27,7 +29,15 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:
-    from .api import FileResult, TrackReport, inspect_file, smooth_file, smooth_tracks
+    from .api import (
+        BatchResult,
+        FileResult,
+        TrackReport,
+        inspect_file,
+        smooth_file,
+        smooth_files,
+        smooth_tracks,
+    )
     from .errors import RetimeError
     from .options import SmoothOptions
     from .track import Track
@@ -42,6 +52,7 @@ def __getattr__(name: str) -> object:
 
 
 __all__ = [
+    "BatchResult",
     "FileResult",
     "RetimeError",
     "SmoothOptions",
@@ -50,5 +61,6 @@ __all__ = [
     "__version__",
     "inspect_file",
     "smooth_file",
+    "smooth_files",
     "smooth_tracks",
 ]

@@ -29,7 +29,7 @@ def atomic_paths(*destinations: Path) -> Iterator[list[Path]]:
             os.close(fd)
             temps.append(Path(name))
         yield temps
-        for tmp, dst in zip(temps, destinations):
+        for tmp, dst in zip(temps, destinations, strict=True):
             os.chmod(tmp, 0o644)
             os.replace(tmp, dst)
     finally:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import time
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -165,11 +165,137 @@ def smooth_file(
             file=dst_path,
         )
     reasons = [skip_reason(t, opts) for t in asset.tracks]
-    chosen = [t for t, r in zip(asset.tracks, reasons) if r is None]
+    chosen = [t for t, r in zip(asset.tracks, reasons, strict=True) if r is None]
     smoothed = smooth_tracks(chosen, opts)
     if not dry_run:
         fmt.write(asset, smoothed, dst_path, opts)
-    reports = [TrackReport.of(t, r) for t, r in zip(asset.tracks, reasons)]
+    reports = [TrackReport.of(t, r) for t, r in zip(asset.tracks, reasons, strict=True)]
     return FileResult(
         str(src_path), str(dst_path), reports, time.perf_counter() - start, dry_run=dry_run
     )
+
+
+@dataclass
+class BatchResult:
+    """The results of many files, in input order, with counts for a summary."""
+
+    files: list[FileResult]
+    seconds: float = 0.0
+
+    @property
+    def failed(self) -> int:
+        return sum(f.error is not None for f in self.files)
+
+    @property
+    def succeeded(self) -> int:
+        return len(self.files) - self.failed
+
+
+def find_inputs(
+    inputs: Sequence[str | os.PathLike[str]],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    in_place: bool = False,
+) -> list[tuple[Path, Path]]:
+    """Pair every input file with its output path.
+
+    Folders are searched recursively for the suffixes retime reads. With ``in_place`` each
+    file is its own output. Otherwise a single file input goes to ``output`` as named (unless
+    ``output`` is an existing folder), and several inputs go into the folder ``output``: a
+    file as ``output/NAME``, a folder's files at their paths relative to that folder.
+    """
+    from .errors import UsageError
+    from .formats import SUFFIXES
+
+    if in_place == (output is not None):
+        raise UsageError("give either an output (-o) or --in-place")
+    out = None if output is None else Path(output)
+    pairs: list[tuple[Path, Path]] = []
+    single = len(inputs) == 1 and not Path(inputs[0]).is_dir()
+    for item in inputs:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(
+                p
+                for p in path.rglob("*")
+                if p.suffix.lower() in SUFFIXES
+                and p.is_file()
+                and ".retime-tmp" not in p.name
+                and not (out is not None and out.resolve() in p.resolve().parents)
+            )
+            for p in found:
+                pairs.append((p, p if out is None else out / p.relative_to(path)))
+        elif out is None:
+            pairs.append((path, path))
+        elif single and not out.is_dir():
+            pairs.append((path, out))
+        else:
+            pairs.append((path, out / path.name))
+    seen: dict[Path, Path] = {}
+    for src, dst in pairs:
+        key = dst.resolve()
+        if key in seen and seen[key] != src:
+            raise UsageError(f"{seen[key]} and {src} would both be written to {dst}")
+        seen[key] = src
+    return pairs
+
+
+def _smooth_one(
+    src: Path, dst: Path, options: SmoothOptions, dry_run: bool, debug: bool
+) -> FileResult:
+    """One file of a batch: errors become part of the result, never an exception."""
+    start = time.perf_counter()
+    try:
+        return smooth_file(src, dst, options=options, dry_run=dry_run)
+    except RetimeError as exc:
+        message = str(exc.in_file(src))
+    except Exception as exc:  # a bug or an unforeseen file: report it, keep the batch going
+        if debug:
+            import traceback
+
+            traceback.print_exc()
+        message = f"{src}: unexpected {type(exc).__name__}: {exc}"
+    return FileResult(str(src), str(dst), [], time.perf_counter() - start, message, dry_run)
+
+
+def smooth_files(
+    inputs: Sequence[str | os.PathLike[str]],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    in_place: bool = False,
+    jobs: int | None = None,
+    dry_run: bool = False,
+    options: SmoothOptions | None = None,
+    on_result: Callable[[FileResult], None] | None = None,
+    debug: bool = False,
+    **kwargs: object,
+) -> BatchResult:
+    """Smooth many files or folders (see :func:`find_inputs`), in parallel processes.
+
+    A bad file never stops the batch: its :class:`FileResult` carries the error line.
+    Results come back in input order whatever finishes first; ``on_result`` is called as
+    each file finishes (for progress). ``jobs`` defaults to the number of CPU cores.
+    """
+    opts = _options(options, kwargs)
+    start = time.perf_counter()
+    pairs = find_inputs(inputs, output, in_place=in_place)
+    workers = max(1, min(jobs or os.cpu_count() or 1, len(pairs)))
+    results: list[FileResult | None] = [None] * len(pairs)
+    if workers == 1:
+        for i, (src, dst) in enumerate(pairs):
+            results[i] = _smooth_one(src, dst, opts, dry_run, debug)
+            if on_result:
+                on_result(results[i])
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(workers) as pool:
+            futures = {
+                pool.submit(_smooth_one, src, dst, opts, dry_run, debug): i
+                for i, (src, dst) in enumerate(pairs)
+            }
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
+                if on_result:
+                    on_result(future.result())
+    return BatchResult(results, time.perf_counter() - start)  # type: ignore[arg-type]

@@ -59,12 +59,12 @@ class SmoothOptions:
                     "quaternion keys need a rotation-aware spline"
                 )
             if path not in VECTOR_PATHS:
-                raise UsageError(
-                    f"unknown path {path!r}; choose from: {', '.join(VECTOR_PATHS)}"
-                )
+                raise UsageError(f"unknown path {path!r}; choose from: {', '.join(VECTOR_PATHS)}")
         object.__setattr__(self, "paths", paths)
         if int(self.samples_per_frame) != self.samples_per_frame or self.samples_per_frame < 1:
-            raise UsageError(f"samples_per_frame must be a whole number >= 1, got {self.samples_per_frame}")
+            raise UsageError(
+                f"samples_per_frame must be a whole number >= 1, got {self.samples_per_frame}"
+            )
 
     @classmethod
     def from_kwargs(cls, **options: object) -> SmoothOptions:

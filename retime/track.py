@@ -51,9 +51,7 @@ class Track:
         """Number of components per value (3 for translation)."""
         return int(self.values.shape[1])
 
-    def with_slopes(
-        self, in_slopes: NDArray[np.float64], out_slopes: NDArray[np.float64]
-    ) -> Track:
+    def with_slopes(self, in_slopes: NDArray[np.float64], out_slopes: NDArray[np.float64]) -> Track:
         """A copy of this track as a cubic Hermite track with the given slopes."""
         return replace(self, interpolation=CUBIC, in_slopes=in_slopes, out_slopes=out_slopes)
 
@@ -71,5 +69,7 @@ def key_problem(times: NDArray[np.float64], values: NDArray[np.float64]) -> str 
     bad = np.flatnonzero(np.diff(times) <= 0)
     if bad.size:
         i = bad[0] + 1
-        return f"key times are not strictly increasing at key {i} ({times[i - 1]:g} then {times[i]:g})"
+        return (
+            f"key times are not strictly increasing at key {i} ({times[i - 1]:g} then {times[i]:g})"
+        )
     return None

@@ -67,7 +67,7 @@ def frame_aware(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) ->
 def centripetal(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) -> Array:
     """Chen & Li eq. 5, as the paper defines it (chord lengths only, no key times)::
 
-        a_i = |d_i| / (|d_i| + |d_{i-1}|)
+    a_i = |d_i| / (|d_i| + |d_{i-1}|)
     """
     return _share(np.linalg.norm(d_next, axis=-1), np.linalg.norm(d_prev, axis=-1))
 

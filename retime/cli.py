@@ -1,0 +1,407 @@
+"""The ``retime`` command: a thin layer that parses arguments, calls the API and formats.
+
+Heavy modules (numpy, pxr, the formats) are imported inside the commands, so that
+``retime --help`` starts in a few tens of milliseconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import fields
+from typing import Any
+
+from . import __version__
+from .options import USD_OUTPUTS, VECTOR_PATHS, SmoothOptions
+
+PROG = "retime"
+# Field defaults, read without constructing SmoothOptions (whose checks import numpy).
+DEFAULTS = argparse.Namespace(**{f.name: f.default for f in fields(SmoothOptions)})
+
+SMOOTH_EXAMPLES = """\
+examples:
+  retime smooth walk.glb -o walk_smooth.glb
+  retime smooth shot.usda -o shot_smooth.usda --usd-output spline
+  retime smooth exports/ -o smoothed/ -j 4 --json > report.json
+  retime smooth scene.gltf --in-place --paths translation,scale
+
+USD --usd-output spline writes OpenUSD Ts splines (xformOp:translateX/Y/Z); reading them
+needs an OpenUSD build with spline support (24.11 or newer). The default, samples, bakes the
+curve at every frame and is readable by every USD build.
+"""
+
+INSPECT_EXAMPLES = """\
+examples:
+  retime inspect walk.glb
+  retime inspect exports/ --json
+"""
+
+
+def _paths(text: str) -> tuple[str, ...]:
+    return tuple(p.strip() for p in text.split(",") if p.strip())
+
+
+def _add_smooth_options(parser: argparse.ArgumentParser) -> None:
+    # Names are checked by SmoothOptions against the Hermite registries, which need numpy:
+    # argparse choices would import it for every --help.
+    group = parser.add_argument_group("tangents")
+    group.add_argument(
+        "--method",
+        default=DEFAULTS.method,
+        metavar="RULE",
+        help="tangent rule: frame-aware (Chen & Li 2016 eq. 6-7), centripetal "
+        "(eq. 5) or catmull-rom (default: %(default)s)",
+    )
+    group.add_argument(
+        "--ends",
+        default=DEFAULTS.ends,
+        metavar="END",
+        help="tangents of the first and last key: zero (ease in/out) or "
+        "one-sided (keep the end chords' speed) (default: %(default)s)",
+    )
+    group.add_argument(
+        "--continuity",
+        default=DEFAULTS.continuity,
+        metavar="MODE",
+        help="shape: the paper's curve, per-side slopes; velocity: one slope "
+        "per key, speed continuous across keys (default: %(default)s)",
+    )
+    group = parser.add_argument_group("what to smooth")
+    group.add_argument(
+        "--paths",
+        type=_paths,
+        default=DEFAULTS.paths,
+        metavar="LIST",
+        help=f"comma-separated animated properties to smooth, from "
+        f"{','.join(VECTOR_PATHS)} (default: translation); rotation is never "
+        "smoothed: the rules blend vectors, not quaternions",
+    )
+    group.add_argument(
+        "--include-step", action="store_true", help="also smooth STEP (held) channels"
+    )
+    group = parser.add_argument_group("USD output")
+    group.add_argument(
+        "--usd-output",
+        choices=USD_OUTPUTS,
+        default=DEFAULTS.usd_output,
+        help="samples: bake the curve at every frame (any USD build); spline: "
+        "Ts Hermite splines on xformOp:translateX/Y/Z (needs an OpenUSD build "
+        "with spline support) (default: %(default)s)",
+    )
+    group.add_argument(
+        "--samples-per-frame",
+        type=int,
+        default=DEFAULTS.samples_per_frame,
+        metavar="N",
+        help="baked samples per frame, >1 for motion blur (default: %(default)s)",
+    )
+    group.add_argument(
+        "--override",
+        action="store_true",
+        help="write a small layer that sublayers the input and holds only the "
+        "smoothed opinions, instead of a copy of the root layer",
+    )
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON document on stdout and nothing else"
+    )
+    parser.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Even out the speed of keyframed motion in glTF and OpenUSD assets with "
+        "frame-aware Hermite tangents (Chen & Li 2016).",
+        epilog="run 'retime COMMAND --help' for a command's options and examples",
+    )
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    raw = argparse.RawDescriptionHelpFormatter
+
+    smooth = commands.add_parser(
+        "smooth",
+        help="recompute translation tangents and write the smoothed asset",
+        description="Recompute the tangents of translation keys with the frame-aware rule and "
+        "write the result. Key times and values stay exact; only tangents change; everything "
+        "else in the file survives.",
+        epilog=SMOOTH_EXAMPLES,
+        formatter_class=raw,
+    )
+    smooth.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="INPUT",
+        help="glTF (.gltf .glb) or USD (.usd .usda .usdc .usdz) files, or "
+        "folders searched recursively",
+    )
+    where = smooth.add_mutually_exclusive_group(required=True)
+    where.add_argument(
+        "-o",
+        "--output",
+        metavar="OUTPUT",
+        help="output file, or output folder for many inputs (mirrors the input tree)",
+    )
+    where.add_argument("--in-place", action="store_true", help="replace each input atomically")
+    smooth.add_argument(
+        "--dry-run", action="store_true", help="say what would change and write nothing"
+    )
+    smooth.add_argument(
+        "-j",
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="files processed in parallel (default: number of cores)",
+    )
+    _add_smooth_options(smooth)
+    _add_common(smooth)
+
+    inspect = commands.add_parser(
+        "inspect",
+        help="list animated tracks and whether smooth would change them",
+        description="List every animated track: target, channel, interpolation, keys, time "
+        "range, key intervals, and whether 'smooth' would change it (and if not, why).",
+        epilog=INSPECT_EXAMPLES,
+        formatter_class=raw,
+    )
+    inspect.add_argument("inputs", nargs="+", metavar="FILE", help="files or folders")
+    _add_smooth_options(inspect)
+    _add_common(inspect)
+    return parser
+
+
+def _options(args: argparse.Namespace) -> SmoothOptions:
+    return SmoothOptions(
+        method=args.method,
+        ends=args.ends,
+        continuity=args.continuity,
+        paths=args.paths,
+        include_step=args.include_step,
+        usd_output=args.usd_output,
+        samples_per_frame=args.samples_per_frame,
+        override=args.override,
+    )
+
+
+def _error(message: str) -> None:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+
+
+def _file_json(result: Any) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    return {
+        "input": result.input,
+        "output": result.output,
+        "ok": result.error is None,
+        "error": result.error,
+        "dry_run": result.dry_run,
+        "seconds": round(result.seconds, 6),
+        "changed": [asdict(t) for t in result.tracks if t.changed],
+        "skipped": [asdict(t) for t in result.tracks if not t.changed],
+    }
+
+
+def _describe(result: Any, verb: str) -> str:
+    return (
+        f"{result.input} -> {result.output}: {verb} {result.changed} track"
+        f"{'s' if result.changed != 1 else ''}, left {result.skipped} alone "
+        f"({result.seconds:.2f} s)"
+    )
+
+
+class _Progress:
+    """A progress bar on a terminal (tqdm), nothing otherwise."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.bar = None
+        self.tracks = 0
+        if enabled and total > 1:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="file", file=sys.stderr, dynamic_ncols=True)
+
+    def __call__(self, result: Any) -> None:
+        if self.bar is not None:
+            self.tracks += result.changed
+            self.bar.set_postfix(tracks=self.tracks, refresh=False)
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _run_smooth(args: argparse.Namespace) -> int:
+    from .api import find_inputs, smooth_files
+
+    options = _options(args)
+    pairs = find_inputs(args.inputs, args.output, in_place=args.in_place)
+    if not pairs:
+        _error("no glTF or USD files found in " + " ".join(args.inputs))
+        return 1
+    show_bar = not (args.quiet or args.json) and sys.stdout.isatty() and sys.stderr.isatty()
+    progress = _Progress(len(pairs), show_bar)
+    try:
+        batch = smooth_files(
+            args.inputs,
+            args.output,
+            in_place=args.in_place,
+            jobs=args.jobs,
+            dry_run=args.dry_run,
+            options=options,
+            on_result=progress,
+            debug=args.debug,
+        )
+    finally:
+        progress.close()
+    for result in batch.files:
+        if result.error:
+            _error(result.error)
+    if args.json:
+        doc = {
+            "retime": __version__,
+            "command": "smooth",
+            "dry_run": args.dry_run,
+            "files": [_file_json(r) for r in batch.files],
+            "summary": {
+                "files": len(batch.files),
+                "succeeded": batch.succeeded,
+                "failed": batch.failed,
+                "seconds": round(batch.seconds, 6),
+            },
+        }
+        json.dump(doc, sys.stdout, indent=2, allow_nan=False)
+        print()
+    elif not args.quiet:
+        verb = "would smooth" if args.dry_run else "smoothed"
+        for result in batch.files:
+            if result.error:
+                continue
+            print(_describe(result, verb))
+            if args.dry_run:
+                for t in result.tracks:
+                    state = "smooth" if t.changed else f"skip ({t.reason})"
+                    print(f"  {t.target} {t.path} [{t.label}]: {state}")
+        if len(batch.files) > 1 or batch.failed:
+            print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
+    return 1 if batch.failed else 0
+
+
+def _inspect_rows(result: Any) -> list[list[str]]:
+    rows = []
+    for t in result.tracks:
+        gaps = "-" if t.min_interval is None else f"{t.min_interval:.4g}..{t.max_interval:.4g}"
+        rows.append(
+            [
+                t.target,
+                t.path,
+                t.label,
+                t.interpolation,
+                str(t.keys),
+                f"{t.start:.4g}..{t.end:.4g}",
+                gaps,
+                "yes" if t.changed else f"no: {t.reason}",
+            ]
+        )
+    return rows
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    lines = [
+        "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+        for r in [header, *rows]
+    ]
+    return "\n".join(lines)
+
+
+def _run_inspect(args: argparse.Namespace) -> int:
+    from .api import find_inputs, inspect_file
+    from .errors import RetimeError
+
+    options = _options(args)
+    files = [src for src, _ in find_inputs(args.inputs, in_place=True)]
+    results, failed = [], 0
+    for path in files:
+        try:
+            results.append(inspect_file(path, options=options))
+        except RetimeError as exc:
+            failed += 1
+            _error(str(exc.in_file(path)))
+    if args.json:
+        doc = {
+            "retime": __version__,
+            "command": "inspect",
+            "files": [
+                {
+                    "input": r.input,
+                    "seconds": round(r.seconds, 6),
+                    "tracks": [_track_json(t) for t in r.tracks],
+                }
+                for r in results
+            ],
+            "summary": {"files": len(files), "failed": failed},
+        }
+        json.dump(doc, sys.stdout, indent=2, allow_nan=False)
+        print()
+    elif not args.quiet:
+        header = [
+            "target",
+            "channel",
+            "animation / op",
+            "interp",
+            "keys",
+            "time",
+            "key interval",
+            "smooth changes it",
+        ]
+        for r in results:
+            print(r.input)
+            print(_table(header, _inspect_rows(r)) if r.tracks else "  (no animation)")
+    return 1 if failed else 0
+
+
+def _track_json(track: Any) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    return asdict(track)
+
+
+COMMANDS = {"smooth": _run_smooth, "inspect": _run_inspect}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit code (0 ok, 1 a file failed, 2 usage)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from .errors import RetimeError, UsageError
+
+    try:
+        return COMMANDS[args.command](args)
+    except UsageError as exc:
+        parser.exit(2, f"{PROG}: error: {exc}\n")
+    except RetimeError as exc:
+        if args.debug:
+            raise
+        _error(str(exc))
+        return 1
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
+    except Exception as exc:
+        if args.debug:
+            raise
+        _error(f"unexpected {type(exc).__name__}: {exc} (run with --debug for a traceback)")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""Animation channels of a glTF asset as tracks (glTF 2.0 spec, section 3.11 and Appendix C)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ...track import CUBIC, LINEAR, STEP, Track, key_problem
+from ..base import Asset
+from .accessors import read_accessor
+from .container import GltfDocument, read_document
+
+INTERPOLATIONS = {"LINEAR": LINEAR, "STEP": STEP, "CUBICSPLINE": CUBIC}
+
+
+@dataclass(frozen=True)
+class ChannelSource:
+    """Where a track lives in the glTF JSON (indices into its arrays)."""
+
+    animation: int
+    channel: int
+    sampler: int
+    input: int
+    output: int
+    node: int | None
+
+
+def _node_name(doc: GltfDocument, node: int | None) -> str:
+    if node is None:
+        return "(no node)"
+    nodes = doc.json.get("nodes", [])
+    name = nodes[node].get("name") if 0 <= node < len(nodes) else None
+    return name or f"node {node}"
+
+
+def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
+    anim = doc.json["animations"][a]
+    channel = anim["channels"][c]
+    where = f"animations[{a}].channels[{c}]"
+    s = channel.get("sampler")
+    samplers = anim.get("samplers", [])
+    if not isinstance(s, int) or not 0 <= s < len(samplers):
+        raise doc.error(f"sampler {s} does not exist", where)
+    sampler = samplers[s]
+    where = f"animations[{a}].samplers[{s}]"
+    interpolation = INTERPOLATIONS.get(sampler.get("interpolation", "LINEAR"))
+    if interpolation is None:
+        raise doc.error(f"unknown interpolation {sampler.get('interpolation')!r}", where)
+    target = channel.get("target", {})
+    node, path = target.get("node"), target.get("path", "")
+    times = read_accessor(doc, sampler["input"])
+    if times.shape[1] != 1:
+        raise doc.error(f"input accessor {sampler['input']} is not SCALAR", where)
+    times = times[:, 0].astype(np.float64)
+    out = read_accessor(doc, sampler["output"]).astype(np.float64)
+    n = times.shape[0]
+    per_key = 3 if interpolation == CUBIC else 1
+    if n == 0 or out.shape[0] % (n * per_key):
+        raise doc.error(
+            f"output accessor {sampler['output']} has {out.shape[0]} elements, which does not "
+            f"match {n} {sampler.get('interpolation', 'LINEAR')} keys of input accessor "
+            f"{sampler['input']}" + (" (CUBICSPLINE needs 3 per key)" if per_key == 3 else ""),
+            where,
+        )
+    if interpolation == CUBIC and n < 2:
+        raise doc.error("a CUBICSPLINE sampler needs at least 2 keys", where)
+    # Weights hold one scalar per morph target and key; everything else one vector per key.
+    width = out.shape[0] * out.shape[1] // (n * per_key)
+    keyed = out.reshape(n, per_key, width)
+    values = keyed[:, 1] if interpolation == CUBIC else keyed[:, 0]
+    problem = key_problem(times, values)
+    if problem:
+        raise doc.error(problem, where)
+    return Track(
+        target=_node_name(doc, node),
+        path=path,
+        times=times,
+        values=np.ascontiguousarray(values),
+        interpolation=interpolation,
+        in_slopes=np.ascontiguousarray(keyed[:, 0]) if interpolation == CUBIC else None,
+        out_slopes=np.ascontiguousarray(keyed[:, 2]) if interpolation == CUBIC else None,
+        source=ChannelSource(a, c, s, sampler["input"], sampler["output"], node),
+        label=anim.get("name") or f"animation {a}",
+    )
+
+
+def read(path: Path) -> Asset:
+    """Every animation channel of ``path`` as a :class:`Track`, in file order."""
+    doc = read_document(path)
+    tracks = [
+        _read_channel(doc, a, c)
+        for a, anim in enumerate(doc.json.get("animations", []))
+        for c in range(len(anim.get("channels", [])))
+    ]
+    return Asset(path, tracks, doc)

@@ -1,0 +1,260 @@
+"""Write smoothed tracks back as CUBICSPLINE samplers, leaving the rest of the asset intact.
+
+Accessors and samplers can be shared (one input by many samplers, one sampler by many
+channels, one output accessor by samplers of different animations), so nothing shared is
+rewritten in place: each smoothed sampler gets a new output accessor, and a sampler that also
+drives channels which are not smoothed is cloned. Accessors and buffer views that the change
+orphans are removed, and the buffer is rebuilt from the views still in use.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import defaultdict
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ... import __version__
+from ..._atomic import atomic_paths
+from ...errors import RetimeError
+from ...options import SmoothOptions
+from ...track import Track
+from ..base import Asset
+from .accessors import FLOAT
+from .container import GltfDocument, data_uri, glb_bytes, gltf_bytes, reanchor_uris
+from .reader import ChannelSource
+
+ALIGN = 4  # glTF: buffer view offsets of vertex data are multiples of 4 (and of every type)
+
+#: Extensions whose JSON holds no accessor index outside the places :func:`_accessor_refs`
+#: visits, so orphaned accessors can be removed and the rest renumbered safely. A file that
+#: uses any other extension keeps its orphaned accessors (correct, only larger).
+PRUNE_SAFE_EXTENSIONS = frozenset(
+    {
+        "EXT_mesh_gpu_instancing",
+        "EXT_texture_webp",
+        "EXT_texture_avif",
+        "KHR_animation_pointer",
+        "KHR_draco_mesh_compression",
+        "KHR_lights_punctual",
+        "KHR_materials_anisotropy",
+        "KHR_materials_clearcoat",
+        "KHR_materials_diffuse_transmission",
+        "KHR_materials_dispersion",
+        "KHR_materials_emissive_strength",
+        "KHR_materials_ior",
+        "KHR_materials_iridescence",
+        "KHR_materials_pbrSpecularGlossiness",
+        "KHR_materials_sheen",
+        "KHR_materials_specular",
+        "KHR_materials_transmission",
+        "KHR_materials_unlit",
+        "KHR_materials_variants",
+        "KHR_materials_volume",
+        "KHR_mesh_quantization",
+        "KHR_texture_basisu",
+        "KHR_texture_transform",
+        "KHR_xmp_json_ld",
+    }
+)
+
+
+def _accessor_refs(gltf: dict[str, Any]) -> Iterator[tuple[dict[str, Any], str | int]]:
+    """Every place in the JSON that holds an accessor index, as (container, key)."""
+    for mesh in gltf.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            attributes = prim.get("attributes", {})
+            yield from ((attributes, k) for k in attributes)
+            if "indices" in prim:
+                yield prim, "indices"
+            for target in prim.get("targets", []):
+                yield from ((target, k) for k in target)
+    for skin in gltf.get("skins", []):
+        if "inverseBindMatrices" in skin:
+            yield skin, "inverseBindMatrices"
+    for anim in gltf.get("animations", []):
+        for sampler in anim.get("samplers", []):
+            yield sampler, "input"
+            yield sampler, "output"
+    for node in gltf.get("nodes", []):
+        instancing = node.get("extensions", {}).get("EXT_mesh_gpu_instancing", {})
+        attributes = instancing.get("attributes", {})
+        yield from ((attributes, k) for k in attributes)
+
+
+def _view_refs(value: Any) -> Iterator[dict[str, Any]]:
+    """Every object anywhere in the JSON (extensions included) with a ``bufferView`` index."""
+    if isinstance(value, dict):
+        if isinstance(value.get("bufferView"), int):
+            yield value
+        for item in value.values():
+            yield from _view_refs(item)
+    elif isinstance(value, list):
+        for item in value:
+            yield from _view_refs(item)
+
+
+def _cubic_payload(track: Track) -> bytes:
+    """Output data of a CUBICSPLINE sampler: per key in-tangent, value, out-tangent.
+
+    For weights the layout is the same with one scalar per morph target (spec 3.11).
+    """
+    keyed = np.stack([track.in_slopes, track.values, track.out_slopes], axis=1)
+    return keyed.astype("<f4").tobytes()
+
+
+class _Builder:
+    """Edits a copy of the JSON; keeps the bytes of every buffer view alongside it."""
+
+    def __init__(self, doc: GltfDocument) -> None:
+        self.doc = doc
+        self.gltf = copy.deepcopy(doc.json)
+        self.views: list[bytes | None] = [None] * len(self.gltf.get("bufferViews", []))
+
+    def add_accessor(self, payload: bytes, template: dict[str, Any], count: int) -> int:
+        self.gltf.setdefault("bufferViews", []).append({"buffer": 0, "byteLength": len(payload)})
+        self.views.append(payload)
+        accessor = {
+            "bufferView": len(self.views) - 1,
+            "componentType": FLOAT,
+            "count": count,
+            "type": template["type"],
+        }
+        if "name" in template:
+            accessor["name"] = template["name"]
+        self.gltf.setdefault("accessors", []).append(accessor)
+        return len(self.gltf["accessors"]) - 1
+
+    def view_bytes(self, index: int) -> bytes:
+        payload = self.views[index]
+        if payload is not None:
+            return payload
+        view = self.gltf["bufferViews"][index]
+        start = int(view.get("byteOffset", 0))
+        return self.doc.buffers[view["buffer"]][start : start + int(view["byteLength"])]
+
+
+def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
+    """Point every smoothed channel at new CUBICSPLINE data; return the outputs replaced."""
+    gltf = builder.gltf
+    new_outputs: dict[tuple[int, int, str], int] = {}
+    by_sampler: dict[tuple[int, int], list[Track]] = defaultdict(list)
+    for track in smoothed:
+        src: ChannelSource = track.source
+        by_sampler[src.animation, src.sampler].append(track)
+    replaced: set[int] = set()
+    for (a, s), tracks in by_sampler.items():
+        anim = gltf["animations"][a]
+        sampler = anim["samplers"][s]
+        key = (sampler["input"], sampler["output"], sampler.get("interpolation", "LINEAR"))
+        if key not in new_outputs:
+            template = gltf["accessors"][sampler["output"]]
+            payload = _cubic_payload(tracks[0])
+            count = (
+                len(payload) // 4 // (1 if template["type"] == "SCALAR" else tracks[0].components)
+            )
+            new_outputs[key] = builder.add_accessor(payload, template, count)
+        replaced.add(sampler["output"])
+        channels = {t.source.channel for t in tracks}
+        users = {c for c, ch in enumerate(anim["channels"]) if ch.get("sampler") == s}
+        if users <= channels:
+            target = sampler
+        else:  # the sampler also drives channels left alone: give ours a copy
+            target = copy.deepcopy(sampler)
+            anim["samplers"].append(target)
+            for c in channels:
+                anim["channels"][c]["sampler"] = len(anim["samplers"]) - 1
+        target["interpolation"] = "CUBICSPLINE"
+        target["output"] = new_outputs[key]
+    return replaced
+
+
+def _prune(builder: _Builder, candidates: set[int]) -> None:
+    """Remove candidate accessors nothing refers to any more, and views nothing uses."""
+    gltf = builder.gltf
+    if set(gltf.get("extensionsUsed", [])) - PRUNE_SAFE_EXTENSIONS:
+        return
+    refs = list(_accessor_refs(gltf))
+    used = {holder[key] for holder, key in refs}
+    dead = sorted(candidates - used)
+    if dead:
+        keep = [i for i in range(len(gltf["accessors"])) if i not in set(dead)]
+        remap = {old: new for new, old in enumerate(keep)}
+        gltf["accessors"] = [gltf["accessors"][i] for i in keep]
+        for holder, key in refs:
+            holder[key] = remap[holder[key]]
+    holders = list(_view_refs({k: v for k, v in gltf.items() if k != "bufferViews"}))
+    used_views = {h["bufferView"] for h in holders}
+    keep_views = [i for i in range(len(builder.views)) if i in used_views]
+    if len(keep_views) == len(builder.views):
+        return
+    remap = {old: new for new, old in enumerate(keep_views)}
+    for holder in holders:
+        holder["bufferView"] = remap[holder["bufferView"]]
+    gltf["bufferViews"] = [gltf["bufferViews"][i] for i in keep_views]
+    builder.views = [builder.views[i] for i in keep_views]
+
+
+def _pack(builder: _Builder) -> bytes:
+    """Lay every buffer view out in one buffer, each at an aligned offset."""
+    parts: list[bytes] = []
+    offset = 0
+    payloads = [builder.view_bytes(i) for i in range(len(builder.views))]
+    for view, payload in zip(builder.gltf.get("bufferViews", []), payloads, strict=True):
+        pad = -offset % ALIGN
+        if pad:
+            parts.append(b"\0" * pad)
+            offset += pad
+        view["buffer"] = 0
+        if offset or "byteOffset" in view:
+            view["byteOffset"] = offset
+        parts.append(payload)
+        offset += len(payload)
+    return b"".join(parts)
+
+
+def _stamp_generator(gltf: dict[str, Any]) -> None:
+    asset = gltf.setdefault("asset", {"version": "2.0"})
+    generator = asset.get("generator", "")
+    if "retime" not in generator:
+        asset["generator"] = (
+            f"{generator}; retime {__version__}" if generator else (f"retime {__version__}")
+        )
+
+
+def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOptions) -> None:
+    """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with ``smoothed`` as CUBICSPLINE."""
+    doc: GltfDocument = asset.document
+    if "EXT_meshopt_compression" in doc.json.get("extensionsUsed", []):
+        raise RetimeError("EXT_meshopt_compression buffers are not supported yet", file=doc.path)
+    builder = _Builder(doc)
+    replaced = _retarget(builder, smoothed)
+    _prune(builder, replaced)
+    binary = _pack(builder)
+    gltf = builder.gltf
+    _stamp_generator(gltf)
+    reanchor_uris(gltf, doc.path.parent, dst.parent)
+    first = (doc.json.get("buffers") or [{}])[0]
+    buffer = {k: v for k, v in first.items() if k not in ("uri", "byteLength")}
+    buffer["byteLength"] = len(binary)
+    gltf["buffers"] = [buffer] if builder.views else []
+    if not gltf["buffers"]:
+        del gltf["buffers"]
+    binary_out = dst.suffix.lower() == ".glb"
+    if binary_out:
+        with atomic_paths(dst) as (tmp,):
+            tmp.write_bytes(glb_bytes(gltf, binary if builder.views else None))
+    elif doc.embedded or not builder.views:
+        if builder.views:
+            buffer["uri"] = data_uri(binary)
+        with atomic_paths(dst) as (tmp,):
+            tmp.write_bytes(gltf_bytes(gltf))
+    else:
+        bin_path = dst.with_suffix(".bin")
+        buffer["uri"] = bin_path.name.replace("%", "%25").replace(" ", "%20")
+        with atomic_paths(bin_path, dst) as (tmp_bin, tmp_gltf):
+            tmp_bin.write_bytes(binary)
+            tmp_gltf.write_bytes(gltf_bytes(gltf))
