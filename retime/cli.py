@@ -287,7 +287,7 @@ def _run_smooth(args: argparse.Namespace) -> int:
             print(_describe(result, verb))
             if args.dry_run:
                 for t in result.tracks:
-                    state = "smooth" if t.changed else f"skip ({t.reason})"
+                    state = "smooth" if t.changed else f"skip: {t.reason}"
                     print(f"  {t.target} {t.path} [{t.label}]: {state}")
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
