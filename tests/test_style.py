@@ -11,8 +11,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.mark.parametrize("command", [["check"], ["format", "--check"]], ids=["lint", "format"])
 def test_ruff(command: list[str]) -> None:
+    folders = [d for d in ("retime", "tests", "benchmarks", "fixtures") if (ROOT / d).is_dir()]
     run = subprocess.run(
-        [sys.executable, "-m", "ruff", *command, "retime", "tests", "benchmarks", "fixtures"],
+        [sys.executable, "-m", "ruff", *command, *folders],
         cwd=ROOT,
         capture_output=True,
         text=True,
