@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .errors import RetimeError
 from .options import SmoothOptions
-from .track import STEP, Track
+from .track import CUBIC, STEP, Track
 
 
 @dataclass(frozen=True)
@@ -110,6 +110,35 @@ def smooth_tracks(tracks: Sequence[Track], options: SmoothOptions) -> list[Track
     return result  # type: ignore[return-value]
 
 
+def _same_slopes(old: Track, new: Track) -> bool:
+    """Whether ``new`` would store exactly the slopes ``old`` has (compared as float32)."""
+    import numpy as np
+
+    if old.interpolation != CUBIC or old.in_slopes is None or old.out_slopes is None:
+        return False
+    f32 = np.float32
+    return np.array_equal(old.in_slopes.astype(f32), new.in_slopes.astype(f32)) and (
+        np.array_equal(old.out_slopes.astype(f32), new.out_slopes.astype(f32))
+    )
+
+
+def plan(tracks: Sequence[Track], options: SmoothOptions) -> tuple[list[str | None], list[Track]]:
+    """Decide what ``smooth`` does: a skip reason per track (``None`` = changed) and the
+    smoothed tracks to write. A cubic track that already has exactly the new tangents is
+    left alone, so smoothing an output again reports no change.
+    """
+    reasons = [skip_reason(t, options) for t in tracks]
+    chosen = [i for i, r in enumerate(reasons) if r is None]
+    smoothed = smooth_tracks([tracks[i] for i in chosen], options)
+    changed = []
+    for i, new in zip(chosen, smoothed, strict=True):
+        if _same_slopes(tracks[i], new):
+            reasons[i] = "already has these tangents"
+        else:
+            changed.append(new)
+    return reasons, changed
+
+
 def _options(options: SmoothOptions | None, kwargs: dict) -> SmoothOptions:
     if options is not None and kwargs:
         raise TypeError("pass either options= or keyword options, not both")
@@ -133,7 +162,8 @@ def inspect_file(
     start = time.perf_counter()
     path = Path(src)
     _, asset = _read(path)
-    reports = [TrackReport.of(t, skip_reason(t, opts)) for t in asset.tracks]
+    reasons, _ = plan(asset.tracks, opts)
+    reports = [TrackReport.of(t, r) for t, r in zip(asset.tracks, reasons, strict=True)]
     return FileResult(str(path), None, reports, time.perf_counter() - start)
 
 
@@ -164,9 +194,7 @@ def smooth_file(
             + " ".join(fmt.SUFFIXES),
             file=dst_path,
         )
-    reasons = [skip_reason(t, opts) for t in asset.tracks]
-    chosen = [t for t, r in zip(asset.tracks, reasons, strict=True) if r is None]
-    smoothed = smooth_tracks(chosen, opts)
+    reasons, smoothed = plan(asset.tracks, opts)
     if not dry_run:
         fmt.write(asset, smoothed, dst_path, opts)
     reports = [TrackReport.of(t, r) for t, r in zip(asset.tracks, reasons, strict=True)]

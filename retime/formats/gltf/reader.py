@@ -48,6 +48,9 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
     interpolation = INTERPOLATIONS.get(sampler.get("interpolation", "LINEAR"))
     if interpolation is None:
         raise doc.error(f"unknown interpolation {sampler.get('interpolation')!r}", where)
+    for key in ("input", "output"):
+        if not isinstance(sampler.get(key), int):
+            raise doc.error(f"sampler has no {key} accessor", where)
     target = channel.get("target", {})
     node, path = target.get("node"), target.get("path", "")
     times = read_accessor(doc, sampler["input"])

@@ -14,6 +14,7 @@ from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
 import numpy as np
 
@@ -254,7 +255,7 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
             tmp.write_bytes(gltf_bytes(gltf))
     else:
         bin_path = dst.with_suffix(".bin")
-        buffer["uri"] = bin_path.name.replace("%", "%25").replace(" ", "%20")
+        buffer["uri"] = quote(bin_path.name)
         with atomic_paths(bin_path, dst) as (tmp_bin, tmp_gltf):
             tmp_bin.write_bytes(binary)
             tmp_gltf.write_bytes(gltf_bytes(gltf))
