@@ -1,0 +1,468 @@
+"""The report as one self-contained HTML page, drawn by Plotly (plotly.js inlined, no server).
+
+One track is shown at a time (a page with many 3-D plots would run out of WebGL contexts):
+a selector picks the track; its figure has the 3-D path of every curve with the keys
+(rotatable), the speed of every curve over time, and a time slider that moves one marker per
+curve along the paths and the speed plot, so the motion before and after can be compared
+frame by frame. Below it is the track's metrics table. The page needs nothing but itself:
+plotly.js is inlined and nothing is fetched.
+
+Caps keep big files usable: each curve is drawn with at most :data:`MAX_POINTS` points, key
+markers are thinned to :data:`MAX_KEY_MARKERS`, and only the first :data:`MAX_TRACKS_DRAWN`
+tracks get a figure (every track keeps its table).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
+from .model import METRICS, FileReport, TrackMotion
+
+MAX_POINTS = 600
+MAX_KEY_MARKERS = 300
+MAX_TRACKS_DRAWN = 60
+SLIDER_STEPS = 61
+
+#: Curve colours, shared with the PNG figures (matplotlib's tab10).
+COLORS = {
+    "file": "#333333",
+    "frame-aware": "#d62728",
+    "centripetal": "#1f77b4",
+    "catmull-rom": "#2ca02c",
+    "natural-spline": "#9467bd",
+    "pchip": "#ff7f0e",
+}
+SPARE_COLORS = ("#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
+
+
+def curve_color(curve: Curve, index: int) -> str:
+    """The colour of a curve: by rule name, variants in a spare colour."""
+    return COLORS.get(curve.name) or SPARE_COLORS[index % len(SPARE_COLORS)]
+
+
+def _xyz(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first three components of ``(..., k)`` values, zeros where ``k < 3``."""
+    cols = [p[..., j] if j < p.shape[-1] else np.zeros(p.shape[:-1]) for j in range(3)]
+    return cols[0], cols[1], cols[2]
+
+
+def drawn_samples(curve: Curve, max_points: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
+    """Times, positions and speeds to draw, at most ``max_points`` of them.
+
+    Each segment is sampled on its own while that leaves at least 3 points per segment, so
+    speed jumps at keys are drawn as vertical steps; beyond that the curve is sampled evenly
+    in time over its whole range.
+    """
+    per = min(33, max_points // max(curve.segments, 1))
+    if per >= 3:
+        smp = curve.sample(per)
+        t = smp.times.reshape(-1)
+        p = smp.position.reshape(-1, smp.position.shape[-1])
+        speed = np.linalg.norm(smp.velocity, axis=-1).reshape(-1)
+    else:
+        t = np.linspace(curve.times[0], curve.times[-1], max_points)
+        p, v = curve.at(t)
+        speed = np.linalg.norm(v, axis=-1)
+    if curve.jumps:
+        speed = np.zeros_like(speed)
+    return t, p, speed
+
+
+def _round(x: float) -> float:
+    return float(f"{x:.6g}")
+
+
+def _axis_titles(k: int) -> list[str]:
+    return ["x", "y", "z"] if k <= 3 else ["c0", "c1", "c2"]
+
+
+def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
+    """The Plotly figure of one track: 3-D paths, speeds, keys and the time slider.
+
+    ``layout.meta`` records the indices of the moving markers (``markers3d``,
+    ``markers2d``) and the curve names, in the order of ``curves``.
+    """
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    track = tm.track
+    fig = make_subplots(
+        rows=1,
+        cols=2,
+        column_widths=[0.56, 0.44],
+        horizontal_spacing=0.06,
+        specs=[[{"type": "scene"}, {"type": "xy"}]],
+        subplot_titles=("path (drag to rotate)", "speed over time"),
+    )
+    curves = [c.curve for c in tm.curves]
+    colors = [curve_color(c, i) for i, c in enumerate(curves)]
+    for c, color in zip(curves, colors, strict=True):
+        t, p, speed = drawn_samples(c, max_points)
+        x, y, z = _xyz(p.astype(np.float32))
+        dash = "dash" if c.role == FILE else "solid"
+        width = 6 if c.role == SMOOTH else 3
+        fig.add_trace(
+            go.Scatter3d(
+                x=x,
+                y=y,
+                z=z,
+                mode="lines",
+                name=c.label,
+                legendgroup=c.name,
+                line={"color": color, "width": width, "dash": dash},
+                hovertemplate=f"{html.escape(c.label)}<extra></extra>",
+            ),
+            row=1,
+            col=1,
+        )
+        fig.add_trace(
+            go.Scatter(
+                x=t.astype(np.float32),
+                y=speed.astype(np.float32),
+                mode="lines",
+                name=c.label,
+                legendgroup=c.name,
+                showlegend=False,
+                line={"color": color, "width": 3 if c.role == SMOOTH else 1.5, "dash": dash},
+                hovertemplate="t=%{x:.4g}<br>speed=%{y:.4g}<extra>"
+                + html.escape(c.label)
+                + "</extra>",
+            ),
+            row=1,
+            col=2,
+        )
+    keep = np.unique(np.linspace(0, track.keys - 1, min(track.keys, MAX_KEY_MARKERS)).astype(int))
+    kx, ky, kz = _xyz(track.values[keep])
+    fig.add_trace(
+        go.Scatter3d(
+            x=kx,
+            y=ky,
+            z=kz,
+            mode="markers",
+            name="keys",
+            legendgroup="keys",
+            marker={"color": "black", "size": 4, "symbol": "diamond"},
+            customdata=track.times[keep],
+            hovertemplate="key t=%{customdata:.4g}<extra></extra>",
+        ),
+        row=1,
+        col=1,
+    )
+    fig.add_trace(
+        go.Scatter(
+            x=track.times[keep],
+            y=np.zeros(keep.size),
+            mode="markers",
+            name="keys",
+            legendgroup="keys",
+            showlegend=False,
+            marker={"color": "black", "size": 7, "symbol": "diamond"},
+            hovertemplate="key t=%{x:.4g}<extra></extra>",
+        ),
+        row=1,
+        col=2,
+    )
+    step_t = np.linspace(track.times[0], track.times[-1], SLIDER_STEPS)
+    positions, speeds = [], []
+    for c in curves:
+        p, v = c.at(step_t)
+        positions.append(p)
+        speeds.append(np.zeros(step_t.size) if c.jumps else np.linalg.norm(v, axis=-1))
+    first = len(fig.data)
+    for c, color, p in zip(curves, colors, positions, strict=True):
+        x, y, z = _xyz(p[:1])
+        fig.add_trace(
+            go.Scatter3d(
+                x=x.tolist(),
+                y=y.tolist(),
+                z=z.tolist(),
+                mode="markers",
+                legendgroup=c.name,
+                showlegend=False,
+                name=c.label,
+                marker={"color": color, "size": 7, "line": {"color": "white", "width": 1}},
+            ),
+            row=1,
+            col=1,
+        )
+    for c, color, s in zip(curves, colors, speeds, strict=True):
+        fig.add_trace(
+            go.Scatter(
+                x=[float(step_t[0])],
+                y=[float(s[0])],
+                mode="markers",
+                legendgroup=c.name,
+                showlegend=False,
+                name=c.label,
+                marker={"color": color, "size": 9},
+            ),
+            row=1,
+            col=2,
+        )
+    n = len(curves)
+    markers3d = list(range(first, first + n))
+    markers2d = list(range(first + n, first + 2 * n))
+    steps = []
+    for j, t in enumerate(step_t):
+        xs, ys, zs = [], [], []
+        for p in positions:
+            x, y, z = (_round(float(a)) for a in _xyz(p[j]))
+            xs.append([x])
+            ys.append([y])
+            zs.append([z])
+        for s in speeds:
+            xs.append([_round(float(t))])
+            ys.append([_round(float(s[j]))])
+        steps.append(
+            {
+                "method": "update",
+                "label": f"{t:.4g}",
+                "args": [
+                    {"x": xs, "y": ys, "z": zs + [None] * n},
+                    {"shapes[0].x0": float(t), "shapes[0].x1": float(t)},
+                    markers3d + markers2d,
+                ],
+            }
+        )
+    titles = _axis_titles(track.components)
+    extent = np.ptp(np.stack(_xyz(track.values), axis=-1), axis=0)
+    flat = int(np.argmin(extent)) if extent.min() <= 1e-9 * max(extent.max(), 1e-300) else None
+    camera = {"eye": {"x": 1.4, "y": -1.4, "z": 1.0}}
+    if flat is not None:  # a planar path: look straight at its plane
+        eye = [0.0, 0.0, 0.0]
+        eye[flat] = 2.0
+        up = [0.0, 0.0, 0.0]
+        up[(flat + 2) % 3 if flat != 2 else 1] = 1.0
+        camera = {
+            "eye": dict(zip("xyz", eye, strict=True)),
+            "up": dict(zip("xyz", up, strict=True)),
+        }
+    fig.update_layout(
+        title={"text": html.escape(tm.title), "x": 0.01},
+        height=640,
+        margin={"l": 10, "r": 10, "t": 60, "b": 10},
+        legend={"orientation": "h", "y": -0.02, "yanchor": "top"},
+        scene={
+            "aspectmode": "data",
+            "camera": camera,
+            "xaxis": {"title": {"text": titles[0]}},
+            "yaxis": {"title": {"text": titles[1]}},
+            "zaxis": {"title": {"text": titles[2]}},
+        },
+        xaxis={"title": {"text": "time"}},
+        yaxis={"title": {"text": "speed (value / time)"}, "rangemode": "tozero"},
+        shapes=[
+            {
+                "type": "line",
+                "xref": "x",
+                "yref": "y domain",
+                "x0": float(step_t[0]),
+                "x1": float(step_t[0]),
+                "y0": 0,
+                "y1": 1,
+                "line": {"color": "#888", "width": 1, "dash": "dot"},
+            }
+        ],
+        sliders=[
+            {
+                "active": 0,
+                "steps": steps,
+                "currentvalue": {"prefix": "t = ", "font": {"size": 14, "color": "#222"}},
+                "font": {"color": "rgba(0,0,0,0)"},
+                "tickcolor": "rgba(0,0,0,0)",
+                "pad": {"t": 40, "b": 10},
+                "len": 1.0,
+            }
+        ],
+        meta={
+            "markers3d": markers3d,
+            "markers2d": markers2d,
+            "curves": [c.name for c in curves],
+            "slider_times": [float(t) for t in step_t],
+        },
+    )
+    return fig
+
+
+def _table_html(report: FileReport, tm: TrackMotion) -> str:
+    head = "".join(
+        f'<th title="{html.escape(m.criterion + ": " + m.definition)}">{html.escape(m.header)}'
+        + (f"<br><small>{html.escape(m.criterion)}</small>" if m.criterion else "")
+        + "</th>"
+        for m in METRICS
+    )
+    rows = []
+    for c, cells in zip(tm.curves, report.track_table(tm)[1:], strict=True):
+        fig = PAPER_FIGURE.get(c.name)
+        cls = c.role
+        label = html.escape(c.label) + (f" <small>(paper fig. {fig})</small>" if fig else "")
+        color = curve_color(c.curve, tm.curves.index(c))
+        swatch = f'<span class="swatch" style="background:{color}"></span>'
+        tds = "".join(f"<td>{html.escape(x)}</td>" for x in cells[1:])
+        rows.append(f'<tr class="{cls}"><th scope="row">{swatch}{label}</th>{tds}</tr>')
+    t = tm.track
+    caption = (
+        f"{html.escape(tm.title)}: {html.escape(t.interpolation)}, {t.keys} keys, "
+        f"t = {t.times[0]:g} .. {t.times[-1]:g}"
+    )
+    return (
+        f'<table class="metrics"><caption>{caption}</caption>'
+        f"<thead><tr><th>curve</th>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+    )
+
+
+def _script_json(text: str) -> str:
+    """JSON text that is safe inside a ``<script>`` element."""
+    return text.replace("<", "\\u003c").replace("\u2028", "\\u2028").replace("\u2029", "\\u2029")
+
+
+_STYLE = """
+body { font: 14px/1.4 system-ui, sans-serif; margin: 1em 2em; color: #222; }
+h1 { font-size: 1.4em; margin: 0 0 .2em; }
+.meta { color: #555; margin: 0 0 1em; }
+#retime-plot { width: 100%; min-height: 640px; }
+table.metrics { border-collapse: collapse; margin: 1em 0; }
+table.metrics caption { text-align: left; font-weight: 600; padding: .3em 0; }
+table.metrics th, table.metrics td { border-bottom: 1px solid #ddd; padding: .25em .7em; }
+table.metrics td { text-align: right; font-variant-numeric: tabular-nums; }
+table.metrics thead th { vertical-align: bottom; cursor: help; }
+table.metrics th[scope=row] { text-align: left; font-weight: normal; white-space: nowrap; }
+tr.smooth th, tr.smooth td { font-weight: 700; }
+tr.file th, tr.file td { font-style: italic; }
+.swatch { display: inline-block; width: .9em; height: .9em; margin-right: .5em;
+  vertical-align: -.1em; border-radius: 2px; }
+dl.defs dt { font-weight: 600; margin-top: .5em; }
+.note { color: #a33; }
+"""
+
+_GLUE = """
+(function () {
+  var plot = document.getElementById("retime-plot");
+  var select = document.getElementById("retime-track");
+  var template = JSON.parse(document.getElementById("retime-template").textContent);
+  var config = {responsive: true, displaylogo: false};
+  function show(i) {
+    document.querySelectorAll(".retime-track").forEach(function (el) {
+      el.hidden = el.dataset.track !== String(i);
+    });
+    var source = document.getElementById("retime-figure-" + i);
+    var note = document.getElementById("retime-not-drawn");
+    if (!source) {
+      Plotly.purge(plot);
+      plot.hidden = true;
+      note.hidden = false;
+      return Promise.resolve(null);
+    }
+    plot.hidden = false;
+    note.hidden = true;
+    var fig = JSON.parse(source.textContent);
+    fig.layout.template = template;
+    return Plotly.react(plot, fig.data, fig.layout, config);
+  }
+  select.addEventListener("change", function () {
+    window.retimeReport.ready = show(Number(select.value));
+  });
+  window.retimeReport = {show: show, ready: show(0)};
+})();
+"""
+
+
+def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
+    """The whole page as a string."""
+    import plotly.io as pio
+    from plotly.offline import get_plotlyjs
+
+    from .. import __version__
+
+    template = json.dumps(pio.templates["plotly_white"].to_plotly_json())
+    o = report.options
+    options = f"method={o.method}, ends={o.ends}, continuity={o.continuity}"
+    options_html = html.escape(options)
+    source = html.escape(report.source)
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        f"<title>retime report: {source}</title>",
+        f"<style>{_STYLE}</style>",
+        f"<script>{get_plotlyjs()}</script>",
+        "</head><body>",
+        "<h1>retime motion-quality report</h1>",
+        f'<p class="meta">{source} · {len(report.tracks)} track(s) that smooth would change'
+        f" · {options_html} · retime {__version__}</p>",
+    ]
+    if not report.tracks:
+        parts.append("<p>No track that smooth would change.</p>")
+    else:
+        options_list = "".join(
+            f'<option value="{i}">{i + 1}. {html.escape(tm.title)}</option>'
+            for i, tm in enumerate(report.tracks)
+        )
+        parts += [
+            '<p><label>track <select id="retime-track">' + options_list + "</select></label>"
+            " — move the slider under the plots to compare where each curve is at one time.</p>",
+            '<div id="retime-plot"></div>',
+            f'<p id="retime-not-drawn" class="note" hidden>This track is not drawn: the page '
+            f"draws the first {MAX_TRACKS_DRAWN} tracks only. Its table is below.</p>",
+        ]
+        for i, tm in enumerate(report.tracks):
+            hidden = "" if i == 0 else " hidden"
+            parts.append(
+                f'<section class="retime-track" data-track="{i}"{hidden}>'
+                f"{_table_html(report, tm)}</section>"
+            )
+    defs = "".join(
+        f"<dt>{html.escape(m.header)} ({html.escape(m.criterion)})</dt>"
+        f"<dd>{html.escape(m.definition)}"
+        + (f"; unit: {html.escape(m.unit)}" if m.unit else "")
+        + "</dd>"
+        for m in METRICS
+    )
+    parts.append(
+        '<details><summary>How the metrics are computed</summary><dl class="defs">'
+        f"{defs}</dl><p>Each curve is sampled segment by segment, so both sides of every key "
+        "are measured; integrals use Simpson's rule on each segment. STEP motion jumps at "
+        "keys, so its velocity metrics are undefined (—).</p></details>"
+    )
+    if report.skipped:
+        items = "".join(
+            f"<li>{html.escape(s['target'])} {html.escape(s['path'])}: "
+            f"{html.escape(s['reason'])}</li>"
+            for s in report.skipped
+        )
+        parts.append(
+            f"<details><summary>{len(report.skipped)} track(s) not reported</summary>"
+            f"<ul>{items}</ul></details>"
+        )
+    parts.append(
+        f'<script type="application/json" id="retime-template">{_script_json(template)}</script>'
+    )
+    for i, tm in enumerate(report.tracks[:MAX_TRACKS_DRAWN]):
+        fig = track_figure(tm, max_points=max_points)
+        fig.layout.template = None
+        text = pio.to_json(fig, validate=False)
+        parts.append(
+            f'<script type="application/json" id="retime-figure-{i}">{_script_json(text)}</script>'
+        )
+    if report.tracks:
+        parts.append(f"<script>{_GLUE}</script>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def write_html(report: FileReport, path: str | os.PathLike[str]) -> Path:
+    """Write the report page to ``path`` (atomically: no partial file is left there)."""
+    from .._atomic import atomic_paths
+
+    out = Path(path)
+    page = render_html(report)
+    with atomic_paths(out) as (tmp,):
+        tmp.write_text(page, encoding="utf-8")
+    return out

@@ -1,0 +1,183 @@
+"""Motion-quality metrics of a sampled curve: the paper's Table 1 criteria as numbers.
+
+Pure numpy, no I/O. Every function takes a curve sampled **segment by segment**: segment
+``i`` spans the key interval ``[t_i, t_{i+1}]`` and holds ``m`` samples from ``t_i`` to
+``t_{i+1}`` inclusive, equally spaced in time, so that both one-sided limits at every interior
+key are present (the last sample of segment ``i - 1`` is ``t_i⁻``, the first of segment ``i``
+is ``t_i⁺``). Arrays:
+
+- ``times``: ``(s, m)`` sample times, ``s = n - 1`` segments of ``n`` keys, ``m >= 3`` odd;
+- ``position``, ``velocity``, ``acceleration``: ``(s, m, k)`` the curve ``P(t)``, ``P'(t)``,
+  ``P''(t)`` at those times (exact derivatives, not finite differences);
+- ``key_values``: ``(n, k)`` the keys ``P_i``.
+
+Notation: speed ``σ(t) = |P'(t)|``, duration ``T = t_n - t_0``, unit direction
+``e(t) = P'(t) / |P'(t)|`` wherever ``σ(t) > ε`` with ``ε = 1e-9 · max σ`` (elsewhere the
+direction is undefined and the sample is skipped).
+
+Integrals over time use the composite Simpson rule on each segment; it is exact for the
+bending energy of a piecewise cubic (whose ``|P''|²`` is quadratic on each segment) and has an
+``O(h⁴)`` error for the speed integrals. Maxima over a segment are taken over its samples.
+
+Criteria of L. Chen and L. Li (2016), Table 1: *velocity uniformity* → :func:`speed_cv` and
+:func:`speed_jumps`; *direction uniformity* → :func:`total_turning` and :func:`key_turns`;
+*fairness* → :func:`bending_energy`; plus :func:`overshoot`, which the paper shows but does
+not name.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+#: Speeds below this fraction of the largest speed have no direction.
+DIRECTION_EPS = 1e-9
+
+
+def _check(times: Array, *arrays: Array) -> None:
+    if times.ndim != 2 or times.shape[1] < 3 or times.shape[1] % 2 == 0:
+        raise ValueError(
+            f"`times` must have shape (segments, m) with m odd and >= 3, got {times.shape}"
+        )
+    for a in arrays:
+        if a.shape[:2] != times.shape or a.ndim != 3:
+            raise ValueError(f"sampled arrays must have shape {times.shape} + (k,), got {a.shape}")
+
+
+def integrate(times: Array, f: Array) -> float:
+    """``∫ f dt`` over all segments, composite Simpson per segment.
+
+    ``times`` and ``f`` are ``(s, m)`` with ``m`` odd; each row is equally spaced. With
+    ``h = (t_{i+1} - t_i) / (m - 1)`` on each segment::
+
+        ∫ ≈ h/3 (f_0 + 4 f_1 + 2 f_2 + ... + 2 f_{m-3} + 4 f_{m-2} + f_{m-1})
+    """
+    m = times.shape[1]
+    w = np.ones(m)
+    w[1:-1:2] = 4.0
+    w[2:-1:2] = 2.0
+    h = (times[:, -1] - times[:, 0]) / (m - 1)
+    return float(np.sum(h / 3.0 * (f @ w)))
+
+
+def speed_cv(times: Array, velocity: Array) -> float:
+    """Velocity uniformity: the coefficient of variation of speed over time.
+
+    ``μ = (1/T) ∫ σ dt``, ``CV = sqrt((1/T) ∫ (σ - μ)² dt) / μ`` over ``[t_0, t_n]``.
+    0 means constant speed. ``nan`` if the curve never moves (``μ = 0``).
+    """
+    _check(times, velocity)
+    speed = np.linalg.norm(velocity, axis=-1)
+    duration = float(times[-1, -1] - times[0, 0])
+    mean = integrate(times, speed) / duration
+    if not mean > 0:
+        return float("nan")
+    var = integrate(times, (speed - mean) ** 2) / duration
+    return float(np.sqrt(max(var, 0.0)) / mean)
+
+
+def speed_jumps(velocity: Array) -> Array:
+    """Speed jump at each interior key: the relative change of speed across the key.
+
+    ``J_i = |σ(t_i⁺) - σ(t_i⁻)| / max(σ(t_i⁻), σ(t_i⁺))`` for ``i = 1..n-1``; ``J_i = 0``
+    where both speeds are 0. ``J_i ∈ [0, 1]``: 0 is a speed-continuous key, 0.5 a key where
+    the speed halves or doubles, 1 a key where the motion stops dead or starts from rest
+    on one side only. Returns ``(s - 1,)``; the direction change is :func:`key_turns`.
+    """
+    speed = np.linalg.norm(velocity, axis=-1)
+    before, after = speed[:-1, -1], speed[1:, 0]
+    top = np.maximum(before, after)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(top > 0, np.abs(after - before) / top, 0.0)
+
+
+def _directions(velocity: Array) -> tuple[Array, NDArray[np.bool_]]:
+    """Unit directions of all samples, flattened in time order, and where they are defined."""
+    v = velocity.reshape(-1, velocity.shape[-1])
+    speed = np.linalg.norm(v, axis=-1)
+    top = speed.max(initial=0.0)
+    ok = speed > DIRECTION_EPS * top if top > 0 else np.zeros(speed.shape, bool)
+    e = np.zeros_like(v)
+    e[ok] = v[ok] / speed[ok, None]
+    return e, ok
+
+
+def _angle(a: Array, b: Array) -> Array:
+    """Angle between unit vectors, in radians, stable for small and near-π angles."""
+    return 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+
+
+def total_turning(velocity: Array) -> float:
+    """Direction uniformity: the total turning of the velocity direction, in radians.
+
+    ``Θ = ∫ |de/dt| dt`` (in 3-D, the total curvature ``∫ κ ds`` of the path), computed as the
+    sum of the angles between consecutive defined directions ``e`` in time order. It includes
+    the turn at each key (``t_i⁻`` to ``t_i⁺``) and a reversal through a stop (``π``).
+    A straight path has ``Θ = 0``, a full circle ``2π``.
+    """
+    e, ok = _directions(velocity)
+    e = e[ok]
+    if e.shape[0] < 2:
+        return 0.0
+    return float(np.sum(_angle(e[:-1], e[1:])))
+
+
+def key_turns(velocity: Array) -> Array:
+    """Direction change at each interior key, in radians: ``θ_i = ∠(e(t_i⁻), e(t_i⁺))``.
+
+    Each side's direction is the nearest defined direction on that side of the key (its limit
+    where the speed at the key is 0). 0 where either side never moves. Returns ``(s - 1,)``.
+    """
+    s, m = velocity.shape[:2]
+    e, ok = _directions(velocity)
+    idx = np.arange(ok.size)
+    last_before = np.maximum.accumulate(np.where(ok, idx, -1))
+    first_after = np.minimum.accumulate(np.where(ok, idx, ok.size)[::-1])[::-1]
+    keys = np.arange(1, s)
+    before = last_before[keys * m - 1]
+    after = first_after[keys * m]
+    good = (before >= 0) & (after < ok.size)
+    out = np.zeros(keys.shape)
+    out[good] = _angle(e[before[good]], e[after[good]])
+    return out
+
+
+def bending_energy(times: Array, acceleration: Array) -> float:
+    """Fairness: the bending energy ``E = Σ_i ∫_{t_i}^{t_{i+1}} |P''(t)|² dt``.
+
+    The integral is taken inside the segments. A jump of velocity at a key (a corner of a
+    LINEAR path, the speed change of a shape-continuous Hermite key) would put a Dirac delta
+    into ``P''`` and make ``∫|P''|²`` infinite; those jumps are measured by
+    :func:`speed_jumps` and :func:`key_turns` instead. Units: value² / time³. Lower is fairer;
+    the natural cubic spline has the lowest ``E`` of all C² curves through the keys.
+    """
+    _check(times, acceleration)
+    return integrate(times, np.sum(acceleration * acceleration, axis=-1))
+
+
+def segment_overshoot(position: Array, key_values: Array) -> Array:
+    """How far each segment leaves the box of its two keys: ``(s,)``.
+
+    ``O_i = max_{t ∈ [t_i, t_{i+1}]} |P(t) - clamp(P(t), lo_i, hi_i)|`` with
+    ``lo_i = min(P_i, P_{i+1})`` and ``hi_i = max(P_i, P_{i+1})`` per component: the Euclidean
+    distance from the curve to the axis-aligned box spanned by the segment's keys.
+    """
+    if key_values.shape[0] != position.shape[0] + 1:
+        raise ValueError(
+            f"`key_values` must have one more row than segments ({position.shape[0] + 1}), "
+            f"got {key_values.shape[0]}"
+        )
+    lo = np.minimum(key_values[:-1], key_values[1:])[:, None, :]
+    hi = np.maximum(key_values[:-1], key_values[1:])[:, None, :]
+    outside = position - np.clip(position, lo, hi)
+    return np.linalg.norm(outside, axis=-1).max(axis=1)
+
+
+def overshoot(position: Array, key_values: Array) -> float:
+    """Overshoot: the largest :func:`segment_overshoot`, ``O = max_i O_i``, in value units.
+
+    0 means every segment stays inside the box of its keys (PCHIP and LINEAR always do).
+    """
+    return float(segment_overshoot(position, key_values).max(initial=0.0))

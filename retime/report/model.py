@@ -1,0 +1,350 @@
+"""The report's data: per track, every candidate curve and its metrics; text and JSON views."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..options import SmoothOptions
+from ..track import LINEAR, Track
+from . import metrics as m
+from .curves import PAPER_FIGURE, Curve, candidate_curves
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One column of the table: its key in JSON, its header, its unit and its definition."""
+
+    key: str
+    header: str
+    unit: str
+    criterion: str
+    definition: str
+    fmt: str
+
+
+#: The metrics, in table order. Definitions are those of :mod:`retime.report.metrics`.
+METRICS: tuple[Metric, ...] = (
+    Metric(
+        "speed_cv",
+        "speed CV",
+        "",
+        "velocity uniformity",
+        "coefficient of variation of speed over time: sqrt((1/T)∫(σ-μ)²dt)/μ, "
+        "σ = |P'(t)|, μ = (1/T)∫σ dt; 0 = constant speed",
+        ".4f",
+    ),
+    Metric(
+        "speed_jump_max",
+        "speed jump",
+        "",
+        "velocity uniformity",
+        "largest relative change of speed across an interior key: "
+        "max_i |σ(t_i+) - σ(t_i-)| / max(σ(t_i-), σ(t_i+)); 0 = speed-continuous",
+        ".4f",
+    ),
+    Metric(
+        "turning_deg",
+        "turning°",
+        "degrees",
+        "direction uniformity",
+        "total turning of the velocity direction ∫|de/dt|dt, e = P'/|P'|, "
+        "including the turns at keys; 0 = straight",
+        ".2f",
+    ),
+    Metric(
+        "key_turn_max_deg",
+        "key turn°",
+        "degrees",
+        "direction uniformity",
+        "largest direction change at an interior key: max_i ∠(e(t_i-), e(t_i+)); "
+        "0 = direction-continuous",
+        ".2f",
+    ),
+    Metric(
+        "bending_energy",
+        "bending",
+        "value²/time³",
+        "fairness",
+        "bending energy Σ_i ∫ over [t_i, t_i+1] of |P''(t)|² dt (inside segments); lower = fairer",
+        ".5g",
+    ),
+    Metric(
+        "overshoot",
+        "overshoot",
+        "value units",
+        "(overshoot)",
+        "largest distance from the curve to the axis-aligned box of the two keys of "
+        "its segment; 0 = stays between its keys",
+        ".4g",
+    ),
+)
+
+
+@dataclass(frozen=True)
+class CurveReport:
+    """One curve of a track and what it measures.
+
+    ``values`` maps each :data:`METRICS` key to a float (``nan`` where undefined: a STEP
+    curve jumps, so it has no velocity). ``per_key`` holds the per-key arrays behind the
+    maxima: ``speed_jump`` and ``turn_deg`` at the interior keys, ``overshoot`` per segment.
+    """
+
+    curve: Curve
+    values: dict[str, float]
+    per_key: dict[str, list[float]]
+
+    @property
+    def name(self) -> str:
+        return self.curve.name
+
+    @property
+    def label(self) -> str:
+        return self.curve.label
+
+    @property
+    def role(self) -> str:
+        return self.curve.role
+
+
+def samples_per_segment(segments: int, budget: int = 200_000) -> int:
+    """Odd sample count per segment for the metrics: 65, fewer for long tracks (>= 9)."""
+    per = max(9, min(65, budget // max(segments, 1)))
+    return per if per % 2 else per - 1
+
+
+def measure(curve: Curve) -> CurveReport:
+    """Sample ``curve`` and compute every metric of :data:`METRICS`."""
+    smp = curve.sample(samples_per_segment(curve.segments))
+    seg_over = m.segment_overshoot(smp.position, curve.values)
+    if curve.jumps:
+        nan = float("nan")
+        values = {x.key: nan for x in METRICS}
+        values["overshoot"] = float(seg_over.max(initial=0.0))
+        return CurveReport(curve, values, {"overshoot": seg_over.tolist()})
+    jumps = m.speed_jumps(smp.velocity)
+    turns = np.degrees(m.key_turns(smp.velocity))
+    values = {
+        "speed_cv": m.speed_cv(smp.times, smp.velocity),
+        "speed_jump_max": float(jumps.max(initial=0.0)),
+        "turning_deg": math.degrees(m.total_turning(smp.velocity)),
+        "key_turn_max_deg": float(turns.max(initial=0.0)),
+        "bending_energy": m.bending_energy(smp.times, smp.acceleration),
+        "overshoot": float(seg_over.max(initial=0.0)),
+    }
+    per_key = {
+        "speed_jump": jumps.tolist(),
+        "turn_deg": turns.tolist(),
+        "overshoot": seg_over.tolist(),
+    }
+    return CurveReport(curve, values, per_key)
+
+
+@dataclass(frozen=True)
+class TrackMotion:
+    """One track of the report: what it is and the report of each candidate curve."""
+
+    track: Track
+    curves: list[CurveReport]
+
+    @property
+    def title(self) -> str:
+        """``target path`` with the channel label when it says more than the path."""
+        t = self.track
+        label = t.label if t.label and t.label != t.path else ""
+        return " ".join(p for p in (t.target, t.path, f"({label})" if label else "") if p)
+
+    def curve(self, name: str) -> CurveReport:
+        """The curve called ``name``."""
+        for c in self.curves:
+            if c.name == name:
+                return c
+        raise KeyError(f"no curve {name!r}; curves: {', '.join(c.name for c in self.curves)}")
+
+
+def _json_float(x: float) -> float | None:
+    return None if not math.isfinite(x) else float(x)
+
+
+def _cell(x: float, fmt: str) -> str:
+    return "—" if not math.isfinite(x) else format(x, fmt)
+
+
+@dataclass
+class FileReport:
+    """The motion-quality report of one file (or of a list of in-memory tracks)."""
+
+    source: str
+    options: SmoothOptions
+    tracks: list[TrackMotion] = field(default_factory=list)
+    skipped: list[dict[str, str]] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        """A plain JSON-serialisable dict (undefined metrics are ``None``)."""
+        o = self.options
+        return {
+            "source": self.source,
+            "options": {
+                "method": o.method,
+                "ends": o.ends,
+                "continuity": o.continuity,
+                "paths": list(o.paths),
+                "include_step": o.include_step,
+            },
+            "metrics": {
+                x.key: {
+                    "header": x.header,
+                    "unit": x.unit,
+                    "criterion": x.criterion,
+                    "definition": x.definition,
+                }
+                for x in METRICS
+            },
+            "tracks": [
+                {
+                    "target": tm.track.target,
+                    "path": tm.track.path,
+                    "label": tm.track.label,
+                    "interpolation": tm.track.interpolation,
+                    "keys": tm.track.keys,
+                    "start": float(tm.track.times[0]),
+                    "end": float(tm.track.times[-1]),
+                    "curves": [
+                        {
+                            "name": c.name,
+                            "label": c.label,
+                            "role": c.role,
+                            "paper_figure": PAPER_FIGURE.get(c.name),
+                            "metrics": {k: _json_float(v) for k, v in c.values.items()},
+                            "per_key": {
+                                k: [_json_float(x) for x in v] for k, v in c.per_key.items()
+                            },
+                        }
+                        for c in tm.curves
+                    ],
+                }
+                for tm in self.tracks
+            ],
+            "skipped": list(self.skipped),
+        }
+
+    def track_table(self, tm: TrackMotion) -> list[list[str]]:
+        """The table of one track as rows of cells: a header row, then one row per curve."""
+        rows = [["curve", *(x.header for x in METRICS)]]
+        for c in tm.curves:
+            fig = PAPER_FIGURE.get(c.name)
+            label = c.label + (f" [fig. {fig}]" if fig else "")
+            rows.append([label, *(_cell(c.values[x.key], x.fmt) for x in METRICS)])
+        return rows
+
+    def to_text(self) -> str:
+        """Aligned tables: per track, one row per curve and one column per metric."""
+        o = self.options
+        lines = [
+            f"retime report: {self.source}",
+            f"options: method={o.method} ends={o.ends} continuity={o.continuity}",
+        ]
+        if not self.tracks:
+            lines.append("no track that smooth would change")
+        for i, tm in enumerate(self.tracks, 1):
+            t = tm.track
+            lines += [
+                "",
+                f"track {i}/{len(self.tracks)}: {tm.title} — {t.interpolation}, {t.keys} keys, "
+                f"t = {t.times[0]:g} .. {t.times[-1]:g}",
+            ]
+            rows = self.track_table(tm)
+            widths = [max(len(r[j]) for r in rows) for j in range(len(rows[0]))]
+            for r in rows:
+                cells = [r[0].ljust(widths[0])] + [
+                    c.rjust(w) for c, w in zip(r[1:], widths[1:], strict=True)
+                ]
+                lines.append("  " + "  ".join(cells).rstrip())
+        if self.skipped:
+            lines += ["", f"not reported ({len(self.skipped)} tracks that smooth leaves alone):"]
+            lines += [f"  {s['target']} {s['path']}: {s['reason']}" for s in self.skipped]
+        lines += ["", "columns:"]
+        lines += [f"  {x.header}: {x.definition}" for x in METRICS]
+        return "\n".join(lines) + "\n"
+
+
+def _skipped(track: Track, reason: str) -> dict[str, str]:
+    return {"target": track.target, "path": track.path, "label": track.label, "reason": reason}
+
+
+def report_tracks(
+    tracks: Sequence[Track], *, source_name: str, options: SmoothOptions | None = None
+) -> FileReport:
+    """The report of in-memory ``tracks`` (all of them that have at least 2 keys)."""
+    opts = options or SmoothOptions()
+    report = FileReport(source_name, opts)
+    for track in tracks:
+        if track.keys < 2:
+            report.skipped.append(_skipped(track, "single key"))
+            continue
+        curves = [measure(c) for c in candidate_curves(track, opts)]
+        report.tracks.append(TrackMotion(track, curves))
+    return report
+
+
+def report_file(src: str | os.PathLike[str], *, options: SmoothOptions | None = None) -> FileReport:
+    """Read ``src`` and report every track that ``smooth`` would change under ``options``.
+
+    Raises :class:`retime.errors.RetimeError` if the file cannot be read.
+    """
+    from ..api import skip_reason
+    from ..errors import RetimeError
+    from ..formats import format_for
+
+    opts = options or SmoothOptions()
+    path = Path(src)
+    fmt = format_for(path)
+    if not path.is_file():
+        raise RetimeError("no such file", file=path)
+    asset = fmt.read(path)
+    kept: list[Track] = []
+    skipped: list[dict[str, str]] = []
+    for track in asset.tracks:
+        reason = skip_reason(track, opts)
+        if reason is None:
+            kept.append(track)
+        else:
+            skipped.append(_skipped(track, reason))
+    report = report_tracks(kept, source_name=str(path), options=opts)
+    report.skipped[:0] = skipped
+    return report
+
+
+#: The key frames of the paper's experiment (section 3.3) and the uneven second case.
+PAPER_FRAMES: tuple[tuple[float, ...], ...] = ((1, 2, 3, 4, 5, 6), (0, 10, 15, 40, 45, 60))
+
+
+def paper_experiment_tracks(frames: ArrayLike = PAPER_FRAMES[0]) -> list[Track]:
+    """Chen & Li's experiment: ``x = 1..6``, ``y = [1, 1, 2, 2, 3, 3]``, ``z = 0``, LINEAR.
+
+    ``frames`` is one sequence of 6 key frames (one track) or several (one track each),
+    e.g. :data:`PAPER_FRAMES` for the paper's frames ``1..6`` and ``[0, 10, 15, 40, 45, 60]``.
+    """
+    f = np.asarray(frames, dtype=np.float64)
+    rows = f[None, :] if f.ndim == 1 else f
+    if rows.ndim != 2 or rows.shape[1] != 6:
+        raise ValueError(f"`frames` must be 6 key frames (or rows of 6), got shape {f.shape}")
+    values = np.stack([np.arange(1.0, 7.0), [1, 1, 2, 2, 3, 3], np.zeros(6)], axis=1)
+    return [
+        Track(
+            target="paper",
+            path="translation",
+            times=row.copy(),
+            values=values.copy(),
+            interpolation=LINEAR,
+            label="frames " + ",".join(f"{x:g}" for x in row),
+        )
+        for row in rows
+    ]
