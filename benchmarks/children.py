@@ -1,0 +1,90 @@
+"""The programs that :mod:`run` starts, one fresh process per measurement.
+
+``python benchmarks/children.py KIND ARGS...`` with KIND one of:
+
+* ``pygltflib SRC DST``: the glTF floor, ``pygltflib.GLTF2().load(SRC)`` then ``save(DST)``,
+  the file unchanged.
+* ``sdf SRC DST``: the USD floor, ``Sdf.Layer.FindOrOpen(SRC)`` then ``Export(DST)``, the
+  layer unchanged.
+* ``hermite TRACKS KEYS REPEAT``: ``retime.hermite.hermite_slopes`` on ``(TRACKS, KEYS)``
+  times and ``(TRACKS, KEYS, 3)`` values in one call, ``REPEAT`` times after one warm-up
+  call; prints one JSON line with the seconds of each call.
+
+Each prints nothing else on stdout, so the parent can read the JSON of ``hermite``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+
+def pygltflib_copy(src: str, dst: str) -> None:
+    """Load a glTF/GLB with pygltflib and save it again, doing nothing in between."""
+    from pygltflib import GLTF2
+
+    GLTF2().load(src).save(dst)
+
+
+def sdf_copy(src: str, dst: str) -> None:
+    """Open a USD layer with Sdf and export it again, doing nothing in between."""
+    from pxr import Sdf
+
+    layer = Sdf.Layer.FindOrOpen(src)
+    if layer is None or not layer.Export(dst):
+        raise SystemExit(f"could not copy {src} to {dst}")
+
+
+def hermite_keys(tracks: int, keys: int, seed: int = 7) -> tuple[object, object]:
+    """Uneven key times ``(tracks, keys)`` and random-walk values ``(tracks, keys, 3)``."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    gaps = rng.uniform(0.5, 1.5, (tracks, keys - 1)) / 30.0
+    times = np.concatenate([np.zeros((tracks, 1)), np.cumsum(gaps, axis=1)], axis=1)
+    values = np.cumsum(rng.normal(0.0, 0.05, (tracks, keys, 3)), axis=1)
+    return times, values
+
+
+def blas_info() -> list[dict[str, object]]:
+    """The BLAS libraries loaded in this process (threadpoolctl, if installed)."""
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return []
+    keep = ("internal_api", "version", "architecture", "num_threads", "threading_layer")
+    return [{k: lib.get(k) for k in keep} for lib in threadpool_info()]
+
+
+def hermite_bench(tracks: int, keys: int, repeat: int) -> dict[str, object]:
+    """Time ``hermite_slopes`` (frame-aware, zero ends, shape continuity) on many tracks."""
+    from retime.hermite import hermite_slopes
+
+    times, values = hermite_keys(tracks, keys)
+    hermite_slopes(times, values, rule="frame-aware")  # warm-up: first-touch pages, caches
+    seconds = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        hermite_slopes(times, values, rule="frame-aware")
+        seconds.append(time.perf_counter() - start)
+    return {"tracks": tracks, "keys": tracks * keys, "seconds": seconds, "blas": blas_info()}
+
+
+def main(argv: list[str]) -> int:
+    """Dispatch on the first argument (see the module docstring)."""
+    kind, *args = argv
+    if kind == "pygltflib":
+        pygltflib_copy(*args)
+    elif kind == "sdf":
+        sdf_copy(*args)
+    elif kind == "hermite":
+        tracks, keys, repeat = (int(a) for a in args)
+        print(json.dumps(hermite_bench(tracks, keys, repeat)))
+    else:
+        raise SystemExit(f"unknown child {kind!r}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,576 @@
+"""retime's benchmark: the one command that measures everything the speed issue asks for.
+
+    python benchmarks/run.py [--size full|small] [--repeat N] [--out benchmarks/results.json]
+
+In one run, on inputs made by :mod:`generate` (cached in ``benchmarks/data/``, remade when
+the generator changes):
+
+* ``hermite``: ``retime.hermite.hermite_slopes`` alone (frame-aware rule) on many tracks in
+  one call, single-threaded: keys per second;
+* ``help``: ``retime --help``;
+* for the GLB, the ``.usdc`` and the ``.usda``: ``retime smooth IN -o OUT`` end to end, and
+  the floor for the same file (pygltflib load + save; ``Sdf.Layer`` open + export), each
+  its wall time and peak memory, and the ratio of retime to its floor;
+* the peer for the GLB: ``gltf-transform copy`` (npm ``@gltf-transform/cli``, installed with
+  ``npm install --prefix benchmarks``), and the ratio of retime to it.
+
+Every command runs ``--repeat`` times (after ``--warmup`` untimed runs), each in a fresh
+process, the runs of different commands interleaved so that a slow moment of the machine
+falls on all of them alike; the median is reported. Wall time is the whole process, start
+to exit, measured by the parent; peak memory is the child's own maximum resident set size
+from ``wait4``. The results go to a JSON file and a Markdown table on stdout, with the
+machine they were measured on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import platform
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+from sizes import SIZES, Size, input_names  # noqa: E402
+
+CHILDREN = HERE / "children.py"
+GLTF_TRANSFORM = HERE / "node_modules" / ".bin" / "gltf-transform"
+THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
+CORETYPE_VARS = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
+MB = 1024 * 1024
+
+# The issue's targets.
+HERMITE_KEYS_PER_SECOND = 20e6
+GLTF_FLOOR_RATIO = 1.5
+USD_FLOOR_RATIO = 2.0
+HELP_SECONDS = 0.3
+MEMORY_FACTOR, MEMORY_EXTRA_MB = 3.0, 200.0
+
+
+@dataclass
+class Command:
+    """One measured command: what it runs and what the runs gave."""
+
+    name: str
+    argv: list[str]
+    what: str
+    input: Path | None = None
+    output: Path | None = None
+    env: dict[str, str] | None = None
+    seconds: list[float] = field(default_factory=list)
+    peak_rss_mb: list[float] = field(default_factory=list)
+    error: str | None = None
+    stdout: str = ""
+
+    def run_once(self, record: bool) -> None:
+        """Run the command in a fresh process; record wall time and peak RSS if ``record``."""
+        if self.error:
+            return
+        if self.output is not None:
+            self.output.unlink(missing_ok=True)
+        start = time.perf_counter()
+        proc = subprocess.Popen(
+            self.argv,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            stdin=subprocess.DEVNULL,
+            env=self.env,
+            cwd=self.output.parent if self.output is not None else None,
+        )
+        # wait4 gives this child's own rusage; communicate() first would reap it without.
+        out, err = _drain(proc)
+        _, status, usage = os.wait4(proc.pid, 0)
+        elapsed = time.perf_counter() - start
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode != 0:
+            tail = err.decode(errors="replace").strip().splitlines()[-5:]
+            self.error = f"exit {proc.returncode}: " + " | ".join(tail)
+            return
+        if self.output is not None and not self.output.is_file():
+            self.error = f"{self.output} was not written"
+            return
+        self.stdout = out.decode(errors="replace")
+        if record:
+            self.seconds.append(elapsed)
+            self.peak_rss_mb.append(usage.ru_maxrss / 1024)  # Linux: KiB
+
+    def result(self) -> dict[str, Any]:
+        """The JSON of this measurement (medians and every run)."""
+        doc: dict[str, Any] = {"what": self.what, "command": _shown(self.argv)}
+        if self.error:
+            doc["error"] = self.error
+            return doc
+        doc.update(
+            median_seconds=statistics.median(self.seconds),
+            seconds=[round(s, 4) for s in self.seconds],
+            median_peak_rss_mb=statistics.median(self.peak_rss_mb),
+            peak_rss_mb=[round(m, 1) for m in self.peak_rss_mb],
+        )
+        if self.input is not None:
+            doc["input_bytes"] = self.input.stat().st_size
+        if self.output is not None:
+            doc["output_bytes"] = self.output.stat().st_size
+        return doc
+
+
+def _drain(proc: subprocess.Popen[bytes]) -> tuple[bytes, bytes]:
+    """Read a child's stdout and stderr to the end without reaping it."""
+    import threading
+
+    chunks: dict[str, bytes] = {}
+
+    def read(name: str, stream: Any) -> None:
+        chunks[name] = stream.read()
+        stream.close()
+
+    threads = [
+        threading.Thread(target=read, args=(name, stream))
+        for name, stream in (("out", proc.stdout), ("err", proc.stderr))
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return chunks["out"], chunks["err"]
+
+
+def _shown(argv: Sequence[str]) -> str:
+    """A command line for people: paths relative to the repository where they are inside."""
+    parts = []
+    for arg in argv:
+        if arg == sys.executable:
+            parts.append("python")
+            continue
+        try:
+            rel = Path(arg).resolve().relative_to(ROOT)
+            parts.append(str(rel) if os.sep in arg else arg)
+        except (ValueError, OSError):
+            parts.append(Path(arg).name if arg.startswith("/") else arg)
+    return " ".join(parts)
+
+
+# ----------------------------------------------------------------------------- the inputs
+
+
+def _stamp(size: Size) -> str:
+    """A digest of the generator's source and the size: the cached inputs' identity."""
+    digest = hashlib.sha256()
+    for name in ("generate.py", "sizes.py"):
+        digest.update((HERE / name).read_bytes())
+    digest.update(json.dumps(asdict(size)).encode())
+    return digest.hexdigest()
+
+
+def ensure_inputs(data: Path, size: Size) -> tuple[dict[str, Path], float | None]:
+    """The inputs of ``size`` in ``data``, made if missing or stale; (paths, seconds to make).
+
+    ``generate.py`` runs in a child process, so that this process never grows by numpy
+    or pxr: a child's peak RSS as ``wait4`` reports it is never below its parent's at the
+    moment of the ``exec``, so the parent is kept small.
+    """
+    paths = {kind: data / name for kind, name in input_names(size).items()}
+    stamp_file = data / f"{size.name}.stamp"
+    stamp = _stamp(size)
+    fresh = (
+        stamp_file.is_file()
+        and stamp_file.read_text() == stamp
+        and all(p.is_file() for p in paths.values())
+    )
+    if fresh:
+        return paths, None
+    start = time.perf_counter()
+    subprocess.run(
+        [sys.executable, str(HERE / "generate.py"), "--size", size.name, "--out", str(data)],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    stamp_file.write_text(stamp)
+    return paths, time.perf_counter() - start
+
+
+# ---------------------------------------------------------------------------- the machine
+
+
+def _first(path: str, key: str) -> str | None:
+    try:
+        for line in Path(path).read_text().splitlines():
+            if line.startswith(key):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _output(argv: list[str]) -> str | None:
+    try:
+        run = subprocess.run(argv, capture_output=True, text=True, timeout=60, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return run.stdout.strip() or None if run.returncode == 0 else None
+
+
+def machine() -> dict[str, Any]:
+    """What the numbers were measured on."""
+    memory = _first("/proc/meminfo", "MemTotal")
+    gltf_transform = None
+    package = HERE / "node_modules" / "@gltf-transform" / "cli" / "package.json"
+    if package.is_file():
+        gltf_transform = json.loads(package.read_text()).get("version")
+    commit = _output(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"])
+    dirty = _output(["git", "-C", str(ROOT), "status", "--porcelain", "--", "retime"])
+    return {
+        "cpu": _first("/proc/cpuinfo", "model name") or platform.processor() or "unknown",
+        "cores": os.cpu_count(),
+        "usable_cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "memory_gib": round(int(memory.split()[0]) / MB, 1) if memory else None,
+        "os": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": _version("numpy"),
+        "usd-core": _version("usd-core"),
+        "pygltflib": _version("pygltflib"),
+        "retime": _version("retime"),
+        "retime_commit": (commit or "?") + ("+changes" if dirty else ""),
+        "node": _output(["node", "--version"]),
+        "gltf-transform": gltf_transform,
+        "openblas_env": {k: os.environ[k] for k in CORETYPE_VARS if k in os.environ},
+    }
+
+
+# ------------------------------------------------------------------------------- the run
+
+
+def _retime() -> list[str]:
+    """The ``retime`` console script beside this Python (not a shim), else ``-m retime``."""
+    script = Path(sys.executable).with_name("retime")
+    if script.is_file() and os.access(script, os.X_OK):
+        return [str(script)]
+    return [sys.executable, "-m", "retime"]
+
+
+def _env(**extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    env.update(extra)
+    return env
+
+
+def _hermite_env(keep_openblas_env: bool) -> dict[str, str]:
+    env = _env(**dict.fromkeys(THREAD_VARS, "1"))
+    if not keep_openblas_env:
+        # env README: these slow a current numpy; unset both together, for this command alone.
+        for var in CORETYPE_VARS:
+            env.pop(var, None)
+    return env
+
+
+def build_commands(
+    inputs: dict[str, Path], work: Path, size: Size, repeat: int, keep_openblas_env: bool
+) -> tuple[list[Command], str | None]:
+    """Every measured command, and why the peer is skipped (``None`` if it runs)."""
+    py = sys.executable
+    retime = _retime()
+    env = _env()
+    commands = [
+        Command(
+            "hermite",
+            [
+                py,
+                str(CHILDREN),
+                "hermite",
+                str(size.hermite_tracks),
+                str(size.hermite_keys),
+                str(repeat),
+            ],
+            f"hermite_slopes alone, frame-aware, {size.hermite_tracks} x {size.hermite_keys} "
+            "keys in one call, 1 thread",
+            env=_hermite_env(keep_openblas_env),
+        ),
+        Command("help", [*retime, "--help"], "retime --help", env=env),
+    ]
+    for kind in ("glb", "usdc", "usda"):
+        src = inputs[kind]
+        floor = "pygltflib" if kind == "glb" else "sdf"
+        what = "pygltflib load + save" if kind == "glb" else "Sdf.Layer open + export"
+        commands += [
+            Command(
+                f"{kind}_retime",
+                [*retime, "smooth", str(src), "-o", str(work / f"retime.{kind}"), "-q"],
+                f"retime smooth, {kind}",
+                src,
+                work / f"retime.{kind}",
+                env,
+            ),
+            Command(
+                f"{kind}_floor",
+                [py, str(CHILDREN), floor, str(src), str(work / f"floor.{kind}")],
+                f"{what}, {kind} unchanged",
+                src,
+                work / f"floor.{kind}",
+                env,
+            ),
+        ]
+    skipped = None
+    if not GLTF_TRANSFORM.exists():
+        skipped = "benchmarks/node_modules absent: run npm install --prefix benchmarks"
+    elif shutil.which("node") is None:
+        skipped = "node is not installed"
+    else:
+        commands.append(
+            Command(
+                "glb_peer",
+                [str(GLTF_TRANSFORM), "copy", str(inputs["glb"]), str(work / "peer.glb")],
+                "gltf-transform copy (read + write, no work)",
+                inputs["glb"],
+                work / "peer.glb",
+                env,
+            )
+        )
+    return commands, skipped
+
+
+def measure(commands: list[Command], repeat: int, warmup: int, verbose: bool) -> None:
+    """Run every command ``warmup`` + ``repeat`` times, interleaved, in fresh processes."""
+    for round_ in range(warmup + repeat):
+        for cmd in commands:
+            cmd.run_once(record=round_ >= warmup)
+            if verbose:
+                last = f"{cmd.seconds[-1]:.3f} s" if cmd.seconds and round_ >= warmup else ""
+                state = f"FAILED {cmd.error}" if cmd.error else last or "warm-up"
+                print(f"  [{round_ + 1}/{warmup + repeat}] {cmd.name}: {state}", file=sys.stderr)
+
+
+def _target(name: str, value: float | None, limit: float, unit: str, at_least: bool = False):
+    met = None if value is None else (value >= limit if at_least else value <= limit)
+    return {
+        "target": name,
+        "value": value,
+        "limit": limit,
+        "unit": unit,
+        "rule": ">=" if at_least else "<=",
+        "met": met,
+    }
+
+
+def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
+    """Measurements, ratios and the issue's targets, as the JSON document's body."""
+    by_name = {c.name: c for c in commands}
+    results: dict[str, Any] = {c.name: c.result() for c in commands}
+    if skipped:
+        results["glb_peer"] = {"what": "gltf-transform copy", "skipped": skipped}
+
+    herm = by_name["hermite"]
+    if not herm.error:
+        inner = json.loads(herm.stdout)
+        median = statistics.median(inner["seconds"])
+        results["hermite"].update(
+            tracks=inner["tracks"],
+            keys=inner["keys"],
+            call_seconds=[round(s, 5) for s in inner["seconds"]],
+            median_call_seconds=median,
+            keys_per_second=inner["keys"] / median,
+            blas=inner["blas"],
+        )
+
+    def median(name: str) -> float | None:
+        r = results.get(name, {})
+        return r.get("median_seconds")
+
+    ratios: dict[str, float | None] = {}
+    for kind in ("glb", "usdc", "usda"):
+        a, b = median(f"{kind}_retime"), median(f"{kind}_floor")
+        ratios[f"{kind}_retime_to_floor"] = a / b if a and b else None
+    a, b = median("glb_retime"), median("glb_peer")
+    ratios["glb_retime_to_peer"] = a / b if a and b else None
+    ratios["glb_floor_to_peer"] = median("glb_floor") / b if median("glb_floor") and b else None
+
+    targets = [
+        _target(
+            "hermite keys/s, 1 core",
+            results["hermite"].get("keys_per_second"),
+            HERMITE_KEYS_PER_SECOND,
+            "keys/s",
+            at_least=True,
+        ),
+        _target(
+            "glb: retime / pygltflib floor", ratios["glb_retime_to_floor"], GLTF_FLOOR_RATIO, "x"
+        ),
+        _target("glb: retime / gltf-transform copy", ratios["glb_retime_to_peer"], 1.0, "x"),
+        _target("usdc: retime / Sdf floor", ratios["usdc_retime_to_floor"], USD_FLOOR_RATIO, "x"),
+        _target("usda: retime / Sdf floor", ratios["usda_retime_to_floor"], USD_FLOOR_RATIO, "x"),
+        _target("retime --help", median("help"), HELP_SECONDS, "s"),
+    ]
+    for kind in ("glb", "usdc", "usda"):
+        r = results[f"{kind}_retime"]
+        if "error" in r:
+            targets.append(_target(f"{kind}: retime peak memory", None, 0.0, "MB"))
+            continue
+        limit = MEMORY_FACTOR * (r["input_bytes"] + r["output_bytes"]) / MB + MEMORY_EXTRA_MB
+        r["memory_limit_mb"] = limit
+        targets.append(_target(f"{kind}: retime peak memory", r["median_peak_rss_mb"], limit, "MB"))
+    return {"measurements": results, "ratios": ratios, "targets": targets}
+
+
+# ---------------------------------------------------------------------------- the report
+
+
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def markdown(doc: dict[str, Any]) -> str:
+    """The results table (and the machine) as Markdown, for the README."""
+    m = doc["machine"]
+    res = doc["measurements"]
+    ratios = doc["ratios"]
+    lines = [
+        f"Measured {doc['date'][:10]}, size `{doc['size']}`, median of {doc['repeat']} runs "
+        f"(after {doc['warmup']} warm-up), each a fresh process. Machine: {m['cpu']}, "
+        f"{m['cores']} cores, {m['memory_gib']} GiB; Python {m['python']}, numpy {m['numpy']}, "
+        f"usd-core {m['usd-core']}, pygltflib {m['pygltflib']}, node {m['node']}, "
+        f"gltf-transform {m['gltf-transform']}; retime {m['retime']} ({m['retime_commit']}).",
+        "",
+    ]
+    inputs = doc["inputs"]
+    lines.append(
+        "Inputs: "
+        + "; ".join(
+            f"`{k}` {v['description']}, {v['bytes'] / MB:.1f} MB" for k, v in inputs.items()
+        )
+        + "."
+    )
+    lines += ["", "| measurement | median wall (s) | peak RSS (MB) | ratio |", "|---|--:|--:|--:|"]
+    herm = res["hermite"]
+    if "keys_per_second" in herm:
+        lines.append(
+            f"| Hermite module alone ({herm['tracks']} tracks, {herm['keys']:,} keys, 1 thread) "
+            f"| {herm['median_call_seconds']:.4f} per call | {herm['median_peak_rss_mb']:.0f} "
+            f"| **{herm['keys_per_second'] / 1e6:.1f} M keys/s** |"
+        )
+    rows = [
+        ("help", "`retime --help`", None),
+        ("glb_retime", "`retime smooth` GLB", "glb_retime_to_floor"),
+        ("glb_floor", "pygltflib load + save GLB (floor)", None),
+        ("glb_peer", "`gltf-transform copy` GLB (peer)", "glb_floor_to_peer"),
+        ("usdc_retime", "`retime smooth` .usdc", "usdc_retime_to_floor"),
+        ("usdc_floor", "Sdf open + export .usdc (floor)", None),
+        ("usda_retime", "`retime smooth` .usda", "usda_retime_to_floor"),
+        ("usda_floor", "Sdf open + export .usda (floor)", None),
+    ]
+    for name, label, ratio in rows:
+        r = res.get(name, {})
+        if "skipped" in r:
+            lines.append(f"| {label} | skipped: {r['skipped']} | | |")
+            continue
+        if "error" in r:
+            lines.append(f"| {label} | failed: {r['error'][:80]} | | |")
+            continue
+        shown = ""
+        if ratio and ratios.get(ratio) is not None:
+            shown = f"{ratios[ratio]:.2f}x " + ("floor" if "floor" in ratio[-6:] else "")
+            if ratio == "glb_floor_to_peer":
+                shown = f"floor = {ratios[ratio]:.2f}x peer"
+        if name == "glb_retime" and ratios.get("glb_retime_to_peer") is not None:
+            shown += f", {ratios['glb_retime_to_peer']:.2f}x peer"
+        lines.append(
+            f"| {label} | {r['median_seconds']:.3f} | {r['median_peak_rss_mb']:.0f} | {shown} |"
+        )
+    lines += ["", "| target | measured | limit | met |", "|---|--:|--:|:-:|"]
+    for t in doc["targets"]:
+        value = t["value"]
+        if t["unit"] == "keys/s" and value is not None:
+            shown, limit = f"{value / 1e6:.1f} M", f"{t['rule']} {t['limit'] / 1e6:.0f} M"
+        else:
+            shown = _fmt(value) + (f" {t['unit']}" if value is not None else "")
+            limit = f"{t['rule']} {t['limit']:.4g} {t['unit']}"
+        met = {True: "yes", False: "**no**", None: "-"}[t["met"]]
+        lines.append(f"| {t['target']} | {shown} | {limit} | {met} |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Generate (or reuse) the inputs, measure, write the JSON, print the table."""
+    parser = argparse.ArgumentParser(
+        description="retime's benchmark suite (see benchmarks/README.md)"
+    )
+    parser.add_argument("--size", choices=sorted(SIZES), default="full")
+    parser.add_argument("--repeat", type=int, default=5, help="timed runs per command")
+    parser.add_argument("--warmup", type=int, default=1, help="untimed runs first")
+    parser.add_argument("--out", type=Path, default=HERE / "results.json")
+    parser.add_argument("--data", type=Path, default=HERE / "data", help="inputs cache")
+    parser.add_argument("--work", type=Path, default=HERE / "work", help="outputs go here")
+    parser.add_argument(
+        "--keep-openblas-env",
+        action="store_true",
+        help="leave OPENBLAS_CORETYPE/OPENBLAS_L2_SIZE set for the Hermite run",
+    )
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    args = parser.parse_args(argv)
+    if args.repeat < 1 or args.warmup < 0:
+        parser.error("--repeat must be >= 1 and --warmup >= 0")
+    size = SIZES[args.size]
+    args.data.mkdir(parents=True, exist_ok=True)
+    args.work.mkdir(parents=True, exist_ok=True)
+    inputs, made = ensure_inputs(args.data, size)
+    if made is not None and not args.quiet:
+        print(f"generated the {size.name} inputs in {made:.1f} s", file=sys.stderr)
+    commands, skipped = build_commands(
+        inputs, args.work.resolve(), size, args.repeat, args.keep_openblas_env
+    )
+    measure(commands, args.repeat, args.warmup, not args.quiet)
+    descriptions = {
+        "glb": f"{size.gltf_nodes} nodes x {size.gltf_keys} LINEAR translation keys + a mesh",
+        "usdc": f"{size.usd_prims} prims x {size.usd_samples} translate samples",
+        "usda": f"{size.usd_prims} prims x {size.usd_samples} translate samples",
+    }
+    doc = {
+        "schema": 1,
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "size": size.name,
+        "repeat": args.repeat,
+        "warmup": args.warmup,
+        "machine": machine(),
+        "inputs": {
+            k: {
+                "path": _shown([str(p)]),
+                "bytes": p.stat().st_size,
+                "description": descriptions[k],
+            }
+            for k, p in inputs.items()
+        },
+        **summarise(commands, skipped),
+        # The lowest peak RSS a child can show (see ensure_inputs): this process's own peak.
+        "runner_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(doc, indent=2) + "\n")
+    print(markdown(doc))
+    failed = [c.name for c in commands if c.error]
+    if failed:
+        print(f"failed: {', '.join(failed)}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
