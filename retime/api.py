@@ -275,14 +275,15 @@ def _smooth_one(
     start = time.perf_counter()
     try:
         return smooth_file(src, dst, options=options, dry_run=dry_run)
-    except RetimeError as exc:
-        message = str(exc.in_file(src))
-    except Exception as exc:  # a bug or an unforeseen file: report it, keep the batch going
+    except Exception as exc:  # RetimeError, or a bug or an unforeseen file: keep going
         if debug:
             import traceback
 
             traceback.print_exc()
-        message = f"{src}: unexpected {type(exc).__name__}: {exc}"
+        if isinstance(exc, RetimeError):
+            message = str(exc.in_file(src))
+        else:
+            message = f"{src}: unexpected {type(exc).__name__}: {exc}"
     return FileResult(str(src), str(dst), [], time.perf_counter() - start, message, dry_run)
 
 

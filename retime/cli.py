@@ -332,9 +332,16 @@ def _run_inspect(args: argparse.Namespace) -> int:
     for path in files:
         try:
             results.append(inspect_file(path, options=options))
-        except RetimeError as exc:
+        except Exception as exc:  # RetimeError, or an unforeseen file: keep going, as smooth
             failed += 1
-            _error(str(exc.in_file(path)))
+            if args.debug:
+                import traceback
+
+                traceback.print_exc()
+            if isinstance(exc, RetimeError):
+                _error(str(exc.in_file(path)))
+            else:
+                _error(f"{path}: unexpected {type(exc).__name__}: {exc}")
     if args.json:
         doc = {
             "retime": __version__,
