@@ -1,0 +1,101 @@
+"""Sdf-level authoring of one attribute: time samples, a Hermite spline, a token list.
+
+Everything here edits a layer directly, inside the caller's ``Sdf.ChangeBlock``: formats.md
+measured ``layer.SetTimeSample`` there at about 1.7 s per million samples against about 5 s
+for ``Usd.Attribute.Set`` (and ``SetInfo('timeSamples', dict)`` raises in this build).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+from pxr import Sdf, Ts, Vt
+
+Array = NDArray[np.float64]
+
+
+def attribute_spec(
+    layer: Sdf.Layer,
+    path: Sdf.Path,
+    type_name: Sdf.ValueTypeName,
+    variability: Sdf.Variability = Sdf.VariabilityVarying,
+) -> Sdf.AttributeSpec:
+    """The layer's spec at ``path``, created (with ``over`` prims above it) if missing."""
+    spec = layer.GetAttributeAtPath(path)
+    if spec:
+        return spec
+    prim_path = path.GetPrimOrPrimVariantSelectionPath()
+    prim = layer.GetPrimAtPath(prim_path) or Sdf.CreatePrimInLayer(layer, prim_path)
+    return Sdf.AttributeSpec(prim, path.name, type_name, variability)
+
+
+def set_samples(
+    layer: Sdf.Layer,
+    path: Sdf.Path,
+    type_name: Sdf.ValueTypeName,
+    times: Array,
+    values: Iterable[object],
+) -> None:
+    """Replace the attribute's time samples (and any spline beside them) with these.
+
+    ``values`` are of the attribute's own type (``Gf.Vec3f`` for ``float3``; plain floats are
+    stored as the attribute's scalar type), so values read from the file go back bit for bit.
+    """
+    spec = attribute_spec(layer, path, type_name)
+    for key in ("timeSamples", "spline"):
+        if spec.HasInfo(key):
+            spec.ClearInfo(key)
+    for time, value in zip(times.tolist(), values, strict=True):
+        layer.SetTimeSample(path, time, value)
+
+
+def hermite_spline(
+    precision: str, times: Array, values: Array, in_slopes: Array, out_slopes: Array
+) -> Ts.Spline:
+    """A Ts spline of curve type Hermite through the keys with these per-side slopes.
+
+    Slopes are value per time code (``preTanSlope`` entering a knot, ``postTanSlope``
+    leaving it), so the spline is eq. 8 of method.md exactly; every knot's segment is a curve
+    (the Ts default is held). Extrapolation stays held, like the keys' clamped ends.
+    """
+    spline = Ts.Spline(precision)
+    spline.SetCurveType(Ts.CurveTypeHermite)
+    for t, v, pre, post in zip(
+        times.tolist(), values.tolist(), in_slopes.tolist(), out_slopes.tolist(), strict=True
+    ):
+        spline.SetKnot(
+            Ts.Knot(
+                precision,
+                time=t,
+                value=v,
+                nextInterp=Ts.InterpCurve,
+                preTanSlope=pre,
+                postTanSlope=post,
+            )
+        )
+    return spline
+
+
+def set_spline(
+    layer: Sdf.Layer, path: Sdf.Path, type_name: Sdf.ValueTypeName, spline: Ts.Spline
+) -> None:
+    """Give the attribute this spline and drop its time samples (samples would win)."""
+    spec = attribute_spec(layer, path, type_name)
+    if spec.HasInfo("timeSamples"):
+        spec.ClearInfo("timeSamples")
+    spec.SetInfo("spline", spline)
+
+
+def set_tokens(layer: Sdf.Layer, path: Sdf.Path, tokens: Sequence[str]) -> None:
+    """Author a uniform ``token[]`` default (``xformOpOrder``)."""
+    spec = attribute_spec(layer, path, Sdf.ValueTypeNames.TokenArray, Sdf.VariabilityUniform)
+    spec.default = Vt.TokenArray(list(tokens))
+
+
+def remove_property(layer: Sdf.Layer, path: Sdf.Path) -> None:
+    """Remove the layer's spec of a property, if it has one."""
+    prim = layer.GetPrimAtPath(path.GetPrimOrPrimVariantSelectionPath())
+    if prim and path.name in prim.properties:
+        prim.RemoveProperty(prim.properties[path.name])

@@ -1,0 +1,38 @@
+"""Which times a baked curve is sampled at (pure numpy: no pxr)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+#: Frame-grid times closer to a key than this fraction of a sample step are the key itself:
+#: the key keeps its exact time and value instead of gaining a near-duplicate sample.
+_SNAP = 1e-6
+
+
+def bake_times(
+    keys: Array, frame: float, samples_per_frame: int = 1
+) -> tuple[Array, NDArray[np.intp]]:
+    """Every sample time of a baked track, and where each key is among them.
+
+    The samples are the frames ``k * frame`` (time codes per frame: ``timeCodesPerSecond /
+    framesPerSecond``) from the first key to the last, ``samples_per_frame`` per frame, plus
+    every key time. USD interpolates time samples linearly, so these samples are what a
+    renderer sees of the curve at frames (and at sub-frames, for motion blur).
+
+    Returns ``(times, key_index)`` with ``times[key_index] == keys``.
+    """
+    keys = np.asarray(keys, dtype=np.float64)
+    step = frame / samples_per_frame
+    first = math.ceil(keys[0] / step - _SNAP)
+    last = math.floor(keys[-1] / step + _SNAP)
+    grid = np.arange(first, last + 1, dtype=np.float64) * step
+    grid = grid[(grid > keys[0]) & (grid < keys[-1])]
+    nearest = np.clip(np.searchsorted(keys, grid), 1, keys.size - 1)
+    gap = np.minimum(grid - keys[nearest - 1], keys[nearest] - grid)
+    times = np.union1d(keys, grid[gap > _SNAP * step])
+    return times, np.searchsorted(times, keys)

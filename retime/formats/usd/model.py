@@ -1,0 +1,75 @@
+"""What the USD reader hands the writer: where each track came from, and the opened stage."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: The three precisions of a translate op (UsdGeom: half3, float3, double3 and their scalar
+#: single-axis ops), with the numpy type that holds their values exactly.
+DTYPES: dict[str, type[np.floating]] = {
+    "double": np.float64,
+    "float": np.float32,
+    "half": np.float16,
+}
+
+AXES = "XYZ"
+
+
+@dataclass(frozen=True)
+class OpSource:
+    """A translate op (or a run of single-axis ops) on the composed stage.
+
+    Attributes:
+        prim: the prim path on the stage.
+        attrs: the attribute names that hold the keys: one vector op
+            (``xformOp:translate:offset``) or one to three single-axis ops
+            (``xformOp:translateX`` ...), in the order of ``axes``.
+        axes: ``None`` for a vector op; for single-axis ops the axis (0, 1, 2) of each attribute,
+            which is also the column of the track's values that it holds.
+        precision: ``double``, ``float`` or ``half``; written values keep it.
+        spline: the keys were read from a Ts spline rather than from time samples.
+    """
+
+    prim: str
+    attrs: tuple[str, ...]
+    axes: tuple[int, ...] | None
+    precision: str
+    spline: bool = False
+
+    @property
+    def single_axis(self) -> bool:
+        """Whether the keys live on ``translateX/Y/Z`` ops."""
+        return self.axes is not None
+
+
+@dataclass
+class UsdDocument:
+    """The opened stage and what the writer needs to know about the input file.
+
+    ``stage`` stays open for the writer: its layers are read, never edited (the writer copies
+    the root layer before authoring into it).
+    """
+
+    path: Path
+    stage: Any
+    time_codes_per_second: float
+    frames_per_second: float
+
+    @property
+    def root(self) -> Any:
+        """The root layer (for a ``.usdz``, the package's first layer)."""
+        return self.stage.GetRootLayer()
+
+    @property
+    def is_package(self) -> bool:
+        """Whether the input is a ``.usdz`` package."""
+        return self.path.suffix.lower() == ".usdz"
+
+    @property
+    def frame(self) -> float:
+        """Time codes per frame: ``timeCodesPerSecond / framesPerSecond``."""
+        return self.time_codes_per_second / self.frames_per_second

@@ -1,0 +1,343 @@
+"""Reading the translate animation of a composed USD stage into tracks.
+
+Every prim of the stage is visited (``TraverseAll``: also overs, classes and inactive prims;
+instance proxies are not editable and are left alone). The ops are the ``xformOpOrder``
+entries of type ``translate`` (any suffix, any precision) and ``translateX/Y/Z``; an
+``!invert!`` entry shares its forward op's attribute, so each attribute is read once.
+
+Keys are composed: times are stage time codes, with reference and sublayer offsets, scales and
+``timeCodesPerSecond`` rescaling applied. They are read at the Sdf level from the layer that
+holds the winning opinion, one ``GetInfo('timeSamples')`` per attribute mapped through that
+layer's offset (formats.md: bulk reads are several times faster than ``Usd.Attribute.Get`` per
+sample); value clips, which only the stage can resolve, go through ``Usd.Attribute.Get``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from pxr import Sdf, Ts, Usd, Vt
+
+from ...errors import RetimeError
+from ...track import CUBIC, LINEAR, STEP, Track, key_problem
+from ..base import Asset
+from .model import AXES, OpSource, UsdDocument
+from .stage import open_stage, quiet, winning_spec
+
+Array = NDArray[np.float64]
+
+INVERT = "!invert!"
+
+#: Value type of a translate op -> (precision, components), keyed by the C++ type name so
+#: that role names (``vector3d``, ``point3f``) are accepted like ``double3`` and ``float3``.
+_OP_TYPES = {
+    "GfVec3d": ("double", 3),
+    "GfVec3f": ("float", 3),
+    "GfVec3h": ("half", 3),
+    "double": ("double", 1),
+    "float": ("float", 1),
+    "GfHalf": ("half", 1),
+}
+
+#: The Vt array that turns a list of sample values into one buffer (formats.md:
+#: ``np.asarray(Vt.Vec3dArray(values))`` is ~25x faster than ``np.array`` of Gf vectors).
+_VT_ARRAYS = {
+    ("double", 3): Vt.Vec3dArray,
+    ("float", 3): Vt.Vec3fArray,
+    ("half", 3): Vt.Vec3hArray,
+    ("double", 1): Vt.DoubleArray,
+    ("float", 1): Vt.FloatArray,
+    ("half", 1): Vt.HalfArray,
+}
+
+
+@dataclass(frozen=True)
+class _Keys:
+    """The composed keys of one attribute, values ``(n, components)``."""
+
+    times: Array
+    values: Array
+    interpolation: str
+    in_slopes: Array | None = None
+    out_slopes: Array | None = None
+    spline: bool = False
+
+    def kind(self) -> tuple[bytes, str, bool]:
+        """What single-axis ops must share to form one track: key times and curve kind."""
+        return self.times.tobytes(), self.interpolation, self.spline
+
+
+@dataclass(frozen=True)
+class _Op:
+    """One translate entry of ``xformOpOrder``."""
+
+    position: int
+    name: str
+    axis: int | None  # None: a vector op; 0-2: translateX/Y/Z
+    suffix: str
+    inverted: bool
+
+
+def read(path: Path) -> Asset:
+    """Open the stage at ``path`` and read every animated translate op as a track.
+
+    Ops with one key are tracks too (``smooth`` reports and skips them); ops without time
+    samples or a spline, and ops whose samples include a value block, are not animation
+    retime can smooth and are not tracks. Raises :class:`RetimeError` for a stage that does
+    not open completely and for keys that cannot be a track (NaN, repeated times).
+    """
+    with quiet():
+        stage = open_stage(path)
+        held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
+        sample_interpolation = STEP if held else LINEAR
+        tracks = [
+            track
+            for prim in stage.TraverseAll()
+            for track in _prim_tracks(prim, sample_interpolation, path)
+        ]
+        document = UsdDocument(
+            path=path,
+            stage=stage,
+            time_codes_per_second=stage.GetTimeCodesPerSecond(),
+            frames_per_second=stage.GetFramesPerSecond(),
+        )
+    return Asset(path=path, tracks=tracks, document=document)
+
+
+def translate_ops(order: Sequence[str]) -> list[_Op]:
+    """The translate entries of an ``xformOpOrder``, in order."""
+    ops = []
+    for position, token in enumerate(order):
+        inverted = token.startswith(INVERT)
+        name = token[len(INVERT) :] if inverted else token
+        parts = name.split(":")
+        if len(parts) < 2 or parts[0] != "xformOp":
+            continue
+        kind, suffix = parts[1], ":".join(parts[2:])
+        if kind == "translate":
+            ops.append(_Op(position, name, None, suffix, inverted))
+        elif kind in ("translateX", "translateY", "translateZ"):
+            ops.append(_Op(position, name, AXES.index(kind[-1]), suffix, inverted))
+    return ops
+
+
+def _prim_tracks(prim: Usd.Prim, sample_interpolation: str, file: Path) -> Iterator[Track]:
+    order_attr = prim.GetAttribute("xformOpOrder")
+    order = order_attr.Get() if order_attr else None
+    if not order:
+        return
+    seen: set[str] = set()
+    ops = translate_ops(order)
+    for op in ops:
+        if op.axis is None and op.name not in seen:
+            seen.add(op.name)
+            yield from _vector_track(prim, op.name, sample_interpolation, file)
+    for run in _axis_runs([op for op in ops if op.axis is not None]):
+        yield from _axis_tracks(prim, run, seen, sample_interpolation, file)
+
+
+def _vector_track(
+    prim: Usd.Prim, name: str, sample_interpolation: str, file: Path
+) -> Iterator[Track]:
+    attr = prim.GetAttribute(name)
+    op_type = _op_type(attr)
+    if op_type is None or op_type[1] != 3:
+        return
+    keys = _read_keys(attr, op_type, sample_interpolation)
+    if keys is not None:
+        source = OpSource(str(prim.GetPath()), (name,), None, op_type[0], keys.spline)
+        yield _track(source, keys, name, file)
+
+
+def _axis_runs(ops: list[_Op]) -> Iterator[list[_Op]]:
+    """Single-axis ops that may form one vector: adjacent in the order, same suffix, forward.
+
+    Translations commute, so adjacent ``translateZ, translateX, translateY`` are one
+    translation; a rotate between two of them, an inverted op or another suffix splits them.
+    """
+    run: list[_Op] = []
+    for op in ops:
+        if run and (
+            op.position != run[-1].position + 1
+            or op.suffix != run[-1].suffix
+            or op.inverted
+            or run[-1].inverted
+            or op.axis in {o.axis for o in run}
+        ):
+            yield run
+            run = []
+        run.append(op)
+    if run:
+        yield run
+
+
+def _axis_tracks(
+    prim: Usd.Prim, run: list[_Op], seen: set[str], sample_interpolation: str, file: Path
+) -> Iterator[Track]:
+    """One track per set of ops in ``run`` that share key times, curve kind and precision."""
+    groups: dict[tuple, list[tuple[int, str, _Keys]]] = {}
+    for op in run:
+        if op.name in seen:
+            continue
+        seen.add(op.name)
+        attr = prim.GetAttribute(op.name)
+        op_type = _op_type(attr)
+        if op_type is None or op_type[1] != 1:
+            continue
+        keys = _read_keys(attr, op_type, sample_interpolation)
+        if keys is not None:
+            groups.setdefault((*keys.kind(), op_type[0]), []).append((op.axis, op.name, keys))
+    for group, members in groups.items():
+        members.sort(key=lambda member: member[0])
+        keys = _columns([keys for _, _, keys in members])
+        source = OpSource(
+            prim=str(prim.GetPath()),
+            attrs=tuple(name for _, name, _ in members),
+            axes=tuple(axis for axis, _, _ in members),
+            precision=group[-1],
+            spline=keys.spline,
+        )
+        yield _track(source, keys, axis_label(source), file)
+
+
+def _columns(parts: list[_Keys]) -> _Keys:
+    """Single-axis keys with the same times as one multi-component set of keys."""
+    first = parts[0]
+
+    def stack(field: str) -> Array | None:
+        if getattr(first, field) is None:
+            return None
+        return np.concatenate([getattr(p, field) for p in parts], axis=1)
+
+    return _Keys(
+        first.times,
+        stack("values"),
+        first.interpolation,
+        stack("in_slopes"),
+        stack("out_slopes"),
+        first.spline,
+    )
+
+
+def axis_label(source: OpSource) -> str:
+    """``xformOp:translateX/Y/Z:suffix`` for a group of single-axis ops, else the op name."""
+    if len(source.attrs) == 1:
+        return source.attrs[0]
+    parts = source.attrs[0].split(":")
+    letters = "/".join(AXES[a] for a in source.axes or ())
+    return ":".join(["xformOp", f"translate{letters}", *parts[2:]])
+
+
+def _track(source: OpSource, keys: _Keys, label: str, file: Path) -> Track:
+    problem = key_problem(keys.times, keys.values)
+    if problem:
+        where = f"{source.prim}.{label}"
+        raise RetimeError(problem, file=file, where=where)
+    return Track(
+        target=source.prim,
+        path="translation",
+        times=keys.times,
+        values=keys.values,
+        interpolation=keys.interpolation,
+        in_slopes=keys.in_slopes,
+        out_slopes=keys.out_slopes,
+        source=source,
+        label=label,
+    )
+
+
+def _op_type(attr: Usd.Attribute) -> tuple[str, int] | None:
+    if not attr:
+        return None
+    return _OP_TYPES.get(attr.GetTypeName().cppTypeName)
+
+
+def _read_keys(
+    attr: Usd.Attribute, op_type: tuple[str, int], sample_interpolation: str
+) -> _Keys | None:
+    """The composed keys of ``attr``, or ``None`` if it has none that can be smoothed."""
+    source = attr.GetResolveInfo(Usd.TimeCode.EarliestTime()).GetSource()
+    if source == Usd.ResolveInfoSourceSpline:
+        return _spline_keys(attr.GetSpline())
+    if source == Usd.ResolveInfoSourceTimeSamples:
+        samples = _layer_samples(attr, op_type)
+    elif source == Usd.ResolveInfoSourceValueClips:
+        samples = None
+    else:
+        return None
+    if samples is None:
+        samples = _stage_samples(attr, op_type)
+    if samples is None:
+        return None
+    return _Keys(*samples, sample_interpolation)
+
+
+def _layer_samples(attr: Usd.Attribute, op_type: tuple[str, int]) -> tuple[Array, Array] | None:
+    """Samples of the winning layer, times mapped to the stage; ``None`` to ask the stage."""
+    found = winning_spec(attr)
+    if found is None:
+        return None
+    spec, offset = found
+    samples = spec.GetInfo("timeSamples")  # {layer time: value}, in time order
+    if len(samples) != attr.GetNumTimeSamples():
+        return None
+    times = np.fromiter(samples.keys(), np.float64, len(samples))
+    if not offset.IsIdentity():
+        times = times * offset.scale + offset.offset  # Sdf.LayerOffset * t, vectorised
+    values = _as_array(list(samples.values()), op_type)
+    if values is None:
+        return None
+    return times, values
+
+
+def _stage_samples(attr: Usd.Attribute, op_type: tuple[str, int]) -> tuple[Array, Array] | None:
+    """Samples as the stage resolves them, one ``Get`` per time (value clips)."""
+    times = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
+    values = [attr.Get(float(t)) for t in times]
+    if any(v is None for v in values):  # a value block
+        return None
+    array = _as_array(values, op_type)
+    return None if array is None else (times, array)
+
+
+def _as_array(values: list, op_type: tuple[str, int]) -> Array | None:
+    """Sample values as ``(n, components)`` float64; ``None`` if a sample is a value block."""
+    try:
+        array = np.asarray(_VT_ARRAYS[op_type](values), dtype=np.float64)
+    except Exception:  # Boost.Python raises its own ArgumentError for a ValueBlock
+        if any(isinstance(v, Sdf.ValueBlock) for v in values):
+            return None
+        array = np.array([np.asarray(v, dtype=np.float64) for v in values])
+    return array.reshape(len(values), op_type[1])
+
+
+def _spline_keys(spline: Ts.Spline) -> _Keys | None:
+    """The knots of a spline (already in stage time: ``GetSpline`` applies the offsets).
+
+    Splines with loops, value blocks or dual-valued knots (jumps) are not a simple keyed curve
+    and are left alone. Held / linear / curve segments give STEP / LINEAR / CUBIC tracks; the
+    slopes of a linear segment are its chord slope, which makes the Hermite form exact.
+    """
+    if spline.HasLoops() or spline.HasValueBlocks():
+        return None
+    knots = list(spline.GetKnots().values())
+    if not knots or any(k.IsDualValued() for k in knots):
+        return None
+    times = np.array([k.GetTime() for k in knots], dtype=np.float64)
+    values = np.array([[k.GetValue()] for k in knots], dtype=np.float64)
+    segments = [k.GetNextInterpolation() for k in knots[:-1]]
+    if segments and all(s == Ts.InterpHeld for s in segments):
+        return _Keys(times, values, STEP, spline=True)
+    if all(s == Ts.InterpLinear for s in segments):
+        return _Keys(times, values, LINEAR, spline=True)
+    in_slopes = np.array([[k.GetPreTanSlope()] for k in knots], dtype=np.float64)
+    out_slopes = np.array([[k.GetPostTanSlope()] for k in knots], dtype=np.float64)
+    for i, segment in enumerate(segments):
+        if segment == Ts.InterpLinear:
+            chord = (values[i + 1] - values[i]) / (times[i + 1] - times[i])
+            out_slopes[i] = in_slopes[i + 1] = chord
+    return _Keys(times, values, CUBIC, in_slopes, out_slopes, spline=True)

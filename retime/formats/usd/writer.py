@@ -1,0 +1,205 @@
+"""Writing smoothed translate tracks back into USD, as baked samples or Hermite splines.
+
+Where the opinions go (the issue, "Writing"):
+
+- by default OUTPUT is a copy of the input's root layer (:func:`.layers.root_copy`) with the
+  smoothed opinions authored into it. Where the root layer already holds an op's winning
+  opinion (at the prim, or inside one of its variants) it is replaced in place; where the
+  animation comes from a weaker layer (a sublayer, a reference) a stronger opinion is
+  added at the prim's path. The root layer's time codes are the stage's, so either way the
+  times written are stage times and the composed result is the smoothed curve.
+- with ``override``, OUTPUT is a new layer that sublayers the input
+  (:func:`.layers.override_layer`) and holds ``over`` opinions at the prims' paths.
+
+``samples`` bakes the curve (:func:`retime.hermite.evaluate`) at every frame between the
+first and last key plus every key (:func:`.baking.bake_times`), keeping the op's precision;
+``spline`` gives each axis a Ts Hermite spline, replacing a vector op by ``translateX/Y/Z``
+ops at its place in ``xformOpOrder``. The file format follows OUTPUT's suffix; a ``.usd``
+keeps the input's encoding. Writing is atomic (:func:`retime._atomic.atomic_paths`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import tempfile
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+from pxr import Sdf, Usd, UsdUtils, Vt
+
+from ..._atomic import atomic_paths
+from ...errors import RetimeError
+from ...hermite import evaluate
+from ...options import SmoothOptions
+from ...track import Track
+from ..base import Asset
+from . import authoring
+from .baking import bake_times
+from .layers import encoding, override_layer, root_copy
+from .model import AXES, DTYPES, OpSource, UsdDocument
+from .package import Entry, read_entries, write_package
+from .reader import INVERT
+from .stage import quiet, root_spec_path
+
+_VEC3_ARRAYS = {"double": Vt.Vec3dArray, "float": Vt.Vec3fArray, "half": Vt.Vec3hArray}
+_SCALAR_TYPES = {
+    "double": Sdf.ValueTypeNames.Double,
+    "float": Sdf.ValueTypeNames.Float,
+    "half": Sdf.ValueTypeNames.Half,
+}
+
+
+def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOptions) -> None:
+    """Write the stage of ``asset`` with ``smoothed`` tracks to ``dst`` (see module doc)."""
+    doc: UsdDocument = asset.document
+    if options.override and _same_file(dst, doc.path):
+        raise RetimeError(
+            "--override writes a layer that sublayers the input: choose another OUTPUT",
+            file=dst,
+        )
+    suffix = dst.suffix.lower()
+    repack = suffix == ".usdz" and doc.is_package and not options.override
+    with quiet(), atomic_paths(dst) as (tmp,), _scratch() as scratch:
+        # The folder the written layer's relative paths must resolve from.
+        folder = None if repack else scratch if suffix == ".usdz" else dst.parent
+        if options.override:
+            layer = override_layer(doc, suffix, folder or dst.parent)
+        else:
+            layer = root_copy(doc, suffix, folder)
+        author = _Author(doc, layer, in_place=not options.override)
+        with Sdf.ChangeBlock():
+            for track in smoothed:
+                if options.usd_output == "spline":
+                    author.spline(track)
+                else:
+                    author.samples(track, options.samples_per_frame)
+            author.finish()
+        if repack:
+            _repack(layer, doc, scratch, tmp)
+        elif suffix == ".usdz":
+            _package(layer, scratch / f"{dst.stem}.usdc", tmp)
+        else:
+            _export(layer, tmp, encoding(doc) if suffix == ".usd" else None)
+
+
+class _Author:
+    """Authors the smoothed opinions of one stage into one layer."""
+
+    def __init__(self, doc: UsdDocument, layer: Sdf.Layer, in_place: bool) -> None:
+        self.doc = doc
+        self.layer = layer
+        self.in_place = in_place
+        self.order_edits: dict[str, dict[str, list[str]]] = {}
+
+    def target(self, prim: str, name: str) -> tuple[Sdf.Path, Usd.Attribute]:
+        """Where to author ``prim.name``: its winning root-layer spec if editing in place,
+        else the composed path; and the composed attribute."""
+        attr = self.doc.stage.GetPrimAtPath(prim).GetAttribute(name)
+        path = root_spec_path(attr, self.doc.root) if self.in_place and attr else None
+        return path or Sdf.Path(prim).AppendProperty(name), attr
+
+    def samples(self, track: Track, samples_per_frame: int) -> None:
+        """Bake the track's curve on its own attribute(s), keys bit-exact."""
+        source: OpSource = track.source
+        times, at_keys = bake_times(track.times, self.doc.frame, samples_per_frame)
+        values, _ = evaluate(track.times, track.values, track.in_slopes, track.out_slopes, times)
+        values[at_keys] = track.values
+        values = values.astype(DTYPES[source.precision])
+        if not source.single_axis:
+            path, attr = self.target(source.prim, source.attrs[0])
+            vt = _VEC3_ARRAYS[source.precision].FromNumpy(values)
+            authoring.set_samples(self.layer, path, attr.GetTypeName(), times, vt)
+            return
+        for column, name in enumerate(source.attrs):
+            path, attr = self.target(source.prim, name)
+            column_values = values[:, column].tolist()
+            authoring.set_samples(self.layer, path, attr.GetTypeName(), times, column_values)
+
+    def spline(self, track: Track) -> None:
+        """One Hermite spline per axis; a vector op becomes ``translateX/Y/Z`` ops."""
+        source: OpSource = track.source
+        type_name = _SCALAR_TYPES[source.precision]
+        if source.single_axis:
+            names = source.attrs
+            paths = [self.target(source.prim, name)[0] for name in names]
+        else:
+            op_path, _ = self.target(source.prim, source.attrs[0])
+            names = self._axis_names(source)
+            owner = op_path.GetPrimOrPrimVariantSelectionPath()
+            paths = [owner.AppendProperty(name) for name in names]
+            if self.in_place:
+                authoring.remove_property(self.layer, op_path)
+            self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
+        for column, path in enumerate(paths):
+            spline = authoring.hermite_spline(
+                source.precision,
+                track.times,
+                track.values[:, column],
+                track.in_slopes[:, column],
+                track.out_slopes[:, column],
+            )
+            authoring.set_spline(self.layer, path, type_name, spline)
+
+    def _axis_names(self, source: OpSource) -> list[str]:
+        """``xformOp:translate:sfx`` -> ``xformOp:translateX:sfx``... refusing names in use."""
+        parts = source.attrs[0].split(":")
+        names = [":".join([parts[0], f"translate{axis}", *parts[2:]]) for axis in AXES]
+        prim = self.doc.stage.GetPrimAtPath(source.prim)
+        order = set(prim.GetAttribute("xformOpOrder").Get() or ())
+        for name in names:
+            if prim.GetAttribute(name).IsAuthored() or name in order:
+                raise RetimeError(
+                    f"cannot write {source.attrs[0]} as single-axis spline ops: {name} "
+                    "already exists (use --usd-output samples)",
+                    file=self.doc.path,
+                    where=source.prim,
+                )
+        return names
+
+    def finish(self) -> None:
+        """Author the ``xformOpOrder`` of every prim whose vector op became single-axis ops."""
+        for prim_path, edits in self.order_edits.items():
+            path, attr = self.target(prim_path, "xformOpOrder")
+            order: list[str] = []
+            for token in attr.Get():
+                inverted = token.startswith(INVERT)
+                name = token[len(INVERT) :] if inverted else token
+                prefix = INVERT if inverted else ""
+                order.extend(prefix + n for n in edits.get(name, [name]))
+            authoring.set_tokens(self.layer, path, order)
+
+
+@contextlib.contextmanager
+def _scratch() -> Iterator[Path]:
+    with tempfile.TemporaryDirectory(prefix="retime-usd-") as name:
+        yield Path(name)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    return a.resolve() == b.resolve()
+
+
+def _export(layer: Sdf.Layer, path: Path, usd_encoding: str | None) -> None:
+    """Save ``layer`` at ``path``, format by suffix (``usd_encoding`` for a ``.usd``)."""
+    args = {"format": usd_encoding} if usd_encoding else {}
+    if not layer.Export(str(path), comment="", args=args):
+        raise RetimeError("USD could not write the layer", file=path)
+
+
+def _repack(layer: Sdf.Layer, doc: UsdDocument, scratch: Path, tmp: Path) -> None:
+    """The input package with its root layer replaced; every other file byte for byte."""
+    entries = read_entries(doc.path)
+    root = entries[0]
+    written = scratch / Path(root.name).name
+    _export(layer, written, encoding(doc) if written.suffix.lower() == ".usd" else None)
+    write_package([Entry(root.name, written.read_bytes()), *entries[1:]], tmp)
+
+
+def _package(layer: Sdf.Layer, root: Path, tmp: Path) -> None:
+    """A new package of ``layer`` and everything it depends on (``CreateNewUsdzPackage``
+    collects and re-points them), rewritten with fixed timestamps for repeatable bytes."""
+    _export(layer, root, None)
+    packaged = root.with_suffix(".usdz")
+    if not UsdUtils.CreateNewUsdzPackage(str(root), str(packaged)):
+        raise RetimeError("USD could not build the .usdz package", file=tmp)
+    write_package(read_entries(packaged), tmp)
