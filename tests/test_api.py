@@ -1,0 +1,212 @@
+"""The Python API behind the command line: ``smooth_files`` (the batch entry point),
+``find_inputs``, ``smooth_file`` and ``inspect_file``, and their plain result objects."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pickle
+import shutil
+from pathlib import Path
+
+import gltf_factory
+import pytest
+
+import retime
+from retime.api import find_inputs
+from retime.errors import RetimeError, UsageError
+
+ROOT = Path(__file__).resolve().parents[1]
+MADE = ROOT / "fixtures" / "made"
+MODELS = ROOT / "fixtures" / "gltf-sample-assets" / "Models"
+BOX_GLB = MODELS / "BoxAnimated/glTF-Binary/BoxAnimated.glb"
+
+
+def tree(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+@pytest.fixture
+def inputs(tmp_path: Path) -> Path:
+    """A small tree: two made files (one nested), a GLB, a truncated GLB."""
+    root = tmp_path / "in"
+    (root / "nested").mkdir(parents=True)
+    shutil.copy(MADE / "paper_experiment.gltf", root)
+    shutil.copy(MADE / "every_channel.gltf", root / "nested")
+    shutil.copy(BOX_GLB, root / "nested")
+    (root / "nested" / "truncated.glb").write_bytes(BOX_GLB.read_bytes()[:700])
+    return root
+
+
+def test_the_api_is_exported_from_the_package() -> None:
+    for name in ("smooth_file", "inspect_file", "smooth_files", "FileResult", "TrackReport"):
+        assert getattr(retime, name) is getattr(retime.api, name)
+    assert retime.BatchResult is retime.api.BatchResult
+
+
+def test_smooth_files_reports_every_file_in_input_order(inputs: Path, tmp_path: Path) -> None:
+    seen = []
+    batch = retime.smooth_files([inputs], tmp_path / "out", jobs=2, on_result=seen.append)
+    assert isinstance(batch, retime.BatchResult)
+    expected = sorted(p for p in inputs.rglob("*") if p.is_file())
+    assert [Path(f.input) for f in batch.files] == expected
+    assert sorted(f.input for f in seen) == sorted(f.input for f in batch.files)
+    assert (batch.succeeded, batch.failed) == (3, 1)
+    bad = next(f for f in batch.files if f.error)
+    assert bad.input == str(inputs / "nested" / "truncated.glb")
+    assert bad.error.startswith(f"{bad.input}: ")
+    assert bad.tracks == [] and not Path(bad.output).exists()
+    for f in batch.files:
+        if not f.error:
+            assert Path(f.output) == tmp_path / "out" / Path(f.input).relative_to(inputs)
+            assert Path(f.output).is_file()
+            assert f.seconds >= 0
+    every = next(f for f in batch.files if f.input.endswith("every_channel.gltf"))
+    assert every.changed == 4 and every.skipped == 3
+    assert {t.target for t in every.tracks if not t.changed} == {"Stepper", "Cubic", "TwoKeys"}
+    assert all(t.reason for t in every.tracks if not t.changed)
+
+
+def test_results_in_input_order_whatever_finishes_first(tmp_path: Path) -> None:
+    big = gltf_factory.big_file(tmp_path / "big.gltf", channels=60, keys=4000)
+    small = [MADE / "paper_uneven.gltf", MADE / "paper_experiment.gltf", BOX_GLB]
+    finished = []
+    batch = retime.smooth_files(
+        [big, *small], tmp_path / "out", jobs=2, on_result=lambda r: finished.append(r.input)
+    )
+    assert [f.input for f in batch.files] == [str(p) for p in [big, *small]]
+    assert batch.failed == 0
+    assert sorted(finished) == sorted(f.input for f in batch.files)
+    assert batch.files[0].changed == 61
+
+
+def test_jobs_2_and_jobs_1_give_the_same_results_and_bytes(inputs: Path, tmp_path: Path) -> None:
+    one = retime.smooth_files([inputs], tmp_path / "one", jobs=1)
+    two = retime.smooth_files([inputs], tmp_path / "two", jobs=2)
+    assert tree(tmp_path / "one") == tree(tmp_path / "two")
+    for a, b in zip(one.files, two.files, strict=True):
+        assert (a.input, a.tracks, a.error is None) == (b.input, b.tracks, b.error is None)
+
+
+def test_on_result_in_order_with_one_job(inputs: Path, tmp_path: Path) -> None:
+    seen = []
+    batch = retime.smooth_files([inputs], tmp_path / "out", jobs=1, on_result=seen.append)
+    assert seen == batch.files
+
+
+def test_dry_run_writes_nothing(inputs: Path, tmp_path: Path) -> None:
+    before = tree(tmp_path)
+    batch = retime.smooth_files([inputs], tmp_path / "out", dry_run=True, jobs=2)
+    assert tree(tmp_path) == before
+    assert not (tmp_path / "out").exists()
+    assert all(f.dry_run for f in batch.files)
+    wet = retime.smooth_files([inputs], tmp_path / "out", jobs=1)
+    for dry, real in zip(batch.files, wet.files, strict=True):
+        assert dry.tracks == real.tracks
+
+
+def test_in_place(inputs: Path) -> None:
+    box = inputs / "nested" / "BoxAnimated.glb"
+    before = box.read_bytes()
+    batch = retime.smooth_files([inputs], in_place=True, jobs=2)
+    assert all(f.output == f.input for f in batch.files)
+    assert box.read_bytes() != before
+    assert not [p for p in inputs.rglob("*") if ".retime-tmp" in p.name]
+    assert retime.inspect_file(box).changed == 0  # already smoothed
+
+
+def test_options_by_keyword_or_object(tmp_path: Path) -> None:
+    src = [MADE / "paper_uneven.gltf"]
+    options = retime.SmoothOptions(method="centripetal")
+    for name, kwargs in (
+        ("kw", {"method": "centripetal"}),
+        ("obj", {"options": options}),
+        ("default", {}),
+    ):
+        batch = retime.smooth_files(src, tmp_path / f"{name}.gltf", jobs=1, **kwargs)
+        assert batch.failed == 0, batch.files[0].error
+    kw, obj, default = (tmp_path / f"{n}.gltf" for n in ("kw", "obj", "default"))
+    assert kw.read_bytes() == obj.read_bytes()
+    assert kw.read_bytes() != default.read_bytes()
+    with pytest.raises(TypeError):
+        retime.smooth_files(src, tmp_path / "both.gltf", options=options, method="centripetal")
+    with pytest.raises(UsageError, match="colour"):
+        retime.smooth_files(src, tmp_path / "unknown.gltf", colour="red")
+    with pytest.raises(UsageError, match="rotation"):
+        retime.smooth_files(src, tmp_path / "rotation.gltf", paths=("rotation",))
+    assert not any((tmp_path / f"{n}.gltf").exists() for n in ("both", "unknown", "rotation"))
+
+
+def test_find_inputs_pairs(tmp_path: Path, inputs: Path) -> None:
+    out = tmp_path / "out"
+    pairs = find_inputs([inputs], out)
+    assert pairs == [(p, out / p.relative_to(inputs)) for p in sorted(inputs.rglob("*.gl*"))]
+    one = inputs / "paper_experiment.gltf"
+    assert find_inputs([one], tmp_path / "x.glb") == [(one, tmp_path / "x.glb")]
+    out.mkdir()
+    assert find_inputs([one], out) == [(one, out / one.name)]  # an existing folder
+    box = inputs / "nested" / "BoxAnimated.glb"
+    assert find_inputs([one, box], tmp_path / "new") == [
+        (one, tmp_path / "new" / one.name),
+        (box, tmp_path / "new" / box.name),
+    ]
+    assert find_inputs([box, one], in_place=True) == [(box, box), (one, one)]
+    upper = inputs / "UPPER.GLB"
+    shutil.copy(BOX_GLB, upper)
+    assert (upper, upper) in find_inputs([inputs], in_place=True)
+
+
+def test_find_inputs_usage_errors(tmp_path: Path, inputs: Path) -> None:
+    with pytest.raises(UsageError):
+        find_inputs([inputs])
+    with pytest.raises(UsageError):
+        find_inputs([inputs], tmp_path / "out", in_place=True)
+    other = tmp_path / "other"
+    other.mkdir()
+    shutil.copy(MADE / "paper_experiment.gltf", other)
+    with pytest.raises(UsageError, match="both"):
+        find_inputs([inputs / "paper_experiment.gltf", other / "paper_experiment.gltf"], "o")
+
+
+def test_output_folder_inside_the_input_folder_is_not_searched(inputs: Path) -> None:
+    retime.smooth_files([inputs], inputs / "smoothed", jobs=1)
+    again = find_inputs([inputs], inputs / "smoothed")
+    assert all("smoothed" not in src.parts for src, _ in again)
+
+
+def test_smooth_file_and_inspect_file(tmp_path: Path) -> None:
+    src = MADE / "every_channel.gltf"
+    report = retime.inspect_file(src)
+    assert isinstance(report, retime.FileResult) and report.output is None
+    assert all(isinstance(t, retime.TrackReport) for t in report.tracks)
+    result = retime.smooth_file(src, tmp_path / "out.glb")
+    assert (tmp_path / "out.glb").is_file()
+    assert result.output == str(tmp_path / "out.glb")
+    assert [t.changed for t in result.tracks] == [t.changed for t in report.tracks]
+    assert retime.inspect_file(tmp_path / "out.glb").changed == 0
+    dry = retime.smooth_file(src, tmp_path / "dry.glb", dry_run=True)
+    assert dry.dry_run and not (tmp_path / "dry.glb").exists()
+
+
+def test_smooth_file_raises_one_error_naming_the_file(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.glb"
+    bad.write_bytes(BOX_GLB.read_bytes()[:700])
+    with pytest.raises(RetimeError) as caught:
+        retime.smooth_file(bad, tmp_path / "out.glb")
+    assert str(caught.value).startswith(f"{bad}: ")
+    with pytest.raises(RetimeError, match=r"\.usda"):
+        retime.smooth_file(MADE / "paper_experiment.gltf", tmp_path / "out.usda")
+    with pytest.raises(RetimeError, match="unsupported"):
+        retime.smooth_file(tmp_path / "notes.txt", tmp_path / "out.txt")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.glb"]
+
+
+def test_results_are_plain_objects(inputs: Path, tmp_path: Path) -> None:
+    one_key = gltf_factory.one_key_file(inputs / "one_key.gltf")
+    batch = retime.smooth_files([inputs], tmp_path / "out", jobs=1)
+    assert pickle.loads(pickle.dumps(batch)).files == batch.files
+    doc = [dataclasses.asdict(f) for f in batch.files]
+    json.dumps(doc, allow_nan=False)
+    still = next(t for f in batch.files if f.input == str(one_key) for t in f.tracks if t.keys == 1)
+    assert (still.changed, still.reason) == (False, "single key")
+    assert still.min_interval is None and still.start == still.end == 0.5
