@@ -32,8 +32,10 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-#: Speeds below this fraction of the largest speed have no direction.
+#: Speeds below this fraction of the largest speed are rounding: no direction, zero speed.
 DIRECTION_EPS = 1e-9
+#: Overshoots below this fraction of the keys' extent are rounding.
+ROUNDING = 1e-12
 
 
 def _check(times: Array, *arrays: Array) -> None:
@@ -82,11 +84,14 @@ def speed_jumps(velocity: Array) -> Array:
     """Speed jump at each interior key: the relative change of speed across the key.
 
     ``J_i = |σ(t_i⁺) - σ(t_i⁻)| / max(σ(t_i⁻), σ(t_i⁺))`` for ``i = 1..n-1``; ``J_i = 0``
-    where both speeds are 0. ``J_i ∈ [0, 1]``: 0 is a speed-continuous key, 0.5 a key where
-    the speed halves or doubles, 1 a key where the motion stops dead or starts from rest
-    on one side only. Returns ``(s - 1,)``; the direction change is :func:`key_turns`.
+    where both speeds are 0 (below ``ε``, as a rounded zero tangent is). ``J_i ∈ [0, 1]``:
+    0 is a speed-continuous key, 0.5 a key where the speed halves or doubles, 1 a key where
+    the motion stops dead or starts from rest on one side only. Returns ``(s - 1,)``; the
+    direction change is :func:`key_turns`.
     """
     speed = np.linalg.norm(velocity, axis=-1)
+    still = DIRECTION_EPS * speed.max(initial=0.0)
+    speed = np.where(speed > still, speed, 0.0)
     before, after = speed[:-1, -1], speed[1:, 0]
     top = np.maximum(before, after)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -162,7 +167,8 @@ def segment_overshoot(position: Array, key_values: Array) -> Array:
 
     ``O_i = max_{t ∈ [t_i, t_{i+1}]} |P(t) - clamp(P(t), lo_i, hi_i)|`` with
     ``lo_i = min(P_i, P_{i+1})`` and ``hi_i = max(P_i, P_{i+1})`` per component: the Euclidean
-    distance from the curve to the axis-aligned box spanned by the segment's keys.
+    distance from the curve to the axis-aligned box spanned by the segment's keys. Distances
+    below ``1e-12`` of the keys' largest extent are rounding and count as 0.
     """
     if key_values.shape[0] != position.shape[0] + 1:
         raise ValueError(
@@ -172,7 +178,9 @@ def segment_overshoot(position: Array, key_values: Array) -> Array:
     lo = np.minimum(key_values[:-1], key_values[1:])[:, None, :]
     hi = np.maximum(key_values[:-1], key_values[1:])[:, None, :]
     outside = position - np.clip(position, lo, hi)
-    return np.linalg.norm(outside, axis=-1).max(axis=1)
+    dist = np.linalg.norm(outside, axis=-1).max(axis=1)
+    extent = float(np.ptp(key_values, axis=0).max(initial=0.0)) if key_values.size else 0.0
+    return np.where(dist > ROUNDING * extent, dist, 0.0)
 
 
 def overshoot(position: Array, key_values: Array) -> float:

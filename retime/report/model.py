@@ -80,7 +80,7 @@ METRICS: tuple[Metric, ...] = (
         "overshoot",
         "overshoot",
         "value units",
-        "(overshoot)",
+        "path bounds",
         "largest distance from the curve to the axis-aligned box of the two keys of "
         "its segment; 0 = stays between its keys",
         ".4g",

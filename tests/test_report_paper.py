@@ -1,0 +1,122 @@
+"""The report for the paper's experiment against its Table 1.
+
+Chen & Li (2016), section 3.3, judge four curves through x = 1..6, y = [1, 1, 2, 2, 3, 3] at
+frames 1..6 by eye (Table 1, with the text around it: "Good" > "Better" > "Medium" > "Poor"):
+
+| curve                      | fairness      | velocity uniformity | direction uniformity |
+|----------------------------|---------------|---------------------|----------------------|
+| natural spline (fig. 2)    | Good (best)   | Medium              | Poor (worst)         |
+| PCHIP (fig. 3)             | Poor (worst)  | Poor (worst)        | Good                 |
+| centripetal (fig. 4)       | Good          | Medium              | Better               |
+| frame-aware (fig. 5)       | Better        | Medium              | Good                 |
+
+and claim that the frame-aware rule's velocity is more uniform than the centripetal one's.
+The tests below pin which of these orderings the numbers reproduce and which they do not;
+the README states the same, so a change here must change the README.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from retime.options import SmoothOptions
+from retime.report import PAPER_FRAMES, paper_experiment_tracks, report_tracks
+
+FOUR = ("natural-spline", "pchip", "centripetal", "frame-aware")
+
+
+def table(frames, ends="zero") -> dict[str, dict[str, float]]:
+    report = report_tracks(
+        paper_experiment_tracks(frames), source_name="paper", options=SmoothOptions(ends=ends)
+    )
+    return {c.name: c.values for c in report.tracks[0].curves}
+
+
+@pytest.fixture(scope="module")
+def even() -> dict[str, dict[str, float]]:
+    return table(PAPER_FRAMES[0])
+
+
+@pytest.fixture(scope="module")
+def even_one_sided() -> dict[str, dict[str, float]]:
+    return table(PAPER_FRAMES[0], ends="one-sided")
+
+
+def ranking(t: dict[str, dict[str, float]], key: str) -> list[str]:
+    """The paper's four curves from best (lowest) to worst on one metric."""
+    return sorted(FOUR, key=lambda name: t[name][key])
+
+
+# -- agreements ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ends", ["zero", "one-sided"])
+def test_agrees_natural_spline_is_fairest_and_pchip_least_fair(ends):
+    r = ranking(table(PAPER_FRAMES[0], ends), "bending_energy")
+    assert r[0] == "natural-spline" and r[-1] == "pchip"
+
+
+@pytest.mark.parametrize("ends", ["zero", "one-sided"])
+def test_agrees_pchip_has_the_most_uniform_direction(ends):
+    assert ranking(table(PAPER_FRAMES[0], ends), "turning_deg")[0] == "pchip"
+
+
+def test_agrees_natural_spline_has_the_least_uniform_direction_with_zero_ends(even):
+    assert ranking(even, "turning_deg")[-1] == "natural-spline"
+
+
+@pytest.mark.parametrize("frames", PAPER_FRAMES, ids=["frames 1..6", "frames 0..60"])
+@pytest.mark.parametrize("ends", ["zero", "one-sided"])
+def test_agrees_frame_aware_speed_is_more_uniform_than_centripetal(frames, ends):
+    t = table(frames, ends)
+    assert t["frame-aware"]["speed_cv"] < t["centripetal"]["speed_cv"]
+
+
+def test_agrees_pchip_has_the_least_uniform_velocity_with_one_sided_ends(even_one_sided):
+    assert ranking(even_one_sided, "speed_cv")[-1] == "pchip"
+
+
+# -- disagreements (stated in the README) -------------------------------------------------
+
+
+def test_disagrees_with_zero_ends_pchip_speed_is_more_uniform_than_the_hermite_rules(even):
+    # The ease-in/ease-out of T_0 = T_n = 0 stops the Hermite curves at both ends, which
+    # dominates their speed CV; PCHIP keeps moving there.
+    assert even["pchip"]["speed_cv"] < even["frame-aware"]["speed_cv"]
+    assert even["pchip"]["speed_cv"] < even["centripetal"]["speed_cv"]
+    assert ranking(even, "speed_cv")[0] == "natural-spline"
+
+
+@pytest.mark.parametrize("ends", ["zero", "one-sided"])
+def test_disagrees_frame_aware_is_slightly_fairer_than_centripetal(ends):
+    t = table(PAPER_FRAMES[0], ends)
+    fa, cp = t["frame-aware"]["bending_energy"], t["centripetal"]["bending_energy"]
+    assert fa < cp < 1.05 * fa  # the paper rates centripetal fairer; the gap is ~2 %
+
+
+@pytest.mark.parametrize("ends", ["zero", "one-sided"])
+def test_disagrees_centripetal_direction_is_slightly_more_uniform_than_frame_aware(ends):
+    t = table(PAPER_FRAMES[0], ends)
+    fa, cp = t["frame-aware"]["turning_deg"], t["centripetal"]["turning_deg"]
+    assert cp < fa < 1.02 * cp  # the paper rates frame-aware better; the gap is ~1 %
+
+
+def test_disagrees_with_one_sided_ends_frame_aware_turns_as_much_as_the_spline(even_one_sided):
+    t = even_one_sided
+    assert t["frame-aware"]["turning_deg"] > t["natural-spline"]["turning_deg"]
+
+
+# -- facts of the uneven second case (the paper gives no numbers for it) ------------------
+
+
+def test_uneven_frames_shape_continuity_trades_speed_jumps_for_fairness():
+    t = table(PAPER_FRAMES[1])
+    # One tangent, two per-side slopes: speed jumps by Δ_i / Δ_{i-1} at the 25-frame gap.
+    assert t["frame-aware"]["speed_jump_max"] == pytest.approx(0.8, abs=1e-9)
+    assert t["frame-aware/velocity"]["speed_jump_max"] == pytest.approx(0.0, abs=1e-9)
+    assert t["frame-aware"]["bending_energy"] < t["frame-aware/velocity"]["bending_energy"]
+    assert t["frame-aware"]["bending_energy"] == min(v["bending_energy"] for k, v in t.items()
+                                                     if k != "file")  # fmt: skip
+    # The natural spline loops between the held keys: most turning, largest overshoot.
+    assert max(t, key=lambda k: t[k]["turning_deg"]) == "natural-spline"
+    assert max(t, key=lambda k: t[k]["overshoot"]) == "natural-spline"
