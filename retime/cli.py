@@ -39,6 +39,16 @@ examples:
 """
 
 
+REPORT_EXAMPLES = """\
+examples:
+  retime report walk.glb
+  retime report walk.glb -o walk_report.html --png figures/
+  retime report shot.usda --json > metrics.json
+
+Needs the report extra: pip install "retime[report]" (scipy, plotly, matplotlib).
+"""
+
+
 def _paths(text: str) -> tuple[str, ...]:
     return tuple(p.strip() for p in text.split(",") if p.strip())
 
@@ -173,6 +183,39 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("inputs", nargs="+", metavar="FILE", help="files or folders")
     _add_smooth_options(inspect)
     _add_common(inspect)
+
+    report = commands.add_parser(
+        "report",
+        help="measure the motion before and after, per tangent rule",
+        description="Compare, for every track that 'smooth' would change, the motion as the "
+        "file plays it now with the curve of each tangent rule (and a natural cubic spline "
+        "and PCHIP), measured by speed uniformity, speed jumps and direction changes at keys, "
+        "total turning, bending energy and overshoot.",
+        epilog=REPORT_EXAMPLES,
+        formatter_class=raw,
+    )
+    report.add_argument("input", metavar="INPUT", help="a glTF or USD file")
+    report.add_argument(
+        "-o",
+        "--output",
+        metavar="HTML",
+        help="also write a self-contained HTML viewer (works offline)",
+    )
+    report.add_argument("--png", metavar="DIR", help="also write path and speed plots as PNG")
+    _add_smooth_options(report)
+    _add_common(report)
+
+    view = commands.add_parser(
+        "view",
+        help="open the HTML report of a file in the default browser",
+        description="Write the HTML report of INPUT to a temporary file and open it in the "
+        "default web browser.",
+        epilog="example:\n  retime view walk.glb\n",
+        formatter_class=raw,
+    )
+    view.add_argument("input", metavar="INPUT", help="a glTF or USD file")
+    _add_smooth_options(view)
+    _add_common(view)
     return parser
 
 
@@ -381,7 +424,60 @@ def _track_json(track: Any) -> dict[str, Any]:
     return asdict(track)
 
 
-COMMANDS = {"smooth": _run_smooth, "inspect": _run_inspect}
+def _build_report(args: argparse.Namespace) -> Any:
+    try:
+        from .report import report_file
+    except ImportError as exc:
+        from .errors import UsageError
+
+        raise UsageError(f'the report needs {exc.name}: pip install "retime[report]"') from None
+    return report_file(args.input, options=_options(args))
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    from .report import write_html, write_png
+
+    report = _build_report(args)
+    written = []
+    if args.output:
+        written.append(write_html(report, args.output))
+    if args.png:
+        written.extend(write_png(report, args.png))
+    if args.json:
+        json.dump(report.to_json(), sys.stdout, indent=2, allow_nan=False)
+        print()
+    elif not args.quiet:
+        print(report.to_text())
+        for path in written:
+            print(f"wrote {path}")
+    return 0
+
+
+def _run_view(args: argparse.Namespace) -> int:
+    import tempfile
+    import webbrowser
+    from pathlib import Path
+
+    from .report import write_html
+
+    report = _build_report(args)
+    folder = Path(tempfile.mkdtemp(prefix="retime-view-"))
+    page = write_html(report, folder / (Path(args.input).stem + "_report.html"))
+    if args.json:
+        json.dump({"report": str(page)}, sys.stdout)
+        print()
+    elif not args.quiet:
+        print(f"wrote {page}")
+    webbrowser.open(page.as_uri())
+    return 0
+
+
+COMMANDS = {
+    "smooth": _run_smooth,
+    "inspect": _run_inspect,
+    "report": _run_report,
+    "view": _run_view,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -432,11 +432,6 @@ def test_bad_batched_times_in_evaluate():
         evaluate(times, values, np.zeros(values.shape), np.zeros(values.shape), 0.5)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: slopes() validates its `tangents` argument through as_keys(), so the "
-    "message names `values`, not `tangents` (retime/hermite/curve.py, slopes)",
-)
 @pytest.mark.parametrize(
     "bad", [np.zeros((3, 2)), np.array([[0.0], [np.nan], [1.0], [2.0]])], ids=["shape", "nan"]
 )
@@ -445,12 +440,6 @@ def test_bad_tangents_in_slopes_names_tangents(bad):
         slopes(GOOD_TIMES, bad)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: rules.py takes |d| with np.linalg.norm, which squares the components; a chord "
-    "below ~1e-162 underflows to |d| = 0, so a held key next to it is treated as the 0/0 case "
-    "(S = 1/2) and gets T = d/2 instead of 0",
-)
 @pytest.mark.parametrize("rule", ["frame-aware", "centripetal"])
 @pytest.mark.parametrize(
     "values",

@@ -11,12 +11,13 @@ from numpy.typing import ArrayLike, NDArray
 
 
 def as_keys(
-    times: ArrayLike, values: ArrayLike, *, min_keys: int = 1
+    times: ArrayLike, values: ArrayLike, *, min_keys: int = 1, name: str = "values"
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Validate keys and return them as float64 arrays.
 
     ``times`` has shape ``(..., n)`` and ``values`` shape ``(..., n, k)``: leading dimensions
-    are independent tracks of equal length, ``k`` is the number of components.
+    are independent tracks of equal length, ``k`` is the number of components. ``name`` is
+    what the caller calls ``values`` (``tangents`` for :func:`slopes`), for error messages.
     """
     t = np.asarray(times, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
@@ -24,7 +25,7 @@ def as_keys(
         raise ValueError("`times` must be at least 1-D, one entry per key")
     if v.shape[:-1] != t.shape or v.ndim != t.ndim + 1:
         raise ValueError(
-            f"`values` must have shape times.shape + (components,) = {t.shape} + (k,), "
+            f"`{name}` must have shape times.shape + (components,) = {t.shape} + (k,), "
             f"got {v.shape}"
         )
     n = t.shape[-1]
@@ -33,7 +34,7 @@ def as_keys(
     if not np.isfinite(t).all():
         raise ValueError("`times` must be finite")
     if not np.isfinite(v).all():
-        raise ValueError("`values` must be finite")
+        raise ValueError(f"`{name}` must be finite")
     if n > 1 and not (np.diff(t, axis=-1) > 0).all():
         raise ValueError("`times` must be strictly increasing")
     return t, v

@@ -107,7 +107,7 @@ def slopes(
     out-slope are unused and set to 0.
     """
     convert = choose("continuity", continuity, CONTINUITY)
-    t, T = as_keys(times, tangents)
+    t, T = as_keys(times, tangents, name="tangents")
     if t.shape[-1] < 2:
         return np.zeros_like(T), np.zeros_like(T)
     return convert(np.diff(t, axis=-1), T)

@@ -50,6 +50,19 @@ def _share(a: Array, b: Array) -> Array:
         return np.where(total > 0, a / total, 0.5)
 
 
+def chord_length(d: Array) -> Array:
+    """``|d|`` over the last axis, scaled so tiny or huge chords do not under- or overflow.
+
+    ``np.linalg.norm`` squares the components, so a chord shorter than about 1e-162 would read
+    as zero and a held key beside it would get a non-zero tangent.
+    """
+    scale = np.max(np.abs(d), axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = d / scale[..., None]
+        length = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
+    return np.where(scale > 0, length, 0.0)
+
+
 @tangent_rule("frame-aware")
 def frame_aware(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) -> Array:
     """Chen & Li eq. 6, the chord length weighted by the key interval::
@@ -58,8 +71,8 @@ def frame_aware(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) ->
 
     The weight on the incoming chord grows with the length and duration of the outgoing one.
     """
-    ahead = np.sqrt(np.linalg.norm(d_next, axis=-1) * dt_next)
-    behind = np.sqrt(np.linalg.norm(d_prev, axis=-1) * dt_prev)
+    ahead = np.sqrt(chord_length(d_next) * dt_next)
+    behind = np.sqrt(chord_length(d_prev) * dt_prev)
     return _share(ahead, behind)
 
 
@@ -69,7 +82,7 @@ def centripetal(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) ->
 
     a_i = |d_i| / (|d_i| + |d_{i-1}|)
     """
-    return _share(np.linalg.norm(d_next, axis=-1), np.linalg.norm(d_prev, axis=-1))
+    return _share(chord_length(d_next), chord_length(d_prev))
 
 
 @tangent_rule("catmull-rom")
