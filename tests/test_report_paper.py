@@ -120,3 +120,36 @@ def test_uneven_frames_shape_continuity_trades_speed_jumps_for_fairness():
     # The natural spline loops between the held keys: most turning, largest overshoot.
     assert max(t, key=lambda k: t[k]["turning_deg"]) == "natural-spline"
     assert max(t, key=lambda k: t[k]["overshoot"]) == "natural-spline"
+
+
+# -- the README's tables, as printed ------------------------------------------------------
+
+README_ROWS = {
+    PAPER_FRAMES[0]: """
+  as file (LINEAR)                 0.1741      0.2929    180.00      45.00        0          0
+  frame-aware (smooth) [fig. 5]    0.2742      0.0000    258.44       0.00   19.255    0.06766
+  centripetal [fig. 4]             0.2775      0.0000    255.65       0.00   19.667    0.06135
+  catmull-rom                      0.2709      0.0000    261.19       0.00       19    0.07406
+  frame-aware/velocity             0.2742      0.0000    258.44       0.00   19.255    0.06766
+  natural spline [fig. 2]          0.1744      0.0000    267.47       0.00   9.8182       0.14
+  PCHIP [fig. 3]                   0.2402      0.0000    225.24       0.00       24          0
+""",
+    PAPER_FRAMES[1]: """
+  as file (LINEAR)                 0.8820      0.8586    180.00      45.00         0          0
+  frame-aware (smooth) [fig. 5]    0.8940      0.8000    267.86       0.00  0.036401    0.08782
+  centripetal [fig. 4]             0.9128      0.8000    255.65       0.00  0.072091    0.06135
+  catmull-rom                      0.9046      0.8000    261.19       0.00  0.054673    0.07406
+  frame-aware/velocity             0.9377      0.0000    320.60       0.00   0.16768     0.1317
+  natural spline [fig. 2]          0.6448      0.0000    535.08       0.00  0.047988     0.5048
+  PCHIP [fig. 3]                   0.9963      0.0000    201.64       0.00   0.24316          0
+""",
+}
+
+
+@pytest.mark.parametrize("frames", PAPER_FRAMES, ids=["frames 1..6", "frames 0..60"])
+def test_readme_tables_are_what_the_report_prints(frames):
+    text = report_tracks(paper_experiment_tracks(frames), source_name="paper").to_text()
+    for row in README_ROWS[frames].strip("\n").splitlines():
+        assert row.split() == next(
+            line.split() for line in text.splitlines() if line.startswith(row[:32])
+        ), row

@@ -53,6 +53,24 @@ def _xyz(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return cols[0], cols[1], cols[2]
 
 
+#: A path whose extent along one axis is below this fraction of its largest extent is drawn
+#: as planar (float32 files leave ~1e-8 of noise in a constant coordinate).
+PLANAR = 1e-5
+
+
+def plane_axes(values: np.ndarray) -> tuple[int, ...]:
+    """The components to draw: the two that vary when the path lies in a coordinate plane
+    (or the only ones there are), otherwise the first three."""
+    k = values.shape[1]
+    if k <= 2:
+        return tuple(range(k))
+    extent = np.ptp(values[:, :3], axis=0)
+    if extent.min() <= PLANAR * max(float(extent.max()), 1e-300):
+        flat = int(np.argmin(extent))
+        return tuple(j for j in range(3) if j != flat)
+    return (0, 1, 2)
+
+
 def drawn_samples(curve: Curve, max_points: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
     """Times, positions and speeds to draw, at most ``max_points`` of them.
 
@@ -232,14 +250,14 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
             }
         )
     titles = _axis_titles(track.components)
-    extent = np.ptp(np.stack(_xyz(track.values), axis=-1), axis=0)
-    flat = int(np.argmin(extent)) if extent.min() <= 1e-9 * max(extent.max(), 1e-300) else None
+    axes = plane_axes(np.stack(_xyz(track.values), axis=-1))
     camera = {"eye": {"x": 1.4, "y": -1.4, "z": 1.0}}
-    if flat is not None:  # a planar path: look straight at its plane
+    if len(axes) == 2:  # a planar path: look straight at its plane
+        flat = 3 - sum(axes)
         eye = [0.0, 0.0, 0.0]
         eye[flat] = 2.0
         up = [0.0, 0.0, 0.0]
-        up[(flat + 2) % 3 if flat != 2 else 1] = 1.0
+        up[2 if flat != 2 else 1] = 1.0
         camera = {
             "eye": dict(zip("xyz", eye, strict=True)),
             "up": dict(zip("xyz", up, strict=True)),

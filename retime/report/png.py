@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
-from .html import MAX_TRACKS_DRAWN, curve_color, drawn_samples
+from .html import MAX_TRACKS_DRAWN, curve_color, drawn_samples, plane_axes
 from .model import FileReport, TrackMotion
 
 DPI = 110
@@ -32,19 +32,6 @@ AXIS_NAMES = ("x", "y", "z")
 def slug(text: str) -> str:
     """A file-name-safe version of ``text``."""
     return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower()[:60] or "track"
-
-
-def plane_axes(values: np.ndarray) -> tuple[int, ...]:
-    """The components to draw: the two that vary when the path lies in a coordinate plane
-    (or the only ones there are), otherwise the first three."""
-    k = values.shape[1]
-    if k <= 2:
-        return tuple(range(k))
-    extent = np.ptp(values[:, :3], axis=0)
-    if extent.min() <= 1e-9 * max(float(extent.max()), 1e-300):
-        flat = int(np.argmin(extent))
-        return tuple(j for j in range(3) if j != flat)
-    return (0, 1, 2)
 
 
 def _title(curve: Curve) -> str:
@@ -81,6 +68,14 @@ def _draw_keys(ax, values: np.ndarray, times: np.ndarray, axes: tuple[int, ...])
         ax.plot(*[values[keep, j] for j in axes], "D", color="black", ms=4, zorder=5)
 
 
+def _box_aspect(ax, values: np.ndarray, axes: tuple[int, ...]) -> None:
+    """True proportions for 3-D panels (very thin boxes are thickened to stay readable)."""
+    if len(axes) == 3:
+        extent = np.ptp(values[:, :3], axis=0)
+        top = max(float(extent.max()), 1e-300)
+        ax.set_box_aspect(tuple(np.maximum(extent / top, 0.15)))
+
+
 def _label_axes(ax, axes: tuple[int, ...], k: int) -> None:
     names = AXIS_NAMES if k <= 3 else tuple(f"c{j}" for j in range(3))
     if len(axes) == 1:
@@ -111,12 +106,14 @@ def paths_figure(tm: TrackMotion):
     fig.suptitle(f"{tm.title} — paths (dots equally spaced in time)", fontsize=11)
     for i, (curve, color) in enumerate(zip(curves, colors, strict=True)):
         ax = fig.add_subplot(rows, cols, i + 1, projection=projection)
+        _box_aspect(ax, track.values, axes)
         _draw_path(ax, curve, color, axes, dots=True)
         _draw_keys(ax, track.values, track.times, axes)
         ax.set_title(_title(curve), fontsize=9)
         _label_axes(ax, axes, track.components)
         ax.tick_params(labelsize=7)
     ax = fig.add_subplot(rows, cols, len(curves) + 1, projection=projection)
+    _box_aspect(ax, track.values, axes)
     for curve, color in zip(curves, colors, strict=True):
         _draw_path(ax, curve, color, axes, dots=False)
     _draw_keys(ax, track.values, track.times, axes)
