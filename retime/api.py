@@ -268,13 +268,13 @@ def find_inputs(
     return pairs
 
 
-def _smooth_one(
-    src: Path, dst: Path, options: SmoothOptions, dry_run: bool, debug: bool
+def _guarded(
+    src: Path, dst: Path | None, work: Callable[[], FileResult], debug: bool, dry_run: bool = False
 ) -> FileResult:
-    """One file of a batch: errors become part of the result, never an exception."""
+    """Run ``work`` for one file of a batch: errors become part of the result, never raised."""
     start = time.perf_counter()
     try:
-        return smooth_file(src, dst, options=options, dry_run=dry_run)
+        return work()
     except Exception as exc:  # RetimeError, or a bug or an unforeseen file: keep going
         if debug:
             import traceback
@@ -284,7 +284,33 @@ def _smooth_one(
             message = str(exc.in_file(src))
         else:
             message = f"{src}: unexpected {type(exc).__name__}: {exc}"
-    return FileResult(str(src), str(dst), [], time.perf_counter() - start, message, dry_run)
+    output = None if dst is None else str(dst)
+    return FileResult(str(src), output, [], time.perf_counter() - start, message, dry_run)
+
+
+def _smooth_one(
+    src: Path, dst: Path, options: SmoothOptions, dry_run: bool, debug: bool
+) -> FileResult:
+    """One file of a batch (a module-level function, so worker processes can run it)."""
+    work = lambda: smooth_file(src, dst, options=options, dry_run=dry_run)  # noqa: E731
+    return _guarded(src, dst, work, debug, dry_run)
+
+
+def inspect_files(
+    inputs: Sequence[str | os.PathLike[str]],
+    *,
+    options: SmoothOptions | None = None,
+    debug: bool = False,
+    **kwargs: object,
+) -> BatchResult:
+    """:func:`inspect_file` for many files or folders; a bad file is an error result."""
+    opts = _options(options, kwargs)
+    start = time.perf_counter()
+    files = [src for src, _ in find_inputs(inputs, in_place=True)]
+    results = [
+        _guarded(path, None, lambda p=path: inspect_file(p, options=opts), debug) for path in files
+    ]
+    return BatchResult(results, time.perf_counter() - start)
 
 
 def smooth_files(

@@ -366,25 +366,12 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 
 def _run_inspect(args: argparse.Namespace) -> int:
-    from .api import find_inputs, inspect_file
-    from .errors import RetimeError
+    from .api import inspect_files
 
-    options = _options(args)
-    files = [src for src, _ in find_inputs(args.inputs, in_place=True)]
-    results, failed = [], 0
-    for path in files:
-        try:
-            results.append(inspect_file(path, options=options))
-        except Exception as exc:  # RetimeError, or an unforeseen file: keep going, as smooth
-            failed += 1
-            if args.debug:
-                import traceback
-
-                traceback.print_exc()
-            if isinstance(exc, RetimeError):
-                _error(str(exc.in_file(path)))
-            else:
-                _error(f"{path}: unexpected {type(exc).__name__}: {exc}")
+    batch = inspect_files(args.inputs, options=_options(args), debug=args.debug)
+    for result in batch.files:
+        if result.error:
+            _error(result.error)
     if args.json:
         doc = {
             "retime": __version__,
@@ -392,12 +379,19 @@ def _run_inspect(args: argparse.Namespace) -> int:
             "files": [
                 {
                     "input": r.input,
+                    "ok": r.error is None,
+                    "error": r.error,
                     "seconds": round(r.seconds, 6),
                     "tracks": [_track_json(t) for t in r.tracks],
                 }
-                for r in results
+                for r in batch.files
             ],
-            "summary": {"files": len(files), "failed": failed},
+            "summary": {
+                "files": len(batch.files),
+                "succeeded": batch.succeeded,
+                "failed": batch.failed,
+                "seconds": round(batch.seconds, 6),
+            },
         }
         json.dump(doc, sys.stdout, indent=2, allow_nan=False)
         print()
@@ -412,10 +406,11 @@ def _run_inspect(args: argparse.Namespace) -> int:
             "key interval",
             "smooth changes it",
         ]
-        for r in results:
-            print(r.input)
-            print(_table(header, _inspect_rows(r)) if r.tracks else "  (no animation)")
-    return 1 if failed else 0
+        for r in batch.files:
+            if r.error is None:
+                print(r.input)
+                print(_table(header, _inspect_rows(r)) if r.tracks else "  (no animation)")
+    return 1 if batch.failed else 0
 
 
 def _track_json(track: Any) -> dict[str, Any]:
