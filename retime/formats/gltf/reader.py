@@ -60,7 +60,13 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
     out = read_accessor(doc, sampler["output"]).astype(np.float64)
     n = times.shape[0]
     per_key = 3 if interpolation == CUBIC else 1
-    if n == 0 or out.shape[0] % (n * per_key):
+    # Weights hold one scalar per morph target and key (any multiple of the keys); every
+    # other path one vector per key, so its count must match exactly.
+    if (
+        n == 0
+        or out.shape[0] % (n * per_key)
+        or (path != "weights" and out.shape[0] != n * per_key)
+    ):
         raise doc.error(
             f"output accessor {sampler['output']} has {out.shape[0]} elements, which does not "
             f"match {n} {sampler.get('interpolation', 'LINEAR')} keys of input accessor "
@@ -69,7 +75,6 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
         )
     if interpolation == CUBIC and n < 2:
         raise doc.error("a CUBICSPLINE sampler needs at least 2 keys", where)
-    # Weights hold one scalar per morph target and key; everything else one vector per key.
     width = out.shape[0] * out.shape[1] // (n * per_key)
     keyed = out.reshape(n, per_key, width)
     values = keyed[:, 1] if interpolation == CUBIC else keyed[:, 0]

@@ -24,7 +24,7 @@ from ...errors import RetimeError
 from ...options import SmoothOptions
 from ...track import Track
 from ..base import Asset
-from .accessors import FLOAT
+from .accessors import COMPONENT_DTYPES, FLOAT, TYPE_SIZES
 from .container import GltfDocument, data_uri, glb_bytes, gltf_bytes, reanchor_uris
 from .reader import ChannelSource
 
@@ -141,7 +141,7 @@ class _Builder:
 def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
     """Point every smoothed channel at new CUBICSPLINE data; return the outputs replaced."""
     gltf = builder.gltf
-    new_outputs: dict[tuple[int, int, str], int] = {}
+    new_outputs: dict[tuple[int, int, bool], int] = {}
     by_sampler: dict[tuple[int, int], list[Track]] = defaultdict(list)
     for track in smoothed:
         src: ChannelSource = track.source
@@ -150,7 +150,10 @@ def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
     for (a, s), tracks in by_sampler.items():
         anim = gltf["animations"][a]
         sampler = anim["samplers"][s]
-        key = (sampler["input"], sampler["output"], sampler.get("interpolation", "LINEAR"))
+        # STEP and LINEAR samplers read an output accessor alike (one value per key), so two
+        # such samplers sharing input and output get the same new accessor.
+        cubic = sampler.get("interpolation", "LINEAR") == "CUBICSPLINE"
+        key = (sampler["input"], sampler["output"], cubic)
         if key not in new_outputs:
             template = gltf["accessors"][sampler["output"]]
             payload = _cubic_payload(tracks[0])
@@ -173,6 +176,49 @@ def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
     return replaced
 
 
+def _compact_views(builder: _Builder, touched: set[int]) -> None:
+    """Cut the bytes of removed accessors out of views that other accessors still use.
+
+    Only plain views are compacted: no ``byteStride``, used by whole accessors alone (no
+    sparse parts, images or extensions), no padded matrix columns. Each run of bytes still in
+    use moves by a multiple of 4, so every accessor keeps its alignment.
+    """
+    gltf = builder.gltf
+    accessors = {id(acc) for acc in gltf.get("accessors", [])}
+    users: dict[int, list[dict[str, Any]]] = defaultdict(list)
+    for holder in _view_refs({k: v for k, v in gltf.items() if k != "bufferViews"}):
+        users[holder["bufferView"]].append(holder)
+    for index in sorted(touched):
+        view = gltf["bufferViews"][index]
+        holders = users.get(index, [])
+        if not holders or "byteStride" in view or builder.views[index] is not None:
+            continue
+        if any(id(h) not in accessors or h["type"] in ("MAT2", "MAT3") for h in holders):
+            continue
+        runs: list[list[Any]] = []  # [start, end, accessors] of the bytes in use, merged
+        for acc in sorted(holders, key=lambda a: int(a.get("byteOffset", 0))):
+            start = int(acc.get("byteOffset", 0))
+            size = COMPONENT_DTYPES[acc["componentType"]].itemsize * TYPE_SIZES[acc["type"]]
+            end = start + size * int(acc["count"])
+            if runs and start <= runs[-1][1]:
+                runs[-1][1] = max(runs[-1][1], end)
+                runs[-1][2].append(acc)
+            else:
+                runs.append([start, end, [acc]])
+        data = builder.view_bytes(index)
+        out = bytearray()
+        for start, end, accs in runs:
+            new_start = len(out) + (start - len(out)) % ALIGN
+            out += b"\0" * (new_start - len(out)) + data[start:end]
+            for acc in accs:
+                offset = int(acc.get("byteOffset", 0)) - (start - new_start)
+                if offset or "byteOffset" in acc:
+                    acc["byteOffset"] = offset
+        if len(out) < len(data):
+            builder.views[index] = bytes(out)
+            view["byteLength"] = len(out)
+
+
 def _prune(builder: _Builder, candidates: set[int]) -> None:
     """Remove candidate accessors nothing refers to any more, and views nothing uses."""
     gltf = builder.gltf
@@ -182,11 +228,13 @@ def _prune(builder: _Builder, candidates: set[int]) -> None:
     used = {holder[key] for holder, key in refs}
     dead = sorted(candidates - used)
     if dead:
+        touched = {gltf["accessors"][i].get("bufferView") for i in dead} - {None}
         keep = [i for i in range(len(gltf["accessors"])) if i not in set(dead)]
         remap = {old: new for new, old in enumerate(keep)}
         gltf["accessors"] = [gltf["accessors"][i] for i in keep]
         for holder, key in refs:
             holder[key] = remap[holder[key]]
+        _compact_views(builder, touched)
     holders = list(_view_refs({k: v for k, v in gltf.items() if k != "bufferViews"}))
     used_views = {h["bufferView"] for h in holders}
     keep_views = [i for i in range(len(builder.views)) if i in used_views]
