@@ -38,15 +38,20 @@ def set_samples(
     times: Array,
     values: Iterable[object],
 ) -> None:
-    """Replace the attribute's time samples (and any spline beside them) with these.
-
-    ``values`` are of the attribute's own type (``Gf.Vec3f`` for ``float3``; plain floats are
-    stored as the attribute's scalar type), so values read from the file go back bit for bit.
-    """
+    """Replace the attribute's time samples (and any spline beside them) with these."""
     spec = attribute_spec(layer, path, type_name)
     for key in ("timeSamples", "spline"):
         if spec.HasInfo(key):
             spec.ClearInfo(key)
+    add_samples(layer, path, times, values)
+
+
+def add_samples(layer: Sdf.Layer, path: Sdf.Path, times: Array, values: Iterable[object]) -> None:
+    """Author these time samples on an existing attribute spec, keeping its other samples.
+
+    ``values`` are of the attribute's own type (``Gf.Vec3f`` for ``float3``; plain floats are
+    stored as the attribute's scalar type), so values read from the file go back bit for bit.
+    """
     for time, value in zip(times.tolist(), values, strict=True):
         layer.SetTimeSample(path, time, value)
 

@@ -31,27 +31,28 @@ _URI = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
 _STACK_FIELDS = ("subLayers", "subLayerOffsets")
 
 
-def _format_tag(suffix: str) -> str:
-    """The anonymous-layer tag for an output suffix (a ``.usdz`` holds a crate layer)."""
-    return ".usdc" if suffix.lower() == ".usdz" else suffix.lower()
+#: Layers are edited as text-format anonymous layers whatever they are saved as: their data is
+#: plain ``SdfData``. An anonymous ``.usdc`` layer keeps crate data, which is slower to edit
+#: and took twice as long to export (measured: 5.2 s against 2.6 s at 10,000 x 125 samples).
+_EDIT_TAG = ".usda"
 
 
-def root_copy(doc: UsdDocument, suffix: str, folder: Path | None) -> Sdf.Layer:
+def root_copy(doc: UsdDocument, folder: Path | None) -> Sdf.Layer:
     """A copy of the root layer to author into; its asset paths resolve from ``folder``.
 
     ``folder`` is where the copy will be written; ``None`` keeps every path as it is (the
     copy goes back into the same ``.usdz`` package).
     """
-    layer = Sdf.Layer.CreateAnonymous(_format_tag(suffix))
+    layer = Sdf.Layer.CreateAnonymous(_EDIT_TAG)
     layer.TransferContent(doc.root)
     if folder is not None and (doc.is_package or not _same_folder(folder, doc.path.parent)):
         reanchor(layer, doc.root, folder)
     return layer
 
 
-def override_layer(doc: UsdDocument, suffix: str, folder: Path) -> Sdf.Layer:
+def override_layer(doc: UsdDocument, folder: Path) -> Sdf.Layer:
     """An empty layer with the root layer's metadata that sublayers the input file."""
-    layer = Sdf.Layer.CreateAnonymous(_format_tag(suffix))
+    layer = Sdf.Layer.CreateAnonymous(_EDIT_TAG)
     source, target = doc.root.pseudoRoot, layer.pseudoRoot
     for key in source.ListInfoKeys():
         if key not in _STACK_FIELDS:

@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import contextlib
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
+import numpy as np
 from pxr import Sdf, Usd, UsdUtils, Vt
 
 from ..._atomic import atomic_paths
@@ -63,9 +64,9 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
         # The folder the written layer's relative paths must resolve from.
         folder = None if repack else scratch if suffix == ".usdz" else dst.parent
         if options.override:
-            layer = override_layer(doc, suffix, folder or dst.parent)
+            layer = override_layer(doc, folder or dst.parent)
         else:
-            layer = root_copy(doc, suffix, folder)
+            layer = root_copy(doc, folder)
         author = _Author(doc, layer, in_place=not options.override)
         with Sdf.ChangeBlock():
             for track in smoothed:
@@ -105,15 +106,26 @@ class _Author:
         values, _ = evaluate(track.times, track.values, track.in_slopes, track.out_slopes, times)
         values[at_keys] = track.values
         values = values.astype(DTYPES[source.precision])
-        if not source.single_axis:
-            path, attr = self.target(source.prim, source.attrs[0])
-            vt = _VEC3_ARRAYS[source.precision].FromNumpy(values)
-            authoring.set_samples(self.layer, path, attr.GetTypeName(), times, vt)
-            return
-        for column, name in enumerate(source.attrs):
+        between = np.ones(times.size, dtype=bool)
+        between[at_keys] = False
+        for index, name in enumerate(source.attrs):
             path, attr = self.target(source.prim, name)
-            column_values = values[:, column].tolist()
-            authoring.set_samples(self.layer, path, attr.GetTypeName(), times, column_values)
+            column = values[:, index] if source.single_axis else values
+            if self.in_place and self._holds_keys(path, track.times):
+                # The spec already holds exactly these keys: add the samples between them.
+                # A track keyed at every frame then costs nothing (formats.md: one
+                # SetTimeSample per sample is the floor of Sdf authoring).
+                samples = _sample_values(column[between], source.precision)
+                authoring.add_samples(self.layer, path, times[between], samples)
+            else:
+                samples = _sample_values(column, source.precision)
+                authoring.set_samples(self.layer, path, attr.GetTypeName(), times, samples)
+
+    def _holds_keys(self, path: Sdf.Path, keys: np.ndarray) -> bool:
+        """Whether the layer's spec at ``path`` has time samples at exactly the key times."""
+        if self.layer.GetNumTimeSamplesForPath(path) != keys.size:
+            return False
+        return bool(np.array_equal(self.layer.ListTimeSamplesForPath(path), keys))
 
     def spline(self, track: Track) -> None:
         """One Hermite spline per axis; a vector op becomes ``translateX/Y/Z`` ops."""
@@ -167,6 +179,13 @@ class _Author:
                 prefix = INVERT if inverted else ""
                 order.extend(prefix + n for n in edits.get(name, [name]))
             authoring.set_tokens(self.layer, path, order)
+
+
+def _sample_values(values: np.ndarray, precision: str) -> Iterable[object]:
+    """Values to hand ``SetTimeSample``: Gf vectors of the op's type, or plain floats."""
+    if values.ndim == 1:
+        return values.tolist()
+    return _VEC3_ARRAYS[precision].FromNumpy(values)
 
 
 @contextlib.contextmanager

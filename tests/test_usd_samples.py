@@ -1,0 +1,168 @@
+"""USD ``--usd-output samples`` (the default) on every real fixture with translate animation.
+
+For each stage: the composed output holds the frame-aware curve (method.md eq. 8, evaluated by
+retime's Hermite module) at every written time, the written times are every frame between the
+first and last key plus every key, keys are bit-exact, the local-to-world transform at each key
+equals the input's, everything else composes to the same, UsdValidation finds no new error,
+the input is untouched, and the same input gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_usd_support import (
+    PRECISION_RTOL,
+    REAL_ANIMATED,
+    REAL_STILL,
+    USD_FIXTURES,
+    diff,
+    fingerprint,
+    local_to_world,
+    open_stage,
+    real,
+    snapshot,
+    validation_errors,
+)
+
+import retime
+from retime.api import smooth_tracks
+from retime.formats.usd import read
+from retime.formats.usd.baking import bake_times
+from retime.hermite import evaluate
+from retime.options import SmoothOptions
+
+
+def smoothed_tracks(path):
+    """The input's tracks and the tracks ``smooth`` writes, by (prim, label)."""
+    asset = read(path)
+    chosen = [t for t in asset.tracks if t.keys >= 2]
+    smoothed = smooth_tracks(chosen, SmoothOptions())
+    return asset, {(t.target, t.label): t for t in smoothed}
+
+
+def composed_samples(stage, track):
+    """The composed (times, values) of a vector translate track's attribute."""
+    attr = stage.GetAttributeAtPath(f"{track.target}.{track.source.attrs[0]}")
+    times = np.array(attr.GetTimeSamples())
+    values = np.array([list(attr.Get(t)) for t in times], dtype=np.float64)
+    return times, values
+
+
+def check_baked(src, out, samples_per_frame=1):
+    """Every assertion of this module's docstring for ``src`` smoothed into ``out``."""
+    asset, smoothed = smoothed_tracks(src)
+    before, after = open_stage(src), open_stage(out)
+    frame = after.GetTimeCodesPerSecond() / after.GetFramesPerSecond()
+    assert smoothed, "a fixture with translate animation has tracks to smooth"
+    for track in smoothed.values():
+        times, values = composed_samples(after, track)
+        expected_times, at_keys = bake_times(track.times, frame, samples_per_frame)
+        np.testing.assert_array_equal(times, expected_times)
+        curve, _ = evaluate(track.times, track.values, track.in_slopes, track.out_slopes, times)
+        scale = max(1.0, float(np.abs(track.values).max()))
+        rtol = PRECISION_RTOL[track.source.precision]
+        np.testing.assert_allclose(values, curve, rtol=0, atol=rtol * scale)
+        # keys: the same values, bit for bit, and the same transform
+        in_attr = before.GetAttributeAtPath(f"{track.target}.{track.source.attrs[0]}")
+        out_attr = after.GetAttributeAtPath(f"{track.target}.{track.source.attrs[0]}")
+        for t in track.times:
+            assert out_attr.Get(float(t)) == in_attr.Get(float(t))
+            np.testing.assert_array_equal(
+                local_to_world(after, track.target, float(t)),
+                local_to_world(before, track.target, float(t)),
+            )
+        assert times[at_keys].tolist() == track.times.tolist()
+    smoothed_attrs = {f"{t.target}.{t.source.attrs[0]}" for t in smoothed.values()}
+    assert diff(snapshot(before, smoothed_attrs), snapshot(after, smoothed_attrs)) == []
+    assert validation_errors(after) <= validation_errors(before)
+    return asset
+
+
+@pytest.mark.parametrize("name", sorted(REAL_ANIMATED))
+def test_real_stage_baked(name, tmp_path):
+    src = real(name)
+    untouched = fingerprint([USD_FIXTURES])
+    out = tmp_path / ("smoothed" + src.suffix)
+    result = retime.smooth_file(src, out)
+    assert result.changed == len([t for t in result.tracks if t.keys >= 2]) > 0
+    check_baked(src, out)
+    assert fingerprint([USD_FIXTURES]) == untouched
+
+
+@pytest.mark.parametrize("name", sorted(REAL_STILL))
+def test_stage_without_translate_animation_is_unchanged(name, tmp_path):
+    src = real(name)
+    out = tmp_path / src.name
+    result = retime.smooth_file(src, out)
+    assert result.tracks == []
+    assert diff(snapshot(open_stage(src)), snapshot(open_stage(out))) == []
+
+
+def test_splines_of_other_attributes_survive(tmp_path):
+    src = real("splines")
+    out = tmp_path / "splines.usda"
+    retime.smooth_file(src, out)
+    before, after = open_stage(src), open_stage(out)
+    for path in ("/Prim1.xformOp:rotateX", "/Prim1.xformOp:rotateY", "/Prim1.xformOp:rotateZ"):
+        rotate = after.GetAttributeAtPath(path)
+        assert rotate.HasSpline()
+        assert rotate.GetSpline() == before.GetAttributeAtPath(path).GetSpline()
+
+
+@pytest.mark.parametrize("name", ["cube", "fps48_tcps24", "tcps48", "motion_blur"])
+def test_frames_follow_the_stage_timing(name, tmp_path):
+    """A frame is timeCodesPerSecond / framesPerSecond time codes (tcps 48 over a tcps-24
+    sublayer: keys at 0 and 200, a frame is 2 codes; fps 48 at tcps 24: 0.5 codes)."""
+    src = real(name)
+    out = tmp_path / ("out" + src.suffix)
+    retime.smooth_file(src, out)
+    stage = open_stage(out)
+    frame = stage.GetTimeCodesPerSecond() / stage.GetFramesPerSecond()
+    asset = read(src)
+    track = next(t for t in asset.tracks if t.keys >= 2)
+    times, _ = composed_samples(stage, track)
+    assert np.allclose(np.diff(times), frame)
+    assert times[0] == track.times[0] and times[-1] == track.times[-1]
+    expected_frames = {"cube": 1.0, "fps48_tcps24": 0.5, "tcps48": 2.0, "motion_blur": 1.0}
+    assert frame == expected_frames[name]
+
+
+@pytest.mark.parametrize("per_frame", [2, 4])
+def test_samples_per_frame_adds_sub_frame_samples(per_frame, tmp_path):
+    src = real("box_usdz")
+    out = tmp_path / "box.usdz"
+    retime.smooth_file(src, out, samples_per_frame=per_frame)
+    check_baked(src, out, samples_per_frame=per_frame)
+    (track,) = read(src).tracks
+    times, _ = composed_samples(open_stage(out), track)
+    assert len(times) == 89 * per_frame + 1
+
+
+def test_keys_at_every_frame_are_left_as_they_are(tmp_path):
+    """A track keyed at every frame bakes to its own keys: the samples do not change."""
+    src = real("teapot")
+    out = tmp_path / "teapot.usda"
+    retime.smooth_file(src, out)
+    (track,) = read(src).tracks
+    before, after = open_stage(src), open_stage(out)
+    assert composed_samples(before, track)[1].tolist() == composed_samples(after, track)[1].tolist()
+
+
+def test_float3_values_stay_float3(tmp_path):
+    src = real("cubes")
+    out = tmp_path / "cubes.usdc"
+    retime.smooth_file(src, out, samples_per_frame=3)
+    stage = open_stage(out)
+    attr = stage.GetAttributeAtPath("/MyCube1.xformOp:translate")
+    assert str(attr.GetTypeName()) == "float3"
+    assert type(attr.Get(0.5)).__name__ == "Vec3f"
+
+
+@pytest.mark.parametrize("suffix", [".usda", ".usdc", ".usdz", ".usd"])
+def test_same_input_gives_same_bytes(suffix, tmp_path):
+    src = real("interpolation_usdz")
+    first, second = tmp_path / "one" / f"a{suffix}", tmp_path / "two" / f"a{suffix}"
+    retime.smooth_file(src, first)
+    retime.smooth_file(src, second)
+    assert first.read_bytes() == second.read_bytes()

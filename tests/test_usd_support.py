@@ -1,0 +1,243 @@
+"""Helpers for the USD tests: fixture lists, stage snapshots, validation, file fingerprints.
+
+No tests here; the ``test_usd_*`` modules import it (``from test_usd_support import ...``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pxr import Ar, Gf, Sdf, Usd, UsdGeom, UsdValidation
+
+ROOT = Path(__file__).resolve().parents[1]
+USD_FIXTURES = ROOT / "fixtures" / "usd"
+MADE = USD_FIXTURES / "made"
+
+#: Real stages with translate animation (fixtures/usd/README.md), by a short id.
+REAL_ANIMATED = {
+    "dancing_cubes": "OpenUSD/extras/usd/examples/usdDancingCubesExample/testenv/"
+    "testUsdDancingCubesExample/baseline/newDynamicContents.usda",
+    "clip_sphere": "OpenUSD/pxr/usd/usd/testenv/testUsdFlattenLayerStack/clip_moving_sphere.usda",
+    "motion_blur": "OpenUSD/pxr/usdImaging/bin/usdrecord/testenv/MotionBlurTest/motionBlur.usda",
+    "camera": "OpenUSD/pxr/usdImaging/usdImagingGL/testenv/testUsdImagingGLAnimatedCamera/"
+    "cameraMoving.usda",
+    "light": "OpenUSD/pxr/usdImaging/usdImagingGL/testenv/testUsdImagingGLAnimatedLights/"
+    "lightMoving.usda",
+    "cubes": "OpenUSD/pxr/usdImaging/usdImagingGL/testenv/testUsdImagingGLComposite/"
+    "moving_cubes.usda",
+    "instancer": "OpenUSD/pxr/usdImaging/usdImagingGL/testenv/testUsdImagingGLPointInstancer/"
+    "pi_pi_time.usda",
+    "teapot": "usd-wg-assets/intent-vfx/scenes/teapotScene_camera.usd",
+    "box_usdz": "usd-wg-assets/test_assets/USDZ/BoxAnimated/BoxAnimated.usdz",
+    "interpolation_usdz": "usd-wg-assets/test_assets/USDZ/InterpolationTest/InterpolationTest.usdz",
+    "cube": "usd-wg-assets/test_assets/_common/animated_cube_translation.usda",
+    "fps48_tcps24": "usd-wg-assets/test_assets/foundation/stage_configuration/"
+    "framesPerSecond_timeCodesPerSecond_mixed/48_24.usda",
+    "tcps48": "usd-wg-assets/test_assets/foundation/stage_configuration/timeCodesPerSecond/"
+    "timeCodesPerSecond_48.usda",
+}
+
+#: Real stages without translate animation: smoothing must leave them as they are.
+REAL_STILL = {
+    "splines": "OpenUSD-index/pxr/usd/sdf/testenv/testSdfParsing.testenv/baseline/220_splines.usda",
+    "axis": "usd-wg-assets/test_assets/_common/axis.usda",
+}
+
+#: Tolerance of a value stored in each precision, relative to the value's magnitude.
+PRECISION_RTOL = {"double": 1e-12, "float": 2e-7, "half": 1e-3}
+
+
+def real(name: str) -> Path:
+    """The path of a real fixture by id."""
+    return USD_FIXTURES / {**REAL_ANIMATED, **REAL_STILL}[name]
+
+
+def open_stage(path: Path) -> Usd.Stage:
+    """A fresh stage of ``path``: its layers reloaded, so a rewritten file is read anew."""
+    layer = Sdf.Layer.Find(str(path))
+    if layer is not None:
+        layer.Reload(force=True)
+    return Usd.Stage.Open(str(path))
+
+
+def fingerprint(paths: Iterable[Path]) -> dict[str, tuple[str, int]]:
+    """sha256 and mtime of every file under ``paths``: to prove inputs are never modified."""
+    result = {}
+    for top in paths:
+        for path in sorted([top] if top.is_file() else top.rglob("*")):
+            if path.is_file() and "__pycache__" not in path.parts:
+                digest = hashlib.sha256(path.read_bytes()).hexdigest()
+                result[str(path)] = (digest, path.stat().st_mtime_ns)
+    return result
+
+
+def _asset_digest(path: Sdf.AssetPath) -> str:
+    """What an asset path opens: the sha256 of the resolved file (a texture inside a usdz
+    resolves to another package after repackaging, but to the same bytes)."""
+    if not path.resolvedPath:
+        return f"unresolved {path.path}"
+    asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(path.resolvedPath))
+    return hashlib.sha256(asset.GetBuffer()).hexdigest() if asset else f"unopened {path.path}"
+
+
+def plain(value: Any) -> Any:
+    """A USD value as comparable Python data (Gf and Vt values as nested tuples)."""
+    if isinstance(value, Sdf.AssetPath):
+        return ("asset", _asset_digest(value))
+    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
+        return value
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in sorted(value.items())}
+    if isinstance(value, Gf.Matrix4d | Gf.Matrix3d | Gf.Matrix2d):
+        return tuple(tuple(row) for row in value)
+    if hasattr(value, "prependedItems"):  # an Sdf list op
+        fields = ("isExplicit", "explicitItems", "prependedItems", "appendedItems", "deletedItems")
+        return tuple(plain(getattr(value, f)) for f in fields)
+    if hasattr(value, "__len__") and hasattr(value, "__getitem__"):
+        return tuple(plain(v) for v in value)
+    text = str(value)
+    assert " at 0x" not in text, f"no comparable form for {type(value).__name__}"
+    return text
+
+
+def _spline_knots(attr: Usd.Attribute) -> Any:
+    if not attr.HasSpline():
+        return None
+    spline = attr.GetSpline()
+    return [
+        (k.GetTime(), k.GetValue(), k.GetPreTanSlope(), k.GetPostTanSlope())
+        for k in spline.GetKnots().values()
+    ]
+
+
+_ARC_METADATA = {"references", "payload", "inheritPaths", "specializes", "variantSetNames"}
+
+
+def snapshot(
+    stage: Usd.Stage,
+    skip_values: set[str] = frozenset(),
+    skip: set[str] = frozenset(),
+) -> dict[str, Any]:
+    """Everything a stage composes to, as plain data, for before/after comparisons.
+
+    ``skip_values``: attribute paths whose time samples and spline are left out (the smoothed
+    ones: their default value and metadata are still compared). ``skip``: attribute paths
+    left out entirely (ops replaced by single-axis spline ops). Composition arcs are
+    compared by the layers and paths they bring in (the prim stack, without the root
+    layers that a smoothed output replaces or adds), since re-anchored asset paths are
+    spelled differently but open the same files.
+    """
+    roots = {stage.GetRootLayer()}
+    for layer in stage.GetLayerStack(includeSessionLayers=False):
+        if layer.anonymous:
+            roots.add(layer)
+    root_info = stage.GetRootLayer().pseudoRoot
+    data: dict[str, Any] = {
+        "stage": {
+            "tcps": stage.GetTimeCodesPerSecond(),
+            "fps": stage.GetFramesPerSecond(),
+            "start": stage.GetStartTimeCode(),
+            "end": stage.GetEndTimeCode(),
+            "upAxis": UsdGeom.GetStageUpAxis(stage),
+            "metersPerUnit": UsdGeom.GetStageMetersPerUnit(stage),
+            "defaultPrim": stage.GetRootLayer().defaultPrim,
+            "layerInfo": {
+                key: plain(root_info.GetInfo(key))
+                for key in root_info.ListInfoKeys()
+                if key not in ("subLayers", "subLayerOffsets")
+            },
+        }
+    }
+    for prim in stage.TraverseAll():
+        meta = prim.GetAllAuthoredMetadata()
+        entry: dict[str, Any] = {
+            "metadata": {k: plain(v) for k, v in meta.items() if k not in _ARC_METADATA},
+            "stack": [
+                (spec.layer.realPath, str(spec.path))
+                for spec in prim.GetPrimStack()
+                if spec.layer not in roots and spec.layer.realPath
+            ],
+            "variants": {
+                name: (
+                    prim.GetVariantSet(name).GetVariantNames(),
+                    prim.GetVariantSet(name).GetVariantSelection(),
+                )
+                for name in prim.GetVariantSets().GetNames()
+            },
+        }
+        for prop in prim.GetProperties():
+            path = str(prop.GetPath())
+            if path in skip:
+                continue
+            record: dict[str, Any] = {
+                "metadata": {
+                    k: plain(v)
+                    for k, v in prop.GetAllAuthoredMetadata().items()
+                    if k not in ("timeSamples", "default", "spline", "connectionPaths")
+                }
+            }
+            if isinstance(prop, Usd.Attribute):
+                record["default"] = plain(prop.Get())
+                record["connections"] = [str(p) for p in prop.GetConnections()]
+                if path not in skip_values:
+                    times = prop.GetTimeSamples()
+                    record["samples"] = [(t, plain(prop.Get(t))) for t in times]
+                    record["spline"] = _spline_knots(prop)
+            else:
+                record["targets"] = [str(p) for p in prop.GetTargets()]
+            entry[prop.GetName()] = record
+        data[str(prim.GetPath())] = entry
+    return data
+
+
+def diff(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list[str]:
+    """Readable differences between two snapshots (empty when equal)."""
+    problems = []
+    for key in sorted(set(a) | set(b)):
+        where = f"{prefix}/{key}" if prefix else key
+        if key not in a or key not in b:
+            problems.append(f"{where}: only in {'output' if key in b else 'input'}")
+        elif isinstance(a[key], dict) and isinstance(b[key], dict):
+            problems.extend(diff(a[key], b[key], where))
+        elif a[key] != b[key]:
+            problems.append(f"{where}: {str(a[key])[:200]} != {str(b[key])[:200]}")
+    return problems
+
+
+_VALIDATORS: list[Any] = []
+
+
+def validation_errors(stage: Usd.Stage) -> set[tuple[str, tuple[str, ...]]]:
+    """``pxr.UsdValidation`` errors of a stage as (validator error name, sites)."""
+    if not _VALIDATORS:
+        _VALIDATORS.extend(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    context = UsdValidation.ValidationContext(_VALIDATORS)
+    found = set()
+    for error in context.Validate(stage):
+        if error.GetType() != UsdValidation.ValidationErrorType.Error:
+            continue
+        sites = tuple(sorted(_site(site) for site in error.GetSites()))
+        found.add((error.GetName(), sites))
+    return found
+
+
+def _site(site: Any) -> str:
+    """Where a validation error is: a prim or property path (of the stage or of a spec)."""
+    if site.IsPrim():
+        return str(site.GetPrim().GetPath())
+    if site.IsProperty():
+        return str(site.GetProperty().GetPath())
+    for spec in (site.GetPropertySpec(), site.GetPrimSpec()):
+        if spec:
+            return str(spec.path)
+    return ""
+
+
+def local_to_world(stage: Usd.Stage, prim: str, time: float) -> np.ndarray:
+    """The prim's local-to-world matrix at ``time`` as a 4x4 array."""
+    matrix = UsdGeom.Xformable(stage.GetPrimAtPath(prim)).ComputeLocalToWorldTransform(time)
+    return np.array(matrix)
