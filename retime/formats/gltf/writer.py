@@ -14,7 +14,7 @@ from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
-from urllib.parse import quote
+from urllib.parse import quote, unquote
 
 import numpy as np
 
@@ -274,6 +274,15 @@ def _stamp_generator(gltf: dict[str, Any]) -> None:
         )
 
 
+def _buffer_files(doc: GltfDocument) -> set[Path]:
+    """The external buffer files of the input (resolved)."""
+    return {
+        (doc.path.parent / unquote(buf["uri"])).resolve()
+        for buf in doc.json.get("buffers", [])
+        if isinstance(buf.get("uri"), str) and not buf["uri"].startswith("data:")
+    }
+
+
 def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOptions) -> None:
     """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with ``smoothed`` as CUBICSPLINE."""
     doc: GltfDocument = asset.document
@@ -303,6 +312,12 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
             tmp.write_bytes(gltf_bytes(gltf))
     else:
         bin_path = dst.with_suffix(".bin")
+        if dst.resolve() != doc.path.resolve() and bin_path.resolve() in _buffer_files(doc):
+            raise RetimeError(
+                f"writing {bin_path.name} would overwrite a buffer of the input "
+                f"{doc.path.name}; choose another output name",
+                file=dst,
+            )
         buffer["uri"] = quote(bin_path.name)
         with atomic_paths(bin_path, dst) as (tmp_bin, tmp_gltf):
             tmp_bin.write_bytes(binary)
