@@ -172,6 +172,20 @@ def test_bad_file_leaves_an_existing_output_alone(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nan.gltf", "result.glb"]
 
 
+def test_output_bin_never_overwrites_a_buffer_of_the_input(tmp_path):
+    """Output BoxAnimated0.gltf would write BoxAnimated0.bin: the input's own buffer."""
+    for f in (BOX / "glTF").iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    src = tmp_path / "BoxAnimated.gltf"
+    before = o.file_hashes(sorted(tmp_path.iterdir()))
+    proc = run("smooth", src, "-o", tmp_path / "BoxAnimated0.gltf")
+    assert proc.returncode == 1
+    (line,) = proc.stderr.splitlines()
+    assert line.startswith("retime: error: ") and "BoxAnimated0.bin" in line
+    assert "overwrite" in line and "input" in line
+    assert o.file_hashes(sorted(tmp_path.iterdir())) == before  # same files, same bytes
+
+
 def test_debug_shows_more(tmp_path):
     src = missing_bin(tmp_path)
     plain = run("smooth", src, "-o", tmp_path / "out.gltf")
