@@ -91,6 +91,15 @@ STATE = """() => {
 }"""
 
 
+MOVED = """() => {
+  const gd = document.getElementById("retime-plot");
+  const active = gd.layout.sliders[0].active;
+  const t = gd.layout.meta.slider_times[active];
+  const marker = gd._fullData[gd.layout.meta.markers2d[0]];
+  return active > 0 && gd.layout.shapes[0].x0 === t && marker.x[0] === Number(t.toPrecision(6));
+}"""
+
+
 def test_loads_offline_with_no_console_error(page):
     assert page.errors == []
     assert page.requests and all(u.startswith("file:") for u in page.requests), page.requests
@@ -137,7 +146,8 @@ def test_slider_moves_the_markers(page, report):
     assert before["active"] == 0
     rail = page.locator("#retime-plot .slider-rail-rect").first.bounding_box()
     page.mouse.click(rail["x"] + 0.7 * rail["width"], rail["y"] + rail["height"] / 2)
-    page.wait_for_function("document.getElementById('retime-plot').layout.sliders[0].active > 0")
+    # Plotly marks the step active first, then applies its update: wait for both.
+    page.wait_for_function(MOVED)
     after = page.evaluate(STATE)
     t = after["times"][after["active"]]
     assert 0.6 < (t - after["times"][0]) / (after["times"][-1] - after["times"][0]) < 0.8

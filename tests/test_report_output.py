@@ -229,3 +229,23 @@ def _decode(arr) -> np.ndarray:
     if isinstance(arr, dict):
         return np.frombuffer(_b64(arr["bdata"]), np.dtype(arr["dtype"]))
     return np.asarray(arr)
+
+
+def test_a_missing_report_dependency_says_how_to_install_it(tmp_path, monkeypatch):
+    import sys
+
+    from retime.errors import UsageError
+
+    report = report_tracks(paper_experiment_tracks(), source_name="m")
+    calls = {
+        "scipy.interpolate": lambda: report_tracks(paper_experiment_tracks(), source_name="m"),
+        "plotly.io": lambda: write_html(report, tmp_path / "r.html"),
+        "matplotlib.figure": lambda: write_png(report, tmp_path),
+    }
+    for module, call in calls.items():
+        with monkeypatch.context() as patch:
+            patch.setitem(sys.modules, module, None)  # importing it now fails
+            top = module.split(".")[0]
+            with pytest.raises(UsageError, match=rf'needs {top}: pip install "retime\[report\]"'):
+                call()
+    assert not (tmp_path / "r.html").exists()

@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..hermite import RULES, hermite_slopes
 from ..options import SmoothOptions
 from ..track import CUBIC, LINEAR, STEP, Track
+from ._deps import require
 
 Array = NDArray[np.float64]
 
@@ -195,8 +196,8 @@ def _hermite_curve(
 
 
 def _scipy_curve(track: Track, name: str, label: str, kind: str) -> Curve:
-    from scipy.interpolate import CubicSpline, PchipInterpolator
-
+    interpolate = require("scipy.interpolate")
+    CubicSpline, PchipInterpolator = interpolate.CubicSpline, interpolate.PchipInterpolator
     if kind == "natural":
         poly = CubicSpline(track.times, track.values, axis=0, bc_type="natural")
     else:

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ._deps import require
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
 from .model import METRICS, FileReport, TrackMotion
 
@@ -107,8 +108,8 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
     ``layout.meta`` records the indices of the moving markers (``markers3d``,
     ``markers2d``) and the curve names, in the order of ``curves``.
     """
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
+    go = require("plotly.graph_objects")
+    make_subplots = require("plotly.subplots").make_subplots
 
     track = tm.track
     fig = make_subplots(
@@ -394,8 +395,8 @@ _GLUE = """
 
 def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
     """The whole page as a string."""
-    import plotly.io as pio
-    from plotly.offline import get_plotlyjs
+    pio = require("plotly.io")
+    get_plotlyjs = require("plotly.offline").get_plotlyjs
 
     from .. import __version__
 

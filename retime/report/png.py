@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._deps import require
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
 from .html import MAX_TRACKS_DRAWN, curve_color, drawn_samples, plane_axes
 from .model import FileReport, TrackMotion
@@ -92,7 +93,7 @@ def _label_axes(ax, axes: tuple[int, ...], k: int) -> None:
 
 def paths_figure(tm: TrackMotion):
     """The small-multiples figure of one track's paths."""
-    from matplotlib.figure import Figure
+    Figure = require("matplotlib.figure").Figure
 
     track = tm.track
     axes = plane_axes(track.values)
@@ -126,7 +127,7 @@ def paths_figure(tm: TrackMotion):
 
 def speed_figure(tm: TrackMotion):
     """Speed over time of every curve of one track."""
-    from matplotlib.figure import Figure
+    Figure = require("matplotlib.figure").Figure
 
     track = tm.track
     fig = Figure(figsize=(9, 4.2), dpi=DPI, layout="constrained")
@@ -152,7 +153,7 @@ def speed_figure(tm: TrackMotion):
 
 def write_png(report: FileReport, directory: str | os.PathLike[str]) -> list[Path]:
     """Write the paths and speed figures of each track into ``directory``; return the paths."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    FigureCanvasAgg = require("matplotlib.backends.backend_agg").FigureCanvasAgg
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
