@@ -497,11 +497,13 @@ def check_roundtrip(
     *,
     paths: tuple[str, ...] = ("translation",),
     include_step: bool = False,
+    orphans_ok: bool = False,
     **rule: Any,
 ) -> RoundTrip:
     """Every property the issue asks of ``dst`` = ``retime smooth src`` (raises AssertionError).
 
-    ``rule`` holds the Hermite options (``rule``/``ends``/``continuity`` of ``hermite_slopes``).
+    ``rule`` holds the Hermite options (``rule``/``ends``/``continuity`` of ``hermite_slopes``);
+    ``orphans_ok`` tolerates unreferenced accessors (and the bytes they hold).
     """
     a, b = load(src), load(dst)
     before, after = channels(a), channels(b)
@@ -554,14 +556,16 @@ def check_roundtrip(
     assert gen_b == gen_a or (gen_b.startswith(gen_a) and "retime" in gen_b[len(gen_a) :]), (
         f"generator {gen_a!r} became {gen_b!r}"
     )
-    check_layout(a, b)
+    check_layout(a, b, orphans_ok=orphans_ok)
     return RoundTrip(a, b, before, after, smoothed, kept)
 
 
-def check_layout(a: Gltf, b: Gltf) -> None:
+def check_layout(a: Gltf, b: Gltf, *, orphans_ok: bool = False) -> None:
     """No unreferenced objects, no dead or gap bytes the input did not have, one tight buffer,
     the container that ``b``'s suffix asks for."""
     for kind, orphans in unreferenced(b.json).items():
+        if orphans_ok and kind == "accessors":
+            continue
         assert len(orphans) <= len(unreferenced(a.json)[kind]), f"unreferenced {kind}: {orphans}"
     j = b.json
     views = j.get("bufferViews", [])
@@ -575,7 +579,7 @@ def check_layout(a: Gltf, b: Gltf) -> None:
             end = start + view["byteLength"]
         assert j["buffers"][0]["byteLength"] == end, "buffer is larger than its views"
         assert len(b.buffers[0]) == end + (-end % 4 if b.binary else 0)
-    assert dead_view_bytes(b) <= dead_view_bytes(a), (
+    assert orphans_ok or dead_view_bytes(b) <= dead_view_bytes(a), (
         f"dead bytes inside buffer views: {dead_view_bytes(b)} (input {dead_view_bytes(a)})"
     )
 

@@ -13,6 +13,7 @@ from pathlib import Path
 from urllib.parse import unquote
 
 import gltf_oracle as o
+import node_tools
 import numpy as np
 import pytest
 
@@ -473,3 +474,47 @@ def test_read_tracks_of_the_strided_file_through_the_format(corpus):
     np.testing.assert_array_equal(trans.values, o.PATH.astype(np.float64))
     np.testing.assert_array_equal(scale.values, (1 + 0.1 * o.PATH).astype("<f4").astype(np.float64))
     assert two.keys == 2 and trans.keys == 5
+
+
+# ---- an extension retime does not know ------------------------------------------------------
+
+
+def vendor_extension_file(tmp_path: Path) -> Path:
+    doc = json.loads((o.MADE / "every_channel.gltf").read_text())
+    doc["extensionsUsed"] = ["EXT_vendor_example"]
+    doc["nodes"][0]["extensions"] = {"EXT_vendor_example": {"flag": 1}}
+    (tmp_path / "vendor.gltf").write_text(json.dumps(doc))
+    return tmp_path / "vendor.gltf"
+
+
+def test_unknown_extension_survives_and_the_motion_is_right(tmp_path):
+    src = vendor_extension_file(tmp_path)
+    dst = tmp_path / "out" / "vendor.glb"
+    retime.smooth_file(src, dst)
+    rt = o.check_roundtrip(src, dst, orphans_ok=True)
+    assert len(rt.smoothed) == 4
+    assert rt.dst.json["extensionsUsed"] == ["EXT_vendor_example"]
+    if node_tools.node_available():  # this output is not in the corpus: validate it here
+        reports = node_tools.validate_many([src, dst])
+        before, after = reports[str(src.resolve())], reports[str(dst.resolve())]
+        assert node_tools.messages(after) == []
+        warned = [
+            {m["code"] for m in node_tools.messages(r, node_tools.WARNING)}
+            for r in reports.values()
+        ]
+        assert warned[1] <= warned[0]
+        assert after["info"]["animationCount"] == before["info"]["animationCount"] == 1
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="writer._prune keeps every orphaned accessor (and its bytes) when extensionsUsed names "
+    "an extension outside PRUNE_SAFE_EXTENSIONS, because such an extension might hold accessor "
+    "indices; the issue asks for orphans to be removed. Lead to decide.",
+)
+def test_unknown_extension_output_has_no_orphans(tmp_path):
+    # (the same bytes as the output validated in the test above)
+    src = vendor_extension_file(tmp_path)
+    dst = tmp_path / "out" / "vendor.glb"
+    retime.smooth_file(src, dst)
+    o.check_roundtrip(src, dst)
