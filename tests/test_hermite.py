@@ -24,8 +24,9 @@ from retime.hermite import (
 )
 
 # ---------------------------------------------------------------------------------------------
-# Worked example: /work/shared/docs/method.md, "Worked example (the paper's experiment, section
-# 3.3)"; the points are those of Chen & Li (2016) section 3.3: x = 1..6, y = [1, 1, 2, 2, 3, 3].
+# Worked example: the project's statement of the method (method.md, "Worked example (the
+# paper's experiment, section 3.3)"); the points are those of Chen & Li (2016) section 3.3:
+# x = 1..6, y = [1, 1, 2, 2, 3, 3].
 # ---------------------------------------------------------------------------------------------
 
 PAPER_POINTS = np.array([[1, 1], [2, 1], [3, 2], [4, 2], [5, 3], [6, 3]], dtype=float)

@@ -1,7 +1,8 @@
 """Property-based tests of retime.hermite over random tracks (hypothesis).
 
-Formulas are written out here independently of the module, from /work/shared/docs/method.md:
-eq. 4-7 (tangent rules), eq. 8 (the Hermite segment) and the glTF CUBICSPLINE formula.
+Formulas are written out here independently of the module, from the project's statement of
+Chen & Li (2016) (method.md): eq. 4-7 (tangent rules), eq. 8 (the Hermite segment) and the
+glTF CUBICSPLINE formula.
 """
 
 from __future__ import annotations

@@ -10,7 +10,6 @@ from __future__ import annotations
 import base64
 import itertools
 import json
-import os
 import shutil
 import struct
 from pathlib import Path
@@ -24,12 +23,7 @@ pytestmark = pytest.mark.skipif(
     reason="node is not installed (the Node harness needs node; then npm ci --prefix tests/node)",
 )
 
-MODELS = Path(
-    os.environ.get(
-        "RETIME_GLTF_SAMPLE_MODELS",
-        "/work/shared/fixtures/real/glTF-Sample-Assets-OLD/Models",
-    )
-)
+MODELS = Path(__file__).resolve().parents[1] / "fixtures" / "gltf-sample-assets" / "Models"
 BOX_GLTF = MODELS / "BoxAnimated/glTF/BoxAnimated.gltf"
 BOX_EMBEDDED = MODELS / "BoxAnimated/glTF-Embedded/BoxAnimated.gltf"
 BOX_GLB = MODELS / "BoxAnimated/glTF-Binary/BoxAnimated.glb"
@@ -46,7 +40,7 @@ KNOWN_WARNINGS = {"CesiumMan.glb": {("NODE_SKINNED_MESH_NON_ROOT", "/nodes/2")}}
 def _fixtures_present():
     missing = [p for p in (BOX_GLTF, BOX_GLB, INTERP_GLTF, CESIUM_GLB, FOX_GLB) if not p.is_file()]
     if missing:
-        pytest.fail(f"glTF sample fixtures missing (set RETIME_GLTF_SAMPLE_MODELS): {missing}")
+        pytest.fail(f"glTF sample fixtures missing : {missing}")
 
 
 # ---- independent glTF decoding (no three, no pygltflib) ---------------------------------------
