@@ -98,6 +98,14 @@ def _round(x: float) -> float:
     return float(f"{x:.6g}")
 
 
+def _aspect(extent: np.ndarray, floor: float = 0.05) -> list[float]:
+    """Scene proportions: the extents scaled to a largest of 1, none below ``floor``."""
+    top = float(extent.max())
+    if not top > 0:
+        return [1.0, 1.0, 1.0]
+    return [max(float(e) / top, floor) for e in extent]
+
+
 def _axis_titles(k: int) -> list[str]:
     return ["x", "y", "z"] if k <= 3 else ["c0", "c1", "c2"]
 
@@ -122,8 +130,10 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
     )
     curves = [c.curve for c in tm.curves]
     colors = [curve_color(c, i) for i, c in enumerate(curves)]
+    extent = np.zeros(3)
     for c, color in zip(curves, colors, strict=True):
         t, p, speed = drawn_samples(c, max_points)
+        extent = np.maximum(extent, np.ptp(np.stack(_xyz(p), axis=-1), axis=0))
         x, y, z = _xyz(p.astype(np.float32))
         dash = "dash" if c.role == FILE else "solid"
         width = 6 if c.role == SMOOTH else 3
@@ -256,7 +266,7 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
     if len(axes) == 2:  # a planar path: look straight at its plane
         flat = 3 - sum(axes)
         eye = [0.0, 0.0, 0.0]
-        eye[flat] = 2.0
+        eye[flat] = 1.2
         up = [0.0, 0.0, 0.0]
         up[2 if flat != 2 else 1] = 1.0
         camera = {
@@ -269,7 +279,10 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
         margin={"l": 10, "r": 10, "t": 60, "b": 10},
         legend={"orientation": "h", "y": -0.02, "yanchor": "top"},
         scene={
-            "aspectmode": "data",
+            # True proportions, but a (nearly) flat axis keeps some depth: Plotly's "data"
+            # mode breaks down when one axis has no extent.
+            "aspectmode": "manual",
+            "aspectratio": dict(zip("xyz", _aspect(extent), strict=True)),
             "camera": camera,
             "xaxis": {"title": {"text": titles[0]}},
             "yaxis": {"title": {"text": titles[1]}},
