@@ -125,7 +125,7 @@ def test_uneven_frames_shape_continuity_trades_speed_jumps_for_fairness():
 # -- the README's tables, as printed ------------------------------------------------------
 
 README_ROWS = {
-    PAPER_FRAMES[0]: """
+    (PAPER_FRAMES[0], "zero"): """
   as file (LINEAR)                 0.1741      0.2929    180.00      45.00        0          0
   frame-aware (smooth) [fig. 5]    0.2742      0.0000    258.44       0.00   19.255    0.06766
   centripetal [fig. 4]             0.2775      0.0000    255.65       0.00   19.667    0.06135
@@ -134,7 +134,7 @@ README_ROWS = {
   natural spline [fig. 2]          0.1744      0.0000    267.47       0.00   9.8182       0.14
   PCHIP [fig. 3]                   0.2402      0.0000    225.24       0.00       24          0
 """,
-    PAPER_FRAMES[1]: """
+    (PAPER_FRAMES[1], "zero"): """
   as file (LINEAR)                 0.8820      0.8586    180.00      45.00         0          0
   frame-aware (smooth) [fig. 5]    0.8940      0.8000    267.86       0.00  0.036401    0.08782
   centripetal [fig. 4]             0.9128      0.8000    255.65       0.00  0.072091    0.06135
@@ -143,13 +143,26 @@ README_ROWS = {
   natural spline [fig. 2]          0.6448      0.0000    535.08       0.00  0.047988     0.5048
   PCHIP [fig. 3]                   0.9963      0.0000    201.64       0.00   0.24316          0
 """,
+    (PAPER_FRAMES[0], "one-sided"): """
+  as file (LINEAR)                 0.1741      0.2929    180.00      45.00        0          0
+  frame-aware (smooth) [fig. 5]    0.1916      0.0000    267.63       0.00   11.255    0.06766
+  centripetal [fig. 4]             0.1963      0.0000    263.96       0.00   11.667    0.06135
+  catmull-rom                      0.1870      0.0000    271.27       0.00       11    0.07406
+  frame-aware/velocity             0.1916      0.0000    267.63       0.00   11.255    0.06766
+  natural spline [fig. 2]          0.1744      0.0000    267.47       0.00   9.8182       0.14
+  PCHIP [fig. 3]                   0.2402      0.0000    225.24       0.00       24          0
+""",
 }
 
 
-@pytest.mark.parametrize("frames", PAPER_FRAMES, ids=["frames 1..6", "frames 0..60"])
-def test_readme_tables_are_what_the_report_prints(frames):
-    text = report_tracks(paper_experiment_tracks(frames), source_name="paper").to_text()
-    for row in README_ROWS[frames].strip("\n").splitlines():
+@pytest.mark.parametrize(
+    ("frames", "ends"), list(README_ROWS), ids=["frames 1..6", "frames 0..60", "one-sided ends"]
+)
+def test_readme_tables_are_what_the_report_prints(frames, ends):
+    options = SmoothOptions(ends=ends)
+    report = report_tracks(paper_experiment_tracks(frames), source_name="paper", options=options)
+    text = report.to_text()
+    for row in README_ROWS[frames, ends].strip("\n").splitlines():
         assert row.split() == next(
             line.split() for line in text.splitlines() if line.startswith(row[:32])
         ), row
