@@ -137,6 +137,15 @@ def test_speed_doubling_at_a_key():
     assert m.total_turning(smp.velocity) == pytest.approx(0.0, abs=1e-12)
 
 
+def test_speed_cv_weights_by_time_not_by_segment():
+    # Speed 1 for 1 s, then 3 for 3 s: μ = (1 + 9) / 4 = 2.5 and the variance is
+    # (1 · 1.5² + 3 · 0.5²) / 4 = 0.75 (a per-segment average would give μ = 2, CV = 0.5).
+    curve = linear_curve([0, 1, 4], [[0.0], [1.0], [10.0]])
+    smp = curve.sample(9)
+    assert m.speed_cv(smp.times, smp.velocity) == pytest.approx(math.sqrt(0.75) / 2.5)
+    np.testing.assert_allclose(m.speed_jumps(smp.velocity), [2 / 3])
+
+
 def test_stop_and_reverse_counts_half_a_turn():
     # 0 -> 1 -> 0 with zero tangents: the motion stops at the middle key and goes back.
     curve = hermite_curve([0, 1, 2], [[0.0], [1.0], [0.0]], np.zeros((3, 1)), np.zeros((3, 1)))
