@@ -121,6 +121,7 @@ def snapshot(
     stage: Usd.Stage,
     skip_values: set[str] = frozenset(),
     skip: set[str] = frozenset(),
+    hidden: Iterable[Path] = (),
 ) -> dict[str, Any]:
     """Everything a stage composes to, as plain data, for before/after comparisons.
 
@@ -129,8 +130,10 @@ def snapshot(
     left out entirely (ops replaced by single-axis spline ops). Composition arcs are
     compared by the layers and paths they bring in (the prim stack, without the root
     layers that a smoothed output replaces or adds), since re-anchored asset paths are
-    spelled differently but open the same files.
+    spelled differently but open the same files. ``hidden``: more layers to leave out of
+    the prim stacks (the input's root layer, which an ``--override`` output sublayers).
     """
+    hidden_paths = {str(Path(p).resolve()) for p in hidden}
     roots = {stage.GetRootLayer()}
     for layer in stage.GetLayerStack(includeSessionLayers=False):
         if layer.anonymous:
@@ -159,7 +162,9 @@ def snapshot(
             "stack": [
                 (spec.layer.realPath, str(spec.path))
                 for spec in prim.GetPrimStack()
-                if spec.layer not in roots and spec.layer.realPath
+                if spec.layer not in roots
+                and spec.layer.realPath
+                and spec.layer.realPath not in hidden_paths
             ],
             "variants": {
                 name: (

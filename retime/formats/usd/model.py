@@ -31,14 +31,24 @@ class OpSource:
         axes: ``None`` for a vector op; for single-axis ops the axis (0, 1, 2) of each attribute,
             which is also the column of the track's values that it holds.
         precision: ``double``, ``float`` or ``half``; written values keep it.
+        type_name: the value type of each attribute (``double3``, ``float``, ``vector3d``...),
+            for specs the writer creates.
         spline: the keys were read from a Ts spline rather than from time samples.
+        root_specs: per attribute, the path of the root layer's spec that holds its winning
+            opinion (the attribute's own path, or inside a variant) when there is one with no
+            time offset, else ``None``: the writer replaces the opinion there.
+        keys_in_root: the keys are exactly the time samples of those root specs, so baking
+            only needs to add the samples between them.
     """
 
     prim: str
     attrs: tuple[str, ...]
     axes: tuple[int, ...] | None
     precision: str
+    type_name: str
     spline: bool = False
+    root_specs: tuple[str | None, ...] = ()
+    keys_in_root: bool = False
 
     @property
     def single_axis(self) -> bool:

@@ -15,7 +15,7 @@ sample); value clips, which only the stage can resolve, go through ``Usd.Attribu
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ from ...errors import RetimeError
 from ...track import CUBIC, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from .model import AXES, OpSource, UsdDocument
-from .stage import open_stage, quiet, winning_spec
+from .stage import in_root, open_stage, quiet, winning_spec
 
 Array = NDArray[np.float64]
 
@@ -65,6 +65,8 @@ class _Keys:
     in_slopes: Array | None = None
     out_slopes: Array | None = None
     spline: bool = False
+    root_spec: str | None = None  # OpSource.root_specs
+    in_root: bool = False  # OpSource.keys_in_root
 
     def kind(self) -> tuple[bytes, str, bool]:
         """What single-axis ops must share to form one track: key times and curve kind."""
@@ -82,6 +84,14 @@ class _Op:
     inverted: bool
 
 
+@dataclass(frozen=True)
+class _Context:
+    """What every op of one stage is read with."""
+
+    root: Sdf.Layer
+    sample_interpolation: str  # LINEAR, or STEP on a stage whose samples are held
+
+
 def read(path: Path) -> Asset:
     """Open the stage at ``path`` and read every animated translate op as a track.
 
@@ -93,19 +103,37 @@ def read(path: Path) -> Asset:
     with quiet():
         stage = open_stage(path)
         held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
-        sample_interpolation = STEP if held else LINEAR
-        tracks = [
-            track
-            for prim in stage.TraverseAll()
-            for track in _prim_tracks(prim, sample_interpolation, path)
-        ]
+        context = _Context(stage.GetRootLayer(), STEP if held else LINEAR)
+        tracks = [track for prim in stage.TraverseAll() for track in _prim_tracks(prim, context)]
         document = UsdDocument(
             path=path,
             stage=stage,
             time_codes_per_second=stage.GetTimeCodesPerSecond(),
             frames_per_second=stage.GetFramesPerSecond(),
         )
+    _check_keys(tracks, path)
     return Asset(path=path, tracks=tracks, document=document)
+
+
+def _check_keys(tracks: list[Track], file: Path) -> None:
+    """Refuse keys that cannot be a track (NaN, repeated times), naming the first bad track.
+
+    All tracks are checked in a few whole-file numpy passes; :func:`key_problem` words the
+    error for the track that fails (one call per track was a tenth of reading 10,000 ops).
+    """
+    if not tracks:
+        return
+    times = np.concatenate([t.times for t in tracks])
+    values_ok = np.isfinite(np.concatenate([t.values.ravel() for t in tracks])).all()
+    starts = np.cumsum([t.keys for t in tracks])[:-1]
+    rising = np.diff(times) > 0
+    rising[starts - 1] = True  # the step from one track's last key to the next track's first
+    if values_ok and np.isfinite(times).all() and rising.all():
+        return
+    for track in tracks:
+        problem = key_problem(track.times, track.values)
+        if problem:
+            raise RetimeError(problem, file=file, where=f"{track.target}.{track.label}")
 
 
 def translate_ops(order: Sequence[str]) -> list[_Op]:
@@ -125,7 +153,7 @@ def translate_ops(order: Sequence[str]) -> list[_Op]:
     return ops
 
 
-def _prim_tracks(prim: Usd.Prim, sample_interpolation: str, file: Path) -> Iterator[Track]:
+def _prim_tracks(prim: Usd.Prim, context: _Context) -> Iterator[Track]:
     order_attr = prim.GetAttribute("xformOpOrder")
     order = order_attr.Get() if order_attr else None
     if not order:
@@ -135,22 +163,29 @@ def _prim_tracks(prim: Usd.Prim, sample_interpolation: str, file: Path) -> Itera
     for op in ops:
         if op.axis is None and op.name not in seen:
             seen.add(op.name)
-            yield from _vector_track(prim, op.name, sample_interpolation, file)
+            yield from _vector_track(prim, op.name, context)
     for run in _axis_runs([op for op in ops if op.axis is not None]):
-        yield from _axis_tracks(prim, run, seen, sample_interpolation, file)
+        yield from _axis_tracks(prim, run, seen, context)
 
 
-def _vector_track(
-    prim: Usd.Prim, name: str, sample_interpolation: str, file: Path
-) -> Iterator[Track]:
+def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
     attr = prim.GetAttribute(name)
     op_type = _op_type(attr)
     if op_type is None or op_type[1] != 3:
         return
-    keys = _read_keys(attr, op_type, sample_interpolation)
+    keys = _read_keys(attr, op_type, context)
     if keys is not None:
-        source = OpSource(str(prim.GetPath()), (name,), None, op_type[0], keys.spline)
-        yield _track(source, keys, name, file)
+        source = OpSource(
+            prim=str(prim.GetPath()),
+            attrs=(name,),
+            axes=None,
+            precision=op_type[0],
+            type_name=str(attr.GetTypeName()),
+            spline=keys.spline,
+            root_specs=(keys.root_spec,),
+            keys_in_root=keys.in_root,
+        )
+        yield _track(source, keys, name)
 
 
 def _axis_runs(ops: list[_Op]) -> Iterator[list[_Op]]:
@@ -176,7 +211,7 @@ def _axis_runs(ops: list[_Op]) -> Iterator[list[_Op]]:
 
 
 def _axis_tracks(
-    prim: Usd.Prim, run: list[_Op], seen: set[str], sample_interpolation: str, file: Path
+    prim: Usd.Prim, run: list[_Op], seen: set[str], context: _Context
 ) -> Iterator[Track]:
     """One track per set of ops in ``run`` that share key times, curve kind and precision."""
     groups: dict[tuple, list[tuple[int, str, _Keys]]] = {}
@@ -188,20 +223,24 @@ def _axis_tracks(
         op_type = _op_type(attr)
         if op_type is None or op_type[1] != 1:
             continue
-        keys = _read_keys(attr, op_type, sample_interpolation)
+        keys = _read_keys(attr, op_type, context)
         if keys is not None:
-            groups.setdefault((*keys.kind(), op_type[0]), []).append((op.axis, op.name, keys))
+            group = (*keys.kind(), op_type[0], str(attr.GetTypeName()))
+            groups.setdefault(group, []).append((op.axis, op.name, keys))
     for group, members in groups.items():
         members.sort(key=lambda member: member[0])
-        keys = _columns([keys for _, _, keys in members])
+        first = members[0][2]
         source = OpSource(
             prim=str(prim.GetPath()),
             attrs=tuple(name for _, name, _ in members),
             axes=tuple(axis for axis, _, _ in members),
-            precision=group[-1],
-            spline=keys.spline,
+            precision=group[-2],
+            type_name=group[-1],
+            spline=first.spline,
+            root_specs=tuple(keys.root_spec for _, _, keys in members),
+            keys_in_root=all(keys.in_root for _, _, keys in members),
         )
-        yield _track(source, keys, axis_label(source), file)
+        yield _track(source, _columns([keys for _, _, keys in members]), axis_label(source))
 
 
 def _columns(parts: list[_Keys]) -> _Keys:
@@ -232,11 +271,7 @@ def axis_label(source: OpSource) -> str:
     return ":".join(["xformOp", f"translate{letters}", *parts[2:]])
 
 
-def _track(source: OpSource, keys: _Keys, label: str, file: Path) -> Track:
-    problem = key_problem(keys.times, keys.values)
-    if problem:
-        where = f"{source.prim}.{label}"
-        raise RetimeError(problem, file=file, where=where)
+def _track(source: OpSource, keys: _Keys, label: str) -> Track:
     return Track(
         target=source.prim,
         path="translation",
@@ -256,29 +291,37 @@ def _op_type(attr: Usd.Attribute) -> tuple[str, int] | None:
     return _OP_TYPES.get(attr.GetTypeName().cppTypeName)
 
 
-def _read_keys(
-    attr: Usd.Attribute, op_type: tuple[str, int], sample_interpolation: str
-) -> _Keys | None:
+def _read_keys(attr: Usd.Attribute, op_type: tuple[str, int], context: _Context) -> _Keys | None:
     """The composed keys of ``attr``, or ``None`` if it has none that can be smoothed."""
     source = attr.GetResolveInfo(Usd.TimeCode.EarliestTime()).GetSource()
+    found = winning_spec(attr)
+    path = in_root(found, attr.GetPath(), context.root)
+    root_spec = None if path is None else str(path)
     if source == Usd.ResolveInfoSourceSpline:
-        return _spline_keys(attr.GetSpline())
+        keys = _spline_keys(attr.GetSpline())
+        return None if keys is None else replace(keys, root_spec=root_spec)
     if source == Usd.ResolveInfoSourceTimeSamples:
-        samples = _layer_samples(attr, op_type)
+        samples = _layer_samples(attr, found, op_type)
+        in_root_samples = samples is not None and root_spec is not None
     elif source == Usd.ResolveInfoSourceValueClips:
-        samples = None
+        samples, in_root_samples = None, False
     else:
         return None
     if samples is None:
         samples = _stage_samples(attr, op_type)
     if samples is None:
         return None
-    return _Keys(*samples, sample_interpolation)
+    return _Keys(
+        *samples, context.sample_interpolation, root_spec=root_spec, in_root=in_root_samples
+    )
 
 
-def _layer_samples(attr: Usd.Attribute, op_type: tuple[str, int]) -> tuple[Array, Array] | None:
+def _layer_samples(
+    attr: Usd.Attribute,
+    found: tuple[Sdf.AttributeSpec, Sdf.LayerOffset] | None,
+    op_type: tuple[str, int],
+) -> tuple[Array, Array] | None:
     """Samples of the winning layer, times mapped to the stage; ``None`` to ask the stage."""
-    found = winning_spec(attr)
     if found is None:
         return None
     spec, offset = found
@@ -297,6 +340,8 @@ def _layer_samples(attr: Usd.Attribute, op_type: tuple[str, int]) -> tuple[Array
 def _stage_samples(attr: Usd.Attribute, op_type: tuple[str, int]) -> tuple[Array, Array] | None:
     """Samples as the stage resolves them, one ``Get`` per time (value clips)."""
     times = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
+    if times.size == 0:
+        return None
     values = [attr.Get(float(t)) for t in times]
     if any(v is None for v in values):  # a value block
         return None

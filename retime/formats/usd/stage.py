@@ -99,14 +99,16 @@ def root_spec_path(attr: Usd.Attribute, root: Sdf.Layer) -> Sdf.Path | None:
     the opinion in place, so other variants keep their own animation. ``None`` when the
     value comes from elsewhere (a sublayer, a reference, an inherited class).
     """
-    found = winning_spec(attr)
+    return in_root(winning_spec(attr), attr.GetPath(), root)
+
+
+def in_root(
+    found: tuple[Sdf.AttributeSpec, Sdf.LayerOffset] | None, path: Sdf.Path, root: Sdf.Layer
+) -> Sdf.Path | None:
+    """:func:`root_spec_path` of an attribute at ``path`` whose :func:`winning_spec` is known."""
     if found is None:
         return None
     spec, offset = found
-    if (
-        spec.layer == root
-        and offset.IsIdentity()
-        and spec.path.StripAllVariantSelections() == attr.GetPath()
-    ):
+    if spec.layer == root and offset.IsIdentity() and spec.path.StripAllVariantSelections() == path:
         return spec.path
     return None

@@ -26,7 +26,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Usd, UsdUtils, Vt
+from pxr import Sdf, UsdUtils, Vt
 
 from ..._atomic import atomic_paths
 from ...errors import RetimeError
@@ -69,12 +69,12 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
             layer = root_copy(doc, folder)
         author = _Author(doc, layer, in_place=not options.override)
         with Sdf.ChangeBlock():
-            for track in smoothed:
-                if options.usd_output == "spline":
+            if options.usd_output == "spline":
+                for track in smoothed:
                     author.spline(track)
-                else:
-                    author.samples(track, options.samples_per_frame)
-            author.finish()
+                author.finish()
+            else:
+                author.bake(smoothed, options.samples_per_frame)
         if repack:
             _repack(layer, doc, scratch, tmp)
         elif suffix == ".usdz":
@@ -92,50 +92,72 @@ class _Author:
         self.in_place = in_place
         self.order_edits: dict[str, dict[str, list[str]]] = {}
 
-    def target(self, prim: str, name: str) -> tuple[Sdf.Path, Usd.Attribute]:
-        """Where to author ``prim.name``: its winning root-layer spec if editing in place,
-        else the composed path; and the composed attribute."""
-        attr = self.doc.stage.GetPrimAtPath(prim).GetAttribute(name)
-        path = root_spec_path(attr, self.doc.root) if self.in_place and attr else None
-        return path or Sdf.Path(prim).AppendProperty(name), attr
+    def path(self, source: OpSource, index: int) -> Sdf.Path:
+        """Where to author ``source.attrs[index]``: the root spec that holds its winning
+        opinion when editing in place, else the composed path."""
+        spec = source.root_specs[index] if self.in_place else None
+        return Sdf.Path(spec) if spec else Sdf.Path(source.prim).AppendProperty(source.attrs[index])
 
-    def samples(self, track: Track, samples_per_frame: int) -> None:
-        """Bake the track's curve on its own attribute(s), keys bit-exact."""
-        source: OpSource = track.source
-        times, at_keys = bake_times(track.times, self.doc.frame, samples_per_frame)
-        values, _ = evaluate(track.times, track.values, track.in_slopes, track.out_slopes, times)
-        values[at_keys] = track.values
+    def bake(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
+        """Bake every track's curve on its own attribute(s), keys bit-exact.
+
+        Tracks with the same key times are evaluated in one call: Hermite evaluation is per
+        component, so their values are stacked as the columns of one track.
+        """
+        groups: dict[bytes, list[Track]] = {}
+        for track in tracks:
+            groups.setdefault(track.times.tobytes(), []).append(track)
+        for members in groups.values():
+            keys = members[0].times
+            times, at_keys = bake_times(keys, self.doc.frame, samples_per_frame)
+            between = np.ones(times.size, dtype=bool)
+            between[at_keys] = False
+            if not between.any() and all(self._adds_only(t.source) for t in members):
+                continue  # keyed at every sample time already: nothing changes
+
+            def stack(field: str, members: list[Track] = members) -> np.ndarray:
+                return np.concatenate([getattr(t, field) for t in members], axis=1)
+
+            values, _ = evaluate(
+                keys, stack("values"), stack("in_slopes"), stack("out_slopes"), times
+            )
+            values[at_keys] = stack("values")
+            first = 0
+            for track in members:
+                last = first + track.components
+                self._samples(track.source, times, between, values[:, first:last])
+                first = last
+
+    def _adds_only(self, source: OpSource) -> bool:
+        """Whether the keys already are the samples of the specs authored into."""
+        return self.in_place and source.keys_in_root
+
+    def _samples(
+        self, source: OpSource, times: np.ndarray, between: np.ndarray, values: np.ndarray
+    ) -> None:
         values = values.astype(DTYPES[source.precision])
-        between = np.ones(times.size, dtype=bool)
-        between[at_keys] = False
-        for index, name in enumerate(source.attrs):
-            path, attr = self.target(source.prim, name)
+        type_name = Sdf.ValueTypeNames.Find(source.type_name)
+        for index in range(len(source.attrs)):
+            path = self.path(source, index)
             column = values[:, index] if source.single_axis else values
-            if self.in_place and self._holds_keys(path, track.times):
-                # The spec already holds exactly these keys: add the samples between them.
-                # A track keyed at every frame then costs nothing (formats.md: one
-                # SetTimeSample per sample is the floor of Sdf authoring).
+            if self._adds_only(source):
+                # The spec holds exactly the keys: add the samples between them, so a track
+                # keyed at every frame costs nothing (formats.md: one SetTimeSample per
+                # sample is the floor of Sdf authoring).
                 samples = _sample_values(column[between], source.precision)
                 authoring.add_samples(self.layer, path, times[between], samples)
             else:
                 samples = _sample_values(column, source.precision)
-                authoring.set_samples(self.layer, path, attr.GetTypeName(), times, samples)
-
-    def _holds_keys(self, path: Sdf.Path, keys: np.ndarray) -> bool:
-        """Whether the layer's spec at ``path`` has time samples at exactly the key times."""
-        if self.layer.GetNumTimeSamplesForPath(path) != keys.size:
-            return False
-        return bool(np.array_equal(self.layer.ListTimeSamplesForPath(path), keys))
+                authoring.set_samples(self.layer, path, type_name, times, samples)
 
     def spline(self, track: Track) -> None:
         """One Hermite spline per axis; a vector op becomes ``translateX/Y/Z`` ops."""
         source: OpSource = track.source
         type_name = _SCALAR_TYPES[source.precision]
         if source.single_axis:
-            names = source.attrs
-            paths = [self.target(source.prim, name)[0] for name in names]
+            paths = [self.path(source, index) for index in range(len(source.attrs))]
         else:
-            op_path, _ = self.target(source.prim, source.attrs[0])
+            op_path = self.path(source, 0)
             names = self._axis_names(source)
             owner = op_path.GetPrimOrPrimVariantSelectionPath()
             paths = [owner.AppendProperty(name) for name in names]
@@ -171,7 +193,9 @@ class _Author:
     def finish(self) -> None:
         """Author the ``xformOpOrder`` of every prim whose vector op became single-axis ops."""
         for prim_path, edits in self.order_edits.items():
-            path, attr = self.target(prim_path, "xformOpOrder")
+            attr = self.doc.stage.GetPrimAtPath(prim_path).GetAttribute("xformOpOrder")
+            path = root_spec_path(attr, self.doc.root) if self.in_place else None
+            path = path or attr.GetPath()
             order: list[str] = []
             for token in attr.Get():
                 inverted = token.startswith(INVERT)
