@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import fields
@@ -442,7 +443,7 @@ def _run_report(args: argparse.Namespace) -> int:
         json.dump(report.to_json(), sys.stdout, indent=2, allow_nan=False)
         print()
     elif not args.quiet:
-        print(report.to_text())
+        sys.stdout.write(report.to_text())
         for path in written:
             print(f"wrote {path}")
     return 0
@@ -493,6 +494,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         _error("interrupted")
         return 130
+    except BrokenPipeError:  # stdout closed early (retime ... | head): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except Exception as exc:
         if args.debug:
             raise
