@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from test_usd_support import (
+    MADE,
     PRECISION_RTOL,
     REAL_ANIMATED,
     REAL_STILL,
@@ -166,3 +167,42 @@ def test_same_input_gives_same_bytes(suffix, tmp_path):
     retime.smooth_file(src, first)
     retime.smooth_file(src, second)
     assert first.read_bytes() == second.read_bytes()
+
+
+def test_single_axis_half_and_float_ops_baked(tmp_path):
+    """ops.usda: each op keeps its name and precision; single-axis ops sharing keys are baked
+    from one 3-component curve; keys stay exact; the one-sample op stays as it is."""
+    src = MADE / "ops.usda"
+    out = tmp_path / "ops.usda"
+    retime.smooth_file(src, out, samples_per_frame=2)
+    before, after = open_stage(src), open_stage(out)
+    _, smoothed = smoothed_tracks(src)
+    assert len(smoothed) == 5
+    for track in smoothed.values():
+        expected_times, _ = bake_times(track.times, 1.0, 2)
+        curve, _ = evaluate(
+            track.times, track.values, track.in_slopes, track.out_slopes, expected_times
+        )
+        columns = []
+        for name in track.source.attrs:
+            attr = after.GetAttributeAtPath(f"{track.target}.{name}")
+            assert str(attr.GetTypeName()) == track.source.type_name
+            assert attr.GetTimeSamples() == expected_times.tolist()
+            assert not attr.HasSpline() or attr.GetTimeSamples()  # samples win over a spline
+            columns.append([np.atleast_1d(attr.Get(t)) for t in expected_times])
+            original = before.GetAttributeAtPath(f"{track.target}.{name}")
+            assert [attr.Get(float(t)) for t in track.times] == [
+                original.Get(float(t)) for t in track.times
+            ]
+        values = np.concatenate(columns, axis=1).astype(np.float64)
+        atol = PRECISION_RTOL[track.source.precision] * max(1.0, float(np.abs(curve).max()))
+        np.testing.assert_allclose(values, curve, rtol=0, atol=4 * atol)
+        # the transform is the input's where every op of the prim is at a key
+        others = [o.times for o in smoothed.values() if o.target == track.target]
+        for t in set.intersection(*(set(times.tolist()) for times in others)):
+            np.testing.assert_array_equal(
+                local_to_world(after, track.target, t), local_to_world(before, track.target, t)
+            )
+    assert after.GetAttributeAtPath("/Ops/Still.xformOp:translate:once").GetTimeSamples() == [7.0]
+    skip = {f"{t.target}.{n}" for t in smoothed.values() for n in t.source.attrs}
+    assert diff(snapshot(before, skip), snapshot(after, skip)) == []

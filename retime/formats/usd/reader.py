@@ -353,7 +353,7 @@ def _as_array(values: list, op_type: tuple[str, int]) -> Array | None:
     """Sample values as ``(n, components)`` float64; ``None`` if a sample is a value block."""
     try:
         array = np.asarray(_VT_ARRAYS[op_type](values), dtype=np.float64)
-    except Exception:  # Boost.Python raises its own ArgumentError for a ValueBlock
+    except TypeError:  # a value block, or values of another type than the op's
         if any(isinstance(v, Sdf.ValueBlock) for v in values):
             return None
         array = np.array([np.asarray(v, dtype=np.float64) for v in values])

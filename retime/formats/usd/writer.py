@@ -61,18 +61,16 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
     suffix = dst.suffix.lower()
     repack = suffix == ".usdz" and doc.is_package and not options.override
     with quiet(), atomic_paths(dst) as (tmp,), _scratch() as scratch:
-        # The folder the written layer's relative paths must resolve from.
-        folder = None if repack else scratch if suffix == ".usdz" else dst.parent
+        # The folder of the file the layer is saved as: its relative paths resolve from there.
+        folder = scratch if suffix == ".usdz" else dst.parent
         if options.override:
-            layer = override_layer(doc, folder or dst.parent)
+            layer = override_layer(doc, folder)
         else:
-            layer = root_copy(doc, folder)
+            layer = root_copy(doc, None if repack else folder)
         author = _Author(doc, layer, in_place=not options.override)
         with Sdf.ChangeBlock():
             if options.usd_output == "spline":
-                for track in smoothed:
-                    author.spline(track)
-                author.finish()
+                author.splines(smoothed)
             else:
                 author.bake(smoothed, options.samples_per_frame)
         if repack:
@@ -150,7 +148,13 @@ class _Author:
                 samples = _sample_values(column, source.precision)
                 authoring.set_samples(self.layer, path, type_name, times, samples)
 
-    def spline(self, track: Track) -> None:
+    def splines(self, tracks: Sequence[Track]) -> None:
+        """Write every track as splines, then the ``xformOpOrder`` of prims that changed."""
+        for track in tracks:
+            self._spline(track)
+        self._write_orders()
+
+    def _spline(self, track: Track) -> None:
         """One Hermite spline per axis; a vector op becomes ``translateX/Y/Z`` ops."""
         source: OpSource = track.source
         type_name = _SCALAR_TYPES[source.precision]
@@ -190,7 +194,7 @@ class _Author:
                 )
         return names
 
-    def finish(self) -> None:
+    def _write_orders(self) -> None:
         """Author the ``xformOpOrder`` of every prim whose vector op became single-axis ops."""
         for prim_path, edits in self.order_edits.items():
             attr = self.doc.stage.GetPrimAtPath(prim_path).GetAttribute("xformOpOrder")
