@@ -17,6 +17,19 @@ DTYPES: dict[str, type[np.floating]] = {
 }
 
 AXES = "XYZ"
+INVERT = "!invert!"
+
+
+def split_token(token: str) -> tuple[str, bool]:
+    """An ``xformOpOrder`` entry as (op name, whether it is the ``!invert!`` of that op)."""
+    if token.startswith(INVERT):
+        return token[len(INVERT) :], True
+    return token, False
+
+
+def axis_op_name(op: str, axis: str) -> str:
+    """``xformOp:translate:sfx`` with ``translate`` + ``axis``: ``xformOp:translateX:sfx``."""
+    return ":".join(["xformOp", f"translate{axis}", *op.split(":")[2:]])
 
 
 @dataclass(frozen=True)

@@ -25,12 +25,10 @@ from pxr import Sdf, Ts, Usd, Vt
 from ...errors import RetimeError
 from ...track import CUBIC, LINEAR, STEP, Track, key_problem
 from ..base import Asset
-from .model import AXES, OpSource, UsdDocument
+from .model import AXES, OpSource, UsdDocument, axis_op_name, split_token
 from .stage import in_root, open_stage, quiet, winning_spec
 
 Array = NDArray[np.float64]
-
-INVERT = "!invert!"
 
 #: Value type of a translate op -> (precision, components), keyed by the C++ type name so
 #: that role names (``vector3d``, ``point3f``) are accepted like ``double3`` and ``float3``.
@@ -140,8 +138,7 @@ def translate_ops(order: Sequence[str]) -> list[_Op]:
     """The translate entries of an ``xformOpOrder``, in order."""
     ops = []
     for position, token in enumerate(order):
-        inverted = token.startswith(INVERT)
-        name = token[len(INVERT) :] if inverted else token
+        name, inverted = split_token(token)
         parts = name.split(":")
         if len(parts) < 2 or parts[0] != "xformOp":
             continue
@@ -266,9 +263,7 @@ def axis_label(source: OpSource) -> str:
     """``xformOp:translateX/Y/Z:suffix`` for a group of single-axis ops, else the op name."""
     if len(source.attrs) == 1:
         return source.attrs[0]
-    parts = source.attrs[0].split(":")
-    letters = "/".join(AXES[a] for a in source.axes or ())
-    return ":".join(["xformOp", f"translate{letters}", *parts[2:]])
+    return axis_op_name(source.attrs[0], "/".join(AXES[a] for a in source.axes or ()))
 
 
 def _track(source: OpSource, keys: _Keys, label: str) -> Track:

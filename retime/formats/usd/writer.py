@@ -37,9 +37,8 @@ from ..base import Asset
 from . import authoring
 from .baking import bake_times
 from .layers import encoding, override_layer, root_copy
-from .model import AXES, DTYPES, OpSource, UsdDocument
+from .model import AXES, DTYPES, INVERT, OpSource, UsdDocument, axis_op_name, split_token
 from .package import Entry, read_entries, write_package
-from .reader import INVERT
 from .stage import quiet, root_spec_path
 
 _VEC3_ARRAYS = {"double": Vt.Vec3dArray, "float": Vt.Vec3fArray, "half": Vt.Vec3hArray}
@@ -180,8 +179,7 @@ class _Author:
 
     def _axis_names(self, source: OpSource) -> list[str]:
         """``xformOp:translate:sfx`` -> ``xformOp:translateX:sfx``... refusing names in use."""
-        parts = source.attrs[0].split(":")
-        names = [":".join([parts[0], f"translate{axis}", *parts[2:]]) for axis in AXES]
+        names = [axis_op_name(source.attrs[0], axis) for axis in AXES]
         prim = self.doc.stage.GetPrimAtPath(source.prim)
         order = set(prim.GetAttribute("xformOpOrder").Get() or ())
         for name in names:
@@ -202,8 +200,7 @@ class _Author:
             path = path or attr.GetPath()
             order: list[str] = []
             for token in attr.Get():
-                inverted = token.startswith(INVERT)
-                name = token[len(INVERT) :] if inverted else token
+                name, inverted = split_token(token)
                 prefix = INVERT if inverted else ""
                 order.extend(prefix + n for n in edits.get(name, [name]))
             authoring.set_tokens(self.layer, path, order)
