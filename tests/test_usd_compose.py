@@ -138,19 +138,27 @@ def test_output_may_replace_the_input(tmp_path):
     check_smoothed(open_stage(src), SHOT, HERO, 1e-12)
 
 
-def test_animation_in_a_variant_is_replaced_in_that_variant(tmp_path):
+@pytest.mark.parametrize("override", [False, True])
+def test_animation_in_a_variant_is_smoothed_in_that_variant(override, tmp_path):
     src = MADE / "variants.usda"
     out = tmp_path / "variants.usda"
-    retime.smooth_file(src, out)
+    retime.smooth_file(src, out, override=override)
     after = open_stage(out)
     check_smoothed(after, src, "/Actor.xformOp:translate", 1e-12)
     spec = Sdf.Layer.FindOrOpen(str(out)).GetAttributeAtPath("/Actor{motion=run}.xformOp:translate")
-    assert len(spec.GetInfo("timeSamples")) == 17
+    assert len(spec.GetInfo("timeSamples")) == 17  # the frames 0..16, in the variant
     # the other variant keeps its own animation
     after.GetPrimAtPath("/Actor").GetVariantSet("motion").SetVariantSelection("walk")
     times, values = composed(after, "/Actor.xformOp:translate")
     assert times.tolist() == [0.0, 8.0, 24.0]
     assert values.tolist() == [[0, 0, 0], [1, 0, 0], [2, 0, 0]]
+
+
+def test_splines_refuse_a_variant_whose_order_is_outside_it(tmp_path):
+    out = tmp_path / "variants.usda"
+    with pytest.raises(retime.RetimeError, match=r"variant motion=run .* other variants"):
+        retime.smooth_file(MADE / "variants.usda", out, usd_output="spline")
+    assert not out.exists()
 
 
 def test_usdz_to_usdz_keeps_every_other_file(tmp_path):

@@ -66,7 +66,7 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
             layer = override_layer(doc, folder)
         else:
             layer = root_copy(doc, None if repack else folder)
-        author = _Author(doc, layer, in_place=not options.override)
+        author = _Author(doc, layer, copy_of_root=not options.override)
         with Sdf.ChangeBlock():
             if options.usd_output == "spline":
                 author.splines(smoothed)
@@ -83,16 +83,23 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
 class _Author:
     """Authors the smoothed opinions of one stage into one layer."""
 
-    def __init__(self, doc: UsdDocument, layer: Sdf.Layer, in_place: bool) -> None:
+    def __init__(self, doc: UsdDocument, layer: Sdf.Layer, copy_of_root: bool) -> None:
+        """``layer`` is a copy of the root layer (edit its opinions in place) or an override
+        layer that sublayers it (add stronger opinions)."""
         self.doc = doc
         self.layer = layer
-        self.in_place = in_place
+        self.copy_of_root = copy_of_root
         self.order_edits: dict[str, dict[str, list[str]]] = {}
 
     def path(self, source: OpSource, index: int) -> Sdf.Path:
-        """Where to author ``source.attrs[index]``: the root spec that holds its winning
-        opinion when editing in place, else the composed path."""
-        spec = source.root_specs[index] if self.in_place else None
+        """Where to author ``source.attrs[index]``: at the path of the root layer's spec that
+        holds its winning opinion, if it does, else at the composed path.
+
+        The two differ inside a variant (``/Actor{motion=run}.xformOp:translate``); an
+        override layer's spec at that path is the same variant's stronger opinion, so in
+        both layers the other variants keep their own animation.
+        """
+        spec = source.root_specs[index]
         return Sdf.Path(spec) if spec else Sdf.Path(source.prim).AppendProperty(source.attrs[index])
 
     def bake(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
@@ -127,7 +134,7 @@ class _Author:
 
     def _adds_only(self, source: OpSource) -> bool:
         """Whether the keys already are the samples of the specs authored into."""
-        return self.in_place and source.keys_in_root
+        return self.copy_of_root and source.keys_in_root
 
     def _samples(
         self, source: OpSource, times: np.ndarray, between: np.ndarray, values: np.ndarray
@@ -163,8 +170,10 @@ class _Author:
             op_path = self.path(source, 0)
             names = self._axis_names(source)
             owner = op_path.GetPrimOrPrimVariantSelectionPath()
+            if owner.ContainsPrimVariantSelection():
+                self._check_variant_order(source, owner)
             paths = [owner.AppendProperty(name) for name in names]
-            if self.in_place:
+            if self.copy_of_root:
                 authoring.remove_property(self.layer, op_path)
             self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
         for column, path in enumerate(paths):
@@ -192,12 +201,27 @@ class _Author:
                 )
         return names
 
+    def _check_variant_order(self, source: OpSource, owner: Sdf.Path) -> None:
+        """Refuse to convert an op animated inside a variant whose ``xformOpOrder`` is not
+        authored in that variant too: the new order would apply to the other variants,
+        whose ops would then be missing."""
+        attr = self.doc.stage.GetPrimAtPath(source.prim).GetAttribute("xformOpOrder")
+        order = root_spec_path(attr, self.doc.root)
+        if order is None or order.GetPrimOrPrimVariantSelectionPath() != owner:
+            variant = "=".join(owner.GetVariantSelection())
+            raise RetimeError(
+                f"{source.attrs[0]} is animated in variant {variant} "
+                "but xformOpOrder is authored outside it: single-axis spline ops would change "
+                "the other variants (use --usd-output samples)",
+                file=self.doc.path,
+                where=source.prim,
+            )
+
     def _write_orders(self) -> None:
         """Author the ``xformOpOrder`` of every prim whose vector op became single-axis ops."""
         for prim_path, edits in self.order_edits.items():
             attr = self.doc.stage.GetPrimAtPath(prim_path).GetAttribute("xformOpOrder")
-            path = root_spec_path(attr, self.doc.root) if self.in_place else None
-            path = path or attr.GetPath()
+            path = root_spec_path(attr, self.doc.root) or attr.GetPath()
             order: list[str] = []
             for token in attr.Get():
                 name, inverted = split_token(token)
