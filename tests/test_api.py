@@ -39,7 +39,8 @@ def inputs(tmp_path: Path) -> Path:
 
 
 def test_the_api_is_exported_from_the_package() -> None:
-    for name in ("smooth_file", "inspect_file", "smooth_files", "FileResult", "TrackReport"):
+    names = ("smooth_file", "inspect_file", "smooth_files", "inspect_files", "FileResult")
+    for name in (*names, "TrackReport"):
         assert getattr(retime, name) is getattr(retime.api, name)
     assert retime.BatchResult is retime.api.BatchResult
 
@@ -135,6 +136,25 @@ def test_options_by_keyword_or_object(tmp_path: Path) -> None:
     with pytest.raises(UsageError, match="rotation"):
         retime.smooth_files(src, tmp_path / "rotation.gltf", paths=("rotation",))
     assert not any((tmp_path / f"{n}.gltf").exists() for n in ("both", "unknown", "rotation"))
+
+
+def test_inspect_files_reports_every_file_with_errors_as_results(inputs: Path) -> None:
+    batch = retime.inspect_files([inputs], include_step=True)
+    assert [Path(f.input) for f in batch.files] == sorted(
+        p for p in inputs.rglob("*") if p.is_file()
+    )
+    assert (batch.succeeded, batch.failed) == (3, 1)
+    bad = next(f for f in batch.files if f.error)
+    assert bad.input.endswith("truncated.glb") and bad.error.startswith(f"{bad.input}: ")
+    assert bad.output is None and bad.tracks == []
+    every = next(f for f in batch.files if f.input.endswith("every_channel.gltf"))
+    assert every.tracks == retime.inspect_file(every.input, include_step=True).tracks
+    assert next(t for t in every.tracks if t.target == "Stepper").changed  # include_step
+    smoothed = retime.smooth_files([inputs], inputs.parent / "out", include_step=True, jobs=1)
+    for inspected, done in zip(batch.files, smoothed.files, strict=True):
+        assert inspected.tracks == done.tracks
+    with pytest.raises(UsageError):
+        retime.inspect_files([inputs], method="bogus")
 
 
 def test_find_inputs_pairs(tmp_path: Path, inputs: Path) -> None:

@@ -21,6 +21,7 @@ import subprocess
 import sys
 import termios
 import threading
+import zipfile
 from pathlib import Path
 from typing import Any
 from urllib.parse import unquote
@@ -32,9 +33,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 MADE = ROOT / "fixtures" / "made"
 MODELS = ROOT / "fixtures" / "gltf-sample-assets" / "Models"
+USD = ROOT / "fixtures" / "usd"
+OPENUSD_TESTENV = USD / "OpenUSD" / "pxr" / "usdImaging" / "usdImagingGL" / "testenv"
+WG = USD / "usd-wg-assets"
 RETIME = shutil.which("retime")
 SUFFIXES = (".gltf", ".glb", ".usd", ".usda", ".usdc", ".usdz")
-HEAVY = ("numpy", "pxr", "pygltflib")
+GLTF_SUFFIXES = (".gltf", ".glb")
+# Must not be imported by --help: the issue's three, and the report command's libraries.
+HEAVY = ("numpy", "pxr", "pygltflib", "scipy", "plotly", "matplotlib")
 ERROR_PREFIX = "retime: error: "
 # tqdm's bar: "n/total [elapsed<remaining, rate...]".
 BAR = re.compile(r"\d+/\d+ \[\d\d:\d\d<")
@@ -185,12 +191,16 @@ def run_in_pty(args: list[str], cwd: Path, *, stdout_is_tty: bool = True) -> tup
 
 # ---- a mixed folder of real fixtures with a corrupt file among them -------------------------
 
-CORRUPT = "broken/BoxAnimated_truncated.glb"
+CORRUPT_GLB = "broken/BoxAnimated_truncated.glb"
+CORRUPT_USD = "usd/broken/unparseable.usda"
+CORRUPT = (CORRUPT_GLB, CORRUPT_USD)  # in input (sorted) order
 
 
 def build_mixed_inputs(root: Path) -> Path:
-    """Real glTF models (external .bin, images, GLB, skins), the made files in nested folders,
-    a truncated GLB, and files that folder search must ignore."""
+    """Real glTF models (external .bin, images, GLB, skins) and real USD stages (usda, usdc,
+    usdz, a text .usd, sublayers and references resolved relatively), the made files in
+    nested folders, a truncated GLB, an unparseable USD layer, and a file that folder search
+    must ignore."""
     inputs = root / "inputs"
     shutil.copytree(MODELS / "BoxAnimated" / "glTF", inputs / "box" / "glTF")
     shutil.copy(MODELS / "BoxAnimated/glTF-Binary/BoxAnimated.glb", inputs / "box")
@@ -203,8 +213,33 @@ def build_mixed_inputs(root: Path) -> Path:
     shutil.copy(MADE / "paper_uneven.gltf", inputs / "made" / "nested" / "deeper")
     (inputs / "broken").mkdir()
     glb = (MODELS / "BoxAnimated/glTF-Binary/BoxAnimated.glb").read_bytes()
-    (inputs / CORRUPT).write_bytes(glb[:700])  # header says more bytes than there are
+    (inputs / CORRUPT_GLB).write_bytes(glb[:700])  # header says more bytes than there are
     (inputs / "broken" / "notes.txt").write_text("not an asset; folder search ignores it\n")
+
+    usd = inputs / "usd"
+    (usd / "openusd").mkdir(parents=True)
+    cubes = OPENUSD_TESTENV / "testUsdImagingGLComposite" / "moving_cubes.usda"
+    shutil.copy(cubes, usd / "openusd")
+    shutil.copy(
+        OPENUSD_TESTENV / "testUsdImagingGLAnimatedCamera/cameraMoving.usda", usd / "openusd"
+    )
+    from pxr import Sdf
+
+    # The same real stage as binary crate, so .usdc is among the inputs.
+    assert Sdf.Layer.FindOrOpen(str(cubes)).Export(str(usd / "openusd" / "moving_cubes.usdc"))
+    wg = WG / "test_assets"
+    for rel in (
+        "USDZ/BoxAnimated/BoxAnimated.usdz",
+        "_common/animated_cube_translation.usda",
+        "_common/axis.usda",  # no animation at all
+        "foundation/stage_configuration/framesPerSecond_timeCodesPerSecond_mixed/48_24.usda",
+    ):
+        (usd / "wg" / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(wg / rel, usd / "wg" / rel)
+    shutil.copytree(USD / "made" / "referenced", usd / "made" / "referenced")
+    shutil.copy(USD / "made" / "ops.usda", usd / "made")
+    (usd / "broken").mkdir()
+    shutil.copy(USD / "made" / "bad" / "unparseable.usda", inputs / CORRUPT_USD)
     return inputs
 
 
@@ -212,8 +247,45 @@ def good_inputs(inputs: Path) -> list[str]:
     return sorted(
         rel
         for rel in files_under(inputs)
-        if Path(rel).suffix.lower() in SUFFIXES and rel != CORRUPT
+        if Path(rel).suffix.lower() in SUFFIXES and rel not in CORRUPT
     )
+
+
+def usd_samples(path: Path) -> dict[tuple[str, str], dict[float, tuple[float, ...]]]:
+    """Every composed, time-sampled ``xformOp:translate*`` attribute of a stage, read with pxr:
+    ``{(prim path, attribute): {time: value}}``."""
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(path))
+    assert stage, f"pxr cannot open {path}"
+    found = {}
+    for prim in stage.TraverseAll():
+        for attr in prim.GetAttributes():
+            if attr.GetName().startswith("xformOp:translate") and attr.GetNumTimeSamples():
+                values = {}
+                for t in attr.GetTimeSamples():
+                    v = attr.Get(t)
+                    values[t] = tuple(map(float, v)) if hasattr(v, "__len__") else (float(v),)
+                found[(str(prim.GetPath()), attr.GetName())] = values
+    return found
+
+
+def check_usd_output(src: Path, dst: Path, tracks: list[dict[str, Any]]) -> None:
+    """The written stage opens with pxr, keeps every key of every translate op exactly where it
+    was, and bakes the smoothed ones between their keys."""
+    if dst.suffix == ".usdc":
+        assert dst.read_bytes()[:8] == b"PXR-USDC", dst
+    if dst.suffix == ".usdz":
+        assert zipfile.is_zipfile(dst), dst
+    before, after = usd_samples(src), usd_samples(dst)
+    for key, samples in before.items():
+        assert key in after, f"{dst}: {key} lost its animation"
+        for t, value in samples.items():
+            assert t in after[key], f"{dst}: {key} lost its key at t={t}"
+            assert after[key][t] == pytest.approx(value, rel=1e-5, abs=1e-5), (dst, key, t)
+    for t in tracks:
+        if t["changed"] and "/" not in t["label"] and t["max_interval"] > 1:
+            assert len(after[(t["target"], t["label"])]) > t["keys"], (dst, t)
 
 
 class Mixed:
@@ -242,14 +314,17 @@ def test_mixed_folder_bad_file_does_not_stop_the_batch(mixed: Mixed) -> None:
     assert proc.returncode == 1, proc.stderr
     assert_no_traceback(proc)
     errors = error_lines(proc.stderr)
-    assert len(errors) == 1, proc.stderr
-    assert str(mixed.inputs / CORRUPT) in errors[0]
-    assert errors[0].startswith(f"{ERROR_PREFIX}{mixed.inputs / CORRUPT}: ")
-    assert len(errors[0]) > len(f"{ERROR_PREFIX}{mixed.inputs / CORRUPT}: ") + 5  # says why
+    assert len(errors) == len(CORRUPT), proc.stderr
+    for line, rel in zip(errors, CORRUPT, strict=True):
+        prefix = f"{ERROR_PREFIX}{mixed.inputs / rel}: "
+        assert line.startswith(prefix), line
+        assert len(line) > len(prefix) + 5  # says what is wrong
     summary = mixed.doc()["summary"]
     good = good_inputs(mixed.inputs)
-    assert summary["files"] == len(good) + 1
-    assert summary["failed"] == 1
+    assert any(rel.endswith(GLTF_SUFFIXES) for rel in good)
+    assert {Path(rel).suffix for rel in good} >= {".usda", ".usdc", ".usdz"}
+    assert summary["files"] == len(good) + len(CORRUPT)
+    assert summary["failed"] == len(CORRUPT)
     assert summary["succeeded"] == len(good)
     # The inputs are untouched.
     assert snapshot(mixed.inputs) == mixed.before
@@ -258,7 +333,7 @@ def test_mixed_folder_bad_file_does_not_stop_the_batch(mixed: Mixed) -> None:
 def test_mixed_folder_output_tree_mirrors_input_tree(mixed: Mixed) -> None:
     good = good_inputs(mixed.inputs)
     written = files_under(mixed.out)
-    # Every good input at the same relative path; nothing for the corrupt file or the .txt.
+    # Every good input at the same relative path; nothing for the corrupt files or the .txt.
     assert {rel for rel in written if not rel.endswith(".bin")} == set(good)
     assert not temp_leftovers(mixed.out)
     # .gltf outputs whose input had external buffers get a .bin beside them, and only they do.
@@ -276,15 +351,18 @@ def test_mixed_folder_output_tree_mirrors_input_tree(mixed: Mixed) -> None:
     assert {rel for rel in written if rel.endswith(".bin")} == bins
     assert "box/glTF/BoxAnimated.gltf" in written
     assert "made/nested/deeper/paper_uneven.gltf" in written
+    assert "usd/wg/USDZ/BoxAnimated/BoxAnimated.usdz" in written
 
 
 def test_mixed_folder_good_outputs_are_valid(mixed: Mixed) -> None:
-    gltf_outputs = sorted(
-        mixed.out / rel for rel in good_inputs(mixed.inputs) if rel.endswith((".gltf", ".glb"))
-    )
-    assert gltf_outputs
-    for path in gltf_outputs:
-        check_gltf_structure(path)
+    inspected = relative_tracks(json.loads(mixed.inspect_in.stdout))
+    good = good_inputs(mixed.inputs)
+    for rel in good:
+        if rel.endswith(GLTF_SUFFIXES):
+            check_gltf_structure(mixed.out / rel)
+        else:
+            tracks = inspected[(mixed.inputs / rel).resolve().as_posix()]
+            check_usd_output(mixed.inputs / rel, mixed.out / rel, tracks)
     # What retime itself reads back: every output opens (inspect exit 0, no error line).
     assert mixed.inspect_out.returncode == 0, mixed.inspect_out.stderr
     assert not error_lines(mixed.inspect_out.stderr)
@@ -292,9 +370,7 @@ def test_mixed_folder_good_outputs_are_valid(mixed: Mixed) -> None:
 
 @pytest.mark.skipif(not node_tools.node_available(), reason="node is not installed")
 def test_mixed_folder_gltf_outputs_pass_the_khronos_validator(mixed: Mixed) -> None:
-    outputs = [
-        mixed.out / rel for rel in good_inputs(mixed.inputs) if rel.endswith((".gltf", ".glb"))
-    ]
+    outputs = [mixed.out / rel for rel in good_inputs(mixed.inputs) if rel.endswith(GLTF_SUFFIXES)]
     reports = node_tools.validate_many(outputs)
     for path, report in reports.items():
         errors = node_tools.messages(report, node_tools.ERROR)
@@ -310,12 +386,12 @@ def test_json_is_one_document_and_nothing_else(mixed: Mixed) -> None:
     # The error went to stderr and into its file's entry, not onto stdout as text.
     assert ERROR_PREFIX not in stdout
     bad = [f for f in doc["files"] if not f["ok"]]
-    assert len(bad) == 1
-    assert Path(bad[0]["input"]) == mixed.inputs / CORRUPT
-    assert bad[0]["error"]
-    assert f"{ERROR_PREFIX}{bad[0]['error']}" in error_lines(mixed.proc.stderr)
-    assert bad[0]["changed"] == [] and bad[0]["skipped"] == []
-    assert not Path(bad[0]["output"]).exists()
+    assert [Path(f["input"]) for f in bad] == [mixed.inputs / rel for rel in CORRUPT]
+    assert [f"{ERROR_PREFIX}{f['error']}" for f in bad] == error_lines(mixed.proc.stderr)
+    for entry in bad:
+        assert entry["error"].startswith(entry["input"])
+        assert entry["changed"] == [] and entry["skipped"] == []
+        assert not Path(entry["output"]).exists()
     for entry in doc["files"]:
         assert isinstance(entry["seconds"], float) and entry["seconds"] >= 0
 
@@ -332,9 +408,31 @@ def test_json_results_in_input_order_with_outputs_that_exist(mixed: Mixed) -> No
             assert Path(entry["output"]).is_file()
 
 
+def assert_smoothed(
+    before: list[dict[str, Any]], after: list[dict[str, Any]], output: Path
+) -> None:
+    """What inspect says of a written file, against what it said of its input.
+
+    The same tracks over the same time range. glTF: the changed ones are now CUBICSPLINE with
+    the same keys, and smoothing them again would change nothing. USD (default --usd-output
+    samples): the changed ones are baked at every frame, so they have at least their keys.
+    Tracks that were skipped are as they were.
+    """
+    ident = [(t["target"], t["path"], t["label"], t["start"], t["end"]) for t in before]
+    assert [(t["target"], t["path"], t["label"], t["start"], t["end"]) for t in after] == ident
+    for old, new in zip(before, after, strict=True):
+        if not old["changed"]:
+            assert (new["interpolation"], new["keys"]) == (old["interpolation"], old["keys"])
+        elif output.suffix in GLTF_SUFFIXES:
+            assert (new["interpolation"], new["keys"]) == ("CUBICSPLINE", old["keys"])
+            assert not new["changed"], (output, new)
+        else:
+            assert new["keys"] >= old["keys"], (output, new)
+
+
 def test_json_tracks_match_inspect_and_the_written_files(mixed: Mixed) -> None:
     doc = mixed.doc()
-    assert mixed.inspect_in.returncode == 1  # the corrupt file
+    assert mixed.inspect_in.returncode == 1  # the corrupt files
     inspected = relative_tracks(json.loads(mixed.inspect_in.stdout))
     reinspected = relative_tracks(json.loads(mixed.inspect_out.stdout))
     total_changed = 0
@@ -348,17 +446,8 @@ def test_json_tracks_match_inspect_and_the_written_files(mixed: Mixed) -> None:
         total_changed += len(entry["changed"])
         output = Path(entry["output"])
         after = reinspected[output.resolve().as_posix()]
-        # Same tracks, same keys; the changed ones are now cubic and need nothing more.
-        assert [(t["target"], t["path"], t["keys"], t["start"], t["end"]) for t in after] == [
-            (t["target"], t["path"], t["keys"], t["start"], t["end"]) for t in tracks
-        ]
-        for old, new in zip(tracks, after, strict=True):
-            if old["changed"]:
-                assert new["interpolation"] == "CUBICSPLINE"
-                assert not new["changed"], (output, new)
-            else:
-                assert new["interpolation"] == old["interpolation"]
-        if output.suffix in (".gltf", ".glb"):
+        assert_smoothed(tracks, after, output)
+        if output.suffix in GLTF_SUFFIXES:
             # Read the written file without retime: each channel's sampler interpolation.
             expected = ["CUBICSPLINE" if t["changed"] else t["interpolation"] for t in tracks]
             assert channel_interpolations(gltf_json(output)) == expected, output
@@ -415,19 +504,21 @@ def test_dry_run_writes_nothing_and_lists_tracks_with_reasons(tmp_path: Path) ->
     proc = retime("smooth", inputs, "-o", tmp_path / "out", "--dry-run", "-j", "2")
     assert snapshot(tmp_path) == before
     assert not (tmp_path / "out").exists()
-    assert proc.returncode == 1  # the corrupt file is still reported
-    assert len(error_lines(proc.stderr)) == 1
+    assert proc.returncode == 1  # the corrupt files are still reported
+    assert len(error_lines(proc.stderr)) == len(CORRUPT)
     lines = proc.stdout.splitlines()
-    inspected = retime("inspect", inputs / "made", "--json")
+    inspected = retime("inspect", inputs / "made", inputs / "usd" / "made", "--json")
     assert inspected.returncode == 0, inspected.stderr
     tracks = relative_tracks(json.loads(inspected.stdout))
     every = tracks[(inputs / "made/nested/every_channel.gltf").resolve().as_posix()]
     single = tracks[one_key.resolve().as_posix()]
-    reasons = {t["reason"] for t in every + single if t["reason"]}
+    ops = tracks[(inputs / "usd/made/ops.usda").resolve().as_posix()]
+    reasons = {t["reason"] for t in every + single + ops if t["reason"]}
     assert any("STEP" in r for r in reasons)
     assert any("rotation" in r for r in reasons)
     assert any("single key" in r for r in reasons)
-    for t in every + single:
+    assert any("single key" in (t["reason"] or "") for t in ops)  # a USD op with one sample
+    for t in every + single + ops:
         matching = [ln for ln in lines if t["target"] in ln and t["path"] in ln]
         assert matching, f"no line for {t['target']} {t['path']} in:\n{proc.stdout}"
         if t["changed"]:
@@ -464,10 +555,11 @@ def test_in_place_on_a_copy_changes_the_animation_atomically(mixed: Mixed, tmp_p
     before = snapshot(tree)
     inspected = retime("inspect", tree, "--json")
     proc = retime("smooth", tree, "--in-place", "--json", "-j", "2")
-    assert proc.returncode == 1, proc.stderr  # the corrupt file
-    assert len(error_lines(proc.stderr)) == 1
+    assert proc.returncode == 1, proc.stderr  # the corrupt files
+    assert len(error_lines(proc.stderr)) == len(CORRUPT)
     assert_no_traceback(proc)
     assert not temp_leftovers(tree), temp_leftovers(tree)
+    after = snapshot(tree)
     after_files = files_under(tree)
     # Only .bin files may be added (beside a .gltf); nothing is removed.
     assert before_files <= after_files
@@ -475,41 +567,94 @@ def test_in_place_on_a_copy_changes_the_animation_atomically(mixed: Mixed, tmp_p
         rel.endswith(".bin") and (tree / rel).with_suffix(".gltf").is_file()
         for rel in after_files - before_files
     )
-    # The corrupt file is left exactly as it was.
-    assert (tree / CORRUPT).read_bytes() == (mixed.inputs / CORRUPT).read_bytes()
+    # The corrupt files are left exactly as they were.
+    for rel in CORRUPT:
+        assert after[rel] == before[rel]
     doc = json.loads(proc.stdout)
     old_tracks = relative_tracks(json.loads(inspected.stdout))
     new = retime("inspect", tree, "--json")
     new_tracks = relative_tracks(json.loads(new.stdout))
-    changed_files = 0
+    rewritten = set()
     for entry in doc["files"]:
         if not entry["ok"]:
             continue
         assert entry["output"] == entry["input"]
         key = Path(entry["input"]).resolve().as_posix()
         rel = Path(entry["input"]).relative_to(tree).as_posix()
-        if entry["changed"]:
-            changed_files += 1
-            assert before[rel] != snapshot(tree)[rel], f"{rel} was not rewritten"
-        for old, now in zip(old_tracks[key], new_tracks[key], strict=True):
-            assert (old["target"], old["path"], old["keys"]) == (
-                now["target"],
-                now["path"],
-                now["keys"],
-            )
-            if old["changed"]:
-                assert now["interpolation"] == "CUBICSPLINE"
-                assert not now["changed"]
-            else:
-                assert now["interpolation"] == old["interpolation"]
-    assert changed_files >= 4
-    # In place and -o write the same bytes (GLB has no paths relative to its folder).
+        assert_smoothed(old_tracks[key], new_tracks[key], Path(rel))
+        if rel.endswith(GLTF_SUFFIXES) and entry["changed"]:
+            assert after[rel] != before[rel], f"{rel} was not rewritten"
+            rewritten.add(Path(rel).suffix)
+        if not rel.endswith(GLTF_SUFFIXES):
+            check_usd_output(mixed.inputs / rel, tree / rel, old_tracks[key])
+            if any(t["changed"] and t["max_interval"] > 1 for t in old_tracks[key]):
+                assert after[rel] != before[rel], f"{rel} was not rewritten"
+                rewritten.add(Path(rel).suffix)
+    assert rewritten >= {".gltf", ".glb", ".usda", ".usdz"}
+    # In place and -o write the same bytes where no path in the file depends on its folder.
     for rel in good_inputs(mixed.inputs):
-        if rel.endswith(".glb"):
+        if rel.endswith((".glb", ".usdc", ".usdz")):
             assert (tree / rel).read_bytes() == (mixed.out / rel).read_bytes(), rel
-    # A second run finds nothing more to change.
-    again = retime("smooth", tree, "--in-place", "--json", "-j", "2")
-    assert all(f["changed"] == [] for f in json.loads(again.stdout)["files"])
+    # A second run finds nothing more to change in the glTF files (now cubic).
+    again = json.loads(retime("smooth", tree, "--in-place", "--json", "-j", "2").stdout)
+    gltf = [f for f in again["files"] if f["ok"] and f["input"].endswith(GLTF_SUFFIXES)]
+    assert gltf and all(f["changed"] == [] for f in gltf)
+
+
+def test_options_work_the_same_for_one_file_or_many(tmp_path: Path) -> None:
+    gltf = MADE / "every_channel.gltf"
+    usd = OPENUSD_TESTENV / "testUsdImagingGLComposite" / "moving_cubes.usda"
+    options = [
+        "--include-step",
+        "--paths",
+        "translation,scale",
+        "--samples-per-frame",
+        "2",
+        "--method",
+        "centripetal",
+        "--ends",
+        "one-sided",
+        "--continuity",
+        "velocity",
+    ]
+    many = retime("smooth", gltf, usd, "-o", tmp_path / "many", *options, "--json", "-j", "2")
+    assert many.returncode == 0, many.stderr
+    for src, one in ((gltf, "one.gltf"), (usd, "one.usda")):
+        proc = retime("smooth", src, "-o", tmp_path / one, *options)
+        assert proc.returncode == 0, proc.stderr
+        assert (tmp_path / one).read_bytes() == (tmp_path / "many" / src.name).read_bytes()
+    # The options took effect: the same verdicts as inspect with them, unlike the defaults.
+    inspected = json.loads(retime("inspect", gltf, usd, *options, "--json").stdout)
+    for entry, predicted in zip(json.loads(many.stdout)["files"], inspected["files"], strict=True):
+        assert entry["changed"] == [t for t in predicted["tracks"] if t["changed"]]
+    changed = {(t["target"], t["path"]) for t in json.loads(many.stdout)["files"][0]["changed"]}
+    assert {("Stepper", "translation"), ("TwoKeys", "scale")} <= changed
+    baked = json.loads(retime("inspect", tmp_path / "one.usda", "--json").stdout)
+    assert [t["keys"] for t in baked["files"][0]["tracks"]] == [5, 5]  # 0..2, 2 per frame
+    retime("smooth", gltf, "-o", tmp_path / "default.gltf")
+    assert (tmp_path / "default.gltf").read_bytes() != (tmp_path / "one.gltf").read_bytes()
+
+
+def test_usd_spline_override_for_many_files(tmp_path: Path) -> None:
+    cubes = OPENUSD_TESTENV / "testUsdImagingGLComposite" / "moving_cubes.usda"
+    ops = USD / "made" / "ops.usda"
+    out = tmp_path / "out"
+    proc = retime("smooth", cubes, ops, "-o", out, "--usd-output", "spline", "--override")
+    assert proc.returncode == 0, proc.stderr
+    from pxr import Sdf
+
+    for src in (cubes, ops):
+        layer = Sdf.Layer.FindOrOpen(str(out / src.name))
+        (sub,) = layer.subLayerPaths  # a small layer over the input
+        assert (out / sub).resolve() == src.resolve()
+        assert ".spline" in (out / src.name).read_text()
+    doc = json.loads(retime("inspect", out / cubes.name, "--json").stdout)
+    tracks = doc["files"][0]["tracks"]
+    assert [(t["target"], t["interpolation"]) for t in tracks] == [
+        ("/MyCube1", "CUBICSPLINE"),
+        ("/MyCube2", "CUBICSPLINE"),
+    ]
+    assert not any(t["changed"] for t in tracks)
 
 
 # ---- bad files ------------------------------------------------------------------------------
@@ -529,6 +674,31 @@ def test_corrupt_file_is_one_error_line_and_nothing_at_the_output(tmp_path: Path
         assert error_lines(proc.stderr)[0].startswith(f"{ERROR_PREFIX}{bad}: ")
     assert not (tmp_path / "new.glb").exists()
     assert existing.read_bytes() == b"previous content"
+    assert not temp_leftovers(tmp_path)
+
+
+def test_a_failed_write_leaves_nothing_at_the_output(tmp_path: Path) -> None:
+    """The .bin of a .gltf cannot be put in place (a folder has its name): neither file is."""
+    src = MODELS / "BoxAnimated" / "glTF" / "BoxAnimated.gltf"
+    (tmp_path / "out" / "scene.bin").mkdir(parents=True)
+    proc = retime("smooth", src, "-o", tmp_path / "out" / "scene.gltf")
+    assert proc.returncode == 1
+    assert_no_traceback(proc)
+    (line,) = error_lines(proc.stderr)
+    assert line.startswith(f"{ERROR_PREFIX}{src}: ")
+    assert files_under(tmp_path) == set()
+    assert (tmp_path / "out" / "scene.bin").is_dir()
+
+
+def test_output_folder_that_is_a_file(tmp_path: Path) -> None:
+    blocker = tmp_path / "blocker"
+    blocker.write_text("keep me")
+    inputs = [MADE / "paper_experiment.gltf", MADE / "paper_uneven.gltf"]
+    proc = retime("smooth", *inputs, "-o", blocker)
+    assert proc.returncode in (1, 2)
+    assert_no_traceback(proc)
+    assert error_lines(proc.stderr)
+    assert blocker.read_text() == "keep me"
     assert not temp_leftovers(tmp_path)
 
 
@@ -711,11 +881,37 @@ def test_command_help_has_a_worked_example(command: str, example: str) -> None:
     assert re.search(example, proc.stdout, re.MULTILINE), proc.stdout
 
 
+def commands() -> list[str]:
+    import argparse
+
+    from retime.cli import build_parser
+
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    return list(sub.choices)
+
+
 def test_top_level_help_lists_the_commands() -> None:
     proc = retime("--help")
     assert proc.returncode == 0
-    assert "smooth" in proc.stdout and "inspect" in proc.stdout
+    assert {"smooth", "inspect"} <= set(commands())
+    for command in commands():
+        assert command in proc.stdout
     assert "--version" in proc.stdout
+
+
+def test_every_command_help_has_an_example_and_imports_nothing_heavy() -> None:
+    env = {**os.environ, "PYTHONPROFILEIMPORTTIME": "1"}
+    for command in commands():
+        proc = retime(command, "--help", env=env)
+        assert proc.returncode == 0, command
+        assert re.search(rf"^\s+retime {command} \S+", proc.stdout, re.MULTILINE), proc.stdout
+        imported = {
+            line.rsplit("|", 1)[-1].strip()
+            for line in proc.stderr.splitlines()
+            if line.startswith("import time:")
+        }
+        assert "retime.cli" in imported
+        assert sorted(m for m in imported if m.split(".")[0] in HEAVY) == [], command
 
 
 @pytest.mark.parametrize("args", [["--help"], ["smooth", "--help"], ["inspect", "--help"]])
@@ -861,11 +1057,6 @@ def test_inspect_corrupt_file_is_one_error_line(tmp_path: Path) -> None:
     assert str(bad) not in proc.stdout
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="inspect --json lists only the files it could read: a failed file has no entry "
-    "(only summary.failed counts it), unlike smooth --json",
-)
 def test_inspect_json_has_an_entry_for_a_failed_file(tmp_path: Path) -> None:
     bad = tmp_path / "bad.glb"
     bad.write_bytes(b"glTF not really")
@@ -873,7 +1064,12 @@ def test_inspect_json_has_an_entry_for_a_failed_file(tmp_path: Path) -> None:
     assert proc.returncode == 1
     doc = json.loads(proc.stdout)
     assert [Path(f["input"]) for f in doc["files"]] == [bad, MADE / "paper_uneven.gltf"]
-    assert doc["files"][0]["error"]
+    failed, good = doc["files"]
+    assert failed["ok"] is False and failed["tracks"] == []
+    assert f"{ERROR_PREFIX}{failed['error']}" in error_lines(proc.stderr)
+    assert failed["error"].startswith(f"{bad}: ")
+    assert good["ok"] is True and good["error"] is None and len(good["tracks"]) == 1
+    assert (doc["summary"]["files"], doc["summary"]["failed"]) == (2, 1)
 
 
 # ---- progress bar ---------------------------------------------------------------------------
