@@ -23,13 +23,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_keys, as_slopes, choose
 from .ends import ENDS
-from .rules import RULES
+from .rules import RULES, _share
 
 Array = NDArray[np.float64]
 
 DEFAULT_RULE = "frame-aware"
 DEFAULT_ENDS = "zero"
 DEFAULT_CONTINUITY = "shape"
+
+#: Keys per block in :func:`hermite_slopes` (whole tracks, at least one per block).
+BLOCK_KEYS = 16_384
 
 
 def blend_weights(times: ArrayLike, values: ArrayLike, rule: str = DEFAULT_RULE) -> Array:
@@ -59,6 +62,11 @@ def tangents(
     rule_func = choose("rule", rule, RULES)
     end_func = choose("ends", ends, ENDS)
     t, v = as_keys(times, values)
+    return _tangents(t, v, rule_func, end_func)
+
+
+def _tangents(t: Array, v: Array, rule_func: Callable, end_func: Callable) -> Array:
+    """:func:`tangents` of keys already checked by ``as_keys``."""
     out = np.zeros_like(v)
     if t.shape[-1] < 2:
         return out
@@ -66,31 +74,51 @@ def tangents(
     dt = np.diff(t, axis=-1)
     if t.shape[-1] > 2:
         d_prev, d_next = d[..., :-1, :], d[..., 1:, :]
-        w = rule_func(d_prev, d_next, dt[..., :-1], dt[..., 1:])[..., None]
-        out[..., 1:-1, :] = w * d_prev + (1.0 - w) * d_next
+        chordwise = getattr(rule_func, "chordwise", None)
+        if chordwise is None:
+            w = rule_func(d_prev, d_next, dt[..., :-1], dt[..., 1:])
+        else:  # the rule's numbers per chord, once each (see rules.py)
+            g = chordwise(d, dt)
+            w = _share(g[..., 1:], g[..., :-1])
+        # w d_prev + (1 - w) d_next, each product as before; the weight is repeated for each
+        # component rather than broadcast, which numpy runs in a slow loop over the short axis.
+        w = np.repeat(np.asarray(w)[..., None], v.shape[-1], axis=-1)
+        inner = out[..., 1:-1, :]
+        np.multiply(w, d_prev, out=inner)
+        inner += np.multiply(np.subtract(1.0, w, out=w), d_next, out=w)
     out[..., 0, :], out[..., -1, :] = end_func(d[..., 0, :], d[..., -1, :])
     return out
 
 
-def _shape_slopes(dt: Array, T: Array) -> tuple[Array, Array]:
-    """method.md: in-slope ``T_i / Δ_{i-1}``, out-slope ``T_i / Δ_i``; reproduces eq. 8."""
-    in_s = np.zeros_like(T)
-    out_s = np.zeros_like(T)
-    in_s[..., 1:, :] = T[..., 1:, :] / dt[..., :, None]
-    out_s[..., :-1, :] = T[..., :-1, :] / dt[..., :, None]
+def _shape_slopes(
+    dt: Array, T: Array, out: tuple[Array, Array] | None = None
+) -> tuple[Array, Array]:
+    """method.md: in-slope ``T_i / Δ_{i-1}``, out-slope ``T_i / Δ_i``; reproduces eq. 8.
+
+    ``out``: two arrays of ``T``'s shape to write the slopes into, instead of new ones.
+    """
+    in_s, out_s = (np.empty_like(T), np.empty_like(T)) if out is None else out
+    in_s[..., 0, :] = 0.0
+    out_s[..., -1, :] = 0.0
+    # dt repeated for each component: the same divisions as broadcasting dt[..., None].
+    dt_k = np.repeat(dt[..., None], T.shape[-1], axis=-1)
+    np.divide(T[..., 1:, :], dt_k, out=in_s[..., 1:, :])
+    np.divide(T[..., :-1, :], dt_k, out=out_s[..., :-1, :])
     return in_s, out_s
 
 
-def _velocity_slopes(dt: Array, T: Array) -> tuple[Array, Array]:
+def _velocity_slopes(
+    dt: Array, T: Array, out: tuple[Array, Array] | None = None
+) -> tuple[Array, Array]:
     """One slope ``m_i = 2 T_i / (Δ_{i-1} + Δ_i)`` on both sides: C¹ in time, not eq. 8."""
-    in_s, out_s = _shape_slopes(dt, T)
+    in_s, out_s = _shape_slopes(dt, T, out)
     m = 2.0 * T[..., 1:-1, :] / (dt[..., :-1] + dt[..., 1:])[..., None]
     in_s[..., 1:-1, :] = m
     out_s[..., 1:-1, :] = m
     return in_s, out_s
 
 
-CONTINUITY: dict[str, Callable[[Array, Array], tuple[Array, Array]]] = {
+CONTINUITY: dict[str, Callable[..., tuple[Array, Array]]] = {
     "shape": _shape_slopes,
     "velocity": _velocity_slopes,
 }
@@ -121,9 +149,30 @@ def hermite_slopes(
     ends: str = DEFAULT_ENDS,
     continuity: str = DEFAULT_CONTINUITY,
 ) -> tuple[Array, Array]:
-    """Tangents by ``rule`` and ``ends``, converted to file slopes: what the writers store."""
-    choose("continuity", continuity, CONTINUITY)
-    return slopes(times, tangents(times, values, rule=rule, ends=ends), continuity=continuity)
+    """Tangents by ``rule`` and ``ends``, converted to file slopes: what the writers store.
+
+    The same numbers as ``slopes(times, tangents(times, values, ...))``, computed a block of
+    tracks at a time (about :data:`BLOCK_KEYS` keys each) so that the temporaries stay in
+    the processor's cache: on many tracks several times faster than whole arrays at once.
+    """
+    convert = choose("continuity", continuity, CONTINUITY)
+    rule_func = choose("rule", rule, RULES)
+    end_func = choose("ends", ends, ENDS)
+    t, v = as_keys(times, values)
+    n, k = v.shape[-2:]
+    if n < 2:
+        return np.zeros_like(v), np.zeros_like(v)
+    tracks = int(np.prod(t.shape[:-1]))
+    t2, v2 = t.reshape(tracks, n), v.reshape(tracks, n, k)
+    in_s, out_s = np.empty_like(v2), np.empty_like(v2)
+    rows = max(1, BLOCK_KEYS // n)
+    for start in range(0, t2.shape[0], rows):
+        block = slice(start, start + rows)
+        T = _tangents(t2[block], v2[block], rule_func, end_func)
+        if not np.isfinite(T).all():
+            raise ValueError("`tangents` must be finite")  # as slopes() says it
+        convert(np.diff(t2[block], axis=-1), T, (in_s[block], out_s[block]))
+    return in_s.reshape(v.shape), out_s.reshape(v.shape)
 
 
 def evaluate(

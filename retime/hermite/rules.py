@@ -12,6 +12,11 @@ of the chords ``(..., m, k)`` and intervals ``(..., m)`` on either side of ``m``
 returning weights ``(..., m)`` in ``[0, 1]``. Add one by decorating it with
 ``@tangent_rule("name")``; nothing else needs to change.
 
+A rule whose weight shares one number per chord, ``w_i = g_i / (g_i + g_{i-1})`` (1/2 where
+both are zero), may also carry ``rule.chordwise(d, dt) -> g`` over all chords ``(..., n-1, k)``
+and intervals ``(..., n-1)``: the Hermite functions then compute ``g`` once per chord instead
+of once on each side of every key. It must give exactly the rule's weights.
+
 Reference: L. Chen and L. Li, "Optimization of Animation Curve Generation Based on Hermite
 Spline Interpolation", Int. J. of Multimedia and Ubiquitous Engineering 11(5), 2016.
 """
@@ -50,15 +55,31 @@ def _share(a: Array, b: Array) -> Array:
         return np.where(total > 0, a / total, 0.5)
 
 
+def _largest(a: Array) -> Array:
+    """``np.max(a, axis=-1)``, as the maximum of the component planes when there are few.
+
+    A maximum is exact whatever the order, so this is the same array; numpy's reduction over
+    a short last axis is about 15x slower than a few elementwise ``np.maximum``.
+    """
+    k = a.shape[-1]
+    if not 0 < k <= 8:
+        return np.max(a, axis=-1)
+    out = a[..., 0].copy()
+    for c in range(1, k):
+        np.maximum(out, a[..., c], out=out)
+    return out
+
+
 def chord_length(d: Array) -> Array:
     """``|d|`` over the last axis, scaled so tiny or huge chords do not under- or overflow.
 
     ``np.linalg.norm`` squares the components, so a chord shorter than about 1e-162 would read
     as zero and a held key beside it would get a non-zero tangent.
     """
-    scale = np.max(np.abs(d), axis=-1)
+    scale = _largest(np.abs(d))
     with np.errstate(invalid="ignore", divide="ignore"):
-        unit = d / scale[..., None]
+        # scale repeated per component, not broadcast: the same quotients, faster
+        unit = d / np.repeat(scale[..., None], d.shape[-1], axis=-1)
         length = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
     return np.where(scale > 0, length, 0.0)
 
@@ -76,6 +97,14 @@ def frame_aware(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) ->
     return _share(ahead, behind)
 
 
+def _frame_aware_chords(d: Array, dt: Array) -> Array:
+    """``sqrt(|d_i| Δ_i)`` for every chord; :func:`frame_aware` shares it between neighbours."""
+    return np.sqrt(chord_length(d) * dt)
+
+
+frame_aware.chordwise = _frame_aware_chords  # type: ignore[attr-defined]
+
+
 @tangent_rule("centripetal")
 def centripetal(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) -> Array:
     """Chen & Li eq. 5, as the paper defines it (chord lengths only, no key times)::
@@ -83,6 +112,9 @@ def centripetal(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) ->
     a_i = |d_i| / (|d_i| + |d_{i-1}|)
     """
     return _share(chord_length(d_next), chord_length(d_prev))
+
+
+centripetal.chordwise = lambda d, dt: chord_length(d)  # type: ignore[attr-defined]
 
 
 @tangent_rule("catmull-rom")
