@@ -67,19 +67,16 @@ def hermite_spline(
     """
     spline = Ts.Spline(precision)
     spline.SetCurveType(Ts.CurveTypeHermite)
+    knot = Ts.Knot(precision, nextInterp=Ts.InterpCurve)
     for t, v, pre, post in zip(
         times.tolist(), values.tolist(), in_slopes.tolist(), out_slopes.tolist(), strict=True
     ):
-        spline.SetKnot(
-            Ts.Knot(
-                precision,
-                time=t,
-                value=v,
-                nextInterp=Ts.InterpCurve,
-                preTanSlope=pre,
-                postTanSlope=post,
-            )
-        )
+        # SetKnot copies: one knot edited per key is half the cost of a new Ts.Knot each
+        knot.SetTime(t)
+        knot.SetValue(v)
+        knot.SetPreTanSlope(pre)
+        knot.SetPostTanSlope(post)
+        spline.SetKnot(knot)
     return spline
 
 
