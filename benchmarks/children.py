@@ -63,12 +63,19 @@ def hermite_bench(tracks: int, keys: int, repeat: int) -> dict[str, object]:
 
     times, values = hermite_keys(tracks, keys)
     hermite_slopes(times, values, rule="frame-aware")  # warm-up: first-touch pages, caches
-    seconds = []
+    seconds, cpu = [], []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         hermite_slopes(times, values, rule="frame-aware")
         seconds.append(time.perf_counter() - start)
-    return {"tracks": tracks, "keys": tracks * keys, "seconds": seconds, "blas": blas_info()}
+        cpu.append(time.thread_time() - start_cpu)
+    return {
+        "tracks": tracks,
+        "keys": tracks * keys,
+        "seconds": seconds,
+        "cpu_seconds": cpu,
+        "blas": blas_info(),
+    }
 
 
 def main(argv: list[str]) -> int:

@@ -390,6 +390,8 @@ def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
             call_seconds=[round(s, 5) for s in inner["seconds"]],
             median_call_seconds=median,
             keys_per_second=inner["keys"] / median,
+            # CPU time of the calling thread: what one core did, whatever else ran
+            keys_per_cpu_second=inner["keys"] / statistics.median(inner["cpu_seconds"]),
             blas=inner["blas"],
         )
 
@@ -538,7 +540,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     commands, skipped = build_commands(
         inputs, args.work.resolve(), size, args.repeat, args.keep_openblas_env
     )
+    load_before = os.getloadavg()
     measure(commands, args.repeat, args.warmup, not args.quiet)
+    load_after = os.getloadavg()
     descriptions = {
         "glb": f"{size.gltf_nodes} nodes x {size.gltf_keys} LINEAR translation keys + a mesh",
         "usdc": f"{size.usd_prims} prims x {size.usd_samples} translate samples",
@@ -551,6 +555,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "repeat": args.repeat,
         "warmup": args.warmup,
         "machine": machine(),
+        # 1-minute load average before and after: other work on the machine slows the runs
+        "load_average": [round(load_before[0], 2), round(load_after[0], 2)],
         "inputs": {
             k: {
                 "path": _shown([str(p)]),

@@ -1,0 +1,140 @@
+"""The benchmark suite at its small size, end to end, so that it never rots.
+
+No timing is asserted: only that one run completes and its JSON holds every measurement
+with sane positive numbers. The gltf-transform peer runs only where
+``npm install --prefix benchmarks`` has been done; everything else always runs.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "benchmarks"
+PEER = BENCH / "node_modules" / ".bin" / "gltf-transform"
+
+TIMED = [
+    "help",
+    "glb_retime",
+    "glb_floor",
+    "usdc_retime",
+    "usdc_floor",
+    "usda_retime",
+    "usda_floor",
+]
+FILES = [name for name in TIMED if name != "help"]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], str]:
+    """One small benchmark run in a temporary folder: (its JSON, its stdout)."""
+    tmp = tmp_path_factory.mktemp("bench")
+    out = tmp / "results.json"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(BENCH / "run.py"),
+            "--size",
+            "small",
+            "--repeat",
+            "1",
+            "--warmup",
+            "0",
+            "--out",
+            str(out),
+            "--data",
+            str(tmp / "data"),
+            "--work",
+            str(tmp / "work"),
+            "--keep-openblas-env",
+            "-q",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return json.loads(out.read_text()), proc.stdout
+
+
+def _positive(value: Any) -> bool:
+    return isinstance(value, (int, float)) and value > 0
+
+
+def test_every_command_measured(run: tuple[dict[str, Any], str]) -> None:
+    doc, _ = run
+    results = doc["measurements"]
+    for name in TIMED:
+        r = results[name]
+        assert "error" not in r, (name, r)
+        assert len(r["seconds"]) == 1 and _positive(r["median_seconds"]), (name, r)
+        assert _positive(r["median_peak_rss_mb"]), (name, r)
+    for name in FILES:
+        assert _positive(results[name]["input_bytes"]), name
+        assert _positive(results[name]["output_bytes"]), name
+    for kind in ("glb", "usdc", "usda"):
+        assert _positive(results[f"{kind}_retime"]["memory_limit_mb"])
+
+
+def test_hermite_measured(run: tuple[dict[str, Any], str]) -> None:
+    herm = run[0]["measurements"]["hermite"]
+    assert herm["tracks"] == 200 and herm["keys"] == 200 * 100
+    assert len(herm["call_seconds"]) == 1 and _positive(herm["median_call_seconds"])
+    assert _positive(herm["keys_per_second"])
+
+
+def test_peer_measured_or_skipped(run: tuple[dict[str, Any], str]) -> None:
+    doc, _ = run
+    peer = doc["measurements"]["glb_peer"]
+    if PEER.exists():
+        assert _positive(peer["median_seconds"]) and _positive(peer["output_bytes"]), peer
+        assert _positive(doc["ratios"]["glb_retime_to_peer"])
+    else:
+        assert "npm install --prefix benchmarks" in peer["skipped"]
+        assert doc["ratios"]["glb_retime_to_peer"] is None
+
+
+def test_ratios_targets_machine(run: tuple[dict[str, Any], str]) -> None:
+    doc, stdout = run
+    for kind in ("glb", "usdc", "usda"):
+        assert _positive(doc["ratios"][f"{kind}_retime_to_floor"]), kind
+    targets = {t["target"]: t for t in doc["targets"]}
+    assert len(targets) == 9
+    for name, t in targets.items():
+        if "gltf-transform" in name and not PEER.exists():
+            continue
+        assert _positive(t["value"]) and isinstance(t["met"], bool), t
+    machine = doc["machine"]
+    for key in ("cpu", "cores", "memory_gib", "python", "numpy", "usd-core", "pygltflib"):
+        assert machine[key], key
+    assert doc["size"] == "small" and doc["inputs"]["glb"]["bytes"] > 0
+    assert "| measurement |" in stdout and "| target |" in stdout
+
+
+def test_generators_are_deterministic(tmp_path: Path) -> None:
+    """The same size gives the same bytes, run after run."""
+    digests = []
+    for name in ("a", "b"):
+        subprocess.run(
+            [
+                sys.executable,
+                str(BENCH / "generate.py"),
+                "--size",
+                "small",
+                "--out",
+                str(tmp_path / name),
+            ],
+            check=True,
+            capture_output=True,
+            timeout=300,
+        )
+        digests.append({p.name: p.read_bytes() for p in sorted((tmp_path / name).iterdir())})
+    assert digests[0] == digests[1]
+    assert sorted(digests[0]) == ["bench_20x50.glb", "bench_50x20.usda", "bench_50x20.usdc"]
