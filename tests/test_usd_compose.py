@@ -221,3 +221,24 @@ def test_crate_input_written_as_usd_stays_crate(tmp_path):
     out = tmp_path / "cube.usd"
     retime.smooth_file(crate, out)
     assert out.read_bytes().startswith(b"PXR-USDC")
+
+
+def test_value_clip_animation_is_read_from_the_stage_and_smoothed(tmp_path):
+    """clips.usda takes its motion from value clips (the real clip_moving_sphere.usda, with
+    clip times 0->1, 5->4, 20->10): the keys are the stage's, and the smoothed samples in
+    the root layer are stronger than the clips."""
+    src = MADE / "clips.usda"
+    (track,) = read(src).tracks
+    assert track.times.tolist() == [0.0, 5.0, 20.0]
+    out = tmp_path / "clips.usda"
+    retime.smooth_file(src, out)
+    after = open_stage(out)
+    check_smoothed(after, src, "/Sphere.xformOp:translate", 1e-6)
+    before = open_stage(src)
+    assert (
+        diff(
+            snapshot(before, {"/Sphere.xformOp:translate"}),
+            snapshot(after, {"/Sphere.xformOp:translate"}),
+        )
+        == []
+    )
