@@ -9,12 +9,14 @@ Where the opinions go (the issue, "Writing"):
   added at the prim's path. The root layer's time codes are the stage's, so either way the
   times written are stage times and the composed result is the smoothed curve.
 - with ``override``, OUTPUT is a new layer that sublayers the input
-  (:func:`.layers.override_layer`) and holds ``over`` opinions at the prims' paths.
+  (:func:`.layers.override_layer`) and holds only ``over`` opinions, at the same paths (an
+  opinion in a variant of the root layer gets a stronger one in the same variant).
 
 ``samples`` bakes the curve (:func:`retime.hermite.evaluate`) at every frame between the
 first and last key plus every key (:func:`.baking.bake_times`), keeping the op's precision;
 ``spline`` gives each axis a Ts Hermite spline, replacing a vector op by ``translateX/Y/Z``
-ops at its place in ``xformOpOrder``. The file format follows OUTPUT's suffix; a ``.usd``
+ops at its place in ``xformOpOrder`` (refused for an op animated inside a variant whose
+``xformOpOrder`` is authored outside it). The file format follows OUTPUT's suffix; a ``.usd``
 keeps the input's encoding. Writing is atomic (:func:`retime._atomic.atomic_paths`).
 """
 
