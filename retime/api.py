@@ -240,6 +240,8 @@ def find_inputs(
     out = None if output is None else Path(output)
     pairs: list[tuple[Path, Path]] = []
     single = len(inputs) == 1 and not Path(inputs[0]).is_dir()
+    if out is not None and not single and out.exists() and not out.is_dir():
+        raise UsageError(f"{out} is a file; several inputs need an output folder")
     for item in inputs:
         path = Path(item)
         if path.is_dir():
@@ -350,7 +352,13 @@ def smooth_files(
                 for i, (src, dst) in enumerate(pairs)
             }
             for future in as_completed(futures):
-                results[futures[future]] = future.result()
+                i = futures[future]
+                try:
+                    results[i] = future.result()
+                except Exception as exc:  # the worker died (e.g. a crash inside pxr)
+                    src, dst = pairs[i]
+                    message = f"{src}: worker process failed: {type(exc).__name__}: {exc}"
+                    results[i] = FileResult(str(src), str(dst), [], 0.0, message, dry_run)
                 if on_result:
-                    on_result(future.result())
+                    on_result(results[i])
     return BatchResult(results, time.perf_counter() - start)  # type: ignore[arg-type]

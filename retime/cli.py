@@ -50,6 +50,16 @@ Needs the report extra: pip install "retime[report]" (scipy, plotly, matplotlib)
 """
 
 
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return value
+
+
 def _paths(text: str) -> tuple[str, ...]:
     return tuple(p.strip() for p in text.split(",") if p.strip())
 
@@ -165,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     smooth.add_argument(
         "-j",
         "--jobs",
-        type=int,
+        type=_positive,
         default=None,
         metavar="N",
         help="files processed in parallel (default: number of cores)",

@@ -695,9 +695,10 @@ def test_output_folder_that_is_a_file(tmp_path: Path) -> None:
     blocker.write_text("keep me")
     inputs = [MADE / "paper_experiment.gltf", MADE / "paper_uneven.gltf"]
     proc = retime("smooth", *inputs, "-o", blocker)
-    assert proc.returncode in (1, 2)
+    assert proc.returncode == 2  # a usage error, said once, not a failure per file
     assert_no_traceback(proc)
-    assert error_lines(proc.stderr)
+    (line,) = error_lines(proc.stderr)
+    assert "need an output folder" in line
     assert blocker.read_text() == "keep me"
     assert not temp_leftovers(tmp_path)
 
@@ -830,6 +831,8 @@ USAGE_ERRORS = {
     "--samples-per-frame text": ["smooth", "IN", "-o", "out.gltf", "--samples-per-frame", "x"],
     "unknown --usd-output": ["smooth", "IN", "-o", "out.gltf", "--usd-output", "bogus"],
     "-j text": ["smooth", "IN", "-o", "out.gltf", "-j", "many"],
+    "-j 0": ["smooth", "IN", "-o", "out.gltf", "-j", "0"],
+    "-j negative": ["smooth", "IN", "-o", "out.gltf", "-j", "-2"],
     "inspect without files": ["inspect"],
     "inspect unknown --method": ["inspect", "IN", "--method", "bogus"],
     "inspect --paths rotation": ["inspect", "IN", "--paths", "rotation"],
@@ -1110,3 +1113,18 @@ def test_no_progress_bar_with_quiet_or_json_on_a_terminal(tmp_path: Path, flag: 
         assert terminal.strip() == ""
     else:
         json.loads(terminal)
+
+
+def test_in_place_gltf_rewrites_its_own_buffer_file(tmp_path: Path) -> None:
+    """In place, a .gltf whose buffer is not named after it keeps that buffer file."""
+    src_dir = MODELS / "BoxAnimated" / "glTF"
+    for name in ("BoxAnimated.gltf", "BoxAnimated0.bin"):
+        shutil.copy(src_dir / name, tmp_path)
+    before = (tmp_path / "BoxAnimated0.bin").read_bytes()
+    proc = retime("smooth", tmp_path / "BoxAnimated.gltf", "--in-place")
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["BoxAnimated.gltf", "BoxAnimated0.bin"]
+    doc = json.loads((tmp_path / "BoxAnimated.gltf").read_text())
+    assert [b["uri"] for b in doc["buffers"]] == ["BoxAnimated0.bin"]
+    assert (tmp_path / "BoxAnimated0.bin").read_bytes() != before
+    assert channel_interpolations(doc).count("CUBICSPLINE") == 1

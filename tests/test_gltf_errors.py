@@ -112,6 +112,22 @@ def cubic_count(tmp: Path) -> Path:
     return path
 
 
+def missing_node(tmp: Path) -> Path:
+    path = small(tmp / "ghost.gltf", [0, 1, 2, 3], KEYS)
+    doc = json.loads(path.read_text())
+    doc["animations"][0]["channels"][0]["target"]["node"] = 7
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def malformed_sampler(tmp: Path) -> Path:
+    path = small(tmp / "odd.gltf", [0, 1, 2, 3], KEYS)
+    doc = json.loads(path.read_text())
+    doc["animations"][0]["samplers"] = ["not an object"]
+    path.write_text(json.dumps(doc))
+    return path
+
+
 BAD = {
     "truncated GLB": (truncated_glb, ".glb", "truncated glb"),
     "GLB shorter than its header": (glb_header_only, ".glb", "truncated glb"),
@@ -124,6 +140,8 @@ BAD = {
     "output count too small": (count_short, ".glb", "does not match 4 linear keys"),
     "output count twice the keys": (count_double, ".glb", "does not match 4 linear keys"),
     "CUBICSPLINE output not 3 per key": (cubic_count, ".gltf", "3 per key"),
+    "channel targets a missing node": (missing_node, ".glb", "target node 7 does not exist"),
+    "malformed sampler JSON": (malformed_sampler, ".glb", "malformed animation data"),
 }
 
 

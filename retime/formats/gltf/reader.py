@@ -53,6 +53,10 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
             raise doc.error(f"sampler has no {key} accessor", where)
     target = channel.get("target", {})
     node, path = target.get("node"), target.get("path", "")
+    if node is not None and not (
+        isinstance(node, int) and 0 <= node < len(doc.json.get("nodes", []))
+    ):
+        raise doc.error(f"target node {node} does not exist", f"animations[{a}].channels[{c}]")
     times = read_accessor(doc, sampler["input"])
     if times.shape[1] != 1:
         raise doc.error(f"input accessor {sampler['input']} is not SCALAR", where)
@@ -97,9 +101,23 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
 def read(path: Path) -> Asset:
     """Every animation channel of ``path`` as a :class:`Track`, in file order."""
     doc = read_document(path)
-    tracks = [
-        _read_channel(doc, a, c)
-        for a, anim in enumerate(doc.json.get("animations", []))
-        for c in range(len(anim.get("channels", [])))
-    ]
+    tracks = []
+    for a, anim in enumerate(_objects(doc, doc.json, "animations")):
+        for c, _ in enumerate(_objects(doc, anim, "channels", f"animations[{a}]")):
+            try:
+                tracks.append(_read_channel(doc, a, c))
+            except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
+                # JSON of an unexpected shape (a string where an object belongs, ...).
+                raise doc.error(
+                    f"malformed animation data ({type(exc).__name__}: {exc})",
+                    f"animations[{a}].channels[{c}]",
+                ) from None
     return Asset(path, tracks, doc)
+
+
+def _objects(doc: GltfDocument, parent: dict, key: str, where: str = "") -> list[dict]:
+    """``parent[key]`` as a list of JSON objects, or an error saying it is not one."""
+    items = parent.get(key, [])
+    if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
+        raise doc.error(f"{key} must be a list of objects", where or None)
+    return items

@@ -10,6 +10,7 @@ orphans are removed, and the buffer is rebuilt from the views still in use.
 from __future__ import annotations
 
 import copy
+import os
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -311,14 +312,20 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
         with atomic_paths(dst) as (tmp,):
             tmp.write_bytes(gltf_bytes(gltf))
     else:
+        in_place = dst.resolve() == doc.path.resolve()
+        inputs = _buffer_files(doc)
         bin_path = dst.with_suffix(".bin")
-        if dst.resolve() != doc.path.resolve() and bin_path.resolve() in _buffer_files(doc):
+        if in_place and len(inputs) == 1:
+            # Replace the input's own buffer file rather than leave it orphaned beside a new one.
+            bin_path = next(iter(inputs))
+        elif not in_place and bin_path.resolve() in inputs:
             raise RetimeError(
                 f"writing {bin_path.name} would overwrite a buffer of the input "
                 f"{doc.path.name}; choose another output name",
                 file=dst,
             )
-        buffer["uri"] = quote(bin_path.name)
+        rel = os.path.relpath(bin_path.resolve(), dst.resolve().parent).replace(os.sep, "/")
+        buffer["uri"] = quote(rel)
         with atomic_paths(bin_path, dst) as (tmp_bin, tmp_gltf):
             tmp_bin.write_bytes(binary)
             tmp_gltf.write_bytes(gltf_bytes(gltf))
