@@ -11,40 +11,30 @@ import pytest
 from pxr import Sdf
 from test_usd_support import (
     MADE,
+    composed_samples,
     diff,
     fingerprint,
     local_to_world,
     open_stage,
     real,
+    smoothed_tracks,
     snapshot,
     validation_errors,
 )
 
 import retime
-from retime.api import smooth_tracks
 from retime.formats.usd import read
 from retime.formats.usd.baking import bake_times
 from retime.hermite import evaluate
-from retime.options import SmoothOptions
 
 SHOT = MADE / "referenced" / "shot.usda"
 HERO = "/Shot/Hero.xformOp:translate"
 BALL = "/Props/Ball.xformOp:translate"
 
 
-def composed(stage, attr_path):
-    attr = stage.GetAttributeAtPath(attr_path)
-    times = np.array(attr.GetTimeSamples())
-    return times, np.array([list(attr.Get(t)) for t in times], dtype=np.float64)
-
-
 def expected_curve(src, attr_path, samples_per_frame=1):
     """The smoothed track of ``attr_path`` and its curve at the frames it is baked at."""
-    track = next(
-        t
-        for t in smooth_tracks([t for t in read(src).tracks if t.keys >= 2], SmoothOptions())
-        if f"{t.target}.{t.source.attrs[0]}" == attr_path
-    )
+    track = next(t for t in smoothed_tracks(src) if f"{t.target}.{t.source.attrs[0]}" == attr_path)
     times, _ = bake_times(track.times, 1.0, samples_per_frame)
     values, _ = evaluate(track.times, track.values, track.in_slopes, track.out_slopes, times)
     return track, times, values
@@ -52,7 +42,7 @@ def expected_curve(src, attr_path, samples_per_frame=1):
 
 def check_smoothed(stage, src, attr_path, atol):
     track, times, values = expected_curve(src, attr_path)
-    got_times, got = composed(stage, attr_path)
+    got_times, got = composed_samples(stage, attr_path)
     np.testing.assert_array_equal(got_times, times)
     np.testing.assert_allclose(got, values, rtol=0, atol=atol)
     return track
@@ -108,7 +98,10 @@ def test_override_writes_a_small_layer_over_the_input(tmp_path):
     # the same composed motion as the default (root layer) output
     default = tmp_path / "default.usda"
     retime.smooth_file(SHOT, default)
-    assert composed(open_stage(default), HERO)[1].tolist() == composed(after, HERO)[1].tolist()
+    assert (
+        composed_samples(open_stage(default), HERO)[1].tolist()
+        == composed_samples(after, HERO)[1].tolist()
+    )
 
 
 def test_override_of_a_package_and_into_a_package(tmp_path):
@@ -149,7 +142,7 @@ def test_animation_in_a_variant_is_smoothed_in_that_variant(override, tmp_path):
     assert len(spec.GetInfo("timeSamples")) == 17  # the frames 0..16, in the variant
     # the other variant keeps its own animation
     after.GetPrimAtPath("/Actor").GetVariantSet("motion").SetVariantSelection("walk")
-    times, values = composed(after, "/Actor.xformOp:translate")
+    times, values = composed_samples(after, "/Actor.xformOp:translate")
     assert times.tolist() == [0.0, 8.0, 24.0]
     assert values.tolist() == [[0, 0, 0], [1, 0, 0], [2, 0, 0]]
 

@@ -17,47 +17,36 @@ from test_usd_support import (
     REAL_ANIMATED,
     REAL_STILL,
     USD_FIXTURES,
+    composed_samples,
     diff,
     fingerprint,
     local_to_world,
     open_stage,
     real,
+    smoothed_tracks,
     snapshot,
     validation_errors,
 )
 
 import retime
-from retime.api import smooth_tracks
 from retime.formats.usd import read
 from retime.formats.usd.baking import bake_times
 from retime.hermite import evaluate
-from retime.options import SmoothOptions
 
 
-def smoothed_tracks(path):
-    """The input's tracks and the tracks ``smooth`` writes, by (prim, label)."""
-    asset = read(path)
-    chosen = [t for t in asset.tracks if t.keys >= 2]
-    smoothed = smooth_tracks(chosen, SmoothOptions())
-    return asset, {(t.target, t.label): t for t in smoothed}
-
-
-def composed_samples(stage, track):
-    """The composed (times, values) of a vector translate track's attribute."""
-    attr = stage.GetAttributeAtPath(f"{track.target}.{track.source.attrs[0]}")
-    times = np.array(attr.GetTimeSamples())
-    values = np.array([list(attr.Get(t)) for t in times], dtype=np.float64)
-    return times, values
+def op_path(track):
+    """The stage path of a vector track's attribute."""
+    return f"{track.target}.{track.source.attrs[0]}"
 
 
 def check_baked(src, out, samples_per_frame=1):
     """Every assertion of this module's docstring for ``src`` smoothed into ``out``."""
-    asset, smoothed = smoothed_tracks(src)
+    smoothed = {(t.target, t.label): t for t in smoothed_tracks(src)}
     before, after = open_stage(src), open_stage(out)
     frame = after.GetTimeCodesPerSecond() / after.GetFramesPerSecond()
     assert smoothed, "a fixture with translate animation has tracks to smooth"
     for track in smoothed.values():
-        times, values = composed_samples(after, track)
+        times, values = composed_samples(after, op_path(track))
         expected_times, at_keys = bake_times(track.times, frame, samples_per_frame)
         np.testing.assert_array_equal(times, expected_times)
         curve, _ = evaluate(track.times, track.values, track.in_slopes, track.out_slopes, times)
@@ -77,7 +66,6 @@ def check_baked(src, out, samples_per_frame=1):
     smoothed_attrs = {f"{t.target}.{t.source.attrs[0]}" for t in smoothed.values()}
     assert diff(snapshot(before, smoothed_attrs), snapshot(after, smoothed_attrs)) == []
     assert validation_errors(after) <= validation_errors(before)
-    return asset
 
 
 @pytest.mark.parametrize("name", sorted(REAL_ANIMATED))
@@ -122,7 +110,7 @@ def test_frames_follow_the_stage_timing(name, tmp_path):
     frame = stage.GetTimeCodesPerSecond() / stage.GetFramesPerSecond()
     asset = read(src)
     track = next(t for t in asset.tracks if t.keys >= 2)
-    times, _ = composed_samples(stage, track)
+    times, _ = composed_samples(stage, op_path(track))
     assert np.allclose(np.diff(times), frame)
     assert times[0] == track.times[0] and times[-1] == track.times[-1]
     expected_frames = {"cube": 1.0, "fps48_tcps24": 0.5, "tcps48": 2.0, "motion_blur": 1.0}
@@ -136,7 +124,7 @@ def test_samples_per_frame_adds_sub_frame_samples(per_frame, tmp_path):
     retime.smooth_file(src, out, samples_per_frame=per_frame)
     check_baked(src, out, samples_per_frame=per_frame)
     (track,) = read(src).tracks
-    times, _ = composed_samples(open_stage(out), track)
+    times, _ = composed_samples(open_stage(out), op_path(track))
     assert len(times) == 89 * per_frame + 1
 
 
@@ -147,7 +135,9 @@ def test_keys_at_every_frame_are_left_as_they_are(tmp_path):
     retime.smooth_file(src, out)
     (track,) = read(src).tracks
     before, after = open_stage(src), open_stage(out)
-    assert composed_samples(before, track)[1].tolist() == composed_samples(after, track)[1].tolist()
+    assert composed_samples(before, op_path(track))[1].tolist() == (
+        composed_samples(after, op_path(track))[1].tolist()
+    )
 
 
 def test_float3_values_stay_float3(tmp_path):
@@ -176,7 +166,7 @@ def test_single_axis_half_and_float_ops_baked(tmp_path):
     out = tmp_path / "ops.usda"
     retime.smooth_file(src, out, samples_per_frame=2)
     before, after = open_stage(src), open_stage(out)
-    _, smoothed = smoothed_tracks(src)
+    smoothed = {(t.target, t.label): t for t in smoothed_tracks(src)}
     assert len(smoothed) == 5
     for track in smoothed.values():
         expected_times, _ = bake_times(track.times, 1.0, 2)

@@ -18,16 +18,14 @@ from test_usd_support import (
     local_to_world,
     open_stage,
     real,
+    smoothed_tracks,
     snapshot,
     validation_errors,
 )
 
 import retime
-from retime.api import smooth_tracks
-from retime.formats.usd import read
 from retime.formats.usd.baking import bake_times
 from retime.hermite import evaluate
-from retime.options import SmoothOptions
 
 #: A double op's spline must match the curve to this, relative to the values' magnitude.
 DOUBLE_TOL = 1e-9
@@ -63,8 +61,7 @@ def test_real_stage_spline(name, tmp_path):
     retime.smooth_file(src, baked_out, samples_per_frame=4)
     assert fingerprint([src.parent]) == untouched
 
-    asset = read(src)
-    tracks = smooth_tracks([t for t in asset.tracks if t.keys >= 2], SmoothOptions())
+    tracks = smoothed_tracks(src)
     before, spline, baked = open_stage(src), open_stage(spline_out), open_stage(baked_out)
     frame = before.GetTimeCodesPerSecond() / before.GetFramesPerSecond()
     replaced, added = set(), set()
@@ -119,10 +116,7 @@ def test_existing_splines_and_single_axis_ops(tmp_path):
     out = tmp_path / "ops.usda"
     retime.smooth_file(src, out, usd_output="spline")
     before, after = open_stage(src), open_stage(out)
-    tracks = {
-        (t.target, t.label): t
-        for t in smooth_tracks([t for t in read(src).tracks if t.keys >= 2], SmoothOptions())
-    }
+    tracks = {(t.target, t.label): t for t in smoothed_tracks(src)}
     checks = {
         ("/Ops/Axes", "xformOp:translateX/Y/Z"): [
             "xformOp:translateX",

@@ -64,6 +64,22 @@ def open_stage(path: Path) -> Usd.Stage:
     return Usd.Stage.Open(str(path))
 
 
+def smoothed_tracks(path: Path) -> list[Any]:
+    """The tracks ``smooth`` writes for ``path`` with default options (keys >= 2)."""
+    from retime.api import smooth_tracks
+    from retime.formats.usd import read
+    from retime.options import SmoothOptions
+
+    return smooth_tracks([t for t in read(path).tracks if t.keys >= 2], SmoothOptions())
+
+
+def composed_samples(stage: Usd.Stage, attr_path: str) -> tuple[np.ndarray, np.ndarray]:
+    """The composed (times, values) of a vector attribute's time samples."""
+    attr = stage.GetAttributeAtPath(attr_path)
+    times = np.array(attr.GetTimeSamples())
+    return times, np.array([list(attr.Get(t)) for t in times], dtype=np.float64)
+
+
 def fingerprint(paths: Iterable[Path]) -> dict[str, tuple[str, int]]:
     """sha256 and mtime of every file under ``paths``: to prove inputs are never modified."""
     result = {}
