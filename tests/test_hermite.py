@@ -425,12 +425,41 @@ def test_bad_at_not_finite_in_evaluate(at):
         evaluate(GOOD_TIMES, GOOD_VALUES, zeros, zeros, at)
 
 
-def test_bad_batched_times_in_evaluate():
-    # evaluate handles one track at a time (its docstring); a batch is refused by name.
+def test_bad_batched_at_in_evaluate():
+    # Many tracks at once: each needs its own row of times to evaluate at.
     times = np.stack([GOOD_TIMES, GOOD_TIMES])
     values = np.stack([GOOD_VALUES, GOOD_VALUES])
-    with pytest.raises(ValueError, match=r"`times` must be 1-D"):
-        evaluate(times, values, np.zeros(values.shape), np.zeros(values.shape), 0.5)
+    zeros = np.zeros(values.shape)
+    for at in (0.5, np.zeros(3), np.zeros((3, 4))):
+        with pytest.raises(ValueError, match=r"`at` must have shape"):
+            evaluate(times, values, zeros, zeros, at)
+
+
+def test_batched_evaluate_equals_each_track_alone():
+    """Tracks with different key times, each evaluated at its own times (keys included,
+    and times outside the range), give what evaluating each alone gives, bit for bit."""
+    rng = np.random.default_rng(7)
+    batch, n, m = 6, 9, 40
+    times = np.cumsum(rng.uniform(0.1, 2.0, (batch, n)), axis=1) - 3.0
+    values = rng.normal(size=(batch, n, 3))
+    in_s, out_s = hermite_slopes(times, values)
+    at = rng.uniform(times[:, :1] - 1, times[:, -1:] + 1, (batch, m))
+    at[:, :n] = times  # exactly at the keys
+    value, deriv = evaluate(times, values, in_s, out_s, at)
+    assert value.shape == deriv.shape == (batch, m, 3)
+    for row in range(batch):
+        one_v, one_d = evaluate(times[row], values[row], in_s[row], out_s[row], at[row])
+        np.testing.assert_array_equal(value[row], one_v)
+        np.testing.assert_array_equal(deriv[row], one_d)
+    np.testing.assert_array_equal(value[:, :n], values)  # through every key, exactly
+    grid = evaluate(
+        times.reshape(2, 3, n),
+        values.reshape(2, 3, n, 3),
+        in_s.reshape(2, 3, n, 3),
+        out_s.reshape(2, 3, n, 3),
+        at.reshape(2, 3, m),
+    )[0]
+    np.testing.assert_array_equal(grid.reshape(batch, m, 3), value)
 
 
 @pytest.mark.parametrize(

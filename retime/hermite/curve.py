@@ -175,6 +175,20 @@ def hermite_slopes(
     return in_s.reshape(v.shape), out_s.reshape(v.shape)
 
 
+def _segments(t: Array, x: Array) -> Array:
+    """Index ``k`` of the key at or before each time: ``t[..., k] <= x < t[..., k+1]``.
+
+    ``t`` is ``(B, n)`` and ``x`` ``(B, m)``. All tracks are searched at once: numpy orders
+    complex numbers lexicographically, so ``row + 1j * time`` sorts by track, then by time,
+    exactly (no rounding of the times).
+    """
+    if t.shape[0] == 1:
+        return np.searchsorted(t[0], x[0], side="right")[None] - 1
+    rows = np.arange(t.shape[0], dtype=np.float64)[:, None]
+    found = np.searchsorted((rows + 1j * t).ravel(), (rows + 1j * x).ravel(), side="right")
+    return found.reshape(x.shape) - np.arange(t.shape[0])[:, None] * t.shape[1] - 1
+
+
 def evaluate(
     times: ArrayLike,
     values: ArrayLike,
@@ -182,26 +196,43 @@ def evaluate(
     out_slopes: ArrayLike,
     at: ArrayLike,
 ) -> tuple[Array, Array]:
-    """Value and first time-derivative of one keyed Hermite track at times ``at``.
+    """Value and first time-derivative of keyed Hermite tracks at times ``at``.
 
-    ``times`` is ``(n,)`` with ``n >= 2``, ``values`` and the slopes ``(n, k)``, ``at`` any
-    shape; the results have shape ``at.shape + (k,)``. On segment ``k`` the curve is the glTF
-    CUBICSPLINE formula with ``b_k = out_slopes[k]`` and ``a_{k+1} = in_slopes[k+1]``.
-    Outside ``[t_0, t_n]`` the value is clamped to the end key and the derivative is 0.
+    One track: ``times`` is ``(n,)`` with ``n >= 2``, ``values`` and the slopes ``(n, k)``,
+    ``at`` any shape, and the results have shape ``at.shape + (k,)``. Many tracks at once:
+    ``times`` ``(..., n)``, ``values`` and slopes ``(..., n, k)``, ``at`` ``(..., m)`` with the
+    same leading dimensions (each track at its own times), results ``(..., m, k)``.
+
+    On segment ``k`` the curve is the glTF CUBICSPLINE formula with ``b_k = out_slopes[k]``
+    and ``a_{k+1} = in_slopes[k+1]``. Outside ``[t_0, t_n]`` the value is clamped to the end
+    key and the derivative is 0.
     """
     t, v = as_keys(times, values, min_keys=2)
-    if t.ndim != 1:
-        raise ValueError("`times` must be 1-D: evaluate one track at a time")
     a = as_slopes("in_slopes", in_slopes, v.shape)
     b = as_slopes("out_slopes", out_slopes, v.shape)
     x = np.asarray(at, dtype=np.float64)
     if not np.isfinite(x).all():
         raise ValueError("`at` must be finite")
-    seg = np.clip(np.searchsorted(t, x, side="right") - 1, 0, t.size - 2)
-    dt = (t[seg + 1] - t[seg])[..., None]
-    u = np.clip((x - t[seg]) / dt[..., 0], 0.0, 1.0)[..., None]
-    p0, p1 = v[seg], v[seg + 1]
-    m0, m1 = b[seg] * dt, a[seg + 1] * dt
+    n, k = t.shape[-1], v.shape[-1]
+    if t.ndim > 1 and (x.ndim != t.ndim or x.shape[:-1] != t.shape[:-1]):
+        raise ValueError(
+            f"`at` must have shape times.shape[:-1] + (m,) = {t.shape[:-1]} + (m,) for many "
+            f"tracks, got {x.shape}"
+        )
+    shape = (*x.shape, k)
+    # Work on (B, n) tracks and (B, m) times; reshape back at the end.
+    t, v, a, b = t.reshape(-1, n), v.reshape(-1, n, k), a.reshape(-1, n, k), b.reshape(-1, n, k)
+    x = x.reshape(t.shape[0], -1)
+    seg = np.clip(_segments(t, x), 0, n - 2)
+    t0 = np.take_along_axis(t, seg, axis=-1)
+    dt = np.take_along_axis(t, seg + 1, axis=-1) - t0
+    u = np.clip((x - t0) / dt, 0.0, 1.0)[..., None]
+    dt = dt[..., None]
+    key = seg[..., None]
+    p0 = np.take_along_axis(v, key, axis=-2)
+    p1 = np.take_along_axis(v, key + 1, axis=-2)
+    m0 = np.take_along_axis(b, key, axis=-2) * dt
+    m1 = np.take_along_axis(a, key + 1, axis=-2) * dt
     u2, u3 = u * u, u * u * u
     value = (
         (2 * u3 - 3 * u2 + 1) * p0
@@ -215,5 +246,6 @@ def evaluate(
         + (-6 * u2 + 6 * u) * p1
         + (3 * u2 - 2 * u) * m1
     ) / dt
-    inside = ((x >= t[0]) & (x <= t[-1]))[..., None]
-    return value, np.where(inside, deriv, 0.0)
+    inside = ((x >= t[:, :1]) & (x <= t[:, -1:]))[..., None]
+    deriv = np.where(inside, deriv, 0.0)
+    return value.reshape(shape), deriv.reshape(shape)
