@@ -82,6 +82,19 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
             _export(layer, tmp, encoding(doc) if suffix == ".usd" else None)
 
 
+class _Bake:
+    """The tracks that share key times, stacked, and the times to bake them at."""
+
+    def __init__(
+        self, members: list[Track], times: np.ndarray, at_keys: np.ndarray, between: np.ndarray
+    ) -> None:
+        self.members, self.times, self.at_keys, self.between = members, times, at_keys, between
+        self.values = self.stack("values")
+
+    def stack(self, field: str) -> np.ndarray:
+        return np.concatenate([getattr(t, field) for t in self.members], axis=1)
+
+
 class _Author:
     """Authors the smoothed opinions of one stage into one layer."""
 
@@ -107,12 +120,14 @@ class _Author:
     def bake(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
         """Bake every track's curve on its own attribute(s), keys bit-exact.
 
-        Tracks with the same key times are evaluated in one call: Hermite evaluation is per
-        component, so their values are stacked as the columns of one track.
+        Tracks with the same key times are stacked as the columns of one track (Hermite
+        evaluation is per component); those stacks then go through :func:`evaluate` together,
+        many at once, wherever their key and sample counts agree.
         """
         groups: dict[bytes, list[Track]] = {}
         for track in tracks:
             groups.setdefault(track.times.tobytes(), []).append(track)
+        batches: dict[tuple[int, ...], list[_Bake]] = {}
         for members in groups.values():
             keys = members[0].times
             times, at_keys = bake_times(keys, self.doc.frame, samples_per_frame)
@@ -120,19 +135,23 @@ class _Author:
             between[at_keys] = False
             if not between.any() and all(self._adds_only(t.source) for t in members):
                 continue  # keyed at every sample time already: nothing changes
-
-            def stack(field: str, members: list[Track] = members) -> np.ndarray:
-                return np.concatenate([getattr(t, field) for t in members], axis=1)
-
+            job = _Bake(members, times, at_keys, between)
+            batches.setdefault((keys.size, times.size, job.values.shape[1]), []).append(job)
+        for jobs in batches.values():
             values, _ = evaluate(
-                keys, stack("values"), stack("in_slopes"), stack("out_slopes"), times
+                np.stack([job.members[0].times for job in jobs]),
+                np.stack([job.values for job in jobs]),
+                np.stack([job.stack("in_slopes") for job in jobs]),
+                np.stack([job.stack("out_slopes") for job in jobs]),
+                np.stack([job.times for job in jobs]),
             )
-            values[at_keys] = stack("values")
-            first = 0
-            for track in members:
-                last = first + track.components
-                self._samples(track.source, times, between, values[:, first:last])
-                first = last
+            for job, baked in zip(jobs, values, strict=True):
+                baked[job.at_keys] = job.values
+                first = 0
+                for track in job.members:
+                    last = first + track.components
+                    self._samples(track.source, job.times, job.between, baked[:, first:last])
+                    first = last
 
     def _adds_only(self, source: OpSource) -> bool:
         """Whether the keys already are the samples of the specs authored into."""
