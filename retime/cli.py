@@ -28,9 +28,9 @@ examples:
   retime smooth exports/ -o smoothed/ -j 4 --json > report.json
   retime smooth scene.gltf --in-place --paths translation,scale
 
-USD --usd-output spline writes OpenUSD Ts splines (xformOp:translateX/Y/Z); reading them
-needs an OpenUSD build with spline support (24.11 or newer). The default, samples, bakes the
-curve at every frame and is readable by every USD build.
+USD --usd-output spline writes OpenUSD Ts Hermite splines (xformOp:translateX/Y/Z); reading
+them needs an OpenUSD build with spline support (checked with usd-core 26.11). The default,
+samples, bakes the curve at every frame and is readable by every USD build.
 """
 
 INSPECT_EXAMPLES = """\
