@@ -9,7 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 from pxr import Sdf
-from test_usd_support import (
+from usd_support import (
     MADE,
     composed_samples,
     diff,

@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from test_usd_support import MADE, ROOT, fingerprint
+from usd_support import MADE, ROOT, fingerprint
 
 import retime
 

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-from test_usd_support import MADE, REAL_ANIMATED, ROOT, open_stage, real
+from usd_support import MADE, REAL_ANIMATED, ROOT, open_stage, real
 
 from retime.formats.usd import read
 from retime.formats.usd.reader import translate_ops

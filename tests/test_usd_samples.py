@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_usd_support import (
+from usd_support import (
     MADE,
     PRECISION_RTOL,
     REAL_ANIMATED,

@@ -1,6 +1,6 @@
 """Helpers for the USD tests: fixture lists, stage snapshots, validation, file fingerprints.
 
-No tests here; the ``test_usd_*`` modules import it (``from test_usd_support import ...``).
+No tests here; the ``test_usd_*`` modules import it (``from usd_support import ...``).
 """
 
 from __future__ import annotations
