@@ -179,10 +179,10 @@ def glb_bytes(doc: dict[str, Any], binary: bytes | None) -> bytes:
     text += b" " * (-len(text) % 4)
     parts = [struct.pack("<II", len(text), CHUNK_JSON), text]
     if binary is not None:
-        body = binary + b"\0" * (-len(binary) % 4)
-        parts += [struct.pack("<II", len(body), CHUNK_BIN), body]
+        pad = -len(binary) % 4  # the padding as a part of its own, not a padded copy
+        parts += [struct.pack("<II", len(binary) + pad, CHUNK_BIN), binary, b"\0" * pad]
     total = 12 + sum(len(p) for p in parts)
-    return struct.pack("<III", GLB_MAGIC, 2, total) + b"".join(parts)
+    return b"".join([struct.pack("<III", GLB_MAGIC, 2, total), *parts])  # one copy, not two
 
 
 def gltf_bytes(doc: dict[str, Any]) -> bytes:

@@ -148,8 +148,15 @@ def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
         src: ChannelSource = track.source
         by_sampler[src.animation, src.sampler].append(track)
     replaced: set[int] = set()
+    # Channels of each sampler, per animation: the channels that move to a copy below leave
+    # a sampler that is never looked at again, so one look at each animation is enough.
+    users_of: dict[int, dict[Any, set[int]]] = {}
     for (a, s), tracks in by_sampler.items():
         anim = gltf["animations"][a]
+        if a not in users_of:
+            users_of[a] = defaultdict(set)
+            for c, ch in enumerate(anim["channels"]):
+                users_of[a][ch.get("sampler")].add(c)
         sampler = anim["samplers"][s]
         # STEP and LINEAR samplers read an output accessor alike (one value per key), so two
         # such samplers sharing input and output get the same new accessor.
@@ -164,7 +171,7 @@ def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
             new_outputs[key] = builder.add_accessor(payload, template, count)
         replaced.add(sampler["output"])
         channels = {t.source.channel for t in tracks}
-        users = {c for c, ch in enumerate(anim["channels"]) if ch.get("sampler") == s}
+        users = users_of[a].get(s, set())
         if users <= channels:
             target = sampler
         else:  # the sampler also drives channels left alone: give ours a copy
@@ -230,7 +237,8 @@ def _prune(builder: _Builder, candidates: set[int]) -> None:
     dead = sorted(candidates - used)
     if dead:
         touched = {gltf["accessors"][i].get("bufferView") for i in dead} - {None}
-        keep = [i for i in range(len(gltf["accessors"])) if i not in set(dead)]
+        dead_set = set(dead)
+        keep = [i for i in range(len(gltf["accessors"])) if i not in dead_set]
         remap = {old: new for new, old in enumerate(keep)}
         gltf["accessors"] = [gltf["accessors"][i] for i in keep]
         for holder, key in refs:
