@@ -434,6 +434,23 @@ def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
     return {"measurements": results, "ratios": ratios, "targets": targets}
 
 
+def profile(inputs: dict[str, Path], work: Path) -> dict[str, str]:
+    """One ``retime smooth`` of each input under pyinstrument; kind -> text profile path."""
+    written = {}
+    for kind, src in inputs.items():
+        report = work / f"profile_{kind}.txt"
+        pyinstrument = [sys.executable, "-m", "pyinstrument", "-r", "text", "-o", str(report)]
+        smooth = ["-m", "retime", "smooth", str(src), "-o", str(work / f"profiled.{kind}"), "-q"]
+        subprocess.run(
+            [*pyinstrument, *smooth],
+            check=True,
+            env=_env(),
+            cwd=work,
+        )
+        written[kind] = str(report)
+    return written
+
+
 # ---------------------------------------------------------------------------- the report
 
 
@@ -527,6 +544,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="leave OPENBLAS_CORETYPE/OPENBLAS_L2_SIZE set for the Hermite run",
     )
+    parser.add_argument(
+        "--profile",
+        action="store_true",
+        help="also profile one retime smooth of each input with pyinstrument (pip install "
+        "pyinstrument) and write the text profiles beside the outputs",
+    )
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args(argv)
     if args.repeat < 1 or args.warmup < 0:
@@ -569,6 +592,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The lowest peak RSS a child can show (see ensure_inputs): this process's own peak.
         "runner_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
+    if args.profile:
+        doc["profiles"] = profile(inputs, args.work.resolve())
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=2) + "\n")
     print(markdown(doc))
