@@ -48,13 +48,33 @@ def hermite_keys(tracks: int, keys: int, seed: int = 7) -> tuple[object, object]
 
 
 def blas_info() -> list[dict[str, object]]:
-    """The BLAS libraries loaded in this process (threadpoolctl, if installed)."""
+    """The BLAS libraries loaded in this process and the kernel each runs.
+
+    threadpoolctl (if installed) names the kernel (``architecture``); without it, numpy's
+    build configuration names the library only.
+    """
     try:
         from threadpoolctl import threadpool_info
     except ImportError:
-        return []
+        import numpy as np
+
+        try:
+            blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
+        except Exception:  # an older numpy, another layout: nothing to report
+            return []
+        return [{"internal_api": blas.get("name"), "version": blas.get("version")}]
     keep = ("internal_api", "version", "architecture", "num_threads", "threading_layer")
     return [{k: lib.get(k) for k in keep} for lib in threadpool_info()]
+
+
+def simd_info() -> list[str]:
+    """The widest SIMD extensions numpy dispatches to on this processor."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as features
+    except ImportError:
+        return []
+    wanted = ("SSE42", "AVX2", "FMA3", "AVX512F", "AVX512_SKX", "AVX512_ICL", "AVX512_SPR")
+    return [name for name in wanted if features.get(name)]
 
 
 def hermite_bench(tracks: int, keys: int, repeat: int) -> dict[str, object]:
@@ -75,6 +95,7 @@ def hermite_bench(tracks: int, keys: int, repeat: int) -> dict[str, object]:
         "seconds": seconds,
         "cpu_seconds": cpu,
         "blas": blas_info(),
+        "simd": simd_info(),
     }
 
 

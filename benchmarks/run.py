@@ -393,6 +393,7 @@ def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
             # CPU time of the calling thread: what one core did, whatever else ran
             keys_per_cpu_second=inner["keys"] / statistics.median(inner["cpu_seconds"]),
             blas=inner["blas"],
+            simd=inner["simd"],
         )
 
     def median(name: str) -> float | None:
@@ -469,8 +470,19 @@ def markdown(doc: dict[str, Any]) -> str:
         f"{m['cores']} cores, {m['memory_gib']} GiB; Python {m['python']}, numpy {m['numpy']}, "
         f"usd-core {m['usd-core']}, pygltflib {m['pygltflib']}, node {m['node']}, "
         f"gltf-transform {m['gltf-transform']}; retime {m['retime']} ({m['retime_commit']}).",
-        "",
     ]
+    herm = res["hermite"]
+    if "simd" in herm:
+        blas = ", ".join(
+            " ".join(str(b[k]) for k in ("internal_api", "version", "architecture") if b.get(k))
+            for b in herm["blas"]
+        )
+        lines.append(
+            f"numpy SIMD: {' '.join(herm['simd']) or '?'}; BLAS: {blas or '?'} (the Hermite "
+            "module makes no BLAS call); 1-minute load average before/after: "
+            f"{doc['load_average'][0]}/{doc['load_average'][1]}."
+        )
+    lines.append("")
     inputs = doc["inputs"]
     lines.append(
         "Inputs: "
@@ -480,7 +492,6 @@ def markdown(doc: dict[str, Any]) -> str:
         + "."
     )
     lines += ["", "| measurement | median wall (s) | peak RSS (MB) | ratio |", "|---|--:|--:|--:|"]
-    herm = res["hermite"]
     if "keys_per_second" in herm:
         lines.append(
             f"| Hermite module alone ({herm['tracks']} tracks, {herm['keys']:,} keys, 1 thread) "
