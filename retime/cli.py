@@ -262,6 +262,21 @@ def _file_json(result: Any) -> dict[str, Any]:
     }
 
 
+def _summary_json(batch: Any) -> dict[str, Any]:
+    return {
+        "files": len(batch.files),
+        "succeeded": batch.succeeded,
+        "failed": batch.failed,
+        "seconds": round(batch.seconds, 6),
+    }
+
+
+def _print_json(doc: Any) -> None:
+    """The one JSON document of a ``--json`` run, alone on stdout."""
+    json.dump(doc, sys.stdout, indent=2, allow_nan=False)
+    print()
+
+
 def _describe(result: Any, verb: str) -> str:
     return (
         f"{result.input} -> {result.output}: {verb} {result.changed} track"
@@ -324,15 +339,9 @@ def _run_smooth(args: argparse.Namespace) -> int:
             "command": "smooth",
             "dry_run": args.dry_run,
             "files": [_file_json(r) for r in batch.files],
-            "summary": {
-                "files": len(batch.files),
-                "succeeded": batch.succeeded,
-                "failed": batch.failed,
-                "seconds": round(batch.seconds, 6),
-            },
+            "summary": _summary_json(batch),
         }
-        json.dump(doc, sys.stdout, indent=2, allow_nan=False)
-        print()
+        _print_json(doc)
     elif not args.quiet:
         verb = "would smooth" if args.dry_run else "smoothed"
         for result in batch.files:
@@ -397,15 +406,9 @@ def _run_inspect(args: argparse.Namespace) -> int:
                 }
                 for r in batch.files
             ],
-            "summary": {
-                "files": len(batch.files),
-                "succeeded": batch.succeeded,
-                "failed": batch.failed,
-                "seconds": round(batch.seconds, 6),
-            },
+            "summary": _summary_json(batch),
         }
-        json.dump(doc, sys.stdout, indent=2, allow_nan=False)
-        print()
+        _print_json(doc)
     elif not args.quiet:
         header = [
             "target",
@@ -450,8 +453,7 @@ def _run_report(args: argparse.Namespace) -> int:
     if args.png:
         written.extend(write_png(report, args.png))
     if args.json:
-        json.dump(report.to_json(), sys.stdout, indent=2, allow_nan=False)
-        print()
+        _print_json(report.to_json())
     elif not args.quiet:
         sys.stdout.write(report.to_text())
         for path in written:
@@ -470,8 +472,7 @@ def _run_view(args: argparse.Namespace) -> int:
     folder = Path(tempfile.mkdtemp(prefix="retime-view-"))
     page = write_html(report, folder / (Path(args.input).stem + "_report.html"))
     if args.json:
-        json.dump({"report": str(page)}, sys.stdout)
-        print()
+        _print_json({"report": str(page)})
     elif not args.quiet:
         print(f"wrote {page}")
     webbrowser.open(page.as_uri())
