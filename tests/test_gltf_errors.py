@@ -241,7 +241,7 @@ def _fail(*args, **kwargs):
     ("src", "dst", "patched"),
     [
         (BOX / "glTF/BoxAnimated.gltf", "out.gltf", "gltf_bytes"),  # after the .bin is written
-        (BOX / "glTF/BoxAnimated.gltf", "out.glb", "glb_bytes"),
+        (BOX / "glTF/BoxAnimated.gltf", "out.glb", "glb_parts"),
         (BOX / "glTF-Embedded/BoxAnimated.gltf", "out.gltf", "gltf_bytes"),
     ],
 )

@@ -173,16 +173,22 @@ def _json_bytes(doc: dict[str, Any], pretty: bool) -> bytes:
     return json.dumps(doc, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
 
 
-def glb_bytes(doc: dict[str, Any], binary: bytes | None) -> bytes:
-    """A GLB container: JSON chunk padded with spaces, BIN chunk padded with zeros."""
+def glb_parts(doc: dict[str, Any], binary: bytes | None) -> list[bytes]:
+    """A GLB container in pieces, to be written in order without joining them (the buffer is
+    never copied): JSON chunk padded with spaces, BIN chunk padded with zeros."""
     text = _json_bytes(doc, pretty=False)
     text += b" " * (-len(text) % 4)
     parts = [struct.pack("<II", len(text), CHUNK_JSON), text]
     if binary is not None:
-        pad = -len(binary) % 4  # the padding as a part of its own, not a padded copy
+        pad = -len(binary) % 4
         parts += [struct.pack("<II", len(binary) + pad, CHUNK_BIN), binary, b"\0" * pad]
     total = 12 + sum(len(p) for p in parts)
-    return b"".join([struct.pack("<III", GLB_MAGIC, 2, total), *parts])  # one copy, not two
+    return [struct.pack("<III", GLB_MAGIC, 2, total), *parts]
+
+
+def glb_bytes(doc: dict[str, Any], binary: bytes | None) -> bytes:
+    """A GLB container: :func:`glb_parts` joined."""
+    return b"".join(glb_parts(doc, binary))
 
 
 def gltf_bytes(doc: dict[str, Any]) -> bytes:

@@ -26,7 +26,7 @@ from ...options import SmoothOptions
 from ...track import Track
 from ..base import Asset
 from .accessors import COMPONENT_DTYPES, FLOAT, TYPE_SIZES
-from .container import GltfDocument, data_uri, glb_bytes, gltf_bytes, reanchor_uris
+from .container import GltfDocument, data_uri, glb_parts, gltf_bytes, reanchor_uris
 from .reader import ChannelSource
 
 ALIGN = 4  # glTF: buffer view offsets of vertex data are multiples of 4 (and of every type)
@@ -312,8 +312,8 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
         del gltf["buffers"]
     binary_out = dst.suffix.lower() == ".glb"
     if binary_out:
-        with atomic_paths(dst) as (tmp,):
-            tmp.write_bytes(glb_bytes(gltf, binary if builder.views else None))
+        with atomic_paths(dst) as (tmp,), tmp.open("wb") as out:
+            out.writelines(glb_parts(gltf, binary if builder.views else None))
     elif doc.embedded or not builder.views:
         if builder.views:
             buffer["uri"] = data_uri(binary)
