@@ -157,7 +157,7 @@ def _shown(argv: Sequence[str]) -> str:
             parts.append("python")
             continue
         try:
-            rel = Path(arg).resolve().relative_to(ROOT)
+            rel = Path(arg).absolute().relative_to(ROOT)
             parts.append(str(rel) if os.sep in arg else arg)
         except (ValueError, OSError):
             parts.append(Path(arg).name if arg.startswith("/") else arg)
