@@ -55,33 +55,30 @@ def _share(a: Array, b: Array) -> Array:
         return np.where(total > 0, a / total, 0.5)
 
 
-def _largest(a: Array) -> Array:
-    """``np.max(a, axis=-1)``, as the maximum of the component planes when there are few.
-
-    A maximum is exact whatever the order, so this is the same array; numpy's reduction over
-    a short last axis is about 15x slower than a few elementwise ``np.maximum``.
-    """
-    k = a.shape[-1]
-    if not 0 < k <= 8:
-        return np.max(a, axis=-1)
-    out = a[..., 0].copy()
-    for c in range(1, k):
-        np.maximum(out, a[..., c], out=out)
-    return out
+#: Beyond these, a sum of squared components may have under- or overflowed (|d| past about
+#: 1e±154): such chords are measured again, scaled.
+_SQUARES_SAFE = (1e-280, 1e280)
 
 
 def chord_length(d: Array) -> Array:
-    """``|d|`` over the last axis, scaled so tiny or huge chords do not under- or overflow.
+    """``|d|`` over the last axis, without under- or overflow for tiny or huge chords.
 
-    ``np.linalg.norm`` squares the components, so a chord shorter than about 1e-162 would read
-    as zero and a held key beside it would get a non-zero tangent.
+    The plain ``sqrt(Σ d_k²)`` serves almost every chord; where the sum of squares is out of
+    the safe range (zero chords included) the length is recomputed as ``s sqrt(Σ (d_k/s)²)``
+    with ``s = max |d_k|``: squaring alone would read a chord shorter than about 1e-162 as
+    zero, and a held key beside it would get a non-zero tangent.
     """
-    scale = _largest(np.abs(d))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        # scale repeated per component, not broadcast: the same quotients, faster
-        unit = d / np.repeat(scale[..., None], d.shape[-1], axis=-1)
-        length = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
-    return np.where(scale > 0, length, 0.0)
+    squares = np.einsum("...k,...k->...", d, d)
+    length = np.sqrt(squares)
+    risky = (squares < _SQUARES_SAFE[0]) | ~(squares < _SQUARES_SAFE[1])
+    if risky.any():
+        few = d[risky]
+        scale = np.max(np.abs(few), axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = few / scale[..., None]
+            scaled = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
+        length[risky] = np.where(scale > 0, scaled, 0.0)
+    return length
 
 
 @tangent_rule("frame-aware")
