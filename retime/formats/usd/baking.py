@@ -28,6 +28,14 @@ def bake_times(
     """
     keys = np.asarray(keys, dtype=np.float64)
     step = frame / samples_per_frame
+    index = keys / step
+    if (index == np.round(index)).all():
+        # Every key on the sample grid (the common case): the grid itself, keys included.
+        first = int(index[0])
+        times = np.arange(first, int(index[-1]) + 1, dtype=np.float64) * step
+        at_keys = index.astype(np.intp) - first
+        if (times[at_keys] == keys).all():  # the grid reproduces each key time exactly
+            return times, at_keys
     first = math.ceil(keys[0] / step - _SNAP)
     last = math.floor(keys[-1] / step + _SNAP)
     grid = np.arange(first, last + 1, dtype=np.float64) * step
