@@ -80,8 +80,9 @@ def _tangents(t: Array, v: Array, rule_func: Callable, end_func: Callable) -> Ar
         else:  # the rule's numbers per chord, once each (see rules.py)
             g = chordwise(d, dt)
             w = _share(g[..., 1:], g[..., :-1])
-        # w d_prev + (1 - w) d_next, each product as before; the weight is repeated for each
-        # component rather than broadcast, which numpy runs in a slow loop over the short axis.
+        # T_i = w d_prev + (1 - w) d_next, written into ``out``. The weight is repeated for
+        # each component rather than broadcast: numpy runs a broadcast over the short
+        # component axis as a slow inner loop.
         w = np.repeat(np.asarray(w)[..., None], v.shape[-1], axis=-1)
         inner = out[..., 1:-1, :]
         np.multiply(w, d_prev, out=inner)
