@@ -1,14 +1,10 @@
-"""Large stages go through bulk Sdf calls: smoothing costs a few Sdf copies of the file.
+"""A large stage (2,000 prims) goes through the batched baking path end to end.
 
-The bound is relative to the floor on the same machine (open the layer with Sdf and export
-it again), in CPU time, so that a loaded machine slows both alike. Measured at 10,000 prims x
-100 samples (``benchmarks/``): about 7 s of CPU against a 2.2 s floor; one ``Usd`` call per
-sample would add about 5 s more (formats.md).
+Speed is measured by ``benchmarks/run.py`` (10,000 prims x 100 samples), never asserted in
+tests: the machines running them are shared and noisy.
 """
 
 from __future__ import annotations
-
-import time
 
 import numpy as np
 from pxr import Gf, Sdf
@@ -41,26 +37,14 @@ def make_stage(path, prims=PRIMS, samples=SAMPLES):
     return times
 
 
-def cpu(function, *args, **kwargs):
-    start = time.process_time()
-    function(*args, **kwargs)
-    return time.process_time() - start
-
-
-def test_large_stage_costs_a_few_sdf_copies(tmp_path):
+def test_large_stage_bakes_every_frame_of_every_prim(tmp_path):
     src = tmp_path / "big.usdc"
     times = make_stage(src)
-
-    def floor():
-        layer = Sdf.Layer.OpenAsAnonymous(str(src))
-        assert layer.Export(str(tmp_path / "floor.usdc"))
-
-    floor_cpu = cpu(floor)
     out = tmp_path / "out.usdc"
-    retime_cpu = cpu(retime.smooth_file, src, out)
-    assert retime_cpu < 6 * floor_cpu + 1.0, (retime_cpu, floor_cpu)
-
+    result = retime.smooth_file(src, out)
+    assert result.changed == PRIMS
     layer = Sdf.Layer.FindOrOpen(str(out))
-    attr = Sdf.Path("/World/Node_00003.xformOp:translate")
-    written = layer.ListTimeSamplesForPath(attr)
-    assert written == list(np.arange(times[3, 0], times[3, -1] + 1))
+    for prim in (0, 3, PRIMS - 1):
+        attr = Sdf.Path(f"/World/Node_{prim:05d}.xformOp:translate")
+        written = layer.ListTimeSamplesForPath(attr)
+        assert written == list(np.arange(times[prim, 0], times[prim, -1] + 1))
