@@ -111,14 +111,14 @@ def smooth_tracks(tracks: Sequence[Track], options: SmoothOptions) -> list[Track
 
 
 def _same_slopes(old: Track, new: Track) -> bool:
-    """Whether ``new`` would store exactly the slopes ``old`` has (compared as float32)."""
+    """Whether ``new`` would store exactly the slopes ``old`` has, at the file's precision."""
     import numpy as np
 
     if old.interpolation != CUBIC or old.in_slopes is None or old.out_slopes is None:
         return False
-    f32 = np.float32
-    return np.array_equal(old.in_slopes.astype(f32), new.in_slopes.astype(f32)) and (
-        np.array_equal(old.out_slopes.astype(f32), new.out_slopes.astype(f32))
+    stored = np.dtype(old.stored_as)
+    return np.array_equal(old.in_slopes.astype(stored), new.in_slopes.astype(stored)) and (
+        np.array_equal(old.out_slopes.astype(stored), new.out_slopes.astype(stored))
     )
 
 

@@ -29,6 +29,9 @@ class Track:
             for :data:`CUBIC` tracks; ``None`` otherwise.
         source: the reader's reference back into the file (opaque to everything else).
         label: a short name of the channel as the file calls it (``xformOp:translate``).
+        stored_as: the numpy type the file keeps values and slopes in (``float32`` for glTF,
+            ``float16``/``float32``/``float64`` for USD half/float/double), so that results
+            can be compared at the precision the file can hold.
     """
 
     target: str
@@ -40,6 +43,7 @@ class Track:
     out_slopes: NDArray[np.float64] | None = None
     source: Any = field(default=None, repr=False)
     label: str = ""
+    stored_as: str = "float64"
 
     @property
     def keys(self) -> int:

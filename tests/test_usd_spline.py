@@ -173,3 +173,15 @@ def test_spline_in_usdc_and_usdz(tmp_path):
         stage = open_stage(out)
         attr = stage.GetAttributeAtPath("/BoxAnimated/Geom/node_0.xformOp:translateY")
         assert attr.HasSpline() and len(attr.GetSpline().GetKnots().keys()) == 4
+
+
+def test_smoothing_spline_output_again_changes_nothing(tmp_path):
+    """Every spline written (double, float and half ops) reads back with exactly the slopes
+    smooth would write, compared at the op's precision: a second run reports no change."""
+    out = tmp_path / "ops.usda"
+    first = retime.smooth_file(MADE / "ops.usda", out, usd_output="spline")
+    assert first.changed >= 4
+    again = retime.inspect_file(out, usd_output="spline")
+    cubic = [t for t in again.tracks if t.interpolation == "CUBICSPLINE"]
+    assert len(cubic) == first.changed
+    assert {t.reason for t in cubic} == {"already has these tangents"}

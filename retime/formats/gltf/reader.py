@@ -95,6 +95,7 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
         out_slopes=np.ascontiguousarray(keyed[:, 2]) if interpolation == CUBIC else None,
         source=ChannelSource(a, c, s, sampler["input"], sampler["output"], node),
         label=anim.get("name") or f"animation {a}",
+        stored_as="float32",  # what the writer stores slopes in (spec: float outputs)
     )
 
 

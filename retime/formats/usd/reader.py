@@ -25,7 +25,7 @@ from pxr import Sdf, Ts, Usd, Vt
 from ...errors import RetimeError
 from ...track import CUBIC, LINEAR, STEP, Track, key_problem
 from ..base import Asset
-from .model import AXES, OpSource, UsdDocument, axis_op_name, split_token
+from .model import AXES, DTYPES, OpSource, UsdDocument, axis_op_name, split_token
 from .stage import in_root, open_stage, quiet, winning_spec
 
 Array = NDArray[np.float64]
@@ -277,6 +277,7 @@ def _track(source: OpSource, keys: _Keys, label: str) -> Track:
         out_slopes=keys.out_slopes,
         source=source,
         label=label,
+        stored_as=np.dtype(DTYPES[source.precision]).name,
     )
 
 
