@@ -185,15 +185,16 @@ def smooth_file(
     opts = _options(options, kwargs)
     start = time.perf_counter()
     src_path, dst_path = Path(src), Path(dst)
-    fmt, asset = _read(src_path)
     from .formats import format_for
 
-    if format_for(dst_path) is not fmt:
+    fmt = format_for(src_path)
+    if format_for(dst_path) is not fmt:  # refused before any reading
         raise RetimeError(
             f"cannot write {fmt.NAME} as {dst_path.suffix}: choose one of "
             + " ".join(fmt.SUFFIXES),
             file=dst_path,
         )
+    _, asset = _read(src_path)
     reasons, smoothed = plan(asset.tracks, opts)
     if not dry_run:
         fmt.write(asset, smoothed, dst_path, opts)
