@@ -27,8 +27,8 @@ class TrackReport:
     label: str
     interpolation: str
     keys: int
-    start: float
-    end: float
+    start: float | None
+    end: float | None
     min_interval: float | None
     max_interval: float | None
     changed: bool
@@ -43,8 +43,8 @@ class TrackReport:
             label=track.label or track.path,
             interpolation=track.interpolation,
             keys=track.keys,
-            start=float(track.times[0]) if track.keys else float("nan"),
-            end=float(track.times[-1]) if track.keys else float("nan"),
+            start=float(track.times[0]) if track.keys else None,
+            end=float(track.times[-1]) if track.keys else None,
             min_interval=float(gaps.min()) if gaps.size else None,
             max_interval=float(gaps.max()) if gaps.size else None,
             changed=reason is None,
@@ -74,6 +74,8 @@ class FileResult:
 
 def skip_reason(track: Track, options: SmoothOptions) -> str | None:
     """Why ``smooth`` leaves ``track`` alone under ``options``, or ``None`` if it smooths it."""
+    if track.unsupported:
+        return track.unsupported
     if track.path == "rotation":
         return "rotation: quaternion keys are not smoothed by this rule"
     if track.path not in options.paths:

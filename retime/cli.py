@@ -368,7 +368,7 @@ def _inspect_rows(result: Any) -> list[list[str]]:
                 t.label,
                 t.interpolation,
                 str(t.keys),
-                f"{t.start:.4g}..{t.end:.4g}",
+                "-" if t.start is None else f"{t.start:.4g}..{t.end:.4g}",
                 gaps,
                 "yes" if t.changed else f"no: {t.reason}",
             ]

@@ -32,6 +32,8 @@ class Track:
         stored_as: the numpy type the file keeps values and slopes in (``float32`` for glTF,
             ``float16``/``float32``/``float64`` for USD half/float/double), so that results
             can be compared at the precision the file can hold.
+        unsupported: why the reader could not make this animated property a curve retime
+            can smooth (the track then has no keys and is never written), or ``None``.
     """
 
     target: str
@@ -44,6 +46,7 @@ class Track:
     source: Any = field(default=None, repr=False)
     label: str = ""
     stored_as: str = "float64"
+    unsupported: str | None = None
 
     @property
     def keys(self) -> int:

@@ -7,8 +7,10 @@ import sys
 
 import numpy as np
 import pytest
+from pxr import Sdf
 from usd_support import MADE, REAL_ANIMATED, ROOT, open_stage, real
 
+import retime
 from retime.formats.usd import read
 from retime.formats.usd.reader import translate_ops
 from retime.track import CUBIC, LINEAR, STEP
@@ -167,7 +169,7 @@ def Xform "A"
     assert kinds == {"xformOp:translateX": STEP, "xformOp:translateY": LINEAR}
 
 
-def test_value_blocks_and_inactive_ops_are_not_tracks(tmp_path):
+def test_value_blocks_are_listed_as_left_alone_and_inactive_ops_are_not_tracks(tmp_path):
     path = stage_file(
         tmp_path,
         """
@@ -179,7 +181,28 @@ def Xform "A"
 }
 """,
     )
-    assert read(path).tracks == []
+    (track,) = read(path).tracks  # the op not in xformOpOrder is no track at all
+    assert (track.target, track.label) == ("/A", "xformOp:translate")
+    assert track.unsupported == "time samples include a value block"
+    assert track.keys == 0
+    # inspect says why; smooth leaves the samples exactly as they were.
+    report = retime.inspect_file(path)
+    assert [(t.changed, t.reason, t.start) for t in report.tracks] == [
+        (False, "time samples include a value block", None)
+    ]
+    out = tmp_path / "out.usda"
+    result = retime.smooth_file(path, out)
+    assert result.changed == 0
+    attr = Sdf.Path("/A.xformOp:translate")
+
+    def samples(file):
+        layer = Sdf.Layer.FindOrOpen(str(file))
+        return [
+            (t, str(layer.QueryTimeSample(attr, t))) for t in layer.ListTimeSamplesForPath(attr)
+        ]
+
+    assert samples(out) == samples(path)
+    assert len(samples(path)) == 3
 
 
 def test_instance_proxies_are_read_from_their_source(tmp_path):

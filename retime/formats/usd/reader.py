@@ -93,9 +93,10 @@ class _Context:
 def read(path: Path) -> Asset:
     """Open the stage at ``path`` and read every animated translate op as a track.
 
-    Ops with one key are tracks too (``smooth`` reports and skips them); ops without time
-    samples or a spline, and ops whose samples include a value block, are not animation
-    retime can smooth and are not tracks. Raises :class:`RetimeError` for a stage that does
+    Ops with one key are tracks too (``smooth`` reports and skips them), and so are ops
+    animated in a way retime leaves alone (a value block among the samples, a spline with
+    loops or jumps), with ``unsupported`` saying why; ops without time samples or a spline
+    are not animated and are not tracks. Raises :class:`RetimeError` for a stage that does
     not open completely and for keys that cannot be a track (NaN, repeated times).
     """
     with quiet():
@@ -109,7 +110,7 @@ def read(path: Path) -> Asset:
             time_codes_per_second=stage.GetTimeCodesPerSecond(),
             frames_per_second=stage.GetFramesPerSecond(),
         )
-    _check_keys(tracks, path)
+    _check_keys([t for t in tracks if t.unsupported is None], path)
     return Asset(path=path, tracks=tracks, document=document)
 
 
@@ -171,7 +172,9 @@ def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
     if op_type is None or op_type[1] != 3:
         return
     keys = _read_keys(attr, op_type, context)
-    if keys is not None:
+    if isinstance(keys, str):
+        yield _left_alone(prim, name, keys)
+    elif keys is not None:
         source = OpSource(
             prim=str(prim.GetPath()),
             attrs=(name,),
@@ -221,7 +224,9 @@ def _axis_tracks(
         if op_type is None or op_type[1] != 1:
             continue
         keys = _read_keys(attr, op_type, context)
-        if keys is not None:
+        if isinstance(keys, str):
+            yield _left_alone(prim, op.name, keys)
+        elif keys is not None:
             group = (*keys.kind(), op_type[0], str(attr.GetTypeName()))
             groups.setdefault(group, []).append((op.axis, op.name, keys))
     for group, members in groups.items():
@@ -266,6 +271,18 @@ def axis_label(source: OpSource) -> str:
     return axis_op_name(source.attrs[0], "/".join(AXES[a] for a in source.axes or ()))
 
 
+def _left_alone(prim: Usd.Prim, label: str, reason: str) -> Track:
+    """An animated op that is not a curve retime can smooth: listed, with why, never written."""
+    return Track(
+        target=str(prim.GetPath()),
+        path="translation",
+        times=np.empty(0),
+        values=np.empty((0, 3)),
+        label=label,
+        unsupported=reason,
+    )
+
+
 def _track(source: OpSource, keys: _Keys, label: str) -> Track:
     return Track(
         target=source.prim,
@@ -287,15 +304,22 @@ def _op_type(attr: Usd.Attribute) -> tuple[str, int] | None:
     return _OP_TYPES.get(attr.GetTypeName().cppTypeName)
 
 
-def _read_keys(attr: Usd.Attribute, op_type: tuple[str, int], context: _Context) -> _Keys | None:
-    """The composed keys of ``attr``, or ``None`` if it has none that can be smoothed."""
+VALUE_BLOCK = "time samples include a value block"
+SPLINE_SHAPE = "a spline with loops, value blocks or jumps"
+
+
+def _read_keys(
+    attr: Usd.Attribute, op_type: tuple[str, int], context: _Context
+) -> _Keys | str | None:
+    """The composed keys of ``attr``; ``None`` if it is not animated; a reason (``str``) if
+    it is animated in a way retime leaves alone."""
     source = attr.GetResolveInfo(Usd.TimeCode.EarliestTime()).GetSource()
     found = winning_spec(attr)
     path = in_root(found, attr.GetPath(), context.root)
     root_spec = None if path is None else str(path)
     if source == Usd.ResolveInfoSourceSpline:
         keys = _spline_keys(attr.GetSpline())
-        return None if keys is None else replace(keys, root_spec=root_spec)
+        return SPLINE_SHAPE if keys is None else replace(keys, root_spec=root_spec)
     if source == Usd.ResolveInfoSourceTimeSamples:
         samples = _layer_samples(attr, found, op_type)
         in_root_samples = samples is not None and root_spec is not None
@@ -305,8 +329,8 @@ def _read_keys(attr: Usd.Attribute, op_type: tuple[str, int], context: _Context)
         return None
     if samples is None:
         samples = _stage_samples(attr, op_type)
-    if samples is None:
-        return None
+    if samples is None or isinstance(samples, str):
+        return samples
     return _Keys(
         *samples, context.sample_interpolation, root_spec=root_spec, in_root=in_root_samples
     )
@@ -333,16 +357,19 @@ def _layer_samples(
     return times, values
 
 
-def _stage_samples(attr: Usd.Attribute, op_type: tuple[str, int]) -> tuple[Array, Array] | None:
-    """Samples as the stage resolves them, one ``Get`` per time (value clips)."""
+def _stage_samples(
+    attr: Usd.Attribute, op_type: tuple[str, int]
+) -> tuple[Array, Array] | str | None:
+    """Samples as the stage resolves them, one ``Get`` per time (value clips); ``None`` if
+    there are none, :data:`VALUE_BLOCK` if one is blocked."""
     times = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
     if times.size == 0:
         return None
     values = [attr.Get(float(t)) for t in times]
     if any(v is None for v in values):  # a value block
-        return None
+        return VALUE_BLOCK
     array = _as_array(values, op_type)
-    return None if array is None else (times, array)
+    return VALUE_BLOCK if array is None else (times, array)
 
 
 def _as_array(values: list, op_type: tuple[str, int]) -> Array | None:
