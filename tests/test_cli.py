@@ -1128,3 +1128,22 @@ def test_in_place_gltf_rewrites_its_own_buffer_file(tmp_path: Path) -> None:
     assert [b["uri"] for b in doc["buffers"]] == ["BoxAnimated0.bin"]
     assert (tmp_path / "BoxAnimated0.bin").read_bytes() != before
     assert channel_interpolations(doc).count("CUBICSPLINE") == 1
+
+
+def test_report_and_view_from_the_console_script(tmp_path: Path) -> None:
+    """report prints the table and writes the HTML; view writes it and hands it to the
+    browser (here a command that records the page it was given)."""
+    page = tmp_path / "report.html"
+    proc = retime("report", MADE / "paper_uneven.gltf", "-o", page)
+    assert proc.returncode == 0, proc.stderr
+    assert "frame-aware (smooth)" in proc.stdout and page.is_file()
+    opened = tmp_path / "opened.txt"
+    browser = tmp_path / "browser.sh"
+    browser.write_text(f'#!/bin/sh\necho "$1" > {opened}\n')
+    browser.chmod(0o755)
+    env = {**os.environ, "BROWSER": str(browser)}
+    proc = retime("view", MADE / "paper_uneven.gltf", "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    written = Path(json.loads(proc.stdout)["report"])
+    assert written.is_file() and written.suffix == ".html"
+    assert opened.read_text().strip() == written.as_uri()
