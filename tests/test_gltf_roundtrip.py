@@ -510,7 +510,8 @@ def test_unknown_extension_survives_and_the_motion_is_right(tmp_path):
     strict=True,
     reason="writer._prune keeps every orphaned accessor (and its bytes) when extensionsUsed names "
     "an extension outside PRUNE_SAFE_EXTENSIONS, because such an extension might hold accessor "
-    "indices; the issue asks for orphans to be removed. Lead to decide.",
+    "indices and renumbering would corrupt it. Kept on purpose (valid output, only larger); the "
+    "issue asks for orphans to be removed, which this case does not do yet.",
 )
 def test_unknown_extension_output_has_no_orphans(tmp_path):
     # (the same bytes as the output validated in the test above)
