@@ -12,10 +12,14 @@ from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .errors import RetimeError
 from .options import SmoothOptions
 from .track import CUBIC, STEP, Track
+
+if TYPE_CHECKING:
+    from .formats import Asset, Format
 
 
 @dataclass(frozen=True)
@@ -147,7 +151,8 @@ def _options(options: SmoothOptions | None, kwargs: dict) -> SmoothOptions:
     return options if options is not None else SmoothOptions.from_kwargs(**kwargs)
 
 
-def _read(src: Path):
+def read_asset(src: Path) -> tuple[Format, Asset]:
+    """The format of ``src`` and the file read with it; a missing file is a RetimeError."""
     from .formats import format_for
 
     fmt = format_for(src)
@@ -163,7 +168,7 @@ def inspect_file(
     opts = _options(options, kwargs)
     start = time.perf_counter()
     path = Path(src)
-    _, asset = _read(path)
+    _, asset = read_asset(path)
     reasons, _ = plan(asset.tracks, opts)
     reports = [TrackReport.of(t, r) for t, r in zip(asset.tracks, reasons, strict=True)]
     return FileResult(str(path), None, reports, time.perf_counter() - start)
@@ -196,7 +201,7 @@ def smooth_file(
             + " ".join(fmt.SUFFIXES),
             file=dst_path,
         )
-    _, asset = _read(src_path)
+    _, asset = read_asset(src_path)
     reasons, smoothed = plan(asset.tracks, opts)
     if not dry_run:
         fmt.write(asset, smoothed, dst_path, opts)
@@ -336,9 +341,29 @@ def smooth_files(
     Results come back in input order whatever finishes first; ``on_result`` is called as
     each file finishes (for progress). ``jobs`` defaults to the number of CPU cores.
     """
-    opts = _options(options, kwargs)
-    start = time.perf_counter()
     pairs = find_inputs(inputs, output, in_place=in_place)
+    return smooth_pairs(
+        pairs,
+        jobs=jobs,
+        dry_run=dry_run,
+        options=_options(options, kwargs),
+        on_result=on_result,
+        debug=debug,
+    )
+
+
+def smooth_pairs(
+    pairs: Sequence[tuple[Path, Path]],
+    *,
+    jobs: int | None = None,
+    dry_run: bool = False,
+    options: SmoothOptions,
+    on_result: Callable[[FileResult], None] | None = None,
+    debug: bool = False,
+) -> BatchResult:
+    """:func:`smooth_files` of ``(input, output)`` pairs already found by :func:`find_inputs`."""
+    opts = options
+    start = time.perf_counter()
     workers = max(1, min(jobs or os.cpu_count() or 1, len(pairs)))
     results: list[FileResult | None] = [None] * len(pairs)
     if workers == 1:

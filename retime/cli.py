@@ -308,7 +308,7 @@ class _Progress:
 
 
 def _run_smooth(args: argparse.Namespace) -> int:
-    from .api import find_inputs, smooth_files
+    from .api import find_inputs, smooth_pairs
 
     options = _options(args)
     pairs = find_inputs(args.inputs, args.output, in_place=args.in_place)
@@ -318,10 +318,8 @@ def _run_smooth(args: argparse.Namespace) -> int:
     show_bar = not (args.quiet or args.json) and sys.stdout.isatty() and sys.stderr.isatty()
     progress = _Progress(len(pairs), show_bar)
     try:
-        batch = smooth_files(
-            args.inputs,
-            args.output,
-            in_place=args.in_place,
+        batch = smooth_pairs(
+            pairs,
             jobs=args.jobs,
             dry_run=args.dry_run,
             options=options,

@@ -299,20 +299,15 @@ def report_file(src: str | os.PathLike[str], *, options: SmoothOptions | None = 
 
     Raises :class:`retime.errors.RetimeError` if the file cannot be read.
     """
-    from ..api import skip_reason
-    from ..errors import RetimeError
-    from ..formats import format_for
+    from ..api import plan, read_asset
 
     opts = options or SmoothOptions()
     path = Path(src)
-    fmt = format_for(path)
-    if not path.is_file():
-        raise RetimeError("no such file", file=path)
-    asset = fmt.read(path)
+    _, asset = read_asset(path)
+    reasons, _ = plan(asset.tracks, opts)  # the same verdicts as inspect and smooth
     kept: list[Track] = []
     skipped: list[dict[str, str]] = []
-    for track in asset.tracks:
-        reason = skip_reason(track, opts)
+    for track, reason in zip(asset.tracks, reasons, strict=True):
         if reason is None:
             kept.append(track)
         else:
