@@ -362,13 +362,12 @@ def smooth_pairs(
     debug: bool = False,
 ) -> BatchResult:
     """:func:`smooth_files` of ``(input, output)`` pairs already found by :func:`find_inputs`."""
-    opts = options
     start = time.perf_counter()
     workers = max(1, min(jobs or os.cpu_count() or 1, len(pairs)))
     results: list[FileResult | None] = [None] * len(pairs)
     if workers == 1:
         for i, (src, dst) in enumerate(pairs):
-            results[i] = _smooth_one(src, dst, opts, dry_run, debug)
+            results[i] = _smooth_one(src, dst, options, dry_run, debug)
             if on_result:
                 on_result(results[i])
     else:
@@ -376,7 +375,7 @@ def smooth_pairs(
 
         with ProcessPoolExecutor(workers) as pool:
             futures = {
-                pool.submit(_smooth_one, src, dst, opts, dry_run, debug): i
+                pool.submit(_smooth_one, src, dst, options, dry_run, debug): i
                 for i, (src, dst) in enumerate(pairs)
             }
             for future in as_completed(futures):
