@@ -39,21 +39,59 @@ class TrackReport:
     reason: str | None = None
 
     @classmethod
-    def of(cls, track: Track, reason: str | None) -> TrackReport:
-        gaps = track.times[1:] - track.times[:-1]
-        return cls(
-            target=track.target,
-            path=track.path,
-            label=track.label or track.path,
-            interpolation=track.interpolation,
-            keys=track.keys,
-            start=float(track.times[0]) if track.keys else None,
-            end=float(track.times[-1]) if track.keys else None,
-            min_interval=float(gaps.min()) if gaps.size else None,
-            max_interval=float(gaps.max()) if gaps.size else None,
-            changed=reason is None,
-            reason=reason,
-        )
+    def of_tracks(cls, tracks: Sequence[Track], reasons: Sequence[str | None]) -> list[TrackReport]:
+        """The report of each track, with the reason ``smooth`` leaves it alone (``None``:
+        it changes it). Spans and intervals come from a few numpy passes over all the tracks
+        at once (one pass per track took 0.1 s of a 10,000-track file)."""
+        import numpy as np
+
+        if not tracks:
+            return []
+        keys = np.fromiter((t.keys for t in tracks), np.intp, len(tracks))
+        ends = np.cumsum(keys)
+        starts = ends - keys
+        times = np.concatenate([t.times for t in tracks])
+        gaps = np.diff(times, append=np.nan)  # gaps[i] follows key i...
+        last = ends[keys > 0] - 1  # ...except at a track's last key, where it leaves the track
+        low, high = gaps.copy(), gaps
+        low[last], high[last] = np.inf, -np.inf
+        spaced = np.flatnonzero(keys > 1)
+        min_gap = np.full(len(tracks), np.nan)
+        max_gap = np.full(len(tracks), np.nan)
+        if spaced.size:
+            min_gap[spaced] = np.minimum.reduceat(low, starts[spaced])
+            max_gap[spaced] = np.maximum.reduceat(high, starts[spaced])
+        padded = np.append(times, np.nan)  # a track without keys starts and ends at NaN
+        first = padded[np.where(keys > 0, starts, times.size)]
+        final = padded[np.where(keys > 0, ends - 1, times.size)]
+
+        def number(x: float) -> float | None:
+            return None if x != x else x  # NaN: no such key or interval
+
+        return [
+            cls(
+                target=track.target,
+                path=track.path,
+                label=track.label or track.path,
+                interpolation=track.interpolation,
+                keys=track.keys,
+                start=number(a),
+                end=number(b),
+                min_interval=number(lo),
+                max_interval=number(hi),
+                changed=reason is None,
+                reason=reason,
+            )
+            for track, reason, a, b, lo, hi in zip(
+                tracks,
+                reasons,
+                first.tolist(),
+                final.tolist(),
+                min_gap.tolist(),
+                max_gap.tolist(),
+                strict=True,
+            )
+        ]
 
 
 @dataclass
@@ -170,7 +208,7 @@ def inspect_file(
     path = Path(src)
     _, asset = read_asset(path)
     reasons, _ = plan(asset.tracks, opts)
-    reports = [TrackReport.of(t, r) for t, r in zip(asset.tracks, reasons, strict=True)]
+    reports = TrackReport.of_tracks(asset.tracks, reasons)
     return FileResult(str(path), None, reports, time.perf_counter() - start)
 
 
@@ -205,7 +243,7 @@ def smooth_file(
     reasons, smoothed = plan(asset.tracks, opts)
     if not dry_run:
         fmt.write(asset, smoothed, dst_path, opts)
-    reports = [TrackReport.of(t, r) for t, r in zip(asset.tracks, reasons, strict=True)]
+    reports = TrackReport.of_tracks(asset.tracks, reasons)
     return FileResult(
         str(src_path), str(dst_path), reports, time.perf_counter() - start, dry_run=dry_run
     )

@@ -10,11 +10,13 @@ import shutil
 from pathlib import Path
 
 import gltf_factory
+import numpy as np
 import pytest
 
 import retime
-from retime.api import find_inputs
+from retime.api import TrackReport, find_inputs
 from retime.errors import RetimeError, UsageError
+from retime.track import Track
 
 ROOT = Path(__file__).resolve().parents[1]
 MADE = ROOT / "fixtures" / "made"
@@ -230,3 +232,29 @@ def test_results_are_plain_objects(inputs: Path, tmp_path: Path) -> None:
     still = next(t for f in batch.files if f.input == str(one_key) for t in f.tracks if t.keys == 1)
     assert (still.changed, still.reason) == (False, "single key")
     assert still.min_interval is None and still.start == still.end == 0.5
+
+
+def test_track_reports_span_and_intervals_of_every_track() -> None:
+    """Tracks of 0, 1, 2 and more keys side by side: each report sees its own keys only."""
+    rng = np.random.default_rng(5)
+    counts = [0, 1, 2, 5, 1, 0, 3, 40, 1]
+    tracks = []
+    for n in counts:
+        times = 100.0 * len(tracks) + np.cumsum(rng.uniform(0.1, 2.0, n))
+        tracks.append(Track(f"/T{len(tracks)}", "translation", times, np.zeros((n, 3))))
+    reasons = [None if i % 3 else "single key" for i in range(len(tracks))]
+    reports = TrackReport.of_tracks(tracks, reasons)
+    assert len(reports) == len(tracks)
+    for track, reason, report in zip(tracks, reasons, reports, strict=True):
+        gaps = np.diff(track.times)
+        assert report.target == track.target and report.keys == track.keys
+        assert report.start == (track.times[0] if track.keys else None)
+        assert report.end == (track.times[-1] if track.keys else None)
+        assert report.min_interval == (gaps.min() if gaps.size else None)
+        assert report.max_interval == (gaps.max() if gaps.size else None)
+        assert report.changed == (reason is None) and report.reason == reason
+    assert TrackReport.of_tracks([], []) == []
+    (empty,) = TrackReport.of_tracks(
+        [Track("/E", "translation", np.empty(0), np.empty((0, 3)))], [""]
+    )
+    assert (empty.start, empty.end, empty.min_interval, empty.keys) == (None, None, None, 0)

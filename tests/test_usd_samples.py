@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pxr import Sdf, Usd
 from usd_support import (
     MADE,
     PRECISION_RTOL,
@@ -29,9 +30,12 @@ from usd_support import (
 )
 
 import retime
+from retime.api import plan
+from retime.formats import usd as usd_format
 from retime.formats.usd import read
 from retime.formats.usd.baking import bake_times
 from retime.hermite import evaluate
+from retime.options import SmoothOptions
 
 
 def op_path(track):
@@ -196,3 +200,31 @@ def test_single_axis_half_and_float_ops_baked(tmp_path):
     assert after.GetAttributeAtPath("/Ops/Still.xformOp:translate:once").GetTimeSamples() == [7.0]
     skip = {f"{t.target}.{n}" for t in smoothed.values() for n in t.source.attrs}
     assert diff(snapshot(before, skip), snapshot(after, skip)) == []
+
+
+@pytest.mark.parametrize("suffix", [".usda", ".usdc"])
+def test_baking_edits_no_layer_anyone_else_holds(suffix, tmp_path):
+    """Baking authors into the reader's own root layer: a stage the caller already has open
+    on the input, and the next read of the input, see the file as it is on disk."""
+    src = tmp_path / f"cube{suffix}"
+    Sdf.Layer.FindOrOpen(str(real("cube"))).Export(str(src))
+    held = Usd.Stage.Open(str(src))
+    attr = held.GetAttributeAtPath(op_path(read(src).tracks[0]))
+    samples = attr.GetTimeSamples()
+    retime.smooth_file(src, tmp_path / f"out{suffix}")
+    assert attr.GetTimeSamples() == samples
+    assert not held.GetRootLayer().dirty
+    again = read(src).tracks[0]
+    assert again.times.tolist() == samples
+    retime.smooth_file(src, tmp_path / f"again{suffix}")
+    assert (tmp_path / f"again{suffix}").read_bytes() == (tmp_path / f"out{suffix}").read_bytes()
+
+
+def test_an_asset_is_written_once(tmp_path):
+    """The stage of a read asset carries the first write's edits: a second write refuses."""
+    asset = read(real("cube"))
+    options = SmoothOptions()
+    _, smoothed = plan(asset.tracks, options)
+    usd_format.write(asset, smoothed, tmp_path / "one.usda", options)
+    with pytest.raises(RuntimeError, match="already written"):
+        usd_format.write(asset, smoothed, tmp_path / "two.usda", options)

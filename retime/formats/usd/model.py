@@ -73,14 +73,22 @@ class OpSource:
 class UsdDocument:
     """The opened stage and what the writer needs to know about the input file.
 
-    ``stage`` stays open for the writer: its layers are read, never edited (the writer copies
-    the root layer before authoring into it).
+    ``stage`` stays open for the writer. Its root layer is the reader's own (opened apart
+    from any other copy of the file in the process); baking authors into it in place, after
+    which the document is spent: a second write would start from the first one's edits.
     """
 
     path: Path
     stage: Any
     time_codes_per_second: float
     frames_per_second: float
+    spent: bool = False
+
+    def spend(self) -> None:
+        """Mark the root layer as edited; raise if it already was."""
+        if self.spent:
+            raise RuntimeError(f"{self.path}: this USD asset was already written; read it again")
+        self.spent = True
 
     @property
     def root(self) -> Any:

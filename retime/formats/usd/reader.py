@@ -14,6 +14,9 @@ sample); value clips, which only the stage can resolve, go through ``Usd.Attribu
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import gc
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -51,6 +54,9 @@ _VT_ARRAYS = {
     ("float", 1): Vt.FloatArray,
     ("half", 1): Vt.HalfArray,
 }
+
+
+_STORED_AS = {precision: np.dtype(dtype).name for precision, dtype in DTYPES.items()}
 
 
 @dataclass(frozen=True)
@@ -103,7 +109,8 @@ def read(path: Path) -> Asset:
         stage = open_stage(path)
         held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
         context = _Context(stage.GetRootLayer(), STEP if held else LINEAR)
-        tracks = [track for prim in stage.TraverseAll() for track in _prim_tracks(prim, context)]
+        with _collection_paused():
+            tracks = [t for prim in stage.TraverseAll() for t in _prim_tracks(prim, context)]
         document = UsdDocument(
             path=path,
             stage=stage,
@@ -112,6 +119,23 @@ def read(path: Path) -> Asset:
         )
     _check_keys([t for t in tracks if t.unsupported is None], path)
     return Asset(path=path, tracks=tracks, document=document)
+
+
+@contextlib.contextmanager
+def _collection_paused() -> Iterator[None]:
+    """No cyclic garbage collection while the prims are read.
+
+    Each attribute's samples arrive as a dict of Gf vectors, a million short-lived objects
+    for a large stage; the collector's passes over them (and over the tracks kept) find
+    nothing and cost a seventh of reading 10,000 prims.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def _check_keys(tracks: list[Track], file: Path) -> None:
@@ -135,8 +159,15 @@ def _check_keys(tracks: list[Track], file: Path) -> None:
             raise RetimeError(problem, file=file, where=f"{track.target}.{track.label}")
 
 
-def translate_ops(order: Sequence[str]) -> list[_Op]:
+def translate_ops(order: Sequence[str]) -> tuple[_Op, ...]:
     """The translate entries of an ``xformOpOrder``, in order."""
+    return _translate_ops(tuple(order))
+
+
+@functools.lru_cache(maxsize=1024)
+def _translate_ops(order: tuple[str, ...]) -> tuple[_Op, ...]:
+    # cached: the prims of a scene share a few orders, and parsing one per prim was a tenth
+    # of reading 10,000 prims
     ops = []
     for position, token in enumerate(order):
         name, inverted = split_token(token)
@@ -148,7 +179,7 @@ def translate_ops(order: Sequence[str]) -> list[_Op]:
             ops.append(_Op(position, name, None, suffix, inverted))
         elif kind in ("translateX", "translateY", "translateZ"):
             ops.append(_Op(position, name, AXES.index(kind[-1]), suffix, inverted))
-    return ops
+    return tuple(ops)
 
 
 def _prim_tracks(prim: Usd.Prim, context: _Context) -> Iterator[Track]:
@@ -294,7 +325,7 @@ def _track(source: OpSource, keys: _Keys, label: str) -> Track:
         out_slopes=keys.out_slopes,
         source=source,
         label=label,
-        stored_as=np.dtype(DTYPES[source.precision]).name,
+        stored_as=_STORED_AS[source.precision],
     )
 
 
@@ -321,7 +352,7 @@ def _read_keys(
         keys = _spline_keys(attr.GetSpline())
         return SPLINE_SHAPE if keys is None else replace(keys, root_spec=root_spec)
     if source == Usd.ResolveInfoSourceTimeSamples:
-        samples = _layer_samples(attr, found, op_type)
+        samples = _layer_samples(found, op_type)
         in_root_samples = samples is not None and root_spec is not None
     elif source == Usd.ResolveInfoSourceValueClips:
         samples, in_root_samples = None, False
@@ -337,7 +368,6 @@ def _read_keys(
 
 
 def _layer_samples(
-    attr: Usd.Attribute,
     found: tuple[Sdf.AttributeSpec, Sdf.LayerOffset] | None,
     op_type: tuple[str, int],
 ) -> tuple[Array, Array] | None:
@@ -346,8 +376,6 @@ def _layer_samples(
         return None
     spec, offset = found
     samples = spec.GetInfo("timeSamples")  # {layer time: value}, in time order
-    if len(samples) != attr.GetNumTimeSamples():
-        return None
     times = np.fromiter(samples.keys(), np.float64, len(samples))
     if not offset.IsIdentity():
         times = times * offset.scale + offset.offset  # Sdf.LayerOffset * t, vectorised

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import re
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -48,15 +49,23 @@ def clean_message(text: str) -> str:
     return " ".join(text.split())
 
 
+#: A file-format argument no file format reads. Layers opened with other arguments are other
+#: layers in the registry, so the root layer opened with a fresh value of it is the reader's
+#: own: the writer may edit it in place (no copy of a million samples), and no one else in
+#: the process (a caller's stage, the next read of the same file) is ever handed the edits.
+PRIVATE_ARG = "retime_private"
+
+
 def open_stage(path: Path) -> Usd.Stage:
-    """Open ``path`` with every payload loaded; refuse stages whose layers cannot all be read.
+    """Open ``path`` with every payload loaded, on a root layer of its own (:data:`PRIVATE_ARG`).
 
     Raises :class:`RetimeError` for a layer that does not parse (``Usd.Stage.Open`` raises) and
     for a sublayer, reference or payload that cannot be opened (the stage opens, and
     ``GetCompositionErrors`` names it).
     """
     try:
-        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
+        root = Sdf.Layer.FindOrOpen(str(path), args={PRIVATE_ARG: uuid.uuid4().hex})
+        stage = None if root is None else Usd.Stage.Open(root, Usd.Stage.LoadAll)
     except Tf.ErrorException as error:
         raise RetimeError(f"cannot read USD: {clean_message(str(error))}", file=path) from None
     if stage is None:

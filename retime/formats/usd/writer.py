@@ -2,12 +2,16 @@
 
 Where the opinions go (the issue, "Writing"):
 
-- by default OUTPUT is a copy of the input's root layer (:func:`.layers.root_copy`) with the
-  smoothed opinions authored into it. Where the root layer already holds an op's winning
-  opinion (at the prim, or inside one of its variants) it is replaced in place; where the
-  animation comes from a weaker layer (a sublayer, a reference) a stronger opinion is
-  added at the prim's path. The root layer's time codes are the stage's, so either way the
-  times written are stage times and the composed result is the smoothed curve.
+- by default OUTPUT is the input's root layer with the smoothed opinions authored into it.
+  Baking edits the reader's own root layer in place (:func:`.layers.root_in_place`).
+  Splines go into a copy of it (:func:`.layers.root_copy`), because the spline writer reads
+  the composed stage while it authors and must see the input there; so does the layer of a
+  ``.usdz`` (USD edits no asset path inside a package). Where the root layer already holds
+  an op's winning opinion (at the prim, or inside one of its variants) it is replaced in
+  place; where the animation comes from a weaker layer (a sublayer, a reference) a stronger
+  opinion is added at the prim's path. The root layer's time codes are the stage's, so
+  either way the times written are stage times and the composed result is the smoothed
+  curve.
 - with ``override``, OUTPUT is a new layer that sublayers the input
   (:func:`.layers.override_layer`) and holds only ``over`` opinions, at the same paths (an
   opinion in a variant of the root layer gets a stronger one in the same variant).
@@ -25,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +43,7 @@ from ...track import Track
 from ..base import Asset
 from . import authoring
 from .baking import bake_times
-from .layers import encoding, override_layer, root_copy
+from .layers import encoding, override_layer, root_copy, root_in_place
 from .model import AXES, DTYPES, INVERT, OpSource, UsdDocument, axis_op_name, split_token
 from .package import Entry, read_entries, write_package
 from .stage import quiet, root_spec_path
@@ -64,12 +69,15 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
     with quiet(), atomic_paths(dst) as (tmp,), _scratch() as scratch:
         # The folder of the file the layer is saved as: its relative paths resolve from there.
         folder = scratch if suffix == ".usdz" else dst.parent
-        if options.override:
-            layer = override_layer(doc, folder)
-        else:
-            layer = root_copy(doc, None if repack else folder)
-        author = _Author(doc, layer, copy_of_root=not options.override)
-        with Sdf.ChangeBlock():
+        with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
+            if options.override:
+                layer = override_layer(doc, folder)
+            elif options.usd_output == "spline" or doc.is_package:
+                # USD refuses to edit asset paths in a package's layer: edit a copy of it
+                layer = root_copy(doc, None if repack else folder)
+            else:
+                layer = root_in_place(doc, None if repack else folder)
+            author = _Author(doc, layer, into_root=not options.override)
             if options.usd_output == "spline":
                 author.splines(smoothed)
             else:
@@ -82,28 +90,31 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
             _export(layer, tmp, encoding(doc) if suffix == ".usd" else None)
 
 
+@dataclass(frozen=True)
 class _Bake:
-    """The tracks that share key times, stacked, and the times to bake them at."""
+    """One track to bake: every sample time, and which of them lie between its keys."""
 
-    def __init__(
-        self, members: list[Track], times: np.ndarray, at_keys: np.ndarray, between: np.ndarray
-    ) -> None:
-        self.members, self.times, self.at_keys, self.between = members, times, at_keys, between
-        self.values = self.stack("values")
+    track: Track
+    times: np.ndarray
+    between: np.ndarray  # bool per time: False at the keys
 
-    def stack(self, field: str) -> np.ndarray:
-        return np.concatenate([getattr(t, field) for t in self.members], axis=1)
+    def samples(self, between_values: np.ndarray) -> np.ndarray:
+        """Every sample's value: the keys as they are, the curve's values between them."""
+        values = np.empty((self.times.size, self.track.components))
+        values[~self.between] = self.track.values
+        values[self.between] = between_values
+        return values
 
 
 class _Author:
     """Authors the smoothed opinions of one stage into one layer."""
 
-    def __init__(self, doc: UsdDocument, layer: Sdf.Layer, copy_of_root: bool) -> None:
-        """``layer`` is a copy of the root layer (edit its opinions in place) or an override
+    def __init__(self, doc: UsdDocument, layer: Sdf.Layer, into_root: bool) -> None:
+        """``layer`` is the root layer or a copy of it (edit its opinions in place) or an override
         layer that sublayers it (add stronger opinions)."""
         self.doc = doc
         self.layer = layer
-        self.copy_of_root = copy_of_root
+        self.into_root = into_root
         self.order_edits: dict[str, dict[str, list[str]]] = {}
 
     def path(self, source: OpSource, index: int) -> Sdf.Path:
@@ -120,59 +131,54 @@ class _Author:
     def bake(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
         """Bake every track's curve on its own attribute(s), keys bit-exact.
 
-        Tracks with the same key times are stacked as the columns of one track (Hermite
-        evaluation is per component); those stacks then go through :func:`evaluate` together,
-        many at once, wherever their key and sample counts agree.
+        The curve is evaluated between the keys only (at a key it is the key), by
+        :func:`evaluate` for many tracks at once wherever their key and sample counts agree.
         """
-        groups: dict[bytes, list[Track]] = {}
+        batches: dict[tuple[int, int, int], list[_Bake]] = {}
         for track in tracks:
-            groups.setdefault(track.times.tobytes(), []).append(track)
-        batches: dict[tuple[int, ...], list[_Bake]] = {}
-        for members in groups.values():
-            keys = members[0].times
-            times, at_keys = bake_times(keys, self.doc.frame, samples_per_frame)
+            times, at_keys = bake_times(track.times, self.doc.frame, samples_per_frame)
             between = np.ones(times.size, dtype=bool)
             between[at_keys] = False
-            if not between.any() and all(self._adds_only(t.source) for t in members):
+            count = times.size - track.keys
+            if count == 0 and self._adds_only(track.source):
                 continue  # keyed at every sample time already: nothing changes
-            job = _Bake(members, times, at_keys, between)
-            batches.setdefault((keys.size, times.size, job.values.shape[1]), []).append(job)
+            job = _Bake(track, times, between)
+            batches.setdefault((track.keys, count, track.components), []).append(job)
         for jobs in batches.values():
             values, _ = evaluate(
-                np.stack([job.members[0].times for job in jobs]),
-                np.stack([job.values for job in jobs]),
-                np.stack([job.stack("in_slopes") for job in jobs]),
-                np.stack([job.stack("out_slopes") for job in jobs]),
-                np.stack([job.times for job in jobs]),
+                np.stack([job.track.times for job in jobs]),
+                np.stack([job.track.values for job in jobs]),
+                np.stack([job.track.in_slopes for job in jobs]),
+                np.stack([job.track.out_slopes for job in jobs]),
+                np.stack([job.times[job.between] for job in jobs]),
             )
-            for job, baked in zip(jobs, values, strict=True):
-                baked[job.at_keys] = job.values
-                first = 0
-                for track in job.members:
-                    last = first + track.components
-                    self._samples(track.source, job.times, job.between, baked[:, first:last])
-                    first = last
+            for job, between_values in zip(jobs, values, strict=True):
+                self._samples(job, between_values)
 
     def _adds_only(self, source: OpSource) -> bool:
         """Whether the keys already are the samples of the specs authored into."""
-        return self.copy_of_root and source.keys_in_root
+        return self.into_root and source.keys_in_root
 
-    def _samples(
-        self, source: OpSource, times: np.ndarray, between: np.ndarray, values: np.ndarray
-    ) -> None:
-        values = values.astype(DTYPES[source.precision])
-        type_name = Sdf.ValueTypeNames.Find(source.type_name)
+    def _samples(self, job: _Bake, between_values: np.ndarray) -> None:
+        """Author one track's baked samples on its attribute(s), in the op's precision."""
+        source: OpSource = job.track.source
+        adds_only = self._adds_only(source)
+        if adds_only:
+            # The spec holds exactly the keys: add the samples between them, so a track
+            # keyed at every frame costs nothing (formats.md: one SetTimeSample per
+            # sample is the floor of Sdf authoring).
+            times, values = job.times[job.between], between_values
+        else:
+            times, values = job.times, job.samples(between_values)
+        values = values.astype(DTYPES[source.precision], copy=False)
         for index in range(len(source.attrs)):
             path = self.path(source, index)
             column = values[:, index] if source.single_axis else values
-            if self._adds_only(source):
-                # The spec holds exactly the keys: add the samples between them, so a track
-                # keyed at every frame costs nothing (formats.md: one SetTimeSample per
-                # sample is the floor of Sdf authoring).
-                samples = _sample_values(column[between], source.precision)
-                authoring.add_samples(self.layer, path, times[between], samples)
+            samples = _sample_values(column, source.precision)
+            if adds_only:
+                authoring.add_samples(self.layer, path, times, samples)
             else:
-                samples = _sample_values(column, source.precision)
+                type_name = Sdf.ValueTypeNames.Find(source.type_name)
                 authoring.set_samples(self.layer, path, type_name, times, samples)
 
     def splines(self, tracks: Sequence[Track]) -> None:
@@ -194,7 +200,7 @@ class _Author:
             if owner.ContainsPrimVariantSelection():
                 self._check_variant_order(source, owner)
             paths = [owner.AppendProperty(name) for name in names]
-            if self.copy_of_root:
+            if self.into_root:
                 authoring.remove_property(self.layer, op_path)
             self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
         for column, path in enumerate(paths):
