@@ -33,7 +33,7 @@ import retime
 from retime.api import plan
 from retime.formats import usd as usd_format
 from retime.formats.usd import read
-from retime.formats.usd.baking import bake_times
+from retime.formats.usd.baking import bake_times, bake_times_stacked
 from retime.hermite import evaluate
 from retime.options import SmoothOptions
 
@@ -228,3 +228,43 @@ def test_an_asset_is_written_once(tmp_path):
     usd_format.write(asset, smoothed, tmp_path / "one.usda", options)
     with pytest.raises(RuntimeError, match="already written"):
         usd_format.write(asset, smoothed, tmp_path / "two.usda", options)
+
+
+@pytest.mark.parametrize(("frame", "per_frame"), [(1.0, 1), (1.0, 4), (2.0, 1), (0.5, 2)])
+def test_stacked_bake_times_are_each_tracks_own(frame, per_frame):
+    """Tracks keyed on the sample grid (of several spans), between it, and at times the grid
+    cannot reproduce exactly: the stacked result is bake_times of every row."""
+    rng = np.random.default_rng(11)
+    step = frame / per_frame
+    on_grid = np.cumsum(rng.integers(1, 4, (12, 6)), axis=1) * step
+    off_grid = np.cumsum(rng.uniform(0.3, 2.5, (5, 6)), axis=1)
+    inexact = np.tile(np.arange(6) * 0.1, (2, 1)) + 3.0  # 0.1 * k is no exact grid multiple
+    keys = np.concatenate([on_grid, off_grid, inexact])
+    rng.shuffle(keys)
+    seen = []
+    for rows, times, at_keys in bake_times_stacked(keys, frame, per_frame):
+        assert times.shape[0] == at_keys.shape[0] == rows.size
+        for row, row_times, row_at in zip(rows, times, at_keys, strict=True):
+            expected_times, expected_at = bake_times(keys[row], frame, per_frame)
+            np.testing.assert_array_equal(row_times, expected_times)
+            np.testing.assert_array_equal(row_at, expected_at)
+            seen.append(row)
+    assert sorted(seen) == list(range(len(keys)))
+
+
+def test_stacked_bake_times_of_a_key_a_hair_off_the_grid():
+    """A key whose grid index rounds to a whole number but whose grid time is not the key:
+    its track leaves the whole-array path and keeps its own exact key time."""
+    step = 1 / 7
+    near = np.nextafter(5 * step, np.inf)
+    assert near / step == 5.0 and 5 * step != near
+    keys = np.array([[0.0, 2 * step, near, 9 * step], [0.0, 2 * step, 5 * step, 9 * step]])
+    found = {}
+    for rows, times, at_keys in bake_times_stacked(keys, 1.0, 7):
+        for row, row_times, row_at in zip(rows, times, at_keys, strict=True):
+            found[int(row)] = (row_times, row_at)
+    for row in (0, 1):
+        expected_times, expected_at = bake_times(keys[row], 1.0, 7)
+        np.testing.assert_array_equal(found[row][0], expected_times)
+        np.testing.assert_array_equal(found[row][1], expected_at)
+    assert near in found[0][0] and 5 * step not in found[0][0]

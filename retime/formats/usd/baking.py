@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,3 +45,35 @@ def bake_times(
     gap = np.minimum(grid - keys[nearest - 1], keys[nearest] - grid)
     times = np.union1d(keys, grid[gap > _SNAP * step])
     return times, np.searchsorted(times, keys)
+
+
+def bake_times_stacked(
+    keys: Array, frame: float, samples_per_frame: int = 1
+) -> Iterator[tuple[NDArray[np.intp], Array, NDArray[np.intp]]]:
+    """:func:`bake_times` of many tracks with the same number of keys, ``keys`` ``(m, n)``.
+
+    Yields ``(rows, times, key_index)`` for groups of tracks that have the same number of
+    samples: ``times`` ``(len(rows), s)`` and ``key_index`` ``(len(rows), n)``, each row equal
+    to ``bake_times(keys[row], ...)``. Tracks keyed on the sample grid (the common case) are
+    done together in whole-array steps; the others one by one.
+    """
+    keys = np.asarray(keys, dtype=np.float64)
+    step = frame / samples_per_frame
+    index = keys / step
+    on_grid = (index == np.round(index)).all(axis=1)
+    if on_grid.any():
+        spans = np.zeros(len(keys), dtype=np.intp)
+        spans[on_grid] = (index[on_grid, -1] - index[on_grid, 0]).astype(np.intp) + 1
+        for span in np.unique(spans[on_grid]):
+            rows = np.flatnonzero(on_grid & (spans == span))
+            first = index[rows, :1]
+            times = (first + np.arange(span, dtype=np.float64)) * step
+            at_keys = (index[rows] - first).astype(np.intp)
+            # the grid reproduces each key time exactly (else: the general path below)
+            exact = (np.take_along_axis(times, at_keys, axis=1) == keys[rows]).all(axis=1)
+            on_grid[rows[~exact]] = False
+            if exact.any():
+                yield rows[exact], times[exact], at_keys[exact]
+    for row in np.flatnonzero(~on_grid):
+        times, at_keys = bake_times(keys[row], frame, samples_per_frame)
+        yield np.array([row]), times[None], at_keys[None]

@@ -15,7 +15,6 @@ sample); value clips, which only the stage can resolve, go through ``Usd.Attribu
 from __future__ import annotations
 
 import contextlib
-import functools
 import gc
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
@@ -88,12 +87,22 @@ class _Op:
     inverted: bool
 
 
-@dataclass(frozen=True)
 class _Context:
     """What every op of one stage is read with."""
 
-    root: Sdf.Layer
-    sample_interpolation: str  # LINEAR, or STEP on a stage whose samples are held
+    def __init__(self, root: Sdf.Layer, sample_interpolation: str) -> None:
+        self.root = root
+        self.sample_interpolation = sample_interpolation  # LINEAR, or STEP if samples are held
+        self._order: Vt.TokenArray | None = None
+        self._ops: tuple[_Op, ...] = ()
+
+    def translate_ops(self, order: Vt.TokenArray) -> tuple[_Op, ...]:
+        """:func:`translate_ops` of a prim's order, kept while the next prims share it: most
+        prims of a scene do, and comparing two orders (in C++) is 25 times cheaper than
+        turning one into Python strings."""
+        if self._order is None or order != self._order:
+            self._order, self._ops = order, translate_ops(order)
+        return self._ops
 
 
 def read(path: Path) -> Asset:
@@ -161,13 +170,6 @@ def _check_keys(tracks: list[Track], file: Path) -> None:
 
 def translate_ops(order: Sequence[str]) -> tuple[_Op, ...]:
     """The translate entries of an ``xformOpOrder``, in order."""
-    return _translate_ops(tuple(order))
-
-
-@functools.lru_cache(maxsize=1024)
-def _translate_ops(order: tuple[str, ...]) -> tuple[_Op, ...]:
-    # cached: the prims of a scene share a few orders, and parsing one per prim was a tenth
-    # of reading 10,000 prims
     ops = []
     for position, token in enumerate(order):
         name, inverted = split_token(token)
@@ -188,7 +190,7 @@ def _prim_tracks(prim: Usd.Prim, context: _Context) -> Iterator[Track]:
     if not order:
         return
     seen: set[str] = set()
-    ops = translate_ops(order)
+    ops = context.translate_ops(order)
     for op in ops:
         if op.axis is None and op.name not in seen:
             seen.add(op.name)

@@ -29,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +41,7 @@ from ...options import SmoothOptions
 from ...track import Track
 from ..base import Asset
 from . import authoring
-from .baking import bake_times
+from .baking import bake_times_stacked
 from .layers import encoding, override_layer, root_copy, root_in_place
 from .model import AXES, DTYPES, INVERT, OpSource, UsdDocument, axis_op_name, split_token
 from .package import Entry, read_entries, write_package
@@ -90,22 +89,6 @@ def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOpt
             _export(layer, tmp, encoding(doc) if suffix == ".usd" else None)
 
 
-@dataclass(frozen=True)
-class _Bake:
-    """One track to bake: every sample time, and which of them lie between its keys."""
-
-    track: Track
-    times: np.ndarray
-    between: np.ndarray  # bool per time: False at the keys
-
-    def samples(self, between_values: np.ndarray) -> np.ndarray:
-        """Every sample's value: the keys as they are, the curve's values between them."""
-        values = np.empty((self.times.size, self.track.components))
-        values[~self.between] = self.track.values
-        values[self.between] = between_values
-        return values
-
-
 class _Author:
     """Authors the smoothed opinions of one stage into one layer."""
 
@@ -131,45 +114,55 @@ class _Author:
     def bake(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
         """Bake every track's curve on its own attribute(s), keys bit-exact.
 
-        The curve is evaluated between the keys only (at a key it is the key), by
-        :func:`evaluate` for many tracks at once wherever their key and sample counts agree.
+        Tracks with the same number of keys and samples are done together: their sample
+        times in whole-array steps (:func:`bake_times_stacked`), their curves by one
+        :func:`evaluate`, between the keys only (at a key the curve is the key).
         """
-        batches: dict[tuple[int, int, int], list[_Bake]] = {}
+        stacks: dict[tuple[int, int], list[Track]] = {}
         for track in tracks:
-            times, at_keys = bake_times(track.times, self.doc.frame, samples_per_frame)
-            between = np.ones(times.size, dtype=bool)
-            between[at_keys] = False
-            count = times.size - track.keys
-            if count == 0 and self._adds_only(track.source):
-                continue  # keyed at every sample time already: nothing changes
-            job = _Bake(track, times, between)
-            batches.setdefault((track.keys, count, track.components), []).append(job)
-        for jobs in batches.values():
-            values, _ = evaluate(
-                np.stack([job.track.times for job in jobs]),
-                np.stack([job.track.values for job in jobs]),
-                np.stack([job.track.in_slopes for job in jobs]),
-                np.stack([job.track.out_slopes for job in jobs]),
-                np.stack([job.times[job.between] for job in jobs]),
-            )
-            for job, between_values in zip(jobs, values, strict=True):
-                self._samples(job, between_values)
+            stacks.setdefault((track.keys, track.components), []).append(track)
+        for members in stacks.values():
+            keys = np.stack([t.times for t in members])
+            for rows, times, at_keys in bake_times_stacked(keys, self.doc.frame, samples_per_frame):
+                batch = [members[i] for i in rows]
+                between = np.ones(times.shape, dtype=bool)
+                np.put_along_axis(between, at_keys, False, axis=1)
+                inner = times[between].reshape(len(rows), -1)
+                if inner.shape[1]:
+                    values, _ = evaluate(
+                        keys[rows],
+                        np.stack([t.values for t in batch]),
+                        np.stack([t.in_slopes for t in batch]),
+                        np.stack([t.out_slopes for t in batch]),
+                        inner,
+                    )
+                else:
+                    values = np.empty((len(rows), 0, members[0].components))
+                for track, *row in zip(batch, times, between, values, strict=True):
+                    self._samples(track, *row)
 
     def _adds_only(self, source: OpSource) -> bool:
         """Whether the keys already are the samples of the specs authored into."""
         return self.into_root and source.keys_in_root
 
-    def _samples(self, job: _Bake, between_values: np.ndarray) -> None:
-        """Author one track's baked samples on its attribute(s), in the op's precision."""
-        source: OpSource = job.track.source
+    def _samples(
+        self, track: Track, times: np.ndarray, between: np.ndarray, between_values: np.ndarray
+    ) -> None:
+        """Author one track's baked samples on its attribute(s), in the op's precision:
+        ``times`` every sample time, ``between`` False at the keys, ``between_values`` the
+        curve at the other times."""
+        source: OpSource = track.source
         adds_only = self._adds_only(source)
         if adds_only:
             # The spec holds exactly the keys: add the samples between them, so a track
             # keyed at every frame costs nothing (formats.md: one SetTimeSample per
             # sample is the floor of Sdf authoring).
-            times, values = job.times[job.between], between_values
+            if not between_values.size:
+                return
+            times, values = times[between], between_values
         else:
-            times, values = job.times, job.samples(between_values)
+            values = np.empty((times.size, track.components))
+            values[~between], values[between] = track.values, between_values
         values = values.astype(DTYPES[source.precision], copy=False)
         for index in range(len(source.attrs)):
             path = self.path(source, index)
