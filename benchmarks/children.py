@@ -6,6 +6,9 @@
   the file unchanged.
 * ``sdf SRC DST``: the USD floor, ``Sdf.Layer.FindOrOpen(SRC)`` then ``Export(DST)``, the
   layer unchanged.
+* ``usd-minimum SRC DST``: the least a Python program using pxr's Python API can do to
+  write what ``retime smooth SRC -o DST`` writes for the benchmark's stage (see
+  :func:`usd_minimum`); the runner checks that the two outputs are the same bytes.
 * ``hermite TRACKS KEYS REPEAT``: ``retime.hermite.hermite_slopes`` on ``(TRACKS, KEYS)``
   times and ``(TRACKS, KEYS, 3)`` values in one call, ``REPEAT`` times after one warm-up
   call; prints one JSON line with the seconds of each call.
@@ -34,6 +37,53 @@ def sdf_copy(src: str, dst: str) -> None:
     layer = Sdf.Layer.FindOrOpen(src)
     if layer is None or not layer.Export(dst):
         raise SystemExit(f"could not copy {src} to {dst}")
+
+
+def usd_minimum(src: str, dst: str) -> None:
+    """Bake the benchmark stage's tracks with nothing but the calls the work needs.
+
+    One ``GetInfo('timeSamples')`` per op of the root layer (the stage has no composition
+    arcs), the Hermite module on all tracks in one call, the curves evaluated at the whole
+    frames between the keys (the stage keys whole frames at 24 time codes and frames per
+    second), one ``SetTimeSample`` per new sample into the opened layer, one export. No
+    checks, no reports, no other layer or op kind: the floor of any implementation over
+    pxr's Python API, which has no bulk read or write of time samples.
+    """
+    import gc
+
+    import numpy as np
+    from pxr import Sdf, Usd, Vt
+
+    from retime.hermite import evaluate, hermite_slopes
+
+    gc.disable()  # a million short-lived Gf vectors: collection passes find nothing
+    layer = Sdf.Layer.FindOrOpen(src)
+    stage = Usd.Stage.Open(layer)
+    paths, times, values = [], [], []
+    for prim in stage.TraverseAll():
+        attr = prim.GetAttribute("xformOp:translate")
+        if attr and attr.GetNumTimeSamples():
+            samples = layer.GetAttributeAtPath(attr.GetPath()).GetInfo("timeSamples")
+            paths.append(attr.GetPath())
+            times.append(np.fromiter(samples.keys(), np.float64, len(samples)))
+            values.append(np.asarray(Vt.Vec3dArray(list(samples.values()))))
+    keys, points = np.stack(times), np.stack(values)
+    in_slopes, out_slopes = hermite_slopes(keys, points)
+    frames = keys[:, -1] - keys[:, 0] + 1  # every whole frame of a track, keys included
+    with Sdf.ChangeBlock():
+        for count in np.unique(frames):
+            rows = np.flatnonzero(frames == count)
+            grid = keys[rows, :1] + np.arange(count)
+            between = np.ones(grid.shape, dtype=bool)
+            np.put_along_axis(between, (keys[rows] - keys[rows, :1]).astype(int), False, 1)
+            at = grid[between].reshape(len(rows), -1)
+            baked, _ = evaluate(keys[rows], points[rows], in_slopes[rows], out_slopes[rows], at)
+            for row, row_times, row_values in zip(rows, at, baked, strict=True):
+                samples = Vt.Vec3dArray.FromNumpy(row_values)
+                for t, v in zip(row_times.tolist(), samples, strict=True):
+                    layer.SetTimeSample(paths[row], t, v)
+    if not layer.Export(dst, comment=""):
+        raise SystemExit(f"could not write {dst}")
 
 
 def hermite_keys(tracks: int, keys: int, seed: int = 7) -> tuple[object, object]:
@@ -106,6 +156,8 @@ def main(argv: list[str]) -> int:
         pygltflib_copy(*args)
     elif kind == "sdf":
         sdf_copy(*args)
+    elif kind == "usd-minimum":
+        usd_minimum(*args)
     elif kind == "hermite":
         tracks, keys, repeat = (int(a) for a in args)
         print(json.dumps(hermite_bench(tracks, keys, repeat)))

@@ -11,6 +11,9 @@ the generator changes):
 * for the GLB, the ``.usdc`` and the ``.usda``: ``retime smooth IN -o OUT`` end to end, and
   the floor for the same file (pygltflib load + save; ``Sdf.Layer`` open + export), each
   its wall time and peak memory, and the ratio of retime to its floor;
+* for the ``.usdc`` and the ``.usda``: the pxr minimum (``children.py usd-minimum``), the
+  same output (checked: the same bytes) from nothing but the pxr calls the work needs, and
+  the ratios of retime to it and of it to the floor;
 * the peer for the GLB: ``gltf-transform copy`` (npm ``@gltf-transform/cli``, installed with
   ``npm install --prefix benchmarks``), and the ratio of retime to it.
 
@@ -331,6 +334,17 @@ def build_commands(
                 env,
             ),
         ]
+    for kind in ("usdc", "usda"):
+        commands.append(
+            Command(
+                f"{kind}_minimum",
+                [py, str(CHILDREN), "usd-minimum", str(inputs[kind]), str(work / f"min.{kind}")],
+                f"pxr minimum, {kind}: retime's output from the needed pxr calls alone",
+                inputs[kind],
+                work / f"min.{kind}",
+                env,
+            )
+        )
     skipped = None
     if not GLTF_TRANSFORM.exists():
         skipped = "benchmarks/node_modules absent: run npm install --prefix benchmarks"
@@ -404,6 +418,16 @@ def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
     for kind in ("glb", "usdc", "usda"):
         a, b = median(f"{kind}_retime"), median(f"{kind}_floor")
         ratios[f"{kind}_retime_to_floor"] = a / b if a and b else None
+    for kind in ("usdc", "usda"):
+        a, b, c = median(f"{kind}_retime"), median(f"{kind}_minimum"), median(f"{kind}_floor")
+        ratios[f"{kind}_retime_to_minimum"] = a / b if a and b else None
+        ratios[f"{kind}_minimum_to_floor"] = b / c if b and c else None
+        mine, theirs = by_name[f"{kind}_retime"].output, by_name[f"{kind}_minimum"].output
+        if mine is not None and theirs is not None and mine.is_file() and theirs.is_file():
+            # the minimum is a floor only if it does the same work: the same bytes out
+            results[f"{kind}_minimum"]["same_output_as_retime"] = (
+                mine.read_bytes() == theirs.read_bytes()
+            )
     a, b = median("glb_retime"), median("glb_peer")
     ratios["glb_retime_to_peer"] = a / b if a and b else None
     ratios["glb_floor_to_peer"] = median("glb_floor") / b if median("glb_floor") and b else None
@@ -504,8 +528,10 @@ def markdown(doc: dict[str, Any]) -> str:
         ("glb_floor", "pygltflib load + save GLB (floor)", None),
         ("glb_peer", "`gltf-transform copy` GLB (peer)", "glb_floor_to_peer"),
         ("usdc_retime", "`retime smooth` .usdc", "usdc_retime_to_floor"),
+        ("usdc_minimum", "pxr minimum .usdc (same output)", "usdc_minimum_to_floor"),
         ("usdc_floor", "Sdf open + export .usdc (floor)", None),
         ("usda_retime", "`retime smooth` .usda", "usda_retime_to_floor"),
+        ("usda_minimum", "pxr minimum .usda (same output)", "usda_minimum_to_floor"),
         ("usda_floor", "Sdf open + export .usda (floor)", None),
     ]
     for name, label, ratio in rows:
@@ -523,6 +549,11 @@ def markdown(doc: dict[str, Any]) -> str:
                 shown = f"floor = {ratios[ratio]:.2f}x peer"
         if name == "glb_retime" and ratios.get("glb_retime_to_peer") is not None:
             shown += f", {ratios['glb_retime_to_peer']:.2f}x peer"
+        minimum = ratios.get(f"{name[:4]}_retime_to_minimum")
+        if name.endswith("_retime") and minimum is not None:
+            shown += f", {minimum:.2f}x minimum"
+        if name.endswith("_minimum") and r.get("same_output_as_retime") is False:
+            shown += " (**output differs from retime's**)"
         lines.append(
             f"| {label} | {r['median_seconds']:.3f} | {r['median_peak_rss_mb']:.0f} | {shown} |"
         )

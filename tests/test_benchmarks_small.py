@@ -24,8 +24,10 @@ TIMED = [
     "glb_retime",
     "glb_floor",
     "usdc_retime",
+    "usdc_minimum",
     "usdc_floor",
     "usda_retime",
+    "usda_minimum",
     "usda_floor",
 ]
 FILES = [name for name in TIMED if name != "help"]
@@ -99,6 +101,15 @@ def test_peer_measured_or_skipped(run: tuple[dict[str, Any], str]) -> None:
     else:
         assert "npm install --prefix benchmarks" in peer["skipped"]
         assert doc["ratios"]["glb_retime_to_peer"] is None
+
+
+def test_pxr_minimum_writes_what_retime_writes(run: tuple[dict[str, Any], str]) -> None:
+    """The pxr-minimum rows are a floor of the same work only if their output is retime's."""
+    doc, _ = run
+    for kind in ("usdc", "usda"):
+        assert doc["measurements"][f"{kind}_minimum"]["same_output_as_retime"] is True, kind
+        assert _positive(doc["ratios"][f"{kind}_retime_to_minimum"]), kind
+        assert _positive(doc["ratios"][f"{kind}_minimum_to_floor"]), kind
 
 
 def test_ratios_targets_machine(run: tuple[dict[str, Any], str]) -> None:
