@@ -68,9 +68,11 @@ def test_referenced_animation_with_offset_is_smoothed(tmp_path):
     spec = Sdf.Layer.FindOrOpen(str(out)).GetAttributeAtPath(HERO)
     assert spec is not None
     assert min(spec.GetInfo("timeSamples")) == 10.0
-    # sublayer and reference resolve from the other folder to the same layers
+    # sublayer and reference resolve from the other folder to the same layers, named as
+    # files (the reader's private layer identifier is not written)
     skip = {HERO, BALL}
     assert diff(snapshot(before, skip), snapshot(after, skip)) == []
+    assert "SDF_FORMAT_ARGS" not in out.read_text()
     assert validation_errors(after) <= validation_errors(before)
     assert fingerprint([MADE]) == untouched
 
@@ -176,6 +178,7 @@ def test_usdz_to_text_points_into_the_input_package(tmp_path):
     retime.smooth_file(src, out)
     text = out.read_text()
     assert "InterpolationTest.usdz[0/l.jpg]@" in text
+    assert "SDF_FORMAT_ARGS" not in text
     assert text.startswith("#usda")
     before, after = open_stage(src), open_stage(out)
     smoothed = {f"{t.target}.{t.source.attrs[0]}" for t in read(src).tracks}

@@ -30,6 +30,7 @@ def test_bad_stage_raises_one_clear_error(name, tmp_path):
     message = str(caught.value)
     assert message.startswith(str(BAD / name))
     assert "\n" not in message and "pxrInternal" not in message
+    assert "SDF_FORMAT_ARGS" not in message  # the reader's private layer is its own business
     assert list(tmp_path.iterdir()) == []
 
 

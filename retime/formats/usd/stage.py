@@ -17,6 +17,7 @@ from ...errors import RetimeError
 _MISSING_LAYER_ERRORS = (Pcp.ErrorType_InvalidSublayerPath, Pcp.ErrorType_InvalidAssetPath)
 
 _NAMESPACE = re.compile(r"pxrInternal_v[\d_]+__pxrReserved__::")
+_FORMAT_ARGS = re.compile(r":SDF_FORMAT_ARGS:[^@\s]*")  # in layer identifiers (PRIVATE_ARG)
 
 
 @contextlib.contextmanager
@@ -45,7 +46,7 @@ def clean_message(text: str) -> str:
     )
     if match:
         text = match.group(1)
-    text = _NAMESPACE.sub("", text).replace("; skipping.", "")
+    text = _FORMAT_ARGS.sub("", _NAMESPACE.sub("", text)).replace("; skipping.", "")
     return " ".join(text.split())
 
 
