@@ -138,8 +138,10 @@ class _Author:
                     )
                 else:
                     values = np.empty((len(rows), 0, members[0].components))
-                for track, *row in zip(batch, times, between, values, strict=True):
-                    self._samples(track, *row)
+                for track, row_times, row_between, row_values in zip(
+                    batch, times, between, values, strict=True
+                ):
+                    self._samples(track, row_times, row_between, row_values)
 
     def _adds_only(self, source: OpSource) -> bool:
         """Whether the keys already are the samples of the specs authored into."""
