@@ -9,6 +9,9 @@ the input is untouched, and the same input gives the same bytes.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from pxr import Sdf, Usd
@@ -161,6 +164,21 @@ def test_same_input_gives_same_bytes(suffix, tmp_path):
     retime.smooth_file(src, first)
     retime.smooth_file(src, second)
     assert first.read_bytes() == second.read_bytes()
+
+
+@pytest.mark.parametrize("options", [[], ["--override"], ["--usd-output", "spline"]])
+def test_same_input_gives_same_bytes_in_every_process(options, tmp_path):
+    """Separate processes, where pxr's hash orders differ (``ListInfoKeys`` of a layer
+    with seven metadata fields came out in another order in each)."""
+    src = real("box_usdz")
+    outputs = []
+    for run in range(3):
+        out = tmp_path / str(run) / "box.usdc"
+        out.parent.mkdir()
+        command = [sys.executable, "-m", "retime", "smooth", str(src), "-o", str(out), "-q"]
+        subprocess.run([*command, *options], check=True, capture_output=True, timeout=120)
+        outputs.append(out.read_bytes())
+    assert outputs[0] == outputs[1] == outputs[2]
 
 
 def test_single_axis_half_and_float_ops_baked(tmp_path):

@@ -70,7 +70,9 @@ def override_layer(doc: UsdDocument, folder: Path) -> Sdf.Layer:
     """An empty layer with the root layer's metadata that sublayers the input file."""
     layer = Sdf.Layer.CreateAnonymous(_EDIT_TAG)
     source, target = doc.root.pseudoRoot, layer.pseudoRoot
-    for key in source.ListInfoKeys():
+    # sorted: ListInfoKeys comes in hash order, another in each process, and the order the
+    # fields are authored in is the order a .usdc stores them
+    for key in sorted(source.ListInfoKeys()):
         if key not in _STACK_FIELDS:
             target.SetInfo(key, source.GetInfo(key))
     layer.subLayerPaths.append(relative_path(str(doc.path.resolve()), folder))
