@@ -25,18 +25,11 @@ def bake_times(
     every key time. USD interpolates time samples linearly, so these samples are what a
     renderer sees of the curve at frames (and at sub-frames, for motion blur).
 
-    Returns ``(times, key_index)`` with ``times[key_index] == keys``.
+    Returns ``(times, key_index)`` with ``times[key_index] == keys``. This is the definition,
+    one track at a time; the writer uses :func:`bake_times_stacked`.
     """
     keys = np.asarray(keys, dtype=np.float64)
     step = frame / samples_per_frame
-    index = keys / step
-    if (index == np.round(index)).all():
-        # Every key on the sample grid (the common case): the grid itself, keys included.
-        first = int(index[0])
-        times = np.arange(first, int(index[-1]) + 1, dtype=np.float64) * step
-        at_keys = index.astype(np.intp) - first
-        if (times[at_keys] == keys).all():  # the grid reproduces each key time exactly
-            return times, at_keys
     first = math.ceil(keys[0] / step - _SNAP)
     last = math.floor(keys[-1] / step + _SNAP)
     grid = np.arange(first, last + 1, dtype=np.float64) * step
@@ -55,7 +48,8 @@ def bake_times_stacked(
     Yields ``(rows, times, key_index)`` for groups of tracks that have the same number of
     samples: ``times`` ``(len(rows), s)`` and ``key_index`` ``(len(rows), n)``, each row equal
     to ``bake_times(keys[row], ...)``. Tracks keyed on the sample grid (the common case) are
-    done together in whole-array steps; the others one by one.
+    the grid itself, keys included, done together in whole-array steps; the others go
+    through :func:`bake_times` one by one.
     """
     keys = np.asarray(keys, dtype=np.float64)
     step = frame / samples_per_frame

@@ -116,15 +116,17 @@ class _Author:
 
         Tracks with the same number of keys and samples are done together: their sample
         times in whole-array steps (:func:`bake_times_stacked`), their curves by one
-        :func:`evaluate`, between the keys only (at a key the curve is the key).
+        :func:`evaluate`, between the keys only (at a key the curve is the key). The samples
+        are then authored in the tracks' order, which is the order of new specs in the layer.
         """
-        stacks: dict[tuple[int, int], list[Track]] = {}
-        for track in tracks:
-            stacks.setdefault((track.keys, track.components), []).append(track)
+        stacks: dict[tuple[int, int], list[int]] = {}
+        for i, track in enumerate(tracks):
+            stacks.setdefault((track.keys, track.components), []).append(i)
+        baked: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = [None] * len(tracks)
         for members in stacks.values():
-            keys = np.stack([t.times for t in members])
+            keys = np.stack([tracks[i].times for i in members])
             for rows, times, at_keys in bake_times_stacked(keys, self.doc.frame, samples_per_frame):
-                batch = [members[i] for i in rows]
+                batch = [tracks[members[row]] for row in rows]
                 between = np.ones(times.shape, dtype=bool)
                 np.put_along_axis(between, at_keys, False, axis=1)
                 inner = times[between].reshape(len(rows), -1)
@@ -137,11 +139,14 @@ class _Author:
                         inner,
                     )
                 else:
-                    values = np.empty((len(rows), 0, members[0].components))
-                for track, row_times, row_between, row_values in zip(
-                    batch, times, between, values, strict=True
+                    values = np.empty((len(rows), 0, batch[0].components))
+                for row, row_times, row_between, row_values in zip(
+                    rows, times, between, values, strict=True
                 ):
-                    self._samples(track, row_times, row_between, row_values)
+                    baked[members[row]] = (row_times, row_between, row_values)
+        for track, result in zip(tracks, baked, strict=True):
+            assert result is not None  # bake_times_stacked yields every row once
+            self._samples(track, *result)
 
     def _adds_only(self, source: OpSource) -> bool:
         """Whether the keys already are the samples of the specs authored into."""
