@@ -238,3 +238,15 @@ def test_value_clip_animation_is_read_from_the_stage_and_smoothed(tmp_path):
         )
         == []
     )
+
+
+def test_override_layer_lists_prims_in_stage_order(tmp_path):
+    """Tracks are baked in batches by size, but authored in the stage's order: the layer
+    reads like the stage (ops.usda's tracks come in sizes 4x3, 4x1, 4x1, 4x3, 5x3)."""
+    src = MADE / "ops.usda"
+    out = tmp_path / "ops_over.usda"
+    retime.smooth_file(src, out, override=True)
+    layer = Sdf.Layer.FindOrOpen(str(out))
+    written = [str(child.path) for child in layer.GetPrimAtPath("/Ops").nameChildren]
+    smoothed = [t.target for t in read(src).tracks if t.keys > 1]
+    assert written == list(dict.fromkeys(smoothed))
