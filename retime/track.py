@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from numpy.typing import NDArray
+from ._lazy import module
+
+np = module("numpy")
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
 
 STEP = "STEP"
 LINEAR = "LINEAR"

@@ -6,8 +6,14 @@ arrays and raises ``ValueError`` naming the offending argument.
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from typing import TYPE_CHECKING
+
+from .._lazy import module
+
+np = module("numpy")
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
 
 
 def as_keys(
@@ -48,12 +54,3 @@ def as_slopes(name: str, slopes: ArrayLike, shape: tuple[int, ...]) -> NDArray[n
     if not np.isfinite(s).all():
         raise ValueError(f"`{name}` must be finite")
     return s
-
-
-def choose(kind: str, name: str, registry: dict) -> object:
-    """Look ``name`` up in ``registry`` or raise a ValueError listing the choices."""
-    try:
-        return registry[name]
-    except (KeyError, TypeError):
-        choices = ", ".join(sorted(registry))
-        raise ValueError(f"unknown `{kind}` {name!r}; choose one of: {choices}") from None

@@ -17,19 +17,29 @@ independent tracks of equal length, processed together without a Python loop.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from ._checks import as_keys, as_slopes, choose
+from .._lazy import module
+from ._checks import as_keys, as_slopes
 from .ends import ENDS
+from .registry import Registry
 from .rules import RULES, _share
 
-Array = NDArray[np.float64]
+np = module("numpy")
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+    Array = NDArray[np.float64]
+    Continuity = Callable[..., tuple[Array, Array]]
+
+#: The defaults of the Hermite functions, which the options of every command share.
 DEFAULT_RULE = "frame-aware"
 DEFAULT_ENDS = "zero"
 DEFAULT_CONTINUITY = "shape"
+
+#: How per-segment tangents become per-side file slopes, by name (the ``continuity`` option).
+CONTINUITY: Registry[Continuity] = Registry("continuity")
 
 #: Keys per block in :func:`hermite_slopes` (whole tracks, at least one per block).
 BLOCK_KEYS = 16_384
@@ -40,7 +50,7 @@ def blend_weights(times: ArrayLike, values: ArrayLike, rule: str = DEFAULT_RULE)
 
     For ``frame-aware`` these are the paper's ``S_i`` (eq. 6).
     """
-    func = choose("rule", rule, RULES)
+    func = RULES.choose(rule)
     t, v = as_keys(times, values, min_keys=2)
     d = np.diff(v, axis=-2)
     dt = np.diff(t, axis=-1)
@@ -59,8 +69,8 @@ def tangents(
     ``T_i = w_i d_{i-1} + (1 - w_i) d_i`` with ``w_i`` from the named rule. A track with a
     single key gets a zero tangent.
     """
-    rule_func = choose("rule", rule, RULES)
-    end_func = choose("ends", ends, ENDS)
+    rule_func = RULES.choose(rule)
+    end_func = ENDS.choose(ends)
     t, v = as_keys(times, values)
     return _tangents(t, v, rule_func, end_func)
 
@@ -91,6 +101,7 @@ def _tangents(t: Array, v: Array, rule_func: Callable, end_func: Callable) -> Ar
     return out
 
 
+@CONTINUITY.register("shape", "the paper's curve, a slope per side of each key")
 def _shape_slopes(
     dt: Array, T: Array, out: tuple[Array, Array] | None = None
 ) -> tuple[Array, Array]:
@@ -108,6 +119,7 @@ def _shape_slopes(
     return in_s, out_s
 
 
+@CONTINUITY.register("velocity", "one slope per key, speed continuous across keys")
 def _velocity_slopes(
     dt: Array, T: Array, out: tuple[Array, Array] | None = None
 ) -> tuple[Array, Array]:
@@ -117,12 +129,6 @@ def _velocity_slopes(
     in_s[..., 1:-1, :] = m
     out_s[..., 1:-1, :] = m
     return in_s, out_s
-
-
-CONTINUITY: dict[str, Callable[..., tuple[Array, Array]]] = {
-    "shape": _shape_slopes,
-    "velocity": _velocity_slopes,
-}
 
 
 def slopes(
@@ -135,7 +141,7 @@ def slopes(
     ``a_{k+1} = T_{k+1} / Δ_k`` is the paper's curve. The first in-slope and the last
     out-slope are unused and set to 0.
     """
-    convert = choose("continuity", continuity, CONTINUITY)
+    convert = CONTINUITY.choose(continuity)
     t, T = as_keys(times, tangents, name="tangents")
     if t.shape[-1] < 2:
         return np.zeros_like(T), np.zeros_like(T)
@@ -156,9 +162,9 @@ def hermite_slopes(
     tracks at a time (about :data:`BLOCK_KEYS` keys each) so that the temporaries stay in
     the processor's cache: on many tracks several times faster than whole arrays at once.
     """
-    convert = choose("continuity", continuity, CONTINUITY)
-    rule_func = choose("rule", rule, RULES)
-    end_func = choose("ends", ends, ENDS)
+    convert = CONTINUITY.choose(continuity)
+    rule_func = RULES.choose(rule)
+    end_func = ENDS.choose(ends)
     t, v = as_keys(times, values)
     n, k = v.shape[-2:]
     if n < 2:

@@ -24,24 +24,24 @@ Spline Interpolation", Int. J. of Multimedia and Ubiquitous Engineering 11(5), 2
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import numpy as np
-from numpy.typing import NDArray
+from .._lazy import module
+from .registry import Registry
 
-Array = NDArray[np.float64]
-Rule = Callable[[Array, Array, Array, Array], Array]
+np = module("numpy")
 
-RULES: dict[str, Rule] = {}
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
 
+    Array = NDArray[np.float64]
+    Rule = Callable[[Array, Array, Array, Array], Array]
 
-def tangent_rule(name: str) -> Callable[[Rule], Rule]:
-    """Register a blend-weight function under ``name`` (the ``--method`` value)."""
+#: Every tangent rule by name (the ``method`` option).
+RULES: Registry[Rule] = Registry("rule")
 
-    def register(func: Rule) -> Rule:
-        RULES[name] = func
-        return func
-
-    return register
+#: ``@tangent_rule("name", "summary")`` registers a blend-weight function.
+tangent_rule = RULES.register
 
 
 def _share(a: Array, b: Array) -> Array:
@@ -81,7 +81,7 @@ def chord_length(d: Array) -> Array:
     return length
 
 
-@tangent_rule("frame-aware")
+@tangent_rule("frame-aware", "Chen & Li 2016 eq. 6-7")
 def frame_aware(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) -> Array:
     """Chen & Li eq. 6, the chord length weighted by the key interval::
 
@@ -102,7 +102,7 @@ def _frame_aware_chords(d: Array, dt: Array) -> Array:
 frame_aware.chordwise = _frame_aware_chords  # type: ignore[attr-defined]
 
 
-@tangent_rule("centripetal")
+@tangent_rule("centripetal", "eq. 5")
 def centripetal(d_prev: Array, d_next: Array, dt_prev: Array, dt_next: Array) -> Array:
     """Chen & Li eq. 5, as the paper defines it (chord lengths only, no key times)::
 
