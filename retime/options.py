@@ -1,76 +1,222 @@
-"""Options of ``smooth``, with the defaults that the CLI and the Python API share."""
+"""Options of retime's operations: one dataclass per group, the single source of each option.
+
+Every option is a dataclass field declared with :func:`option`: its name is the Python API
+keyword, its default and allowed values are checked in one place (:func:`check`), and the
+command line derives the flag (``method`` -> ``--method``), the help text and the default
+shown there from the same declaration. Allowed values may be a registry of the Hermite module
+(:class:`retime.hermite.registry.Registry`), so a new tangent rule is a new choice everywhere
+without touching this file.
+
+Format write options (USD ``samples_per_frame``...) live in their format's package; this
+module holds the tangent options and the safety limits that every command shares.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import dataclasses
+from collections.abc import Callable, Collection, Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar, TypeVar
 
-from .errors import UsageError
+from .errors import UsageError, opt
+from .hermite import CONTINUITY, DEFAULT_CONTINUITY, DEFAULT_ENDS, DEFAULT_RULE, ENDS, RULES
+from .hermite.registry import Registry
+
+T = TypeVar("T")
 
 #: glTF animation paths whose values are vectors that the tangent rules can blend.
 VECTOR_PATHS = ("translation", "scale", "weights")
-USD_OUTPUTS = ("samples", "spline")
+
+
+@dataclass(frozen=True)
+class Spec:
+    """How an option is offered and checked (the metadata of its dataclass field).
+
+    Attributes:
+        help: one line for people; ``{choices}`` is replaced by the allowed values.
+        choices: the allowed values (a registry or a tuple); a tuple option allows a list
+            of them.
+        minimum: the smallest allowed value of a whole-number option.
+        metavar: the placeholder shown in the command-line help.
+        group: the heading the option is listed under in the command-line help.
+        check: a further check of the value, returning the problem or ``None``.
+    """
+
+    help: str
+    choices: Collection[str] | None = None
+    minimum: int | None = None
+    metavar: str | None = None
+    group: str | None = None
+    check: Callable[[Any], str | None] | None = None
+
+    def describe_choices(self) -> str:
+        """The allowed values for people."""
+        if isinstance(self.choices, Registry):
+            return self.choices.describe()
+        return ", ".join(self.choices or ())
+
+
+def option(default: T, help: str, **spec: Any) -> T:
+    """A dataclass field that is an option; ``spec`` are the fields of :class:`Spec`."""
+    if isinstance(default, (list, dict, set)):
+        raise TypeError("option defaults must be immutable (use a tuple)")
+    return dataclasses.field(default=default, metadata={"option": Spec(help, **spec)})
+
+
+def specs(cls: type) -> dict[str, tuple[dataclasses.Field[Any], Spec]]:
+    """The options of an options dataclass, by name, in declaration order."""
+    return {
+        f.name: (f, f.metadata["option"]) for f in dataclasses.fields(cls) if "option" in f.metadata
+    }
+
+
+def check(options: Any) -> None:
+    """Check every option of ``options`` against its declaration, normalising lists to tuples.
+
+    Raises :class:`UsageError` naming the option by its API name (``UsageError.option``).
+    """
+    for name, (field, spec) in specs(type(options)).items():
+        value = getattr(options, name)
+        if isinstance(field.default, tuple):
+            value = (value,) if isinstance(value, str) else tuple(value)
+            object.__setattr__(options, name, value)
+            items = value
+        else:
+            items = (value,)
+        problem = spec.check(value) if spec.check else None
+        if problem:
+            raise UsageError(problem, option=name)
+        if spec.choices is not None:
+            for item in items:
+                if item not in spec.choices:
+                    raise UsageError(
+                        f"unknown {opt(name)} value {item!r}; choose from: "
+                        + ", ".join(
+                            sorted(spec.choices)
+                            if isinstance(spec.choices, Registry)
+                            else spec.choices
+                        ),
+                        option=name,
+                    )
+        if spec.minimum is not None and (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or int(value) != value
+            or value < spec.minimum
+        ):
+            raise UsageError(
+                f"{opt(name)} must be a whole number >= {spec.minimum}, got {value!r}", option=name
+            )
+
+
+def build(cls: type[T], values: Mapping[str, Any]) -> T:
+    """``cls(**values)``, refusing names that are not its options."""
+    unknown = sorted(set(values) - set(specs(cls)))
+    if unknown:
+        raise UsageError(f"unknown option(s): {', '.join(unknown)}")
+    return cls(**values)
+
+
+def split(values: Mapping[str, Any], *classes: type) -> list[dict[str, Any]]:
+    """``values`` divided among ``classes`` by the options each declares (unknown: an error)."""
+    parts: list[dict[str, Any]] = [{} for _ in classes]
+    for name, value in values.items():
+        for part, cls in zip(parts, classes, strict=True):
+            if name in specs(cls):
+                part[name] = value
+                break
+        else:
+            raise UsageError(f"unknown option: {name}")
+    return parts
+
+
+def _no_rotation(paths: tuple[str, ...]) -> str | None:
+    if "rotation" in paths:
+        return (
+            "rotation cannot be smoothed: the tangent rules blend vectors, and quaternion "
+            "keys need a rotation-aware spline"
+        )
+    return None
 
 
 @dataclass(frozen=True)
 class SmoothOptions:
-    """What ``smooth`` does; every field is also a command-line option of the same name.
+    """The tangents ``smooth`` computes, and which tracks it smooths.
 
     Attributes:
-        method: tangent rule, a key of :data:`retime.hermite.RULES`.
-        ends: end condition, a key of :data:`retime.hermite.ENDS`.
-        continuity: ``shape`` (the paper's curve) or ``velocity`` (one slope per key).
+        method: tangent rule, a name in :data:`retime.hermite.RULES`.
+        ends: end condition, a name in :data:`retime.hermite.ENDS`.
+        continuity: a name in :data:`retime.hermite.CONTINUITY`: ``shape`` (the paper's
+            curve) or ``velocity`` (one slope per key).
         paths: which animated properties to smooth (glTF paths; USD translate ops are
             ``translation``). Rotation is never smoothed: the rules blend vectors, not
             rotations.
         include_step: also smooth STEP (held) channels.
-        usd_output: ``samples`` (bake the curve) or ``spline`` (Ts Hermite splines).
-        samples_per_frame: USD baking density; more than 1 adds sub-frame samples.
-        override: USD only: write a layer that sublayers the input and holds only the
-            smoothed opinions, instead of a copy of the input's root layer.
     """
 
-    method: str = "frame-aware"
-    ends: str = "zero"
-    continuity: str = "shape"
-    paths: tuple[str, ...] = ("translation",)
-    include_step: bool = False
-    usd_output: str = "samples"
-    samples_per_frame: int = 1
-    override: bool = False
+    GROUP: ClassVar[str] = "tangents"
+
+    method: str = option(
+        DEFAULT_RULE,
+        "tangent rule: {choices} (default: %(default)s)",
+        choices=RULES,
+        metavar="RULE",
+    )
+    ends: str = option(
+        DEFAULT_ENDS,
+        "tangents of the first and last key: {choices} (default: %(default)s)",
+        choices=ENDS,
+        metavar="END",
+    )
+    continuity: str = option(
+        DEFAULT_CONTINUITY,
+        "{choices} (default: %(default)s)",
+        choices=CONTINUITY,
+        metavar="MODE",
+    )
+    paths: tuple[str, ...] = option(
+        ("translation",),
+        "comma-separated animated properties to smooth, from {choices} (default: "
+        "translation); rotation is never smoothed: the rules blend vectors, not quaternions",
+        choices=VECTOR_PATHS,
+        metavar="LIST",
+        group="what to smooth",
+        check=_no_rotation,
+    )
+    include_step: bool = option(False, "also smooth STEP (held) channels", group="what to smooth")
 
     def __post_init__(self) -> None:
-        from .hermite import CONTINUITY, ENDS, RULES
-
-        for name, value, choices in (
-            ("method", self.method, RULES),
-            ("ends", self.ends, ENDS),
-            ("continuity", self.continuity, CONTINUITY),
-            ("usd_output", self.usd_output, USD_OUTPUTS),
-        ):
-            if value not in choices:
-                raise UsageError(
-                    f"unknown {name} {value!r}; choose one of: {', '.join(sorted(choices))}"
-                )
-        paths = (self.paths,) if isinstance(self.paths, str) else tuple(self.paths)
-        for path in paths:
-            if path == "rotation":
-                raise UsageError(
-                    "rotation cannot be smoothed: the tangent rules blend vectors, and "
-                    "quaternion keys need a rotation-aware spline"
-                )
-            if path not in VECTOR_PATHS:
-                raise UsageError(f"unknown path {path!r}; choose from: {', '.join(VECTOR_PATHS)}")
-        object.__setattr__(self, "paths", paths)
-        if int(self.samples_per_frame) != self.samples_per_frame or self.samples_per_frame < 1:
-            raise UsageError(
-                f"samples_per_frame must be a whole number >= 1, got {self.samples_per_frame}"
-            )
+        check(self)
 
     @classmethod
     def from_kwargs(cls, **options: object) -> SmoothOptions:
         """Build options from keyword arguments, refusing names that are not options."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise UsageError(f"unknown option(s): {', '.join(unknown)}")
-        return cls(**options)  # type: ignore[arg-type]
+        return build(cls, options)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds on what retime reads and writes for one file, against hostile or broken input.
+
+    Attributes:
+        allow_outside_paths: read buffers and package files that lie outside the asset's
+            own folder tree (by default such a reference is an error).
+        max_samples: the most samples retime holds or writes for one track (keys read from
+            a file, samples baked into one): beyond it the file is refused, naming the track.
+    """
+
+    GROUP: ClassVar[str] = "safety"
+
+    allow_outside_paths: bool = option(
+        False,
+        "read buffers and package files outside the asset's own folder (refused by default)",
+    )
+    max_samples: int = option(
+        10_000_000,
+        "refuse a track that would hold or bake more samples than this (default: %(default)s)",
+        minimum=1,
+        metavar="N",
+    )
+
+    def __post_init__(self) -> None:
+        check(self)

@@ -1,44 +1,78 @@
-"""File formats, found by file suffix. Each format is a module with ``read`` and ``write``.
+"""File formats, found by file suffix: one package per format, one line per format here.
 
-To add a format: write ``retime/formats/NAME/`` with a module-level ``NAME``, ``SUFFIXES``,
-``read`` and ``write`` (see :class:`retime.formats.base.Format`) and list its suffixes here.
-Format modules are imported only when a file of theirs is opened, so that ``retime --help``
-never pays for numpy, pxr or a glTF parser.
+A format is a package ``retime/formats/NAME/`` whose module defines ``NAME``, ``SUFFIXES``,
+``read`` and ``write`` (see :class:`retime.formats.base.Format`), and optionally a dataclass
+of write options (``retime.formats.usd.options.UsdOutput``). Its line in :data:`FORMATS`
+names them without importing the package: a format is imported only when one of its files is
+opened, so that ``retime --help`` never pays for numpy, pxr or a glTF parser.
 """
 
 from __future__ import annotations
 
 import importlib
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import RetimeError
+from ..options import Limits
 from .base import Asset, Format
 
-_MODULES = {
-    ".gltf": "retime.formats.gltf",
-    ".glb": "retime.formats.gltf",
-    ".usd": "retime.formats.usd",
-    ".usda": "retime.formats.usd",
-    ".usdc": "retime.formats.usd",
-    ".usdz": "retime.formats.usd",
+
+@dataclass(frozen=True)
+class Entry:
+    """A format's registry line: its module, suffixes and write options (``module:Class``)."""
+
+    module: str
+    suffixes: tuple[str, ...]
+    output: str | None = None
+
+    def output_options(self) -> type | None:
+        """The dataclass of the format's write options, if it has any."""
+        if self.output is None:
+            return None
+        module, _, name = self.output.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+
+FORMATS = {
+    "glTF": Entry("retime.formats.gltf", (".gltf", ".glb")),
+    "USD": Entry(
+        "retime.formats.usd",
+        (".usd", ".usda", ".usdc", ".usdz"),
+        output="retime.formats.usd.options:UsdOutput",
+    ),
 }
 
+_BY_SUFFIX = {suffix: name for name, entry in FORMATS.items() for suffix in entry.suffixes}
+
 #: Every suffix retime reads, for folder searches.
-SUFFIXES = tuple(_MODULES)
+SUFFIXES = tuple(_BY_SUFFIX)
 
 
-def format_for(path: str | Path) -> Format:
-    """The format module that reads and writes ``path``, chosen by its suffix."""
+def format_name(path: str | Path) -> str:
+    """The name of the format that reads ``path`` (its key in :data:`FORMATS`), by suffix."""
     suffix = Path(path).suffix.lower()
     try:
-        module = _MODULES[suffix]
+        return _BY_SUFFIX[suffix]
     except KeyError:
         raise RetimeError(
             f"unsupported file type {suffix or '(no suffix)'!r}; retime reads "
             + " ".join(SUFFIXES),
             file=path,
         ) from None
-    return importlib.import_module(module)  # type: ignore[return-value]
 
 
-__all__ = ["SUFFIXES", "Asset", "Format", "format_for"]
+def format_for(path: str | Path) -> Format:
+    """The format module that reads and writes ``path``, chosen by its suffix."""
+    return importlib.import_module(FORMATS[format_name(path)].module)  # type: ignore[return-value]
+
+
+def read(path: Path, limits: Limits | None = None) -> tuple[Format, Asset]:
+    """The format of ``path`` and the file read with it; a missing file is a RetimeError."""
+    fmt = format_for(path)
+    if not path.is_file():
+        raise RetimeError("no such file", file=path)
+    return fmt, fmt.read(path, limits)
+
+
+__all__ = ["FORMATS", "SUFFIXES", "Asset", "Entry", "Format", "format_for", "format_name", "read"]

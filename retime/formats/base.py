@@ -1,4 +1,4 @@
-"""What every file format provides: a reader into tracks and a writer of smoothed tracks."""
+"""What every file format provides: a reader into tracks and a writer of changed tracks."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from ..options import SmoothOptions
+from ..options import Limits
 from ..track import Track
 
 
@@ -23,6 +23,7 @@ class Asset:
     path: Path
     tracks: list[Track]
     document: Any = field(default=None, repr=False)
+    limits: Limits = field(default_factory=Limits, repr=False)
 
 
 class Format(Protocol):
@@ -31,20 +32,20 @@ class Format(Protocol):
     NAME: str
     SUFFIXES: tuple[str, ...]
 
-    def read(self, path: Path) -> Asset:
-        """Read every animated track of the file at ``path``.
+    def read(self, path: Path, limits: Limits | None = None) -> Asset:
+        """Read every animated track of the file at ``path``, within ``limits``.
 
         Raises :class:`retime.errors.RetimeError` naming the file and the problem.
         """
         ...
 
-    def write(
-        self, asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOptions
-    ) -> None:
-        """Write ``asset`` to ``dst`` with ``smoothed`` tracks replacing the originals.
+    def write(self, asset: Asset, changed: Sequence[Track], dst: Path, output: Any) -> None:
+        """Write ``asset`` to ``dst`` with the ``changed`` tracks replacing the originals.
 
-        Each smoothed track is an original track of ``asset`` (same ``source``) with
-        ``interpolation == CUBIC`` and in/out slopes. Writing is atomic: on error nothing
-        is left at ``dst``. The input file is never modified.
+        Each changed track is an original track of ``asset`` (same ``source``) with
+        ``interpolation == CUBIC`` and in/out slopes. ``output`` is an instance of the
+        format's write options (``None`` for a format without any); the limits are the
+        asset's own (:attr:`Asset.limits`). Writing is atomic: on error nothing is left at
+        ``dst``. The input file is never modified.
         """
         ...

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...options import Limits
 from ...track import CUBIC, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from .accessors import read_accessor
@@ -99,8 +100,9 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
     )
 
 
-def read(path: Path) -> Asset:
+def read(path: Path, limits: Limits | None = None) -> Asset:
     """Every animation channel of ``path`` as a :class:`Track`, in file order."""
+    limits = limits or Limits()
     doc = read_document(path)
     tracks = []
     for a, anim in enumerate(_objects(doc, doc.json, "animations")):
@@ -113,7 +115,7 @@ def read(path: Path) -> Asset:
                     f"malformed animation data ({type(exc).__name__}: {exc})",
                     f"animations[{a}].channels[{c}]",
                 ) from None
-    return Asset(path, tracks, doc)
+    return Asset(path, tracks, doc, limits)
 
 
 def _objects(doc: GltfDocument, parent: dict, key: str, where: str = "") -> list[dict]:

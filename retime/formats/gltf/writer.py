@@ -22,7 +22,6 @@ import numpy as np
 from ... import __version__
 from ..._atomic import atomic_paths
 from ...errors import RetimeError
-from ...options import SmoothOptions
 from ...track import Track
 from ..base import Asset
 from .accessors import COMPONENT_DTYPES, FLOAT, TYPE_SIZES
@@ -292,13 +291,16 @@ def _buffer_files(doc: GltfDocument) -> set[Path]:
     }
 
 
-def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOptions) -> None:
-    """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with ``smoothed`` as CUBICSPLINE."""
+def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None) -> None:
+    """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with ``changed`` as CUBICSPLINE.
+
+    glTF has no write options: the container follows ``dst``'s suffix.
+    """
     doc: GltfDocument = asset.document
     if "EXT_meshopt_compression" in doc.json.get("extensionsUsed", []):
         raise RetimeError("EXT_meshopt_compression buffers are not supported yet", file=doc.path)
     builder = _Builder(doc)
-    replaced = _retarget(builder, smoothed)
+    replaced = _retarget(builder, changed)
     _prune(builder, replaced)
     binary = _pack(builder)
     gltf = builder.gltf

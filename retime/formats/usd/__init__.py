@@ -11,24 +11,30 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..._lazy import module
+
 if TYPE_CHECKING:
-    from ...options import SmoothOptions
+    from ...options import Limits
     from ...track import Track
     from ..base import Asset
+    from .options import UsdOutput
 
 NAME = "USD"
 SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
-def read(path: Path) -> Asset:
+def read(path: Path, limits: Limits | None = None) -> Asset:
     """Every translate op of the composed stage at ``path`` as a track (see :mod:`.reader`)."""
-    from .reader import read as read_stage
-
-    return read_stage(Path(path))
+    return _reader.read(Path(path), limits)
 
 
-def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOptions) -> None:
-    """Write ``asset`` with the ``smoothed`` tracks to ``dst`` (see :mod:`.writer`)."""
-    from .writer import write as write_stage
+def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput | None) -> None:
+    """Write ``asset`` with the ``changed`` tracks to ``dst`` (see :mod:`.writer`)."""
+    from .options import UsdOutput
 
-    write_stage(asset, smoothed, Path(dst), options)
+    _writer.write(asset, changed, Path(dst), output or UsdOutput())
+
+
+# pxr is loaded with these, when a USD file is first read or written.
+_reader = module("retime.formats.usd.reader")
+_writer = module("retime.formats.usd.writer")

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from pxr import Sdf, Ts, Usd, Vt
 
 from ...errors import RetimeError
+from ...options import Limits
 from ...track import CUBIC, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from .model import AXES, DTYPES, OpSource, UsdDocument, axis_op_name, split_token
@@ -105,7 +106,7 @@ class _Context:
         return self._ops
 
 
-def read(path: Path) -> Asset:
+def read(path: Path, limits: Limits | None = None) -> Asset:
     """Open the stage at ``path`` and read every animated translate op as a track.
 
     Ops with one key are tracks too (``smooth`` reports and skips them), and so are ops
@@ -127,7 +128,7 @@ def read(path: Path) -> Asset:
             frames_per_second=stage.GetFramesPerSecond(),
         )
     _check_keys([t for t in tracks if t.unsupported is None], path)
-    return Asset(path=path, tracks=tracks, document=document)
+    return Asset(path=path, tracks=tracks, document=document, limits=limits or Limits())
 
 
 @contextlib.contextmanager

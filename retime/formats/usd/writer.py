@@ -35,15 +35,15 @@ import numpy as np
 from pxr import Sdf, UsdUtils, Vt
 
 from ..._atomic import atomic_paths
-from ...errors import RetimeError
+from ...errors import RetimeError, opt
 from ...hermite import evaluate
-from ...options import SmoothOptions
 from ...track import Track
 from ..base import Asset
 from . import authoring
 from .baking import bake_times_stacked
 from .layers import encoding, override_layer, root_copy, root_in_place
 from .model import AXES, DTYPES, INVERT, OpSource, UsdDocument, axis_op_name, split_token
+from .options import UsdOutput
 from .package import Entry, read_entries, write_package
 from .stage import quiet, root_spec_path
 
@@ -55,32 +55,32 @@ _SCALAR_TYPES = {
 }
 
 
-def write(asset: Asset, smoothed: Sequence[Track], dst: Path, options: SmoothOptions) -> None:
-    """Write the stage of ``asset`` with ``smoothed`` tracks to ``dst`` (see module doc)."""
+def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) -> None:
+    """Write the stage of ``asset`` with ``changed`` tracks to ``dst`` (see module doc)."""
     doc: UsdDocument = asset.document
-    if options.override and _same_file(dst, doc.path):
+    if output.override and _same_file(dst, doc.path):
         raise RetimeError(
-            "--override writes a layer that sublayers the input: choose another OUTPUT",
+            "an override layer sublayers the input: choose another output than the input",
             file=dst,
         )
     suffix = dst.suffix.lower()
-    repack = suffix == ".usdz" and doc.is_package and not options.override
+    repack = suffix == ".usdz" and doc.is_package and not output.override
     with quiet(), atomic_paths(dst) as (tmp,), _scratch() as scratch:
         # The folder of the file the layer is saved as: its relative paths resolve from there.
         folder = scratch if suffix == ".usdz" else dst.parent
         with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
-            if options.override:
+            if output.override:
                 layer = override_layer(doc, folder)
-            elif options.usd_output == "spline" or doc.is_package:
+            elif output.usd_output == "spline" or doc.is_package:
                 # USD refuses to edit asset paths in a package's layer: edit a copy of it
                 layer = root_copy(doc, None if repack else folder)
             else:
                 layer = root_in_place(doc, None if repack else folder)
-            author = _Author(doc, layer, into_root=not options.override)
-            if options.usd_output == "spline":
-                author.splines(smoothed)
+            author = _Author(doc, layer, into_root=not output.override)
+            if output.usd_output == "spline":
+                author.splines(changed)
             else:
-                author.bake(smoothed, options.samples_per_frame)
+                author.bake(changed, output.samples_per_frame)
         if repack:
             _repack(layer, doc, scratch, tmp)
         elif suffix == ".usdz":
@@ -222,7 +222,7 @@ class _Author:
             if prim.GetAttribute(name).IsAuthored() or name in order:
                 raise RetimeError(
                     f"cannot write {source.attrs[0]} as single-axis spline ops: {name} "
-                    "already exists (use --usd-output samples)",
+                    f"already exists (use {opt('usd_output')} samples)",
                     file=self.doc.path,
                     where=source.prim,
                 )
@@ -239,7 +239,7 @@ class _Author:
             raise RetimeError(
                 f"{source.attrs[0]} is animated in variant {variant} "
                 "but xformOpOrder is authored outside it: single-axis spline ops would change "
-                "the other variants (use --usd-output samples)",
+                f"the other variants (use {opt('usd_output')} samples)",
                 file=self.doc.path,
                 where=source.prim,
             )
