@@ -13,49 +13,41 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from ._lazy import attributes
+
 __version__ = "0.1.0"
 
-_LAZY = {
-    "smooth_file": "retime.api",
-    "inspect_file": "retime.api",
-    "smooth_tracks": "retime.api",
-    "smooth_files": "retime.api",
-    "inspect_files": "retime.api",
-    "BatchResult": "retime.api",
-    "FileResult": "retime.api",
-    "TrackReport": "retime.api",
-    "SmoothOptions": "retime.options",
-    "RetimeError": "retime.errors",
-    "Track": "retime.track",
-}
-
 if TYPE_CHECKING:
-    from .api import (
-        BatchResult,
-        FileResult,
-        TrackReport,
-        inspect_file,
-        inspect_files,
-        smooth_file,
-        smooth_files,
-        smooth_tracks,
-    )
+    from .api import inspect_file, inspect_files, smooth_file, smooth_files
     from .errors import RetimeError
-    from .options import SmoothOptions
+    from .operations.smooth import smooth_tracks
+    from .options import Limits, SmoothOptions
+    from .results import BatchResult, FileResult, TrackReport
     from .track import Track
 
-
-def __getattr__(name: str) -> object:
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'retime' has no attribute {name!r}")
+__getattr__ = attributes(
+    "retime",
+    {
+        "smooth_file": "retime.api",
+        "inspect_file": "retime.api",
+        "smooth_files": "retime.api",
+        "inspect_files": "retime.api",
+        "smooth_tracks": "retime.operations.smooth",
+        "BatchResult": "retime.results",
+        "FileResult": "retime.results",
+        "TrackReport": "retime.results",
+        "Limits": "retime.options",
+        "SmoothOptions": "retime.options",
+        "RetimeError": "retime.errors",
+        "Track": "retime.track",
+    },
+)
 
 
 __all__ = [
     "BatchResult",
     "FileResult",
+    "Limits",
     "RetimeError",
     "SmoothOptions",
     "Track",

@@ -33,11 +33,12 @@ from usd_support import (
 )
 
 import retime
-from retime.api import plan
 from retime.formats import usd as usd_format
 from retime.formats.usd import read
 from retime.formats.usd.baking import bake_times, bake_times_stacked
+from retime.formats.usd.options import UsdOutput
 from retime.hermite import evaluate
+from retime.operations.smooth import plan
 from retime.options import SmoothOptions
 
 
@@ -243,9 +244,9 @@ def test_an_asset_is_written_once(tmp_path):
     asset = read(real("cube"))
     options = SmoothOptions()
     _, smoothed = plan(asset.tracks, options)
-    usd_format.write(asset, smoothed, tmp_path / "one.usda", options)
+    usd_format.write(asset, smoothed, tmp_path / "one.usda", UsdOutput())
     with pytest.raises(RuntimeError, match="already written"):
-        usd_format.write(asset, smoothed, tmp_path / "two.usda", options)
+        usd_format.write(asset, smoothed, tmp_path / "two.usda", UsdOutput())
 
 
 @pytest.mark.parametrize(("frame", "per_frame"), [(1.0, 1), (1.0, 4), (2.0, 1), (0.5, 2)])

@@ -66,8 +66,8 @@ def open_stage(path: Path) -> Usd.Stage:
 
 def smoothed_tracks(path: Path) -> list[Any]:
     """The tracks ``smooth`` writes for ``path`` with default options (keys >= 2)."""
-    from retime.api import smooth_tracks
     from retime.formats.usd import read
+    from retime.operations.smooth import smooth_tracks
     from retime.options import SmoothOptions
 
     return smooth_tracks([t for t in read(path).tracks if t.keys >= 2], SmoothOptions())

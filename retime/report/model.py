@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..options import SmoothOptions
+from ..options import Limits, SmoothOptions
 from ..track import LINEAR, Track
 from . import metrics as m
 from .curves import PAPER_FIGURE, Curve, candidate_curves
@@ -294,17 +294,23 @@ def report_tracks(
     return report
 
 
-def report_file(src: str | os.PathLike[str], *, options: SmoothOptions | None = None) -> FileReport:
+def report_file(
+    src: str | os.PathLike[str],
+    *,
+    options: SmoothOptions | None = None,
+    limits: Limits | None = None,
+) -> FileReport:
     """Read ``src`` and report every track that ``smooth`` would change under ``options``.
 
     Raises :class:`retime.errors.RetimeError` if the file cannot be read.
     """
-    from ..api import plan, read_asset
+    from ..formats import read
+    from ..operations.smooth import plan
 
     opts = options or SmoothOptions()
     path = Path(src)
-    _, asset = read_asset(path)
-    reasons, _ = plan(asset.tracks, opts)  # the same verdicts as inspect and smooth
+    _, asset = read(path, limits)
+    reasons = plan(asset.tracks, opts).reasons  # the same verdicts as inspect and smooth
     kept: list[Track] = []
     skipped: list[dict[str, str]] = []
     for track, reason in zip(asset.tracks, reasons, strict=True):

@@ -1,0 +1,76 @@
+"""``smooth``: recompute the tangents of the chosen tracks with a tangent rule.
+
+Key times and values stay exactly as they were; every chosen track becomes a cubic Hermite
+track whose slopes come from :func:`retime.hermite.hermite_slopes`. A track that already has
+exactly those slopes (at the file's precision) is left alone, so smoothing an output again
+reports no change.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+
+from .._lazy import module
+from ..hermite import hermite_slopes
+from ..options import SmoothOptions
+from ..plan import Plan, selection_reason
+from ..track import CUBIC, Track
+
+np = module("numpy")
+
+NAME = "smooth"
+VERB = "smoothed"
+OPTIONS = SmoothOptions
+
+
+def skip_reason(track: Track, options: SmoothOptions) -> str | None:
+    """Why ``smooth`` leaves ``track`` alone under ``options``, or ``None`` if it smooths it."""
+    if track.path == "rotation" and not track.unsupported:
+        return "rotation: quaternion keys are not smoothed by this rule"
+    return selection_reason(track, options.paths, options.include_step, NAME)
+
+
+def smooth_tracks(tracks: Sequence[Track], options: SmoothOptions) -> list[Track]:
+    """The tracks with recomputed slopes, computed together where their shapes agree.
+
+    Tracks with the same number of keys and components are stacked and go through the
+    Hermite module in one vectorised call.
+    """
+    groups: dict[tuple[int, int], list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        groups[track.values.shape].append(i)
+    result: list[Track | None] = [None] * len(tracks)
+    for members in groups.values():
+        times = np.stack([tracks[i].times for i in members])
+        values = np.stack([tracks[i].values for i in members])
+        in_s, out_s = hermite_slopes(
+            times, values, rule=options.method, ends=options.ends, continuity=options.continuity
+        )
+        for row, i in enumerate(members):
+            result[i] = tracks[i].with_slopes(in_s[row], out_s[row])
+    return result  # type: ignore[return-value]
+
+
+def _same_slopes(old: Track, new: Track) -> bool:
+    """Whether ``new`` would store exactly the slopes ``old`` has, at the file's precision."""
+    if old.interpolation != CUBIC or old.in_slopes is None or old.out_slopes is None:
+        return False
+    stored = np.dtype(old.stored_as)
+    return np.array_equal(old.in_slopes.astype(stored), new.in_slopes.astype(stored)) and (
+        np.array_equal(old.out_slopes.astype(stored), new.out_slopes.astype(stored))
+    )
+
+
+def plan(tracks: Sequence[Track], options: SmoothOptions) -> Plan:
+    """Decide what ``smooth`` does: a skip reason per track and the smoothed tracks."""
+    reasons = [skip_reason(t, options) for t in tracks]
+    chosen = [i for i, r in enumerate(reasons) if r is None]
+    smoothed = smooth_tracks([tracks[i] for i in chosen], options)
+    changed = []
+    for i, new in zip(chosen, smoothed, strict=True):
+        if _same_slopes(tracks[i], new):
+            reasons[i] = "already has these tangents"
+        else:
+            changed.append(new)
+    return Plan(reasons, changed)

@@ -1,0 +1,62 @@
+"""Planning one asset: which tracks an operation changes, and why it leaves the others alone.
+
+An operation (:mod:`retime.operations`) turns the tracks a reader found into a :class:`Plan`:
+a reason per track it leaves alone (``None`` for a track it changes) and the new tracks the
+writer is to store. Planning is pure: no file is read or written here, so ``inspect``, the
+report and a dry run see exactly the verdicts that the real run acts on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple, Protocol
+
+from .errors import opt
+from .track import STEP, Track
+
+
+class Plan(NamedTuple):
+    """What an operation does to one asset.
+
+    Attributes:
+        reasons: one per track of the asset, in its order: why the track is left alone, or
+            ``None`` if it changes. Options are named ``{opt:NAME}`` (:func:`retime.errors.opt`).
+        changed: the new tracks, each with the ``source`` of the track it replaces.
+    """
+
+    reasons: list[str | None]
+    changed: list[Track]
+
+
+class Operation(Protocol):
+    """A per-file operation: a module of :mod:`retime.operations` with these members."""
+
+    #: the command's name (``smooth``) and what its summary line says it did (``smoothed``)
+    NAME: str
+    VERB: str
+    #: the dataclass of its options (:mod:`retime.options`)
+    OPTIONS: type
+
+    def plan(self, tracks: Sequence[Track], options: Any) -> Plan:
+        """Decide what the operation does to ``tracks`` (all the tracks of one asset)."""
+        ...
+
+
+def selection_reason(
+    track: Track, paths: Sequence[str], include_step: bool, verb: str
+) -> str | None:
+    """Why a track is not among those an operation was asked to change, or ``None``.
+
+    The reasons every operation shares: what the reader could not make a curve of, a path
+    not chosen, STEP keys unless asked for, a single key. ``verb`` is the operation's
+    name, for the hint on STEP keys.
+    """
+    if track.unsupported:
+        return track.unsupported
+    if track.path not in paths:
+        return f"{track.path} not selected ({opt('paths')})"
+    if track.interpolation == STEP and not include_step:
+        return f"STEP interpolation ({opt('include_step')} to {verb} it)"
+    if track.keys < 2:
+        return "single key"
+    return None

@@ -1,0 +1,136 @@
+"""What an operation reports: per track, per file, per batch (plain data, for people and JSON)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from ._lazy import module
+from .errors import name_options
+from .track import Track
+
+np = module("numpy")
+
+
+@dataclass(frozen=True)
+class TrackReport:
+    """One track of a file: what it is, and whether ``smooth`` changes it (and if not, why)."""
+
+    target: str
+    path: str
+    label: str
+    interpolation: str
+    keys: int
+    start: float | None
+    end: float | None
+    min_interval: float | None
+    max_interval: float | None
+    changed: bool
+    note: str | None = field(default=None, repr=False)
+
+    @property
+    def reason(self) -> str | None:
+        """Why the operation leaves the track alone (``None``: it changes it)."""
+        return None if self.note is None else name_options(self.note)
+
+    def describe(self, name: Callable[[str], str] = str) -> str | None:
+        """:attr:`reason` with each option called ``name(api_name)`` (the CLI: its flag)."""
+        return None if self.note is None else name_options(self.note, name)
+
+    @classmethod
+    def of_tracks(cls, tracks: Sequence[Track], reasons: Sequence[str | None]) -> list[TrackReport]:
+        """The report of each track, with the reason the operation leaves it alone
+        (``None``: it changes it). Spans and intervals come from a few numpy passes over all
+        the tracks at once (one pass per track took 0.1 s of a 10,000-track file)."""
+        if not tracks:
+            return []
+        keys = np.fromiter((t.keys for t in tracks), np.intp, len(tracks))
+        ends = np.cumsum(keys)
+        starts = ends - keys
+        times = np.concatenate([t.times for t in tracks])
+        gaps = np.diff(times, append=np.nan)  # gaps[i] follows key i...
+        last = ends[keys > 0] - 1  # ...except at a track's last key, where it leaves the track
+        low, high = gaps.copy(), gaps
+        low[last], high[last] = np.inf, -np.inf
+        spaced = np.flatnonzero(keys > 1)
+        min_gap = np.full(len(tracks), np.nan)
+        max_gap = np.full(len(tracks), np.nan)
+        if spaced.size:
+            min_gap[spaced] = np.minimum.reduceat(low, starts[spaced])
+            max_gap[spaced] = np.maximum.reduceat(high, starts[spaced])
+        padded = np.append(times, np.nan)  # a track without keys starts and ends at NaN
+        first = padded[np.where(keys > 0, starts, times.size)]
+        final = padded[np.where(keys > 0, ends - 1, times.size)]
+
+        def number(x: float) -> float | None:
+            return None if x != x else x  # NaN: no such key or interval
+
+        return [
+            cls(
+                target=track.target,
+                path=track.path,
+                label=track.label or track.path,
+                interpolation=track.interpolation,
+                keys=track.keys,
+                start=number(a),
+                end=number(b),
+                min_interval=number(lo),
+                max_interval=number(hi),
+                changed=reason is None,
+                note=reason,
+            )
+            for track, reason, a, b, lo, hi in zip(
+                tracks,
+                reasons,
+                first.tolist(),
+                final.tolist(),
+                min_gap.tolist(),
+                max_gap.tolist(),
+                strict=True,
+            )
+        ]
+
+
+@dataclass
+class FileResult:
+    """What happened to one file: its tracks, where the output went, how long it took."""
+
+    input: str
+    output: str | None
+    tracks: list[TrackReport] = field(default_factory=list)
+    seconds: float = 0.0
+    failure: str | None = field(default=None, repr=False)
+    dry_run: bool = False
+
+    @property
+    def error(self) -> str | None:
+        """The error line if the file failed, else ``None``."""
+        return None if self.failure is None else name_options(self.failure)
+
+    def describe_error(self, name: Callable[[str], str] = str) -> str | None:
+        """:attr:`error` with each option called ``name(api_name)`` (the CLI: its flag)."""
+        return None if self.failure is None else name_options(self.failure, name)
+
+    @property
+    def changed(self) -> int:
+        return sum(t.changed for t in self.tracks)
+
+    @property
+    def skipped(self) -> int:
+        return sum(not t.changed for t in self.tracks)
+
+
+@dataclass
+class BatchResult:
+    """The results of many files, in input order, with counts for a summary."""
+
+    files: list[FileResult]
+    seconds: float = 0.0
+
+    @property
+    def failed(self) -> int:
+        return sum(f.failure is not None for f in self.files)
+
+    @property
+    def succeeded(self) -> int:
+        return len(self.files) - self.failed
