@@ -1,7 +1,9 @@
 """The ``retime`` command: a thin layer that parses arguments, calls the API and formats.
 
-Heavy modules (numpy, pxr, the formats) are imported inside the commands, so that
-``retime --help`` starts in a few tens of milliseconds.
+Every option flag is derived from its declaration (:mod:`retime.options` and the formats'
+write options): the flag is the API name with dashes, and its help, default and allowed
+values come from the same place. Options appear only on the commands that use them. Heavy
+modules (numpy, pxr) load on first use, so ``retime --help`` starts in tens of milliseconds.
 """
 
 from __future__ import annotations
@@ -11,15 +13,18 @@ import json
 import os
 import sys
 from collections.abc import Sequence
-from dataclasses import fields
 from typing import Any
 
-from . import __version__
-from .options import USD_OUTPUTS, VECTOR_PATHS, SmoothOptions
+from . import __version__, api
+from ._lazy import module
+from .errors import RetimeError, UsageError
+from .formats import FORMATS
+from .options import Limits, SmoothOptions, specs
+
+# The report's modules compute with numpy and plot with plotly or matplotlib.
+report = module("retime.report")
 
 PROG = "retime"
-# Field defaults, read without constructing SmoothOptions (whose checks import numpy).
-DEFAULTS = argparse.Namespace(**{f.name: f.default for f in fields(SmoothOptions)})
 
 SMOOTH_EXAMPLES = """\
 examples:
@@ -46,7 +51,8 @@ examples:
   retime report walk.glb -o walk_report.html --png figures/
   retime report shot.usda --json > metrics.json
 
-Needs the report extra: pip install "retime[report]" (scipy, plotly, matplotlib).
+Needs the report extra: pip install "retime[report]" (scipy, plotly, matplotlib); from a
+checkout of retime: pip install ".[report]".
 """
 
 
@@ -60,70 +66,55 @@ def _positive(text: str) -> int:
     return value
 
 
-def _paths(text: str) -> tuple[str, ...]:
+def _list(text: str) -> tuple[str, ...]:
     return tuple(p.strip() for p in text.split(",") if p.strip())
 
 
-def _add_smooth_options(parser: argparse.ArgumentParser) -> None:
-    # Names are checked by SmoothOptions against the Hermite registries, which need numpy:
-    # argparse choices would import it for every --help.
-    group = parser.add_argument_group("tangents")
-    group.add_argument(
-        "--method",
-        default=DEFAULTS.method,
-        metavar="RULE",
-        help="tangent rule: frame-aware (Chen & Li 2016 eq. 6-7), centripetal "
-        "(eq. 5) or catmull-rom (default: %(default)s)",
-    )
-    group.add_argument(
-        "--ends",
-        default=DEFAULTS.ends,
-        metavar="END",
-        help="tangents of the first and last key: zero (ease in/out) or "
-        "one-sided (keep the end chords' speed) (default: %(default)s)",
-    )
-    group.add_argument(
-        "--continuity",
-        default=DEFAULTS.continuity,
-        metavar="MODE",
-        help="shape: the paper's curve, per-side slopes; velocity: one slope "
-        "per key, speed continuous across keys (default: %(default)s)",
-    )
-    group = parser.add_argument_group("what to smooth")
-    group.add_argument(
-        "--paths",
-        type=_paths,
-        default=DEFAULTS.paths,
-        metavar="LIST",
-        help=f"comma-separated animated properties to smooth, from "
-        f"{','.join(VECTOR_PATHS)} (default: translation); rotation is never "
-        "smoothed: the rules blend vectors, not quaternions",
-    )
-    group.add_argument(
-        "--include-step", action="store_true", help="also smooth STEP (held) channels"
-    )
-    group = parser.add_argument_group("USD output")
-    group.add_argument(
-        "--usd-output",
-        choices=USD_OUTPUTS,
-        default=DEFAULTS.usd_output,
-        help="samples: bake the curve at every frame (any USD build); spline: "
-        "Ts Hermite splines on xformOp:translateX/Y/Z (needs an OpenUSD build "
-        "with spline support) (default: %(default)s)",
-    )
-    group.add_argument(
-        "--samples-per-frame",
-        type=int,
-        default=DEFAULTS.samples_per_frame,
-        metavar="N",
-        help="baked samples per frame, >1 for motion blur (default: %(default)s)",
-    )
-    group.add_argument(
-        "--override",
-        action="store_true",
-        help="write a small layer that sublayers the input and holds only the "
-        "smoothed opinions, instead of a copy of the root layer",
-    )
+def flag(name: str) -> str:
+    """The command-line flag of the option whose API name is ``name``."""
+    return "--" + name.replace("_", "-")
+
+
+def _add_options(parser: argparse.ArgumentParser, *classes: type) -> None:
+    """A flag for every option of ``classes``, under each option's group heading.
+
+    Values are checked by the options dataclass itself (one set of checks for the command
+    line and the API), so argparse only parses whole numbers and comma-separated lists.
+    """
+    groups: dict[str, argparse._ArgumentGroup] = {}
+    for cls in classes:
+        for name, (field, spec) in specs(cls).items():
+            title = spec.group or cls.GROUP
+            if title not in groups:
+                groups[title] = parser.add_argument_group(title)
+            text = spec.help.replace("{choices}", spec.describe_choices())
+            if isinstance(field.default, bool):
+                groups[title].add_argument(flag(name), action="store_true", help=text)
+                continue
+            kind = _list if isinstance(field.default, tuple) else type(field.default)
+            metavar = spec.metavar or "{" + ",".join(spec.choices or ()) + "}"
+            groups[title].add_argument(
+                flag(name), type=kind, default=field.default, metavar=metavar, help=text
+            )
+
+
+def _values(args: argparse.Namespace, cls: type) -> dict[str, Any]:
+    """The options of ``cls`` as the command line gave them."""
+    return {name: getattr(args, name) for name in specs(cls)}
+
+
+def _written(args: argparse.Namespace) -> dict[str, Any]:
+    """Every format write option the command line gave (commands that write)."""
+    values: dict[str, Any] = {}
+    for entry in FORMATS.values():
+        cls = entry.output_options()
+        if cls is not None:
+            values.update(_values(args, cls))
+    return values
+
+
+def _output_classes() -> list[type]:
+    return [c for c in (e.output_options() for e in FORMATS.values()) if c is not None]
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -180,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="files processed in parallel (default: number of cores)",
     )
-    _add_smooth_options(smooth)
+    _add_options(smooth, SmoothOptions, *_output_classes(), Limits)
     _add_common(smooth)
 
     inspect = commands.add_parser(
@@ -192,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=raw,
     )
     inspect.add_argument("inputs", nargs="+", metavar="FILE", help="files or folders")
-    _add_smooth_options(inspect)
+    _add_options(inspect, SmoothOptions, Limits)
     _add_common(inspect)
 
     report = commands.add_parser(
@@ -213,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="also write a self-contained HTML viewer (works offline)",
     )
     report.add_argument("--png", metavar="DIR", help="also write path and speed plots as PNG")
-    _add_smooth_options(report)
+    _add_options(report, SmoothOptions, Limits)
     _add_common(report)
 
     view = commands.add_parser(
@@ -225,22 +216,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=raw,
     )
     view.add_argument("input", metavar="INPUT", help="a glTF or USD file")
-    _add_smooth_options(view)
+    _add_options(view, SmoothOptions, Limits)
     _add_common(view)
     return parser
-
-
-def _options(args: argparse.Namespace) -> SmoothOptions:
-    return SmoothOptions(
-        method=args.method,
-        ends=args.ends,
-        continuity=args.continuity,
-        paths=args.paths,
-        include_step=args.include_step,
-        usd_output=args.usd_output,
-        samples_per_frame=args.samples_per_frame,
-        override=args.override,
-    )
 
 
 def _error(message: str) -> None:
@@ -248,17 +226,15 @@ def _error(message: str) -> None:
 
 
 def _file_json(result: Any) -> dict[str, Any]:
-    from dataclasses import asdict
-
     return {
         "input": result.input,
         "output": result.output,
         "ok": result.error is None,
-        "error": result.error,
+        "error": result.describe_error(flag),
         "dry_run": result.dry_run,
         "seconds": round(result.seconds, 6),
-        "changed": [asdict(t) for t in result.tracks if t.changed],
-        "skipped": [asdict(t) for t in result.tracks if not t.changed],
+        "changed": [_track_json(t) for t in result.tracks if t.changed],
+        "skipped": [_track_json(t) for t in result.tracks if not t.changed],
     }
 
 
@@ -288,15 +264,18 @@ def _describe(result: Any, verb: str) -> str:
 class _Progress:
     """A progress bar on a terminal (tqdm), nothing otherwise."""
 
-    def __init__(self, total: int, enabled: bool) -> None:
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
         self.bar = None
         self.tracks = 0
-        if enabled and total > 1:
+
+    def start(self, total: int) -> None:
+        if self.enabled and total > 1:
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, unit="file", file=sys.stderr, dynamic_ncols=True)
 
-    def __call__(self, result: Any) -> None:
+    def advance(self, result: Any) -> None:
         if self.bar is not None:
             self.tracks += result.changed
             self.bar.set_postfix(tracks=self.tracks, refresh=False)
@@ -308,29 +287,26 @@ class _Progress:
 
 
 def _run_smooth(args: argparse.Namespace) -> int:
-    from .api import find_inputs, smooth_pairs
-
-    options = _options(args)
-    pairs = find_inputs(args.inputs, args.output, in_place=args.in_place)
-    if not pairs:
-        _error("no glTF or USD files found in " + " ".join(args.inputs))
-        return 1
     show_bar = not (args.quiet or args.json) and sys.stdout.isatty() and sys.stderr.isatty()
-    progress = _Progress(len(pairs), show_bar)
+    progress = _Progress(show_bar)
     try:
-        batch = smooth_pairs(
-            pairs,
+        batch = api.smooth_files(
+            args.inputs,
+            args.output,
+            in_place=args.in_place,
             jobs=args.jobs,
             dry_run=args.dry_run,
-            options=options,
-            on_result=progress,
+            progress=progress,
             debug=args.debug,
+            **_values(args, SmoothOptions),
+            **_written(args),
+            **_values(args, Limits),
         )
     finally:
         progress.close()
     for result in batch.files:
         if result.error:
-            _error(result.error)
+            _error(result.describe_error(flag))
     if args.json:
         doc = {
             "retime": __version__,
@@ -348,7 +324,7 @@ def _run_smooth(args: argparse.Namespace) -> int:
             print(_describe(result, verb))
             if args.dry_run:
                 for t in result.tracks:
-                    state = "smooth" if t.changed else f"skip: {t.reason}"
+                    state = "smooth" if t.changed else f"skip: {t.describe(flag)}"
                     print(f"  {t.target} {t.path} [{t.label}]: {state}")
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
@@ -368,7 +344,7 @@ def _inspect_rows(result: Any) -> list[list[str]]:
                 str(t.keys),
                 "-" if t.start is None else f"{t.start:.4g}..{t.end:.4g}",
                 gaps,
-                "yes" if t.changed else f"no: {t.reason}",
+                "yes" if t.changed else f"no: {t.describe(flag)}",
             ]
         )
     return rows
@@ -384,12 +360,12 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 
 def _run_inspect(args: argparse.Namespace) -> int:
-    from .api import inspect_files
-
-    batch = inspect_files(args.inputs, options=_options(args), debug=args.debug)
+    batch = api.inspect_files(
+        args.inputs, debug=args.debug, **_values(args, SmoothOptions), **_values(args, Limits)
+    )
     for result in batch.files:
         if result.error:
-            _error(result.error)
+            _error(result.describe_error(flag))
     if args.json:
         doc = {
             "retime": __version__,
@@ -398,7 +374,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
                 {
                     "input": r.input,
                     "ok": r.error is None,
-                    "error": r.error,
+                    "error": r.describe_error(flag),
                     "seconds": round(r.seconds, 6),
                     "tracks": [_track_json(t) for t in r.tracks],
                 }
@@ -428,32 +404,31 @@ def _run_inspect(args: argparse.Namespace) -> int:
 def _track_json(track: Any) -> dict[str, Any]:
     from dataclasses import asdict
 
-    return asdict(track)
+    doc = asdict(track)
+    del doc["note"]
+    doc["reason"] = track.describe(flag)
+    return doc
 
 
 def _build_report(args: argparse.Namespace) -> Any:
-    try:
-        from .report import report_file
-    except ImportError as exc:
-        from .errors import UsageError
-
-        raise UsageError(f'the report needs {exc.name}: pip install "retime[report]"') from None
-    return report_file(args.input, options=_options(args))
+    return report.report_file(
+        args.input,
+        options=SmoothOptions(**_values(args, SmoothOptions)),
+        limits=Limits(**_values(args, Limits)),
+    )
 
 
 def _run_report(args: argparse.Namespace) -> int:
-    from .report import write_html, write_png
-
-    report = _build_report(args)
+    motion = _build_report(args)
     written = []
     if args.output:
-        written.append(write_html(report, args.output))
+        written.append(report.write_html(motion, args.output))
     if args.png:
-        written.extend(write_png(report, args.png))
+        written.extend(report.write_png(motion, args.png))
     if args.json:
-        _print_json(report.to_json())
+        _print_json(motion.to_json())
     elif not args.quiet:
-        sys.stdout.write(report.to_text())
+        sys.stdout.write(motion.to_text())
         for path in written:
             print(f"wrote {path}")
     return 0
@@ -464,11 +439,9 @@ def _run_view(args: argparse.Namespace) -> int:
     import webbrowser
     from pathlib import Path
 
-    from .report import write_html
-
-    report = _build_report(args)
+    motion = _build_report(args)
     folder = Path(tempfile.mkdtemp(prefix="retime-view-"))
-    page = write_html(report, folder / (Path(args.input).stem + "_report.html"))
+    page = report.write_html(motion, folder / (Path(args.input).stem + "_report.html"))
     if args.json:
         _print_json({"report": str(page)})
     elif not args.quiet:
@@ -489,16 +462,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code (0 ok, 1 a file failed, 2 usage)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    from .errors import RetimeError, UsageError
-
     try:
         return COMMANDS[args.command](args)
     except UsageError as exc:
-        parser.exit(2, f"{PROG}: error: {exc}\n")
+        parser.exit(2, f"{PROG}: error: {exc.render(flag)}\n")
     except RetimeError as exc:
         if args.debug:
             raise
-        _error(str(exc))
+        _error(exc.render(flag))
         return 1
     except KeyboardInterrupt:
         _error("interrupted")

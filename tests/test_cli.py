@@ -623,8 +623,10 @@ def test_options_work_the_same_for_one_file_or_many(tmp_path: Path) -> None:
         proc = retime("smooth", src, "-o", tmp_path / one, *options)
         assert proc.returncode == 0, proc.stderr
         assert (tmp_path / one).read_bytes() == (tmp_path / "many" / src.name).read_bytes()
-    # The options took effect: the same verdicts as inspect with them, unlike the defaults.
-    inspected = json.loads(retime("inspect", gltf, usd, *options, "--json").stdout)
+    # The options took effect: the same verdicts as inspect with them, unlike the defaults
+    # (inspect takes the options that decide verdicts, not the USD writer's).
+    tangents = options[:3] + options[5:]
+    inspected = json.loads(retime("inspect", gltf, usd, *tangents, "--json").stdout)
     for entry, predicted in zip(json.loads(many.stdout)["files"], inspected["files"], strict=True):
         assert entry["changed"] == [t for t in predicted["tracks"] if t["changed"]]
     changed = {(t["target"], t["path"]) for t in json.loads(many.stdout)["files"][0]["changed"]}
