@@ -1,4 +1,4 @@
-"""retime's benchmark: the one command that measures everything the speed issue asks for.
+"""retime's benchmark: the one command that measures everything the speed targets cover.
 
     python benchmarks/run.py [--size full|small] [--repeat N] [--out benchmarks/results.json]
 
@@ -57,7 +57,7 @@ THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NU
 CORETYPE_VARS = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
 MB = 1024 * 1024
 
-# The issue's targets.
+# The speed targets (benchmarks/README.md, "Results", shows them with the measurements).
 HERMITE_KEYS_PER_SECOND = 20e6
 GLTF_FLOOR_RATIO = 1.5
 USD_FLOOR_RATIO = 2.0
@@ -388,7 +388,7 @@ def _target(name: str, value: float | None, limit: float, unit: str, at_least: b
 
 
 def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
-    """Measurements, ratios and the issue's targets, as the JSON document's body."""
+    """Measurements, ratios and the speed targets, as the JSON document's body."""
     by_name = {c.name: c for c in commands}
     results: dict[str, Any] = {c.name: c.result() for c in commands}
     if skipped:

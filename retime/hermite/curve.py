@@ -1,6 +1,6 @@
 """Cubic Hermite curves through keys: tangents, file slopes and evaluation.
 
-Notation (method.md): keys ``i = 0..n`` at times ``t_i`` with values ``P_i``; chords
+Notation (docs/method.md): keys ``i = 0..n`` at times ``t_i`` with values ``P_i``; chords
 ``d_i = P_{i+1} - P_i``; intervals ``Δ_i = t_{i+1} - t_i``. On segment ``[t_i, t_{i+1}]`` with
 ``u = (t - t_i) / Δ_i`` the curve is Chen & Li eq. 8::
 
@@ -94,7 +94,8 @@ def _tangents(t: Array, v: Array, rule_func: Callable, end_func: Callable) -> Ar
 def _shape_slopes(
     dt: Array, T: Array, out: tuple[Array, Array] | None = None
 ) -> tuple[Array, Array]:
-    """method.md: in-slope ``T_i / Δ_{i-1}``, out-slope ``T_i / Δ_i``; reproduces eq. 8.
+    """In-slope ``T_i / Δ_{i-1}``, out-slope ``T_i / Δ_i``: eq. 8 exactly (docs/method.md, "File
+    conventions").
 
     ``out``: two arrays of ``T``'s shape to write the slopes into, instead of new ones.
     """

@@ -48,7 +48,7 @@ def _share(a: Array, b: Array) -> Array:
     """``a / (a + b)``, with ``1/2`` where both are zero.
 
     Both zero means the key repeats both neighbours; the tangent is then zero whatever the
-    weight, and 1/2 keeps the weight symmetric (method.md, "Degenerate keys").
+    weight, and 1/2 keeps the weight symmetric (docs/method.md, "Degenerate keys").
     """
     total = a + b
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -1,8 +1,8 @@
 """Sdf-level authoring of one attribute: time samples, a Hermite spline, a token list.
 
-Everything here edits a layer directly, inside the caller's ``Sdf.ChangeBlock``: formats.md
-measured ``layer.SetTimeSample`` there at about 1.7 s per million samples against about 5 s
-for ``Usd.Attribute.Set`` (and ``SetInfo('timeSamples', dict)`` raises in this build).
+Everything here edits a layer directly, inside the caller's ``Sdf.ChangeBlock``: there
+``layer.SetTimeSample`` is about 4x faster than ``Usd.Attribute.Set`` per sample, and
+``SetInfo('timeSamples', dict)`` raises (docs/formats.md, "Sdf and Usd API speeds").
 """
 
 from __future__ import annotations
@@ -62,8 +62,9 @@ def hermite_spline(
     """A Ts spline of curve type Hermite through the keys with these per-side slopes.
 
     Slopes are value per time code (``preTanSlope`` entering a knot, ``postTanSlope``
-    leaving it), so the spline is eq. 8 of method.md exactly; every knot's segment is a curve
-    (the Ts default is held). Extrapolation stays held, like the keys' clamped ends.
+    leaving it), so the spline is eq. 8 exactly (docs/method.md, "File conventions"); every
+    knot's segment is a curve (the Ts default is held). Extrapolation stays held, like the
+    keys' clamped ends.
     """
     spline = Ts.Spline(precision)
     spline.SetCurveType(Ts.CurveTypeHermite)

@@ -1,6 +1,6 @@
 """The layer the smoothed opinions go into, and asset paths that must resolve from it.
 
-Three layers can be written (the issue's "where the opinions go"):
+Three layers can be written (:mod:`.writer` says which one when):
 
 - :func:`root_in_place`: the input's root layer itself, as the reader opened it (a layer of
   its own, :data:`.stage.PRIVATE_ARG`), edited and exported as OUTPUT. The file is never

@@ -8,8 +8,9 @@ entries of type ``translate`` (any suffix, any precision) and ``translateX/Y/Z``
 Keys are composed: times are stage time codes, with reference and sublayer offsets, scales and
 ``timeCodesPerSecond`` rescaling applied. They are read at the Sdf level from the layer that
 holds the winning opinion, one ``GetInfo('timeSamples')`` per attribute mapped through that
-layer's offset (formats.md: bulk reads are several times faster than ``Usd.Attribute.Get`` per
-sample); value clips, which only the stage can resolve, go through ``Usd.Attribute.Get``.
+layer's offset (about 4x faster than ``Usd.Attribute.Get`` per sample: docs/formats.md,
+"Sdf and Usd API speeds"); value clips, which only the stage can resolve, go through
+``Usd.Attribute.Get``.
 """
 
 from __future__ import annotations
@@ -43,8 +44,8 @@ _OP_TYPES = {
     "GfHalf": ("half", 1),
 }
 
-#: The Vt array that turns a list of sample values into one buffer (formats.md:
-#: ``np.asarray(Vt.Vec3dArray(values))`` is ~25x faster than ``np.array`` of Gf vectors).
+#: The Vt array that turns a list of sample values into one buffer (docs/formats.md, "Sdf and
+#: Usd API speeds": ``np.asarray(Vt.Vec3dArray(values))`` is 6-17x faster than ``np.array``).
 _VT_ARRAYS = {
     ("double", 3): Vt.Vec3dArray,
     ("float", 3): Vt.Vec3fArray,

@@ -81,7 +81,8 @@ def has_value_opinion(spec: Sdf.AttributeSpec) -> bool:
     """Whether a layer's spec holds a value (time samples, a spline or a default).
 
     USD takes an attribute's value from the strongest layer with any of the three; within
-    that layer time samples beat a spline, which beats the default (formats.md).
+    that layer time samples beat a spline, which beats the default (docs/formats.md, "Which
+    opinion gives the value").
     """
     if spec.layer.GetNumTimeSamplesForPath(spec.path):
         return True

@@ -1,6 +1,6 @@
 """Writing smoothed translate tracks back into USD, as baked samples or Hermite splines.
 
-Where the opinions go (the issue, "Writing"):
+Where the opinions go:
 
 - by default OUTPUT is the input's root layer with the smoothed opinions authored into it.
   Baking edits the reader's own root layer in place (:func:`.layers.root_in_place`).
@@ -162,8 +162,8 @@ class _Author:
         adds_only = self._adds_only(source)
         if adds_only:
             # The spec holds exactly the keys: add the samples between them, so a track
-            # keyed at every frame costs nothing (formats.md: one SetTimeSample per
-            # sample is the floor of Sdf authoring).
+            # keyed at every frame costs nothing (one SetTimeSample per sample is the
+            # floor of Sdf authoring: docs/formats.md, "Sdf and Usd API speeds").
             if not between_values.size:
                 return
             times, values = times[between], between_values
