@@ -4,7 +4,7 @@ For every track that ``smooth`` would change, the report compares the motion as 
 plays it now with the curve of each tangent rule and with the paper's comparison curves (a
 natural cubic spline and PCHIP through the same keys over time), and measures each one:
 velocity uniformity, speed jumps at keys, direction uniformity, fairness and overshoot
-(:mod:`retime.report.metrics` states every formula).
+(:mod:`retime.report.metrics` states every formula and declares every column).
 
     >>> from retime.report import paper_experiment_tracks, report_tracks
     >>> report = report_tracks(paper_experiment_tracks(), source_name="paper")
@@ -21,12 +21,11 @@ import os
 from pathlib import Path
 
 from .curves import Curve, candidate_curves, evaluate_track
+from .metrics import METRICS, Metric
 from .model import (
-    METRICS,
     PAPER_FRAMES,
     CurveReport,
     FileReport,
-    Metric,
     TrackMotion,
     paper_experiment_tracks,
     report_file,

@@ -24,7 +24,8 @@ import numpy as np
 
 from ._deps import require
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
-from .model import METRICS, FileReport, TrackMotion
+from .metrics import METRICS
+from .model import FileReport, TrackMotion
 
 MAX_POINTS = 600
 MAX_KEY_MARKERS = 300

@@ -23,12 +23,26 @@ Criteria of L. Chen and L. Li (2016), Table 1: *velocity uniformity* → :func:`
 :func:`speed_jumps`; *direction uniformity* → :func:`total_turning` and :func:`key_turns`;
 *fairness* → :func:`bending_energy`; plus :func:`overshoot`, which the paper shows but does
 not name.
+
+The report's columns are :data:`METRICS`, at the end of this module: each :class:`Metric` holds
+its key, table header, unit, format, criterion, definition and the function that computes it
+from a sampled curve. Adding a metric touches this file only: write its formula, then its
+:class:`Metric` entry; :func:`retime.report.model.measure`, the text and JSON views and the
+HTML page read every column from :data:`METRICS`.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .curves import Samples
 
 Array = NDArray[np.float64]
 
@@ -189,3 +203,155 @@ def overshoot(position: Array, key_values: Array) -> float:
     0 means every segment stays inside the box of its keys (PCHIP and LINEAR always do).
     """
     return float(segment_overshoot(position, key_values).max(initial=0.0))
+
+
+# -- the report's columns -----------------------------------------------------------------
+
+
+class Measured(NamedTuple):
+    """What a :class:`Metric` computes for one curve: its value, and the per-key array behind
+    it for a metric with :attr:`Metric.per_key` (``None`` otherwise)."""
+
+    value: float
+    per_key: Array | None = None
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One column of the report: how it is named and shown, and how it is computed.
+
+    Attributes:
+        key: its key in the JSON (``metrics`` and each curve's ``metrics``).
+        header: the column header of the tables.
+        unit: the unit of its values ("" for a ratio).
+        criterion: the paper's criterion it measures.
+        definition: the formula in words, shown under the tables and in the HTML page.
+        fmt: the :func:`format` spec of a table cell.
+        compute: ``compute(samples, key_values) -> Measured`` on a curve sampled segment by
+            segment (:class:`retime.report.curves.Samples`; ``key_values`` is ``(n, k)``).
+        per_key: the name of the per-key array in the JSON (``per_key``), "" if none.
+        needs_velocity: undefined (``nan``) for a curve that jumps at its keys (STEP), whose
+            velocity does not exist; False for metrics of the positions alone.
+    """
+
+    key: str
+    header: str
+    unit: str
+    criterion: str
+    definition: str
+    fmt: str
+    compute: Callable[[Samples, Array], Measured]
+    per_key: str = ""
+    needs_velocity: bool = True
+
+
+def _speed_cv(smp: Samples, key_values: Array) -> Measured:
+    return Measured(speed_cv(smp.times, smp.velocity))
+
+
+SPEED_CV = Metric(
+    "speed_cv",
+    "speed CV",
+    "",
+    "velocity uniformity",
+    "coefficient of variation of speed over time: sqrt((1/T)∫(σ-μ)²dt)/μ, "
+    "σ = |P'(t)|, μ = (1/T)∫σ dt; 0 = constant speed",
+    ".4f",
+    _speed_cv,
+)
+
+
+def _speed_jump_max(smp: Samples, key_values: Array) -> Measured:
+    jumps = speed_jumps(smp.velocity)
+    return Measured(float(jumps.max(initial=0.0)), jumps)
+
+
+SPEED_JUMP_MAX = Metric(
+    "speed_jump_max",
+    "speed jump",
+    "",
+    "velocity uniformity",
+    "largest relative change of speed across an interior key: "
+    "max_i |σ(t_i+) - σ(t_i-)| / max(σ(t_i-), σ(t_i+)); 0 = speed-continuous",
+    ".4f",
+    _speed_jump_max,
+    per_key="speed_jump",
+)
+
+
+def _turning_deg(smp: Samples, key_values: Array) -> Measured:
+    return Measured(math.degrees(total_turning(smp.velocity)))
+
+
+TURNING_DEG = Metric(
+    "turning_deg",
+    "turning°",
+    "degrees",
+    "direction uniformity",
+    "total turning of the velocity direction ∫|de/dt|dt, e = P'/|P'|, "
+    "including the turns at keys; 0 = straight",
+    ".2f",
+    _turning_deg,
+)
+
+
+def _key_turn_max_deg(smp: Samples, key_values: Array) -> Measured:
+    turns = np.degrees(key_turns(smp.velocity))
+    return Measured(float(turns.max(initial=0.0)), turns)
+
+
+KEY_TURN_MAX_DEG = Metric(
+    "key_turn_max_deg",
+    "key turn°",
+    "degrees",
+    "direction uniformity",
+    "largest direction change at an interior key: max_i ∠(e(t_i-), e(t_i+)); "
+    "0 = direction-continuous",
+    ".2f",
+    _key_turn_max_deg,
+    per_key="turn_deg",
+)
+
+
+def _bending_energy(smp: Samples, key_values: Array) -> Measured:
+    return Measured(bending_energy(smp.times, smp.acceleration))
+
+
+BENDING_ENERGY = Metric(
+    "bending_energy",
+    "bending",
+    "value²/time³",
+    "fairness",
+    "bending energy Σ_i ∫ over [t_i, t_i+1] of |P''(t)|² dt (inside segments); lower = fairer",
+    ".5g",
+    _bending_energy,
+)
+
+
+def _overshoot(smp: Samples, key_values: Array) -> Measured:
+    per_segment = segment_overshoot(smp.position, key_values)
+    return Measured(float(per_segment.max(initial=0.0)), per_segment)
+
+
+OVERSHOOT = Metric(
+    "overshoot",
+    "overshoot",
+    "value units",
+    "path bounds",
+    "largest distance from the curve to the axis-aligned box of the two keys of "
+    "its segment; 0 = stays between its keys",
+    ".4g",
+    _overshoot,
+    per_key="overshoot",
+    needs_velocity=False,
+)
+
+#: The report's columns, in table order.
+METRICS: tuple[Metric, ...] = (
+    SPEED_CV,
+    SPEED_JUMP_MAX,
+    TURNING_DEG,
+    KEY_TURN_MAX_DEG,
+    BENDING_ENERGY,
+    OVERSHOOT,
+)

@@ -14,78 +14,8 @@ from numpy.typing import ArrayLike
 
 from ..options import SmoothOptions
 from ..track import LINEAR, Track
-from . import metrics as m
 from .curves import PAPER_FIGURE, Curve, candidate_curves
-
-
-@dataclass(frozen=True)
-class Metric:
-    """One column of the table: its key in JSON, its header, its unit and its definition."""
-
-    key: str
-    header: str
-    unit: str
-    criterion: str
-    definition: str
-    fmt: str
-
-
-#: The metrics, in table order. Definitions are those of :mod:`retime.report.metrics`.
-METRICS: tuple[Metric, ...] = (
-    Metric(
-        "speed_cv",
-        "speed CV",
-        "",
-        "velocity uniformity",
-        "coefficient of variation of speed over time: sqrt((1/T)∫(σ-μ)²dt)/μ, "
-        "σ = |P'(t)|, μ = (1/T)∫σ dt; 0 = constant speed",
-        ".4f",
-    ),
-    Metric(
-        "speed_jump_max",
-        "speed jump",
-        "",
-        "velocity uniformity",
-        "largest relative change of speed across an interior key: "
-        "max_i |σ(t_i+) - σ(t_i-)| / max(σ(t_i-), σ(t_i+)); 0 = speed-continuous",
-        ".4f",
-    ),
-    Metric(
-        "turning_deg",
-        "turning°",
-        "degrees",
-        "direction uniformity",
-        "total turning of the velocity direction ∫|de/dt|dt, e = P'/|P'|, "
-        "including the turns at keys; 0 = straight",
-        ".2f",
-    ),
-    Metric(
-        "key_turn_max_deg",
-        "key turn°",
-        "degrees",
-        "direction uniformity",
-        "largest direction change at an interior key: max_i ∠(e(t_i-), e(t_i+)); "
-        "0 = direction-continuous",
-        ".2f",
-    ),
-    Metric(
-        "bending_energy",
-        "bending",
-        "value²/time³",
-        "fairness",
-        "bending energy Σ_i ∫ over [t_i, t_i+1] of |P''(t)|² dt (inside segments); lower = fairer",
-        ".5g",
-    ),
-    Metric(
-        "overshoot",
-        "overshoot",
-        "value units",
-        "path bounds",
-        "largest distance from the curve to the axis-aligned box of the two keys of "
-        "its segment; 0 = stays between its keys",
-        ".4g",
-    ),
-)
+from .metrics import METRICS
 
 
 @dataclass(frozen=True)
@@ -121,29 +51,18 @@ def samples_per_segment(segments: int, budget: int = 200_000) -> int:
 
 
 def measure(curve: Curve) -> CurveReport:
-    """Sample ``curve`` and compute every metric of :data:`METRICS`."""
+    """Sample ``curve`` and compute every metric of :data:`METRICS`, in their order."""
     smp = curve.sample(samples_per_segment(curve.segments))
-    seg_over = m.segment_overshoot(smp.position, curve.values)
-    if curve.jumps:
-        nan = float("nan")
-        values = {x.key: nan for x in METRICS}
-        values["overshoot"] = float(seg_over.max(initial=0.0))
-        return CurveReport(curve, values, {"overshoot": seg_over.tolist()})
-    jumps = m.speed_jumps(smp.velocity)
-    turns = np.degrees(m.key_turns(smp.velocity))
-    values = {
-        "speed_cv": m.speed_cv(smp.times, smp.velocity),
-        "speed_jump_max": float(jumps.max(initial=0.0)),
-        "turning_deg": math.degrees(m.total_turning(smp.velocity)),
-        "key_turn_max_deg": float(turns.max(initial=0.0)),
-        "bending_energy": m.bending_energy(smp.times, smp.acceleration),
-        "overshoot": float(seg_over.max(initial=0.0)),
-    }
-    per_key = {
-        "speed_jump": jumps.tolist(),
-        "turn_deg": turns.tolist(),
-        "overshoot": seg_over.tolist(),
-    }
+    values: dict[str, float] = {}
+    per_key: dict[str, list[float]] = {}
+    for metric in METRICS:
+        if curve.jumps and metric.needs_velocity:
+            values[metric.key] = float("nan")
+            continue
+        value, detail = metric.compute(smp, curve.values)
+        values[metric.key] = value
+        if metric.per_key and detail is not None:
+            per_key[metric.per_key] = detail.tolist()
     return CurveReport(curve, values, per_key)
 
 
