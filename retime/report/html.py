@@ -23,76 +23,28 @@ from typing import Any
 import numpy as np
 
 from ._deps import require
-from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
+from .curves import FILE, PAPER_FIGURE, SMOOTH
+from .drawing import (
+    MAX_TRACKS_DRAWN,
+    axis_names,
+    curve_color,
+    drawn_samples,
+    plane_axes,
+    thinned_keys,
+)
 from .metrics import METRICS
 from .model import FileReport, TrackMotion
 
+#: At most this many points per curve, and this many key markers, per figure.
 MAX_POINTS = 600
 MAX_KEY_MARKERS = 300
-MAX_TRACKS_DRAWN = 60
 SLIDER_STEPS = 61
-
-#: Curve colours, shared with the PNG figures (matplotlib's tab10).
-COLORS = {
-    "file": "#333333",
-    "frame-aware": "#d62728",
-    "centripetal": "#1f77b4",
-    "catmull-rom": "#2ca02c",
-    "natural-spline": "#9467bd",
-    "pchip": "#ff7f0e",
-}
-SPARE_COLORS = ("#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
-
-
-def curve_color(curve: Curve, index: int) -> str:
-    """The colour of a curve: by rule name, variants in a spare colour."""
-    return COLORS.get(curve.name) or SPARE_COLORS[index % len(SPARE_COLORS)]
 
 
 def _xyz(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The first three components of ``(..., k)`` values, zeros where ``k < 3``."""
     cols = [p[..., j] if j < p.shape[-1] else np.zeros(p.shape[:-1]) for j in range(3)]
     return cols[0], cols[1], cols[2]
-
-
-#: A path whose extent along one axis is below this fraction of its largest extent is drawn
-#: as planar (float32 files leave ~1e-8 of noise in a constant coordinate).
-PLANAR = 1e-5
-
-
-def plane_axes(values: np.ndarray) -> tuple[int, ...]:
-    """The components to draw: the two that vary when the path lies in a coordinate plane
-    (or the only ones there are), otherwise the first three."""
-    k = values.shape[1]
-    if k <= 2:
-        return tuple(range(k))
-    extent = np.ptp(values[:, :3], axis=0)
-    if extent.min() <= PLANAR * max(float(extent.max()), 1e-300):
-        flat = int(np.argmin(extent))
-        return tuple(j for j in range(3) if j != flat)
-    return (0, 1, 2)
-
-
-def drawn_samples(curve: Curve, max_points: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
-    """Times, positions and speeds to draw, at most ``max_points`` of them.
-
-    Each segment is sampled on its own while that leaves at least 3 points per segment, so
-    speed jumps at keys are drawn as vertical steps; beyond that the curve is sampled evenly
-    in time over its whole range.
-    """
-    per = min(33, max_points // max(curve.segments, 1))
-    if per >= 3:
-        smp = curve.sample(per)
-        t = smp.times.reshape(-1)
-        p = smp.position.reshape(-1, smp.position.shape[-1])
-        speed = np.linalg.norm(smp.velocity, axis=-1).reshape(-1)
-    else:
-        t = np.linspace(curve.times[0], curve.times[-1], max_points)
-        p, v = curve.at(t)
-        speed = np.linalg.norm(v, axis=-1)
-    if curve.jumps:
-        speed = np.zeros_like(speed)
-    return t, p, speed
 
 
 def _round(x: float) -> float:
@@ -105,10 +57,6 @@ def _aspect(extent: np.ndarray, floor: float = 0.05) -> list[float]:
     if not top > 0:
         return [1.0, 1.0, 1.0]
     return [max(float(e) / top, floor) for e in extent]
-
-
-def _axis_titles(k: int) -> list[str]:
-    return ["x", "y", "z"] if k <= 3 else ["c0", "c1", "c2"]
 
 
 def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
@@ -168,7 +116,7 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
             row=1,
             col=2,
         )
-    keep = np.unique(np.linspace(0, track.keys - 1, min(track.keys, MAX_KEY_MARKERS)).astype(int))
+    keep = thinned_keys(track.keys, MAX_KEY_MARKERS)
     kx, ky, kz = _xyz(track.values[keep])
     fig.add_trace(
         go.Scatter3d(
@@ -261,7 +209,7 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
                 ],
             }
         )
-    titles = _axis_titles(track.components)
+    titles = axis_names(track.components)
     axes = plane_axes(np.stack(_xyz(track.values), axis=-1))
     camera = {"eye": {"x": 1.4, "y": -1.4, "z": 1.0}}
     if len(axes) == 2:  # a planar path: look straight at its plane

@@ -9,7 +9,8 @@ Per track two files:
   that plane, any other path in 3-D.
 - ``NN-<track>-speed.png``: the speed of every curve over time, keys marked.
 
-Only the first :data:`retime.report.html.MAX_TRACKS_DRAWN` tracks are drawn.
+Only the first :data:`retime.report.drawing.MAX_TRACKS_DRAWN` tracks are drawn. The
+colours and the choice of plane are those of the HTML page (:mod:`retime.report.drawing`).
 """
 
 from __future__ import annotations
@@ -23,11 +24,17 @@ import numpy as np
 
 from ._deps import require
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
-from .html import MAX_TRACKS_DRAWN, curve_color, drawn_samples, plane_axes
+from .drawing import (
+    MAX_TRACKS_DRAWN,
+    axis_names,
+    curve_color,
+    drawn_samples,
+    plane_axes,
+    thinned_keys,
+)
 from .model import FileReport, TrackMotion
 
 DPI = 110
-AXIS_NAMES = ("x", "y", "z")
 
 
 def slug(text: str) -> str:
@@ -62,7 +69,7 @@ def _draw_path(ax, curve: Curve, color: str, axes: tuple[int, ...], *, dots: boo
 
 
 def _draw_keys(ax, values: np.ndarray, times: np.ndarray, axes: tuple[int, ...]) -> None:
-    keep = np.unique(np.linspace(0, len(values) - 1, min(len(values), 300)).astype(int))
+    keep = thinned_keys(len(values), 300)
     if len(axes) == 1:
         ax.plot(times[keep], values[keep, 0], "D", color="black", ms=4, zorder=5)
     else:
@@ -78,7 +85,7 @@ def _box_aspect(ax, values: np.ndarray, axes: tuple[int, ...]) -> None:
 
 
 def _label_axes(ax, axes: tuple[int, ...], k: int) -> None:
-    names = AXIS_NAMES if k <= 3 else tuple(f"c{j}" for j in range(3))
+    names = axis_names(k)
     if len(axes) == 1:
         ax.set_xlabel("time")
         ax.set_ylabel(names[axes[0]])
@@ -140,7 +147,7 @@ def speed_figure(tm: TrackMotion):
         z = 4 if curve.role == SMOOTH else 2
         color = curve_color(curve, i)
         ax.plot(t, speed, style, color=color, lw=width, label=curve.label, zorder=z)
-    keep = np.unique(np.linspace(0, track.keys - 1, min(track.keys, 100)).astype(int))
+    keep = thinned_keys(track.keys, 100)
     for x in track.times[keep]:
         ax.axvline(x, color="#bbb", lw=0.6, zorder=0)
     ax.set_xlabel("time (keys: grey lines)")
