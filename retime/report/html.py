@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from ..track import Track
 from ._deps import require
-from .curves import FILE, PAPER_FIGURE, SMOOTH
+from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
 from .drawing import (
     MAX_TRACKS_DRAWN,
     axis_names,
@@ -65,11 +66,40 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
     ``layout.meta`` records the indices of the moving markers (``markers3d``,
     ``markers2d``) and the curve names, in the order of ``curves``.
     """
-    go = require("plotly.graph_objects")
-    make_subplots = require("plotly.subplots").make_subplots
-
     track = tm.track
-    fig = make_subplots(
+    curves = [c.curve for c in tm.curves]
+    colors = [curve_color(c, i) for i, c in enumerate(curves)]
+    fig = _subplots()
+    extent = _add_curves(fig, curves, colors, max_points)
+    _add_keys(fig, track)
+    step_t = np.linspace(track.times[0], track.times[-1], SLIDER_STEPS)
+    positions, speeds = _slider_samples(curves, step_t)
+    markers3d, markers2d = _add_markers(fig, curves, colors, step_t, positions, speeds)
+    steps = _slider_steps(step_t, positions, speeds, markers3d + markers2d)
+    fig.update_layout(
+        title={"text": html.escape(tm.title), "x": 0.01},
+        height=640,
+        margin={"l": 10, "r": 10, "t": 60, "b": 10},
+        legend={"orientation": "h", "y": -0.02, "yanchor": "top"},
+        scene=_scene(track.values, track.components, extent),
+        xaxis={"title": {"text": "time"}},
+        yaxis={"title": {"text": "speed (value / time)"}, "rangemode": "tozero"},
+        shapes=[_time_line(float(step_t[0]))],
+        sliders=[_slider(steps)],
+        meta={
+            "markers3d": markers3d,
+            "markers2d": markers2d,
+            "curves": [c.name for c in curves],
+            "slider_times": [float(t) for t in step_t],
+        },
+    )
+    return fig
+
+
+def _subplots() -> Any:
+    """An empty figure: a 3-D scene for the paths beside an xy plot for the speeds."""
+    make_subplots = require("plotly.subplots").make_subplots
+    return make_subplots(
         rows=1,
         cols=2,
         column_widths=[0.56, 0.44],
@@ -77,8 +107,14 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
         specs=[[{"type": "scene"}, {"type": "xy"}]],
         subplot_titles=("path (drag to rotate)", "speed over time"),
     )
-    curves = [c.curve for c in tm.curves]
-    colors = [curve_color(c, i) for i, c in enumerate(curves)]
+
+
+def _add_curves(fig: Any, curves: list[Curve], colors: list[str], max_points: int) -> np.ndarray:
+    """Draw each curve's path and its speed over time; return the extent of all the paths.
+
+    The file's own motion is dashed and the curve ``smooth`` writes is drawn wider.
+    """
+    go = require("plotly.graph_objects")
     extent = np.zeros(3)
     for c, color in zip(curves, colors, strict=True):
         t, p, speed = drawn_samples(c, max_points)
@@ -116,6 +152,12 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
             row=1,
             col=2,
         )
+    return extent
+
+
+def _add_keys(fig: Any, track: Track) -> None:
+    """Mark the keys, thinned to :data:`MAX_KEY_MARKERS`, on the paths and on the time axis."""
+    go = require("plotly.graph_objects")
     keep = thinned_keys(track.keys, MAX_KEY_MARKERS)
     kx, ky, kz = _xyz(track.values[keep])
     fig.add_trace(
@@ -147,12 +189,31 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
         row=1,
         col=2,
     )
-    step_t = np.linspace(track.times[0], track.times[-1], SLIDER_STEPS)
+
+
+def _slider_samples(
+    curves: list[Curve], step_t: np.ndarray
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Each curve's positions and speeds at the slider's times (speed 0 where it jumps)."""
     positions, speeds = [], []
     for c in curves:
         p, v = c.at(step_t)
         positions.append(p)
         speeds.append(np.zeros(step_t.size) if c.jumps else np.linalg.norm(v, axis=-1))
+    return positions, speeds
+
+
+def _add_markers(
+    fig: Any,
+    curves: list[Curve],
+    colors: list[str],
+    step_t: np.ndarray,
+    positions: list[np.ndarray],
+    speeds: list[np.ndarray],
+) -> tuple[list[int], list[int]]:
+    """Add one moving marker per curve on the paths and on the speeds, at the slider's first
+    time; return the trace indices of the path markers and of the speed markers."""
+    go = require("plotly.graph_objects")
     first = len(fig.data)
     for c, color, p in zip(curves, colors, positions, strict=True):
         x, y, z = _xyz(p[:1])
@@ -185,8 +246,14 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
             col=2,
         )
     n = len(curves)
-    markers3d = list(range(first, first + n))
-    markers2d = list(range(first + n, first + 2 * n))
+    return list(range(first, first + n)), list(range(first + n, first + 2 * n))
+
+
+def _slider_steps(
+    step_t: np.ndarray, positions: list[np.ndarray], speeds: list[np.ndarray], markers: list[int]
+) -> list[dict[str, Any]]:
+    """One slider step per time: it moves the ``markers`` (path markers, then speed markers,
+    one per curve each) and the time line of the speed plot to that time."""
     steps = []
     for j, t in enumerate(step_t):
         xs, ys, zs = [], [], []
@@ -203,73 +270,68 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
                 "method": "update",
                 "label": f"{t:.4g}",
                 "args": [
-                    {"x": xs, "y": ys, "z": zs + [None] * n},
+                    {"x": xs, "y": ys, "z": zs + [None] * len(speeds)},
                     {"shapes[0].x0": float(t), "shapes[0].x1": float(t)},
-                    markers3d + markers2d,
+                    markers,
                 ],
             }
         )
-    titles = axis_names(track.components)
-    axes = plane_axes(np.stack(_xyz(track.values), axis=-1))
-    camera = {"eye": {"x": 1.4, "y": -1.4, "z": 1.0}}
-    if len(axes) == 2:  # a planar path: look straight at its plane
-        flat = 3 - sum(axes)
-        eye = [0.0, 0.0, 0.0]
-        eye[flat] = 1.2
-        up = [0.0, 0.0, 0.0]
-        up[2 if flat != 2 else 1] = 1.0
-        camera = {
-            "eye": dict(zip("xyz", eye, strict=True)),
-            "up": dict(zip("xyz", up, strict=True)),
-        }
-    fig.update_layout(
-        title={"text": html.escape(tm.title), "x": 0.01},
-        height=640,
-        margin={"l": 10, "r": 10, "t": 60, "b": 10},
-        legend={"orientation": "h", "y": -0.02, "yanchor": "top"},
-        scene={
-            # True proportions, but a (nearly) flat axis keeps some depth: Plotly's "data"
-            # mode breaks down when one axis has no extent.
-            "aspectmode": "manual",
-            "aspectratio": dict(zip("xyz", _aspect(extent), strict=True)),
-            "camera": camera,
-            "xaxis": {"title": {"text": titles[0]}},
-            "yaxis": {"title": {"text": titles[1]}},
-            "zaxis": {"title": {"text": titles[2]}},
-        },
-        xaxis={"title": {"text": "time"}},
-        yaxis={"title": {"text": "speed (value / time)"}, "rangemode": "tozero"},
-        shapes=[
-            {
-                "type": "line",
-                "xref": "x",
-                "yref": "y domain",
-                "x0": float(step_t[0]),
-                "x1": float(step_t[0]),
-                "y0": 0,
-                "y1": 1,
-                "line": {"color": "#888", "width": 1, "dash": "dot"},
-            }
-        ],
-        sliders=[
-            {
-                "active": 0,
-                "steps": steps,
-                "currentvalue": {"prefix": "t = ", "font": {"size": 14, "color": "#222"}},
-                "font": {"color": "rgba(0,0,0,0)"},
-                "tickcolor": "rgba(0,0,0,0)",
-                "pad": {"t": 40, "b": 10},
-                "len": 1.0,
-            }
-        ],
-        meta={
-            "markers3d": markers3d,
-            "markers2d": markers2d,
-            "curves": [c.name for c in curves],
-            "slider_times": [float(t) for t in step_t],
-        },
-    )
-    return fig
+    return steps
+
+
+def _camera(values: np.ndarray) -> dict[str, Any]:
+    """Where the 3-D view looks from: straight at the plane of a planar path, else obliquely."""
+    axes = plane_axes(np.stack(_xyz(values), axis=-1))
+    if len(axes) != 2:
+        return {"eye": {"x": 1.4, "y": -1.4, "z": 1.0}}
+    flat = 3 - sum(axes)
+    eye = [0.0, 0.0, 0.0]
+    eye[flat] = 1.2
+    up = [0.0, 0.0, 0.0]
+    up[2 if flat != 2 else 1] = 1.0
+    return {"eye": dict(zip("xyz", eye, strict=True)), "up": dict(zip("xyz", up, strict=True))}
+
+
+def _scene(values: np.ndarray, components: int, extent: np.ndarray) -> dict[str, Any]:
+    """The 3-D scene of the paths: proportions, camera and axis titles."""
+    titles = axis_names(components)
+    return {
+        # True proportions, but a (nearly) flat axis keeps some depth: Plotly's "data"
+        # mode breaks down when one axis has no extent.
+        "aspectmode": "manual",
+        "aspectratio": dict(zip("xyz", _aspect(extent), strict=True)),
+        "camera": _camera(values),
+        "xaxis": {"title": {"text": titles[0]}},
+        "yaxis": {"title": {"text": titles[1]}},
+        "zaxis": {"title": {"text": titles[2]}},
+    }
+
+
+def _time_line(t: float) -> dict[str, Any]:
+    """The dotted vertical line at the slider's time on the speed plot (``shapes[0]``)."""
+    return {
+        "type": "line",
+        "xref": "x",
+        "yref": "y domain",
+        "x0": t,
+        "x1": t,
+        "y0": 0,
+        "y1": 1,
+        "line": {"color": "#888", "width": 1, "dash": "dot"},
+    }
+
+
+def _slider(steps: list[dict[str, Any]]) -> dict[str, Any]:
+    """The time slider under the plots; its tick labels are hidden, the current time shown."""
+    return {
+        "active": 0,
+        "steps": steps,
+        "currentvalue": {"prefix": "t = ", "font": {"size": 14, "color": "#222"}},
+        "font": {"color": "rgba(0,0,0,0)"},
+        "tickcolor": "rgba(0,0,0,0)",
+        "pad": {"t": 40, "b": 10},
+        "len": 1.0,
+    }
 
 
 def _table_html(report: FileReport, tm: TrackMotion) -> str:
