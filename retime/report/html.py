@@ -7,6 +7,9 @@ curve along the paths and the speed plot, so the motion before and after can be 
 frame by frame. Below it is the track's metrics table. The page needs nothing but itself:
 plotly.js is inlined and nothing is fetched.
 
+The page's style sheet and script are package data, ``retime/report/static/report.css`` and
+``report.js``, inlined into every page.
+
 Caps keep big files usable: each curve is drawn with at most :data:`MAX_POINTS` points, key
 markers are thinned to :data:`MAX_KEY_MARKERS`, and only the first :data:`MAX_TRACKS_DRAWN`
 tracks get a figure (every track keeps its table).
@@ -17,6 +20,7 @@ from __future__ import annotations
 import html
 import json
 import os
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -366,55 +370,10 @@ def _script_json(text: str) -> str:
     return text.replace("<", "\\u003c").replace("\u2028", "\\u2028").replace("\u2029", "\\u2029")
 
 
-_STYLE = """
-body { font: 14px/1.4 system-ui, sans-serif; margin: 1em 2em; color: #222; }
-h1 { font-size: 1.4em; margin: 0 0 .2em; }
-.meta { color: #555; margin: 0 0 1em; }
-#retime-plot { width: 100%; min-height: 640px; }
-table.metrics { border-collapse: collapse; margin: 1em 0; }
-table.metrics caption { text-align: left; font-weight: 600; padding: .3em 0; }
-table.metrics th, table.metrics td { border-bottom: 1px solid #ddd; padding: .25em .7em; }
-table.metrics td { text-align: right; font-variant-numeric: tabular-nums; }
-table.metrics thead th { vertical-align: bottom; cursor: help; }
-table.metrics th[scope=row] { text-align: left; font-weight: normal; white-space: nowrap; }
-tr.smooth th, tr.smooth td { font-weight: 700; }
-tr.file th, tr.file td { font-style: italic; }
-.swatch { display: inline-block; width: .9em; height: .9em; margin-right: .5em;
-  vertical-align: -.1em; border-radius: 2px; }
-dl.defs dt { font-weight: 600; margin-top: .5em; }
-.note { color: #a33; }
-"""
-
-_GLUE = """
-(function () {
-  var plot = document.getElementById("retime-plot");
-  var select = document.getElementById("retime-track");
-  var template = JSON.parse(document.getElementById("retime-template").textContent);
-  var config = {responsive: true, displaylogo: false};
-  function show(i) {
-    document.querySelectorAll(".retime-track").forEach(function (el) {
-      el.hidden = el.dataset.track !== String(i);
-    });
-    var source = document.getElementById("retime-figure-" + i);
-    var note = document.getElementById("retime-not-drawn");
-    if (!source) {
-      Plotly.purge(plot);
-      plot.hidden = true;
-      note.hidden = false;
-      return Promise.resolve(null);
-    }
-    plot.hidden = false;
-    note.hidden = true;
-    var fig = JSON.parse(source.textContent);
-    fig.layout.template = template;
-    return Plotly.react(plot, fig.data, fig.layout, config);
-  }
-  select.addEventListener("change", function () {
-    window.retimeReport.ready = show(Number(select.value));
-  });
-  window.retimeReport = {show: show, ready: show(0)};
-})();
-"""
+def _static(name: str) -> str:
+    """The text of the page's file ``name`` in ``retime/report/static/`` (package data)."""
+    folder = resources.files(__package__).joinpath("static")
+    return folder.joinpath(name).read_text(encoding="utf-8")
 
 
 def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
@@ -434,7 +393,7 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
         '<html lang="en"><head><meta charset="utf-8">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<title>retime report: {source}</title>",
-        f"<style>{_STYLE}</style>",
+        f"<style>\n{_static('report.css')}</style>",
         f"<script>{get_plotlyjs()}</script>",
         "</head><body>",
         "<h1>retime motion-quality report</h1>",
@@ -495,7 +454,7 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
             f'<script type="application/json" id="retime-figure-{i}">{_script_json(text)}</script>'
         )
     if report.tracks:
-        parts.append(f"<script>{_GLUE}</script>")
+        parts.append(f"<script>\n{_static('report.js')}</script>")
     parts.append("</body></html>")
     return "\n".join(parts)
 
