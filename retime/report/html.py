@@ -40,7 +40,8 @@ from .drawing import (
 from .metrics import METRICS
 from .model import FileReport, TrackMotion
 
-#: At most this many points per curve, and this many key markers, per figure.
+#: Per figure: at most this many points per curve and this many key markers, and the
+#: number of the time slider's steps.
 MAX_POINTS = 600
 MAX_KEY_MARKERS = 300
 SLIDER_STEPS = 61
