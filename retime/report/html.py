@@ -7,6 +7,9 @@ curve along the paths and the speed plot, so the motion before and after can be 
 frame by frame. Below it is the track's metrics table. The page needs nothing but itself:
 plotly.js is inlined and nothing is fetched.
 
+The page's style sheet and script are package data, ``retime/report/static/report.css`` and
+``report.js``, inlined into every page.
+
 Caps keep big files usable: each curve is drawn with at most :data:`MAX_POINTS` points, key
 markers are thinned to :data:`MAX_KEY_MARKERS`, and only the first :data:`MAX_TRACKS_DRAWN`
 tracks get a figure (every track keeps its table).
@@ -17,81 +20,37 @@ from __future__ import annotations
 import html
 import json
 import os
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..track import Track
 from ._deps import require
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
-from .model import METRICS, FileReport, TrackMotion
+from .drawing import (
+    MAX_TRACKS_DRAWN,
+    axis_names,
+    curve_color,
+    drawn_samples,
+    plane_axes,
+    thinned_keys,
+)
+from .metrics import METRICS
+from .model import FileReport, TrackMotion
 
+#: Per figure: at most this many points per curve and this many key markers, and the
+#: number of the time slider's steps.
 MAX_POINTS = 600
 MAX_KEY_MARKERS = 300
-MAX_TRACKS_DRAWN = 60
 SLIDER_STEPS = 61
-
-#: Curve colours, shared with the PNG figures (matplotlib's tab10).
-COLORS = {
-    "file": "#333333",
-    "frame-aware": "#d62728",
-    "centripetal": "#1f77b4",
-    "catmull-rom": "#2ca02c",
-    "natural-spline": "#9467bd",
-    "pchip": "#ff7f0e",
-}
-SPARE_COLORS = ("#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
-
-
-def curve_color(curve: Curve, index: int) -> str:
-    """The colour of a curve: by rule name, variants in a spare colour."""
-    return COLORS.get(curve.name) or SPARE_COLORS[index % len(SPARE_COLORS)]
 
 
 def _xyz(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The first three components of ``(..., k)`` values, zeros where ``k < 3``."""
     cols = [p[..., j] if j < p.shape[-1] else np.zeros(p.shape[:-1]) for j in range(3)]
     return cols[0], cols[1], cols[2]
-
-
-#: A path whose extent along one axis is below this fraction of its largest extent is drawn
-#: as planar (float32 files leave ~1e-8 of noise in a constant coordinate).
-PLANAR = 1e-5
-
-
-def plane_axes(values: np.ndarray) -> tuple[int, ...]:
-    """The components to draw: the two that vary when the path lies in a coordinate plane
-    (or the only ones there are), otherwise the first three."""
-    k = values.shape[1]
-    if k <= 2:
-        return tuple(range(k))
-    extent = np.ptp(values[:, :3], axis=0)
-    if extent.min() <= PLANAR * max(float(extent.max()), 1e-300):
-        flat = int(np.argmin(extent))
-        return tuple(j for j in range(3) if j != flat)
-    return (0, 1, 2)
-
-
-def drawn_samples(curve: Curve, max_points: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
-    """Times, positions and speeds to draw, at most ``max_points`` of them.
-
-    Each segment is sampled on its own while that leaves at least 3 points per segment, so
-    speed jumps at keys are drawn as vertical steps; beyond that the curve is sampled evenly
-    in time over its whole range.
-    """
-    per = min(33, max_points // max(curve.segments, 1))
-    if per >= 3:
-        smp = curve.sample(per)
-        t = smp.times.reshape(-1)
-        p = smp.position.reshape(-1, smp.position.shape[-1])
-        speed = np.linalg.norm(smp.velocity, axis=-1).reshape(-1)
-    else:
-        t = np.linspace(curve.times[0], curve.times[-1], max_points)
-        p, v = curve.at(t)
-        speed = np.linalg.norm(v, axis=-1)
-    if curve.jumps:
-        speed = np.zeros_like(speed)
-    return t, p, speed
 
 
 def _round(x: float) -> float:
@@ -106,21 +65,46 @@ def _aspect(extent: np.ndarray, floor: float = 0.05) -> list[float]:
     return [max(float(e) / top, floor) for e in extent]
 
 
-def _axis_titles(k: int) -> list[str]:
-    return ["x", "y", "z"] if k <= 3 else ["c0", "c1", "c2"]
-
-
 def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
     """The Plotly figure of one track: 3-D paths, speeds, keys and the time slider.
 
     ``layout.meta`` records the indices of the moving markers (``markers3d``,
     ``markers2d``) and the curve names, in the order of ``curves``.
     """
-    go = require("plotly.graph_objects")
-    make_subplots = require("plotly.subplots").make_subplots
-
     track = tm.track
-    fig = make_subplots(
+    curves = [c.curve for c in tm.curves]
+    colors = [curve_color(c, i) for i, c in enumerate(curves)]
+    fig = _subplots()
+    extent = _add_curves(fig, curves, colors, max_points)
+    _add_keys(fig, track)
+    step_t = np.linspace(track.times[0], track.times[-1], SLIDER_STEPS)
+    positions, speeds = _slider_samples(curves, step_t)
+    markers3d, markers2d = _add_markers(fig, curves, colors, step_t, positions, speeds)
+    steps = _slider_steps(step_t, positions, speeds, markers3d + markers2d)
+    fig.update_layout(
+        title={"text": html.escape(tm.title), "x": 0.01},
+        height=640,
+        margin={"l": 10, "r": 10, "t": 60, "b": 10},
+        legend={"orientation": "h", "y": -0.02, "yanchor": "top"},
+        scene=_scene(track.values, track.components, extent),
+        xaxis={"title": {"text": "time"}},
+        yaxis={"title": {"text": "speed (value / time)"}, "rangemode": "tozero"},
+        shapes=[_time_line(float(step_t[0]))],
+        sliders=[_slider(steps)],
+        meta={
+            "markers3d": markers3d,
+            "markers2d": markers2d,
+            "curves": [c.name for c in curves],
+            "slider_times": [float(t) for t in step_t],
+        },
+    )
+    return fig
+
+
+def _subplots() -> Any:
+    """An empty figure: a 3-D scene for the paths beside an xy plot for the speeds."""
+    make_subplots = require("plotly.subplots").make_subplots
+    return make_subplots(
         rows=1,
         cols=2,
         column_widths=[0.56, 0.44],
@@ -128,8 +112,14 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
         specs=[[{"type": "scene"}, {"type": "xy"}]],
         subplot_titles=("path (drag to rotate)", "speed over time"),
     )
-    curves = [c.curve for c in tm.curves]
-    colors = [curve_color(c, i) for i, c in enumerate(curves)]
+
+
+def _add_curves(fig: Any, curves: list[Curve], colors: list[str], max_points: int) -> np.ndarray:
+    """Draw each curve's path and its speed over time; return the extent of all the paths.
+
+    The file's own motion is dashed and the curve ``smooth`` writes is drawn wider.
+    """
+    go = require("plotly.graph_objects")
     extent = np.zeros(3)
     for c, color in zip(curves, colors, strict=True):
         t, p, speed = drawn_samples(c, max_points)
@@ -167,7 +157,13 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
             row=1,
             col=2,
         )
-    keep = np.unique(np.linspace(0, track.keys - 1, min(track.keys, MAX_KEY_MARKERS)).astype(int))
+    return extent
+
+
+def _add_keys(fig: Any, track: Track) -> None:
+    """Mark the keys, thinned to :data:`MAX_KEY_MARKERS`, on the paths and on the time axis."""
+    go = require("plotly.graph_objects")
+    keep = thinned_keys(track.keys, MAX_KEY_MARKERS)
     kx, ky, kz = _xyz(track.values[keep])
     fig.add_trace(
         go.Scatter3d(
@@ -198,12 +194,31 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
         row=1,
         col=2,
     )
-    step_t = np.linspace(track.times[0], track.times[-1], SLIDER_STEPS)
+
+
+def _slider_samples(
+    curves: list[Curve], step_t: np.ndarray
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Each curve's positions and speeds at the slider's times (speed 0 where it jumps)."""
     positions, speeds = [], []
     for c in curves:
         p, v = c.at(step_t)
         positions.append(p)
         speeds.append(np.zeros(step_t.size) if c.jumps else np.linalg.norm(v, axis=-1))
+    return positions, speeds
+
+
+def _add_markers(
+    fig: Any,
+    curves: list[Curve],
+    colors: list[str],
+    step_t: np.ndarray,
+    positions: list[np.ndarray],
+    speeds: list[np.ndarray],
+) -> tuple[list[int], list[int]]:
+    """Add one moving marker per curve on the paths and on the speeds, at the slider's first
+    time; return the trace indices of the path markers and of the speed markers."""
+    go = require("plotly.graph_objects")
     first = len(fig.data)
     for c, color, p in zip(curves, colors, positions, strict=True):
         x, y, z = _xyz(p[:1])
@@ -236,8 +251,14 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
             col=2,
         )
     n = len(curves)
-    markers3d = list(range(first, first + n))
-    markers2d = list(range(first + n, first + 2 * n))
+    return list(range(first, first + n)), list(range(first + n, first + 2 * n))
+
+
+def _slider_steps(
+    step_t: np.ndarray, positions: list[np.ndarray], speeds: list[np.ndarray], markers: list[int]
+) -> list[dict[str, Any]]:
+    """One slider step per time: it moves the ``markers`` (path markers, then speed markers,
+    one per curve each) and the time line of the speed plot to that time."""
     steps = []
     for j, t in enumerate(step_t):
         xs, ys, zs = [], [], []
@@ -254,73 +275,68 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
                 "method": "update",
                 "label": f"{t:.4g}",
                 "args": [
-                    {"x": xs, "y": ys, "z": zs + [None] * n},
+                    {"x": xs, "y": ys, "z": zs + [None] * len(speeds)},
                     {"shapes[0].x0": float(t), "shapes[0].x1": float(t)},
-                    markers3d + markers2d,
+                    markers,
                 ],
             }
         )
-    titles = _axis_titles(track.components)
-    axes = plane_axes(np.stack(_xyz(track.values), axis=-1))
-    camera = {"eye": {"x": 1.4, "y": -1.4, "z": 1.0}}
-    if len(axes) == 2:  # a planar path: look straight at its plane
-        flat = 3 - sum(axes)
-        eye = [0.0, 0.0, 0.0]
-        eye[flat] = 1.2
-        up = [0.0, 0.0, 0.0]
-        up[2 if flat != 2 else 1] = 1.0
-        camera = {
-            "eye": dict(zip("xyz", eye, strict=True)),
-            "up": dict(zip("xyz", up, strict=True)),
-        }
-    fig.update_layout(
-        title={"text": html.escape(tm.title), "x": 0.01},
-        height=640,
-        margin={"l": 10, "r": 10, "t": 60, "b": 10},
-        legend={"orientation": "h", "y": -0.02, "yanchor": "top"},
-        scene={
-            # True proportions, but a (nearly) flat axis keeps some depth: Plotly's "data"
-            # mode breaks down when one axis has no extent.
-            "aspectmode": "manual",
-            "aspectratio": dict(zip("xyz", _aspect(extent), strict=True)),
-            "camera": camera,
-            "xaxis": {"title": {"text": titles[0]}},
-            "yaxis": {"title": {"text": titles[1]}},
-            "zaxis": {"title": {"text": titles[2]}},
-        },
-        xaxis={"title": {"text": "time"}},
-        yaxis={"title": {"text": "speed (value / time)"}, "rangemode": "tozero"},
-        shapes=[
-            {
-                "type": "line",
-                "xref": "x",
-                "yref": "y domain",
-                "x0": float(step_t[0]),
-                "x1": float(step_t[0]),
-                "y0": 0,
-                "y1": 1,
-                "line": {"color": "#888", "width": 1, "dash": "dot"},
-            }
-        ],
-        sliders=[
-            {
-                "active": 0,
-                "steps": steps,
-                "currentvalue": {"prefix": "t = ", "font": {"size": 14, "color": "#222"}},
-                "font": {"color": "rgba(0,0,0,0)"},
-                "tickcolor": "rgba(0,0,0,0)",
-                "pad": {"t": 40, "b": 10},
-                "len": 1.0,
-            }
-        ],
-        meta={
-            "markers3d": markers3d,
-            "markers2d": markers2d,
-            "curves": [c.name for c in curves],
-            "slider_times": [float(t) for t in step_t],
-        },
-    )
-    return fig
+    return steps
+
+
+def _camera(values: np.ndarray) -> dict[str, Any]:
+    """Where the 3-D view looks from: straight at the plane of a planar path, else obliquely."""
+    axes = plane_axes(np.stack(_xyz(values), axis=-1))
+    if len(axes) != 2:
+        return {"eye": {"x": 1.4, "y": -1.4, "z": 1.0}}
+    flat = 3 - sum(axes)
+    eye = [0.0, 0.0, 0.0]
+    eye[flat] = 1.2
+    up = [0.0, 0.0, 0.0]
+    up[2 if flat != 2 else 1] = 1.0
+    return {"eye": dict(zip("xyz", eye, strict=True)), "up": dict(zip("xyz", up, strict=True))}
+
+
+def _scene(values: np.ndarray, components: int, extent: np.ndarray) -> dict[str, Any]:
+    """The 3-D scene of the paths: proportions, camera and axis titles."""
+    titles = axis_names(components)
+    return {
+        # True proportions, but a (nearly) flat axis keeps some depth: Plotly's "data"
+        # mode breaks down when one axis has no extent.
+        "aspectmode": "manual",
+        "aspectratio": dict(zip("xyz", _aspect(extent), strict=True)),
+        "camera": _camera(values),
+        "xaxis": {"title": {"text": titles[0]}},
+        "yaxis": {"title": {"text": titles[1]}},
+        "zaxis": {"title": {"text": titles[2]}},
+    }
+
+
+def _time_line(t: float) -> dict[str, Any]:
+    """The dotted vertical line at the slider's time on the speed plot (``shapes[0]``)."""
+    return {
+        "type": "line",
+        "xref": "x",
+        "yref": "y domain",
+        "x0": t,
+        "x1": t,
+        "y0": 0,
+        "y1": 1,
+        "line": {"color": "#888", "width": 1, "dash": "dot"},
+    }
+
+
+def _slider(steps: list[dict[str, Any]]) -> dict[str, Any]:
+    """The time slider under the plots; its tick labels are hidden, the current time shown."""
+    return {
+        "active": 0,
+        "steps": steps,
+        "currentvalue": {"prefix": "t = ", "font": {"size": 14, "color": "#222"}},
+        "font": {"color": "rgba(0,0,0,0)"},
+        "tickcolor": "rgba(0,0,0,0)",
+        "pad": {"t": 40, "b": 10},
+        "len": 1.0,
+    }
 
 
 def _table_html(report: FileReport, tm: TrackMotion) -> str:
@@ -355,55 +371,10 @@ def _script_json(text: str) -> str:
     return text.replace("<", "\\u003c").replace("\u2028", "\\u2028").replace("\u2029", "\\u2029")
 
 
-_STYLE = """
-body { font: 14px/1.4 system-ui, sans-serif; margin: 1em 2em; color: #222; }
-h1 { font-size: 1.4em; margin: 0 0 .2em; }
-.meta { color: #555; margin: 0 0 1em; }
-#retime-plot { width: 100%; min-height: 640px; }
-table.metrics { border-collapse: collapse; margin: 1em 0; }
-table.metrics caption { text-align: left; font-weight: 600; padding: .3em 0; }
-table.metrics th, table.metrics td { border-bottom: 1px solid #ddd; padding: .25em .7em; }
-table.metrics td { text-align: right; font-variant-numeric: tabular-nums; }
-table.metrics thead th { vertical-align: bottom; cursor: help; }
-table.metrics th[scope=row] { text-align: left; font-weight: normal; white-space: nowrap; }
-tr.smooth th, tr.smooth td { font-weight: 700; }
-tr.file th, tr.file td { font-style: italic; }
-.swatch { display: inline-block; width: .9em; height: .9em; margin-right: .5em;
-  vertical-align: -.1em; border-radius: 2px; }
-dl.defs dt { font-weight: 600; margin-top: .5em; }
-.note { color: #a33; }
-"""
-
-_GLUE = """
-(function () {
-  var plot = document.getElementById("retime-plot");
-  var select = document.getElementById("retime-track");
-  var template = JSON.parse(document.getElementById("retime-template").textContent);
-  var config = {responsive: true, displaylogo: false};
-  function show(i) {
-    document.querySelectorAll(".retime-track").forEach(function (el) {
-      el.hidden = el.dataset.track !== String(i);
-    });
-    var source = document.getElementById("retime-figure-" + i);
-    var note = document.getElementById("retime-not-drawn");
-    if (!source) {
-      Plotly.purge(plot);
-      plot.hidden = true;
-      note.hidden = false;
-      return Promise.resolve(null);
-    }
-    plot.hidden = false;
-    note.hidden = true;
-    var fig = JSON.parse(source.textContent);
-    fig.layout.template = template;
-    return Plotly.react(plot, fig.data, fig.layout, config);
-  }
-  select.addEventListener("change", function () {
-    window.retimeReport.ready = show(Number(select.value));
-  });
-  window.retimeReport = {show: show, ready: show(0)};
-})();
-"""
+def _static(name: str) -> str:
+    """The text of the page's file ``name`` in ``retime/report/static/`` (package data)."""
+    folder = resources.files(__package__).joinpath("static")
+    return folder.joinpath(name).read_text(encoding="utf-8")
 
 
 def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
@@ -423,7 +394,7 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
         '<html lang="en"><head><meta charset="utf-8">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<title>retime report: {source}</title>",
-        f"<style>{_STYLE}</style>",
+        f"<style>\n{_static('report.css')}</style>",
         f"<script>{get_plotlyjs()}</script>",
         "</head><body>",
         "<h1>retime motion-quality report</h1>",
@@ -484,7 +455,7 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
             f'<script type="application/json" id="retime-figure-{i}">{_script_json(text)}</script>'
         )
     if report.tracks:
-        parts.append(f"<script>{_GLUE}</script>")
+        parts.append(f"<script>\n{_static('report.js')}</script>")
     parts.append("</body></html>")
     return "\n".join(parts)
 
