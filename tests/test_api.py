@@ -9,19 +9,15 @@ import pickle
 import shutil
 from pathlib import Path
 
-import gltf_factory
 import numpy as np
 import pytest
+from conftest import BOX_GLB, MADE
+from support import gltf_factory
 
 import retime
 from retime.api import TrackReport, find_inputs
 from retime.errors import RetimeError, UsageError
 from retime.track import Track
-
-ROOT = Path(__file__).resolve().parents[1]
-MADE = ROOT / "fixtures" / "made"
-MODELS = ROOT / "fixtures" / "gltf-sample-assets" / "Models"
-BOX_GLB = MODELS / "BoxAnimated/glTF-Binary/BoxAnimated.glb"
 
 
 def tree(root: Path) -> dict[str, bytes]:

@@ -14,9 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import BENCHMARKS as BENCH
 
-ROOT = Path(__file__).resolve().parents[1]
-BENCH = ROOT / "benchmarks"
 PEER = BENCH / "node_modules" / ".bin" / "gltf-transform"
 
 TIMED = [

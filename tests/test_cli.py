@@ -26,9 +26,10 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import unquote
 
-import gltf_factory
-import node_tools
+
+
 import pytest
+from support import gltf_factory, node_tools
 
 ROOT = Path(__file__).resolve().parents[1]
 MADE = ROOT / "fixtures" / "made"

@@ -1,5 +1,5 @@
 """The corpus outputs in real clients: the Khronos glTF-Validator and three.js (GLTFLoader +
-AnimationMixer in Node), through tests/node_tools.py.
+AnimationMixer in Node), through tests/support/node_tools.py.
 
 * Validator: no errors, and no warning the input did not already have, on every output
   (the corpus holds every output the glTF tests write; the others are byte-identical to one).
@@ -15,10 +15,11 @@ from __future__ import annotations
 
 from collections import Counter
 
-import gltf_oracle as o
-import node_tools
 import numpy as np
 import pytest
+from support import gltf_corpus, node_tools
+from support import gltf_decode as dec
+from support import gltf_expect as expect
 
 from retime.hermite import evaluate
 
@@ -44,27 +45,27 @@ def codes(report, severity: int) -> Counter:
 
 
 @pytest.fixture(scope="module")
-def corpus() -> o.Corpus:
-    return o.corpus()
+def corpus() -> gltf_corpus.Corpus:
+    return gltf_corpus.corpus()
 
 
 @pytest.fixture(scope="module")
 def samples():
-    return o.corpus_samples()
+    return gltf_corpus.corpus_samples()
 
 
 def test_only_the_deliberately_invalid_inputs_have_errors(corpus):
     errors = {
-        name: dict(codes(o.report_for(path), node_tools.ERROR))
+        name: dict(codes(gltf_corpus.report_for(path), node_tools.ERROR))
         for name, path in corpus.inputs.items()
     }
     assert {k: v for k, v in errors.items() if v} == INVALID_INPUTS
 
 
-@pytest.mark.parametrize("name", o.CASE_NAMES)
+@pytest.mark.parametrize("name", gltf_corpus.CASE_NAMES)
 def test_validator_no_errors_no_new_warnings(corpus, name):
-    before = o.report_for(corpus.inputs[name])
-    after = o.report_for(corpus.outputs[name])
+    before = gltf_corpus.report_for(corpus.inputs[name])
+    after = gltf_corpus.report_for(corpus.outputs[name])
     assert after["issues"]["truncated"] is False
     errors = codes(after, node_tools.ERROR)
     if name == "strided":  # the scale output keeps its (input's) byteStride; nothing new
@@ -78,7 +79,7 @@ def test_validator_no_errors_no_new_warnings(corpus, name):
 
 
 def test_validator_reads_external_resources_of_the_moved_gltf(corpus):
-    report = o.report_for(corpus.outputs["interp_elsewhere"])
+    report = gltf_corpus.report_for(corpus.outputs["interp_elsewhere"])
     storage = {r["uri"]: r["storage"] for r in report["info"]["resources"]}
     assert storage["Interp%20Moved.bin"] == "external"
     (image_uri,) = [u for u in storage if u.endswith("l.jpg")]
@@ -91,28 +92,28 @@ def _three_track(sample, key: tuple[int, int]):
     return found[0]
 
 
-PLAYED = [n for n in o.CASE_NAMES if n not in NOTHING_SMOOTHED]
+PLAYED = [n for n in gltf_corpus.CASE_NAMES if n not in NOTHING_SMOOTHED]
 
 
 def test_played_cases_are_those_with_smoothed_channels():
-    assert set(o.played_cases()) == set(PLAYED)
+    assert set(gltf_corpus.played_cases()) == set(PLAYED)
 
 
 @pytest.mark.parametrize("name", PLAYED)
 def test_three_plays_smoothed_channels_as_eq_8(corpus, samples, name):
-    case = o.BY_NAME[name]
-    g = o.load(corpus.outputs[name])
-    before = o.channels(o.load(corpus.inputs[name]))
+    case = gltf_corpus.BY_NAME[name]
+    g = dec.load(corpus.outputs[name])
+    before = dec.channels(dec.load(corpus.inputs[name]))
     sample = samples[f"out:{name}"]
     checked = 0
     bends = 0.0
     for key, ch in before.items():
-        if not o.smoothed_by_rule(ch, case.paths, case.include_step):
+        if not expect.smoothed_by_rule(ch, case.paths, case.include_step):
             continue
         track = _three_track(sample, key)
-        assert track["interpolation"] == o.CUBIC
-        assert track["times"] == pytest.approx(o.pairwise_times(ch.times), abs=1e-9)
-        in_s, out_s = o.expected_slopes(ch, **case.rule)
+        assert track["interpolation"] == dec.CUBIC
+        assert track["times"] == pytest.approx(gltf_corpus.pairwise_times(ch.times), abs=1e-9)
+        in_s, out_s = expect.expected_slopes(ch, **case.rule)
         times = ch.times.astype(np.float64)
         want, _ = evaluate(times, ch.values, in_s, out_s, track["times"])
         for mode in ("values", "mixerValues"):
@@ -126,19 +127,21 @@ def test_three_plays_smoothed_channels_as_eq_8(corpus, samples, name):
         bends = max(bends, float(np.abs(want - lerp).max()))
         checked += 1
     assert checked >= 1
-    assert len(o.channels(g)) == len(before)
+    assert len(dec.channels(g)) == len(before)
     if name in CONSTANT:  # its translation keys do not move: eq. 8 is the constant too
         assert bends == pytest.approx(0, abs=1e-6)
     else:
         assert bends > 1e-4  # the curves really differ from the straight lines
 
 
-@pytest.mark.parametrize("name", o.REPLAYED_INPUTS)
+@pytest.mark.parametrize("name", gltf_corpus.REPLAYED_INPUTS)
 def test_three_plays_channels_left_alone_as_before(corpus, samples, name):
-    case = o.BY_NAME[name]
-    before = o.channels(o.load(corpus.inputs[name]))
+    case = gltf_corpus.BY_NAME[name]
+    before = dec.channels(dec.load(corpus.inputs[name]))
     kept = [
-        k for k, ch in before.items() if not o.smoothed_by_rule(ch, case.paths, case.include_step)
+        k
+        for k, ch in before.items()
+        if not expect.smoothed_by_rule(ch, case.paths, case.include_step)
     ]
     assert kept
     for key in kept:
@@ -157,7 +160,7 @@ def test_step_scale_sharing_an_output_with_linear_scale_still_steps(samples):
     names = {c["name"]: c["index"] for c in sample["clips"]}
     (step,) = node_tools.find_tracks(sample, clip=names["Step Scale"])
     (linear,) = node_tools.find_tracks(sample, clip=names["Linear Scale"])
-    assert step["interpolation"] == "STEP" and linear["interpolation"] == o.CUBIC
+    assert step["interpolation"] == "STEP" and linear["interpolation"] == dec.CUBIC
     assert step["keyTimes"] == linear["keyTimes"]
     held = np.asarray(step["values"]).reshape(-1, 3, 3)  # 3 samples between each pair of keys
     assert np.all(held == held[:, :1])  # constant between keys

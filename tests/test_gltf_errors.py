@@ -11,14 +11,18 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import gltf_oracle as o
 import numpy as np
 import pytest
+from conftest import MADE, MODELS
+from support import gltf_builder as builder
+from support import gltf_corpus
+from support import gltf_decode as dec
+from support import gltf_synthetic as syn
 
 import retime
 from retime.formats.gltf import writer
 
-BOX = o.MODELS / "BoxAnimated"
+BOX = MODELS / "BoxAnimated"
 
 
 def run(*args: str | Path) -> subprocess.CompletedProcess[str]:
@@ -33,7 +37,7 @@ def run(*args: str | Path) -> subprocess.CompletedProcess[str]:
 
 def small(path: Path, times, values, *, path_name: str = "translation", count: int | None = None):
     """A one-channel file whose keys are exactly ``times`` and ``values``."""
-    b = o.Builder()
+    b = builder.Builder()
     t = b.add(np.asarray(times, "<f4"), "SCALAR")
     finite = [x for x in times if np.isfinite(x)]
     b.accessors[t].update(min=[min(finite)], max=[max(finite)])
@@ -41,8 +45,8 @@ def small(path: Path, times, values, *, path_name: str = "translation", count: i
     if count is not None:
         b.accessors[v]["count"] = count
     channel = {"sampler": 0, "target": {"node": 0, "path": path_name}}
-    body = o.animated_scene(b, [{"input": t, "output": v}], [channel], 1)
-    return b.write(path, body, embedded=True)
+    body = syn.animated_scene(b, [{"input": t, "output": v}], [channel], 1)
+    return syn.write(b, path, body, embedded=True)
 
 
 KEYS = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [2, 1, 1]]
@@ -75,13 +79,14 @@ def repeated_time(tmp: Path) -> Path:
 
 def decreasing_time_in_rotation(tmp: Path) -> Path:
     quat = [[0, 0, 0, 1]] * 4
-    b = o.Builder()
+    b = builder.Builder()
     t = b.add(np.asarray([0, 2, 1, 3], "<f4"), "SCALAR", bounds=True)
     v = b.add(np.asarray(quat, "<f4"), "VEC4")
     channel = {"sampler": 0, "target": {"node": 0, "path": "rotation"}}
-    return b.write(
+    return syn.write(
+        b,
         tmp / "backwards.gltf",
-        o.animated_scene(b, [{"input": t, "output": v}], [channel], 1),
+        syn.animated_scene(b, [{"input": t, "output": v}], [channel], 1),
         embedded=True,
     )
 
@@ -195,13 +200,13 @@ def test_output_bin_never_overwrites_a_buffer_of_the_input(tmp_path):
     for f in (BOX / "glTF").iterdir():
         shutil.copy(f, tmp_path / f.name)
     src = tmp_path / "BoxAnimated.gltf"
-    before = o.file_hashes(sorted(tmp_path.iterdir()))
+    before = dec.file_hashes(sorted(tmp_path.iterdir()))
     proc = run("smooth", src, "-o", tmp_path / "BoxAnimated0.gltf")
     assert proc.returncode == 1
     (line,) = proc.stderr.splitlines()
     assert line.startswith("retime: error: ") and "BoxAnimated0.bin" in line
     assert "overwrite" in line and "input" in line
-    assert o.file_hashes(sorted(tmp_path.iterdir())) == before  # same files, same bytes
+    assert dec.file_hashes(sorted(tmp_path.iterdir())) == before  # same files, same bytes
 
 
 def test_debug_shows_more(tmp_path):
@@ -215,7 +220,7 @@ def test_debug_shows_more(tmp_path):
 
 @pytest.mark.parametrize("paths", ["rotation", "translation,rotation"])
 def test_rotation_is_refused(tmp_path, paths):
-    src = o.MADE / "every_channel.gltf"
+    src = MADE / "every_channel.gltf"
     proc = run("smooth", src, "-o", tmp_path / "out.glb", "--paths", paths)
     assert proc.returncode == 2
     (line,) = proc.stderr.splitlines()
@@ -227,7 +232,7 @@ def test_rotation_is_refused(tmp_path, paths):
 
 def test_rotation_is_refused_by_the_api():
     with pytest.raises(retime.errors.UsageError, match="rotation"):
-        retime.smooth_file(o.MADE / "every_channel.gltf", "unused.glb", paths=("rotation",))
+        retime.smooth_file(MADE / "every_channel.gltf", "unused.glb", paths=("rotation",))
 
 
 # ---- atomic writing ---------------------------------------------------------------------------
@@ -277,14 +282,14 @@ def test_a_failed_write_keeps_the_previous_output(tmp_path, monkeypatch):
     ],
 )
 def test_cli_writes_what_the_api_writes(tmp_path, name, options):
-    corpus = o.corpus()
+    corpus = gltf_corpus.corpus()
     src, expected = corpus.inputs[name], corpus.outputs[name]
     dst = tmp_path / expected.name
-    inputs = o.file_hashes(o.files_of(src))
+    inputs = dec.file_hashes(dec.files_of(src))
     proc = run("smooth", src, "-o", dst, *options)
-    assert o.file_hashes(o.files_of(src)) == inputs
+    assert dec.file_hashes(dec.files_of(src)) == inputs
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
     written = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     assert written == {p.name: p.read_bytes() for p in expected.parent.iterdir()}
-    assert f"smoothed {o.corpus().results[name].changed} track" in proc.stdout
+    assert f"smoothed {gltf_corpus.corpus().results[name].changed} track" in proc.stdout

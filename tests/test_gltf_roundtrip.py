@@ -1,7 +1,8 @@
 """glTF round trips: real Khronos samples, the made fixtures and synthetic files, smoothed by
-``retime.smooth_file`` and checked with the independent decoder in ``gltf_oracle``.
+``retime.smooth_file``, read with the independent decoder (``support.gltf_decode``) and checked
+against the expectations of ``support.gltf_expect``.
 
-Every output here comes from ``gltf_oracle.corpus()``, which test_gltf_clients.py also runs
+Every output here comes from ``support.gltf_corpus.corpus()``, which test_gltf_clients.py also runs
 through the Khronos validator and three.js; outputs written by the tests below are compared
 byte for byte with those corpus outputs.
 """
@@ -12,10 +13,14 @@ import json
 from pathlib import Path
 from urllib.parse import unquote
 
-import gltf_oracle as o
-import node_tools
 import numpy as np
 import pytest
+from conftest import MADE
+from support import gltf_builder as builder
+from support import gltf_corpus, node_tools
+from support import gltf_decode as dec
+from support import gltf_expect as expect
+from support import gltf_synthetic as syn
 
 import retime
 
@@ -67,13 +72,13 @@ RESMOOTHED = {
 
 
 @pytest.fixture(scope="module")
-def corpus() -> o.Corpus:
-    return o.corpus()
+def corpus() -> gltf_corpus.Corpus:
+    return gltf_corpus.corpus()
 
 
-def roundtrip(corpus: o.Corpus, name: str) -> o.RoundTrip:
-    case = o.BY_NAME[name]
-    return o.check_roundtrip(
+def roundtrip(corpus: gltf_corpus.Corpus, name: str) -> expect.RoundTrip:
+    case = gltf_corpus.BY_NAME[name]
+    return expect.check_roundtrip(
         corpus.inputs[name],
         corpus.outputs[name],
         paths=case.paths,
@@ -82,7 +87,9 @@ def roundtrip(corpus: o.Corpus, name: str) -> o.RoundTrip:
     )
 
 
-def by_name(rt: o.RoundTrip, name: str, path: str = "translation") -> tuple[o.Channel, o.Channel]:
+def by_name(
+    rt: expect.RoundTrip, name: str, path: str = "translation"
+) -> tuple[dec.Channel, dec.Channel]:
     """The input and output channel animating node ``name``'s ``path``."""
     nodes = rt.src.json["nodes"]
     (key,) = [
@@ -92,10 +99,10 @@ def by_name(rt: o.RoundTrip, name: str, path: str = "translation") -> tuple[o.Ch
 
 
 def test_every_case_is_in_the_table():
-    assert set(EXPECTED_SMOOTHED) == set(o.CASE_NAMES)
+    assert set(EXPECTED_SMOOTHED) == set(gltf_corpus.CASE_NAMES)
 
 
-@pytest.mark.parametrize("name", o.CASE_NAMES)
+@pytest.mark.parametrize("name", gltf_corpus.CASE_NAMES)
 def test_smoothed_channels_follow_the_rule_and_everything_else_survives(corpus, name):
     rt = roundtrip(corpus, name)
     assert len(rt.smoothed) == EXPECTED_SMOOTHED[name]
@@ -117,7 +124,7 @@ def test_smoothing_an_output_again_gives_the_same_bytes(corpus, name):
     first = corpus.outputs[RESMOOTHED[name]]
     again = corpus.outputs[name]
     assert first.name == again.name
-    for a, b in zip(o.files_of(first), o.files_of(again), strict=True):
+    for a, b in zip(dec.files_of(first), dec.files_of(again), strict=True):
         assert a.name == b.name and a.read_bytes() == b.read_bytes(), a.name
     assert corpus.results[name].changed == 0
 
@@ -127,7 +134,7 @@ def test_smoothing_an_output_again_gives_the_same_bytes(corpus, name):
     [("fox", "Fox.glb"), ("every_all", "every_channel.glb"), ("box_glb_to_gltf", "Box.gltf")],
 )
 def test_same_input_and_options_give_the_same_bytes(corpus, tmp_path, name, dst):
-    case = o.BY_NAME[name]
+    case = gltf_corpus.BY_NAME[name]
     outs = []
     for run in ("a", "b"):
         retime.smooth_file(corpus.inputs[name], tmp_path / run / dst, **case.kwargs)
@@ -147,7 +154,7 @@ def test_output_grows_by_exactly_the_new_tangents(corpus, name):
     growth = sum(
         2 * rt.before[k].values.size * 4
         for k in {rt.before[k].output: k for k in rt.smoothed}.values()
-        if rt.before[k].interpolation != o.CUBIC
+        if rt.before[k].interpolation != dec.CUBIC
     )
     assert growth > 0
     size_in = sum(b["byteLength"] for b in rt.src.json["buffers"])
@@ -163,8 +170,10 @@ def test_output_grows_by_exactly_the_new_tangents(corpus, name):
 def test_old_linear_output_accessor_is_removed(corpus):
     rt = roundtrip(corpus, "box_glb")
     (key,) = rt.smoothed
-    old = o.accessor_raw(rt.src, rt.before[key].output).tobytes()
-    everything = [o.accessor_raw(rt.dst, i).tobytes() for i in range(len(rt.dst.json["accessors"]))]
+    old = dec.accessor_raw(rt.src, rt.before[key].output).tobytes()
+    everything = [
+        dec.accessor_raw(rt.dst, i).tobytes() for i in range(len(rt.dst.json["accessors"]))
+    ]
     assert old not in everything
     assert len(rt.dst.json["accessors"]) == len(rt.src.json["accessors"])
 
@@ -175,7 +184,7 @@ def test_shared_output_views_are_compacted(corpus):
     rt = roundtrip(corpus, "cesium")
     views = {rt.src.json["accessors"][rt.before[k].output]["bufferView"] for k in rt.smoothed}
     assert len(views) == 1  # the premise: one view shared with the kept rotation/scale outputs
-    assert o.dead_view_bytes(rt.dst) == 0
+    assert expect.dead_view_bytes(rt.dst) == 0
 
 
 # ---- the every-channel fixture --------------------------------------------------------------
@@ -190,7 +199,7 @@ def test_every_channel_default(corpus):
     # SharedA and SharedB share sampler 0: both smoothed, and still one sampler and one curve.
     assert a_in.sampler == b_in.sampler == 0
     assert a_out.sampler == b_out.sampler
-    assert anim_out["samplers"][a_out.sampler]["interpolation"] == o.CUBIC
+    assert anim_out["samplers"][a_out.sampler]["interpolation"] == dec.CUBIC
     assert a_out.raw.tobytes() == b_out.raw.tobytes()
     # Held keys 2 and 3 (equal values): zero tangents on both sides of both keys, and
     # non-zero at their neighbours.
@@ -202,26 +211,28 @@ def test_every_channel_default(corpus):
     assert np.all(a_out.in_tangents[0] == 0) and np.all(a_out.out_tangents[-1] == 0)
 
     step_in, step_out = by_name(rt, "Stepper")
-    assert step_in.interpolation == step_out.interpolation == o.STEP
+    assert step_in.interpolation == step_out.interpolation == dec.STEP
     assert step_out.raw.tobytes() == step_in.raw.tobytes()
 
     cubic_in, cubic_out = by_name(rt, "Cubic")
-    assert cubic_in.interpolation == cubic_out.interpolation == o.CUBIC
+    assert cubic_in.interpolation == cubic_out.interpolation == dec.CUBIC
     assert cubic_out.values_raw.tobytes() == cubic_in.values_raw.tobytes()
     assert not np.allclose(cubic_out.in_tangents, cubic_in.in_tangents)
     assert not np.allclose(cubic_out.out_tangents, cubic_in.out_tangents)
 
     rot_in, rot_out = by_name(rt, "Cubic", "rotation")
     acc = rt.dst.json["accessors"][rot_out.output]
-    assert acc["componentType"] == o.SHORT and acc["normalized"] is True
+    assert acc["componentType"] == builder.SHORT and acc["normalized"] is True
     assert rot_out.raw.dtype == np.int16 and rot_out.raw.tobytes() == rot_in.raw.tobytes()
 
     two_in, two_out = by_name(rt, "TwoKeys")
-    assert two_in.keys == 2 and two_out.interpolation == o.CUBIC
+    assert two_in.keys == 2 and two_out.interpolation == dec.CUBIC
     assert np.all(two_out.in_tangents == 0) and np.all(two_out.out_tangents == 0)
 
     scale_in, scale_out = by_name(rt, "TwoKeys", "scale")
-    assert scale_out.interpolation == o.LINEAR and scale_out.raw.tobytes() == scale_in.raw.tobytes()
+    assert (
+        scale_out.interpolation == dec.LINEAR and scale_out.raw.tobytes() == scale_in.raw.tobytes()
+    )
     # extras at every level
     assert rt.dst.json["extras"] == {"pipeline": {"shot": "010", "version": 7}}
     assert anim_out["extras"] == anim_in["extras"] == {"take": 3}
@@ -233,12 +244,12 @@ def test_every_channel_with_step_and_scale(corpus):
     rt = roundtrip(corpus, "every_all")
     for name, path in [("Stepper", "translation"), ("TwoKeys", "scale")]:
         _, new = by_name(rt, name, path)
-        assert new.interpolation == o.CUBIC
+        assert new.interpolation == dec.CUBIC
     _, rot = by_name(rt, "Cubic", "rotation")
-    assert rot.interpolation == o.LINEAR and rot.raw.dtype == np.int16
+    assert rot.interpolation == dec.LINEAR and rot.raw.dtype == np.int16
 
 
-# ---- paper's worked example (method.md) -------------------------------------------------------
+# ---- the paper's worked example (docs/method.md, "Worked example") -----------------------------
 
 
 def test_paper_experiment_tangents(corpus):
@@ -282,8 +293,8 @@ def test_interpolation_test_shared_step_and_linear_scale(corpus):
         rt.before[linear].output,
     )
     assert linear in rt.smoothed and step in rt.kept
-    assert rt.after[linear].interpolation == o.CUBIC
-    assert rt.after[step].interpolation == o.STEP
+    assert rt.after[linear].interpolation == dec.CUBIC
+    assert rt.after[step].interpolation == dec.STEP
     assert rt.after[step].raw.tobytes() == rt.before[step].raw.tobytes()
     assert rt.after[step].output != rt.after[linear].output
     cubic = (anims["CubicSpline Scale"], 0)
@@ -295,7 +306,7 @@ def test_interpolation_test_step_and_linear_share_one_new_output(corpus):
     rt = roundtrip(corpus, "interp_step")
     anims = {a["name"]: i for i, a in enumerate(rt.src.json["animations"])}
     step, linear = (anims["Step Scale"], 0), (anims["Linear Scale"], 0)
-    assert rt.after[step].interpolation == rt.after[linear].interpolation == o.CUBIC
+    assert rt.after[step].interpolation == rt.after[linear].interpolation == dec.CUBIC
     assert rt.after[step].output == rt.after[linear].output
 
 
@@ -308,7 +319,7 @@ def test_interpolation_test_cubic_translation_gets_new_tangents(corpus):
     assert np.abs(new.out_tangents[1:-1]).max() > 0.1
     assert new.output != old.output
     step = (anims["Step Translation"], 0)
-    assert step in rt.kept and rt.after[step].interpolation == o.STEP
+    assert step in rt.kept and rt.after[step].interpolation == dec.STEP
 
 
 # ---- samplers shared by channels left alone, sparse and integer data --------------------------
@@ -319,10 +330,10 @@ def test_sampler_shared_with_a_channel_left_alone_is_split(corpus):
     trans, scale = (0, 0), (0, 1)
     assert rt.before[trans].sampler == rt.before[scale].sampler == 0
     assert rt.after[trans].sampler != rt.after[scale].sampler
-    assert rt.after[scale].interpolation == o.LINEAR
+    assert rt.after[scale].interpolation == dec.LINEAR
     samplers = rt.dst.json["animations"][0]["samplers"]
     assert samplers[rt.after[scale].sampler]["interpolation"] == "LINEAR"
-    assert samplers[rt.after[trans].sampler]["interpolation"] == o.CUBIC
+    assert samplers[rt.after[trans].sampler]["interpolation"] == dec.CUBIC
     # the second animation: STEP and LINEAR samplers share one output accessor
     step, linear = (1, 0), (1, 1)
     assert rt.before[step].output == rt.before[linear].output
@@ -333,7 +344,7 @@ def test_sampler_shared_with_a_channel_left_alone_is_split(corpus):
 
 def test_extensions_cameras_lights_and_extras_survive(corpus):
     for name in ("shared", "shared_step"):
-        before, after = o.raw_json(corpus.inputs[name]), o.raw_json(corpus.outputs[name])
+        before, after = dec.raw_json(corpus.inputs[name]), dec.raw_json(corpus.outputs[name])
         for key in ("extensionsUsed", "extensionsRequired", "extensions", "cameras", "materials"):
             assert after[key] == before[key], key
         assert after["nodes"] == before["nodes"]
@@ -346,7 +357,7 @@ def test_extensions_cameras_lights_and_extras_survive(corpus):
 def test_shared_step_and_linear_get_one_accessor(corpus):
     rt = roundtrip(corpus, "shared_step")
     step, linear = (1, 0), (1, 1)
-    assert rt.after[step].interpolation == rt.after[linear].interpolation == o.CUBIC
+    assert rt.after[step].interpolation == rt.after[linear].interpolation == dec.CUBIC
     assert rt.after[step].output == rt.after[linear].output
 
 
@@ -370,8 +381,8 @@ def test_sparse_animation_accessors(corpus):
 def test_integer_outputs_are_decoded_then_written_as_float(corpus):
     rt = roundtrip(corpus, "quantized")
     q = rt.after[0, 0].values_raw
-    np.testing.assert_array_equal(q, (np.round(o.PATH / 4 * 32767) / 32767).astype("<f4"))
-    np.testing.assert_array_equal(rt.after[0, 1].values_raw, (o.PATH * 10).astype("<u1"))
+    np.testing.assert_array_equal(q, (np.round(syn.PATH / 4 * 32767) / 32767).astype("<f4"))
+    np.testing.assert_array_equal(rt.after[0, 1].values_raw, (syn.PATH * 10).astype("<u1"))
     assert rt.after[0, 3].raw.dtype == np.int8 and (0, 3) in rt.kept
 
 
@@ -385,7 +396,7 @@ def test_weights_opt_in(corpus, name):
     assert acc["type"] == "SCALAR" and acc["count"] == 3 * 127 * 2
     assert new.values.shape == (127, 2)
     if name == "morph_quantized":
-        assert old.raw.dtype == np.uint8 and acc["componentType"] == o.FLOAT
+        assert old.raw.dtype == np.uint8 and acc["componentType"] == builder.FLOAT
         assert rt.dst.json["extensionsUsed"] == ["KHR_mesh_quantization"]
         assert rt.dst.json["extensionsRequired"] == ["KHR_mesh_quantization"]
 
@@ -397,8 +408,8 @@ def test_weights_are_left_alone_by_default(corpus):
 
 def test_strided_output(corpus):
     rt = roundtrip(corpus, "strided")
-    np.testing.assert_array_equal(rt.before[0, 0].values_raw, o.PATH)
-    np.testing.assert_array_equal(rt.before[0, 1].values_raw, (1 + 0.1 * o.PATH).astype("<f4"))
+    np.testing.assert_array_equal(rt.before[0, 0].values_raw, syn.PATH)
+    np.testing.assert_array_equal(rt.before[0, 1].values_raw, (1 + 0.1 * syn.PATH).astype("<f4"))
     assert rt.smoothed == [(0, 0), (0, 2)]
     assert (
         "byteStride"
@@ -429,7 +440,7 @@ def test_output_container_follows_the_suffix(corpus, name, files, embedded):
     data = out.read_bytes()
     if embedded is None:
         assert data[:4] == b"glTF"
-        assert "uri" not in o.raw_json(out)["buffers"][0]
+        assert "uri" not in dec.raw_json(out)["buffers"][0]
     else:
         doc = json.loads(data)
         uri = doc["buffers"][0]["uri"]
@@ -446,20 +457,20 @@ def test_no_temporary_files_anywhere_in_the_corpus(corpus):
 def test_gltf_written_to_another_folder_still_finds_its_image(corpus):
     out = corpus.outputs["interp_elsewhere"]
     src_image = corpus.inputs["interp_elsewhere"].parent / "l.jpg"
-    (image,) = o.raw_json(out)["images"]
+    (image,) = dec.raw_json(out)["images"]
     assert image["uri"] != "l.jpg"
     resolved = (out.parent / unquote(image["uri"])).resolve()
     assert resolved == src_image.resolve() and resolved.is_file()
-    assert o.raw_json(out)["buffers"][0]["uri"] == "Interp%20Moved.bin"
+    assert dec.raw_json(out)["buffers"][0]["uri"] == "Interp%20Moved.bin"
     # Written next to its input's folder layout, the URI would stay as it was.
     same = corpus.outputs["interp_gltf"]
-    assert (same.parent / unquote(o.raw_json(same)["images"][0]["uri"])).resolve() == resolved
+    assert (same.parent / unquote(dec.raw_json(same)["images"][0]["uri"])).resolve() == resolved
 
 
 def test_generator_is_kept_and_may_name_retime(corpus):
     for name in ("box_glb", "cesium", "triangle", "every"):
-        before = o.raw_json(corpus.inputs[name])["asset"]
-        after = o.raw_json(corpus.outputs[name])["asset"]
+        before = dec.raw_json(corpus.inputs[name])["asset"]
+        after = dec.raw_json(corpus.outputs[name])["asset"]
         assert after["generator"].startswith(before.get("generator", ""))
         assert "retime" in after["generator"]
         assert after["version"] == "2.0"
@@ -471,8 +482,10 @@ def test_read_tracks_of_the_strided_file_through_the_format(corpus):
 
     asset = gltf.read(Path(corpus.inputs["strided"]))
     trans, scale, two = asset.tracks
-    np.testing.assert_array_equal(trans.values, o.PATH.astype(np.float64))
-    np.testing.assert_array_equal(scale.values, (1 + 0.1 * o.PATH).astype("<f4").astype(np.float64))
+    np.testing.assert_array_equal(trans.values, syn.PATH.astype(np.float64))
+    np.testing.assert_array_equal(
+        scale.values, (1 + 0.1 * syn.PATH).astype("<f4").astype(np.float64)
+    )
     assert two.keys == 2 and trans.keys == 5
 
 
@@ -480,7 +493,7 @@ def test_read_tracks_of_the_strided_file_through_the_format(corpus):
 
 
 def vendor_extension_file(tmp_path: Path) -> Path:
-    doc = json.loads((o.MADE / "every_channel.gltf").read_text())
+    doc = json.loads((MADE / "every_channel.gltf").read_text())
     doc["extensionsUsed"] = ["EXT_vendor_example"]
     doc["nodes"][0]["extensions"] = {"EXT_vendor_example": {"flag": 1}}
     (tmp_path / "vendor.gltf").write_text(json.dumps(doc))
@@ -491,7 +504,7 @@ def test_unknown_extension_survives_and_the_motion_is_right(tmp_path):
     src = vendor_extension_file(tmp_path)
     dst = tmp_path / "out" / "vendor.glb"
     retime.smooth_file(src, dst)
-    rt = o.check_roundtrip(src, dst, orphans_ok=True)
+    rt = expect.check_roundtrip(src, dst, orphans_ok=True)
     assert len(rt.smoothed) == 4
     assert rt.dst.json["extensionsUsed"] == ["EXT_vendor_example"]
     if node_tools.node_available():  # this output is not in the corpus: validate it here
@@ -511,11 +524,11 @@ def test_unknown_extension_survives_and_the_motion_is_right(tmp_path):
     reason="writer._prune keeps every orphaned accessor (and its bytes) when extensionsUsed names "
     "an extension outside PRUNE_SAFE_EXTENSIONS, because such an extension might hold accessor "
     "indices and renumbering would corrupt it. Kept on purpose (valid output, only larger); the "
-    "issue asks for orphans to be removed, which this case does not do yet.",
+    "README (glTF) says orphans are removed, which this case does not do yet.",
 )
 def test_unknown_extension_output_has_no_orphans(tmp_path):
     # (the same bytes as the output validated in the test above)
     src = vendor_extension_file(tmp_path)
     dst = tmp_path / "out" / "vendor.glb"
     retime.smooth_file(src, dst)
-    o.check_roundtrip(src, dst)
+    expect.check_roundtrip(src, dst)

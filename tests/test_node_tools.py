@@ -14,22 +14,16 @@ import shutil
 import struct
 from pathlib import Path
 
-import node_tools
 import numpy as np
 import pytest
+from conftest import BOX_EMBEDDED, BOX_GLB, BOX_GLTF, CESIUM_GLB, FOX_GLB, INTERP_GLTF
+from support import node_tools
 
 pytestmark = pytest.mark.skipif(
     not node_tools.node_available(),
     reason="node is not installed (the Node harness needs node; then npm ci --prefix tests/node)",
 )
 
-MODELS = Path(__file__).resolve().parents[1] / "fixtures" / "gltf-sample-assets" / "Models"
-BOX_GLTF = MODELS / "BoxAnimated/glTF/BoxAnimated.gltf"
-BOX_EMBEDDED = MODELS / "BoxAnimated/glTF-Embedded/BoxAnimated.gltf"
-BOX_GLB = MODELS / "BoxAnimated/glTF-Binary/BoxAnimated.glb"
-INTERP_GLTF = MODELS / "InterpolationTest/glTF/InterpolationTest.gltf"
-CESIUM_GLB = MODELS / "CesiumMan/glTF-Binary/CesiumMan.glb"
-FOX_GLB = MODELS / "Fox/glTF-Binary/Fox.glb"
 
 # What the pinned validator (2.0.0-dev.3.10) already reports on the untouched assets, besides
 # hints: CesiumMan has one warning, InterpolationTest has infos (UNUSED_OBJECT).

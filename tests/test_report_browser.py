@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from retime.report import PAPER_FRAMES, paper_experiment_tracks, report_tracks, write_html
 
-ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = [
     "--no-sandbox",

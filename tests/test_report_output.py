@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import MADE, MODELS
 
 from retime.options import SmoothOptions
 from retime.report import (
@@ -23,9 +23,6 @@ from retime.report import (
 from retime.report import html as report_html
 from retime.track import LINEAR, STEP, Track
 
-ROOT = Path(__file__).resolve().parents[1]
-MODELS = ROOT / "fixtures" / "gltf-sample-assets" / "Models"
-MADE = ROOT / "fixtures" / "made"
 KEYS = [m.key for m in METRICS]
 
 

@@ -8,15 +8,14 @@ import zipfile
 
 import numpy as np
 import pytest
+from conftest import USD_MADE, usd_real
 from pxr import Sdf
-from usd_support import (
-    MADE,
+from support.usd_support import (
     composed_samples,
     diff,
     fingerprint,
     local_to_world,
     open_stage,
-    real,
     smoothed_tracks,
     snapshot,
     validation_errors,
@@ -27,7 +26,7 @@ from retime.formats.usd import read
 from retime.formats.usd.baking import bake_times
 from retime.hermite import evaluate
 
-SHOT = MADE / "referenced" / "shot.usda"
+SHOT = USD_MADE / "referenced" / "shot.usda"
 HERO = "/Shot/Hero.xformOp:translate"
 BALL = "/Props/Ball.xformOp:translate"
 
@@ -52,7 +51,7 @@ def test_referenced_animation_with_offset_is_smoothed(tmp_path):
     """shot.usda references anim.usda with offset 10 and scale 1.5, and sublayers props.usda
     (tcps 12 under tcps 24, offset 4): the output's composed motion is the smoothed curve on
     the stage's timeline, authored in the output's root layer."""
-    untouched = fingerprint([MADE])
+    untouched = fingerprint([USD_MADE])
     out = tmp_path / "elsewhere" / "shot_smoothed.usda"
     retime.smooth_file(SHOT, out)
     before, after = open_stage(SHOT), open_stage(out)
@@ -74,14 +73,14 @@ def test_referenced_animation_with_offset_is_smoothed(tmp_path):
     assert diff(snapshot(before, skip), snapshot(after, skip)) == []
     assert "SDF_FORMAT_ARGS" not in out.read_text()
     assert validation_errors(after) <= validation_errors(before)
-    assert fingerprint([MADE]) == untouched
+    assert fingerprint([USD_MADE]) == untouched
 
 
 def test_override_writes_a_small_layer_over_the_input(tmp_path):
-    untouched = fingerprint([MADE])
+    untouched = fingerprint([USD_MADE])
     out = tmp_path / "over" / "shot_over.usda"
     retime.smooth_file(SHOT, out, override=True)
-    assert fingerprint([MADE]) == untouched
+    assert fingerprint([USD_MADE]) == untouched
     layer = Sdf.Layer.FindOrOpen(str(out))
     (sublayer,) = layer.subLayerPaths
     assert sublayer.startswith("../") and (out.parent / sublayer).resolve() == SHOT.resolve()
@@ -107,7 +106,7 @@ def test_override_writes_a_small_layer_over_the_input(tmp_path):
 
 
 def test_override_of_a_package_and_into_a_package(tmp_path):
-    src = real("interpolation_usdz")
+    src = usd_real("interpolation_usdz")
     for suffix in (".usda", ".usdz"):
         out = tmp_path / f"over{suffix}"
         retime.smooth_file(src, out, override=True)
@@ -135,7 +134,7 @@ def test_output_may_replace_the_input(tmp_path):
 
 @pytest.mark.parametrize("override", [False, True])
 def test_animation_in_a_variant_is_smoothed_in_that_variant(override, tmp_path):
-    src = MADE / "variants.usda"
+    src = USD_MADE / "variants.usda"
     out = tmp_path / "variants.usda"
     retime.smooth_file(src, out, override=override)
     after = open_stage(out)
@@ -152,12 +151,12 @@ def test_animation_in_a_variant_is_smoothed_in_that_variant(override, tmp_path):
 def test_splines_refuse_a_variant_whose_order_is_outside_it(tmp_path):
     out = tmp_path / "variants.usda"
     with pytest.raises(retime.RetimeError, match=r"variant motion=run .* other variants"):
-        retime.smooth_file(MADE / "variants.usda", out, usd_output="spline")
+        retime.smooth_file(USD_MADE / "variants.usda", out, usd_output="spline")
     assert not out.exists()
 
 
 def test_usdz_to_usdz_keeps_every_other_file(tmp_path):
-    src = real("interpolation_usdz")
+    src = usd_real("interpolation_usdz")
     out = tmp_path / "out.usdz"
     retime.smooth_file(src, out)
     with zipfile.ZipFile(src) as a, zipfile.ZipFile(out) as b:
@@ -173,7 +172,7 @@ def test_usdz_to_usdz_keeps_every_other_file(tmp_path):
 
 
 def test_usdz_to_text_points_into_the_input_package(tmp_path):
-    src = real("interpolation_usdz")
+    src = usd_real("interpolation_usdz")
     out = tmp_path / "sub" / "interp.usda"
     retime.smooth_file(src, out)
     text = out.read_text()
@@ -207,13 +206,13 @@ def test_text_with_sublayers_into_a_package(tmp_path):
 )
 def test_file_format_follows_the_output(name, suffix, header, tmp_path):
     out = tmp_path / f"out{suffix}"
-    retime.smooth_file(real(name), out)
+    retime.smooth_file(usd_real(name), out)
     assert out.read_bytes().startswith(header)
 
 
 def test_crate_input_written_as_usd_stays_crate(tmp_path):
     crate = tmp_path / "cube.usdc"
-    retime.smooth_file(real("cube"), crate)
+    retime.smooth_file(usd_real("cube"), crate)
     out = tmp_path / "cube.usd"
     retime.smooth_file(crate, out)
     assert out.read_bytes().startswith(b"PXR-USDC")
@@ -223,7 +222,7 @@ def test_value_clip_animation_is_read_from_the_stage_and_smoothed(tmp_path):
     """clips.usda takes its motion from value clips (the real clip_moving_sphere.usda, with
     clip times 0->1, 5->4, 20->10): the keys are the stage's, and the smoothed samples in
     the root layer are stronger than the clips."""
-    src = MADE / "clips.usda"
+    src = USD_MADE / "clips.usda"
     (track,) = read(src).tracks
     assert track.times.tolist() == [0.0, 5.0, 20.0]
     out = tmp_path / "clips.usda"
@@ -243,7 +242,7 @@ def test_value_clip_animation_is_read_from_the_stage_and_smoothed(tmp_path):
 def test_override_layer_lists_prims_in_stage_order(tmp_path):
     """Tracks are baked in batches by size, but authored in the stage's order: the layer
     reads like the stage (ops.usda's tracks come in sizes 4x3, 4x1, 4x1, 4x3, 5x3)."""
-    src = MADE / "ops.usda"
+    src = USD_MADE / "ops.usda"
     out = tmp_path / "ops_over.usda"
     retime.smooth_file(src, out, override=True)
     layer = Sdf.Layer.FindOrOpen(str(out))

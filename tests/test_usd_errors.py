@@ -6,11 +6,12 @@ import subprocess
 import sys
 
 import pytest
-from usd_support import MADE, ROOT, fingerprint
+from conftest import ROOT, USD_MADE
+from support.usd_support import fingerprint
 
 import retime
 
-BAD = MADE / "bad"
+BAD = USD_MADE / "bad"
 
 #: bad stage -> what its error must say
 CASES = {

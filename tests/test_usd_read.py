@@ -7,15 +7,16 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT, USD_MADE, USD_REAL_ANIMATED, usd_real
 from pxr import Sdf
-from usd_support import MADE, REAL_ANIMATED, ROOT, open_stage, real
+from support.usd_support import open_stage
 
 import retime
 from retime.formats.usd import read
 from retime.formats.usd.reader import translate_ops
 from retime.track import CUBIC, LINEAR, STEP
 
-#: What MANIFEST.md measured: (tracks, precision, keys per track) of each real stage.
+#: What each real stage holds, as measured with pxr: (tracks, precision, keys per track).
 MANIFEST = {
     "dancing_cubes": (27, {"double"}, {20}),
     "clip_sphere": (1, {"float"}, {2}),
@@ -45,14 +46,14 @@ def stage_keys(stage, prim, attrs):
     return np.array(times), np.concatenate(columns, axis=1)
 
 
-@pytest.mark.parametrize("name", sorted(REAL_ANIMATED))
+@pytest.mark.parametrize("name", sorted(USD_REAL_ANIMATED))
 def test_real_stage_tracks_are_the_composed_keys(name):
-    asset = read(real(name))
+    asset = read(usd_real(name))
     count, precisions, keys = MANIFEST[name]
     assert len(asset.tracks) == count
     assert {t.source.precision for t in asset.tracks} == precisions
     assert {t.keys for t in asset.tracks} == keys
-    stage = open_stage(real(name))
+    stage = open_stage(usd_real(name))
     for track in asset.tracks:
         assert track.path == "translation" and track.interpolation == LINEAR
         times, values = stage_keys(stage, track.target, track.source.attrs)
@@ -61,17 +62,17 @@ def test_real_stage_tracks_are_the_composed_keys(name):
 
 
 def test_manifest_timings():
-    assert read(real("tcps48")).tracks[0].times.tolist() == [0.0, 200.0]
-    assert read(real("motion_blur")).tracks[0].times.tolist() == [-1.0, 10.0]
-    assert read(real("box_usdz")).tracks[0].times.tolist() == [0.0, 30.0, 60.0, 89.0]
-    (teapot,) = read(real("teapot")).tracks
+    assert read(usd_real("tcps48")).tracks[0].times.tolist() == [0.0, 200.0]
+    assert read(usd_real("motion_blur")).tracks[0].times.tolist() == [-1.0, 10.0]
+    assert read(usd_real("box_usdz")).tracks[0].times.tolist() == [0.0, 30.0, 60.0, 89.0]
+    (teapot,) = read(usd_real("teapot")).tracks
     assert teapot.label == "xformOp:translate:zoomedIn"
-    assert read(real("fps48_tcps24")).document.frame == 0.5
-    assert read(real("tcps48")).document.frame == 2.0
+    assert read(usd_real("fps48_tcps24")).document.frame == 0.5
+    assert read(usd_real("tcps48")).document.frame == 2.0
 
 
 def test_referenced_and_sublayered_keys_are_on_the_stage_timeline():
-    asset = read(MADE / "referenced" / "shot.usda")
+    asset = read(USD_MADE / "referenced" / "shot.usda")
     tracks = {t.target: t for t in asset.tracks}
     assert tracks["/Shot/Hero"].times.tolist() == [10.0, 19.0, 25.0, 47.5, 55.0, 82.0]
     assert tracks["/Props/Ball"].times.tolist() == [4.0, 10.0, 14.0, 28.0]  # tcps 12 -> 24
@@ -79,7 +80,7 @@ def test_referenced_and_sublayered_keys_are_on_the_stage_timeline():
 
 
 def test_single_axis_ops_and_splines():
-    tracks = {(t.target, t.label): t for t in read(MADE / "ops.usda").tracks}
+    tracks = {(t.target, t.label): t for t in read(USD_MADE / "ops.usda").tracks}
     axes = tracks[("/Ops/Axes", "xformOp:translateX/Y/Z")]
     # the order is translateZ, translateX, translateY; the track's columns are X, Y, Z
     assert axes.source.attrs == ("xformOp:translateX", "xformOp:translateY", "xformOp:translateZ")
@@ -93,7 +94,9 @@ def test_single_axis_ops_and_splines():
     assert spline.in_slopes[:, 0].tolist() == [0.0, 0.25, 0.0, 0.0]
     pivot = tracks[("/Ops/Pivot", "xformOp:translate:pivot")]
     assert pivot.source.precision == "half"
-    assert [t.label for t in read(MADE / "ops.usda").tracks].count("xformOp:translate:pivot") == 1
+    assert [t.label for t in read(USD_MADE / "ops.usda").tracks].count(
+        "xformOp:translate:pivot"
+    ) == 1
     assert tracks[("/Ops/Still", "xformOp:translate:once")].keys == 1
     assert ("/Ops/Still", "xformOp:translate") not in tracks  # a default only: no animation
 

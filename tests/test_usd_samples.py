@@ -1,6 +1,6 @@
 """USD ``--usd-output samples`` (the default) on every real fixture with translate animation.
 
-For each stage: the composed output holds the frame-aware curve (method.md eq. 8, evaluated by
+For each stage: the composed output holds the frame-aware curve (Chen & Li eq. 8, evaluated by
 retime's Hermite module) at every written time, the written times are every frame between the
 first and last key plus every key, keys are bit-exact, the local-to-world transform at each key
 equals the input's, everything else composes to the same, UsdValidation finds no new error,
@@ -14,19 +14,15 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import USD_FIXTURES, USD_MADE, USD_REAL_ANIMATED, USD_REAL_STILL, usd_real
 from pxr import Sdf, Usd
-from usd_support import (
-    MADE,
+from support.usd_support import (
     PRECISION_RTOL,
-    REAL_ANIMATED,
-    REAL_STILL,
-    USD_FIXTURES,
     composed_samples,
     diff,
     fingerprint,
     local_to_world,
     open_stage,
-    real,
     smoothed_tracks,
     snapshot,
     validation_errors,
@@ -75,9 +71,9 @@ def check_baked(src, out, samples_per_frame=1):
     assert validation_errors(after) <= validation_errors(before)
 
 
-@pytest.mark.parametrize("name", sorted(REAL_ANIMATED))
+@pytest.mark.parametrize("name", sorted(USD_REAL_ANIMATED))
 def test_real_stage_baked(name, tmp_path):
-    src = real(name)
+    src = usd_real(name)
     untouched = fingerprint([USD_FIXTURES])
     out = tmp_path / ("smoothed" + src.suffix)
     result = retime.smooth_file(src, out)
@@ -86,9 +82,9 @@ def test_real_stage_baked(name, tmp_path):
     assert fingerprint([USD_FIXTURES]) == untouched
 
 
-@pytest.mark.parametrize("name", sorted(REAL_STILL))
+@pytest.mark.parametrize("name", sorted(USD_REAL_STILL))
 def test_stage_without_translate_animation_is_unchanged(name, tmp_path):
-    src = real(name)
+    src = usd_real(name)
     out = tmp_path / src.name
     result = retime.smooth_file(src, out)
     assert result.tracks == []
@@ -96,7 +92,7 @@ def test_stage_without_translate_animation_is_unchanged(name, tmp_path):
 
 
 def test_splines_of_other_attributes_survive(tmp_path):
-    src = real("splines")
+    src = usd_real("splines")
     out = tmp_path / "splines.usda"
     retime.smooth_file(src, out)
     before, after = open_stage(src), open_stage(out)
@@ -110,7 +106,7 @@ def test_splines_of_other_attributes_survive(tmp_path):
 def test_frames_follow_the_stage_timing(name, tmp_path):
     """A frame is timeCodesPerSecond / framesPerSecond time codes (tcps 48 over a tcps-24
     sublayer: keys at 0 and 200, a frame is 2 codes; fps 48 at tcps 24: 0.5 codes)."""
-    src = real(name)
+    src = usd_real(name)
     out = tmp_path / ("out" + src.suffix)
     retime.smooth_file(src, out)
     stage = open_stage(out)
@@ -126,7 +122,7 @@ def test_frames_follow_the_stage_timing(name, tmp_path):
 
 @pytest.mark.parametrize("per_frame", [2, 4])
 def test_samples_per_frame_adds_sub_frame_samples(per_frame, tmp_path):
-    src = real("box_usdz")
+    src = usd_real("box_usdz")
     out = tmp_path / "box.usdz"
     retime.smooth_file(src, out, samples_per_frame=per_frame)
     check_baked(src, out, samples_per_frame=per_frame)
@@ -137,7 +133,7 @@ def test_samples_per_frame_adds_sub_frame_samples(per_frame, tmp_path):
 
 def test_keys_at_every_frame_are_left_as_they_are(tmp_path):
     """A track keyed at every frame bakes to its own keys: the samples do not change."""
-    src = real("teapot")
+    src = usd_real("teapot")
     out = tmp_path / "teapot.usda"
     retime.smooth_file(src, out)
     (track,) = read(src).tracks
@@ -148,7 +144,7 @@ def test_keys_at_every_frame_are_left_as_they_are(tmp_path):
 
 
 def test_float3_values_stay_float3(tmp_path):
-    src = real("cubes")
+    src = usd_real("cubes")
     out = tmp_path / "cubes.usdc"
     retime.smooth_file(src, out, samples_per_frame=3)
     stage = open_stage(out)
@@ -159,7 +155,7 @@ def test_float3_values_stay_float3(tmp_path):
 
 @pytest.mark.parametrize("suffix", [".usda", ".usdc", ".usdz", ".usd"])
 def test_same_input_gives_same_bytes(suffix, tmp_path):
-    src = real("interpolation_usdz")
+    src = usd_real("interpolation_usdz")
     first, second = tmp_path / "one" / f"a{suffix}", tmp_path / "two" / f"a{suffix}"
     retime.smooth_file(src, first)
     retime.smooth_file(src, second)
@@ -170,7 +166,7 @@ def test_same_input_gives_same_bytes(suffix, tmp_path):
 def test_same_input_gives_same_bytes_in_every_process(options, tmp_path):
     """Separate processes, where pxr's hash orders differ (``ListInfoKeys`` of a layer
     with seven metadata fields came out in another order in each)."""
-    src = real("box_usdz")
+    src = usd_real("box_usdz")
     outputs = []
     for run in range(3):
         out = tmp_path / str(run) / "box.usdc"
@@ -184,7 +180,7 @@ def test_same_input_gives_same_bytes_in_every_process(options, tmp_path):
 def test_single_axis_half_and_float_ops_baked(tmp_path):
     """ops.usda: each op keeps its name and precision; single-axis ops sharing keys are baked
     from one 3-component curve; keys stay exact; the one-sample op stays as it is."""
-    src = MADE / "ops.usda"
+    src = USD_MADE / "ops.usda"
     out = tmp_path / "ops.usda"
     retime.smooth_file(src, out, samples_per_frame=2)
     before, after = open_stage(src), open_stage(out)
@@ -225,7 +221,7 @@ def test_baking_edits_no_layer_anyone_else_holds(suffix, tmp_path):
     """Baking authors into the reader's own root layer: a stage the caller already has open
     on the input, and the next read of the input, see the file as it is on disk."""
     src = tmp_path / f"cube{suffix}"
-    Sdf.Layer.FindOrOpen(str(real("cube"))).Export(str(src))
+    Sdf.Layer.FindOrOpen(str(usd_real("cube"))).Export(str(src))
     held = Usd.Stage.Open(str(src))
     attr = held.GetAttributeAtPath(op_path(read(src).tracks[0]))
     samples = attr.GetTimeSamples()
@@ -240,7 +236,7 @@ def test_baking_edits_no_layer_anyone_else_holds(suffix, tmp_path):
 
 def test_an_asset_is_written_once(tmp_path):
     """The stage of a read asset carries the first write's edits: a second write refuses."""
-    asset = read(real("cube"))
+    asset = read(usd_real("cube"))
     options = SmoothOptions()
     _, smoothed = plan(asset.tracks, options)
     usd_format.write(asset, smoothed, tmp_path / "one.usda", options)

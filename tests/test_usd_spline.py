@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from usd_support import (
-    MADE,
+from conftest import USD_MADE, USD_REAL_ANIMATED, usd_real
+from support.usd_support import (
     PRECISION_RTOL,
-    REAL_ANIMATED,
     diff,
     fingerprint,
     local_to_world,
     open_stage,
-    real,
     smoothed_tracks,
     snapshot,
     validation_errors,
@@ -51,9 +49,9 @@ def dense_times(track, frame):
     return np.union1d(times, gaps.ravel())
 
 
-@pytest.mark.parametrize("name", sorted(REAL_ANIMATED))
+@pytest.mark.parametrize("name", sorted(USD_REAL_ANIMATED))
 def test_real_stage_spline(name, tmp_path):
-    src = real(name)
+    src = usd_real(name)
     spline_out = tmp_path / ("spline" + src.suffix)
     baked_out = tmp_path / ("baked" + src.suffix)
     untouched = fingerprint([src.parent])
@@ -112,7 +110,7 @@ def test_real_stage_spline(name, tmp_path):
 def test_existing_splines_and_single_axis_ops(tmp_path):
     """ops.usda: translateX/Y/Z samples sharing keys, a lone translateX:lift, a Hermite
     translateY spline, a half3 pivot with its !invert! twin, a float3 op with a default."""
-    src = MADE / "ops.usda"
+    src = USD_MADE / "ops.usda"
     out = tmp_path / "ops.usda"
     retime.smooth_file(src, out, usd_output="spline")
     before, after = open_stage(src), open_stage(out)
@@ -166,7 +164,7 @@ def test_existing_splines_and_single_axis_ops(tmp_path):
 
 
 def test_spline_in_usdc_and_usdz(tmp_path):
-    src = real("box_usdz")
+    src = usd_real("box_usdz")
     for suffix in (".usdc", ".usdz"):
         out = tmp_path / f"box{suffix}"
         retime.smooth_file(src, out, usd_output="spline")
@@ -179,7 +177,7 @@ def test_smoothing_spline_output_again_changes_nothing(tmp_path):
     """Every spline written (double, float and half ops) reads back with exactly the slopes
     smooth would write, compared at the op's precision: a second run reports no change."""
     out = tmp_path / "ops.usda"
-    first = retime.smooth_file(MADE / "ops.usda", out, usd_output="spline")
+    first = retime.smooth_file(USD_MADE / "ops.usda", out, usd_output="spline")
     assert first.changed >= 4
     again = retime.inspect_file(out, usd_output="spline")
     cubic = [t for t in again.tracks if t.interpolation == "CUBICSPLINE"]

@@ -1,8 +1,9 @@
 """Make small glTF test files by adding animation channels to a hand-made fixture.
 
-Standard library and numpy only (not retime), so a file made here does not inherit retime's
-bugs. The base is ``fixtures/made/paper_experiment.gltf``: one node "Mover" with a six-key
-LINEAR translation channel, a triangle mesh, and a single base64 data-URI buffer.
+Made with the shared builder (numpy and the standard library, not retime), so a file made
+here does not inherit retime's bugs. The base is ``fixtures/made/paper_experiment.gltf``: one
+node "Mover" with a six-key LINEAR translation channel, a triangle mesh, and a single base64
+data-URI buffer.
 """
 
 from __future__ import annotations
@@ -14,12 +15,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from conftest import MADE
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "fixtures" / "made" / "paper_experiment.gltf"
-FLOAT = 5126
-TYPES = {1: "SCALAR", 3: "VEC3", 4: "VEC4"}
-DATA_PREFIX = "data:application/octet-stream;base64,"
+from support.gltf_builder import DATA_URI_PREFIX, Builder
+
+PAPER = MADE / "paper_experiment.gltf"
 
 
 def load_base() -> dict[str, Any]:
@@ -27,29 +27,12 @@ def load_base() -> dict[str, Any]:
     return copy.deepcopy(json.loads(PAPER.read_text(encoding="utf-8")))
 
 
-def _blob(doc: dict[str, Any]) -> bytearray:
+def _builder(doc: dict[str, Any]) -> Builder:
+    """A builder that appends to ``doc``'s data-URI buffer, views and accessors."""
     uri = doc["buffers"][0]["uri"]
-    assert uri.startswith(DATA_PREFIX), uri[:60]
-    return bytearray(base64.b64decode(uri[len(DATA_PREFIX) :]))
-
-
-def _accessor(doc: dict[str, Any], blob: bytearray, array: np.ndarray, bounds: bool) -> int:
-    data = np.ascontiguousarray(array, dtype="<f4")
-    flat = data.reshape(data.shape[0], -1)
-    blob += b"\0" * (-len(blob) % 4)
-    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": data.nbytes})
-    blob += data.tobytes()
-    accessor = {
-        "bufferView": len(doc["bufferViews"]) - 1,
-        "componentType": FLOAT,
-        "count": int(flat.shape[0]),
-        "type": TYPES[flat.shape[1]],
-    }
-    if bounds:
-        accessor["min"] = [float(v) for v in flat.min(axis=0)]
-        accessor["max"] = [float(v) for v in flat.max(axis=0)]
-    doc["accessors"].append(accessor)
-    return len(doc["accessors"]) - 1
+    assert uri.startswith(DATA_URI_PREFIX), uri[:60]
+    blob = base64.b64decode(uri[len(DATA_URI_PREFIX) :])
+    return Builder(blob, doc["bufferViews"], doc["accessors"])
 
 
 def add_channels(doc: dict[str, Any], channels: list[dict[str, Any]], animation: int = 0) -> None:
@@ -57,13 +40,14 @@ def add_channels(doc: dict[str, Any], channels: list[dict[str, Any]], animation:
 
     A node named ``node`` is created (and put in the scene) if the file has none.
     """
-    blob = _blob(doc)
+    b = _builder(doc)
     nodes = doc["nodes"]
     anim = doc["animations"][animation]
     for ch in channels:
         times = np.asarray(ch["times"], dtype=np.float64).reshape(-1, 1)
-        t = _accessor(doc, blob, times, bounds=True)
-        v = _accessor(doc, blob, np.asarray(ch["values"], dtype=np.float64), bounds=False)
+        t = b.add(times.astype("<f4"), bounds=True)
+        values = np.asarray(ch["values"], dtype=np.float64)
+        v = b.add(values.reshape(values.shape[0], -1).astype("<f4"))
         index = next((i for i, n in enumerate(nodes) if n.get("name") == ch["node"]), None)
         if index is None:
             nodes.append({"name": ch["node"]})
@@ -73,9 +57,7 @@ def add_channels(doc: dict[str, Any], channels: list[dict[str, Any]], animation:
         anim["samplers"].append({"input": t, "output": v, "interpolation": interpolation})
         target = {"node": index, "path": ch["path"]}
         anim["channels"].append({"sampler": len(anim["samplers"]) - 1, "target": target})
-    blob += b"\0" * (-len(blob) % 4)
-    encoded = DATA_PREFIX + base64.b64encode(bytes(blob)).decode()
-    doc["buffers"][0] = {"byteLength": len(blob), "uri": encoded}
+    doc["buffers"][0] = {"byteLength": len(b.binary()), "uri": b.data_uri()}
 
 
 def write(doc: dict[str, Any], path: Path) -> Path:

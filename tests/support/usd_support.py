@@ -1,6 +1,7 @@
-"""Helpers for the USD tests: fixture lists, stage snapshots, validation, file fingerprints.
+"""Helpers for the USD tests: stage snapshots, validation, file fingerprints.
 
-No tests here; the ``test_usd_*`` modules import it (``from usd_support import ...``).
+No tests here; the ``test_usd_*`` and command-line modules import it (``from
+support.usd_support import ...``). The fixture paths and lists are in ``tests/conftest.py``.
 """
 
 from __future__ import annotations
@@ -13,47 +14,8 @@ from typing import Any
 import numpy as np
 from pxr import Ar, Gf, Sdf, Usd, UsdGeom, UsdValidation
 
-ROOT = Path(__file__).resolve().parents[1]
-USD_FIXTURES = ROOT / "fixtures" / "usd"
-MADE = USD_FIXTURES / "made"
-
-#: Real stages with translate animation (fixtures/usd/README.md), by a short id.
-REAL_ANIMATED = {
-    "dancing_cubes": "OpenUSD/extras/usd/examples/usdDancingCubesExample/testenv/"
-    "testUsdDancingCubesExample/baseline/newDynamicContents.usda",
-    "clip_sphere": "OpenUSD/pxr/usd/usd/testenv/testUsdFlattenLayerStack/clip_moving_sphere.usda",
-    "motion_blur": "OpenUSD/pxr/usdImaging/bin/usdrecord/testenv/MotionBlurTest/motionBlur.usda",
-    "camera": "OpenUSD/pxr/usdImaging/usdImagingGL/testenv/testUsdImagingGLAnimatedCamera/"
-    "cameraMoving.usda",
-    "light": "OpenUSD/pxr/usdImaging/usdImagingGL/testenv/testUsdImagingGLAnimatedLights/"
-    "lightMoving.usda",
-    "cubes": "OpenUSD/pxr/usdImaging/usdImagingGL/testenv/testUsdImagingGLComposite/"
-    "moving_cubes.usda",
-    "instancer": "OpenUSD/pxr/usdImaging/usdImagingGL/testenv/testUsdImagingGLPointInstancer/"
-    "pi_pi_time.usda",
-    "teapot": "usd-wg-assets/intent-vfx/scenes/teapotScene_camera.usd",
-    "box_usdz": "usd-wg-assets/test_assets/USDZ/BoxAnimated/BoxAnimated.usdz",
-    "interpolation_usdz": "usd-wg-assets/test_assets/USDZ/InterpolationTest/InterpolationTest.usdz",
-    "cube": "usd-wg-assets/test_assets/_common/animated_cube_translation.usda",
-    "fps48_tcps24": "usd-wg-assets/test_assets/foundation/stage_configuration/"
-    "framesPerSecond_timeCodesPerSecond_mixed/48_24.usda",
-    "tcps48": "usd-wg-assets/test_assets/foundation/stage_configuration/timeCodesPerSecond/"
-    "timeCodesPerSecond_48.usda",
-}
-
-#: Real stages without translate animation: smoothing must leave them as they are.
-REAL_STILL = {
-    "splines": "OpenUSD-index/pxr/usd/sdf/testenv/testSdfParsing.testenv/baseline/220_splines.usda",
-    "axis": "usd-wg-assets/test_assets/_common/axis.usda",
-}
-
 #: Tolerance of a value stored in each precision, relative to the value's magnitude.
 PRECISION_RTOL = {"double": 1e-12, "float": 2e-7, "half": 1e-3}
-
-
-def real(name: str) -> Path:
-    """The path of a real fixture by id."""
-    return USD_FIXTURES / {**REAL_ANIMATED, **REAL_STILL}[name]
 
 
 def open_stage(path: Path) -> Usd.Stage:
@@ -262,3 +224,20 @@ def local_to_world(stage: Usd.Stage, prim: str, time: float) -> np.ndarray:
     """The prim's local-to-world matrix at ``time`` as a 4x4 array."""
     matrix = UsdGeom.Xformable(stage.GetPrimAtPath(prim)).ComputeLocalToWorldTransform(time)
     return np.array(matrix)
+
+
+def translate_samples(path: Path) -> dict[tuple[str, str], dict[float, tuple[float, ...]]]:
+    """Every composed, time-sampled ``xformOp:translate*`` attribute of a stage, read with pxr:
+    ``{(prim path, attribute): {time: value}}``."""
+    stage = Usd.Stage.Open(str(path))
+    assert stage, f"pxr cannot open {path}"
+    found = {}
+    for prim in stage.TraverseAll():
+        for attr in prim.GetAttributes():
+            if attr.GetName().startswith("xformOp:translate") and attr.GetNumTimeSamples():
+                values = {}
+                for t in attr.GetTimeSamples():
+                    v = attr.Get(t)
+                    values[t] = tuple(map(float, v)) if hasattr(v, "__len__") else (float(v),)
+                found[(str(prim.GetPath()), attr.GetName())] = values
+    return found

@@ -23,7 +23,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-NODE_DIR = Path(__file__).resolve().parent / "node"
+NODE_DIR = Path(__file__).resolve().parents[1] / "node"  # tests/node
 INSTALL_HINT = "run: npm ci --prefix tests/node"
 REQUIRED_PACKAGES = ("gltf-validator", "three")
 DEFAULT_TIMEOUT = 120.0
@@ -156,7 +156,7 @@ def validator_messages(
 
 
 def validator_codes(path: str | os.PathLike[str], severity: int = ERROR) -> set[str]:
-    """The issue codes with severity <= ``severity`` (default: errors only)."""
+    """The validator message codes with severity <= ``severity`` (default: errors only)."""
     return {code for code, _ in validator_messages(path, severity)}
 
 
