@@ -1,0 +1,35 @@
+"""``retime report`` and ``retime view`` from the console script.
+
+The console script runs in a subprocess (``support.cli.retime``): exit codes, what is on
+stdout and stderr, and what is written to disk, on copies of the real fixtures in a
+temporary folder."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from conftest import MADE
+from support.cli import (
+    retime,
+)
+
+
+def test_report_and_view_from_the_console_script(tmp_path: Path) -> None:
+    """report prints the table and writes the HTML; view writes it and hands it to the
+    browser (here a command that records the page it was given)."""
+    page = tmp_path / "report.html"
+    proc = retime("report", MADE / "paper_uneven.gltf", "-o", page)
+    assert proc.returncode == 0, proc.stderr
+    assert "frame-aware (smooth)" in proc.stdout and page.is_file()
+    opened = tmp_path / "opened.txt"
+    browser = tmp_path / "browser.sh"
+    browser.write_text(f'#!/bin/sh\necho "$1" > {opened}\n')
+    browser.chmod(0o755)
+    env = {**os.environ, "BROWSER": str(browser)}
+    proc = retime("view", MADE / "paper_uneven.gltf", "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    written = Path(json.loads(proc.stdout)["report"])
+    assert written.is_file() and written.suffix == ".html"
+    assert opened.read_text().strip() == written.as_uri()
