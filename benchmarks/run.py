@@ -171,10 +171,12 @@ def _shown(argv: Sequence[str]) -> str:
 
 
 def _stamp(size: Size) -> str:
-    """A digest of the generator's source and the size: the cached inputs' identity."""
+    """A digest of the generator's source (with the glTF builder it imports) and the size: the
+    cached inputs' identity."""
     digest = hashlib.sha256()
     for name in ("generate.py", "sizes.py"):
         digest.update((HERE / name).read_bytes())
+    digest.update((ROOT / "tests" / "support" / "gltf_builder.py").read_bytes())
     digest.update(json.dumps(asdict(size)).encode())
     return digest.hexdigest()
 
@@ -388,7 +390,7 @@ def _target(name: str, value: float | None, limit: float, unit: str, at_least: b
 
 
 def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
-    """Measurements, ratios and the issue's targets, as the JSON document's body."""
+    """Measurements, ratios and the targets (README, "Speed"), as the JSON document's body."""
     by_name = {c.name: c for c in commands}
     results: dict[str, Any] = {c.name: c.result() for c in commands}
     if skipped:
