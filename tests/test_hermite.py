@@ -24,21 +24,22 @@ from retime.hermite import (
 )
 
 # ---------------------------------------------------------------------------------------------
-# Worked example: the project's statement of the method (method.md, "Worked example (the
+# Worked example: the project's statement of the method (docs/method.md, "Worked example (the
 # paper's experiment, section 3.3)"); the points are those of Chen & Li (2016) section 3.3:
 # x = 1..6, y = [1, 1, 2, 2, 3, 3].
 # ---------------------------------------------------------------------------------------------
 
 PAPER_POINTS = np.array([[1, 1], [2, 1], [3, 2], [4, 2], [5, 3], [6, 3]], dtype=float)
-UNIFORM_FRAMES = np.arange(1.0, 7.0)  # method.md / paper: F = 1..6
-UNEVEN_FRAMES = np.array([0.0, 10.0, 15.0, 40.0, 45.0, 60.0])  # method.md, second spacing
+UNIFORM_FRAMES = np.arange(1.0, 7.0)  # the paper and docs/method.md: F = 1..6
+UNEVEN_FRAMES = np.array([0.0, 10.0, 15.0, 40.0, 45.0, 60.0])  # docs/method.md: second spacing
 
-WORKED_TOL = 1e-6  # method.md prints 6 decimals
+WORKED_TOL = 1e-6  # docs/method.md prints 6 decimals
 
 
 def test_registries_and_defaults():
-    # method.md: frame-aware is the default rule, zero end tangents the default end condition,
-    # and the per-side ("shape") slopes the default conversion; the others are options.
+    # docs/method.md, "Tangent rules": frame-aware is the default rule, zero end tangents the
+    # default end condition, and the per-side ("shape") slopes the default conversion; the
+    # others are options.
     assert DEFAULT_RULE == "frame-aware"
     assert DEFAULT_ENDS == "zero"
     assert DEFAULT_CONTINUITY == "shape"
@@ -48,7 +49,7 @@ def test_registries_and_defaults():
 
 
 def test_worked_example_uniform_frames_blend_weights():
-    # method.md: S_1..S_4 = 0.543214, 0.456786, 0.543214, 0.456786.
+    # docs/method.md, "Worked example": S_1..S_4 = 0.543214, 0.456786, 0.543214, 0.456786.
     s = blend_weights(UNIFORM_FRAMES, PAPER_POINTS)
     np.testing.assert_allclose(s, [0.543214, 0.456786, 0.543214, 0.456786], atol=WORKED_TOL)
     # Closed form (eq. 6 by hand): |d| alternates 1, sqrt(2), all intervals 1, so
@@ -58,7 +59,7 @@ def test_worked_example_uniform_frames_blend_weights():
 
 
 def test_worked_example_uniform_frames_tangents():
-    # method.md: every interior T_i = (1, 0.456786); T_0 = T_5 = (0, 0).
+    # docs/method.md, "Worked example": every interior T_i = (1, 0.456786); T_0 = T_5 = (0, 0).
     t = tangents(UNIFORM_FRAMES, PAPER_POINTS)
     assert t.shape == (6, 2)
     np.testing.assert_allclose(t[1:-1], [[1.0, 0.456786]] * 4, atol=WORKED_TOL)
@@ -67,7 +68,7 @@ def test_worked_example_uniform_frames_tangents():
 
 
 def test_worked_example_uniform_frames_slopes():
-    # With every interval 1 (method.md, "Converting to file conventions") in = out = T_i;
+    # With every interval 1 (docs/method.md, "Converting to file conventions") in = out = T_i;
     # the first in-slope and last out-slope are 0 (unused).
     in_s, out_s = hermite_slopes(UNIFORM_FRAMES, PAPER_POINTS)
     expected = np.array([[0.0, 0.0]] + [[1.0, 0.456786]] * 4 + [[0.0, 0.0]])
@@ -79,7 +80,7 @@ def test_worked_example_uniform_frames_slopes():
 
 
 def test_worked_example_uneven_frames_blend_weights():
-    # Not printed in method.md; derived by hand from eq. 6 with intervals 10, 5, 25, 5, 15 and
+    # Not printed in docs/method.md; derived by hand from eq. 6 with intervals 10, 5, 25, 5, 15 and
     # |d| = 1, sqrt2, 1, sqrt2, 1: S_1 = sqrt(5 sqrt2) / (sqrt(5 sqrt2) + sqrt(10)), etc.
     q = np.sqrt(np.sqrt(2.0))
     a1, b1 = q * np.sqrt(5.0), np.sqrt(10.0)
@@ -89,7 +90,7 @@ def test_worked_example_uneven_frames_blend_weights():
     expected = [a1 / (a1 + b1), a2 / (a2 + b2), a3 / (a3 + b3), a4 / (a4 + b4)]
     s = blend_weights(UNEVEN_FRAMES, PAPER_POINTS)
     np.testing.assert_allclose(s, expected, rtol=1e-12)
-    # and consistent with the tangents printed in method.md: T_i = (1, 1 - S_i) where d_{i-1}
+    # and consistent with the tangents printed in docs/method.md: T_i = (1, 1 - S_i) where d_{i-1}
     # is horizontal (i = 1, 3) and (1, S_i) where it is the diagonal (i = 2, 4).
     np.testing.assert_allclose(
         [1 - s[0], s[1], 1 - s[2], s[3]],
@@ -99,20 +100,22 @@ def test_worked_example_uneven_frames_blend_weights():
 
 
 def test_worked_example_uneven_frames_tangents():
-    # method.md: T_1..T_4 = (1, 0.543214), (1, 0.652814), (1, 0.652814), (1, 0.592913).
+    # docs/method.md, "Worked example": T_1..T_4 = (1, 0.543214), (1, 0.652814),
+    # (1, 0.652814), (1, 0.592913).
     t = tangents(UNEVEN_FRAMES, PAPER_POINTS)
     np.testing.assert_allclose(
         t[1:-1],
         [[1, 0.543214], [1, 0.652814], [1, 0.652814], [1, 0.592913]],
         atol=WORKED_TOL,
     )
-    # method.md: T_0 = T_n = 0 (the paper's "S0 = 0, Sn = 0").
+    # docs/method.md, "Worked example": T_0 = T_n = 0 (the paper's "S0 = 0, Sn = 0").
     np.testing.assert_array_equal(t[0], [0.0, 0.0])
     np.testing.assert_array_equal(t[-1], [0.0, 0.0])
 
 
 def test_worked_example_uneven_frames_slopes():
-    # method.md: in-tangents a_1..a_4 and out-tangents b_1..b_4, printed to 6 decimals.
+    # docs/method.md, "Worked example": in-tangents a_1..a_4 and out-tangents b_1..b_4,
+    # printed to 6 decimals.
     in_s, out_s = hermite_slopes(UNEVEN_FRAMES, PAPER_POINTS)
     np.testing.assert_allclose(
         in_s[1:-1],
@@ -124,8 +127,9 @@ def test_worked_example_uneven_frames_slopes():
         [[0.2, 0.108643], [0.04, 0.026113], [0.2, 0.130563], [0.066667, 0.039528]],
         atol=WORKED_TOL,
     )
-    # method.md: the first key's in-tangent and the last key's out-tangent are 0 (unused); with
-    # zero ends the first out-tangent and last in-tangent are 0 too.
+    # docs/method.md, "Worked example": the first key's in-tangent and the last key's
+    # out-tangent are 0 (unused); with zero ends the first out-tangent and last in-tangent
+    # are 0 too.
     for s in (in_s, out_s):
         np.testing.assert_array_equal(s[0], [0.0, 0.0])
         np.testing.assert_array_equal(s[-1], [0.0, 0.0])
@@ -159,7 +163,7 @@ def test_two_keys_is_smoothstep():
 
 
 def test_repeated_key_degenerate_weight_is_half_and_tangent_zero():
-    # method.md, "Degenerate keys": both chords zero -> 0/0; use S_i = 1/2 and T_i = 0.
+    # docs/method.md, "Degenerate keys": both chords zero -> 0/0; use S_i = 1/2 and T_i = 0.
     times = [0.0, 1.0, 2.0, 3.0, 4.0]
     values = [[0.0], [5.0], [5.0], [5.0], [1.0]]
     for rule in ("frame-aware", "centripetal"):
@@ -171,8 +175,8 @@ def test_repeated_key_degenerate_weight_is_half_and_tangent_zero():
 
 
 def test_shape_mode_slopes_differ_across_key_when_intervals_differ():
-    # method.md: "When Δ_{i-1} ≠ Δ_i the two slopes differ": key 1 of times [0, 1, 3],
-    # values [0, 1, 3] has d_0 = 1, d_1 = 2, Δ_0 = 1, Δ_1 = 2;
+    # docs/method.md, "Converting to file conventions": "When Δ_{i-1} ≠ Δ_i the two slopes
+    # differ": key 1 of times [0, 1, 3], values [0, 1, 3] has d_0 = 1, d_1 = 2, Δ_0 = 1, Δ_1 = 2;
     # S_1 = sqrt(4) / (sqrt(4) + sqrt(1)) = 2/3, T_1 = 2/3 * 1 + 1/3 * 2 = 4/3;
     # in = T_1 / 1 = 4/3, out = T_1 / 2 = 2/3.
     times, values = np.array([0.0, 1.0, 3.0]), np.array([[0.0], [1.0], [3.0]])
@@ -189,7 +193,8 @@ def test_shape_mode_slopes_differ_across_key_when_intervals_differ():
 
 
 def test_velocity_mode_one_slope_both_sides_deterministic():
-    # method.md: m_i = 2 T_i / (Δ_{i-1} + Δ_i); same example: 2 * (4/3) / 3 = 8/9.
+    # docs/method.md, "Converting to file conventions": m_i = 2 T_i / (Δ_{i-1} + Δ_i); same
+    # example: 2 * (4/3) / 3 = 8/9.
     times, values = np.array([0.0, 1.0, 3.0]), np.array([[0.0], [1.0], [3.0]])
     in_s, out_s = hermite_slopes(times, values, continuity="velocity")
     np.testing.assert_allclose(in_s[1], [8 / 9], rtol=1e-12)
@@ -200,7 +205,8 @@ def test_velocity_mode_one_slope_both_sides_deterministic():
 
 
 def test_one_sided_ends_deterministic():
-    # ends.py / method.md options: T_0 = d_0, T_n = d_{n-1}.
+    # docs/method.md, "Tangent rules" (retime/hermite/ends.py): one-sided ends T_0 = d_0,
+    # T_n = d_{n-1}.
     times, values = [0.0, 1.0, 3.0, 4.0], [[0.0, 1.0], [2.0, 1.0], [3.0, 4.0], [3.5, 4.0]]
     t = tangents(times, values, ends="one-sided")
     np.testing.assert_array_equal(t[0], [2.0, 0.0])  # P_1 - P_0
@@ -477,7 +483,7 @@ def test_bad_tangents_in_slopes_names_tangents(bad):
     ids=["held-then-tiny", "tiny-then-held"],
 )
 def test_held_key_with_tiny_chord(rule, values):
-    # method.md, "Degenerate keys": "Where only one chord is zero, the formula already gives
+    # docs/method.md, "Degenerate keys": "Where only one chord is zero, the formula already gives
     # a zero tangent (a held key does not overshoot)" - whatever the other chord's length.
     t = tangents([0.0, 1.0, 2.0], values, rule=rule)
     np.testing.assert_array_equal(t[1], [0.0])

@@ -1,7 +1,7 @@
 """Property-based tests of retime.hermite over random tracks (hypothesis).
 
 Formulas are written out here independently of the module, from the project's statement of
-Chen & Li (2016) (method.md): eq. 4-7 (tangent rules), eq. 8 (the Hermite segment) and the
+Chen & Li (2016) (docs/method.md): eq. 4-7 (tangent rules), eq. 8 (the Hermite segment) and the
 glTF CUBICSPLINE formula.
 """
 
@@ -98,7 +98,8 @@ def _interior_times(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _eq8(p0, p1, t0, t1, u):
-    """Chen & Li eq. 8 (method.md): P(u) = h00 P_i + h01 P_{i+1} + h10 T_i + h11 T_{i+1}."""
+    """Chen & Li eq. 8 (docs/method.md, "Notation"):
+    P(u) = h00 P_i + h01 P_{i+1} + h10 T_i + h11 T_{i+1}."""
     u = u[..., None]
     h00 = 2 * u**3 - 3 * u**2 + 1
     h01 = -2 * u**3 + 3 * u**2
@@ -147,7 +148,8 @@ def _expected_tangents(times, values, weight) -> np.ndarray:
 
 
 def _centripetal_weight(len_prev, len_next, dt_prev, dt_next):
-    # eq. 5: a_i = |d_i| / (|d_i| + |d_{i-1}|); 1/2 when both are zero (method.md).
+    # eq. 5: a_i = |d_i| / (|d_i| + |d_{i-1}|); 1/2 when both are zero
+    # (docs/method.md, "Degenerate keys").
     total = len_next + len_prev
     return len_next / total if total > 0 else 0.5
 
@@ -202,8 +204,8 @@ def test_shape_slopes_reproduce_eq8_under_gltf_formula(track, rule, ends):
 @SETTINGS
 @given(track=tracks(), ends=st.sampled_from(END_NAMES))
 def test_shape_slopes_are_tangent_over_adjacent_interval(track, ends):
-    # method.md: in-slope of key i = T_i / Δ_{i-1}, out-slope = T_i / Δ_i; first in and last
-    # out are 0.
+    # docs/method.md, "Converting to file conventions": in-slope of key i = T_i / Δ_{i-1},
+    # out-slope = T_i / Δ_i; first in and last out are 0.
     times, values = track
     T = tangents(times, values, ends=ends)
     in_s, out_s = hermite_slopes(times, values, ends=ends)
@@ -346,7 +348,7 @@ def test_curve_under_position_translation_translates(track, rule, ends, continui
     data=st.data(),
 )
 def test_held_key_gets_zero_tangent_and_flat_segment(track, rule, data):
-    # method.md, "Degenerate keys": where one chord is zero the tangent is zero, so a held key
+    # docs/method.md, "Degenerate keys": where one chord is zero the tangent is zero, so a held key
     # does not overshoot. Force P_{j+1} = P_j; both keys of that segment get T = 0 (end keys
     # by the zero end condition) and the segment stays exactly at the held value.
     times, values = track
@@ -387,7 +389,7 @@ def test_velocity_mode_derivative_continuous_at_interior_keys(track, rule, ends)
     times, values = track
     in_s, out_s = hermite_slopes(times, values, rule=rule, ends=ends, continuity="velocity")
     np.testing.assert_array_equal(in_s[1:-1], out_s[1:-1])
-    # method.md: m_i = 2 T_i / (Δ_{i-1} + Δ_i)
+    # docs/method.md, "Converting to file conventions": m_i = 2 T_i / (Δ_{i-1} + Δ_i)
     T = tangents(times, values, rule=rule, ends=ends)
     dt = np.diff(times)
     m = 2 * T[1:-1] / (dt[:-1] + dt[1:])[:, None]
@@ -426,7 +428,7 @@ def test_shape_mode_left_and_right_derivatives_are_in_and_out_slopes(track, rule
 def test_end_conditions(track, rule):
     times, values = track
     T_zero = tangents(times, values, rule=rule)
-    # method.md: T_0 = T_n = 0 by default.
+    # docs/method.md, "Tangent rules": T_0 = T_n = 0 by default.
     np.testing.assert_array_equal(T_zero[0], 0.0)
     np.testing.assert_array_equal(T_zero[-1], 0.0)
     T = tangents(times, values, rule=rule, ends="one-sided")

@@ -126,7 +126,7 @@ def test_paper_experiment_matches_the_worked_example():
     np.testing.assert_array_equal(uneven.times, [0, 10, 15, 40, 45, 60])
     np.testing.assert_array_equal(even.values[:, 1], [1, 1, 2, 2, 3, 3])
     assert even.interpolation == LINEAR and even.components == 3
-    # method.md, worked example: the frame-aware out-tangents b_1..b_4 at uneven frames are
+    # docs/method.md, "Worked example": the frame-aware out-tangents b_1..b_4 at uneven frames are
     # the linear coefficients of segments 1..4.
     fa = next(c for c in candidate_curves(uneven) if c.name == "frame-aware")
     b = fa.coeffs[2, 1:5, :2]
