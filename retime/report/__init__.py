@@ -17,10 +17,8 @@ and scipy are imported only when needed (``pip install retime[report]``).
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 from .curves import Curve, candidate_curves, evaluate_track
+from .html import write_html
 from .metrics import METRICS, Metric
 from .model import (
     PAPER_FRAMES,
@@ -31,21 +29,7 @@ from .model import (
     report_file,
     report_tracks,
 )
-
-
-def write_html(report: FileReport, path: str | os.PathLike[str]) -> Path:
-    """Write the self-contained HTML report (plotly.js inlined, works offline) to ``path``."""
-    from .html import write_html as _write
-
-    return _write(report, path)
-
-
-def write_png(report: FileReport, directory: str | os.PathLike[str]) -> list[Path]:
-    """Write the paths and speed plots of every track as PNG files; returns their paths."""
-    from .png import write_png as _write
-
-    return _write(report, directory)
-
+from .png import write_png
 
 __all__ = [
     "METRICS",

@@ -29,10 +29,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import module
 from ..hermite import RULES, hermite_slopes
 from ..options import SmoothOptions
 from ..track import CUBIC, LINEAR, STEP, Track
-from ._deps import require
+
+# The report extra's libraries, imported when first drawn with.
+interpolate = module("scipy.interpolate", extra="report")
 
 Array = NDArray[np.float64]
 
@@ -196,7 +199,6 @@ def _hermite_curve(
 
 
 def _scipy_curve(track: Track, name: str, label: str, kind: str) -> Curve:
-    interpolate = require("scipy.interpolate")
     CubicSpline, PchipInterpolator = interpolate.CubicSpline, interpolate.PchipInterpolator
     if kind == "natural":
         poly = CubicSpline(track.times, track.values, axis=0, bc_type="natural")

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from .._lazy import module
 from ..track import Track
-from ._deps import require
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
 from .drawing import (
     MAX_TRACKS_DRAWN,
@@ -39,6 +39,12 @@ from .drawing import (
 )
 from .metrics import METRICS
 from .model import FileReport, TrackMotion
+
+# The report extra's libraries, imported when first drawn with.
+subplots = module("plotly.subplots", extra="report")
+go = module("plotly.graph_objects", extra="report")
+pio = module("plotly.io", extra="report")
+offline = module("plotly.offline", extra="report")
 
 #: Per figure: at most this many points per curve and this many key markers, and the
 #: number of the time slider's steps.
@@ -103,8 +109,7 @@ def track_figure(tm: TrackMotion, *, max_points: int = MAX_POINTS) -> Any:
 
 def _subplots() -> Any:
     """An empty figure: a 3-D scene for the paths beside an xy plot for the speeds."""
-    make_subplots = require("plotly.subplots").make_subplots
-    return make_subplots(
+    return subplots.make_subplots(
         rows=1,
         cols=2,
         column_widths=[0.56, 0.44],
@@ -119,7 +124,6 @@ def _add_curves(fig: Any, curves: list[Curve], colors: list[str], max_points: in
 
     The file's own motion is dashed and the curve ``smooth`` writes is drawn wider.
     """
-    go = require("plotly.graph_objects")
     extent = np.zeros(3)
     for c, color in zip(curves, colors, strict=True):
         t, p, speed = drawn_samples(c, max_points)
@@ -162,7 +166,6 @@ def _add_curves(fig: Any, curves: list[Curve], colors: list[str], max_points: in
 
 def _add_keys(fig: Any, track: Track) -> None:
     """Mark the keys, thinned to :data:`MAX_KEY_MARKERS`, on the paths and on the time axis."""
-    go = require("plotly.graph_objects")
     keep = thinned_keys(track.keys, MAX_KEY_MARKERS)
     kx, ky, kz = _xyz(track.values[keep])
     fig.add_trace(
@@ -218,7 +221,6 @@ def _add_markers(
 ) -> tuple[list[int], list[int]]:
     """Add one moving marker per curve on the paths and on the speeds, at the slider's first
     time; return the trace indices of the path markers and of the speed markers."""
-    go = require("plotly.graph_objects")
     first = len(fig.data)
     for c, color, p in zip(curves, colors, positions, strict=True):
         x, y, z = _xyz(p[:1])
@@ -379,8 +381,6 @@ def _static(name: str) -> str:
 
 def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
     """The whole page as a string."""
-    pio = require("plotly.io")
-    get_plotlyjs = require("plotly.offline").get_plotlyjs
 
     from .. import __version__
 
@@ -395,7 +395,7 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<title>retime report: {source}</title>",
         f"<style>\n{_static('report.css')}</style>",
-        f"<script>{get_plotlyjs()}</script>",
+        f"<script>{offline.get_plotlyjs()}</script>",
         "</head><body>",
         "<h1>retime motion-quality report</h1>",
         f'<p class="meta">{source} · {len(report.tracks)} track(s) that smooth would change'

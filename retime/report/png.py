@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._deps import require
+from .._lazy import module
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
 from .drawing import (
     MAX_TRACKS_DRAWN,
@@ -33,6 +33,10 @@ from .drawing import (
     thinned_keys,
 )
 from .model import FileReport, TrackMotion
+
+# The report extra's libraries, imported when first drawn with.
+mpl_figure = module("matplotlib.figure", extra="report")
+backend_agg = module("matplotlib.backends.backend_agg", extra="report")
 
 DPI = 110
 
@@ -100,7 +104,6 @@ def _label_axes(ax, axes: tuple[int, ...], k: int) -> None:
 
 def paths_figure(tm: TrackMotion):
     """The small-multiples figure of one track's paths."""
-    Figure = require("matplotlib.figure").Figure
 
     track = tm.track
     axes = plane_axes(track.values)
@@ -110,7 +113,7 @@ def paths_figure(tm: TrackMotion):
     panels = len(curves) + 1
     cols = min(4, panels)
     rows = math.ceil(panels / cols)
-    fig = Figure(figsize=(3.6 * cols, 3.3 * rows + 0.5), dpi=DPI, layout="constrained")
+    fig = mpl_figure.Figure(figsize=(3.6 * cols, 3.3 * rows + 0.5), dpi=DPI, layout="constrained")
     fig.suptitle(f"{tm.title} — paths (dots equally spaced in time)", fontsize=11)
     for i, (curve, color) in enumerate(zip(curves, colors, strict=True)):
         ax = fig.add_subplot(rows, cols, i + 1, projection=projection)
@@ -134,10 +137,9 @@ def paths_figure(tm: TrackMotion):
 
 def speed_figure(tm: TrackMotion):
     """Speed over time of every curve of one track."""
-    Figure = require("matplotlib.figure").Figure
 
     track = tm.track
-    fig = Figure(figsize=(9, 4.2), dpi=DPI, layout="constrained")
+    fig = mpl_figure.Figure(figsize=(9, 4.2), dpi=DPI, layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     for i, c in enumerate(tm.curves):
         curve = c.curve
@@ -160,7 +162,6 @@ def speed_figure(tm: TrackMotion):
 
 def write_png(report: FileReport, directory: str | os.PathLike[str]) -> list[Path]:
     """Write the paths and speed figures of each track into ``directory``; return the paths."""
-    FigureCanvasAgg = require("matplotlib.backends.backend_agg").FigureCanvasAgg
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
@@ -169,6 +170,6 @@ def write_png(report: FileReport, directory: str | os.PathLike[str]) -> list[Pat
         stem = f"{i:02d}-{slug(tm.title)}"
         for kind, fig in (("paths", paths_figure(tm)), ("speed", speed_figure(tm))):
             path = out / f"{stem}-{kind}.png"
-            FigureCanvasAgg(fig).print_png(str(path))
+            backend_agg.FigureCanvasAgg(fig).print_png(str(path))
             written.append(path)
     return written
