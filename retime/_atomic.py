@@ -4,9 +4,29 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+
+def temp_prefix(dst: Path, pid: int | None = None) -> str:
+    """How the temporaries of ``dst`` written by process ``pid`` (default: this one) begin.
+
+    The process id is part of the name so that a batch can remove what a worker that
+    crashed mid-write left behind, and nothing of another worker's.
+    """
+    return f".{dst.stem}.{os.getpid() if pid is None else pid}."
+
+
+def leftovers(folder: Path, pid: int) -> list[Path]:
+    """The temporaries that process ``pid`` left in ``folder`` (of any output written there:
+    a ``.gltf`` and its buffer file have different names)."""
+    if not folder.is_dir():
+        return []
+    # mkstemp's random part has no dot, so this cannot match another process's temporary
+    name = re.compile(rf"^\..*\.{pid}\.[^.]+\.retime-tmp")
+    return [p for p in folder.iterdir() if name.match(p.name)]
 
 
 @contextlib.contextmanager
@@ -24,7 +44,7 @@ def atomic_paths(*destinations: Path) -> Iterator[list[Path]]:
         for dst in destinations:
             dst.parent.mkdir(parents=True, exist_ok=True)
             fd, name = tempfile.mkstemp(
-                prefix=f".{dst.stem}.", suffix=f".retime-tmp{dst.suffix}", dir=dst.parent
+                prefix=temp_prefix(dst), suffix=f".retime-tmp{dst.suffix}", dir=dst.parent
             )
             os.close(fd)
             temps.append(Path(name))

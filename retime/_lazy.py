@@ -27,7 +27,9 @@ class _Deferred(ModuleType):
 
     After the import the real module's namespace is copied in, so later reads are ordinary
     attribute lookups; a name the copy lacks (a submodule imported later) is still found
-    on the real module.
+    on the real module. An optional library (``extra``) is instead looked up in
+    ``sys.modules`` at every read: a cheap dict lookup, and a library removed since the last
+    use still gets the install hint.
     """
 
     def __init__(self, name: str, extra: str | None) -> None:
@@ -36,7 +38,9 @@ class _Deferred(ModuleType):
 
     def __getattr__(self, attr: str) -> object:
         name, extra = self.__name__, self.__dict__["_retime_extra"]
-        real = require(name, extra=extra) if extra else importlib.import_module(name)
+        if extra:  # an optional library is looked up at each use, so its absence always shows
+            return getattr(require(name, extra=extra), attr)
+        real = importlib.import_module(name)
         self.__dict__.update(real.__dict__)
         return getattr(real, attr)
 

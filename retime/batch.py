@@ -3,21 +3,28 @@
 A :class:`Job` is everything one file needs (the operation, its options, the format write
 options, the limits, the input and output paths) and :meth:`Job.run` is the whole work on
 that file: read, plan, write. It is plain data, so any executor can run it: in this process
-(:class:`InProcess`) or in worker processes (:class:`ProcessPool`). :func:`run` hands the
+(:class:`InProcess`) or in worker processes (:class:`Isolated`, the default of a
+batch, where a crash in native code fails only the file that caused it). :func:`run` hands the
 jobs to an executor and returns their results in input order whatever finishes first; a bad
 file never stops the batch, its :class:`~retime.results.FileResult` carries the error line.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import sys
+import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from .errors import RetimeError, UsageError, opt
+from ._atomic import leftovers
+from .errors import RetimeError, UsageError, one_line, opt
 from .formats import SUFFIXES, format_for, format_name, read
 from .operations import operation
 from .options import Limits
@@ -66,7 +73,11 @@ def run_guarded(job: Job, debug: bool = False) -> FileResult:
     """:meth:`Job.run`, with any error made part of the result instead of raised."""
     start = time.perf_counter()
     try:
-        return job.run()
+        with warnings.catch_warnings():
+            # A batch reports each file in one line: library warnings (numpy's floating
+            # point notes, zipfile's) are not errors, and stay out of stderr unless debugging.
+            warnings.simplefilter("default" if debug else "ignore")
+            return job.run()
     except Exception as exc:  # RetimeError, or a bug or an unforeseen file: keep going
         if debug:
             import traceback
@@ -75,7 +86,7 @@ def run_guarded(job: Job, debug: bool = False) -> FileResult:
         if isinstance(exc, RetimeError):
             message = exc.in_file(job.src).render(opt)
         else:
-            message = f"{job.src}: unexpected {type(exc).__name__}: {exc}"
+            message = one_line(f"{job.src}: unexpected {type(exc).__name__}: {exc}")
     output = None if job.dst is None else str(job.dst)
     return FileResult(str(job.src), output, [], time.perf_counter() - start, message, job.dry_run)
 
@@ -163,32 +174,113 @@ class InProcess:
 
 
 @dataclass
-class ProcessPool:
-    """Jobs in ``workers`` processes at once (:class:`concurrent.futures.ProcessPoolExecutor`)."""
+class Isolated:
+    """Each job in a worker process, ``workers`` at once, so a crash is that file's alone.
 
-    workers: int
+    A crash in native code (pxr, numpy) kills the process it happens in. Here it kills a
+    worker: the job it was running becomes an error result naming the signal, whatever that
+    worker left beside the output is removed, and a new worker takes the remaining jobs.
+    Workers are started once and reused, so isolation costs a round trip through a pipe per
+    file, not a process start (``benchmarks/`` measures it).
+    """
+
+    workers: int = 1
 
     def map(self, jobs: Sequence[Job], debug: bool) -> Iterator[tuple[int, FileResult]]:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        import multiprocessing as mp
+        from multiprocessing.connection import wait
 
-        with ProcessPoolExecutor(self.workers) as pool:
-            futures = {pool.submit(run_guarded, job, debug): i for i, job in enumerate(jobs)}
-            for future in as_completed(futures):
-                i = futures[future]
-                try:
-                    yield i, future.result()
-                except Exception as exc:  # the worker died (e.g. a crash inside pxr)
-                    job = jobs[i]
-                    message = f"{job.src}: worker process failed: {type(exc).__name__}: {exc}"
-                    dst = None if job.dst is None else str(job.dst)
-                    yield i, FileResult(str(job.src), dst, [], 0.0, message, job.dry_run)
+        context = _worker_context(mp)
+        queue = list(enumerate(jobs))[::-1]
+        running: dict[Any, tuple[Any, Any, int, float]] = {}  # conn -> proc, sentinel, job
+        with tempfile.TemporaryDirectory(prefix="retime-workers-") as scratch:
+
+            def assign(conn: Any, proc: Any) -> None:
+                i, job = queue.pop()
+                conn.send((job, debug))
+                running[conn] = (proc, proc.sentinel, i, time.perf_counter())
+
+            def start() -> None:
+                parent, child = context.Pipe()
+                proc = context.Process(target=_serve, args=(child, scratch), daemon=True)
+                proc.start()
+                child.close()
+                assign(parent, proc)
+
+            try:
+                for _ in range(min(self.workers, len(queue))):
+                    start()
+                while running:
+                    ready = wait([*running, *(r[1] for r in running.values())])
+                    for conn in [c for c in running if c in ready or running[c][1] in ready]:
+                        proc, _, i, began = running.pop(conn)
+                        try:
+                            result = conn.recv()
+                        except (EOFError, OSError):  # the worker died mid-job
+                            proc.join()
+                            yield i, _crashed(jobs[i], proc, time.perf_counter() - began)
+                            conn.close()
+                            if queue:
+                                start()
+                            continue
+                        yield i, result
+                        if queue:
+                            assign(conn, proc)
+                        else:
+                            conn.send(None)
+                            conn.close()
+                            proc.join()
+            finally:
+                for proc, *_ in running.values():
+                    proc.kill()
+                    proc.join()
+
+
+def _worker_context(mp: Any) -> Any:
+    """How to start workers: ``fork`` (a few milliseconds) from a process with one thread
+    that has not loaded pxr (the command line), else ``forkserver`` (workers fork from a
+    clean server process, never from a caller that may hold threads or an open stage)."""
+    import threading
+
+    if threading.active_count() == 1 and "pxr" not in sys.modules:
+        return mp.get_context("fork")
+    context = mp.get_context("forkserver")
+    context.set_forkserver_preload(["retime.batch"])
+    return context
+
+
+def _serve(conn: Any, scratch: str) -> None:
+    """A worker: run each job received, send its result back, until told to stop."""
+    os.environ["TMPDIR"] = tempfile.tempdir = scratch  # scratch files die with the batch
+    while (message := conn.recv()) is not None:
+        job, debug = message
+        conn.send(run_guarded(job, debug))
+
+
+def _crashed(job: Job, proc: Any, seconds: float) -> FileResult:
+    """The result of a job whose worker died, after removing what it left beside the output."""
+    code = proc.exitcode
+    if job.dst is not None:
+        for leftover in leftovers(job.dst.parent, proc.pid):
+            with contextlib.suppress(OSError):
+                leftover.unlink()
+    if code is not None and code < 0:
+        try:
+            cause = f"signal {-code}, {signal.Signals(-code).name}"
+        except ValueError:
+            cause = f"signal {-code}"
+    else:
+        cause = f"exit code {code}"
+    library = "the USD library (pxr)" if format_name(job.src) == "USD" else "native code"
+    message = f"{job.src}: {library} crashed while retime worked on it ({cause}); nothing written"
+    output = None if job.dst is None else str(job.dst)
+    return FileResult(str(job.src), output, [], seconds, message, job.dry_run)
 
 
 def executor_for(jobs: int | None, count: int) -> Executor:
-    """The executor for ``jobs`` parallel files (default: the number of cores) and ``count``
-    files: in this process when only one would run at a time."""
-    workers = max(1, min(jobs or os.cpu_count() or 1, count))
-    return InProcess() if workers == 1 else ProcessPool(workers)
+    """The executor for ``count`` files, ``jobs`` at once (default: the number of cores):
+    :class:`Isolated` workers, so that no file can take the batch down with it."""
+    return Isolated(max(1, min(jobs or os.cpu_count() or 1, count)))
 
 
 class Progress(Protocol):

@@ -17,7 +17,7 @@ from typing import Any
 
 from . import __version__, api
 from ._lazy import module
-from .errors import RetimeError, UsageError
+from .errors import RetimeError, UsageError, one_line
 from .formats import FORMATS
 from .options import Limits, SmoothOptions, specs
 
@@ -222,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _error(message: str) -> None:
-    print(f"{PROG}: error: {message}", file=sys.stderr)
+    print(f"{PROG}: error: {one_line(message)}", file=sys.stderr)
 
 
 def _file_json(result: Any) -> dict[str, Any]:

@@ -11,6 +11,24 @@ from os import PathLike
 _OPTION = re.compile(r"\{opt:([a-z_]+)\}")
 
 
+#: The longest error line retime prints; a file's own strings can be of any length.
+MAX_LINE = 500
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def one_line(text: str, limit: int = MAX_LINE) -> str:
+    """``text`` as one printable line of at most ``limit`` characters: control characters
+    (a newline in a file's own string could forge a second error line) are escaped, and
+    the rest is cut with an ellipsis."""
+    text = _CONTROL.sub(lambda m: repr(m.group())[1:-1], text)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def quote(value: object, limit: int = 200) -> str:
+    """A value taken from a file, quoted for a message: escaped and cut to ``limit``."""
+    return "'" + one_line(str(value), limit) + "'"
+
+
 def opt(name: str) -> str:
     """The placeholder for option ``name`` in a message."""
     return "{opt:" + name + "}"
@@ -40,7 +58,7 @@ class RetimeError(Exception):
     def render(self, name: Callable[[str], str] = str) -> str:
         """The error line, with each option in the message called ``name(api_name)``."""
         message = name_options(self.message, name)
-        return ": ".join(p for p in (self.file, self.where, message) if p)
+        return one_line(": ".join(p for p in (self.file, self.where, message) if p))
 
     def __str__(self) -> str:
         return self.render()
