@@ -18,10 +18,17 @@ from ._lazy import attributes
 __version__ = "0.1.0"
 
 if TYPE_CHECKING:
-    from .api import inspect_file, inspect_files, smooth_file, smooth_files
+    from .api import (
+        inspect_file,
+        inspect_files,
+        reduce_file,
+        reduce_files,
+        smooth_file,
+        smooth_files,
+    )
     from .errors import RetimeError
     from .operations.smooth import smooth_tracks
-    from .options import Limits, SmoothOptions
+    from .options import Limits, ReduceOptions, SmoothOptions
     from .results import BatchResult, FileResult, TrackReport
     from .track import Track
 
@@ -32,12 +39,15 @@ __getattr__ = attributes(
         "inspect_file": "retime.api",
         "smooth_files": "retime.api",
         "inspect_files": "retime.api",
+        "reduce_file": "retime.api",
+        "reduce_files": "retime.api",
         "smooth_tracks": "retime.operations.smooth",
         "BatchResult": "retime.results",
         "FileResult": "retime.results",
         "TrackReport": "retime.results",
         "Limits": "retime.options",
         "SmoothOptions": "retime.options",
+        "ReduceOptions": "retime.options",
         "RetimeError": "retime.errors",
         "Track": "retime.track",
     },
@@ -48,6 +58,7 @@ __all__ = [
     "BatchResult",
     "FileResult",
     "Limits",
+    "ReduceOptions",
     "RetimeError",
     "SmoothOptions",
     "Track",
@@ -55,6 +66,8 @@ __all__ = [
     "__version__",
     "inspect_file",
     "inspect_files",
+    "reduce_file",
+    "reduce_files",
     "smooth_file",
     "smooth_files",
     "smooth_tracks",

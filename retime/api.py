@@ -17,10 +17,11 @@ from typing import Any
 
 from . import batch
 from .batch import Job, find_inputs
-from .errors import RetimeError
+from .errors import RetimeError, UsageError, opt
 from .formats import FORMATS
+from .operations import operation as operation_module
 from .operations import operation_options
-from .options import Limits, SmoothOptions, build, split
+from .options import Limits, ReduceOptions, SmoothOptions, build, split
 from .results import BatchResult, FileResult, TrackReport
 
 __all__ = [
@@ -30,6 +31,8 @@ __all__ = [
     "find_inputs",
     "inspect_file",
     "inspect_files",
+    "reduce_file",
+    "reduce_files",
     "smooth_file",
     "smooth_files",
 ]
@@ -51,6 +54,11 @@ def _jobs(
     if options is not None and own:
         raise TypeError("pass either options= or keyword options, not both")
     opts = options if options is not None else build(cls, own)
+    fixed = getattr(operation_module(operation), "FIXED_OUTPUT", {})
+    for given in per_format:
+        for name, value in fixed.items():
+            if given.setdefault(name, value) != value:
+                raise UsageError(f"{operation} writes {opt(name)} {value}", option=name)
     made = dict(zip(written, per_format, strict=True))
     outs = {n: build(c, made[c]) for n, c in outputs.items() if c is not None}
     lim = build(Limits, limits)
@@ -115,13 +123,91 @@ def smooth_files(
 ) -> BatchResult:
     """Smooth many files or folders (see :func:`find_inputs`), ``jobs`` files at a time.
 
-    A bad file never stops the batch: its :class:`FileResult` carries the error line.
+    A bad file never stops the batch: its :class:`FileResult` carries the error line, and a
+    crash in native code fails only that file (each file runs in a worker process).
     Results come back in input order whatever finishes first; ``progress`` and ``on_result``
     hear of each file as it finishes. ``jobs`` defaults to the number of CPU cores. Finding
     no file to work on is a :class:`RetimeError`.
     """
+    return _run_files(
+        "smooth",
+        inputs,
+        output,
+        in_place,
+        jobs,
+        dry_run,
+        options,
+        progress,
+        on_result,
+        debug,
+        kwargs,
+    )
+
+
+def reduce_file(
+    src: str | os.PathLike[str],
+    dst: str | os.PathLike[str],
+    *,
+    options: ReduceOptions | None = None,
+    dry_run: bool = False,
+    **kwargs: Any,
+) -> FileResult:
+    """Thin out the keys of ``src`` within a tolerance and write the result to ``dst``.
+
+    Keyword options are the fields of :class:`ReduceOptions` (``tolerance``,
+    ``angle_tolerance``, ``tangents``, ``paths``, ...), ``override`` for USD and the fields of
+    :class:`Limits`. USD translate ops are written as Hermite splines. Each track's
+    :attr:`TrackReport.outcome` says how many keys it kept and its worst deviation. Raises
+    :class:`RetimeError` on bad input.
+    """
+    return _jobs("reduce", [(src, dst)], options, kwargs, dry_run)[0].run()
+
+
+def reduce_files(
+    inputs: Sequence[str | os.PathLike[str]],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    in_place: bool = False,
+    jobs: int | None = None,
+    dry_run: bool = False,
+    options: ReduceOptions | None = None,
+    progress: batch.Progress | None = None,
+    on_result: Callable[[FileResult], None] | None = None,
+    debug: bool = False,
+    **kwargs: Any,
+) -> BatchResult:
+    """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them."""
+    return _run_files(
+        "reduce",
+        inputs,
+        output,
+        in_place,
+        jobs,
+        dry_run,
+        options,
+        progress,
+        on_result,
+        debug,
+        kwargs,
+    )
+
+
+def _run_files(
+    operation: str,
+    inputs: Sequence[str | os.PathLike[str]],
+    output: str | os.PathLike[str] | None,
+    in_place: bool,
+    jobs: int | None,
+    dry_run: bool,
+    options: Any,
+    progress: batch.Progress | None,
+    on_result: Callable[[FileResult], None] | None,
+    debug: bool,
+    kwargs: Mapping[str, Any],
+) -> BatchResult:
+    """Run ``operation`` over the files of ``inputs`` in a batch (see :func:`smooth_files`)."""
     pairs = find_inputs(inputs, output, in_place=in_place)
     if not pairs:
         raise RetimeError("no glTF or USD files found in " + " ".join(map(str, inputs)))
-    work = _jobs("smooth", pairs, options, kwargs, dry_run)
+    work = _jobs(operation, pairs, options, kwargs, dry_run)
     return batch.run(work, jobs_at_once=jobs, progress=progress, on_result=on_result, debug=debug)

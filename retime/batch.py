@@ -59,10 +59,12 @@ class Job:
                 file=self.dst,
             )
         fmt, asset = read(self.src, self.limits)
-        plan = operation(self.operation).plan(asset.tracks, self.options)
+        plan = operation(self.operation).plan(
+            asset.tracks, self.options, meters_per_unit=asset.meters_per_unit
+        )
         if self.dst is not None and not self.dry_run:
             fmt.write(asset, plan.changed, self.dst, self.outputs.get(fmt.NAME))
-        reports = TrackReport.of_tracks(asset.tracks, plan.reasons)
+        reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
         output = None if self.dst is None else str(self.dst)
         return FileResult(
             str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run

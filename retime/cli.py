@@ -12,14 +12,15 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from . import __version__, api
 from ._lazy import module
 from .errors import RetimeError, UsageError, one_line
 from .formats import FORMATS
-from .options import Limits, SmoothOptions, specs
+from .operations import reduce as reduce_op
+from .options import Limits, ReduceOptions, SmoothOptions, specs
 
 # The report's modules compute with numpy and plot with plotly or matplotlib.
 report = module("retime.report")
@@ -36,6 +37,19 @@ examples:
 USD --usd-output spline writes OpenUSD Ts Hermite splines (xformOp:translateX/Y/Z); reading
 them needs an OpenUSD build with spline support (checked with usd-core 26.11). The default,
 samples, bakes the curve at every frame and is readable by every USD build.
+"""
+
+REDUCE_EXAMPLES = """\
+examples:
+  retime reduce walk_baked.glb -o walk.glb
+  retime reduce shot.usda -o shot_keys.usda --tolerance 0.001
+  retime reduce exports/ -o reduced/ -j 4 --json > report.json
+  retime reduce rig.glb --in-place --angle-tolerance 0.1 --paths translation,rotation
+
+The guarantee: at every original key time, the reduced curve as a player evaluates it
+(float32 keys, glTF's cubic formula, normalised quaternions) is within the tolerance of the
+original value. USD translate ops are written as Hermite splines (xformOp:translateX/Y/Z),
+which need an OpenUSD build with spline support (checked with usd-core 26.11).
 """
 
 INSPECT_EXAMPLES = """\
@@ -75,8 +89,11 @@ def flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def _add_options(parser: argparse.ArgumentParser, *classes: type) -> None:
-    """A flag for every option of ``classes``, under each option's group heading.
+def _add_options(
+    parser: argparse.ArgumentParser, *classes: type, fixed: Mapping[str, object] = {}
+) -> None:
+    """A flag for every option of ``classes`` but those the command ``fixed``, under each
+    option's group heading.
 
     Values are checked by the options dataclass itself (one set of checks for the command
     line and the API), so argparse only parses whole numbers and comma-separated lists.
@@ -84,6 +101,8 @@ def _add_options(parser: argparse.ArgumentParser, *classes: type) -> None:
     groups: dict[str, argparse._ArgumentGroup] = {}
     for cls in classes:
         for name, (field, spec) in specs(cls).items():
+            if name in fixed:
+                continue
             title = spec.group or cls.GROUP
             if title not in groups:
                 groups[title] = parser.add_argument_group(title)
@@ -104,17 +123,45 @@ def _values(args: argparse.Namespace, cls: type) -> dict[str, Any]:
 
 
 def _written(args: argparse.Namespace) -> dict[str, Any]:
-    """Every format write option the command line gave (commands that write)."""
+    """Every format write option the command line offered (commands that write)."""
     values: dict[str, Any] = {}
-    for entry in FORMATS.values():
-        cls = entry.output_options()
-        if cls is not None:
-            values.update(_values(args, cls))
+    for cls in _output_classes():
+        values.update({n: getattr(args, n) for n in specs(cls) if hasattr(args, n)})
     return values
 
 
 def _output_classes() -> list[type]:
     return [c for c in (e.output_options() for e in FORMATS.values()) if c is not None]
+
+
+def _add_batch_arguments(parser: argparse.ArgumentParser) -> None:
+    """Inputs, where the outputs go, and how the batch runs: what every writing command has."""
+    parser.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="INPUT",
+        help="glTF (.gltf .glb) or USD (.usd .usda .usdc .usdz) files, or "
+        "folders searched recursively",
+    )
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument(
+        "-o",
+        "--output",
+        metavar="OUTPUT",
+        help="output file, or output folder for many inputs (mirrors the input tree)",
+    )
+    where.add_argument("--in-place", action="store_true", help="replace each input atomically")
+    parser.add_argument(
+        "--dry-run", action="store_true", help="say what would change and write nothing"
+    )
+    parser.add_argument(
+        "-j",
+        "--jobs",
+        type=_positive,
+        default=None,
+        metavar="N",
+        help="files processed in parallel (default: number of cores)",
+    )
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -145,34 +192,23 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=SMOOTH_EXAMPLES,
         formatter_class=raw,
     )
-    smooth.add_argument(
-        "inputs",
-        nargs="+",
-        metavar="INPUT",
-        help="glTF (.gltf .glb) or USD (.usd .usda .usdc .usdz) files, or "
-        "folders searched recursively",
-    )
-    where = smooth.add_mutually_exclusive_group(required=True)
-    where.add_argument(
-        "-o",
-        "--output",
-        metavar="OUTPUT",
-        help="output file, or output folder for many inputs (mirrors the input tree)",
-    )
-    where.add_argument("--in-place", action="store_true", help="replace each input atomically")
-    smooth.add_argument(
-        "--dry-run", action="store_true", help="say what would change and write nothing"
-    )
-    smooth.add_argument(
-        "-j",
-        "--jobs",
-        type=_positive,
-        default=None,
-        metavar="N",
-        help="files processed in parallel (default: number of cores)",
-    )
+    _add_batch_arguments(smooth)
     _add_options(smooth, SmoothOptions, *_output_classes(), Limits)
     _add_common(smooth)
+
+    reduce = commands.add_parser(
+        "reduce",
+        help="thin out keys baked at every frame to the few cubic keys within a tolerance",
+        description="Find, per track, the fewest keys whose curve stays within the tolerance of "
+        "the original motion at every original key (as a player evaluates it), and write "
+        "them: glTF as CUBICSPLINE, LINEAR or STEP samplers, whichever is smallest; USD "
+        "translate ops as Hermite splines. Everything else in the file survives.",
+        epilog=REDUCE_EXAMPLES,
+        formatter_class=raw,
+    )
+    _add_batch_arguments(reduce)
+    _add_options(reduce, ReduceOptions, *_output_classes(), Limits, fixed=reduce_op.FIXED_OUTPUT)
+    _add_common(reduce)
 
     inspect = commands.add_parser(
         "inspect",
@@ -254,9 +290,15 @@ def _print_json(doc: Any) -> None:
 
 
 def _describe(result: Any, verb: str) -> str:
+    keys = ""
+    done = [t for t in result.tracks if t.changed and t.outcome]
+    if done:  # reduce: the keys of the changed tracks, before and after
+        before = sum(t.keys for t in done)
+        after = sum(t.outcome["keys_after"] for t in done)
+        keys = f" ({before} -> {after} keys)"
     return (
         f"{result.input} -> {result.output}: {verb} {result.changed} track"
-        f"{'s' if result.changed != 1 else ''}, left {result.skipped} alone "
+        f"{'s' if result.changed != 1 else ''}{keys}, left {result.skipped} alone "
         f"({result.seconds:.2f} s)"
     )
 
@@ -287,10 +329,19 @@ class _Progress:
 
 
 def _run_smooth(args: argparse.Namespace) -> int:
+    return _run_batch(args, api.smooth_files, SmoothOptions, "smoothed")
+
+
+def _run_reduce(args: argparse.Namespace) -> int:
+    return _run_batch(args, api.reduce_files, ReduceOptions, "reduced")
+
+
+def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> int:
+    """A writing command: one batch call, then its errors, JSON or summary lines."""
     show_bar = not (args.quiet or args.json) and sys.stdout.isatty() and sys.stderr.isatty()
     progress = _Progress(show_bar)
     try:
-        batch = api.smooth_files(
+        batch = run(
             args.inputs,
             args.output,
             in_place=args.in_place,
@@ -298,7 +349,7 @@ def _run_smooth(args: argparse.Namespace) -> int:
             dry_run=args.dry_run,
             progress=progress,
             debug=args.debug,
-            **_values(args, SmoothOptions),
+            **_values(args, options),
             **_written(args),
             **_values(args, Limits),
         )
@@ -310,25 +361,37 @@ def _run_smooth(args: argparse.Namespace) -> int:
     if args.json:
         doc = {
             "retime": __version__,
-            "command": "smooth",
+            "command": args.command,
             "dry_run": args.dry_run,
             "files": [_file_json(r) for r in batch.files],
             "summary": _summary_json(batch),
         }
         _print_json(doc)
     elif not args.quiet:
-        verb = "would smooth" if args.dry_run else "smoothed"
+        verb = f"would {args.command}" if args.dry_run else verb
         for result in batch.files:
             if result.error:
                 continue
             print(_describe(result, verb))
             if args.dry_run:
                 for t in result.tracks:
-                    state = "smooth" if t.changed else f"skip: {t.describe(flag)}"
-                    print(f"  {t.target} {t.path} [{t.label}]: {state}")
+                    state = args.command if t.changed else f"skip: {t.describe(flag)}"
+                    print(f"  {t.target} {t.path} [{t.label}]: {state}{_outcome(t)}")
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
     return 1 if batch.failed else 0
+
+
+def _outcome(track: Any) -> str:
+    """What ``reduce`` measured of a track, for people: keys kept and worst deviation."""
+    o = track.outcome
+    if not o:
+        return ""
+    unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
+    return (
+        f" ({track.keys} -> {o['keys_after']} keys {o['interpolation_after']}, "
+        f"{o['bytes_before']} -> {o['bytes_after']} bytes, max error {o['max_error']:.3g}{unit})"
+    )
 
 
 def _inspect_rows(result: Any) -> list[list[str]]:
@@ -452,6 +515,7 @@ def _run_view(args: argparse.Namespace) -> int:
 
 COMMANDS = {
     "smooth": _run_smooth,
+    "reduce": _run_reduce,
     "inspect": _run_inspect,
     "report": _run_report,
     "view": _run_view,

@@ -37,6 +37,7 @@ class Spec:
         choices: the allowed values (a registry or a tuple); a tuple option allows a list
             of them.
         minimum: the smallest allowed value of a whole-number option.
+        minimum_value: the smallest allowed value of a real-number option (exclusive).
         metavar: the placeholder shown in the command-line help.
         group: the heading the option is listed under in the command-line help.
         check: a further check of the value, returning the problem or ``None``.
@@ -45,15 +46,15 @@ class Spec:
     help: str
     choices: Collection[str] | None = None
     minimum: int | None = None
+    minimum_value: float | None = None
     metavar: str | None = None
     group: str | None = None
     check: Callable[[Any], str | None] | None = None
 
     def describe_choices(self) -> str:
         """The allowed values for people."""
-        if isinstance(self.choices, Registry):
-            return self.choices.describe()
-        return ", ".join(self.choices or ())
+        describe = getattr(self.choices, "describe", None)
+        return describe() if describe else ", ".join(self.choices or ())
 
 
 def option(default: T, help: str, **spec: Any) -> T:
@@ -98,6 +99,8 @@ def check(options: Any) -> None:
                         ),
                         option=name,
                     )
+        if spec.minimum_value is not None:
+            _check_real(name, value, spec.minimum_value)
         if spec.minimum is not None and (
             isinstance(value, bool)
             or not isinstance(value, (int, float))
@@ -107,6 +110,13 @@ def check(options: Any) -> None:
             raise UsageError(
                 f"{opt(name)} must be a whole number >= {spec.minimum}, got {value!r}", option=name
             )
+
+
+def _check_real(name: str, value: Any, above: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > above:
+        raise UsageError(f"{opt(name)} must be a number > {above:g}, got {value!r}", option=name)
+    if value == float("inf"):
+        raise UsageError(f"{opt(name)} must be finite, got {value!r}", option=name)
 
 
 def build(cls: type[T], values: Mapping[str, Any]) -> T:
@@ -216,6 +226,104 @@ class Limits:
         "refuse a track that would hold or bake more samples than this (default: %(default)s)",
         minimum=1,
         metavar="N",
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
+
+
+class _FitOrRule(Collection[str]):
+    """``fit`` (least-squares slopes) or any tangent rule: the choices of ``reduce``'s
+    ``tangents``, read from the rule registry when asked."""
+
+    def __contains__(self, name: object) -> bool:
+        return name == "fit" or name in RULES
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        yield "fit"
+        yield from RULES
+
+    def __len__(self) -> int:
+        return 1 + len(RULES)
+
+    def describe(self) -> str:
+        return "fit (one least-squares slope per key) or a tangent rule: " + RULES.describe()
+
+
+#: Every animated property ``reduce`` can thin out.
+REDUCE_PATHS = ("translation", "rotation", "scale", "weights")
+
+
+@dataclass(frozen=True)
+class ReduceOptions:
+    """How ``reduce`` thins out densely keyed tracks, and how far it may stray.
+
+    The guarantee: at every original key time, the reduced track as a player evaluates it
+    (glTF: float32 keys, the CUBICSPLINE formula, normalised quaternions) is within the
+    tolerance of the original value.
+
+    Attributes:
+        tolerance: the largest distance between original and reduced translation, in
+            metres (a USD stage's units are converted with its ``metersPerUnit``).
+        angle_tolerance: the largest rotation between original and reduced, in degrees.
+        scale_tolerance: the largest change of a scale factor (a vector distance).
+        weight_tolerance: the largest change of the morph target weights.
+        tangents: ``fit`` (one slope per kept key, the least-squares best over every
+            original key: C¹, no speed jumps) or a tangent rule's tangents on the kept keys.
+        ends, continuity: for a tangent rule, as in ``smooth``.
+        paths: which animated properties to reduce.
+    """
+
+    GROUP: ClassVar[str] = "tolerances"
+
+    tolerance: float = option(
+        1e-4,
+        "largest translation error, in metres (default: %(default)s = 0.1 mm)",
+        metavar="D",
+        minimum_value=0.0,
+    )
+    angle_tolerance: float = option(
+        0.05,
+        "largest rotation error, in degrees (default: %(default)s)",
+        metavar="DEG",
+        minimum_value=0.0,
+    )
+    scale_tolerance: float = option(
+        1e-4, "largest scale error (default: %(default)s)", metavar="S", minimum_value=0.0
+    )
+    weight_tolerance: float = option(
+        1e-3,
+        "largest morph weight error (default: %(default)s)",
+        metavar="W",
+        minimum_value=0.0,
+    )
+    tangents: str = option(
+        "fit",
+        "{choices} (default: %(default)s)",
+        choices=_FitOrRule(),
+        metavar="KIND",
+        group="tangents",
+    )
+    ends: str = option(
+        DEFAULT_ENDS,
+        "with a tangent rule, the end tangents: {choices} (default: %(default)s)",
+        choices=ENDS,
+        metavar="END",
+        group="tangents",
+    )
+    continuity: str = option(
+        DEFAULT_CONTINUITY,
+        "with a tangent rule: {choices} (default: %(default)s)",
+        choices=CONTINUITY,
+        metavar="MODE",
+        group="tangents",
+    )
+    paths: tuple[str, ...] = option(
+        REDUCE_PATHS,
+        "comma-separated animated properties to reduce, from {choices} (default: all)",
+        choices=REDUCE_PATHS,
+        metavar="LIST",
+        group="what to reduce",
     )
 
     def __post_init__(self) -> None:

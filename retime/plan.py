@@ -22,10 +22,13 @@ class Plan(NamedTuple):
         reasons: one per track of the asset, in its order: why the track is left alone, or
             ``None`` if it changes. Options are named ``{opt:NAME}`` (:func:`retime.errors.opt`).
         changed: the new tracks, each with the ``source`` of the track it replaces.
+        outcomes: per track, what the operation measured of its result (``reduce``: the
+            keys kept, the worst deviation), or ``None``; empty if it measures nothing.
     """
 
     reasons: list[str | None]
     changed: list[Track]
+    outcomes: Sequence[dict[str, Any] | None] = ()
 
 
 class Operation(Protocol):
@@ -37,8 +40,9 @@ class Operation(Protocol):
     #: the dataclass of its options (:mod:`retime.options`)
     OPTIONS: type
 
-    def plan(self, tracks: Sequence[Track], options: Any) -> Plan:
-        """Decide what the operation does to ``tracks`` (all the tracks of one asset)."""
+    def plan(self, tracks: Sequence[Track], options: Any, *, meters_per_unit: float = 1.0) -> Plan:
+        """Decide what the operation does to ``tracks`` (all the tracks of one asset, whose
+        positions are in units of ``meters_per_unit`` metres)."""
         ...
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from ._lazy import module
 from .errors import name_options
@@ -27,6 +28,7 @@ class TrackReport:
     max_interval: float | None
     changed: bool
     note: str | None = field(default=None, repr=False)
+    outcome: dict[str, Any] | None = None
 
     @property
     def reason(self) -> str | None:
@@ -38,7 +40,12 @@ class TrackReport:
         return None if self.note is None else name_options(self.note, name)
 
     @classmethod
-    def of_tracks(cls, tracks: Sequence[Track], reasons: Sequence[str | None]) -> list[TrackReport]:
+    def of_tracks(
+        cls,
+        tracks: Sequence[Track],
+        reasons: Sequence[str | None],
+        outcomes: Sequence[dict[str, Any] | None] = (),
+    ) -> list[TrackReport]:
         """The report of each track, with the reason the operation leaves it alone
         (``None``: it changes it). Spans and intervals come from a few numpy passes over all
         the tracks at once (one pass per track took 0.1 s of a 10,000-track file)."""
@@ -78,10 +85,12 @@ class TrackReport:
                 max_interval=number(hi),
                 changed=reason is None,
                 note=reason,
+                outcome=outcome,
             )
-            for track, reason, a, b, lo, hi in zip(
+            for track, reason, outcome, a, b, lo, hi in zip(
                 tracks,
                 reasons,
+                outcomes or [None] * len(tracks),
                 first.tolist(),
                 final.tolist(),
                 min_gap.tolist(),

@@ -15,15 +15,17 @@ from ..track import Track
 class Asset:
     """A file as read: its tracks, and the format's own handle on everything else.
 
-    ``document`` is whatever the format's writer needs to save the file back losslessly
-    (the glTF JSON and buffers, the USD stage and layers); nothing outside the format
-    looks inside it.
+    ``meters_per_unit`` is the length of one unit of the file's positions (glTF: 1; USD:
+    the stage's ``metersPerUnit``). ``document`` is whatever the format's writer needs to
+    save the file back losslessly (the glTF JSON and buffers, the USD stage and layers);
+    nothing outside the format looks inside it.
     """
 
     path: Path
     tracks: list[Track]
     document: Any = field(default=None, repr=False)
     limits: Limits = field(default_factory=Limits, repr=False)
+    meters_per_unit: float = 1.0
 
 
 class Format(Protocol):

@@ -35,6 +35,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from .._lazy import module
 from ..track import CUBIC, LINEAR, STEP
 from ._checks import as_keys
 from .curve import (
@@ -47,12 +48,7 @@ from .curve import (
 from .ends import ENDS
 from .rules import RULES
 
-try:  # numpy loads on first use where the package defers its heavy imports
-    from .._lazy import module
-except ImportError:  # pragma: no cover - a tree without retime._lazy
-    import numpy as np
-else:
-    np = module("numpy")
+np = module("numpy")
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, DTypeLike, NDArray

@@ -15,6 +15,7 @@ from ..plan import Operation
 
 OPERATIONS = {
     "smooth": "retime.operations.smooth",
+    "reduce": "retime.operations.reduce",
 }
 
 

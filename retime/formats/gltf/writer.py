@@ -1,10 +1,13 @@
-"""Write smoothed tracks back as CUBICSPLINE samplers, leaving the rest of the asset intact.
+"""Write changed tracks back as samplers, leaving the rest of the asset intact.
 
-Accessors and samplers can be shared (one input by many samplers, one sampler by many
-channels, one output accessor by samplers of different animations), so nothing shared is
-rewritten in place: each smoothed sampler gets a new output accessor, and a sampler that also
-drives channels which are not smoothed is cloned. Accessors and buffer views that the change
-orphans are removed, and the buffer is rebuilt from the views still in use.
+A changed track keeps its key times (``smooth``: a CUBICSPLINE sampler with new tangents) or
+has new ones (``reduce``: fewer keys, CUBICSPLINE, LINEAR or STEP). Accessors and samplers can
+be shared (one input by many samplers, one sampler by many channels, one output accessor by
+samplers of different animations), so nothing shared is rewritten in place: each changed
+sampler gets a new output accessor (and a new input accessor where its times changed, one
+per distinct set of times), and a sampler that also drives channels left alone is cloned.
+Accessors and buffer views that the change orphans are removed, and the buffer is rebuilt
+from the views still in use.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import numpy as np
 from ... import __version__
 from ..._atomic import atomic_paths
 from ...errors import RetimeError
-from ...track import Track
+from ...track import CUBIC, Track
 from ..base import Asset
 from .accessors import COMPONENT_DTYPES, FLOAT, TYPE_SIZES
 from .container import GltfDocument, data_uri, glb_parts, gltf_bytes, reanchor_uris
@@ -98,11 +101,14 @@ def _view_refs(value: Any) -> Iterator[dict[str, Any]]:
             yield from _view_refs(item)
 
 
-def _cubic_payload(track: Track) -> bytes:
-    """Output data of a CUBICSPLINE sampler: per key in-tangent, value, out-tangent.
+def _output_payload(track: Track) -> bytes:
+    """Output data of a sampler in the track's interpolation: for CUBICSPLINE per key
+    in-tangent, value, out-tangent; for LINEAR and STEP the values.
 
     For weights the layout is the same with one scalar per morph target (spec 3.11).
     """
+    if track.interpolation != CUBIC:
+        return track.values.astype("<f4").tobytes()
     keyed = np.stack([track.in_slopes, track.values, track.out_slopes], axis=1)
     return keyed.astype("<f4").tobytes()
 
@@ -114,6 +120,7 @@ class _Builder:
         self.doc = doc
         self.gltf = copy.deepcopy(doc.json)
         self.views: list[bytes | None] = [None] * len(self.gltf.get("bufferViews", []))
+        self.new_inputs: dict[bytes, int] = {}
 
     def add_accessor(self, payload: bytes, template: dict[str, Any], count: int) -> int:
         self.gltf.setdefault("bufferViews", []).append({"buffer": 0, "byteLength": len(payload)})
@@ -129,6 +136,18 @@ class _Builder:
         self.gltf.setdefault("accessors", []).append(accessor)
         return len(self.gltf["accessors"]) - 1
 
+    def add_times(self, times: np.ndarray, template: dict[str, Any]) -> int:
+        """A new input accessor of key times (float32 seconds, with the ``min`` and ``max``
+        the spec requires of sampler inputs); the same times get one accessor."""
+        payload = times.astype("<f4").tobytes()
+        if payload not in self.new_inputs:
+            index = self.add_accessor(payload, {**template, "type": "SCALAR"}, times.size)
+            stored = np.frombuffer(payload, "<f4")
+            self.gltf["accessors"][index]["min"] = [float(stored[0])]
+            self.gltf["accessors"][index]["max"] = [float(stored[-1])]
+            self.new_inputs[payload] = index
+        return self.new_inputs[payload]
+
     def view_bytes(self, index: int) -> bytes:
         payload = self.views[index]
         if payload is not None:
@@ -138,12 +157,14 @@ class _Builder:
         return self.doc.buffers[view["buffer"]][start : start + int(view["byteLength"])]
 
 
-def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
-    """Point every smoothed channel at new CUBICSPLINE data; return the outputs replaced."""
+def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[Track]) -> set[int]:
+    """Point every changed channel at new data in the track's interpolation (and at new key
+    times where they changed); return the accessors replaced."""
     gltf = builder.gltf
-    new_outputs: dict[tuple[int, int, bool], int] = {}
+    keys_of = {(t.source.animation, t.source.channel): t.times for t in originals}
+    new_outputs: dict[tuple[int, int, bool, str, str], tuple[int, int]] = {}
     by_sampler: dict[tuple[int, int], list[Track]] = defaultdict(list)
-    for track in smoothed:
+    for track in changed:
         src: ChannelSource = track.source
         by_sampler[src.animation, src.sampler].append(track)
     replaced: set[int] = set()
@@ -158,17 +179,23 @@ def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
                 users_of[a][ch.get("sampler")].add(c)
         sampler = anim["samplers"][s]
         # STEP and LINEAR samplers read an output accessor alike (one value per key), so two
-        # such samplers sharing input and output get the same new accessor.
+        # such samplers sharing input and output that become the same kind of track get the
+        # same new accessors.
+        track = tracks[0]
         cubic = sampler.get("interpolation", "LINEAR") == "CUBICSPLINE"
-        key = (sampler["input"], sampler["output"], cubic)
+        key = (sampler["input"], sampler["output"], cubic, track.interpolation, track.path)
         if key not in new_outputs:
             template = gltf["accessors"][sampler["output"]]
-            payload = _cubic_payload(tracks[0])
-            count = (
-                len(payload) // 4 // (1 if template["type"] == "SCALAR" else tracks[0].components)
+            payload = _output_payload(track)
+            count = len(payload) // 4 // (1 if template["type"] == "SCALAR" else track.components)
+            same_times = np.array_equal(keys_of[a, track.source.channel], track.times)
+            times = (
+                sampler["input"]
+                if same_times
+                else builder.add_times(track.times, gltf["accessors"][sampler["input"]])
             )
-            new_outputs[key] = builder.add_accessor(payload, template, count)
-        replaced.add(sampler["output"])
+            new_outputs[key] = (times, builder.add_accessor(payload, template, count))
+        replaced.update((sampler["input"], sampler["output"]))
         channels = {t.source.channel for t in tracks}
         users = users_of[a].get(s, set())
         if users <= channels:
@@ -178,8 +205,8 @@ def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
             anim["samplers"].append(target)
             for c in channels:
                 anim["channels"][c]["sampler"] = len(anim["samplers"]) - 1
-        target["interpolation"] = "CUBICSPLINE"
-        target["output"] = new_outputs[key]
+        target["interpolation"] = track.interpolation
+        target["input"], target["output"] = new_outputs[key]
     return replaced
 
 
@@ -292,7 +319,7 @@ def _buffer_files(doc: GltfDocument) -> set[Path]:
 
 
 def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None) -> None:
-    """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with ``changed`` as CUBICSPLINE.
+    """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with the ``changed`` tracks.
 
     glTF has no write options: the container follows ``dst``'s suffix.
     """
@@ -300,7 +327,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
     if "EXT_meshopt_compression" in doc.json.get("extensionsUsed", []):
         raise RetimeError("EXT_meshopt_compression buffers are not supported yet", file=doc.path)
     builder = _Builder(doc)
-    replaced = _retarget(builder, changed)
+    replaced = _retarget(builder, changed, asset.tracks)
     _prune(builder, replaced)
     binary = _pack(builder)
     gltf = builder.gltf

@@ -56,19 +56,29 @@ def add_samples(layer: Sdf.Layer, path: Sdf.Path, times: Array, values: Iterable
         layer.SetTimeSample(path, time, value)
 
 
+#: Ts's interpolation of the segment after a knot, per track interpolation.
+_INTERP = {"CUBICSPLINE": "InterpCurve", "LINEAR": "InterpLinear", "STEP": "InterpHeld"}
+
+
 def hermite_spline(
-    precision: str, times: Array, values: Array, in_slopes: Array, out_slopes: Array
+    precision: str,
+    times: Array,
+    values: Array,
+    in_slopes: Array,
+    out_slopes: Array,
+    interpolation: str = "CUBICSPLINE",
 ) -> Ts.Spline:
     """A Ts spline of curve type Hermite through the keys with these per-side slopes.
 
     Slopes are value per time code (``preTanSlope`` entering a knot, ``postTanSlope``
     leaving it), so the spline is eq. 8 exactly (docs/method.md, "File conventions"); every
-    knot's segment is a curve (the Ts default is held). Extrapolation stays held, like the
-    keys' clamped ends.
+    knot's segment is a curve (the Ts default is held), or, for LINEAR and STEP keys, a
+    straight or held segment (the slopes are then unused). Extrapolation stays held, like
+    the keys' clamped ends.
     """
     spline = Ts.Spline(precision)
     spline.SetCurveType(Ts.CurveTypeHermite)
-    knot = Ts.Knot(precision, nextInterp=Ts.InterpCurve)
+    knot = Ts.Knot(precision, nextInterp=getattr(Ts, _INTERP[interpolation]))
     for t, v, pre, post in zip(
         times.tolist(), values.tolist(), in_slopes.tolist(), out_slopes.tolist(), strict=True
     ):

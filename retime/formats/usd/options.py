@@ -39,7 +39,7 @@ class UsdOutput:
     )
     override: bool = option(
         False,
-        "write a small layer that sublayers the input and holds only the smoothed opinions, "
+        "write a small layer that sublayers the input and holds only the changed opinions, "
         "instead of a copy of the root layer",
     )
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from pxr import Sdf, Ts, Usd, Vt
+from pxr import Sdf, Ts, Usd, UsdGeom, Vt
 
 from ...errors import RetimeError
 from ...options import Limits
@@ -129,7 +129,13 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
             frames_per_second=stage.GetFramesPerSecond(),
         )
     _check_keys([t for t in tracks if t.unsupported is None], path)
-    return Asset(path=path, tracks=tracks, document=document, limits=limits or Limits())
+    return Asset(
+        path=path,
+        tracks=tracks,
+        document=document,
+        limits=limits or Limits(),
+        meters_per_unit=UsdGeom.GetStageMetersPerUnit(stage),
+    )
 
 
 @contextlib.contextmanager

@@ -37,7 +37,7 @@ from pxr import Sdf, UsdUtils, Vt
 from ..._atomic import atomic_paths
 from ...errors import RetimeError, opt
 from ...hermite import evaluate
-from ...track import Track
+from ...track import CUBIC, Track
 from ..base import Asset
 from . import authoring
 from .baking import bake_times_stacked
@@ -203,13 +203,17 @@ class _Author:
             if self.into_root:
                 authoring.remove_property(self.layer, op_path)
             self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
+        cubic = track.interpolation == CUBIC
+        in_s = track.in_slopes if cubic else np.zeros_like(track.values)
+        out_s = track.out_slopes if cubic else in_s
         for column, path in enumerate(paths):
             spline = authoring.hermite_spline(
                 source.precision,
                 track.times,
                 track.values[:, column],
-                track.in_slopes[:, column],
-                track.out_slopes[:, column],
+                in_s[:, column],
+                out_s[:, column],
+                track.interpolation,
             )
             authoring.set_spline(self.layer, path, type_name, spline)
 

@@ -1,0 +1,159 @@
+"""``reduce``: densely keyed tracks back to the few keys their motion came from.
+
+Exporters bake a key at every frame. For every chosen track this finds, with
+:mod:`retime.hermite.fit`, the representation with the fewest bytes whose playback stays
+within the tolerance of every original key (cubic keys with fitted or rule tangents, LINEAR
+keys without the redundant ones, STEP runs collapsed, a constant track as one key), and
+keeps the track as it is when nothing smaller meets the tolerance.
+
+What "within tolerance" means: at every original key time, the reduced track as a player
+evaluates it (keys rounded to the file's precision, the cubic Hermite formula, rotations
+normalised) is within the tolerance of the original value. For a track that is already
+cubic, the original motion is sampled between its keys too, so that a reduced track is not
+"reduced" again into a curve that only passes through its keys.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from typing import Any
+
+from .._lazy import module
+from ..hermite import evaluate
+from ..hermite.fit import Fit, ToleranceError, best_fit, best_fit_many
+from ..options import ReduceOptions
+from ..plan import Plan, selection_reason
+from ..track import CUBIC, STEP, Track
+
+np = module("numpy")
+
+NAME = "reduce"
+VERB = "reduced"
+OPTIONS = ReduceOptions
+
+#: Write options this operation fixes: reduced keys are curves, which USD holds as splines.
+FIXED_OUTPUT = {"usd_output": "spline", "samples_per_frame": 1}
+
+#: Samples of a cubic track's own curve taken inside each of its segments.
+INTERIOR_SAMPLES = 7
+
+
+def tolerance_of(track: Track, options: ReduceOptions, meters_per_unit: float) -> tuple[str, float]:
+    """The error metric of ``track``'s property and its tolerance in the track's units."""
+    if track.path == "rotation":
+        return "angle", math.radians(options.angle_tolerance)
+    if track.path == "scale":
+        return "distance", options.scale_tolerance
+    if track.path == "weights":
+        return "distance", options.weight_tolerance
+    return "distance", options.tolerance / meters_per_unit
+
+
+def motion(track: Track) -> tuple[Any, Any, Any]:
+    """The original motion to match: ``(times, values, candidates)``.
+
+    For LINEAR and STEP tracks these are the keys, all of them candidates. A cubic track is
+    also sampled inside each segment (:data:`INTERIOR_SAMPLES`), where only its keys may
+    become keys; rotations are normalised as a player shows them.
+    """
+    if track.interpolation != CUBIC or track.keys < 2:
+        return track.times, track.values, None
+    t = track.times
+    u = np.arange(INTERIOR_SAMPLES + 1) / (INTERIOR_SAMPLES + 1)
+    times = np.append((t[:-1, None] + np.diff(t)[:, None] * u).ravel(), t[-1])
+    values, _ = evaluate(t, track.values, track.in_slopes, track.out_slopes, times)
+    is_key = np.zeros(times.size, dtype=bool)
+    is_key[:: INTERIOR_SAMPLES + 1] = True
+    values[is_key] = track.values  # exactly the keys, not the curve's rounding of them
+    if track.path == "rotation":
+        values = values / np.linalg.norm(values, axis=1, keepdims=True)
+    return times, values, is_key
+
+
+def _in_units(track: Track, error: float, meters_per_unit: float) -> float:
+    """A deviation in the tolerance's unit: degrees, metres, or the property's own."""
+    if track.path == "rotation":
+        return math.degrees(error)
+    return error * meters_per_unit if track.path == "translation" else error
+
+
+def _bytes(track: Track) -> int:
+    """glTF bytes of a track as it is: a float32 time and value(s) per key."""
+    per_key = track.components * (3 if track.interpolation == CUBIC else 1)
+    return 4 * track.keys * (1 + per_key)
+
+
+def _fit_group(
+    tracks: Sequence[Track], metric: str, tolerance: float, options: ReduceOptions
+) -> list[Fit | str]:
+    """The best fit of each track of one kind, or why there is none."""
+    kw: dict[str, Any] = {
+        "metric": metric,
+        "interpolation_of_input": tracks[0].interpolation,
+        "tangents": options.tangents,
+        "ends": options.ends,
+        "continuity": options.continuity,
+        "stored_as": tracks[0].stored_as,
+    }
+    motions = [motion(t) for t in tracks]
+    candidates = None if tracks[0].interpolation == STEP else [m[2] for m in motions]
+    try:
+        return list(best_fit_many([m[:2] for m in motions], tolerance, candidates=candidates, **kw))
+    except ToleranceError:  # one track spoils the batch: fit each on its own
+        pass
+    fits: list[Fit | str] = []
+    for (times, values, mask), track in zip(motions, tracks, strict=True):
+        try:
+            fits.append(best_fit(times, values, tolerance, candidates=mask, **kw))
+        except ToleranceError:
+            fits.append(f"the tolerance cannot be met at the file's precision ({track.stored_as})")
+    return fits
+
+
+def plan(tracks: Sequence[Track], options: ReduceOptions, *, meters_per_unit: float = 1.0) -> Plan:
+    """Decide what ``reduce`` does: per track the smallest representation within tolerance.
+
+    Tracks of the same property, interpolation and precision are fitted together.
+    """
+    reasons: list[str | None] = [
+        selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
+    ]
+    groups: dict[tuple[str, str, str], list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        if reasons[i] is None:
+            groups[track.path, track.interpolation, track.stored_as].append(i)
+    outcomes: list[dict[str, Any] | None] = [None] * len(tracks)
+    changed: dict[int, Track] = {}
+    for members in groups.values():
+        metric, tolerance = tolerance_of(tracks[members[0]], options, meters_per_unit)
+        fits = _fit_group([tracks[i] for i in members], metric, tolerance, options)
+        for i, fit in zip(members, fits, strict=True):
+            track = tracks[i]
+            if isinstance(fit, str):
+                reasons[i] = fit
+                continue
+            outcomes[i] = {
+                "keys_after": fit.keys,
+                "interpolation_after": fit.interpolation,
+                "max_error": _in_units(track, fit.max_error, meters_per_unit),
+                "bytes_before": _bytes(track),
+                "bytes_after": fit.bytes,
+            }
+            if fit.bytes >= _bytes(track):
+                reasons[i] = "already sparse: no smaller representation within the tolerance"
+                continue
+            changed[i] = Track(
+                target=track.target,
+                path=track.path,
+                times=fit.times,
+                values=fit.values,
+                interpolation=fit.interpolation,
+                in_slopes=fit.in_slopes,
+                out_slopes=fit.out_slopes,
+                source=track.source,
+                label=track.label,
+                stored_as=track.stored_as,
+            )
+    return Plan(reasons, [changed[i] for i in sorted(changed)], outcomes)
