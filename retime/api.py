@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -71,8 +72,10 @@ def _jobs(
 def inspect_file(
     src: str | os.PathLike[str], *, options: SmoothOptions | None = None, **kwargs: Any
 ) -> FileResult:
-    """Report every animated track of ``src`` and whether ``smooth`` would change it."""
-    return _jobs("smooth", [(src, None)], options, kwargs)[0].run()
+    """Report every animated track of ``src``, whether ``smooth`` would change it, and what
+    ``reduce`` (default tolerances) would keep of it (:attr:`TrackReport.forecast`)."""
+    job = _jobs("smooth", [(src, None)], options, kwargs)[0]
+    return replace(job, forecast=("reduce", ReduceOptions())).run()
 
 
 def smooth_file(
@@ -101,11 +104,14 @@ def inspect_files(
     debug: bool = False,
     **kwargs: Any,
 ) -> BatchResult:
-    """:func:`inspect_file` for many files or folders, in this process; a bad file is an
-    error result."""
+    """:func:`inspect_file` for many files or folders, one at a time in a worker process (a
+    crash fails only its file); a bad file is an error result."""
     pairs = [(f, None) for f in batch.find_files(inputs)]
-    jobs = _jobs("smooth", pairs, options, kwargs)
-    return batch.run(jobs, executor=batch.InProcess(), debug=debug)
+    jobs = [
+        replace(j, forecast=("reduce", ReduceOptions()))
+        for j in _jobs("smooth", pairs, options, kwargs)
+    ]
+    return batch.run(jobs, jobs_at_once=1, debug=debug)
 
 
 def smooth_files(

@@ -19,7 +19,7 @@ import tempfile
 import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -37,6 +37,8 @@ class Job:
 
     ``dst`` is ``None`` to write nothing (``inspect``); ``dry_run`` plans without writing.
     ``outputs`` maps a format's name (:data:`retime.formats.FORMATS`) to its write options.
+    ``forecast`` is another operation and its options, only planned, whose verdicts join
+    each track's report (``inspect`` shows what ``reduce`` would keep).
     """
 
     operation: str
@@ -46,6 +48,7 @@ class Job:
     outputs: Mapping[str, Any] = field(default_factory=dict)
     limits: Limits = field(default_factory=Limits)
     dry_run: bool = False
+    forecast: tuple[str, Any] | None = None
 
     def run(self) -> FileResult:
         """Read ``src``, plan the operation, write ``dst``; raises :class:`RetimeError`."""
@@ -65,6 +68,24 @@ class Job:
         if self.dst is not None and not self.dry_run:
             fmt.write(asset, plan.changed, self.dst, self.outputs.get(fmt.NAME))
         reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
+        if self.forecast is not None:
+            name, options = self.forecast
+            other = operation(name).plan(
+                asset.tracks, options, meters_per_unit=asset.meters_per_unit
+            )
+            outcomes = other.outcomes or [None] * len(reports)
+            reports = [
+                replace(
+                    r,
+                    forecast={
+                        "operation": name,
+                        "changes": why is None,
+                        "reason": why,
+                        **(o or {}),
+                    },
+                )
+                for r, why, o in zip(reports, other.reasons, outcomes, strict=True)
+            ]
         output = None if self.dst is None else str(self.dst)
         return FileResult(
             str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run

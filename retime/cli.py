@@ -17,7 +17,7 @@ from typing import Any
 
 from . import __version__, api
 from ._lazy import module
-from .errors import RetimeError, UsageError, one_line
+from .errors import RetimeError, UsageError, name_options, one_line
 from .formats import FORMATS
 from .operations import reduce as reduce_op
 from .options import Limits, ReduceOptions, SmoothOptions, specs
@@ -408,9 +408,22 @@ def _inspect_rows(result: Any) -> list[list[str]]:
                 "-" if t.start is None else f"{t.start:.4g}..{t.end:.4g}",
                 gaps,
                 "yes" if t.changed else f"no: {t.describe(flag)}",
+                _forecast(t.forecast),
             ]
         )
     return rows
+
+
+def _forecast(forecast: dict[str, Any] | None) -> str:
+    """What ``reduce`` would keep of a track, for the inspect table."""
+    if not forecast:
+        return "-"
+    if "keys_after" not in forecast:
+        return f"no: {name_options(forecast['reason'], flag)}" if forecast["reason"] else "-"
+    text = f"{forecast['keys_after']} {forecast['interpolation_after']}"
+    if forecast.get("every_frame"):
+        text += " (a key at every frame)"
+    return text if forecast["changes"] else f"{text}: already sparse"
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -456,6 +469,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
             "time",
             "key interval",
             "smooth changes it",
+            "reduce keeps",
         ]
         for r in batch.files:
             if r.error is None:
@@ -469,6 +483,8 @@ def _track_json(track: Any) -> dict[str, Any]:
 
     doc = asdict(track)
     del doc["note"]
+    if track.forecast and track.forecast.get("reason"):
+        doc["forecast"]["reason"] = name_options(track.forecast["reason"], flag)
     doc["reason"] = track.describe(flag)
     return doc
 

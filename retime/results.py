@@ -15,7 +15,11 @@ np = module("numpy")
 
 @dataclass(frozen=True)
 class TrackReport:
-    """One track of a file: what it is, and whether ``smooth`` changes it (and if not, why)."""
+    """One track of a file: what it is, and whether the operation changes it (if not, why).
+
+    ``outcome`` is what the operation measured of its result (``reduce``: keys kept, worst
+    deviation, bytes); ``forecast`` what another operation would do (``inspect``: ``reduce``).
+    """
 
     target: str
     path: str
@@ -29,6 +33,7 @@ class TrackReport:
     changed: bool
     note: str | None = field(default=None, repr=False)
     outcome: dict[str, Any] | None = None
+    forecast: dict[str, Any] | None = None
 
     @property
     def reason(self) -> str | None:

@@ -79,6 +79,15 @@ def _in_units(track: Track, error: float, meters_per_unit: float) -> float:
     return error * meters_per_unit if track.path == "translation" else error
 
 
+def _evenly_keyed(track: Track) -> bool:
+    """Whether the track looks baked: many keys, evenly spaced (an exporter's key at every
+    frame), which is what ``reduce`` is for."""
+    if track.keys < 8:
+        return False
+    gaps = np.diff(track.times)
+    return bool(gaps.max() <= gaps.min() * (1 + 1e-3))
+
+
 def _bytes(track: Track) -> int:
     """glTF bytes of a track as it is: a float32 time and value(s) per key."""
     per_key = track.components * (3 if track.interpolation == CUBIC else 1)
@@ -108,7 +117,13 @@ def _fit_group(
         try:
             fits.append(best_fit(times, values, tolerance, candidates=mask, **kw))
         except ToleranceError:
-            fits.append(f"the tolerance cannot be met at the file's precision ({track.stored_as})")
+            # Even keeping every key: a cubic track's own per-side slopes are not one slope
+            # per key; other keys are off by their own rounding to the file's precision.
+            fits.append(
+                "already sparse: its keys cannot be fewer within the tolerance"
+                if track.interpolation == CUBIC
+                else f"the tolerance is finer than the file's precision ({track.stored_as})"
+            )
     return fits
 
 
@@ -135,6 +150,7 @@ def plan(tracks: Sequence[Track], options: ReduceOptions, *, meters_per_unit: fl
                 reasons[i] = fit
                 continue
             outcomes[i] = {
+                "every_frame": _evenly_keyed(track),
                 "keys_after": fit.keys,
                 "interpolation_after": fit.interpolation,
                 "max_error": _in_units(track, fit.max_error, meters_per_unit),
