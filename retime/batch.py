@@ -108,6 +108,8 @@ def run_guarded(job: Job, debug: bool = False) -> FileResult:
             traceback.print_exc()
         if isinstance(exc, RetimeError):
             message = exc.in_file(job.src).render(opt)
+        elif isinstance(exc, MemoryError):
+            message = f"{job.src}: needs more memory than allowed ({opt('max_memory')})"
         else:
             message = one_line(f"{job.src}: unexpected {type(exc).__name__}: {exc}")
     output = None if job.dst is None else str(job.dst)
@@ -234,14 +236,29 @@ class Isolated:
                 for _ in range(min(self.workers, len(queue))):
                     start()
                 while running:
-                    ready = wait([*running, *(r[1] for r in running.values())])
-                    for conn in [c for c in running if c in ready or running[c][1] in ready]:
-                        proc, _, i, began = running.pop(conn)
+                    now = time.perf_counter()
+                    deadline = min(
+                        began + jobs[i].limits.max_seconds for _, _, i, began in running.values()
+                    )
+                    ready = wait(
+                        [*running, *(r[1] for r in running.values())], max(0.0, deadline - now)
+                    )
+                    now = time.perf_counter()
+                    for conn in list(running):
+                        proc, sentinel, i, began = running[conn]
+                        late = now >= began + jobs[i].limits.max_seconds
+                        if conn not in ready and sentinel not in ready and not late:
+                            continue
+                        del running[conn]
                         try:
+                            if conn not in ready:  # too late: stop it, it has no result
+                                raise EOFError
                             result = conn.recv()
-                        except (EOFError, OSError):  # the worker died mid-job
+                        except (EOFError, OSError):  # the worker died, or was stopped
+                            if proc.is_alive():
+                                proc.kill()
                             proc.join()
-                            yield i, _crashed(jobs[i], proc, time.perf_counter() - began)
+                            yield i, _crashed(jobs[i], proc, now - began, late)
                             conn.close()
                             if queue:
                                 start()
@@ -273,15 +290,28 @@ def _worker_context(mp: Any) -> Any:
 
 
 def _serve(conn: Any, scratch: str) -> None:
-    """A worker: run each job received, send its result back, until told to stop."""
+    """A worker: run each job received, send its result back, until told to stop.
+
+    Each job runs under its own memory limit (``RLIMIT_AS``, the soft limit only, so the
+    next job may raise it again): a file that makes a library allocate without bound then
+    fails that library's allocation in this worker, instead of exhausting the machine.
+    """
+    import resource
+
     os.environ["TMPDIR"] = tempfile.tempdir = scratch  # scratch files die with the batch
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
     while (message := conn.recv()) is not None:
         job, debug = message
+        limit = job.limits.max_memory * 2**20
+        if hard != resource.RLIM_INFINITY:
+            limit = min(limit, hard)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
         conn.send(run_guarded(job, debug))
 
 
-def _crashed(job: Job, proc: Any, seconds: float) -> FileResult:
-    """The result of a job whose worker died, after removing what it left beside the output."""
+def _crashed(job: Job, proc: Any, seconds: float, late: bool) -> FileResult:
+    """The result of a job whose worker died or was stopped for taking too long, after
+    removing what the worker left beside the output."""
     code = proc.exitcode
     if job.dst is not None:
         for leftover in leftovers(job.dst.parent, proc.pid):
@@ -295,7 +325,16 @@ def _crashed(job: Job, proc: Any, seconds: float) -> FileResult:
     else:
         cause = f"exit code {code}"
     library = "the USD library (pxr)" if format_name(job.src) == "USD" else "native code"
-    message = f"{job.src}: {library} crashed while retime worked on it ({cause}); nothing written"
+    if late:
+        message = (
+            f"{job.src}: stopped after {job.limits.max_seconds} s "
+            f"({opt('max_seconds')}); nothing written"
+        )
+    else:
+        message = (
+            f"{job.src}: {library} crashed while retime worked on it ({cause}; a crash on "
+            f"running out of memory is bounded by {opt('max_memory')}); nothing written"
+        )
     output = None if job.dst is None else str(job.dst)
     return FileResult(str(job.src), output, [], seconds, message, job.dry_run)
 

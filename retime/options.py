@@ -213,6 +213,9 @@ class Limits:
             own folder tree (by default such a reference is an error).
         max_samples: the most samples retime holds or writes for one track (keys read from
             a file, samples baked into one): beyond it the file is refused, naming the track.
+        max_memory: in a batch, the address space one file's worker process may use, in MB
+            (a corrupt file can make the USD library allocate without bound).
+        max_seconds: in a batch, how long one file may take before its worker is stopped.
     """
 
     GROUP: ClassVar[str] = "safety"
@@ -226,6 +229,18 @@ class Limits:
         "refuse a track that would hold or bake more samples than this (default: %(default)s)",
         minimum=1,
         metavar="N",
+    )
+    max_memory: int = option(
+        8192,
+        "in a batch, the most memory one file's worker may take, in MB (default: %(default)s)",
+        minimum=64,
+        metavar="MB",
+    )
+    max_seconds: int = option(
+        3600,
+        "in a batch, the longest one file may take, in seconds (default: %(default)s)",
+        minimum=1,
+        metavar="S",
     )
 
     def __post_init__(self) -> None:
