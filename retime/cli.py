@@ -453,6 +453,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
                     "error": r.describe_error(flag),
                     "seconds": round(r.seconds, 6),
                     "tracks": [_track_json(t) for t in r.tracks],
+                    "reduce": [_forecast_json(t.forecast) for t in r.tracks],
                 }
                 for r in batch.files
             ],
@@ -478,13 +479,21 @@ def _run_inspect(args: argparse.Namespace) -> int:
     return 1 if batch.failed else 0
 
 
+def _forecast_json(forecast: dict[str, Any] | None) -> dict[str, Any] | None:
+    """What ``reduce`` would do to a track, for inspect's JSON (one entry per track)."""
+    if not forecast:
+        return None
+    doc = {k: v for k, v in forecast.items() if k != "operation"}
+    if doc.get("reason"):
+        doc["reason"] = name_options(doc["reason"], flag)
+    return doc
+
+
 def _track_json(track: Any) -> dict[str, Any]:
     from dataclasses import asdict
 
     doc = asdict(track)
-    del doc["note"]
-    if track.forecast and track.forecast.get("reason"):
-        doc["forecast"]["reason"] = name_options(track.forecast["reason"], flag)
+    del doc["note"], doc["forecast"]
     doc["reason"] = track.describe(flag)
     return doc
 

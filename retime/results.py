@@ -18,7 +18,8 @@ class TrackReport:
     """One track of a file: what it is, and whether the operation changes it (if not, why).
 
     ``outcome`` is what the operation measured of its result (``reduce``: keys kept, worst
-    deviation, bytes); ``forecast`` what another operation would do (``inspect``: ``reduce``).
+    deviation, bytes); ``forecast`` what another operation would do (``inspect``: ``reduce``),
+    which is not part of the track's verdict (nor of equality).
     """
 
     target: str
@@ -33,7 +34,7 @@ class TrackReport:
     changed: bool
     note: str | None = field(default=None, repr=False)
     outcome: dict[str, Any] | None = None
-    forecast: dict[str, Any] | None = None
+    forecast: dict[str, Any] | None = field(default=None, compare=False)
 
     @property
     def reason(self) -> str | None:
