@@ -14,6 +14,9 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from ...errors import RetimeError
+from .text import one_line
+
 _ALIGNMENT = 64
 _PADDING_ID = 0x1986  # the extra-field id Sdf.ZipFileWriter pads with
 _LOCAL_HEADER = 30  # bytes of a zip local file header before its name and extra field
@@ -29,9 +32,20 @@ class Entry:
 
 
 def read_entries(path: Path) -> list[Entry]:
-    """The files of the package at ``path``, in archive order (the root layer first)."""
-    with zipfile.ZipFile(path) as archive:
-        return [Entry(info.filename, archive.read(info)) for info in archive.infolist()]
+    """The files of the package at ``path``, in archive order (the root layer first).
+
+    Raises :class:`RetimeError` naming ``path`` for an archive that is not a readable zip
+    (pxr reads some broken ones that Python's checks, CRCs included, refuse).
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            entries = [Entry(info.filename, archive.read(info)) for info in archive.infolist()]
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError) as error:
+        problem = one_line(str(error))
+        raise RetimeError(f"corrupt .usdz package: {problem}", file=path) from None
+    if not entries:
+        raise RetimeError("corrupt .usdz package: it holds no files", file=path)
+    return entries
 
 
 def write_package(entries: list[Entry], path: Path) -> None:
