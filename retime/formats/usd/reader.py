@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -25,12 +26,12 @@ import numpy as np
 from numpy.typing import NDArray
 from pxr import Sdf, Ts, Usd, Vt
 
-from ...errors import RetimeError
+from ...errors import RetimeError, opt
 from ...options import Limits
 from ...track import CUBIC, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from .model import AXES, DTYPES, OpSource, UsdDocument, axis_op_name, split_token
-from .stage import in_root, open_stage, quiet, winning_spec
+from .stage import guarded, in_root, open_stage, winning_spec
 
 Array = NDArray[np.float64]
 
@@ -92,19 +93,40 @@ class _Op:
 class _Context:
     """What every op of one stage is read with."""
 
-    def __init__(self, root: Sdf.Layer, sample_interpolation: str) -> None:
+    def __init__(
+        self, root: Sdf.Layer, sample_interpolation: str, path: Path, limits: Limits
+    ) -> None:
         self.root = root
         self.sample_interpolation = sample_interpolation  # LINEAR, or STEP if samples are held
+        self.path = path
+        self.limits = limits
         self._order: Vt.TokenArray | None = None
         self._ops: tuple[_Op, ...] = ()
 
-    def translate_ops(self, order: Vt.TokenArray) -> tuple[_Op, ...]:
+    def translate_ops(self, order: Vt.TokenArray, prim: Usd.Prim) -> tuple[_Op, ...]:
         """:func:`translate_ops` of a prim's order, kept while the next prims share it: most
         prims of a scene do, and comparing two orders (in C++) is 25 times cheaper than
         turning one into Python strings."""
-        if self._order is None or order != self._order:
+        if self._order is None or type(order) is not type(self._order) or order != self._order:
+            if not all(isinstance(token, str) for token in order):
+                # a corrupt or hand-edited file: xformOpOrder of numbers, say
+                raise RetimeError(
+                    f"xformOpOrder holds {type(order).__name__} values, not op names",
+                    file=self.path,
+                    where=str(prim.GetPath()),
+                )
             self._order, self._ops = order, translate_ops(order)
         return self._ops
+
+    def check_count(self, count: int, attr: Usd.Attribute) -> None:
+        """Refuse an attribute with more keys than :attr:`Limits.max_samples` before they
+        are read: a hostile file can hold more than memory does."""
+        if count > self.limits.max_samples:
+            raise RetimeError(
+                f"{count} keys, more than {opt('max_samples')} ({self.limits.max_samples})",
+                file=self.path,
+                where=str(attr.GetPath()),
+            )
 
 
 def read(path: Path, limits: Limits | None = None) -> Asset:
@@ -116,20 +138,28 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
     are not animated and are not tracks. Raises :class:`RetimeError` for a stage that does
     not open completely and for keys that cannot be a track (NaN, repeated times).
     """
-    with quiet():
+    limits = limits or Limits()
+    with guarded(path, "cannot read USD"):
         stage = open_stage(path)
+        rates = _check_rates(stage, path)
         held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
-        context = _Context(stage.GetRootLayer(), STEP if held else LINEAR)
+        context = _Context(stage.GetRootLayer(), STEP if held else LINEAR, path, limits)
         with _collection_paused():
             tracks = [t for prim in stage.TraverseAll() for t in _prim_tracks(prim, context)]
-        document = UsdDocument(
-            path=path,
-            stage=stage,
-            time_codes_per_second=stage.GetTimeCodesPerSecond(),
-            frames_per_second=stage.GetFramesPerSecond(),
-        )
+        document = UsdDocument(path, stage, *rates)
     _check_keys([t for t in tracks if t.unsupported is None], path)
-    return Asset(path=path, tracks=tracks, document=document, limits=limits or Limits())
+    return Asset(path=path, tracks=tracks, document=document, limits=limits)
+
+
+def _check_rates(stage: Usd.Stage, path: Path) -> tuple[float, float]:
+    """The stage's ``timeCodesPerSecond`` and ``framesPerSecond``, refused unless both are
+    positive and finite: the frame length divides one by the other, and USD itself accepts
+    ``timeCodesPerSecond = 0``, negative or NaN (framesPerSecond 0 is a parse error)."""
+    rates = stage.GetTimeCodesPerSecond(), stage.GetFramesPerSecond()
+    for name, rate in zip(("timeCodesPerSecond", "framesPerSecond"), rates, strict=True):
+        if not (math.isfinite(rate) and rate > 0):
+            raise RetimeError(f"{name} is {rate}: it must be a positive number", file=path)
+    return rates
 
 
 @contextlib.contextmanager
@@ -192,7 +222,7 @@ def _prim_tracks(prim: Usd.Prim, context: _Context) -> Iterator[Track]:
     if not order:
         return
     seen: set[str] = set()
-    ops = context.translate_ops(order)
+    ops = context.translate_ops(order, prim)
     for op in ops:
         if op.axis is None and op.name not in seen:
             seen.add(op.name)
@@ -353,17 +383,20 @@ def _read_keys(
     path = in_root(found, attr.GetPath(), context.root)
     root_spec = None if path is None else str(path)
     if source == Usd.ResolveInfoSourceSpline:
-        keys = _spline_keys(attr.GetSpline())
+        keys = _spline_keys(attr.GetSpline(), attr, context)
         return SPLINE_SHAPE if keys is None else replace(keys, root_spec=root_spec)
     if source == Usd.ResolveInfoSourceTimeSamples:
-        samples = _layer_samples(found, op_type)
+        if found is not None:
+            context.check_count(found[0].layer.GetNumTimeSamplesForPath(found[0].path), attr)
+        samples = _layer_samples(found, op_type, attr, context)
         in_root_samples = samples is not None and root_spec is not None
     elif source == Usd.ResolveInfoSourceValueClips:
         samples, in_root_samples = None, False
     else:
         return None
     if samples is None:
-        samples = _stage_samples(attr, op_type)
+        context.check_count(attr.GetNumTimeSamples(), attr)
+        samples = _stage_samples(attr, op_type, context)
     if samples is None or isinstance(samples, str):
         return samples
     return _Keys(
@@ -374,6 +407,8 @@ def _read_keys(
 def _layer_samples(
     found: tuple[Sdf.AttributeSpec, Sdf.LayerOffset] | None,
     op_type: tuple[str, int],
+    attr: Usd.Attribute,
+    context: _Context,
 ) -> tuple[Array, Array] | None:
     """Samples of the winning layer, times mapped to the stage; ``None`` to ask the stage."""
     if found is None:
@@ -383,14 +418,14 @@ def _layer_samples(
     times = np.fromiter(samples.keys(), np.float64, len(samples))
     if not offset.IsIdentity():
         times = times * offset.scale + offset.offset  # Sdf.LayerOffset * t, vectorised
-    values = _as_array(list(samples.values()), op_type)
+    values = _as_array(list(samples.values()), op_type, attr, context)
     if values is None:
         return None
     return times, values
 
 
 def _stage_samples(
-    attr: Usd.Attribute, op_type: tuple[str, int]
+    attr: Usd.Attribute, op_type: tuple[str, int], context: _Context
 ) -> tuple[Array, Array] | str | None:
     """Samples as the stage resolves them, one ``Get`` per time (value clips); ``None`` if
     there are none, :data:`VALUE_BLOCK` if one is blocked."""
@@ -400,22 +435,37 @@ def _stage_samples(
     values = [attr.Get(float(t)) for t in times]
     if any(v is None for v in values):  # a value block
         return VALUE_BLOCK
-    array = _as_array(values, op_type)
+    array = _as_array(values, op_type, attr, context)
     return VALUE_BLOCK if array is None else (times, array)
 
 
-def _as_array(values: list, op_type: tuple[str, int]) -> Array | None:
-    """Sample values as ``(n, components)`` float64; ``None`` if a sample is a value block."""
+def _as_array(
+    values: list, op_type: tuple[str, int], attr: Usd.Attribute, context: _Context
+) -> Array | None:
+    """Sample values as ``(n, components)`` float64; ``None`` if a sample is a value block.
+
+    Raises :class:`RetimeError` for a sample that is not a number or vector of the op's
+    size (a string where a time sample belongs, in a hand-edited or corrupt file)."""
     try:
         array = np.asarray(_VT_ARRAYS[op_type](values), dtype=np.float64)
     except TypeError:  # a value block, or values of another type than the op's
         if any(isinstance(v, Sdf.ValueBlock) for v in values):
             return None
-        array = np.array([np.asarray(v, dtype=np.float64) for v in values])
+        try:
+            array = np.array([np.asarray(v, dtype=np.float64) for v in values])
+            return array.reshape(len(values), op_type[1])
+        except (TypeError, ValueError):
+            kinds = sorted({type(v).__name__ for v in values})
+            raise RetimeError(
+                f"time samples hold {', '.join(kinds)} values, not the "
+                f"{op_type[1]} number(s) of a {attr.GetTypeName()} translate op",
+                file=context.path,
+                where=str(attr.GetPath()),
+            ) from None
     return array.reshape(len(values), op_type[1])
 
 
-def _spline_keys(spline: Ts.Spline) -> _Keys | None:
+def _spline_keys(spline: Ts.Spline, attr: Usd.Attribute, context: _Context) -> _Keys | None:
     """The knots of a spline (already in stage time: ``GetSpline`` applies the offsets).
 
     Splines with loops, value blocks or dual-valued knots (jumps) are not a simple keyed curve
@@ -424,6 +474,7 @@ def _spline_keys(spline: Ts.Spline) -> _Keys | None:
     """
     if spline.HasLoops() or spline.HasValueBlocks():
         return None
+    context.check_count(len(spline.GetKnots()), attr)
     knots = list(spline.GetKnots().values())
     if not knots or any(k.IsDualValued() for k in knots):
         return None
