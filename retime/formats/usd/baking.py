@@ -71,3 +71,20 @@ def bake_times_stacked(
     for row in np.flatnonzero(~on_grid):
         times, at_keys = bake_times(keys[row], frame, samples_per_frame)
         yield np.array([row]), times[None], at_keys[None]
+
+
+def bake_count(keys: Array, frame: float, samples_per_frame: int = 1) -> float:
+    """How many samples :func:`bake_times` gives for ``keys``, at most, without making them.
+
+    That is the sample grid from the first key to the last plus every key: at most the
+    keys more than the exact count (a key on the grid is one sample, not two). A float,
+    so that the count of hostile keys (times 0 and 1e300, or a frame of 1e-9 time codes)
+    is a number to refuse, not an overflow or an allocation of terabytes.
+    """
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        span = (np.float64(keys[-1]) - np.float64(keys[0])) / (
+            np.float64(frame) / samples_per_frame
+        )
+    if not np.isfinite(span):
+        return math.inf
+    return math.floor(span) + 1.0 + len(keys)

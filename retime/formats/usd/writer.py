@@ -27,25 +27,29 @@ keeps the input's encoding. Writing is atomic (:func:`retime._atomic.atomic_path
 from __future__ import annotations
 
 import contextlib
+import math
+import os
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, UsdUtils, Vt
+from pxr import Ar, Sdf, UsdUtils, Vt
 
 from ..._atomic import atomic_paths
 from ...errors import RetimeError, opt
 from ...hermite import evaluate
+from ...options import Limits
 from ...track import Track
 from ..base import Asset
 from . import authoring
-from .baking import bake_times_stacked
+from .baking import bake_count, bake_times_stacked
 from .layers import encoding, override_layer, root_copy, root_in_place
 from .model import AXES, DTYPES, INVERT, OpSource, UsdDocument, axis_op_name, split_token
 from .options import UsdOutput
 from .package import Entry, read_entries, write_package
-from .stage import quiet, root_spec_path
+from .stage import guarded, quiet, root_spec_path
+from .text import one_line
 
 _VEC3_ARRAYS = {"double": Vt.Vec3dArray, "float": Vt.Vec3fArray, "half": Vt.Vec3hArray}
 _SCALAR_TYPES = {
@@ -65,7 +69,8 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
         )
     suffix = dst.suffix.lower()
     repack = suffix == ".usdz" and doc.is_package and not output.override
-    with quiet(), atomic_paths(dst) as (tmp,), _scratch() as scratch:
+    # guarded: a full disk, a read-only folder or a failing pxr call is one clear error
+    with guarded(dst, "cannot write USD"), atomic_paths(dst) as (tmp,), _scratch() as scratch:
         # The folder of the file the layer is saved as: its relative paths resolve from there.
         folder = scratch if suffix == ".usdz" else dst.parent
         with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
@@ -76,7 +81,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
                 layer = root_copy(doc, None if repack else folder)
             else:
                 layer = root_in_place(doc, None if repack else folder)
-            author = _Author(doc, layer, into_root=not output.override)
+            author = _Author(doc, layer, into_root=not output.override, limits=asset.limits)
             if output.usd_output == "spline":
                 author.splines(changed)
             else:
@@ -84,20 +89,23 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
         if repack:
             _repack(layer, doc, scratch, tmp)
         elif suffix == ".usdz":
-            _package(layer, scratch / f"{dst.stem}.usdc", tmp)
+            _package(layer, doc, scratch / f"{dst.stem}.usdc", tmp, asset.limits)
         else:
-            _export(layer, tmp, encoding(doc) if suffix == ".usd" else None)
+            _export(layer, tmp, encoding(doc) if suffix == ".usd" else None, doc.path)
 
 
 class _Author:
     """Authors the smoothed opinions of one stage into one layer."""
 
-    def __init__(self, doc: UsdDocument, layer: Sdf.Layer, into_root: bool) -> None:
+    def __init__(
+        self, doc: UsdDocument, layer: Sdf.Layer, into_root: bool, limits: Limits | None = None
+    ) -> None:
         """``layer`` is the root layer or a copy of it (edit its opinions in place) or an override
         layer that sublayers it (add stronger opinions)."""
         self.doc = doc
         self.layer = layer
         self.into_root = into_root
+        self.limits = limits or Limits()
         self.order_edits: dict[str, dict[str, list[str]]] = {}
 
     def path(self, source: OpSource, index: int) -> Sdf.Path:
@@ -119,6 +127,7 @@ class _Author:
         :func:`evaluate`, between the keys only (at a key the curve is the key). The samples
         are then authored in the tracks' order, which is the order of new specs in the layer.
         """
+        self._check_counts(tracks, samples_per_frame)
         stacks: dict[tuple[int, int], list[int]] = {}
         for i, track in enumerate(tracks):
             stacks.setdefault((track.keys, track.components), []).append(i)
@@ -131,13 +140,15 @@ class _Author:
                 np.put_along_axis(between, at_keys, False, axis=1)
                 inner = times[between].reshape(len(rows), -1)
                 if inner.shape[1]:
-                    values, _ = evaluate(
-                        keys[rows],
-                        np.stack([t.values for t in batch]),
-                        np.stack([t.in_slopes for t in batch]),
-                        np.stack([t.out_slopes for t in batch]),
-                        inner,
-                    )
+                    # huge keys or slopes overflow to inf: refused below, after the cast
+                    with np.errstate(over="ignore", invalid="ignore"):
+                        values, _ = evaluate(
+                            keys[rows],
+                            np.stack([t.values for t in batch]),
+                            np.stack([t.in_slopes for t in batch]),
+                            np.stack([t.out_slopes for t in batch]),
+                            inner,
+                        )
                 else:
                     values = np.empty((len(rows), 0, batch[0].components))
                 for row, row_times, row_between, row_values in zip(
@@ -147,6 +158,23 @@ class _Author:
         for track, result in zip(tracks, baked, strict=True):
             assert result is not None  # bake_times_stacked yields every row once
             self._samples(track, *result)
+
+    def _check_counts(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
+        """Refuse, before anything is allocated, a track that would bake more samples than
+        :attr:`Limits.max_samples` (keys at 0 and 1e8, or a frame of a millionth of a time
+        code, would be terabytes)."""
+        limit = self.limits.max_samples
+        for track in tracks:
+            count = bake_count(track.times, self.doc.frame, samples_per_frame)
+            if count > limit:
+                amount = "an unbounded number of" if math.isinf(count) else f"about {count:.0f}"
+                raise RetimeError(
+                    f"baking would write {amount} samples, more than {opt('max_samples')} "
+                    f"({limit}); use fewer {opt('samples_per_frame')} or {opt('usd_output')} "
+                    "spline",
+                    file=self.doc.path,
+                    where=_where(track),
+                )
 
     def _adds_only(self, source: OpSource) -> bool:
         """Whether the keys already are the samples of the specs authored into."""
@@ -170,7 +198,9 @@ class _Author:
         else:
             values = np.empty((times.size, track.components))
             values[~between], values[between] = track.values, between_values
-        values = values.astype(DTYPES[source.precision], copy=False)
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            values = values.astype(DTYPES[source.precision], copy=False)
+        _check_finite(track, "baked values", values, self.doc.path)
         for index in range(len(source.attrs)):
             path = self.path(source, index)
             column = values[:, index] if source.single_axis else values
@@ -191,6 +221,11 @@ class _Author:
         """One Hermite spline per axis; a vector op becomes ``translateX/Y/Z`` ops."""
         source: OpSource = track.source
         type_name = _SCALAR_TYPES[source.precision]
+        dtype = DTYPES[source.precision]
+        with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+            for what in ("in_slopes", "out_slopes"):
+                slopes = getattr(track, what).astype(dtype)
+                _check_finite(track, what.replace("_", "-"), slopes, self.doc.path)
         if source.single_axis:
             paths = [self.path(source, index) for index in range(len(source.attrs))]
         else:
@@ -257,6 +292,26 @@ class _Author:
             authoring.set_tokens(self.layer, path, order)
 
 
+def _where(track: Track) -> str:
+    """A track in an error: ``/Prim.xformOp:translate``."""
+    return f"{track.target}.{track.label}"
+
+
+def _check_finite(track: Track, what: str, values: np.ndarray, file: Path) -> None:
+    """Refuse to write values that are not finite in the op's precision (a half overflows
+    beyond 65504): the file would hold inf, which no reader can use."""
+    if np.isfinite(values).all():
+        return
+    precision = track.source.precision
+    largest = float(np.finfo(DTYPES[precision]).max)
+    raise RetimeError(
+        f"{what} are not finite in {precision} precision (beyond +-{largest:g}); "
+        "the smoothed curve cannot be stored in this op",
+        file=file,
+        where=_where(track),
+    )
+
+
 def _sample_values(values: np.ndarray, precision: str) -> Iterable[object]:
     """Values to hand ``SetTimeSample``: Gf vectors of the op's type, or plain floats."""
     if values.ndim == 1:
@@ -274,11 +329,45 @@ def _same_file(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
-def _export(layer: Sdf.Layer, path: Path, usd_encoding: str | None) -> None:
-    """Save ``layer`` at ``path``, format by suffix (``usd_encoding`` for a ``.usd``)."""
+def _export(layer: Sdf.Layer, path: Path, usd_encoding: str | None, source: Path) -> None:
+    """Save ``layer`` at ``path``, format by suffix (``usd_encoding`` for a ``.usd``).
+
+    A crate (``.usdc``) layer with a time sample at a NaN time is refused first: the crate
+    writer sorts sample times, NaN breaks the ordering, and the process crashes
+    (``Sdf.Layer.Export`` segfaulted in most runs).
+    """
+    crate = (usd_encoding or path.suffix.lower().lstrip(".")) == "usdc"
+    if crate:
+        check_sample_times(layer, source)
     args = {"format": usd_encoding} if usd_encoding else {}
-    if not layer.Export(str(path), comment="", args=args):
-        raise RetimeError("USD could not write the layer", file=path)
+    with quiet() as diagnostics:
+        if not layer.Export(str(path), comment="", args=args):
+            raise RetimeError(f"USD could not write the layer{diagnostics.summary()}", file=path)
+
+
+def check_sample_times(layer: Sdf.Layer, source: Path) -> None:
+    """Refuse a layer holding a time sample at a non-finite time (see :func:`_export`).
+
+    Every attribute spec is visited: ``ListAllTimeSamples`` cannot be used, since a NaN
+    time is lost when it is merged into one ordered set with the others.
+    """
+    bad: list[Sdf.Path] = []
+
+    def visit(path: Sdf.Path) -> None:
+        if bad or not path.IsPropertyPath() or not layer.GetNumTimeSamplesForPath(path):
+            return
+        times = layer.ListTimeSamplesForPath(path)
+        if not np.isfinite(np.fromiter(times, np.float64, len(times))).all():
+            bad.append(path)
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    if bad:
+        raise RetimeError(
+            "a time sample is at a non-finite time (NaN or inf), which USD cannot write "
+            "to a .usdc file (write .usda, or fix the time)",
+            file=source,
+            where=str(bad[0]),
+        )
 
 
 def _repack(layer: Sdf.Layer, doc: UsdDocument, scratch: Path, tmp: Path) -> None:
@@ -286,15 +375,63 @@ def _repack(layer: Sdf.Layer, doc: UsdDocument, scratch: Path, tmp: Path) -> Non
     entries = read_entries(doc.path)
     root = entries[0]
     written = scratch / Path(root.name).name
-    _export(layer, written, encoding(doc) if written.suffix.lower() == ".usd" else None)
+    usd_encoding = encoding(doc) if written.suffix.lower() == ".usd" else None
+    _export(layer, written, usd_encoding, doc.path)
     write_package([Entry(root.name, written.read_bytes()), *entries[1:]], tmp)
 
 
-def _package(layer: Sdf.Layer, root: Path, tmp: Path) -> None:
+def _package(layer: Sdf.Layer, doc: UsdDocument, root: Path, tmp: Path, limits: Limits) -> None:
     """A new package of ``layer`` and everything it depends on (``CreateNewUsdzPackage``
-    collects and re-points them), rewritten with fixed timestamps for repeatable bytes."""
-    _export(layer, root, None)
+    collects and re-points them), rewritten with fixed timestamps for repeatable bytes.
+
+    Only files inside the input's folder tree are packaged (:func:`check_dependencies`).
+    """
+    _export(layer, root, None, doc.path)
+    layers = check_dependencies(root, doc.path, limits)
+    for dependency in layers:  # re-exported by the packager when it re-points their paths
+        if dependency.GetFileFormat().formatId == "usdc" or dependency.realPath.endswith(".usdc"):
+            check_sample_times(dependency, doc.path)
     packaged = root.with_suffix(".usdz")
-    if not UsdUtils.CreateNewUsdzPackage(str(root), str(packaged)):
-        raise RetimeError("USD could not build the .usdz package", file=tmp)
+    with quiet() as diagnostics:
+        if not UsdUtils.CreateNewUsdzPackage(str(root), str(packaged)):
+            message = f"USD could not build the .usdz package{diagnostics.summary()}"
+            raise RetimeError(message, file=tmp)
     write_package(read_entries(packaged), tmp)
+
+
+#: How many outside files an error names before it says how many more there are.
+_NAMED_FILES = 3
+
+
+def check_dependencies(root: Path, source: Path, limits: Limits) -> list[Sdf.Layer]:
+    """The layers a package of ``root`` would hold, refusing files outside the input's folder.
+
+    ``CreateNewUsdzPackage`` copies every file the layers name (sublayers, references,
+    payloads, asset-valued attributes: ``@/etc/passwd@`` too) into the package, so a package
+    built from a file from anywhere could carry any file of this machine. A dependency is
+    inside when its real path (symlinks resolved; the package itself, for a file inside a
+    ``.usdz``) lies in the folder of ``source`` or below; others are an error unless
+    :attr:`Limits.allow_outside_paths`.
+    """
+    layers, assets, _unresolved = UsdUtils.ComputeAllDependencies(str(root))
+    deps = [layer for layer in layers if not _same_file(Path(layer.realPath or root), root)]
+    if limits.allow_outside_paths:
+        return deps
+    top = source.parent.resolve()
+    paths = [layer.realPath for layer in deps if layer.realPath] + [str(a) for a in assets]
+    outside: list[str] = []
+    for path in paths:
+        outer = Ar.SplitPackageRelativePathOuter(path)[0]
+        real = Path(os.path.realpath(outer))
+        if not real.is_relative_to(top) and path not in outside:
+            outside.append(path)
+    if outside:
+        shown = ", ".join(one_line(p, 120) for p in outside[:_NAMED_FILES])
+        more = len(outside) - _NAMED_FILES
+        rest = f" and {more} more" if more > 0 else ""
+        raise RetimeError(
+            f"the .usdz package would include files outside {one_line(str(top), 120)}: "
+            f"{shown}{rest} (use {opt('allow_outside_paths')} to package them)",
+            file=source,
+        )
+    return deps
