@@ -167,7 +167,10 @@ class _Author:
         for track in tracks:
             count = bake_count(track.times, self.doc.frame, samples_per_frame)
             if count > limit:
-                amount = "an unbounded number of" if math.isinf(count) else f"about {count:.0f}"
+                if math.isinf(count):
+                    amount = "an unbounded number of"
+                else:  # keys far apart make counts of 300 digits: say them briefly
+                    amount = f"about {count:.0f}" if count < 1e15 else f"about {count:.3g}"
                 raise RetimeError(
                     f"baking would write {amount} samples, more than {opt('max_samples')} "
                     f"({limit}); use fewer {opt('samples_per_frame')} or {opt('usd_output')} "
