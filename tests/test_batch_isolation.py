@@ -119,3 +119,37 @@ def test_an_error_line_cannot_be_forged_or_flood_the_terminal(tmp_path: Path) ->
         assert "forged.gltf" in line and len(line) <= 520
         assert "all good" not in line or "\\n" in line
     assert not (tmp_path / "out.gltf").exists()
+
+
+def test_a_segfault_in_pxr_fails_only_its_file(tmp_path: Path) -> None:
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copy(HOSTILE / "segfault_in_stage_open.usdc", src / "a_crash.usdc")
+    shutil.copy(USD_MADE / "ops.usda", src / "b_ok.usda")
+    for jobs in ("1", "2"):
+        out = tmp_path / f"out{jobs}"
+        proc = retime("smooth", src, "-o", out, "--json", "-j", jobs)
+        assert proc.returncode == 1
+        (line,) = error_lines(proc.stderr)
+        assert proc.stderr.count("\n") == 1
+        assert "a_crash.usdc" in line and "USD library (pxr) crashed" in line
+        assert "SIGSEGV" in line
+        assert [f["ok"] for f in json.loads(proc.stdout)["files"]] == [False, True]
+        assert outputs(out) == ["b_ok.usda"]
+
+
+def test_a_file_that_hangs_pxr_is_refused_within_the_limits(tmp_path: Path) -> None:
+    """Unbounded, this file keeps pxr busy for minutes; inside a worker's memory and time
+    limits it is refused (by whichever limit it meets first) and the batch goes on."""
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copy(HOSTILE / "hang_in_layer_open.usdc", src / "a_hang.usdc")
+    shutil.copy(USD_MADE / "ops.usda", src / "b_ok.usda")
+    start = time.monotonic()
+    proc = retime("inspect", src, "--max-seconds", "20", "--max-memory", "2000")
+    assert time.monotonic() - start < 60
+    assert proc.returncode == 1
+    (line,) = error_lines(proc.stderr)
+    assert proc.stderr.count("\n") == 1
+    assert "a_hang.usdc" in line
+    assert "b_ok.usda" in proc.stdout

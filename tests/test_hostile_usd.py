@@ -251,13 +251,17 @@ def test_a_full_disk_is_one_clear_line(tmp_path, full_disk, suffix):
 
 
 #: Runs retime's command line with one function replaced, to simulate what root cannot
-#: meet (permission denied) or a disk that fills while the package is written.
+#: meet (permission denied) or a disk that fills while the package is written. Batch workers
+#: start from a clean process that would not see the replacement, so the batch runs in this
+#: one.
 _PATCHED = """
 import errno, os, sys
+import retime.batch
 import retime.formats.usd.{module} as target
 def fail(*args, **kwargs):
     raise OSError(errno.{code}, os.strerror(errno.{code}), args[-1] if args else None)
 setattr(target, "{name}", fail)
+retime.batch.executor_for = lambda jobs, count: retime.batch.InProcess()
 from retime.cli import main
 sys.exit(main(sys.argv[1:]))
 """
