@@ -299,12 +299,6 @@ def test_second_run_leaves_vector_and_step_tracks_alone(reduced, tmp_path, name)
             assert second[k] == data, k
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known: reduce is not idempotent. A second run only has to stay within tolerance "
-    "of its own input (the first run's keys), so it removes more rotation keys (and, on the "
-    "rule-baked file, a translation key), and deviations from the original add up",
-)
 def test_second_run_changes_nothing(reduced, tmp_path):
     changed = {}
     for name in ("object_sampled", "armature_sampled", "cesium_man", "fox", "rule_baked"):

@@ -1,10 +1,12 @@
 """``reduce``: densely keyed tracks back to the few keys their motion came from.
 
-Exporters bake a key at every frame. For every chosen track this finds, with
+Exporters bake a key at every frame. For every chosen baked track this finds, with
 :mod:`retime.hermite.fit`, the representation with the fewest bytes whose playback stays
 within the tolerance of every original key (cubic keys with fitted or rule tangents, LINEAR
 keys without the redundant ones, STEP runs collapsed, a constant track as one key), and
-keeps the track as it is when nothing smaller meets the tolerance.
+keeps the track as it is when nothing smaller meets the tolerance. Tracks that are not baked
+(cubic, or keys unevenly spaced: authored, or reduced already) may move only a hundredth of
+the tolerance (:data:`SPARSE_TOLERANCE_SHARE`), so reducing a file twice changes nothing.
 
 What "within tolerance" means: at every original key time, the reduced track as a player
 evaluates it (keys rounded to the file's precision, the cubic Hermite formula, rotations
@@ -35,6 +37,13 @@ OPTIONS = ReduceOptions
 
 #: Write options this operation fixes: reduced keys are curves, which USD holds as splines.
 FIXED_OUTPUT = {"usd_output": "spline", "samples_per_frame": 1}
+
+#: The share of the tolerance a track that is not baked may move. Baked tracks (LINEAR or
+#: STEP keys evenly spaced in time, an exporter's key at every frame) get the whole
+#: tolerance. Any other track is authored or already reduced: thinning it out is not what it
+#: needs, and reducing an output again must not add another tolerance's worth of error to
+#: the first run's, so it may move only this share of it (in practice: it stays as it is).
+SPARSE_TOLERANCE_SHARE = 0.01
 
 #: Samples of a cubic track's own curve taken inside each of its segments.
 INTERIOR_SAMPLES = 7
@@ -135,14 +144,17 @@ def plan(tracks: Sequence[Track], options: ReduceOptions, *, meters_per_unit: fl
     reasons: list[str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
     ]
-    groups: dict[tuple[str, str, str], list[int]] = defaultdict(list)
+    groups: dict[tuple[str, str, str, bool], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
         if reasons[i] is None:
-            groups[track.path, track.interpolation, track.stored_as].append(i)
+            baked = track.interpolation != CUBIC and _evenly_keyed(track)
+            groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[dict[str, Any] | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
-    for members in groups.values():
+    for (*_, baked), members in groups.items():
         metric, tolerance = tolerance_of(tracks[members[0]], options, meters_per_unit)
+        if not baked:
+            tolerance *= SPARSE_TOLERANCE_SHARE
         fits = _fit_group([tracks[i] for i in members], metric, tolerance, options)
         for i, fit in zip(members, fits, strict=True):
             track = tracks[i]
