@@ -119,7 +119,7 @@ def _fit_group(
     candidates = None if tracks[0].interpolation == STEP else [m[2] for m in motions]
     try:
         return list(best_fit_many([m[:2] for m in motions], tolerance, candidates=candidates, **kw))
-    except ToleranceError:  # one track spoils the batch: fit each on its own
+    except ValueError:  # one track spoils the batch (ToleranceError too): fit each alone
         pass
     fits: list[Fit | str] = []
     for (times, values, mask), track in zip(motions, tracks, strict=True):
@@ -133,6 +133,8 @@ def _fit_group(
                 if track.interpolation == CUBIC
                 else f"the tolerance is finer than the file's precision ({track.stored_as})"
             )
+        except ValueError as exc:  # keys no curve can be fitted to (inf, zero quaternions)
+            fits.append(f"cannot be reduced: {str(exc).replace('`', '')}")
     return fits
 
 
