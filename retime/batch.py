@@ -12,14 +12,19 @@ file never stops the batch, its :class:`~retime.results.FileResult` carries the 
 from __future__ import annotations
 
 import contextlib
+import multiprocessing as mp
 import os
+import resource
 import signal
 import sys
 import tempfile
+import threading
 import time
+import traceback
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -103,8 +108,6 @@ def run_guarded(job: Job, debug: bool = False) -> FileResult:
             return job.run()
     except Exception as exc:  # RetimeError, or a bug or an unforeseen file: keep going
         if debug:
-            import traceback
-
             traceback.print_exc()
         if isinstance(exc, RetimeError):
             message = exc.in_file(job.src).render(opt)
@@ -212,10 +215,7 @@ class Isolated:
     workers: int = 1
 
     def map(self, jobs: Sequence[Job], debug: bool) -> Iterator[tuple[int, FileResult]]:
-        import multiprocessing as mp
-        from multiprocessing.connection import wait
-
-        context = _worker_context(mp)
+        context = _worker_context()
         queue = list(enumerate(jobs))[::-1]
         running: dict[Any, tuple[Any, Any, int, float]] = {}  # conn -> proc, sentinel, job
         with tempfile.TemporaryDirectory(prefix="retime-workers-") as scratch:
@@ -276,12 +276,10 @@ class Isolated:
                     proc.join()
 
 
-def _worker_context(mp: Any) -> Any:
+def _worker_context() -> Any:
     """How to start workers: ``fork`` (a few milliseconds) from a process with one thread
     that has not loaded pxr (the command line), else ``forkserver`` (workers fork from a
     clean server process, never from a caller that may hold threads or an open stage)."""
-    import threading
-
     if threading.active_count() == 1 and "pxr" not in sys.modules:
         return mp.get_context("fork")
     context = mp.get_context("forkserver")
@@ -296,8 +294,6 @@ def _serve(conn: Any, scratch: str) -> None:
     next job may raise it again): a file that makes a library allocate without bound then
     fails that library's allocation in this worker, instead of exhausting the machine.
     """
-    import resource
-
     os.environ["TMPDIR"] = tempfile.tempdir = scratch  # scratch files die with the batch
     _, hard = resource.getrlimit(resource.RLIMIT_AS)
     while (message := conn.recv()) is not None:

@@ -12,7 +12,10 @@ import argparse
 import json
 import os
 import sys
+import tempfile
+import webbrowser
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from . import __version__, api
@@ -523,10 +526,6 @@ def _run_report(args: argparse.Namespace) -> int:
 
 
 def _run_view(args: argparse.Namespace) -> int:
-    import tempfile
-    import webbrowser
-    from pathlib import Path
-
     motion = _build_report(args)
     folder = Path(tempfile.mkdtemp(prefix="retime-view-"))
     page = report.write_html(motion, folder / (Path(args.input).stem + "_report.html"))

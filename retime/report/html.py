@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from .. import __version__
+from .._atomic import atomic_paths
 from .._lazy import module
 from ..track import Track
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
@@ -382,8 +384,6 @@ def _static(name: str) -> str:
 def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
     """The whole page as a string."""
 
-    from .. import __version__
-
     template = json.dumps(pio.templates["plotly_white"].to_plotly_json())
     o = report.options
     options = f"method={o.method}, ends={o.ends}, continuity={o.continuity}"
@@ -462,8 +462,6 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
 
 def write_html(report: FileReport, path: str | os.PathLike[str]) -> Path:
     """Write the report page to ``path`` (atomically: no partial file is left there)."""
-    from .._atomic import atomic_paths
-
     out = Path(path)
     page = render_html(report)
     with atomic_paths(out) as (tmp,):

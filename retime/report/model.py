@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..formats import read
+from ..operations.smooth import plan
 from ..options import Limits, SmoothOptions
 from ..track import LINEAR, Track
 from .curves import PAPER_FIGURE, Curve, candidate_curves
@@ -223,9 +225,6 @@ def report_file(
 
     Raises :class:`retime.errors.RetimeError` if the file cannot be read.
     """
-    from ..formats import read
-    from ..operations.smooth import plan
-
     opts = options or SmoothOptions()
     path = Path(src)
     _, asset = read(path, limits)
