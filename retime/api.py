@@ -135,19 +135,9 @@ def smooth_files(
     hear of each file as it finishes. ``jobs`` defaults to the number of CPU cores. Finding
     no file to work on is a :class:`RetimeError`.
     """
-    return _run_files(
-        "smooth",
-        inputs,
-        output,
-        in_place,
-        jobs,
-        dry_run,
-        options,
-        progress,
-        on_result,
-        debug,
-        kwargs,
-    )
+    pairs = find_inputs(inputs, output, in_place=in_place)
+    work = _jobs("smooth", pairs, options, kwargs, dry_run)
+    return _run(inputs, work, jobs, progress, on_result, debug)
 
 
 def reduce_file(
@@ -183,37 +173,20 @@ def reduce_files(
     **kwargs: Any,
 ) -> BatchResult:
     """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them."""
-    return _run_files(
-        "reduce",
-        inputs,
-        output,
-        in_place,
-        jobs,
-        dry_run,
-        options,
-        progress,
-        on_result,
-        debug,
-        kwargs,
-    )
+    pairs = find_inputs(inputs, output, in_place=in_place)
+    work = _jobs("reduce", pairs, options, kwargs, dry_run)
+    return _run(inputs, work, jobs, progress, on_result, debug)
 
 
-def _run_files(
-    operation: str,
+def _run(
     inputs: Sequence[str | os.PathLike[str]],
-    output: str | os.PathLike[str] | None,
-    in_place: bool,
+    work: Sequence[Job],
     jobs: int | None,
-    dry_run: bool,
-    options: Any,
     progress: batch.Progress | None,
     on_result: Callable[[FileResult], None] | None,
     debug: bool,
-    kwargs: Mapping[str, Any],
 ) -> BatchResult:
-    """Run ``operation`` over the files of ``inputs`` in a batch (see :func:`smooth_files`)."""
-    pairs = find_inputs(inputs, output, in_place=in_place)
-    if not pairs:
+    """Run a batch's jobs; finding no file to work on is a :class:`RetimeError`."""
+    if not work:
         raise RetimeError("no glTF or USD files found in " + " ".join(map(str, inputs)))
-    work = _jobs(operation, pairs, options, kwargs, dry_run)
     return batch.run(work, jobs_at_once=jobs, progress=progress, on_result=on_result, debug=debug)
