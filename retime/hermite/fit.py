@@ -56,6 +56,10 @@ if TYPE_CHECKING:
     Array = NDArray[np.float64]
     Index = NDArray[np.intp]
     Mask = NDArray[np.bool_]
+    #: what a batch method returns: the batch it ended on, the ids of its tracks in the
+    #: batch it was given, and per sample/key of the former is_key, in/out slopes, error
+    Refined = tuple["_Tracks", Index, Mask, Array, Array, Array]
+    Method = Callable[["_Tracks", Index | None], Refined]
 
 METRICS = ("distance", "angle")
 
@@ -69,6 +73,12 @@ REACH_SHARE = 0.7
 #: the least-squares fit. It only decides slopes the samples leave free (a key whose
 #: neighbouring samples are all keys) and shifts the others by about this fraction.
 _PRIOR_WEIGHT = 1e-9
+
+#: Samples per block of tracks fitted together (whole tracks; see :func:`_run`). Large enough
+#: that the Python steps of a search round are shared by many tracks, small enough that a
+#: block's float64 temporaries (a few MB each) stay in cache and are reused by the
+#: allocator instead of being paged in afresh (measured in ``benchmarks/reduce_core.py``).
+BLOCK_SAMPLES = 1 << 17
 
 
 def _choose(kind: str, name: object, choices: Iterable[str]) -> str:
@@ -208,7 +218,7 @@ def fit_hermite_many(
     stored_as: DTypeLike = "float32",
 ) -> list[Fit]:
     """:func:`fit_hermite` of every ``(times, values)`` in ``tracks``, batched."""
-    return _run(tracks, tolerance, metric, candidates, stored_as, _hermite_batch, CUBIC)
+    return _all(_run(tracks, tolerance, metric, candidates, stored_as, _hermite_batch, CUBIC))
 
 
 def fit_rule(
@@ -259,10 +269,10 @@ def fit_rule_many(
     _choose("ends", ends, ENDS)
     _choose("continuity", continuity, CONTINUITY)
 
-    def batch(tr: _Tracks) -> tuple[Mask, Array, Array, Array]:
-        return _rule_batch(tr, rule, ends, continuity)
+    def batch(tr: _Tracks, budget: Index | None) -> Refined:
+        return _rule_batch(tr, budget, rule, ends, continuity)
 
-    return _run(tracks, tolerance, metric, candidates, stored_as, batch, CUBIC)
+    return _all(_run(tracks, tolerance, metric, candidates, stored_as, batch, CUBIC))
 
 
 def fit_linear(
@@ -300,7 +310,7 @@ def fit_linear_many(
     stored_as: DTypeLike = "float32",
 ) -> list[Fit]:
     """:func:`fit_linear` of every ``(times, values)`` in ``tracks``, batched."""
-    return _run(tracks, tolerance, metric, candidates, stored_as, _linear_batch, LINEAR)
+    return _all(_run(tracks, tolerance, metric, candidates, stored_as, _linear_batch, LINEAR))
 
 
 def collapse_step(
@@ -386,6 +396,10 @@ def best_fit_many(
     A track that no representation fits raises :class:`ToleranceError` for the whole call;
     the batches are all-or-nothing, so callers who want a per-track fallback call
     :func:`best_fit` per track on that error.
+
+    The LINEAR fit comes first: a cubic fit is only worth finding with fewer bytes than it
+    (:func:`_cubic_budget`), and the cubic search stops on a track as soon as its keys reach
+    that count (keys are only ever added), so the result is the same as fitting both in full.
     """
     _choose("interpolation_of_input", interpolation_of_input, (STEP, LINEAR, CUBIC))
     if tangents != "fit":
@@ -394,51 +408,49 @@ def best_fit_many(
         if candidates is not None and any(c is not None for c in candidates):
             raise ValueError("`candidates` does not apply to a STEP input")
         return [collapse_step(t, v, metric=metric, stored_as=stored_as) for t, v in tracks]
-    options: list[list[Fit] | None] = []
-    makers: list[Callable[[], list[Fit]]] = [
-        lambda: fit_linear_many(
+    problem: ToleranceError | None = None
+    try:
+        linear: list[Fit] | None = fit_linear_many(
             tracks, tolerance, metric=metric, candidates=candidates, stored_as=stored_as
         )
-    ]
+    except ToleranceError as error:
+        linear, problem = None, error
+    budget = None if linear is None else [_cubic_budget(f) for f in linear]
     if tangents == "fit":
-        makers.append(
-            lambda: fit_hermite_many(
-                tracks, tolerance, metric=metric, candidates=candidates, stored_as=stored_as
-            )
-        )
+        method: Method = _hermite_batch
     else:
-        makers.append(
-            lambda: fit_rule_many(
-                tracks,
-                tolerance,
-                rule=tangents,
-                ends=ends,
-                continuity=continuity,
-                metric=metric,
-                candidates=candidates,
-                stored_as=stored_as,
-            )
+        _choose("ends", ends, ENDS)
+        _choose("continuity", continuity, CONTINUITY)
+
+        def method(tr: _Tracks, limit: Index | None) -> Refined:
+            return _rule_batch(tr, limit, tangents, ends, continuity)
+
+    try:
+        cubic: list[Fit | None] | None = _run(
+            tracks, tolerance, metric, candidates, stored_as, method, CUBIC, budget
         )
-    problem: ToleranceError | None = None
-    for make in makers:
-        try:
-            options.append(make())
-        except ToleranceError as error:
-            problem = error
-            options.append(None)
-    found = [fits for fits in options if fits is not None]
-    if not found:
+    except ToleranceError as error:
+        cubic, problem = None, error
+    if linear is None and cubic is None:
         assert problem is not None
         raise problem
     best: list[Fit] = []
     for i in range(len(tracks)):
-        choices = [fits[i] for fits in found]
+        choices = [f for f in (linear and linear[i], cubic and cubic[i]) if f is not None]
         for fit in list(choices):
             if fit.interpolation == CUBIC and fit.keys == 1:
                 choices.append(_with_error(fit, fit.max_error, LINEAR))
         # min keeps the first of equal sizes: LINEAR comes first
         best.append(min(choices, key=lambda f: f.bytes))
     return best
+
+
+def _cubic_budget(linear: Fit) -> int:
+    """The most cubic keys with fewer bytes than the LINEAR fit ``linear`` (:attr:`Fit.bytes`:
+    ``1 + 3k`` floats a cubic key, ``1 + k`` a LINEAR one). A one-key cubic fit is a constant,
+    which is also offered as LINEAR, so at least one key is always worth finding."""
+    k = linear.values.shape[1]
+    return max(1, (linear.keys * (1 + k) - 1) // (1 + 3 * k))
 
 
 def player_error(
@@ -524,13 +536,21 @@ def _run(
     metric: str,
     candidates: Sequence[ArrayLike | None] | None,
     stored_as: DTypeLike,
-    method: Callable[[_Tracks], tuple[Mask, Array, Array, Array]],
+    method: Method,
     interpolation: str,
-) -> list[Fit]:
-    """Validate, batch by component count, fit with ``method`` and split into Fits.
+    budget: Sequence[int | None] | None = None,
+) -> list[Fit | None]:
+    """Validate, batch by component count and in blocks, fit with ``method``, split into Fits.
 
-    ``method(tr)`` returns ``(is_key (N,), in_slopes (K, k), out_slopes (K, k), error (N,))``
-    for tracks of at least two samples.
+    ``method(tr, budget)`` returns ``(tr', ids, is_key, in_slopes, out_slopes, error)``: the
+    fits of the tracks ``ids`` (of ``tr``) that it kept, on their batch ``tr'``
+    (:func:`_refine`). ``budget`` is per track the most keys worth finding (``None``: no
+    limit); a track whose fit provably needs more is given ``None`` instead of a Fit (a
+    constant track is always fitted: one key is never more).
+
+    The tracks of a component count are fitted in blocks of about :data:`BLOCK_SAMPLES`
+    samples. Tracks do not interact in any step, so the blocks give the same fits as one
+    batch; the block bounds the float64 temporaries (memory) and keeps them in cache.
     """
     _choose("metric", metric, METRICS)
     tol = _tolerance(tolerance)
@@ -544,6 +564,7 @@ def _run(
         cands = list(candidates)
         if len(cands) != len(tracks):
             raise ValueError(f"`candidates` must have one entry per track ({len(tracks)})")
+    limits = [None] * len(tracks) if budget is None else list(budget)
     prepared = []
     for i, pair in enumerate(tracks):
         try:
@@ -565,38 +586,63 @@ def _run(
             fits[i] = _with_error(fit, float(error.max()))
         else:
             groups.setdefault(v.shape[1], []).append(i)
-    for members in groups.values():
-        tr = _concatenate([prepared[i] for i in members], tol, metric, dtype)
-        constant, constant_error = _constant_tracks(tr, interpolation)
-        for b in np.flatnonzero(constant):
-            i = members[b]
-            t, v, _ = prepared[i]
-            fit = Fit(np.zeros(1, np.intp), t[:1], v[:1], *_one_key(v[:1]))
-            fits[i] = _with_error(fit, float(constant_error[b]), interpolation)
-        rest = np.flatnonzero(~constant)
-        if rest.size == 0:
-            continue
-        if rest.size < len(members):
-            tr = _concatenate([prepared[members[b]] for b in rest], tol, metric, dtype)
-        is_key, in_s, out_s, error = method(tr)
-        kidx = np.flatnonzero(is_key)
-        key_start = np.searchsorted(kidx, tr.first)
-        key_stop = np.searchsorted(kidx, tr.last, side="right")
-        worst = np.maximum.reduceat(error, tr.first)
-        for b, i in enumerate(members[r] for r in rest):
-            keys = kidx[key_start[b] : key_stop[b]]
-            sl = slice(key_start[b], key_stop[b])
+    for group in groups.values():
+        for members in _blocks(group, [prepared[i][0].shape[0] for i in group]):
+            tr = _concatenate([prepared[i] for i in members], tol, metric, dtype)
+            constant, constant_error = _constant_tracks(tr, interpolation)
+            for b in np.flatnonzero(constant):
+                i = members[b]
+                t, v, _ = prepared[i]
+                fit = Fit(np.zeros(1, np.intp), t[:1], v[:1], *_one_key(v[:1]))
+                fits[i] = _with_error(fit, float(constant_error[b]), interpolation)
+            rest = [members[b] for b in np.flatnonzero(~constant)]
+            if not rest:
+                continue
+            if len(rest) < len(members):
+                tr = _concatenate([prepared[i] for i in rest], tol, metric, dtype)
+            limit = None
+            if any(limits[i] is not None for i in rest):
+                big = np.iinfo(np.intp).max
+                limit = np.array([big if limits[i] is None else limits[i] for i in rest])
+            tr, ids, is_key, in_s, out_s, error = method(tr, limit)
+            kidx = np.flatnonzero(is_key)
+            key_start = np.searchsorted(kidx, tr.first)
+            key_stop = np.searchsorted(kidx, tr.last, side="right")
+            worst = np.maximum.reduceat(error, tr.first) if error.size else error
             cubic = interpolation == CUBIC
-            fits[i] = Fit(
-                keys - tr.first[b],
-                tr.t[keys],
-                tr.v[keys],
-                in_s[sl] if cubic else None,
-                out_s[sl] if cubic else None,
-                interpolation,
-                float(worst[b]),
-            )
+            for b, i in enumerate(rest[r] for r in ids):
+                keys = kidx[key_start[b] : key_stop[b]]
+                sl = slice(key_start[b], key_stop[b])
+                fits[i] = Fit(
+                    keys - tr.first[b],
+                    tr.t[keys],
+                    tr.v[keys],
+                    in_s[sl] if cubic else None,
+                    out_s[sl] if cubic else None,
+                    interpolation,
+                    float(worst[b]),
+                )
+    return fits
+
+
+def _all(fits: list[Fit | None]) -> list[Fit]:
+    """The fits of a :func:`_run` without a budget (which fits every track)."""
+    assert all(f is not None for f in fits)
     return [f for f in fits if f is not None]
+
+
+def _blocks(members: list[int], lengths: list[int]) -> list[list[int]]:
+    """``members`` cut, in order, into runs of about :data:`BLOCK_SAMPLES` samples (at least
+    one track each)."""
+    blocks: list[list[int]] = []
+    size = BLOCK_SAMPLES
+    for i, n in zip(members, lengths, strict=True):
+        if size + n > BLOCK_SAMPLES:
+            blocks.append([])
+            size = 0
+        blocks[-1].append(i)
+        size += n
+    return blocks
 
 
 def _one_key(v: Array) -> tuple[Array | None, Array | None, str, float]:
@@ -1053,47 +1099,83 @@ def _insert_worst(tr: _Tracks, is_key: Mask, keys: _Keys, error: Array) -> bool:
 def _refine(
     tr: _Tracks,
     is_key: Mask,
-    slopes: Callable[[_Keys], tuple[Array | None, Array | None]],
+    slopes: Callable[[_Tracks, _Keys], tuple[Array | None, Array | None]],
     linear: bool = False,
-) -> tuple[Mask, Array, Array, Array]:
+    budget: Index | None = None,
+) -> Refined:
     """Slopes, player check, insertion; repeated until every sample is within tolerance.
 
     Terminates: every round adds a key to a track (or raises), and with all candidates kept
-    a failing sample raises.
+    a failing sample raises. Keys are only ever added, so a track with more keys than its
+    ``budget`` (before a round) cannot end with fewer: it is dropped from the batch, and from
+    the result (see :func:`_run`), which saves the rounds that would have completed it.
     """
+    ids = np.arange(tr.first.size)
     while True:
+        if budget is not None:
+            count = np.cumsum(is_key)
+            over = count[tr.last] - count[tr.first] + 1 > budget[ids]
+            if over.any():
+                tr, is_key = _subset(tr, ~over, is_key)
+                ids = ids[~over]
+                if ids.size == 0:
+                    empty = np.zeros((0, tr.v.shape[1]))
+                    return tr, ids, is_key, empty, empty, np.zeros(0)
         keys = _Keys.of(tr, is_key)
-        in_s, out_s = slopes(keys)
+        in_s, out_s = slopes(tr, keys)
         error = _play(tr, keys, in_s, out_s, linear)
         if not _insert_worst(tr, is_key, keys, error):
             empty = np.zeros((0, tr.v.shape[1]))
             a = in_s if in_s is not None else empty
             b = out_s if out_s is not None else empty
-            return is_key, a, b, error
+            return tr, ids, is_key, a, b, error
 
 
-def _hermite_batch(tr: _Tracks) -> tuple[Mask, Array, Array, Array]:
+def _subset(tr: _Tracks, keep: Mask, is_key: Mask) -> tuple[_Tracks, Mask]:
+    """The tracks ``keep`` (per track) of ``tr`` as a batch of their own, with their keys."""
+    rows = np.flatnonzero(keep[tr.track])
+    lengths = (tr.last - tr.first + 1)[keep]
+    last = np.cumsum(lengths) - 1
+    sub = _Tracks(
+        t=tr.t[rows],
+        v=tr.v[rows],
+        ref=tr.ref[rows],
+        tr=tr.tr[rows],
+        vr=tr.vr[rows],
+        vc=np.ascontiguousarray(tr.vc[:, rows]),
+        first=last - lengths + 1,
+        last=last,
+        track=np.repeat(np.arange(lengths.size), lengths),
+        cand=tr.cand[rows],
+        tol=tr.tol,
+        metric=tr.metric,
+        dtype=tr.dtype,
+    )
+    return sub, is_key[rows]
+
+
+def _hermite_batch(tr: _Tracks, budget: Index | None) -> Refined:
     is_key = _greedy(tr, _cubic_window_error, REACH_SHARE * tr.tol, free=3)
 
-    def slopes(keys: _Keys) -> tuple[Array, Array]:
+    def slopes(tr: _Tracks, keys: _Keys) -> tuple[Array, Array]:
         m = _c1_slopes(tr, keys)
         return m, m
 
-    return _refine(tr, is_key, slopes)
+    return _refine(tr, is_key, slopes, budget=budget)
 
 
-def _linear_batch(tr: _Tracks) -> tuple[Mask, Array, Array, Array]:
+def _linear_batch(tr: _Tracks, budget: Index | None) -> Refined:
     is_key = _greedy(tr, _linear_window_error, tr.tol, free=1)
-    return _refine(tr, is_key, lambda keys: (None, None), linear=True)
+    return _refine(tr, is_key, lambda tr, keys: (None, None), linear=True, budget=budget)
 
 
 def _rule_batch(
-    tr: _Tracks, rule: str, ends: str, continuity: str
-) -> tuple[Mask, Array, Array, Array]:
+    tr: _Tracks, budget: Index | None, rule: str, ends: str, continuity: str
+) -> Refined:
     is_key = np.zeros(tr.t.shape[0], dtype=bool)
     is_key[tr.first] = is_key[tr.last] = True
 
-    def slopes(keys: _Keys) -> tuple[Array, Array]:
+    def slopes(tr: _Tracks, keys: _Keys) -> tuple[Array, Array]:
         # hermite_slopes takes tracks of equal length: one call per key count
         tk, vk = tr.t[keys.idx], tr.v[keys.idx]
         in_s, out_s = np.empty_like(vk), np.empty_like(vk)
@@ -1104,7 +1186,7 @@ def _rule_batch(
             in_s[rows], out_s[rows] = a, b
         return in_s, out_s
 
-    return _refine(tr, is_key, slopes)
+    return _refine(tr, is_key, slopes, budget=budget)
 
 
 # ------------------------------------------------------------------- C¹ least-squares slopes
