@@ -78,7 +78,7 @@ _PRIOR_WEIGHT = 1e-9
 #: that the Python steps of a search round are shared by many tracks, small enough that a
 #: block's float64 temporaries (a few MB each) stay in cache and are reused by the
 #: allocator instead of being paged in afresh (measured in ``benchmarks/reduce_core.py``).
-BLOCK_SAMPLES = 1 << 17
+BLOCK_SAMPLES = 1 << 18
 
 
 def _choose(kind: str, name: object, choices: Iterable[str]) -> str:
@@ -518,6 +518,7 @@ class _Tracks:
     tr: Array
     vr: Array
     vc: Array  # (k, N): v component-major, for 1-D work
+    vrc: Array  # (k, N): vr component-major
     first: Index
     last: Index
     track: Index
@@ -676,13 +677,15 @@ def _concatenate(
     t = np.concatenate([p[0] for p in parts])
     v = np.concatenate([p[1] for p in parts])
     cand = np.concatenate([p[2] for p in parts])
+    vr = _round(v, dtype, "values")
     return _Tracks(
         t=t,
         v=v,
         ref=_reference(v, metric),
         tr=_round(t, dtype, "times"),
-        vr=_round(v, dtype, "values"),
+        vr=vr,
         vc=np.ascontiguousarray(v.T),
+        vrc=np.ascontiguousarray(vr.T),
         first=first,
         last=last,
         track=np.repeat(np.arange(lengths.size), lengths),
@@ -874,12 +877,37 @@ def _play(tr: _Tracks, keys: _Keys, in_s: Array | None, out_s: Array | None, lin
     j = np.where((tr.t >= tk[j + 1]) & (j + 1 < kl), j + 1, j)
     dt = tk[j + 1] - tk[j]
     u = np.clip((tr.t - tk[j]) / dt, 0.0, 1.0)
-    if linear:
-        played = _interpolate_linear(vk[j], vk[j + 1], u, tr.metric)
-    else:
+    if not linear:
         assert in_s is not None and out_s is not None
         a = tr.rounded(in_s, "in_slopes")
         b = tr.rounded(out_s, "out_slopes")
+    if tr.metric == "distance":
+        # one component at a time on 1-D arrays: the same arithmetic as the (N, k) form
+        # below, without its (N, k) gathers and temporaries
+        if not linear:
+            basis = _basis(u)
+            c0, c1 = basis[2] * dt, basis[3] * dt
+        total = np.zeros(u.shape)
+        for c in range(tr.vrc.shape[0]):
+            kc = tr.vrc[c].take(keys.idx)
+            p0, p1 = kc.take(j), kc.take(j + 1)
+            if linear:
+                p1 -= p0
+                p1 *= u
+                p1 += p0
+                p1 -= tr.vc[c]
+            else:
+                p1 *= basis[1]
+                p1 += basis[0] * p0
+                p1 += c0 * b[:, c].take(j)
+                p1 += c1 * a[:, c].take(j + 1)
+                p1 -= tr.vc[c]
+            p1 *= p1
+            total += p1
+        return np.sqrt(total, out=total)
+    if linear:
+        played = _interpolate_linear(vk[j], vk[j + 1], u, tr.metric)
+    else:
         played = _hermite(vk[j], vk[j + 1], b[j], a[j + 1], u, dt)
     return _error(played, tr.ref, tr.metric)
 
@@ -949,10 +977,25 @@ def _cubic_window_error(tr: _Tracks, a: Index, b: Index) -> Array:
 def _linear_window_error(tr: _Tracks, a: Index, b: Index) -> Array:
     """Worst player-precision error on ``a..b`` of the straight (or slerp) segment a-b."""
     s, w, start = _windows(a, b)
-    ta = tr.tr[a][w]
-    u = np.clip((tr.t[s] - ta) / (tr.tr[b][w] - ta), 0.0, 1.0)
-    played = _interpolate_linear(tr.vr[a][w], tr.vr[b][w], u, tr.metric)
-    return np.maximum.reduceat(_error(played, tr.ref[s], tr.metric), start)
+    ta = tr.tr.take(a)
+    u = tr.t.take(s)
+    u -= ta.take(w)
+    u /= (tr.tr.take(b) - ta).take(w)
+    np.clip(u, 0.0, 1.0, out=u)
+    if tr.metric != "distance":
+        played = _interpolate_linear(tr.vr[a][w], tr.vr[b][w], u, tr.metric)
+        return np.maximum.reduceat(_error(played, tr.ref[s], tr.metric), start)
+    # the arithmetic of _interpolate_linear and _error, one component at a time in 1-D
+    total = np.zeros(u.shape)
+    for vrc, vc in zip(tr.vrc, tr.vc, strict=True):
+        va = vrc.take(a)
+        p = (vrc.take(b) - va).take(w)
+        p *= u
+        p += va.take(w)
+        p -= vc.take(s)
+        p *= p
+        total += p
+    return np.maximum.reduceat(np.sqrt(total, out=total), start)
 
 
 def _greedy(
@@ -1143,6 +1186,7 @@ def _subset(tr: _Tracks, keep: Mask, is_key: Mask) -> tuple[_Tracks, Mask]:
         tr=tr.tr[rows],
         vr=tr.vr[rows],
         vc=np.ascontiguousarray(tr.vc[:, rows]),
+        vrc=np.ascontiguousarray(tr.vrc[:, rows]),
         first=last - lengths + 1,
         last=last,
         track=np.repeat(np.arange(lengths.size), lengths),
@@ -1216,13 +1260,18 @@ def _c1_slopes(tr: _Tracks, keys: _Keys) -> Array:
     u = (tr.t[s] - tr.t[ia]) / dt
     h00, h01, h10, h11 = _basis(u)
     c0, c1 = h10 * dt, h11 * dt
-    r = tr.v[s] - h00[:, None] * tr.v[ia] - h01[:, None] * tr.v[ib]
     diag = np.bincount(j, c0 * c0, n_keys) + np.bincount(j + 1, c1 * c1, n_keys)
     off = np.bincount(j, c0 * c1, n_keys)[:-1]
-    comp = np.arange(k)
-    rhs = np.bincount((j[:, None] * k + comp).ravel(), (c0[:, None] * r).ravel(), n_keys * k)
-    rhs += np.bincount(((j + 1)[:, None] * k + comp).ravel(), (c1[:, None] * r).ravel(), n_keys * k)
-    rhs = rhs.reshape(n_keys, k)
+    rhs = np.empty((n_keys, k))
+    j1 = j + 1
+    for c in range(k):  # 1-D per component: no (N, k) gathers
+        vc = tr.vc[c]
+        r = vc.take(s)
+        r -= h00 * vc.take(ia)
+        r -= h01 * vc.take(ib)
+        rhs[:, c] = np.bincount(j, c0 * r, n_keys)
+        r *= c1
+        rhs[:, c] += np.bincount(j1, r, n_keys)
     g = keys.idx
     lo = np.maximum(g - 1, tr.first[tr.track[g]])
     hi = np.minimum(g + 1, tr.last[tr.track[g]])
