@@ -702,6 +702,33 @@ def _constant_tracks(tr: _Tracks, interpolation: str) -> tuple[Mask, Array]:
     Cubic: within the tolerance of the first sample at player precision. LINEAR and STEP:
     every sample exactly equal to the first.
     """
+    if tr.metric == "distance":
+        # 1-D per component (the arithmetic of _error) and, for LINEAR and STEP, the error
+        # only of the tracks that are constant
+        if interpolation == CUBIC:
+            rows = np.arange(tr.t.shape[0])
+        else:
+            same = np.ones(tr.t.shape[0], dtype=bool)
+            for vc in tr.vc:
+                same &= vc == vc.take(tr.first).take(tr.track)
+            constant = np.logical_and.reduceat(same, tr.first)
+            rows = np.flatnonzero(constant[tr.track])
+        track = tr.track.take(rows)
+        total = np.zeros(rows.shape)
+        for vrc, vc in zip(tr.vrc, tr.vc, strict=True):
+            d = vrc.take(tr.first).take(track)
+            d -= vc.take(rows)
+            d *= d
+            total += d
+        error = np.sqrt(total, out=total)
+        if interpolation == CUBIC:
+            worst = np.maximum.reduceat(error, tr.first)
+            return worst <= tr.tol, worst
+        worst = np.zeros(tr.first.shape)
+        if rows.size:
+            lengths = (tr.last - tr.first + 1)[constant]
+            worst[constant] = np.maximum.reduceat(error, np.cumsum(lengths) - lengths)
+        return constant, worst
     played = tr.vr[tr.first[tr.track]]
     error = _error(played, tr.ref, tr.metric)
     worst = np.maximum.reduceat(error, tr.first)
@@ -1100,13 +1127,20 @@ def _insert_worst(tr: _Tracks, is_key: Mask, keys: _Keys, error: Array) -> bool:
             f"{i - tr.first[tr.track[i]]} (t={tr.t[i]:g}) is {error[i]:g} off although it "
             "is a key"
         )
+    # the worst failing sample of each segment (the first of equal ones): the failing samples
+    # are in sample order, so a segment's are a run, reduced without sorting
     s = np.flatnonzero(bad)
     seg = keys.num[s]
-    order = np.lexsort((-error[s], seg))
-    s, seg = s[order], seg[order]
     head = np.ones(s.shape, dtype=bool)
     head[1:] = seg[1:] != seg[:-1]
-    worst, seg = s[head], seg[head]
+    starts = np.flatnonzero(head)
+    es = error[s]
+    top = np.maximum.reduceat(es, starts)
+    at_top = es == np.repeat(top, np.diff(np.append(starts, s.size)))
+    p = np.flatnonzero(at_top)
+    first = np.ones(p.shape, dtype=bool)
+    first[1:] = seg[p[1:]] != seg[p[:-1]]
+    worst, seg = s[p[first]], seg[p[first]]
     cidx = np.flatnonzero(tr.cand)
     p = np.searchsorted(cidx, worst)  # cidx[p] >= worst; the track's ends are candidates
     right, left = cidx[p], cidx[p - 1]
