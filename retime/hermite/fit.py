@@ -24,9 +24,11 @@ predecessor's hemisphere (:func:`align_hemispheres`, and the fitted values are t
 ones), the curve is fitted component-wise, and the error is the rotation angle in radians
 between the normalised played quaternion and the original, :func:`rotation_angle`.
 
-Every function has a ``*_many`` form over a list of tracks: the work is then batched over all
-tracks at once (numpy over the concatenated samples, Python loops only over search steps or
-refinement rounds), which is what makes many short tracks fast.
+Every function has a ``*_many`` form over a list of tracks: the work is then batched over
+many tracks at once (numpy over the concatenated samples, Python loops only over search
+steps or refinement rounds), which is what makes many short tracks fast. The batches are
+blocks of whole tracks of about :data:`BLOCK_SAMPLES` samples: tracks never interact, so
+this gives the same fits as one batch, with bounded memory.
 """
 
 from __future__ import annotations
