@@ -146,7 +146,7 @@ BAD = {
     "output count twice the keys": (count_double, ".glb", "does not match 4 linear keys"),
     "CUBICSPLINE output not 3 per key": (cubic_count, ".gltf", "3 per key"),
     "channel targets a missing node": (missing_node, ".glb", "target node 7 does not exist"),
-    "malformed sampler JSON": (malformed_sampler, ".glb", "malformed animation data"),
+    "malformed sampler JSON": (malformed_sampler, ".glb", "samplers must be a list of objects"),
 }
 
 

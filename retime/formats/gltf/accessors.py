@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .container import GltfDocument
+from ...errors import opt
+from .container import GltfDocument, kind, objects, show
 
 COMPONENT_DTYPES = {
     5120: np.dtype("<i1"),
@@ -24,6 +25,62 @@ FLOAT = 5126
 TYPE_SIZES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 
 
+def check_layout(doc: GltfDocument) -> None:
+    """Check every buffer view and the shape of every accessor before anything uses them.
+
+    The writer repacks every view and renumbers accessors of meshes and skins as well as of
+    animations, so a wrong type anywhere (a string index, a negative offset, a view past the
+    end of its buffer) must be an error naming it here, not a crash later.
+    """
+    views = objects(doc.path, doc.json, "bufferViews")
+    for i, view in enumerate(views):
+        where = f"bufferViews[{i}]"
+        buffer = doc.index(view.get("buffer"), "buffer", where, len(doc.buffers))
+        offset = doc.whole(view.get("byteOffset", 0), "byteOffset", where)
+        length = doc.whole(view.get("byteLength"), "byteLength", where)
+        if "byteStride" in view:
+            doc.whole(view["byteStride"], "byteStride", where, 4, 252)
+        if offset + length > len(doc.buffers[buffer]):
+            raise doc.error(
+                f"bytes {offset}..{offset + length} run past the end of buffer {buffer} "
+                f"({len(doc.buffers[buffer])} bytes)",
+                where,
+            )
+    for i, acc in enumerate(objects(doc.path, doc.json, "accessors")):
+        where = f"accessors[{i}]"
+        if acc.get("componentType") not in COMPONENT_DTYPES:
+            raise doc.error(f"unknown componentType {show(acc.get('componentType'))}", where)
+        if acc.get("type") not in TYPE_SIZES:
+            raise doc.error(f"unknown type {show(acc.get('type'))}", where)
+        doc.whole(acc.get("count"), "count", where)
+        doc.whole(acc.get("byteOffset", 0), "byteOffset", where)
+        if "bufferView" in acc:
+            doc.index(acc["bufferView"], "bufferView", where, len(views))
+        if "sparse" in acc:
+            _check_sparse(doc, acc, where, len(views))
+
+
+def _check_sparse(doc: GltfDocument, acc: dict[str, Any], where: str, views: int) -> None:
+    """The JSON shape of an accessor's ``sparse`` object (its data is checked when read)."""
+    sparse = acc["sparse"]
+    if not isinstance(sparse, dict):
+        raise doc.error(f"sparse must be an object, not {kind(sparse)}", where)
+    doc.whole(sparse.get("count"), "sparse.count", where, 1, acc["count"])
+    for part in ("indices", "values"):
+        info = sparse.get(part)
+        if not isinstance(info, dict):
+            raise doc.error(f"sparse.{part} must be an object, not {kind(info)}", where)
+        doc.index(info.get("bufferView"), f"sparse.{part}.bufferView", where, views)
+        doc.whole(info.get("byteOffset", 0), f"sparse.{part}.byteOffset", where)
+    component = sparse["indices"].get("componentType")
+    if component not in (5121, 5123, 5125):
+        raise doc.error(
+            f"sparse.indices.componentType must be 5121, 5123 or 5125 (unsigned), "
+            f"got {show(component)}",
+            where,
+        )
+
+
 def _view_array(
     doc: GltfDocument,
     view_index: int,
@@ -34,30 +91,24 @@ def _view_array(
     where: str,
     stride_allowed: bool = True,
 ) -> NDArray[Any]:
-    """``count`` elements of ``width`` components read through a buffer view."""
-    views = doc.json.get("bufferViews", [])
-    if not 0 <= view_index < len(views):
-        raise doc.error(f"bufferView {view_index} does not exist", where)
-    view = views[view_index]
-    buffer_index = view.get("buffer", -1)
-    if not 0 <= buffer_index < len(doc.buffers):
-        raise doc.error(
-            f"bufferViews[{view_index}] names buffer {buffer_index}, which does not exist", where
-        )
-    data = doc.buffers[buffer_index]
-    view_offset = int(view.get("byteOffset", 0))
-    view_length = int(view["byteLength"])
-    if view_offset + view_length > len(data):
-        raise doc.error(
-            f"bufferViews[{view_index}] runs past the end of buffer {buffer_index}", where
-        )
+    """``count`` elements of ``width`` components read through a buffer view.
+
+    Only arithmetic on the sizes :func:`check_layout` checked happens before the sizes are
+    known to fit, so a huge ``count`` is an error, never an allocation.
+    """
+    view = doc.json["bufferViews"][view_index]
+    data = doc.buffers[view["buffer"]]
+    view_offset = view.get("byteOffset", 0)
+    view_length = view["byteLength"]
     element = dtype.itemsize * width
-    stride = int(view.get("byteStride", 0)) if stride_allowed else 0
+    stride = view.get("byteStride", 0) if stride_allowed else 0
     stride = stride or element
     needed = offset + (stride * (count - 1) + element if count else 0)
     if needed > view_length:
         raise doc.error(
-            f"needs {needed} bytes of bufferViews[{view_index}], which has {view_length}", where
+            f"needs {needed} bytes of bufferViews[{view_index}] ({count} elements from "
+            f"byte {offset}), which has {view_length}",
+            where,
         )
     if count == 0:
         return np.zeros((0, width), dtype)
@@ -82,53 +133,78 @@ def read_accessor(doc: GltfDocument, index: int) -> NDArray[Any]:
 
     Float accessors keep their float32 values (so they can be written back bit for bit);
     normalised integers become float64 in [0, 1] or [-1, 1]; other integers keep their type.
+    The layout was checked by :func:`check_layout`; here the data must fit its views, and an
+    accessor whose elements are not all in a view (no view, or sparse) may not have more than
+    ``limits.max_samples`` of them, since they are allocated from its ``count`` alone.
     """
     accessors = doc.json.get("accessors", [])
     where = f"accessors[{index}]"
-    if not isinstance(index, int) or not 0 <= index < len(accessors):
-        raise doc.error(f"accessor {index} does not exist", "animations")
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(accessors):
+        raise doc.error(f"accessor {show(index)} does not exist", "animations")
     acc = accessors[index]
-    try:
-        dtype = COMPONENT_DTYPES[acc["componentType"]]
-        width = TYPE_SIZES[acc["type"]]
-        count = int(acc["count"])
-    except KeyError as exc:
-        raise doc.error(f"missing or unknown {exc.args[0]!r}", where) from None
+    dtype = COMPONENT_DTYPES[acc["componentType"]]
+    width = TYPE_SIZES[acc["type"]]
+    count = acc["count"]
+    sparse = acc.get("sparse")
+    limit = doc.limits.max_samples
+    if ("bufferView" not in acc or sparse is not None) and count > limit:
+        raise doc.error(
+            f"count {count} is more than {opt('max_samples')} {limit} for an accessor "
+            "without a buffer view or with sparse storage",
+            where,
+        )
     if "bufferView" in acc:
-        values = _view_array(
-            doc, acc["bufferView"], int(acc.get("byteOffset", 0)), count, dtype, width, where
-        ).copy()
+        offset = acc.get("byteOffset", 0)
+        values = _view_array(doc, acc["bufferView"], offset, count, dtype, width, where).copy()
     else:
         values = np.zeros((count, width), dtype)
-    sparse = acc.get("sparse")
-    if sparse:
-        n = int(sparse["count"])
-        idx_info, val_info = sparse["indices"], sparse["values"]
-        idx_dtype = COMPONENT_DTYPES.get(idx_info.get("componentType"))
-        if idx_dtype is None or idx_dtype.kind != "u":
-            raise doc.error("sparse indices must be unsigned integers", where)
-        indices = _view_array(
-            doc,
-            idx_info["bufferView"],
-            int(idx_info.get("byteOffset", 0)),
-            n,
-            idx_dtype,
-            1,
-            where,
-            stride_allowed=False,
-        )[:, 0]
-        if indices.size and int(indices.max()) >= count:
-            raise doc.error(f"sparse index {int(indices.max())} is past count {count}", where)
-        values[indices] = _view_array(
-            doc,
-            val_info["bufferView"],
-            int(val_info.get("byteOffset", 0)),
-            n,
-            dtype,
-            width,
-            where,
-            stride_allowed=False,
-        )
-    if acc.get("normalized") and dtype.kind in "iu":
+    if sparse is not None:
+        _apply_sparse(doc, sparse, values, dtype, width, where)
+    if acc.get("normalized") is True and dtype.kind in "iu":
         return _dequantize(values)
     return values
+
+
+def _apply_sparse(
+    doc: GltfDocument,
+    sparse: dict[str, Any],
+    values: NDArray[Any],
+    dtype: np.dtype,
+    width: int,
+    where: str,
+) -> None:
+    """Write a sparse accessor's substitutes into ``values`` (spec 3.6.2.3): its indices must
+    be strictly increasing and below ``count``, as the spec requires, or the file is refused."""
+    n = sparse["count"]
+    idx_info, val_info = sparse["indices"], sparse["values"]
+    indices = _view_array(
+        doc,
+        idx_info["bufferView"],
+        idx_info.get("byteOffset", 0),
+        n,
+        COMPONENT_DTYPES[idx_info["componentType"]],
+        1,
+        where + ".sparse.indices",
+        stride_allowed=False,
+    )[:, 0].astype(np.int64)
+    count = values.shape[0]
+    bad = np.flatnonzero(np.diff(indices) <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise doc.error(
+            f"sparse indices are not strictly increasing at {i} "
+            f"({int(indices[i - 1])} then {int(indices[i])})",
+            where,
+        )
+    if indices.size and int(indices[-1]) >= count:
+        raise doc.error(f"sparse index {int(indices[-1])} is past count {count}", where)
+    values[indices] = _view_array(
+        doc,
+        val_info["bufferView"],
+        val_info.get("byteOffset", 0),
+        n,
+        dtype,
+        width,
+        where + ".sparse.values",
+        stride_allowed=False,
+    )

@@ -12,13 +12,17 @@ import base64
 import binascii
 import json
 import os
+import re
+import stat
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote, unquote
 
-from ...errors import RetimeError
+from ...errors import RetimeError, opt
+from ...options import Limits
+from . import jsontree
 
 GLB_MAGIC = 0x46546C67  # b"glTF"
 CHUNK_JSON = 0x4E4F534A  # b"JSON"
@@ -31,12 +35,35 @@ class GltfDocument:
 
     path: Path
     json: dict[str, Any]
-    buffers: list[bytes] = field(repr=False)
+    buffers: list[Bytes] = field(repr=False)  # each exactly its declared byteLength
     binary: bool  # read from a .glb
     embedded: bool  # every buffer was a data URI (so a .gltf output embeds its buffer too)
+    limits: Limits = field(default_factory=Limits, repr=False)
 
     def error(self, message: str, where: str | None = None) -> RetimeError:
+        """An error in this file, at ``where`` (a JSON path such as ``accessors[3]``)."""
         return RetimeError(message, file=self.path, where=where)
+
+    def whole(
+        self,
+        value: object,
+        what: str,
+        where: str | None,
+        minimum: int = 0,
+        maximum: int | None = None,
+    ) -> int:
+        """:func:`whole` in this file."""
+        return whole(self.path, value, what, where, minimum, maximum)
+
+    def index(self, value: object, noun: str, where: str | None, size: int) -> int:
+        """``value`` if it is an index into a list of ``size`` items: else an error saying
+        the ``noun`` (``"target node"``, ``"buffer"``) is not a whole number or does not exist.
+        """
+        whole(self.path, value, noun, where)
+        assert isinstance(value, int)
+        if value >= size:
+            raise self.error(f"{noun} {value} does not exist", where)
+        return value
 
 
 def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], bytes | None]:
@@ -75,16 +102,22 @@ def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], bytes | None]:
 
 def _parse_json(path: Path, text: bytes) -> dict[str, Any]:
     try:
-        doc = json.loads(text)
+        doc = jsontree.loads(text)
     except UnicodeDecodeError as exc:
         raise RetimeError(f"invalid glTF JSON: not UTF-8 ({exc.reason})", file=path) from None
     except json.JSONDecodeError as exc:
         raise RetimeError(
             f"invalid glTF JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", file=path
         ) from None
+    except jsontree.TooDeep as exc:
+        raise RetimeError(f"invalid glTF JSON: {exc}", file=path) from None
     if not isinstance(doc, dict):
         raise RetimeError("invalid glTF JSON: the top level is not an object", file=path)
-    version = str(doc.get("asset", {}).get("version", ""))
+    asset = doc.get("asset")
+    if not isinstance(asset, dict):
+        raise RetimeError(f"asset must be an object, not {kind(asset)}", file=path)
+    version = asset.get("version", "")
+    version = version if isinstance(version, str) else json_repr(version)
     if not version.startswith("2."):
         raise RetimeError(
             f"asset.version is {version or 'missing'!r}; retime reads glTF 2.0", file=path
@@ -92,8 +125,81 @@ def _parse_json(path: Path, text: bytes) -> dict[str, Any]:
     return doc
 
 
+#: Bytes of a buffer as read: a file's bytes, or a slice of a GLB chunk without a copy.
+Bytes = bytes | bytearray | memoryview
+
+#: How many characters of a hostile value an error line shows.
+SHOWN = 80
+#: ``scheme:`` at the start of a URI (``http:``, ``file:``...); a relative path has none.
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+
+
+def show(value: object) -> str:
+    """``value`` for an error line: quoted, cut to :data:`SHOWN` characters, and with control
+    characters escaped, so one hostile string cannot forge or break the one-line error."""
+    text = value if isinstance(value, str) else json_repr(value)
+    if len(text) > SHOWN:
+        text = text[:SHOWN] + "..."
+    return repr(text)
+
+
+def json_repr(value: object) -> str:
+    """A JSON value as its file spelled it, for messages (``True`` is ``true``)."""
+    try:
+        return jsontree.dumps(value)
+    except (TypeError, ValueError):
+        return repr(value)
+
+
+def kind(value: object) -> str:
+    """The JSON type of ``value``, for messages."""
+    if isinstance(value, bool):
+        return "a boolean"
+    return {
+        dict: "an object",
+        list: "a list",
+        str: "a string",
+        int: "a number",
+        float: "a number",
+        type(None): "null",
+    }.get(type(value), type(value).__name__)
+
+
+def whole(
+    path: Path,
+    value: object,
+    what: str,
+    where: str | None,
+    minimum: int = 0,
+    maximum: int | None = None,
+) -> int:
+    """``value`` if it is a whole number in range, else an error naming ``what`` and ``value``.
+
+    Booleans and floats are refused (``true`` and ``1.0`` are not indices): every index the
+    writer follows must be a real ``int``.
+    """
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise RetimeError(
+            f"{what} must be a whole number, not {kind(value)} ({show(value)})",
+            file=path,
+            where=where,
+        )
+    if value < minimum or (maximum is not None and value > maximum):
+        bound = f">= {minimum}" if maximum is None else f"in {minimum}..{maximum}"
+        raise RetimeError(f"{what} must be {bound}, got {value}", file=path, where=where)
+    return value
+
+
+def objects(path: Path, parent: dict[str, Any], key: str, where: str | None = None) -> list[Any]:
+    """``parent[key]`` (absent: empty) as a list of JSON objects, or an error saying it is not."""
+    items = parent.get(key, [])
+    if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
+        raise RetimeError(f"{key} must be a list of objects", file=path, where=where)
+    return items
+
+
 def _decode_data_uri(uri: str) -> bytes | None:
-    """The bytes of a base64 ``data:`` URI, or ``None`` if ``uri`` is not one."""
+    """The bytes of a ``data:`` URI, or ``None`` if ``uri`` is not one."""
     if not uri.startswith("data:"):
         return None
     header, _, payload = uri.partition(",")
@@ -102,8 +208,69 @@ def _decode_data_uri(uri: str) -> bytes | None:
     return base64.b64decode(payload, validate=True)
 
 
-def read_document(path: Path) -> GltfDocument:
-    """Read a ``.gltf`` or ``.glb`` and resolve every buffer (GLB BIN, data URI, file)."""
+def _read_buffer_file(path: Path, uri: str, length: int, limits: Limits, where: str) -> bytearray:
+    """The first ``length`` bytes of the file a buffer ``uri`` names, under the path policy.
+
+    The policy (README, "Safety"): the uri is percent-decoded and resolved (symlinks
+    followed) against the glTF's folder, and must land in that folder or below unless
+    ``limits.allow_outside_paths``; it must be a regular file (never a device or FIFO, which
+    could block or never end) at least ``length`` bytes long, and no more than ``length``
+    bytes are read, so a file's size, not its claims, bounds the memory used.
+    """
+
+    def fail(message: str) -> RetimeError:
+        return RetimeError(message, file=path, where=where)
+
+    decoded = unquote(uri)  # %2E%2E is "..": decode first, then judge the path
+    if "\0" in decoded or (_SCHEME.match(uri) and not decoded.startswith("/")):
+        raise fail(f"buffer uri {show(uri)} is not a relative file path")
+    root = path.parent.resolve()
+    try:
+        target = (path.parent / decoded).resolve()
+    except (OSError, RuntimeError, ValueError):  # a symlink loop, an unusable name
+        raise fail(f"buffer file {show(uri)} cannot be resolved") from None
+    if not limits.allow_outside_paths and not target.is_relative_to(root):
+        raise fail(
+            f"buffer uri {show(uri)} points outside the folder of the glTF; buffers are read "
+            f"only from that folder and below ({opt('allow_outside_paths')} allows it)"
+        )
+    try:
+        # O_NONBLOCK: opening a FIFO must not wait for a writer; O_NOFOLLOW: the path was
+        # resolved above, so a symlink appearing here now is a swap, not the file we judged.
+        fd = os.open(target, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | os.O_CLOEXEC)
+    except FileNotFoundError:
+        raise fail(f"buffer file {show(uri)} not found next to the glTF") from None
+    except OSError as exc:
+        raise fail(f"buffer file {show(uri)} cannot be read: {exc.strerror}") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise fail(f"buffer uri {show(uri)} is not a regular file")
+        if info.st_size < length:
+            raise fail(
+                f"buffer file {show(uri)} holds {info.st_size} bytes but byteLength is {length}"
+            )
+        data = bytearray(length)
+        view, done = memoryview(data), 0
+        while done < length:
+            got = os.readv(fd, [view[done:]])
+            if got == 0:  # the file shrank since fstat
+                raise fail(f"buffer file {show(uri)} ended after {done} of {length} bytes")
+            done += got
+        return data
+    except OSError as exc:
+        raise fail(f"buffer file {show(uri)} cannot be read: {exc.strerror}") from None
+    finally:
+        os.close(fd)
+
+
+def read_document(path: Path, limits: Limits | None = None) -> GltfDocument:
+    """Read a ``.gltf`` or ``.glb`` and resolve every buffer (GLB BIN, data URI, file).
+
+    Each buffer is exactly its declared ``byteLength`` long (a longer source is cut, a
+    shorter one is an error), so every later size check is against what the JSON declares.
+    """
+    limits = limits or Limits()
     try:
         data = path.read_bytes()
     except OSError as exc:
@@ -113,17 +280,23 @@ def read_document(path: Path) -> GltfDocument:
         doc, bin_chunk = _parse_glb(path, data)
     else:
         doc, bin_chunk = _parse_json(path, data), None
-    buffers: list[bytes] = []
+    buffers: list[Bytes] = []
     data_uris = 0
-    for i, buf in enumerate(doc.get("buffers", [])):
+    for i, buf in enumerate(objects(path, doc, "buffers")):
         where = f"buffers[{i}]"
+        length = whole(path, buf.get("byteLength"), "byteLength", where)
         uri = buf.get("uri")
+        content: Bytes
         if uri is None:
             if bin_chunk is None:
                 raise RetimeError(
                     "buffer has no uri and the file has no GLB BIN chunk", file=path, where=where
                 )
             content = bin_chunk
+        elif not isinstance(uri, str):
+            raise RetimeError(
+                f"buffer uri must be a string, not {kind(uri)}", file=path, where=where
+            )
         else:
             try:
                 decoded = _decode_data_uri(uri)
@@ -135,42 +308,47 @@ def read_document(path: Path) -> GltfDocument:
                 data_uris += 1
                 content = decoded
             else:
-                target = path.parent / unquote(uri)
-                try:
-                    content = target.read_bytes()
-                except OSError:
-                    raise RetimeError(
-                        f"buffer file {uri!r} not found next to the glTF", file=path, where=where
-                    ) from None
-        length = int(buf.get("byteLength", 0))
+                content = _read_buffer_file(path, uri, length, limits, where)
         if len(content) < length:
             raise RetimeError(
                 f"buffer holds {len(content)} bytes but byteLength is {length}",
                 file=path,
                 where=where,
             )
-        buffers.append(content)
+        buffers.append(content if len(content) == length else memoryview(content)[:length])
     embedded = bool(buffers) and data_uris == len(buffers)
-    return GltfDocument(path, doc, buffers, binary=is_glb, embedded=embedded)
+    return GltfDocument(path, doc, buffers, binary=is_glb, embedded=embedded, limits=limits)
 
 
 def reanchor_uris(doc: dict[str, Any], src_dir: Path, dst_dir: Path) -> None:
     """Rewrite relative image URIs so they still point at the same files from ``dst_dir``."""
     if src_dir.resolve() == dst_dir.resolve():
         return
-    for image in doc.get("images", []):
-        uri = image.get("uri")
-        if not uri or uri.startswith("data:") or "://" in uri or uri.startswith("/"):
+    images = doc.get("images", [])
+    for image in images if isinstance(images, list) else ():
+        # Only re-anchored, never opened: an image is not read whatever its uri names.
+        uri = image.get("uri") if isinstance(image, dict) else None
+        if not isinstance(uri, str) or not uri or uri.startswith("data:") or "\0" in uri:
             continue
-        target = (src_dir / unquote(uri)).resolve()
+        if _SCHEME.match(uri) or uri.startswith("/"):
+            continue
+        try:
+            target = (src_dir / unquote(uri)).resolve()
+        except (OSError, RuntimeError, ValueError):  # a symlink loop, "%00": left as it is
+            continue
         rel = os.path.relpath(target, dst_dir.resolve()).replace(os.sep, "/")
         image["uri"] = quote(rel, safe="/")
 
 
 def _json_bytes(doc: dict[str, Any], pretty: bool) -> bytes:
-    if pretty:
-        return (json.dumps(doc, indent=2, ensure_ascii=False) + "\n").encode("utf-8")
-    return json.dumps(doc, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+    # Encoded without recursion: a valid file may nest its extras deeper than Python's limit.
+    indent, end = (2, "\n") if pretty else (None, "")
+    try:
+        return (jsontree.dumps(doc, indent) + end).encode("utf-8")
+    except UnicodeEncodeError:
+        # A lone surrogate ("\\ud800" in the input) has no UTF-8 form: escape every
+        # non-ASCII character instead, which keeps the same JSON strings.
+        return (jsontree.dumps(doc, indent, ascii=True) + end).encode("ascii")
 
 
 def glb_parts(doc: dict[str, Any], binary: bytes | None) -> list[bytes]:

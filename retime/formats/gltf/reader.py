@@ -7,11 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ...errors import opt
 from ...options import Limits
 from ...track import CUBIC, LINEAR, STEP, Track, key_problem
 from ..base import Asset
-from .accessors import read_accessor
-from .container import GltfDocument, read_document
+from .accessors import check_layout, read_accessor
+from .container import GltfDocument, kind, objects, read_document, show
 
 INTERPOLATIONS = {"LINEAR": LINEAR, "STEP": STEP, "CUBICSPLINE": CUBIC}
 
@@ -33,37 +34,45 @@ def _node_name(doc: GltfDocument, node: int | None) -> str:
         return "(no node)"
     nodes = doc.json.get("nodes", [])
     name = nodes[node].get("name") if 0 <= node < len(nodes) else None
-    return name or f"node {node}"
+    return name if isinstance(name, str) and name else f"node {node}"
 
 
 def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
     anim = doc.json["animations"][a]
     channel = anim["channels"][c]
     where = f"animations[{a}].channels[{c}]"
+    samplers = objects(doc.path, anim, "samplers", f"animations[{a}]")
     s = channel.get("sampler")
-    samplers = anim.get("samplers", [])
-    if not isinstance(s, int) or not 0 <= s < len(samplers):
-        raise doc.error(f"sampler {s} does not exist", where)
+    if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < len(samplers):
+        raise doc.error(f"sampler {show(s)} does not exist", where)
+    target = channel.get("target")
+    if not isinstance(target, dict):
+        raise doc.error(f"target must be an object, not {kind(target)}", where)
+    node, path = target.get("node"), target.get("path", "")
+    if node is not None:
+        doc.index(node, "target node", where, len(doc.json.get("nodes", [])))
+    if not isinstance(path, str):
+        raise doc.error(f"target.path must be a string, not {kind(path)}", where)
     sampler = samplers[s]
     where = f"animations[{a}].samplers[{s}]"
-    interpolation = INTERPOLATIONS.get(sampler.get("interpolation", "LINEAR"))
+    name = sampler.get("interpolation", "LINEAR")
+    interpolation = INTERPOLATIONS.get(name) if isinstance(name, str) else None
     if interpolation is None:
-        raise doc.error(f"unknown interpolation {sampler.get('interpolation')!r}", where)
+        raise doc.error(f"unknown interpolation {show(name)}", where)
     for key in ("input", "output"):
-        if not isinstance(sampler.get(key), int):
+        if key not in sampler:
             raise doc.error(f"sampler has no {key} accessor", where)
-    target = channel.get("target", {})
-    node, path = target.get("node"), target.get("path", "")
-    if node is not None and not (
-        isinstance(node, int) and 0 <= node < len(doc.json.get("nodes", []))
-    ):
-        raise doc.error(f"target node {node} does not exist", f"animations[{a}].channels[{c}]")
+        doc.index(sampler[key], f"{key} accessor", where, len(doc.json.get("accessors", [])))
     times = read_accessor(doc, sampler["input"])
     if times.shape[1] != 1:
         raise doc.error(f"input accessor {sampler['input']} is not SCALAR", where)
     times = times[:, 0].astype(np.float64)
     out = read_accessor(doc, sampler["output"]).astype(np.float64)
     n = times.shape[0]
+    if n > doc.limits.max_samples:
+        raise doc.error(
+            f"{n} keys are more than {opt('max_samples')} {doc.limits.max_samples}", where
+        )
     per_key = 3 if interpolation == CUBIC else 1
     # Weights hold one scalar per morph target and key (any multiple of the keys); every
     # other path one vector per key, so its count must match exactly.
@@ -95,7 +104,9 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
         in_slopes=np.ascontiguousarray(keyed[:, 0]) if interpolation == CUBIC else None,
         out_slopes=np.ascontiguousarray(keyed[:, 2]) if interpolation == CUBIC else None,
         source=ChannelSource(a, c, s, sampler["input"], sampler["output"], node),
-        label=anim.get("name") or f"animation {a}",
+        label=anim["name"]
+        if isinstance(anim.get("name"), str) and anim["name"]
+        else f"animation {a}",
         stored_as="float32",  # what the writer stores slopes in (spec: float outputs)
     )
 
@@ -103,10 +114,12 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
 def read(path: Path, limits: Limits | None = None) -> Asset:
     """Every animation channel of ``path`` as a :class:`Track`, in file order."""
     limits = limits or Limits()
-    doc = read_document(path)
+    doc = read_document(path, limits)
+    objects(path, doc.json, "nodes")  # target nodes are looked up by index
+    check_layout(doc)
     tracks = []
-    for a, anim in enumerate(_objects(doc, doc.json, "animations")):
-        for c, _ in enumerate(_objects(doc, anim, "channels", f"animations[{a}]")):
+    for a, anim in enumerate(objects(path, doc.json, "animations")):
+        for c, _ in enumerate(objects(path, anim, "channels", f"animations[{a}]")):
             try:
                 tracks.append(_read_channel(doc, a, c))
             except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
@@ -116,11 +129,3 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
                     f"animations[{a}].channels[{c}]",
                 ) from None
     return Asset(path, tracks, doc, limits)
-
-
-def _objects(doc: GltfDocument, parent: dict, key: str, where: str = "") -> list[dict]:
-    """``parent[key]`` as a list of JSON objects, or an error saying it is not one."""
-    items = parent.get(key, [])
-    if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
-        raise doc.error(f"{key} must be a list of objects", where or None)
-    return items
