@@ -1,4 +1,10 @@
-"""Atomic output: write beside the destination, then rename over it."""
+"""Atomic output: write beside the destination, then rename over it.
+
+Temporaries are removed by ``finally`` blocks, so they go on any exception, including the
+``KeyboardInterrupt`` of SIGINT and the ``SystemExit`` that the command line's SIGTERM
+handler raises (:func:`retime.cli.main`). Only SIGKILL (or a crash) can leave one behind; it
+is named ``.STEM.XXXX.retime-tmpSUFFIX``, which folder searches skip.
+"""
 
 from __future__ import annotations
 
@@ -8,31 +14,67 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+try:  # POSIX; elsewhere writers of one folder are not serialised (see folder_lock)
+    import fcntl
+except ImportError:  # pragma: no cover
+    fcntl = None  # type: ignore[assignment]
+
+
+@contextlib.contextmanager
+def temporary(dst: Path) -> Iterator[Path]:
+    """An empty temporary file beside ``dst`` (same folder, so renaming it is atomic), with
+    ``dst``'s suffix (USD picks the file format by it); removed on exit unless committed."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(
+        prefix=f".{dst.stem}.", suffix=f".retime-tmp{dst.suffix}", dir=dst.parent
+    )
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def commit(tmp: Path, dst: Path) -> None:
+    """Rename the finished temporary ``tmp`` over ``dst``: ``dst`` appears whole, at once.
+
+    ``os.replace`` replaces a symlink at ``dst`` itself, never the file it points to.
+    """
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, dst)
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``folder`` (``flock`` of the folder itself, no lock file).
+
+    Writers that publish several files into one folder (a ``.gltf`` and its buffer, then
+    the removal of the previous buffer) hold it for those few renames, so two processes
+    writing the same output cannot interleave them.
+    """
+    if fcntl is None:  # pragma: no cover
+        yield
+        return
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing the only descriptor releases the lock
+
 
 @contextlib.contextmanager
 def atomic_paths(*destinations: Path) -> Iterator[list[Path]]:
     """Yield temporary paths beside ``destinations``; rename them into place on success.
 
-    Each temporary path keeps its destination's suffix (USD picks the file format by it).
     On any exception the temporaries are removed and no destination is touched, so nothing
-    half-written is ever left where the real output belongs. Renames are ``os.replace`` on
-    the same filesystem, so each file appears whole; the last one named is renamed last
-    (put the file that references the others there).
+    half-written is ever left where the real output belongs. The last one named is renamed
+    last (put the file that references the others there).
     """
-    temps: list[Path] = []
-    try:
-        for dst in destinations:
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            fd, name = tempfile.mkstemp(
-                prefix=f".{dst.stem}.", suffix=f".retime-tmp{dst.suffix}", dir=dst.parent
-            )
-            os.close(fd)
-            temps.append(Path(name))
+    with contextlib.ExitStack() as stack:
+        temps = [stack.enter_context(temporary(dst)) for dst in destinations]
         yield temps
         for tmp, dst in zip(temps, destinations, strict=True):
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, dst)
-    finally:
-        for tmp in temps:
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
+            commit(tmp, dst)

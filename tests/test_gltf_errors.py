@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -196,17 +197,19 @@ def test_bad_file_leaves_an_existing_output_alone(tmp_path):
 
 
 def test_output_bin_never_overwrites_a_buffer_of_the_input(tmp_path):
-    """Output BoxAnimated0.gltf would write BoxAnimated0.bin: the input's own buffer."""
+    """Output BoxAnimated0.gltf once meant BoxAnimated0.bin, the input's own buffer (refused
+    then); its buffer is now named by its content, so the input's files stay as they were."""
     for f in (BOX / "glTF").iterdir():
         shutil.copy(f, tmp_path / f.name)
     src = tmp_path / "BoxAnimated.gltf"
     before = dec.file_hashes(sorted(tmp_path.iterdir()))
-    proc = run("smooth", src, "-o", tmp_path / "BoxAnimated0.gltf")
-    assert proc.returncode == 1
-    (line,) = proc.stderr.splitlines()
-    assert line.startswith("retime: error: ") and "BoxAnimated0.bin" in line
-    assert "overwrite" in line and "input" in line
-    assert dec.file_hashes(sorted(tmp_path.iterdir())) == before  # same files, same bytes
+    out = tmp_path / "BoxAnimated0.gltf"
+    proc = run("smooth", src, "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    (uri,) = [b["uri"] for b in dec.raw_json(out)["buffers"]]
+    assert re.fullmatch(r"BoxAnimated0\.[0-9a-f]{16}\.bin", uri), uri
+    kept = sorted(p for p in tmp_path.iterdir() if str(p) in before)
+    assert dec.file_hashes(kept) == before  # same files, same bytes
 
 
 def test_debug_shows_more(tmp_path):

@@ -9,7 +9,9 @@ byte for byte with those corpus outputs.
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -427,16 +429,18 @@ def test_strided_output(corpus):
     [
         ("box_glb", {"Box.glb"}, None),
         ("box_gltf_to_glb", {"Box.glb"}, None),
-        ("box_glb_to_gltf", {"Box.gltf", "Box.bin"}, False),
+        ("box_glb_to_gltf", {"Box.gltf", "Box.*.bin"}, False),
         ("box_embedded", {"Box.gltf"}, True),
-        ("rigged_simple", {"RiggedSimple.gltf", "RiggedSimple.bin"}, False),
+        ("rigged_simple", {"RiggedSimple.gltf", "RiggedSimple.*.bin"}, False),
         ("triangle_embedded", {"Triangle.gltf"}, True),
-        ("interp_elsewhere", {"Interp Moved.gltf", "Interp Moved.bin"}, False),
+        ("interp_elsewhere", {"Interp Moved.gltf", "Interp Moved.*.bin"}, False),
     ],
 )
 def test_output_container_follows_the_suffix(corpus, name, files, embedded):
     out = corpus.outputs[name]
-    assert {p.name for p in out.parent.iterdir()} == files  # no temporary files left
+    # No temporary files left; a buffer file is named STEM.<16 hex of its sha256>.bin.
+    names = {re.sub(r"\.[0-9a-f]{16}\.bin$", ".*.bin", p.name) for p in out.parent.iterdir()}
+    assert names == files
     data = out.read_bytes()
     if embedded is None:
         assert data[:4] == b"glTF"
@@ -446,7 +450,8 @@ def test_output_container_follows_the_suffix(corpus, name, files, embedded):
         uri = doc["buffers"][0]["uri"]
         assert uri.startswith("data:") == embedded
         if not embedded:
-            assert unquote(uri) == out.stem + ".bin"
+            data = (out.parent / unquote(uri)).read_bytes()
+            assert unquote(uri) == f"{out.stem}.{hashlib.sha256(data).hexdigest()[:16]}.bin"
 
 
 def test_no_temporary_files_anywhere_in_the_corpus(corpus):
@@ -461,7 +466,9 @@ def test_gltf_written_to_another_folder_still_finds_its_image(corpus):
     assert image["uri"] != "l.jpg"
     resolved = (out.parent / unquote(image["uri"])).resolve()
     assert resolved == src_image.resolve() and resolved.is_file()
-    assert dec.raw_json(out)["buffers"][0]["uri"] == "Interp%20Moved.bin"
+    assert re.fullmatch(
+        r"Interp%20Moved\.[0-9a-f]{16}\.bin", dec.raw_json(out)["buffers"][0]["uri"]
+    )
     # Written next to its input's folder layout, the URI would stay as it was.
     same = corpus.outputs["interp_gltf"]
     assert (same.parent / unquote(dec.raw_json(same)["images"][0]["uri"])).resolve() == resolved

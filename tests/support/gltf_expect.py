@@ -12,6 +12,7 @@ layout (:func:`check_layout`). Files are read with the independent decoder
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import os
 from collections import Counter
@@ -304,7 +305,8 @@ def check_layout(a: Gltf, b: Gltf, *, orphans_ok: bool = False) -> None:
             if embedded:
                 assert uri.startswith("data:"), "embedded input, external output"
             else:
-                assert unquote(uri) == b.path.stem + ".bin", uri
-                assert (b.path.parent / unquote(uri)).stat().st_size == j["buffers"][0][
-                    "byteLength"
-                ]
+                # STEM.<16 hex of its sha256>.bin: named by its content, beside the .gltf.
+                data = (b.path.parent / unquote(uri)).read_bytes()
+                digest = hashlib.sha256(data).hexdigest()[:16]
+                assert unquote(uri) == f"{b.path.stem}.{digest}.bin", uri
+                assert len(data) == j["buffers"][0]["byteLength"]

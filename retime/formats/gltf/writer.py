@@ -9,8 +9,11 @@ orphans are removed, and the buffer is rebuilt from the views still in use.
 
 from __future__ import annotations
 
-import copy
+import contextlib
+import hashlib
 import os
+import re
+import stat
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -20,10 +23,11 @@ from urllib.parse import quote, unquote
 import numpy as np
 
 from ... import __version__
-from ..._atomic import atomic_paths
+from ..._atomic import atomic_paths, commit, folder_lock, temporary
 from ...errors import RetimeError
 from ...track import Track
 from ..base import Asset
+from . import jsontree
 from .accessors import COMPONENT_DTYPES, FLOAT, TYPE_SIZES
 from .container import GltfDocument, data_uri, glb_parts, gltf_bytes, reanchor_uris
 from .reader import ChannelSource
@@ -63,48 +67,89 @@ PRUNE_SAFE_EXTENSIONS = frozenset(
 )
 
 
+class _Malformed(Exception):
+    """A place that holds accessor indices is not shaped as the spec says."""
+
+
+def _objs(parent: Any, key: str) -> list[dict[str, Any]]:
+    """``parent[key]`` as a list of objects (absent: empty); :class:`_Malformed` if not one."""
+    items = parent.get(key, [])
+    if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
+        raise _Malformed
+    return items
+
+
+def _obj(parent: dict[str, Any], key: str) -> dict[str, Any]:
+    """``parent[key]`` as an object (absent: empty); :class:`_Malformed` if not one."""
+    value = parent.get(key, {})
+    if not isinstance(value, dict):
+        raise _Malformed
+    return value
+
+
 def _accessor_refs(gltf: dict[str, Any]) -> Iterator[tuple[dict[str, Any], str | int]]:
-    """Every place in the JSON that holds an accessor index, as (container, key)."""
-    for mesh in gltf.get("meshes", []):
-        for prim in mesh.get("primitives", []):
-            attributes = prim.get("attributes", {})
+    """Every place in the JSON that holds an accessor index, as (container, key).
+
+    Raises :class:`_Malformed` (while iterating) where such a place is of the wrong JSON
+    type: indices hidden there could not be renumbered, so nothing may be pruned.
+    """
+    for mesh in _objs(gltf, "meshes"):
+        for prim in _objs(mesh, "primitives"):
+            attributes = _obj(prim, "attributes")
             yield from ((attributes, k) for k in attributes)
             if "indices" in prim:
                 yield prim, "indices"
-            for target in prim.get("targets", []):
+            for target in _objs(prim, "targets"):
                 yield from ((target, k) for k in target)
-    for skin in gltf.get("skins", []):
+    for skin in _objs(gltf, "skins"):
         if "inverseBindMatrices" in skin:
             yield skin, "inverseBindMatrices"
-    for anim in gltf.get("animations", []):
-        for sampler in anim.get("samplers", []):
+    for anim in _objs(gltf, "animations"):
+        for sampler in _objs(anim, "samplers"):
             yield sampler, "input"
             yield sampler, "output"
-    for node in gltf.get("nodes", []):
-        instancing = node.get("extensions", {}).get("EXT_mesh_gpu_instancing", {})
-        attributes = instancing.get("attributes", {})
+    for node in _objs(gltf, "nodes"):
+        instancing = _obj(_obj(node, "extensions"), "EXT_mesh_gpu_instancing")
+        attributes = _obj(instancing, "attributes")
         yield from ((attributes, k) for k in attributes)
 
 
+def _is_index(value: Any, size: int) -> bool:
+    """Whether ``value`` is an index into a list of ``size`` (``true`` and ``1.0`` are not)."""
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < size
+
+
 def _view_refs(value: Any) -> Iterator[dict[str, Any]]:
-    """Every object anywhere in the JSON (extensions included) with a ``bufferView`` index."""
-    if isinstance(value, dict):
-        if isinstance(value.get("bufferView"), int):
-            yield value
-        for item in value.values():
-            yield from _view_refs(item)
-    elif isinstance(value, list):
-        for item in value:
-            yield from _view_refs(item)
+    """Every object anywhere in the JSON (extensions included) with a ``bufferView`` index.
+
+    Iterative (:func:`jsontree.walk`): ``extras`` may nest deeper than Python recurses.
+    """
+    for node in jsontree.walk(value):
+        if isinstance(node, dict) and isinstance(node.get("bufferView"), int):
+            yield node
 
 
-def _cubic_payload(track: Track) -> bytes:
+def _cubic_payload(doc: GltfDocument, track: Track) -> bytes:
     """Output data of a CUBICSPLINE sampler: per key in-tangent, value, out-tangent.
 
-    For weights the layout is the same with one scalar per morph target (spec 3.11).
+    For weights the layout is the same with one scalar per morph target (spec 3.11). A
+    slope can be finite in float64 and overflow float32 (keys 1e-39 apart give slopes near
+    1e39): such a track is refused, since a file with infinite tangents is no animation.
     """
     keyed = np.stack([track.in_slopes, track.values, track.out_slopes], axis=1)
-    return keyed.astype("<f4").tobytes()
+    with np.errstate(over="ignore", invalid="ignore"):
+        stored = keyed.astype("<f4")
+    finite = np.isfinite(stored).reshape(stored.shape[0], -1).all(axis=1)
+    if not finite.all():
+        key = int(np.flatnonzero(~finite)[0])
+        src: ChannelSource = track.source
+        raise doc.error(
+            f"the smoothed tangents of {track.target} {track.path} at key {key} "
+            f"(t={track.times[key]:g}) are not finite as float32 (keys too close in time?); "
+            "the track cannot be written",
+            f"animations[{src.animation}].samplers[{src.sampler}]",
+        )
+    return stored.tobytes()
 
 
 class _Builder:
@@ -112,7 +157,7 @@ class _Builder:
 
     def __init__(self, doc: GltfDocument) -> None:
         self.doc = doc
-        self.gltf = copy.deepcopy(doc.json)
+        self.gltf = jsontree.copy_tree(doc.json)  # copy.deepcopy recurses: extras can be deep
         self.views: list[bytes | None] = [None] * len(self.gltf.get("bufferViews", []))
 
     def add_accessor(self, payload: bytes, template: dict[str, Any], count: int) -> int:
@@ -163,7 +208,7 @@ def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
         key = (sampler["input"], sampler["output"], cubic)
         if key not in new_outputs:
             template = gltf["accessors"][sampler["output"]]
-            payload = _cubic_payload(tracks[0])
+            payload = _cubic_payload(builder.doc, tracks[0])
             count = (
                 len(payload) // 4 // (1 if template["type"] == "SCALAR" else tracks[0].components)
             )
@@ -174,7 +219,7 @@ def _retarget(builder: _Builder, smoothed: Sequence[Track]) -> set[int]:
         if users <= channels:
             target = sampler
         else:  # the sampler also drives channels left alone: give ours a copy
-            target = copy.deepcopy(sampler)
+            target = jsontree.copy_tree(sampler)
             anim["samplers"].append(target)
             for c in channels:
                 anim["channels"][c]["sampler"] = len(anim["samplers"]) - 1
@@ -229,9 +274,16 @@ def _compact_views(builder: _Builder, touched: set[int]) -> None:
 def _prune(builder: _Builder, candidates: set[int]) -> None:
     """Remove candidate accessors nothing refers to any more, and views nothing uses."""
     gltf = builder.gltf
-    if set(gltf.get("extensionsUsed", [])) - PRUNE_SAFE_EXTENSIONS:
+    used_ext = gltf.get("extensionsUsed", [])
+    if not isinstance(used_ext, list) or not set(_strings(used_ext)) <= PRUNE_SAFE_EXTENSIONS:
         return
-    refs = list(_accessor_refs(gltf))
+    try:
+        refs = list(_accessor_refs(gltf))
+    except _Malformed:
+        return  # indices may hide where they cannot be renumbered: keep every accessor
+    size = len(gltf.get("accessors", []))
+    if not all(_is_index(holder[key], size) for holder, key in refs):
+        return  # a dangling index stays as it was, and so must what it could point at
     used = {holder[key] for holder, key in refs}
     dead = sorted(candidates - used)
     if dead:
@@ -244,6 +296,8 @@ def _prune(builder: _Builder, candidates: set[int]) -> None:
             holder[key] = remap[holder[key]]
         _compact_views(builder, touched)
     holders = list(_view_refs({k: v for k, v in gltf.items() if k != "bufferViews"}))
+    if not all(_is_index(h["bufferView"], len(builder.views)) for h in holders):
+        return  # as for accessors: renumbering would give a dangling index a meaning
     used_views = {h["bufferView"] for h in holders}
     keep_views = [i for i in range(len(builder.views)) if i in used_views]
     if len(keep_views) == len(builder.views):
@@ -253,6 +307,11 @@ def _prune(builder: _Builder, candidates: set[int]) -> None:
         holder["bufferView"] = remap[holder["bufferView"]]
     gltf["bufferViews"] = [gltf["bufferViews"][i] for i in keep_views]
     builder.views = [builder.views[i] for i in keep_views]
+
+
+def _strings(items: list[Any]) -> list[str]:
+    """``items`` with anything that is not a string as a name no extension has."""
+    return [i if isinstance(i, str) else "\0not a name" for i in items]
 
 
 def _pack(builder: _Builder) -> bytes:
@@ -276,28 +335,130 @@ def _pack(builder: _Builder) -> bytes:
 def _stamp_generator(gltf: dict[str, Any]) -> None:
     asset = gltf.setdefault("asset", {"version": "2.0"})
     generator = asset.get("generator", "")
+    if not isinstance(generator, str):
+        return  # not a name to append to: left as the file had it
     if "retime" not in generator:
         asset["generator"] = (
             f"{generator}; retime {__version__}" if generator else (f"retime {__version__}")
         )
 
 
-def _buffer_files(doc: GltfDocument) -> set[Path]:
+#: Hex digits of the sha256 of its bytes in the name of a written buffer file.
+HASH_DIGITS = 16
+
+
+def buffer_name(stem: str, binary: bytes) -> str:
+    """The file name of the buffer of output ``STEM.gltf``: ``STEM.<hash>.bin``.
+
+    Named by its content, so a buffer file never changes once written: a kill between
+    publishing the buffer and the ``.gltf`` leaves the old ``.gltf`` with its old buffer,
+    and writers of the same output never overwrite each other's buffer with other bytes.
+    """
+    return f"{stem}.{hashlib.sha256(binary).hexdigest()[:HASH_DIGITS]}.bin"
+
+
+def _input_buffer_files(doc: GltfDocument) -> set[Path]:
     """The external buffer files of the input (resolved)."""
-    return {
-        (doc.path.parent / unquote(buf["uri"])).resolve()
-        for buf in doc.json.get("buffers", [])
-        if isinstance(buf.get("uri"), str) and not buf["uri"].startswith("data:")
-    }
+    files = set()
+    for buf in doc.json.get("buffers", []):
+        uri = buf.get("uri")
+        if isinstance(uri, str) and not uri.startswith("data:"):
+            with contextlib.suppress(OSError, RuntimeError, ValueError):
+                files.add((doc.path.parent / unquote(uri)).resolve())
+    return files
+
+
+def _holds(path: Path, data: bytes) -> bool:
+    """Whether ``path`` is a regular file (not a symlink) holding exactly ``data``."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError:
+        return False
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        if not stat.S_ISREG(info.st_mode) or info.st_size != len(data):
+            return False
+        return f.read(len(data) + 1) == data
+
+
+def _previous_buffers(dst: Path) -> set[str]:
+    """The content-named buffer files (:func:`buffer_name`) of the ``.gltf`` now at ``dst``.
+
+    Only these may be removed when ``dst`` is replaced: named by retime's pattern for this
+    very output, beside it, and referenced by the file being replaced. Anything unreadable or
+    odd (a symlink, not JSON) names none, so nothing is removed.
+    """
+    pattern = re.compile(re.escape(dst.stem) + rf"\.[0-9a-f]{{{HASH_DIGITS}}}\.bin")
+    try:
+        info = dst.lstat()
+        if not stat.S_ISREG(info.st_mode):
+            return set()
+        doc = jsontree.loads(dst.read_bytes())
+        buffers = doc.get("buffers", []) if isinstance(doc, dict) else []
+    except Exception:
+        return set()
+    names = set()
+    for buf in buffers if isinstance(buffers, list) else ():
+        uri = buf.get("uri") if isinstance(buf, dict) else None
+        if isinstance(uri, str) and pattern.fullmatch(unquote(uri)):
+            names.add(unquote(uri))
+    return names
+
+
+def _publish_gltf(doc: GltfDocument, dst: Path, text: bytes, binary: bytes | None) -> None:
+    """Write ``dst`` (a ``.gltf``) and, if ``binary`` is given, its content-named buffer.
+
+    Order: the buffer is renamed into place first, then the ``.gltf`` (the commit point),
+    then the previous output's own content-named buffer is removed. Under a kill at any
+    step the ``.gltf`` at ``dst`` and the buffer it names stay a matching pair. The folder
+    lock makes the renames and the removal of concurrent writers of one folder take turns.
+    An existing file is never rewritten: a buffer file already holding the same bytes is
+    used as it is, and one of the input's buffer files is never replaced.
+    """
+    bin_path = None if binary is None else dst.parent / buffer_name(dst.stem, binary)
+    inputs = _input_buffer_files(doc)
+    in_place = dst.resolve() == doc.path.resolve()
+    with contextlib.ExitStack() as stack:
+        tmp_gltf = stack.enter_context(temporary(dst))
+        tmp_gltf.write_bytes(text)
+        tmp_bin = None
+        if bin_path is not None and binary is not None and not _holds(bin_path, binary):
+            if bin_path.resolve() in inputs:
+                raise doc.error(
+                    f"writing {bin_path} would overwrite a buffer of the input; "
+                    "choose another output name"
+                )
+            tmp_bin = stack.enter_context(temporary(bin_path))
+            tmp_bin.write_bytes(binary)
+        with folder_lock(dst.parent):
+            if tmp_bin is not None and bin_path is not None:
+                commit(tmp_bin, bin_path)
+            previous = _previous_buffers(dst)
+            commit(tmp_gltf, dst)
+            for name in sorted(previous - {None if bin_path is None else bin_path.name}):
+                old = dst.parent / name
+                # Not in place, a file the input reads is the input's, whatever its name.
+                if not in_place and old.resolve() in inputs:
+                    continue
+                with contextlib.suppress(FileNotFoundError):
+                    old.unlink()
+
+
+def _write_error(doc: GltfDocument, dst: Path, exc: OSError) -> RetimeError:
+    """An OS error while writing ``dst``, as one line naming the output."""
+    name = exc.filename if exc.filename and ".retime-tmp" not in str(exc.filename) else dst
+    return doc.error(f"cannot write {name}: {exc.strerror or exc}")
 
 
 def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None) -> None:
     """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with ``changed`` as CUBICSPLINE.
 
-    glTF has no write options: the container follows ``dst``'s suffix.
+    glTF has no write options: the container follows ``dst``'s suffix. A ``.gltf`` whose
+    input had external buffers gets one buffer file of its own, ``STEM.<hash>.bin``
+    (:func:`buffer_name`), never the input's. All bytes are made before any file is created.
     """
     doc: GltfDocument = asset.document
-    if "EXT_meshopt_compression" in doc.json.get("extensionsUsed", []):
+    if "EXT_meshopt_compression" in _strings(_list(doc.json.get("extensionsUsed"))):
         raise RetimeError("EXT_meshopt_compression buffers are not supported yet", file=doc.path)
     builder = _Builder(doc)
     replaced = _retarget(builder, changed)
@@ -312,30 +473,26 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
     gltf["buffers"] = [buffer] if builder.views else []
     if not gltf["buffers"]:
         del gltf["buffers"]
-    binary_out = dst.suffix.lower() == ".glb"
-    if binary_out:
-        with atomic_paths(dst) as (tmp,), tmp.open("wb") as out:
-            out.writelines(glb_parts(gltf, binary if builder.views else None))
-    elif doc.embedded or not builder.views:
-        if builder.views:
-            buffer["uri"] = data_uri(binary)
-        with atomic_paths(dst) as (tmp,):
-            tmp.write_bytes(gltf_bytes(gltf))
+    if dst.suffix.lower() == ".glb":
+        parts = glb_parts(gltf, binary if builder.views else None)
+        external = None
     else:
-        in_place = dst.resolve() == doc.path.resolve()
-        inputs = _buffer_files(doc)
-        bin_path = dst.with_suffix(".bin")
-        if in_place and len(inputs) == 1:
-            # Replace the input's own buffer file rather than leave it orphaned beside a new one.
-            bin_path = next(iter(inputs))
-        elif not in_place and bin_path.resolve() in inputs:
-            raise RetimeError(
-                f"writing {bin_path.name} would overwrite a buffer of the input "
-                f"{doc.path.name}; choose another output name",
-                file=dst,
-            )
-        rel = os.path.relpath(bin_path.resolve(), dst.resolve().parent).replace(os.sep, "/")
-        buffer["uri"] = quote(rel)
-        with atomic_paths(bin_path, dst) as (tmp_bin, tmp_gltf):
-            tmp_bin.write_bytes(binary)
-            tmp_gltf.write_bytes(gltf_bytes(gltf))
+        external = None if doc.embedded or not builder.views else binary
+        if external is not None:
+            buffer["uri"] = quote(buffer_name(dst.stem, binary))
+        elif builder.views:
+            buffer["uri"] = data_uri(binary)
+        parts = [gltf_bytes(gltf)]
+    try:
+        if dst.suffix.lower() == ".glb":
+            with atomic_paths(dst) as (tmp,), tmp.open("wb") as out:
+                out.writelines(parts)
+        else:
+            _publish_gltf(doc, dst, parts[0], external)
+    except OSError as exc:  # a folder where the file belongs, a full disk...
+        raise _write_error(doc, dst, exc) from None
+
+
+def _list(value: Any) -> list[Any]:
+    """``value`` if it is a list, else empty."""
+    return value if isinstance(value, list) else []
