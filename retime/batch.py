@@ -105,6 +105,16 @@ def find_files(inputs: Sequence[str | os.PathLike[str]]) -> list[Path]:
     return files
 
 
+def _same_file(src: Path, dst: Path) -> bool:
+    """Whether ``dst`` is ``src``: the same path, a symlink to it, or a hard link (same inode)."""
+    if dst.resolve() == src.resolve():
+        return True
+    try:
+        return os.path.samefile(src, dst)
+    except OSError:  # dst does not exist yet (or src is gone: the job will say so)
+        return False
+
+
 def find_inputs(
     inputs: Sequence[str | os.PathLike[str]],
     output: str | os.PathLike[str] | None = None,
@@ -117,6 +127,8 @@ def find_inputs(
     file is its own output. Otherwise a single file input goes to ``output`` as named (unless
     ``output`` is an existing folder), and several inputs go into the folder ``output``: a
     file as ``output/NAME``, a folder's files at their paths relative to that folder.
+    Without ``in_place`` an output that is its input (by path, symlink or hard link) is a
+    :class:`UsageError`.
     """
     if in_place == (output is not None):
         raise UsageError(f"give either {opt('output')} or {opt('in_place')}", option="in_place")
@@ -138,6 +150,13 @@ def find_inputs(
             pairs.append((path, out / path.name))
     seen: dict[Path, Path] = {}
     for src, dst in pairs:
+        if not in_place and _same_file(src, dst):
+            # Replacing the input is what --in-place asks for; reached by -o (the same path,
+            # a symlink or a hard link to it) it is a mistake that would lose the input.
+            raise UsageError(
+                f"the output {dst} is the input {src}; use {opt('in_place')} to replace it",
+                option="output",
+            )
         key = dst.resolve()
         if key in seen and seen[key] != src:
             raise UsageError(f"{seen[key]} and {src} would both be written to {dst}")

@@ -9,10 +9,13 @@ modules (numpy, pxr) load on first use, so ``retime --help`` starts in tens of m
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 from . import __version__, api
@@ -458,31 +461,62 @@ COMMANDS = {
 }
 
 
+class _Terminated(SystemExit):
+    """SIGTERM, raised where the program was: a ``SystemExit``, so no ``except Exception``
+    (the batch's per-file guard) swallows it, and every ``finally`` on the way runs."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    # Without a handler SIGTERM ends the process at once and the atomic writers' temporaries
+    # stay behind; raising lets their ``finally`` remove them, as for SIGINT. A second
+    # SIGTERM meanwhile ends the process for real.
+    signal.signal(signum, signal.SIG_DFL)
+    raise _Terminated(128 + signum)
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """SIGTERM raises :class:`_Terminated` while the command runs (main thread only: a
+    handler cannot be installed elsewhere); the previous handler is restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code (0 ok, 1 a file failed, 2 usage)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return COMMANDS[args.command](args)
-    except UsageError as exc:
-        parser.exit(2, f"{PROG}: error: {exc.render(flag)}\n")
-    except RetimeError as exc:
-        if args.debug:
-            raise
-        _error(exc.render(flag))
-        return 1
-    except KeyboardInterrupt:
-        _error("interrupted")
-        return 130
-    except BrokenPipeError:  # stdout closed early (retime ... | head): not an error of ours
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
-    except Exception as exc:
-        if args.debug:
-            raise
-        _error(f"unexpected {type(exc).__name__}: {exc} (run with --debug for a traceback)")
-        return 1
-    return 0
+    with _sigterm_raises():
+        try:
+            return COMMANDS[args.command](args)
+        except UsageError as exc:
+            parser.exit(2, f"{PROG}: error: {exc.render(flag)}\n")
+        except RetimeError as exc:
+            if args.debug:
+                raise
+            _error(exc.render(flag))
+            return 1
+        except _Terminated:
+            _error("terminated")
+            return 128 + signal.SIGTERM
+        except KeyboardInterrupt:
+            _error("interrupted")
+            return 130
+        except BrokenPipeError:  # stdout closed early (retime ... | head): not an error of ours
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141
+        except Exception as exc:
+            if args.debug:
+                raise
+            _error(f"unexpected {type(exc).__name__}: {exc} (run with --debug for a traceback)")
+            return 1
+        return 0
 
 
 if __name__ == "__main__":
