@@ -7,6 +7,7 @@ temporary folder."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 from typing import Any
@@ -45,16 +46,22 @@ def test_corrupt_file_is_one_error_line_and_nothing_at_the_output(tmp_path: Path
 
 
 def test_a_failed_write_leaves_nothing_at_the_output(tmp_path: Path) -> None:
-    """The .bin of a .gltf cannot be put in place (a folder has its name): neither file is."""
+    """The buffer of a .gltf cannot be put in place (a folder has its name): neither file is."""
     src = BOX_GLTF
-    (tmp_path / "out" / "scene.bin").mkdir(parents=True)
+    # The buffer's name follows its content: learn it from a run elsewhere.
+    probe = retime("smooth", src, "-o", tmp_path / "probe" / "scene.gltf")
+    assert probe.returncode == 0, probe.stderr
+    (name,) = [b["uri"] for b in json.loads((tmp_path / "probe/scene.gltf").read_text())["buffers"]]
+    shutil.rmtree(tmp_path / "probe")
+    (tmp_path / "out" / name).mkdir(parents=True)
     proc = retime("smooth", src, "-o", tmp_path / "out" / "scene.gltf")
     assert proc.returncode == 1
     assert_no_traceback(proc)
     (line,) = error_lines(proc.stderr)
     assert line.startswith(f"{ERROR_PREFIX}{src}: ")
+    assert "cannot write" in line and name in line
     assert files_under(tmp_path) == set()
-    assert (tmp_path / "out" / "scene.bin").is_dir()
+    assert (tmp_path / "out" / name).is_dir()
 
 
 def test_output_folder_that_is_a_file(tmp_path: Path) -> None:

@@ -7,6 +7,7 @@ temporary folder."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -97,12 +98,10 @@ def test_in_place_on_a_copy_changes_the_animation_atomically(mixed: Mixed, tmp_p
     assert not temp_leftovers(tree), temp_leftovers(tree)
     after = snapshot(tree)
     after_files = files_under(tree)
-    # Only .bin files may be added (beside a .gltf); nothing is removed.
+    # Only buffer files may be added, STEM.<hash>.bin beside STEM.gltf; nothing is removed.
     assert before_files <= after_files
-    assert all(
-        rel.endswith(".bin") and (tree / rel).with_suffix(".gltf").is_file()
-        for rel in after_files - before_files
-    )
+    added = [re.fullmatch(r"(.*)\.[0-9a-f]{16}\.bin", rel) for rel in after_files - before_files]
+    assert all(m and (tree / (m.group(1) + ".gltf")).is_file() for m in added), added
     # The corrupt files are left exactly as they were.
     for rel in CORRUPT:
         assert after[rel] == before[rel]
@@ -137,16 +136,19 @@ def test_in_place_on_a_copy_changes_the_animation_atomically(mixed: Mixed, tmp_p
     assert gltf and all(f["changed"] == [] for f in gltf)
 
 
-def test_in_place_gltf_rewrites_its_own_buffer_file(tmp_path: Path) -> None:
-    """In place, a .gltf whose buffer is not named after it keeps that buffer file."""
+def test_in_place_gltf_gets_a_buffer_file_of_its_own(tmp_path: Path) -> None:
+    """In place, a .gltf gets a new buffer file named by its content; the input's buffer file
+    (which another asset may share) is left exactly as it was."""
     src_dir = MODELS / "BoxAnimated" / "glTF"
     for name in ("BoxAnimated.gltf", "BoxAnimated0.bin"):
         shutil.copy(src_dir / name, tmp_path)
     before = (tmp_path / "BoxAnimated0.bin").read_bytes()
     proc = retime("smooth", tmp_path / "BoxAnimated.gltf", "--in-place")
     assert proc.returncode == 0, proc.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["BoxAnimated.gltf", "BoxAnimated0.bin"]
     doc = json.loads((tmp_path / "BoxAnimated.gltf").read_text())
-    assert [b["uri"] for b in doc["buffers"]] == ["BoxAnimated0.bin"]
-    assert (tmp_path / "BoxAnimated0.bin").read_bytes() != before
+    (uri,) = [b["uri"] for b in doc["buffers"]]
+    assert re.fullmatch(r"BoxAnimated\.[0-9a-f]{16}\.bin", uri), uri
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted(["BoxAnimated.gltf", "BoxAnimated0.bin", uri])
+    assert (tmp_path / "BoxAnimated0.bin").read_bytes() == before
     assert dec.interpolations(doc).count("CUBICSPLINE") == 1

@@ -48,10 +48,12 @@ def check_layout(doc: GltfDocument) -> None:
             )
     for i, acc in enumerate(objects(doc.path, doc.json, "accessors")):
         where = f"accessors[{i}]"
-        if acc.get("componentType") not in COMPONENT_DTYPES:
-            raise doc.error(f"unknown componentType {show(acc.get('componentType'))}", where)
-        if acc.get("type") not in TYPE_SIZES:
-            raise doc.error(f"unknown type {show(acc.get('type'))}", where)
+        # Looked up only if hashable: a list or object there is as unknown as a wrong number.
+        component, shape = acc.get("componentType"), acc.get("type")
+        if not isinstance(component, int) or component not in COMPONENT_DTYPES:
+            raise doc.error(f"unknown componentType {show(component)}", where)
+        if not isinstance(shape, str) or shape not in TYPE_SIZES:
+            raise doc.error(f"unknown type {show(shape)}", where)
         doc.whole(acc.get("count"), "count", where)
         doc.whole(acc.get("byteOffset", 0), "byteOffset", where)
         if "bufferView" in acc:
@@ -73,7 +75,7 @@ def _check_sparse(doc: GltfDocument, acc: dict[str, Any], where: str, views: int
         doc.index(info.get("bufferView"), f"sparse.{part}.bufferView", where, views)
         doc.whole(info.get("byteOffset", 0), f"sparse.{part}.byteOffset", where)
     component = sparse["indices"].get("componentType")
-    if component not in (5121, 5123, 5125):
+    if isinstance(component, bool) or component not in (5121, 5123, 5125):
         raise doc.error(
             f"sparse.indices.componentType must be 5121, 5123 or 5125 (unsigned), "
             f"got {show(component)}",

@@ -374,11 +374,16 @@ def _holds(path: Path, data: bytes) -> bool:
         fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
     except OSError:
         return False
-    with os.fdopen(fd, "rb") as f:
-        info = os.fstat(f.fileno())
+    try:
+        info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode) or info.st_size != len(data):
             return False
-        return f.read(len(data) + 1) == data
+        with os.fdopen(os.dup(fd), "rb") as f:
+            return f.read(len(data) + 1) == data
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
 
 
 def _previous_buffers(dst: Path) -> set[str]:
@@ -446,7 +451,11 @@ def _publish_gltf(doc: GltfDocument, dst: Path, text: bytes, binary: bytes | Non
 
 def _write_error(doc: GltfDocument, dst: Path, exc: OSError) -> RetimeError:
     """An OS error while writing ``dst``, as one line naming the output."""
-    name = exc.filename if exc.filename and ".retime-tmp" not in str(exc.filename) else dst
+    # os.replace names the temporary first and the destination second: show the latter.
+    name = next(
+        (n for n in (exc.filename2, exc.filename) if isinstance(n, str) and ".retime-tmp" not in n),
+        dst,
+    )
     return doc.error(f"cannot write {name}: {exc.strerror or exc}")
 
 
