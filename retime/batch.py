@@ -154,8 +154,9 @@ def find_inputs(
             # Replacing the input is what --in-place asks for; reached by -o (the same path,
             # a symlink or a hard link to it) it is a mistake that would lose the input.
             raise UsageError(
-                f"the output {dst} is the input {src}; use {opt('in_place')} to replace it",
+                f"is the input {src}; use {opt('in_place')} to replace it",
                 option="output",
+                file=dst,
             )
         key = dst.resolve()
         if key in seen and seen[key] != src:

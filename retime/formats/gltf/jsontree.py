@@ -67,6 +67,9 @@ def loads(text: bytes | str) -> Any:
         raise TooDeep(f"JSON nested more than {MAX_DEPTH} levels deep") from None
     if error is not None:
         raise error
+    # The raised limit lets a little more than MAX_DEPTH through: the bound is this check.
+    if depth(outcome["value"]) > MAX_DEPTH:
+        raise TooDeep(f"JSON nested more than {MAX_DEPTH} levels deep")
     return outcome["value"]
 
 
