@@ -563,15 +563,17 @@ def test_a_kill_between_buffer_and_gltf_leaves_the_old_pair(tmp_path: Path) -> N
 
 def test_concurrent_writers_of_one_output_leave_a_matching_pair(tmp_path: Path) -> None:
     """A publishes its buffer, B writes the whole output, then A its .gltf: unfixed, A's .gltf
-    ended up beside B's buffer of the same name."""
+    (a smoothed track, a larger buffer) ended up beside B's buffer of the same name (nothing
+    smoothed: a smaller one)."""
     src = scene(tmp_path / "in")
     out = tmp_path / "out" / "scene.gltf"
-    expected = [solo(tmp_path, "--method", "catmull-rom"), solo(tmp_path)]
+    expected = [solo(tmp_path), solo(tmp_path, "--paths", "scale")]
+    assert expected[0][0] != expected[1][0]  # the two runs write different JSON
     flag = tmp_path / "go"
-    a = staged("pause", flag, "smooth", src, "-o", out, "--method", "catmull-rom")
+    a = staged("pause", flag, "smooth", src, "-o", out)
     wait_for(flag.with_suffix(".ready"), a)
     b = subprocess.Popen(
-        [shutil.which("retime") or "retime", "smooth", src, "-o", out],
+        [shutil.which("retime") or "retime", "smooth", src, "-o", out, "--paths", "scale"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
