@@ -81,7 +81,8 @@ def test_validator_no_errors_no_new_warnings(corpus, name):
 def test_validator_reads_external_resources_of_the_moved_gltf(corpus):
     report = gltf_corpus.report_for(corpus.outputs["interp_elsewhere"])
     storage = {r["uri"]: r["storage"] for r in report["info"]["resources"]}
-    assert storage["Interp%20Moved.bin"] == "external"
+    (bin_uri,) = [u for u in storage if u.endswith(".bin")]  # Interp%20Moved.<hash>.bin
+    assert bin_uri.startswith("Interp%20Moved.") and storage[bin_uri] == "external"
     (image_uri,) = [u for u in storage if u.endswith("l.jpg")]
     assert image_uri.startswith("../") and storage[image_uri] == "external"
 
