@@ -290,10 +290,11 @@ class Isolated:
                             conn.send(None)
                             conn.close()
                             proc.join()
-            finally:
-                for proc, *_ in running.values():
+            finally:  # interrupted (Ctrl-C, SIGTERM): stop the workers, remove what they left
+                for proc, _, i, _ in running.values():
                     proc.kill()
                     proc.join()
+                    _remove_leftovers(jobs[i], proc.pid)
 
 
 def _worker_context() -> Any:
@@ -315,6 +316,10 @@ def _serve(conn: Any, scratch: str) -> None:
     fails that library's allocation in this worker, instead of exhausting the machine.
     """
     os.environ["TMPDIR"] = tempfile.tempdir = scratch  # scratch files die with the batch
+    # Ctrl-C reaches the whole process group: the batch's own process stops the workers
+    # and cleans up after them, so a worker neither stops on its own nor prints a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _, hard = resource.getrlimit(resource.RLIMIT_AS)
     while (message := conn.recv()) is not None:
         job, debug = message
@@ -325,14 +330,19 @@ def _serve(conn: Any, scratch: str) -> None:
         conn.send(run_guarded(job, debug))
 
 
+def _remove_leftovers(job: Job, pid: int) -> None:
+    """Remove the temporaries that worker ``pid`` left beside ``job``'s output."""
+    if job.dst is not None:
+        for leftover in leftovers(job.dst.parent, pid):
+            with contextlib.suppress(OSError):
+                leftover.unlink()
+
+
 def _crashed(job: Job, proc: Any, seconds: float, late: bool) -> FileResult:
     """The result of a job whose worker died or was stopped for taking too long, after
     removing what the worker left beside the output."""
     code = proc.exitcode
-    if job.dst is not None:
-        for leftover in leftovers(job.dst.parent, proc.pid):
-            with contextlib.suppress(OSError):
-                leftover.unlink()
+    _remove_leftovers(job, proc.pid)
     if code is not None and code < 0:
         try:
             cause = f"signal {-code}, {signal.Signals(-code).name}"

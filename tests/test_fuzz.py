@@ -23,7 +23,7 @@ from conftest import BOX_EMBEDDED, BOX_GLB, BOX_GLTF, FIXTURES, MADE, USD_MADE
 from support.cli import ERROR_PREFIX, retime
 
 SEED = int(os.environ.get("SEED", "20161105"))
-MUTANTS = int(os.environ.get("MUTANTS", "240"))
+MUTANTS = int(os.environ.get("MUTANTS", "400"))
 SOURCES = [
     MADE / "paper_uneven.gltf",
     MADE / "every_channel.gltf",

@@ -555,8 +555,11 @@ def test_a_kill_between_buffer_and_gltf_leaves_the_old_pair(tmp_path: Path) -> N
     assert first.returncode == 0, first.stderr
     old = pair(out)
     proc = staged("kill", tmp_path / "go", "smooth", src, "-o", out)
-    proc.communicate(timeout=120)
-    assert proc.returncode == 9
+    _, err = proc.communicate(timeout=120)
+    # the file's worker died between the renames; the batch reports it and goes on
+    assert proc.returncode == 1
+    (line,) = error_lines(err)
+    assert "scene.gltf" in line and "exit code 9" in line
     assert pair(out) == old  # the old .gltf, and the very buffer bytes it names
     assert retime("inspect", out).returncode == 0
 
