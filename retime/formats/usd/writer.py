@@ -225,10 +225,12 @@ class _Author:
         source: OpSource = track.source
         type_name = _SCALAR_TYPES[source.precision]
         dtype = DTYPES[source.precision]
+        cubic = track.interpolation == CUBIC  # LINEAR and STEP knots have no slopes
+        in_s = track.in_slopes if cubic else np.zeros_like(track.values)
+        out_s = track.out_slopes if cubic else in_s
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
-            for what in ("in_slopes", "out_slopes"):
-                slopes = getattr(track, what).astype(dtype)
-                _check_finite(track, what.replace("_", "-"), slopes, self.doc.path)
+            for what, slopes in (("in-slopes", in_s), ("out-slopes", out_s)):
+                _check_finite(track, what, slopes.astype(dtype), self.doc.path)
         if source.single_axis:
             paths = [self.path(source, index) for index in range(len(source.attrs))]
         else:
@@ -241,9 +243,6 @@ class _Author:
             if self.into_root:
                 authoring.remove_property(self.layer, op_path)
             self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
-        cubic = track.interpolation == CUBIC
-        in_s = track.in_slopes if cubic else np.zeros_like(track.values)
-        out_s = track.out_slopes if cubic else in_s
         for column, path in enumerate(paths):
             spline = authoring.hermite_spline(
                 source.precision,
