@@ -242,8 +242,10 @@ class Isolated:
 
             def assign(conn: Any, proc: Any) -> None:
                 i, job = queue.pop()
-                conn.send((job, debug))
                 running[conn] = (proc, proc.sentinel, i, time.perf_counter())
+                # A worker that died since its last result fails this job like a crash.
+                with contextlib.suppress(OSError):
+                    conn.send((job, debug))
 
             def start() -> None:
                 parent, child = context.Pipe()
@@ -287,7 +289,8 @@ class Isolated:
                         if queue:
                             assign(conn, proc)
                         else:
-                            conn.send(None)
+                            with contextlib.suppress(OSError):  # it may have died since
+                                conn.send(None)
                             conn.close()
                             proc.join()
             finally:  # interrupted (Ctrl-C, SIGTERM): stop the workers, remove what they left
