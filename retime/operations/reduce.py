@@ -45,6 +45,11 @@ FIXED_OUTPUT = {"usd_output": "spline", "samples_per_frame": 1}
 #: the first run's, so it may move only this share of it (in practice: it stays as it is).
 SPARSE_TOLERANCE_SHARE = 0.01
 
+#: A track is baked when it has at least this many keys, and at least this share of its key
+#: intervals is one and the same (to 0.1 %).
+BAKED_MIN_KEYS = 8
+BAKED_SHARE = 0.8
+
 #: Samples of a cubic track's own curve taken inside each of its segments.
 INTERIOR_SAMPLES = 7
 
@@ -89,12 +94,14 @@ def _in_units(track: Track, error: float, meters_per_unit: float) -> float:
 
 
 def _evenly_keyed(track: Track) -> bool:
-    """Whether the track looks baked: many keys, evenly spaced (an exporter's key at every
-    frame), which is what ``reduce`` is for."""
-    if track.keys < 8:
+    """Whether the track looks baked: many keys, most of them one frame apart (an exporter's
+    key at every frame; a clip may still have a gap or two), which is what ``reduce`` is for.
+    A reduced or hand-keyed track has keys at scattered intervals."""
+    if track.keys < BAKED_MIN_KEYS:
         return False
     gaps = np.diff(track.times)
-    return bool(gaps.max() <= gaps.min() * (1 + 1e-3))
+    step = np.median(gaps)
+    return bool(np.mean(np.abs(gaps - step) <= step * 1e-3) >= BAKED_SHARE)
 
 
 def _bytes(track: Track) -> int:
