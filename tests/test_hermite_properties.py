@@ -311,8 +311,12 @@ def test_curve_under_position_scaling_scales(track, rule, ends, continuity, a):
     value_a, deriv_a = _curve(times, a * values, at, **options)
     tol = 1e-9 * abs(a) * _scale(values)
     np.testing.assert_allclose(value_a, a * value, rtol=0, atol=tol)
+    # The derivative sums terms of the values' size over Δ: a held track's zero derivative
+    # comes out as rounding noise of that size (1e-12 for values of 1e4), which need not
+    # scale exactly, so the tolerance has a floor at that noise as well as the usual 1e-8.
+    noise = 1e-9 * abs(a) * _scale(values) / float(np.min(np.diff(times)))
     deriv_scale = abs(a) * (np.max(np.abs(deriv), initial=0.0) + 1e-12)
-    np.testing.assert_allclose(deriv_a, a * deriv, rtol=0, atol=1e-8 * deriv_scale)
+    np.testing.assert_allclose(deriv_a, a * deriv, rtol=0, atol=1e-8 * deriv_scale + noise)
 
 
 @SETTINGS
