@@ -68,7 +68,7 @@ def test_worked_example_uniform_frames_tangents():
 
 
 def test_worked_example_uniform_frames_slopes():
-    # With every interval 1 (docs/method.md, "Converting to file conventions") in = out = T_i;
+    # With every interval 1 (docs/method.md, "File conventions") in = out = T_i;
     # the first in-slope and last out-slope are 0 (unused).
     in_s, out_s = hermite_slopes(UNIFORM_FRAMES, PAPER_POINTS)
     expected = np.array([[0.0, 0.0]] + [[1.0, 0.456786]] * 4 + [[0.0, 0.0]])
@@ -175,7 +175,7 @@ def test_repeated_key_degenerate_weight_is_half_and_tangent_zero():
 
 
 def test_shape_mode_slopes_differ_across_key_when_intervals_differ():
-    # docs/method.md, "Converting to file conventions": "When Δ_{i-1} ≠ Δ_i the two slopes
+    # docs/method.md, "File conventions": "When Δ_{i-1} ≠ Δ_i the two slopes
     # differ": key 1 of times [0, 1, 3], values [0, 1, 3] has d_0 = 1, d_1 = 2, Δ_0 = 1, Δ_1 = 2;
     # S_1 = sqrt(4) / (sqrt(4) + sqrt(1)) = 2/3, T_1 = 2/3 * 1 + 1/3 * 2 = 4/3;
     # in = T_1 / 1 = 4/3, out = T_1 / 2 = 2/3.
@@ -193,7 +193,7 @@ def test_shape_mode_slopes_differ_across_key_when_intervals_differ():
 
 
 def test_velocity_mode_one_slope_both_sides_deterministic():
-    # docs/method.md, "Converting to file conventions": m_i = 2 T_i / (Δ_{i-1} + Δ_i); same
+    # docs/method.md, "File conventions": m_i = 2 T_i / (Δ_{i-1} + Δ_i); same
     # example: 2 * (4/3) / 3 = 8/9.
     times, values = np.array([0.0, 1.0, 3.0]), np.array([[0.0], [1.0], [3.0]])
     in_s, out_s = hermite_slopes(times, values, continuity="velocity")
@@ -205,7 +205,7 @@ def test_velocity_mode_one_slope_both_sides_deterministic():
 
 
 def test_one_sided_ends_deterministic():
-    # docs/method.md, "Tangent rules" (retime/hermite/ends.py): one-sided ends T_0 = d_0,
+    # docs/method.md, "End conditions" (retime/hermite/ends.py): one-sided ends T_0 = d_0,
     # T_n = d_{n-1}.
     times, values = [0.0, 1.0, 3.0, 4.0], [[0.0, 1.0], [2.0, 1.0], [3.0, 4.0], [3.5, 4.0]]
     t = tangents(times, values, ends="one-sided")
@@ -483,7 +483,8 @@ def test_bad_tangents_in_slopes_names_tangents(bad):
     ids=["held-then-tiny", "tiny-then-held"],
 )
 def test_held_key_with_tiny_chord(rule, values):
-    # docs/method.md, "Degenerate keys": "Where only one chord is zero, the formula already gives
-    # a zero tangent (a held key does not overshoot)" - whatever the other chord's length.
+    # docs/method.md, "Degenerate keys": a held key (one neighbouring chord zero) gets a zero
+    # tangent from the frame-aware and centripetal rules without a special case, whatever the
+    # other chord's length.
     t = tangents([0.0, 1.0, 2.0], values, rule=rule)
     np.testing.assert_array_equal(t[1], [0.0])

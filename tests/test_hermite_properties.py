@@ -204,7 +204,7 @@ def test_shape_slopes_reproduce_eq8_under_gltf_formula(track, rule, ends):
 @SETTINGS
 @given(track=tracks(), ends=st.sampled_from(END_NAMES))
 def test_shape_slopes_are_tangent_over_adjacent_interval(track, ends):
-    # docs/method.md, "Converting to file conventions": in-slope of key i = T_i / Δ_{i-1},
+    # docs/method.md, "File conventions": in-slope of key i = T_i / Δ_{i-1},
     # out-slope = T_i / Δ_i; first in and last out are 0.
     times, values = track
     T = tangents(times, values, ends=ends)
@@ -393,7 +393,7 @@ def test_velocity_mode_derivative_continuous_at_interior_keys(track, rule, ends)
     times, values = track
     in_s, out_s = hermite_slopes(times, values, rule=rule, ends=ends, continuity="velocity")
     np.testing.assert_array_equal(in_s[1:-1], out_s[1:-1])
-    # docs/method.md, "Converting to file conventions": m_i = 2 T_i / (Δ_{i-1} + Δ_i)
+    # docs/method.md, "File conventions": m_i = 2 T_i / (Δ_{i-1} + Δ_i)
     T = tangents(times, values, rule=rule, ends=ends)
     dt = np.diff(times)
     m = 2 * T[1:-1] / (dt[:-1] + dt[1:])[:, None]
@@ -432,7 +432,7 @@ def test_shape_mode_left_and_right_derivatives_are_in_and_out_slopes(track, rule
 def test_end_conditions(track, rule):
     times, values = track
     T_zero = tangents(times, values, rule=rule)
-    # docs/method.md, "Tangent rules": T_0 = T_n = 0 by default.
+    # docs/method.md, "End conditions": T_0 = T_n = 0 by default.
     np.testing.assert_array_equal(T_zero[0], 0.0)
     np.testing.assert_array_equal(T_zero[-1], 0.0)
     T = tangents(times, values, rule=rule, ends="one-sided")
