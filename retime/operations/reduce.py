@@ -5,7 +5,7 @@ Exporters bake a key at every frame. For every chosen baked track this finds, wi
 within the tolerance of every original key (cubic keys with fitted or rule tangents, LINEAR
 keys without the redundant ones, STEP runs collapsed, a constant track as one key), and
 keeps the track as it is when nothing smaller meets the tolerance. Tracks that are not baked
-(cubic, or keys unevenly spaced: authored, or reduced already) may move only a hundredth of
+(cubic, or keys at scattered intervals: authored, or reduced already) may move only a hundredth of
 the tolerance (:data:`SPARSE_TOLERANCE_SHARE`), so reducing a file twice changes nothing.
 
 What "within tolerance" means: at every original key time, the reduced track as a player
@@ -39,7 +39,7 @@ OPTIONS = ReduceOptions
 FIXED_OUTPUT = {"usd_output": "spline", "samples_per_frame": 1}
 
 #: The share of the tolerance a track that is not baked may move. Baked tracks (LINEAR or
-#: STEP keys evenly spaced in time, an exporter's key at every frame) get the whole
+#: STEP keys, most of them one frame apart: an exporter's key at every frame) get the whole
 #: tolerance. Any other track is authored or already reduced: thinning it out is not what it
 #: needs, and reducing an output again must not add another tolerance's worth of error to
 #: the first run's, so it may move only this share of it (in practice: it stays as it is).
