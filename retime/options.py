@@ -162,6 +162,8 @@ class SmoothOptions:
             ``translation``). Rotation is never smoothed: the rules blend vectors, not
             rotations.
         include_step: also smooth STEP (held) channels.
+        keep_cubic: leave tracks that already have authored cubic tangents (glTF
+            CUBICSPLINE, USD Hermite splines) as they are.
     """
 
     GROUP: ClassVar[str] = "tangents"
@@ -194,6 +196,12 @@ class SmoothOptions:
         check=_no_rotation,
     )
     include_step: bool = option(False, "also smooth STEP (held) channels", group="what to smooth")
+    keep_cubic: bool = option(
+        False,
+        "keep the authored tangents of cubic tracks (glTF CUBICSPLINE, USD splines) "
+        "instead of replacing them with the rule's",
+        group="what to smooth",
+    )
 
     def __post_init__(self) -> None:
         check(self)

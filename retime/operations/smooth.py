@@ -12,6 +12,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 
 from .._lazy import module
+from ..errors import opt
 from ..hermite import hermite_slopes
 from ..options import SmoothOptions
 from ..plan import Plan, selection_reason
@@ -28,7 +29,10 @@ def skip_reason(track: Track, options: SmoothOptions) -> str | None:
     """Why ``smooth`` leaves ``track`` alone under ``options``, or ``None`` if it smooths it."""
     if track.path == "rotation" and not track.unsupported:
         return "rotation: quaternion keys are not smoothed by this rule"
-    return selection_reason(track, options.paths, options.include_step, NAME)
+    reason = selection_reason(track, options.paths, options.include_step, NAME)
+    if reason is None and options.keep_cubic and track.interpolation == CUBIC:
+        return f"authored cubic tangents kept ({opt('keep_cubic')})"
+    return reason
 
 
 def smooth_tracks(tracks: Sequence[Track], options: SmoothOptions) -> list[Track]:

@@ -118,6 +118,7 @@ class FileReport:
                 "continuity": o.continuity,
                 "paths": list(o.paths),
                 "include_step": o.include_step,
+                "keep_cubic": o.keep_cubic,
             },
             "metrics": {
                 x.key: {
