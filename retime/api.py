@@ -73,9 +73,10 @@ def inspect_file(
     src: str | os.PathLike[str], *, options: SmoothOptions | None = None, **kwargs: Any
 ) -> FileResult:
     """Report every animated track of ``src``, whether ``smooth`` would change it, and what
-    ``reduce`` (default tolerances) would keep of it (:attr:`TrackReport.forecast`)."""
+    ``reduce`` (default tolerances) would keep of it (:attr:`TrackReport.forecast`), and how
+    each cubic track's authored tangents compare with the rule's (:attr:`TrackReport.tangents`)."""
     job = _jobs("smooth", [(src, None)], options, kwargs)[0]
-    return replace(job, forecast=("reduce", ReduceOptions())).run()
+    return replace(job, forecast=("reduce", ReduceOptions()), compare_tangents=True).run()
 
 
 def smooth_file(
@@ -108,7 +109,7 @@ def inspect_files(
     crash fails only its file); a bad file is an error result."""
     pairs = [(f, None) for f in batch.find_files(inputs)]
     jobs = [
-        replace(j, forecast=("reduce", ReduceOptions()))
+        replace(j, forecast=("reduce", ReduceOptions()), compare_tangents=True)
         for j in _jobs("smooth", pairs, options, kwargs)
     ]
     return batch.run(jobs, jobs_at_once=1, debug=debug)

@@ -43,7 +43,9 @@ class Job:
     ``dst`` is ``None`` to write nothing (``inspect``); ``dry_run`` plans without writing.
     ``outputs`` maps a format's name (:data:`retime.formats.FORMATS`) to its write options.
     ``forecast`` is another operation and its options, only planned, whose verdicts join
-    each track's report (``inspect`` shows what ``reduce`` would keep).
+    each track's report (``inspect`` shows what ``reduce`` would keep). With
+    ``compare_tangents`` each cubic track's report also compares its authored tangents with
+    those of the options' rule (``inspect``).
     """
 
     operation: str
@@ -54,6 +56,7 @@ class Job:
     limits: Limits = field(default_factory=Limits)
     dry_run: bool = False
     forecast: tuple[str, Any] | None = None
+    compare_tangents: bool = False
 
     def run(self) -> FileResult:
         """Read ``src``, plan the operation, write ``dst``; raises :class:`RetimeError`."""
@@ -90,6 +93,13 @@ class Job:
                     },
                 )
                 for r, why, o in zip(reports, other.reasons, outcomes, strict=True)
+            ]
+        if self.compare_tangents:
+            from .report.tangents import compare_tangents  # numpy only, not the report extra
+
+            reports = [
+                replace(r, tangents=compare_tangents(t, self.options))
+                for r, t in zip(reports, asset.tracks, strict=True)
             ]
         output = None if self.dst is None else str(self.dst)
         return FileResult(

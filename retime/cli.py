@@ -415,9 +415,19 @@ def _inspect_rows(result: Any) -> list[list[str]]:
                 gaps,
                 "yes" if t.changed else f"no: {t.describe(flag)}",
                 _forecast(t.forecast),
+                _tangents(t.tangents),
             ]
         )
     return rows
+
+
+def _tangents(comparison: dict[str, dict[str, float]] | None) -> str:
+    """How a cubic track's authored tangents compare with the rule's, for the inspect table."""
+    if not comparison:
+        return "-"
+    from .report.tangents import describe
+
+    return describe(comparison)
 
 
 def _forecast(forecast: dict[str, Any] | None) -> str:
@@ -477,6 +487,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
             "key interval",
             "smooth changes it",
             "reduce keeps",
+            "cubic tangents",
         ]
         for r in batch.files:
             if r.error is None:

@@ -19,7 +19,9 @@ class TrackReport:
 
     ``outcome`` is what the operation measured of its result (``reduce``: keys kept, worst
     deviation, bytes); ``forecast`` what another operation would do (``inspect``: ``reduce``),
-    which is not part of the track's verdict (nor of equality).
+    which is not part of the track's verdict (nor of equality). ``tangents`` compares a cubic
+    track's authored tangents with the rule's (``inspect``:
+    :func:`retime.report.tangents.compare_tangents`), also outside equality.
     """
 
     target: str
@@ -35,6 +37,7 @@ class TrackReport:
     note: str | None = field(default=None, repr=False)
     outcome: dict[str, Any] | None = None
     forecast: dict[str, Any] | None = field(default=None, compare=False)
+    tangents: dict[str, dict[str, float]] | None = field(default=None, compare=False)
 
     @property
     def reason(self) -> str | None:

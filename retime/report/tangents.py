@@ -1,0 +1,61 @@
+"""Authored cubic tangents against the tangent rule's: what ``inspect`` shows per cubic track.
+
+A track that already has cubic tangents (glTF CUBICSPLINE, a USD Hermite spline) is compared
+on two of the report's metrics (:mod:`retime.report.metrics`): the largest speed jump at a
+key and the largest overshoot, of the curve as the file plays it and of the curve ``smooth``
+would write under the given options. Both metrics need numpy only (no report extra), and
+neither depends on the time unit, so the file's own times serve.
+"""
+
+from __future__ import annotations
+
+from ..hermite import hermite_slopes
+from ..options import VECTOR_PATHS, SmoothOptions
+from ..track import CUBIC, Track
+from .curves import SMOOTH, Curve, file_curve, hermite_coeffs
+from .metrics import OVERSHOOT, SPEED_JUMP_MAX, Metric
+from .model import samples_per_segment
+
+#: The metrics compared, by the key they have in the comparison.
+COMPARED: dict[str, Metric] = {"speed_jump": SPEED_JUMP_MAX, "overshoot": OVERSHOOT}
+
+
+def _measure(curve: Curve) -> dict[str, float]:
+    smp = curve.sample(samples_per_segment(curve.segments))
+    return {key: metric.compute(smp, curve.values).value for key, metric in COMPARED.items()}
+
+
+def compare_tangents(track: Track, options: SmoothOptions) -> dict[str, dict[str, float]] | None:
+    """``{"authored": {...}, "rule": {...}}``, each with ``speed_jump`` and ``overshoot``,
+    for a cubic track of a property the rules can smooth; ``None`` for any other track."""
+    if (
+        track.unsupported
+        or track.interpolation != CUBIC
+        or track.path not in VECTOR_PATHS
+        or track.keys < 2
+    ):
+        return None
+    in_s, out_s = hermite_slopes(
+        track.times,
+        track.values,
+        rule=options.method,
+        ends=options.ends,
+        continuity=options.continuity,
+    )
+    rule = Curve(
+        options.method,
+        options.method,
+        SMOOTH,
+        track.times,
+        track.values,
+        hermite_coeffs(track.times, track.values, in_s, out_s),
+    )
+    return {"authored": _measure(file_curve(track)), "rule": _measure(rule)}
+
+
+def describe(comparison: dict[str, dict[str, float]]) -> str:
+    """The comparison in one line: ``authored: speed jump 0.00, overshoot 0; rule: ...``."""
+    return "; ".join(
+        f"{side}: speed jump {m['speed_jump']:.2f}, overshoot {m['overshoot']:.3g}"
+        for side, m in comparison.items()
+    )

@@ -1,0 +1,73 @@
+"""``keep_cubic``: authored cubic tangents left alone, and how they compare with the rule's.
+
+Blender's sparse glTF export (``fixtures/blender/object_sparse.glb``) carries CUBICSPLINE
+translation keys whose tangents keep the speed continuous; ``smooth``'s default replaces
+them, and ``keep_cubic`` keeps them.
+"""
+
+from __future__ import annotations
+
+import json
+
+from conftest import ROOT
+from support.cli import retime as run_cli
+
+import retime
+
+SPARSE = ROOT / "fixtures" / "blender" / "object_sparse.glb"
+USDA = ROOT / "fixtures" / "blender" / "object.usda"
+
+
+def _translation(result: retime.FileResult) -> retime.TrackReport:
+    return next(t for t in result.tracks if t.path == "translation")
+
+
+def test_default_still_smooths_authored_cubic_tangents() -> None:
+    track = _translation(retime.inspect_file(SPARSE))
+    assert track.interpolation == "CUBICSPLINE" and track.changed
+
+
+def test_keep_cubic_leaves_cubic_tracks_alone_with_the_reason(tmp_path) -> None:
+    result = retime.smooth_file(SPARSE, tmp_path / "out.glb", keep_cubic=True)
+    track = _translation(result)
+    assert not track.changed
+    assert track.reason is not None and "keep_cubic" in track.reason
+    assert result.changed == 0
+
+
+def test_keep_cubic_still_smooths_linear_tracks() -> None:
+    track = _translation(retime.inspect_file(USDA, keep_cubic=True))
+    assert track.interpolation == "LINEAR" and track.changed
+
+
+def test_cli_names_the_flag(tmp_path) -> None:
+    proc = run_cli("inspect", str(SPARSE), "--keep-cubic")
+    assert proc.returncode == 0, proc.stderr
+    line = next(x for x in proc.stdout.splitlines() if "translation" in x)
+    assert "--keep-cubic" in line
+    for command in ("smooth", "inspect", "report", "view"):
+        assert "--keep-cubic" in run_cli(command, "--help").stdout, command
+
+
+def test_inspect_compares_authored_tangents_with_the_rule() -> None:
+    track = _translation(retime.inspect_file(SPARSE))
+    tangents = track.tangents
+    assert tangents is not None
+    authored, rule = tangents["authored"], tangents["rule"]
+    # Blender's tangents keep the speed continuous; the default rule's do not.
+    assert authored["speed_jump"] < 0.05
+    assert rule["speed_jump"] > authored["speed_jump"] + 0.1
+    assert authored["overshoot"] >= 0 and rule["overshoot"] >= 0
+    # Only cubic tracks are compared.
+    assert _translation(retime.inspect_file(USDA)).tangents is None
+
+
+def test_inspect_text_and_json_show_the_comparison() -> None:
+    proc = run_cli("inspect", str(SPARSE))
+    assert proc.returncode == 0, proc.stderr
+    line = next(x for x in proc.stdout.splitlines() if "translation" in x)
+    assert "authored: speed jump" in line and "rule: speed jump" in line
+    doc = json.loads(run_cli("inspect", str(SPARSE), "--json").stdout)
+    tr = next(t for t in doc["files"][0]["tracks"] if t["path"] == "translation")
+    assert set(tr["tangents"]) == {"authored", "rule"}
+    assert set(tr["tangents"]["rule"]) == {"speed_jump", "overshoot"}
