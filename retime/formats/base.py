@@ -16,9 +16,10 @@ class Asset:
     """A file as read: its tracks, and the format's own handle on everything else.
 
     ``meters_per_unit`` is the length of one unit of the file's positions (glTF: 1; USD:
-    the stage's ``metersPerUnit``). ``document`` is whatever the format's writer needs to
-    save the file back losslessly (the glTF JSON and buffers, the USD stage and layers);
-    nothing outside the format looks inside it.
+    the stage's ``metersPerUnit``). ``seconds_per_unit`` is the length of one unit of its
+    key times, in seconds (glTF: 1; USD: ``1 / timeCodesPerSecond``). ``document`` is
+    whatever the format's writer needs to save the file back losslessly (the glTF JSON and
+    buffers, the USD stage and layers); nothing outside the format looks inside it.
     """
 
     path: Path
@@ -26,6 +27,7 @@ class Asset:
     document: Any = field(default=None, repr=False)
     limits: Limits = field(default_factory=Limits, repr=False)
     meters_per_unit: float = 1.0
+    seconds_per_unit: float = 1.0
 
 
 class Format(Protocol):

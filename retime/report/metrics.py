@@ -169,7 +169,8 @@ def bending_energy(times: Array, acceleration: Array) -> float:
     The integral is taken inside the segments. A jump of velocity at a key (a corner of a
     LINEAR path, the speed change of a shape-continuous Hermite key) would put a Dirac delta
     into ``P''`` and make ``∫|P''|²`` infinite; those jumps are measured by
-    :func:`speed_jumps` and :func:`key_turns` instead. Units: value² / time³. Lower is fairer;
+    :func:`speed_jumps` and :func:`key_turns` instead. Units: value² / time³ (the report
+    passes times in seconds: value² / s³). Lower is fairer;
     the natural cubic spline has the lowest ``E`` of all C² curves through the keys.
     """
     _check(times, acceleration)
@@ -319,8 +320,8 @@ def _bending_energy(smp: Samples, key_values: Array) -> Measured:
 
 BENDING_ENERGY = Metric(
     "bending_energy",
-    "bending",
-    "value²/time³",
+    "bending (value²/s³)",
+    "value²/s³",
     "fairness",
     "bending energy Σ_i ∫ over [t_i, t_i+1] of |P''(t)|² dt (inside segments); lower = fairer",
     ".5g",

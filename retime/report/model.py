@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -201,16 +201,38 @@ def _skipped(track: Track, reason: str) -> dict[str, str]:
     return {"target": track.target, "path": track.path, "label": track.label, "reason": reason}
 
 
+def in_seconds(track: Track, seconds_per_unit: float) -> Track:
+    """``track`` with its key times in seconds and its slopes per second, from a time unit
+    ``seconds_per_unit`` seconds long (USD: ``1 / timeCodesPerSecond``). The curve is the
+    same motion, so its tangent rule curves are too: every rule depends on the key times
+    only through their ratios."""
+    if seconds_per_unit == 1.0:
+        return track
+    slopes = {
+        name: None if s is None else s / seconds_per_unit
+        for name, s in (("in_slopes", track.in_slopes), ("out_slopes", track.out_slopes))
+    }
+    return replace(track, times=track.times * seconds_per_unit, **slopes)
+
+
 def report_tracks(
-    tracks: Sequence[Track], *, source_name: str, options: SmoothOptions | None = None
+    tracks: Sequence[Track],
+    *,
+    source_name: str,
+    options: SmoothOptions | None = None,
+    seconds_per_unit: float = 1.0,
 ) -> FileReport:
-    """The report of in-memory ``tracks`` (all of them that have at least 2 keys)."""
+    """The report of in-memory ``tracks`` (all of them that have at least 2 keys).
+
+    Key times are in units of ``seconds_per_unit`` seconds; every metric is reported per
+    second (:func:`in_seconds`), and so are the reported tracks' times."""
     opts = options or SmoothOptions()
     report = FileReport(source_name, opts)
     for track in tracks:
         if track.keys < 2:
             report.skipped.append(_skipped(track, "single key"))
             continue
+        track = in_seconds(track, seconds_per_unit)
         curves = [measure(c) for c in candidate_curves(track, opts)]
         report.tracks.append(TrackMotion(track, curves))
     return report
@@ -222,7 +244,8 @@ def report_file(
     options: SmoothOptions | None = None,
     limits: Limits | None = None,
 ) -> FileReport:
-    """Read ``src`` and report every track that ``smooth`` would change under ``options``.
+    """Read ``src`` and report every track that ``smooth`` would change under ``options``,
+    with times in seconds whatever the file's time unit.
 
     Raises :class:`retime.errors.RetimeError` if the file cannot be read.
     """
@@ -237,7 +260,9 @@ def report_file(
             kept.append(track)
         else:
             skipped.append(_skipped(track, reason))
-    report = report_tracks(kept, source_name=str(path), options=opts)
+    report = report_tracks(
+        kept, source_name=str(path), options=opts, seconds_per_unit=asset.seconds_per_unit
+    )
     report.skipped[:0] = skipped
     return report
 

@@ -154,6 +154,7 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
         document=document,
         limits=limits,
         meters_per_unit=_meters_per_unit(stage, path),
+        seconds_per_unit=1.0 / document.time_codes_per_second,
     )
 
 
