@@ -78,3 +78,24 @@ def Xform "A"
     assert not out.parent.exists() or list(out.parent.iterdir()) == []
     retime.smooth_file(src, out)  # baked samples need no new op
     assert out.is_file()
+
+
+def test_a_value_clip_that_no_longer_resolves_is_an_error(tmp_path):
+    """clips.usda copied without its clip file: the stage composes without an error, but its
+    motion is gone, so reading refuses it as it refuses a missing sublayer (not "(no
+    animation)" and exit 0)."""
+    src = tmp_path / "clips.usda"
+    src.write_text((USD_MADE / "clips.usda").read_text())
+    with pytest.raises(retime.RetimeError, match=r"value clip asset @.*clip_moving_sphere\.usda@"):
+        retime.inspect_file(src)
+    run = subprocess.run(
+        [sys.executable, "-m", "retime", "inspect", str(src)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert run.returncode == 1, run.stdout
+    assert "(no animation)" not in run.stdout
+    (line,) = run.stderr.splitlines()
+    assert line.startswith(f"retime: error: {src}: value clip asset @")

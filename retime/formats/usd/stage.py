@@ -222,7 +222,29 @@ def open_stage(path: Path) -> Usd.Stage:
     for error in stage.GetCompositionErrors():
         if error.errorType in _MISSING_LAYER_ERRORS:
             raise RetimeError(clean_message(str(error)), file=path)
+    _check_clips(stage, path)
     return stage
+
+
+def _check_clips(stage: Usd.Stage, path: Path) -> None:
+    """Raise :class:`RetimeError` for a value clip whose asset does not resolve.
+
+    pxr composes a stage whose clip files are gone without a composition error (it only warns
+    while reading a value), and the attributes then have no animation at all: the same loss
+    as a missing sublayer, so the same refusal. Clips given by a template are not checked.
+    """
+    for prim in stage.Traverse():
+        if not prim.HasAuthoredMetadata("clips"):
+            continue
+        clips = Usd.ClipsAPI(prim)
+        for name in clips.GetClips():
+            for asset in clips.GetClipAssetPaths(name) or ():
+                if asset.path and not asset.resolvedPath:
+                    raise RetimeError(
+                        f"value clip asset @{one_line(asset.path, QUOTE_LIMIT)}@ of "
+                        f"{prim.GetPath()} (clip set {name!r}) cannot be found",
+                        file=path,
+                    )
 
 
 def has_value_opinion(spec: Sdf.AttributeSpec) -> bool:
