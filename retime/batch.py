@@ -30,7 +30,7 @@ from typing import Any, Protocol
 
 from ._atomic import leftovers
 from .errors import RetimeError, UsageError, one_line, opt
-from .formats import SUFFIXES, format_for, format_name, read
+from .formats import SUFFIXES, check_input, format_for, format_name, read
 from .operations import operation
 from .options import Limits
 from .results import BatchResult, FileResult, TrackReport
@@ -58,6 +58,7 @@ class Job:
     def run(self) -> FileResult:
         """Read ``src``, plan the operation, write ``dst``; raises :class:`RetimeError`."""
         start = time.perf_counter()
+        check_input(self.src)
         family = format_name(self.src)
         if self.dst is not None and format_name(self.dst) != family:
             fmt = format_for(self.src)  # refused before any reading

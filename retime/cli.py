@@ -243,7 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
         "-o",
         "--output",
         metavar="HTML",
-        help="also write a self-contained HTML viewer (works offline)",
+        help="also write a self-contained HTML viewer (works offline) to HTML, a name ending "
+        "in .html",
     )
     report.add_argument("--png", metavar="DIR", help="also write path and speed plots as PNG")
     _add_options(report, SmoothOptions, Limits)
@@ -512,7 +513,21 @@ def _build_report(args: argparse.Namespace) -> Any:
     )
 
 
+def _check_html_output(output: str | None) -> None:
+    """``report -o`` writes HTML, so it must be named ``.html`` (checked before any reading,
+    as ``smooth`` checks its output suffix): a ``.png`` or ``.pdf`` would hold HTML."""
+    if output is not None and Path(output).suffix.lower() != ".html":
+        suffix = Path(output).suffix or "(no suffix)"
+        raise UsageError(
+            f"{flag('output')} writes the HTML viewer and must end in .html, not {suffix}; "
+            "--png DIR writes PNG plots into a folder",
+            option="output",
+            file=output,
+        )
+
+
 def _run_report(args: argparse.Namespace) -> int:
+    _check_html_output(args.output)
     motion = _build_report(args)
     written = []
     if args.output:

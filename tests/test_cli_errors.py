@@ -184,6 +184,34 @@ def test_missing_input_is_one_error_line(tmp_path: Path) -> None:
     assert not (tmp_path / "out.glb").exists()
 
 
+@pytest.mark.parametrize("command", ["report", "view", "inspect", "smooth", "reduce"])
+def test_a_missing_path_is_named_as_missing_not_as_a_file_type(
+    tmp_path: Path, command: str
+) -> None:
+    """A path that is not there says so, whatever its suffix (none here), in every command."""
+    missing = tmp_path / "nowhere"
+    writes = ["-o", tmp_path / "out.glb"] if command in ("smooth", "reduce") else []
+    proc = retime(command, missing, *writes)
+    assert proc.returncode == 1, proc.stderr
+    assert_no_traceback(proc)
+    assert error_lines(proc.stderr) == [f"{ERROR_PREFIX}{missing}: no such file or folder"]
+    assert "unsupported file type" not in proc.stderr
+
+
+@pytest.mark.parametrize("command", ["report", "view"])
+def test_a_folder_given_to_report_is_named_as_a_folder(tmp_path: Path, command: str) -> None:
+    """report and view read one file: a folder is named as a folder, not as a file type."""
+    folder = tmp_path / "exports"
+    folder.mkdir()
+    shutil.copy(MADE / "paper_experiment.gltf", folder)
+    proc = retime(command, folder)
+    assert proc.returncode == 1, proc.stderr
+    assert_no_traceback(proc)
+    (line,) = error_lines(proc.stderr)
+    assert line.startswith(f"{ERROR_PREFIX}{folder}: is a folder"), line
+    assert "unsupported file type" not in proc.stderr
+
+
 # ---- usage errors ---------------------------------------------------------------------------
 
 
@@ -212,6 +240,8 @@ USAGE_ERRORS = {
     "inspect --paths rotation": ["inspect", "IN", "--paths", "rotation"],
     "two inputs to one output": ["smooth", "IN", "OTHER/paper_experiment.gltf", "-o", "out"],
     "unknown option": ["smooth", "IN", "-o", "out.gltf", "--frobnicate"],
+    "report -o not .html": ["report", "IN", "-o", "out.png"],
+    "report -o .pdf": ["report", "IN", "-o", "out.pdf"],
 }
 
 

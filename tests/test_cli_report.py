@@ -33,3 +33,13 @@ def test_report_and_view_from_the_console_script(tmp_path: Path) -> None:
     written = Path(json.loads(proc.stdout)["report"])
     assert written.is_file() and written.suffix == ".html"
     assert opened.read_text().strip() == written.as_uri()
+
+
+def test_report_output_must_be_html(tmp_path: Path) -> None:
+    """-o x.png would hold HTML: a usage error that points at --png DIR, and nothing read
+    or written."""
+    for name in ("x.png", "x.pdf"):
+        proc = retime("report", MADE / "paper_uneven.gltf", "-o", tmp_path / name)
+        assert proc.returncode == 2, proc.stderr
+        assert ".html" in proc.stderr and "--png DIR" in proc.stderr
+        assert not (tmp_path / name).exists()

@@ -67,12 +67,34 @@ def format_for(path: str | Path) -> Format:
     return importlib.import_module(FORMATS[format_name(path)].module)  # type: ignore[return-value]
 
 
+def check_input(path: str | Path) -> None:
+    """Raise :class:`RetimeError` if ``path`` is not a file to read: a folder where a file is
+    expected, or nothing at all (said before the suffix, which a folder usually lacks)."""
+    p = Path(path)
+    if p.is_dir():
+        raise RetimeError("is a folder, not a glTF or USD file", file=path)
+    if not p.exists():
+        raise RetimeError("no such file or folder", file=path)
+
+
 def read(path: Path, limits: Limits | None = None) -> tuple[Format, Asset]:
-    """The format of ``path`` and the file read with it; a missing file is a RetimeError."""
+    """The format of ``path`` and the file read with it; a missing file or a folder is a
+    :class:`RetimeError`."""
+    check_input(path)
     fmt = format_for(path)
     if not path.is_file():
-        raise RetimeError("no such file", file=path)
+        raise RetimeError("not a regular file", file=path)
     return fmt, fmt.read(path, limits)
 
 
-__all__ = ["FORMATS", "SUFFIXES", "Asset", "Entry", "Format", "format_for", "format_name", "read"]
+__all__ = [
+    "FORMATS",
+    "SUFFIXES",
+    "Asset",
+    "Entry",
+    "Format",
+    "check_input",
+    "format_for",
+    "format_name",
+    "read",
+]
