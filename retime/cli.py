@@ -158,7 +158,15 @@ def _add_batch_arguments(parser: argparse.ArgumentParser) -> None:
     )
     where.add_argument("--in-place", action="store_true", help="replace each input atomically")
     parser.add_argument(
-        "--dry-run", action="store_true", help="say what would change and write nothing"
+        "--dry-run",
+        action="store_true",
+        help="say what would change and write nothing (one line per file; -v: per track)",
+    )
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="with --dry-run, also one line per track: what it would do, or why it is skipped",
     )
     parser.add_argument(
         "-j",
@@ -380,7 +388,7 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
             if result.error:
                 continue
             print(_describe(result, verb))
-            if args.dry_run:
+            if args.dry_run and args.verbose:
                 for t in result.tracks:
                     state = args.command if t.changed else f"skip: {t.describe(flag)}"
                     print(f"  {t.target} {t.path} [{t.label}]: {state}{_outcome(t)}")

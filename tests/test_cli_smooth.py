@@ -11,7 +11,7 @@ import re
 import shutil
 from pathlib import Path
 
-from conftest import MODELS
+from conftest import MADE, MODELS
 from support import gltf_decode as dec
 from support import gltf_factory
 from support.cli import (
@@ -38,7 +38,7 @@ def test_dry_run_writes_nothing_and_lists_tracks_with_reasons(tmp_path: Path) ->
     inputs = build_mixed_inputs(tmp_path)
     one_key = gltf_factory.one_key_file(inputs / "made" / "one_key.gltf")
     before = snapshot(tmp_path)
-    proc = retime("smooth", inputs, "-o", tmp_path / "out", "--dry-run", "-j", "2")
+    proc = retime("smooth", inputs, "-o", tmp_path / "out", "--dry-run", "-v", "-j", "2")
     assert snapshot(tmp_path) == before
     assert not (tmp_path / "out").exists()
     assert proc.returncode == 1  # the corrupt files are still reported
@@ -63,6 +63,29 @@ def test_dry_run_writes_nothing_and_lists_tracks_with_reasons(tmp_path: Path) ->
         else:
             assert any(t["reason"] in ln for ln in matching), (t["reason"], matching)
     assert snapshot(tmp_path) == before
+
+
+def test_dry_run_prints_one_line_per_file_without_verbose(tmp_path: Path) -> None:
+    """Without -v a dry run says one line per file (no per-track lines, no skips); -v adds
+    one line per track under its file's line."""
+    inputs = tmp_path / "in"
+    (inputs / "deep").mkdir(parents=True)
+    shutil.copy(MADE / "every_channel.gltf", inputs)
+    shutil.copy(MADE / "paper_uneven.gltf", inputs / "deep")
+    for command in ("smooth", "reduce"):
+        proc = retime(command, inputs, "-o", tmp_path / "out", "--dry-run", "-j", "1")
+        assert proc.returncode == 0, proc.stderr
+        lines = proc.stdout.splitlines()
+        assert len(lines) == 3, proc.stdout  # two files and the summary
+        assert not any("skip" in ln for ln in lines), proc.stdout
+        assert all(f"would {command}" in ln for ln in lines[:2]), proc.stdout
+        verbose = retime(command, inputs, "-o", tmp_path / "out", "--dry-run", "--verbose")
+        assert verbose.returncode == 0, verbose.stderr
+        detail = verbose.stdout.splitlines()
+        assert len(detail) > len(lines) and any("skip: " in ln for ln in detail)
+        untimed = [re.sub(r"[\d.]+ s\b", "", ln) for ln in detail if not ln.startswith("  ")]
+        assert untimed == [re.sub(r"[\d.]+ s\b", "", ln) for ln in lines]
+    assert not (tmp_path / "out").exists()
 
 
 def test_dry_run_json_reports_the_same_changes_and_writes_nothing(mixed: Mixed) -> None:
