@@ -246,3 +246,23 @@ def test_a_missing_report_dependency_says_how_to_install_it(tmp_path, monkeypatc
             with pytest.raises(UsageError, match=rf'needs {top}: pip install "retime\[report\]"'):
                 call()
     assert not (tmp_path / "r.html").exists()
+
+
+def test_not_reported_tracks_are_grouped_and_counted_by_animation():
+    """The Fox's 60 rotation tracks left alone are one counted line per animation and reason,
+    naming the animation, not 60 identical lines; one track is "1 track"."""
+    text = report_file(MODELS / "Fox" / "glTF-Binary" / "Fox.glb").to_text()
+    _, _, rest = text.partition("not reported (")
+    section = rest.split("\n\n")[0].splitlines()
+    assert section[0] == "60 tracks that smooth leaves alone):"
+    lines = section[1:]
+    assert len(lines) == len(set(lines)) < 10, lines
+    counted = [
+        re.fullmatch(r"  (\d+) rotation tracks of animation (\w+): (.*)", ln) for ln in lines
+    ]
+    assert all(counted), lines
+    assert sum(int(m[1]) for m in counted) == 60
+    assert {m[2] for m in counted} == {"Survey", "Walk", "Run"}
+    assert {m[3] for m in counted} == {"rotation: quaternion keys are not smoothed by this rule"}
+    box = report_file(MODELS / "BoxAnimated" / "glTF-Binary" / "BoxAnimated.glb").to_text()
+    assert "not reported (1 track that smooth leaves alone):" in box

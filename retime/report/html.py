@@ -435,13 +435,10 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
         "keys, so its velocity metrics are undefined (—).</p></details>"
     )
     if report.skipped:
-        items = "".join(
-            f"<li>{html.escape(s['target'])} {html.escape(s['path'])}: "
-            f"{html.escape(s['reason'])}</li>"
-            for s in report.skipped
-        )
+        items = "".join(f"<li>{html.escape(line)}</li>" for line in report.skipped_lines())
+        n = len(report.skipped)
         parts.append(
-            f"<details><summary>{len(report.skipped)} track(s) not reported</summary>"
+            f"<details><summary>{n} track{'' if n == 1 else 's'} not reported</summary>"
             f"<ul>{items}</ul></details>"
         )
     parts.append(

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..formats import read
+from ..formats import FORMATS, read
 from ..operations.smooth import plan
 from ..options import Limits, SmoothOptions
 from ..track import LINEAR, Track
@@ -189,11 +189,33 @@ class FileReport:
                 ]
                 lines.append("  " + "  ".join(cells).rstrip())
         if self.skipped:
-            lines += ["", f"not reported ({len(self.skipped)} tracks that smooth leaves alone):"]
-            lines += [f"  {s['target']} {s['path']}: {s['reason']}" for s in self.skipped]
+            n = len(self.skipped)
+            lines += ["", f"not reported ({_tracks(n)} that smooth leaves alone):"]
+            lines += [f"  {line}" for line in self.skipped_lines()]
         lines += ["", "columns:"]
         lines += [f"  {x.header}: {x.definition}" for x in METRICS]
         return "\n".join(lines) + "\n"
+
+    def skipped_lines(self) -> list[str]:
+        """The tracks left alone, one line per channel, animation (USD: op) and reason, in
+        order of first appearance: a lone track by its target, a group by its count."""
+        kind = "op" if Path(self.source).suffix.lower() in FORMATS["USD"].suffixes else "animation"
+        groups: dict[tuple[str, str, str], list[str]] = {}
+        for s in self.skipped:
+            groups.setdefault((s["path"], s["label"], s["reason"]), []).append(s["target"])
+        lines = []
+        for (path, label, reason), targets in groups.items():
+            of = f" of {kind} {label}" if label else ""
+            if len(targets) == 1:
+                lines.append(f"{targets[0]} {path}{of}: {reason}")
+            else:
+                lines.append(f"{len(targets)} {path} tracks{of}: {reason}")
+        return lines
+
+
+def _tracks(n: int) -> str:
+    """``n`` tracks, in words with the right plural."""
+    return f"{n} track{'' if n == 1 else 's'}"
 
 
 def _skipped(track: Track, reason: str) -> dict[str, str]:
