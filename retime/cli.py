@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import json
 import os
 import signal
@@ -261,8 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
     view = commands.add_parser(
         "view",
         help="open the HTML report of a file in the default browser",
-        description="Write the HTML report of INPUT to a temporary file and open it in the "
-        "default web browser.",
+        description="Write the HTML report of INPUT to a page in the temporary folder and open "
+        "it in the default web browser. Each input has one page there (retime-view-UID/), "
+        "which viewing it again overwrites.",
         epilog="example:\n  retime view walk.glb\n",
         formatter_class=raw,
     )
@@ -551,10 +553,30 @@ def _run_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view_page(src: str) -> Path:
+    """Where ``view`` writes the page of ``src``: one name per input (its resolved path's
+    hash) in a folder of this user's in the temporary folder, so viewing a file again
+    overwrites its page instead of leaving another one behind. A folder of that name that is
+    not this user's own private folder is not used: a fresh folder is made instead."""
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    folder = Path(tempfile.gettempdir()) / ("retime-view" if uid is None else f"retime-view-{uid}")
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        st = folder.lstat()
+        private = folder.is_dir() and not folder.is_symlink()
+        if uid is not None:
+            private = private and st.st_uid == uid and not st.st_mode & 0o077
+    except OSError:
+        private = False
+    if not private:
+        folder = Path(tempfile.mkdtemp(prefix="retime-view-"))
+    key = hashlib.sha256(str(Path(src).resolve()).encode("utf-8", "surrogateescape"))
+    return folder / f"{Path(src).stem}-{key.hexdigest()[:12]}_report.html"
+
+
 def _run_view(args: argparse.Namespace) -> int:
     motion = _build_report(args)
-    folder = Path(tempfile.mkdtemp(prefix="retime-view-"))
-    page = report.write_html(motion, folder / (Path(args.input).stem + "_report.html"))
+    page = report.write_html(motion, _view_page(args.input))
     if args.json:
         _print_json({"report": str(page)})
     elif not args.quiet:

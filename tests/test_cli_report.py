@@ -43,3 +43,28 @@ def test_report_output_must_be_html(tmp_path: Path) -> None:
         assert proc.returncode == 2, proc.stderr
         assert ".html" in proc.stderr and "--png DIR" in proc.stderr
         assert not (tmp_path / name).exists()
+
+
+def test_view_reuses_one_page_per_input(tmp_path: Path) -> None:
+    """Repeated views of a file overwrite one page (temporary folder, keyed by the input's
+    resolved path), instead of leaving a new multi-megabyte page behind on every call; another
+    input gets a page of its own."""
+    browser = tmp_path / "browser.sh"
+    browser.write_text("#!/bin/sh\nexit 0\n")
+    browser.chmod(0o755)
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    env = {**os.environ, "BROWSER": str(browser), "TMPDIR": str(temp)}
+    pages = []
+    for src in (
+        MADE / "paper_uneven.gltf",
+        MADE / "paper_uneven.gltf",
+        MADE / "paper_experiment.gltf",
+    ):
+        proc = retime("view", src, "--json", env=env)
+        assert proc.returncode == 0, proc.stderr
+        pages.append(Path(json.loads(proc.stdout)["report"]))
+    assert pages[0] == pages[1] != pages[2]
+    assert temp in pages[0].parents
+    written = sorted(p for p in temp.rglob("*") if p.is_file())
+    assert written == sorted({pages[0], pages[2]})
