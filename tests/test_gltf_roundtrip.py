@@ -17,7 +17,7 @@ from urllib.parse import unquote
 
 import numpy as np
 import pytest
-from conftest import MADE
+from conftest import MADE, ROOT
 from support import gltf_builder as builder
 from support import gltf_corpus, node_tools
 from support import gltf_decode as dec
@@ -481,6 +481,21 @@ def test_generator_is_kept_and_may_name_retime(corpus):
         assert after["generator"].startswith(before.get("generator", ""))
         assert "retime" in after["generator"]
         assert after["version"] == "2.0"
+
+
+def test_a_generator_that_names_retime_gets_no_second_stamp_as_the_readme_says(tmp_path):
+    """The made fixtures' generator already names retime: smoothing keeps it as it was (no
+    "; retime VERSION" appended), and the README's glTF section says so."""
+    src = MADE / "paper_uneven.gltf"
+    before = dec.raw_json(src)["asset"]["generator"]
+    assert "retime" in before
+    out = tmp_path / "out.gltf"
+    retime.smooth_file(src, out)
+    assert dec.raw_json(out)["asset"]["generator"] == before
+    readme = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+    assert "`asset.generator` gets `; retime VERSION` appended unless it already names retime" in (
+        readme
+    )
 
 
 def test_read_tracks_of_the_strided_file_through_the_format(corpus):

@@ -361,6 +361,8 @@ def _pack(builder: _Builder) -> bytes:
 
 
 def _stamp_generator(gltf: dict[str, Any]) -> None:
+    """Append ``; retime VERSION`` to ``asset.generator`` unless it already names retime (the
+    README states this rule); a file without a generator gets ``retime VERSION``."""
     asset = gltf.setdefault("asset", {"version": "2.0"})
     generator = asset.get("generator", "")
     if not isinstance(generator, str):
