@@ -101,3 +101,23 @@ def test_build_parser_imports_nothing_heavy() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60
     )
     assert proc.stdout.strip() == "[]"
+
+
+def test_readme_says_how_to_install_the_report_beside_its_commands() -> None:
+    """The quick start's first command stays as it is (it needs no extra); every README code
+    block that runs ``retime report`` or ``retime view`` is followed by how to install the
+    report extra, from a checkout and from the index."""
+    from conftest import ROOT
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    quick = text.split("## Quick start", 1)[1].split("```sh\n", 1)[1].split("\n", 1)[0]
+    assert (
+        quick
+        == "pip install . && retime smooth fixtures/made/paper_uneven.gltf -o paper_smooth.gltf"
+    )
+    blocks = text.split("```")
+    for i in range(1, len(blocks), 2):  # the code blocks, each with the prose after it
+        if re.search(r"^retime (report|view) ", blocks[i], re.M):
+            after = blocks[i + 1][:400]
+            assert 'pip install ".[report]"' in after, blocks[i]
+            assert 'pip install "retime[report]"' in after, blocks[i]
