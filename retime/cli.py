@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import json
 import os
 import signal
@@ -158,7 +159,15 @@ def _add_batch_arguments(parser: argparse.ArgumentParser) -> None:
     )
     where.add_argument("--in-place", action="store_true", help="replace each input atomically")
     parser.add_argument(
-        "--dry-run", action="store_true", help="say what would change and write nothing"
+        "--dry-run",
+        action="store_true",
+        help="say what would change and write nothing (one line per file; -v: per track)",
+    )
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="with --dry-run, also one line per track: what it would do, or why it is skipped",
     )
     parser.add_argument(
         "-j",
@@ -243,7 +252,8 @@ def build_parser() -> argparse.ArgumentParser:
         "-o",
         "--output",
         metavar="HTML",
-        help="also write a self-contained HTML viewer (works offline)",
+        help="also write a self-contained HTML viewer (works offline) to HTML, a name ending "
+        "in .html",
     )
     report.add_argument("--png", metavar="DIR", help="also write path and speed plots as PNG")
     _add_options(report, SmoothOptions, Limits)
@@ -252,8 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
     view = commands.add_parser(
         "view",
         help="open the HTML report of a file in the default browser",
-        description="Write the HTML report of INPUT to a temporary file and open it in the "
-        "default web browser.",
+        description="Write the HTML report of INPUT to a page in the temporary folder and open "
+        "it in the default web browser. Each input has one page there (retime-view-UID/), "
+        "which viewing it again overwrites.",
         epilog="example:\n  retime view walk.glb\n",
         formatter_class=raw,
     )
@@ -379,7 +390,7 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
             if result.error:
                 continue
             print(_describe(result, verb))
-            if args.dry_run:
+            if args.dry_run and args.verbose:
                 for t in result.tracks:
                     state = args.command if t.changed else f"skip: {t.describe(flag)}"
                     print(f"  {t.target} {t.path} [{t.label}]: {state}{_outcome(t)}")
@@ -523,7 +534,21 @@ def _build_report(args: argparse.Namespace) -> Any:
     )
 
 
+def _check_html_output(output: str | None) -> None:
+    """``report -o`` writes HTML, so it must be named ``.html`` (checked before any reading,
+    as ``smooth`` checks its output suffix): a ``.png`` or ``.pdf`` would hold HTML."""
+    if output is not None and Path(output).suffix.lower() != ".html":
+        suffix = Path(output).suffix or "(no suffix)"
+        raise UsageError(
+            f"{flag('output')} writes the HTML viewer and must end in .html, not {suffix}; "
+            "--png DIR writes PNG plots into a folder",
+            option="output",
+            file=output,
+        )
+
+
 def _run_report(args: argparse.Namespace) -> int:
+    _check_html_output(args.output)
     motion = _build_report(args)
     written = []
     if args.output:
@@ -539,10 +564,30 @@ def _run_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view_page(src: str) -> Path:
+    """Where ``view`` writes the page of ``src``: one name per input (its resolved path's
+    hash) in a folder of this user's in the temporary folder, so viewing a file again
+    overwrites its page instead of leaving another one behind. A folder of that name that is
+    not this user's own private folder is not used: a fresh folder is made instead."""
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    folder = Path(tempfile.gettempdir()) / ("retime-view" if uid is None else f"retime-view-{uid}")
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        st = folder.lstat()
+        private = folder.is_dir() and not folder.is_symlink()
+        if uid is not None:
+            private = private and st.st_uid == uid and not st.st_mode & 0o077
+    except OSError:
+        private = False
+    if not private:
+        folder = Path(tempfile.mkdtemp(prefix="retime-view-"))
+    key = hashlib.sha256(str(Path(src).resolve()).encode("utf-8", "surrogateescape"))
+    return folder / f"{Path(src).stem}-{key.hexdigest()[:12]}_report.html"
+
+
 def _run_view(args: argparse.Namespace) -> int:
     motion = _build_report(args)
-    folder = Path(tempfile.mkdtemp(prefix="retime-view-"))
-    page = report.write_html(motion, folder / (Path(args.input).stem + "_report.html"))
+    page = report.write_html(motion, _view_page(args.input))
     if args.json:
         _print_json({"report": str(page)})
     elif not args.quiet:
