@@ -259,3 +259,23 @@ def test_usage_errors_exit_2(tmp_path: Path, args: list[str]) -> None:
     assert_no_traceback(proc)
     assert "error" in proc.stderr
     assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize(
+    ("args", "flag_name", "api_name"),
+    [
+        (["--samples-per-frame", "0"], "--samples-per-frame", "samples_per_frame"),
+        (["--method", "bogus"], "--method", None),
+        (["--max-samples", "0"], "--max-samples", "max_samples"),
+    ],
+)
+def test_option_errors_name_the_flag_the_user_typed(
+    tmp_path: Path, args: list[str], flag_name: str, api_name: str | None
+) -> None:
+    src = shutil.copy(MADE / "paper_experiment.gltf", tmp_path)
+    proc = retime("smooth", src, "-o", tmp_path / "out.gltf", *args)
+    assert proc.returncode == 2
+    (line,) = [line for line in proc.stderr.splitlines() if line.startswith("retime: error:")]
+    assert flag_name in line, line
+    if api_name:
+        assert api_name not in line, line

@@ -243,8 +243,12 @@ def test_a_missing_report_dependency_says_how_to_install_it(tmp_path, monkeypatc
         with monkeypatch.context() as patch:
             patch.setitem(sys.modules, module, None)  # importing it now fails
             top = module.split(".")[0]
-            with pytest.raises(UsageError, match=rf'needs {top}: pip install "retime\[report\]"'):
+            with pytest.raises(
+                UsageError, match=rf'needs {top}: pip install "retime\[report\]"'
+            ) as e:
                 call()
+            # a user who installed from a checkout is told the form that works there
+            assert 'from a checkout of retime: pip install ".[report]"' in str(e.value)
     assert not (tmp_path / "r.html").exists()
 
 
