@@ -29,11 +29,15 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from ._atomic import leftovers
+from ._lazy import module
 from .errors import RetimeError, UsageError, one_line, opt
 from .formats import SUFFIXES, check_input, format_for, format_name, read
 from .operations import operation
 from .options import Limits
 from .results import BatchResult, FileResult, TrackReport
+
+# The report's own metrics (numpy only, not the report extra), for inspect's tangent column.
+report_tangents = module("retime.report.tangents")
 
 
 @dataclass(frozen=True)
@@ -96,10 +100,8 @@ class Job:
                 for r, why, o in zip(reports, other.reasons, outcomes, strict=True)
             ]
         if self.compare_tangents:
-            from .report.tangents import compare_tangents  # numpy only, not the report extra
-
             reports = [
-                replace(r, tangents=compare_tangents(t, self.options))
+                replace(r, tangents=report_tangents.compare_tangents(t, self.options))
                 for r, t in zip(reports, asset.tracks, strict=True)
             ]
         output = None if self.dst is None else str(self.dst)

@@ -31,6 +31,7 @@ from .options import Limits, ReduceOptions, SmoothOptions, specs
 
 # The report's modules compute with numpy and plot with plotly or matplotlib.
 report = module("retime.report")
+report_tangents = module("retime.report.tangents")
 
 PROG = "retime"
 
@@ -434,11 +435,7 @@ def _inspect_rows(result: Any) -> list[list[str]]:
 
 def _tangents(comparison: dict[str, dict[str, float]] | None) -> str:
     """How a cubic track's authored tangents compare with the rule's, for the inspect table."""
-    if not comparison:
-        return "-"
-    from .report.tangents import describe
-
-    return describe(comparison)
+    return report_tangents.describe(comparison) if comparison else "-"
 
 
 def _forecast(forecast: dict[str, Any] | None) -> str:
@@ -481,6 +478,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
                     "seconds": round(r.seconds, 6),
                     "tracks": [_track_json(t) for t in r.tracks],
                     "reduce": [_forecast_json(t.forecast) for t in r.tracks],
+                    "tangents": [t.tangents for t in r.tracks],
                 }
                 for r in batch.files
             ],
@@ -521,7 +519,7 @@ def _track_json(track: Any) -> dict[str, Any]:
     from dataclasses import asdict
 
     doc = asdict(track)
-    del doc["note"], doc["forecast"]
+    del doc["note"], doc["forecast"], doc["tangents"]
     doc["reason"] = track.describe(flag)
     return doc
 

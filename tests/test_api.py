@@ -214,9 +214,11 @@ def test_smooth_file_raises_one_error_naming_the_file(tmp_path: Path) -> None:
     assert str(caught.value).startswith(f"{bad}: ")
     with pytest.raises(RetimeError, match=r"\.usda"):
         retime.smooth_file(MADE / "paper_experiment.gltf", tmp_path / "out.usda")
+    notes = tmp_path / "notes.txt"  # a file of a type retime does not read (a missing one
+    notes.write_text("not animation")  # is "no such file or folder", tested with the CLI)
     with pytest.raises(RetimeError, match="unsupported"):
-        retime.smooth_file(tmp_path / "notes.txt", tmp_path / "out.txt")
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.glb"]
+        retime.smooth_file(notes, tmp_path / "out.txt")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.glb", "notes.txt"]
 
 
 def test_results_are_plain_objects(inputs: Path, tmp_path: Path) -> None:

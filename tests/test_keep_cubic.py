@@ -68,6 +68,8 @@ def test_inspect_text_and_json_show_the_comparison() -> None:
     line = next(x for x in proc.stdout.splitlines() if "translation" in x)
     assert "authored: speed jump" in line and "rule: speed jump" in line
     doc = json.loads(run_cli("inspect", str(SPARSE), "--json").stdout)
-    tr = next(t for t in doc["files"][0]["tracks"] if t["path"] == "translation")
-    assert set(tr["tangents"]) == {"authored", "rule"}
-    assert set(tr["tangents"]["rule"]) == {"speed_jump", "overshoot"}
+    # one comparison per track, beside the tracks (a track's verdict is the same as smooth's)
+    file = doc["files"][0]
+    i = next(i for i, t in enumerate(file["tracks"]) if t["path"] == "translation")
+    assert set(file["tangents"][i]) == {"authored", "rule"}
+    assert set(file["tangents"][i]["rule"]) == {"speed_jump", "overshoot"}
