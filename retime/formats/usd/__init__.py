@@ -12,12 +12,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..._lazy import module
+from .options import UsdOutput
 
 if TYPE_CHECKING:
     from ...options import Limits
     from ...track import Track
     from ..base import Asset
-    from .options import UsdOutput
 
 NAME = "USD"
 SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -30,8 +30,6 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
 
 def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput | None) -> None:
     """Write ``asset`` with the ``changed`` tracks to ``dst`` (see :mod:`.writer`)."""
-    from .options import UsdOutput
-
     _writer.write(asset, changed, Path(dst), output or UsdOutput())
 
 

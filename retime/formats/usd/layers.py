@@ -26,6 +26,7 @@ from pathlib import Path
 from pxr import Ar, Sdf, UsdUtils
 
 from .model import UsdDocument
+from .package import read_entries
 
 #: ``scheme:`` of a URI (and a Windows drive letter): such paths are not re-anchored.
 _URI = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
@@ -121,8 +122,6 @@ def encoding(doc: UsdDocument) -> str:
     if fmt in ("usda", "usdc"):
         return fmt
     if doc.is_package:
-        from .package import read_entries
-
         first = read_entries(doc.path)[0]
         return sniff(first.data) if first.name.lower().endswith(".usd") else _suffix(first.name)
     return sniff(doc.path.read_bytes()[:8])
