@@ -84,7 +84,8 @@ BLOCK_SAMPLES = 1 << 18
 
 
 def _choose(kind: str, name: object, choices: Iterable[str]) -> str:
-    """``name`` if it is one of ``choices``, else a ValueError naming ``kind`` and the choices."""
+    """``name`` if it is one of ``choices``, else a ValueError naming ``kind`` and the choices
+    (the fixed choices of this module; registries check their own with ``Registry.choose``)."""
     names = sorted(choices)
     if not isinstance(name, str) or name not in names:
         raise ValueError(f"unknown `{kind}` {name!r}; choose one of: {', '.join(names)}")
@@ -267,9 +268,9 @@ def fit_rule_many(
     stored_as: DTypeLike = "float32",
 ) -> list[Fit]:
     """:func:`fit_rule` of every ``(times, values)`` in ``tracks``, batched."""
-    _choose("rule", rule, RULES)
-    _choose("ends", ends, ENDS)
-    _choose("continuity", continuity, CONTINUITY)
+    RULES.choose(rule)
+    ENDS.choose(ends)
+    CONTINUITY.choose(continuity)
 
     def batch(tr: _Tracks, budget: Index | None) -> Refined:
         return _rule_batch(tr, budget, rule, ends, continuity)
@@ -421,8 +422,8 @@ def best_fit_many(
     if tangents == "fit":
         method: Method = _hermite_batch
     else:
-        _choose("ends", ends, ENDS)
-        _choose("continuity", continuity, CONTINUITY)
+        ENDS.choose(ends)
+        CONTINUITY.choose(continuity)
 
         def method(tr: _Tracks, limit: Index | None) -> Refined:
             return _rule_batch(tr, limit, tangents, ends, continuity)
