@@ -1,0 +1,164 @@
+"""Whether two checkouts of retime write the same bytes for the same glTF inputs.
+
+    python benchmarks/same_output.py OLD_ROOT [NEW_ROOT] [--extra FILE_OR_FOLDER ...]
+
+Runs, in one child process per checkout (``PYTHONPATH=ROOT``), every glTF and GLB under
+``fixtures/`` and the tests' synthetic files (strided views, shared samplers, sparse and
+quantised accessors) through a few option sets (``smooth`` by default, into the other
+container, with other tangent options and every path, ``reduce``, and ``smooth`` again on
+the first set's outputs), plus any ``--extra`` files (the benchmark inputs) with the first
+and fourth set. Then it compares every file written, byte for byte, and every error
+message. Speed work on the glTF path must leave all of them equal. Prints one line per
+difference and a summary; exits 1 if anything differs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+GLTF_SUFFIXES = (".gltf", ".glb")
+
+#: name -> (operation, output suffix: "same" or "other" container, keyword options)
+OPTION_SETS: dict[str, tuple[str, str, dict[str, Any]]] = {
+    "smooth": ("smooth", "same", {}),
+    "smooth_other_container": ("smooth", "other", {}),
+    "smooth_options": (
+        "smooth",
+        "same",
+        {
+            "method": "centripetal",
+            "ends": "one-sided",
+            "continuity": "velocity",
+            "paths": ("translation", "scale", "weights"),
+            "include_step": True,
+        },
+    ),
+    "reduce": ("reduce", "same", {}),
+}
+EXTRA_SETS = ("smooth", "reduce")
+
+
+def _inputs(extra: list[Path], synthetic: Path) -> tuple[list[Path], list[Path]]:
+    """(the corpus: fixtures and synthetic files, the extra files)."""
+    fixtures = sorted(
+        p for p in (ROOT / "fixtures").rglob("*") if p.suffix.lower() in GLTF_SUFFIXES
+    )
+    sys.path.insert(0, str(ROOT / "tests"))
+    from support.gltf_synthetic import SYNTHETIC
+
+    synthetic.mkdir(parents=True, exist_ok=True)
+    made = [make(synthetic / name) for name, make in SYNTHETIC.items()]
+    more = []
+    for item in extra:
+        more += sorted(item.rglob("*.gl*")) if item.is_dir() else [item]
+    return fixtures + made, more
+
+
+def _target(src: Path, out: Path, other: bool) -> Path:
+    suffix = src.suffix.lower()
+    if other:
+        suffix = ".glb" if suffix == ".gltf" else ".gltf"
+    return out / (src.parent.name + "__" + src.stem + suffix)
+
+
+def child(out: Path, corpus: list[Path], extra: list[Path]) -> None:
+    """Run every option set on every input with the retime this process imports."""
+    import retime
+
+    ops = {"smooth": retime.smooth_file, "reduce": retime.reduce_file}
+    errors: dict[str, str] = {}
+    runs = 0
+
+    def one(set_name: str, src: Path, dst: Path, op: str, kwargs: dict[str, Any]) -> None:
+        nonlocal runs
+        runs += 1
+        try:
+            ops[op](src, dst, **kwargs)
+        except retime.RetimeError as exc:
+            errors[f"{set_name}/{dst.name}"] = str(exc).replace(str(src), "SRC")
+
+    for set_name, (op, container, kwargs) in OPTION_SETS.items():
+        for src in corpus:
+            one(set_name, src, _target(src, out / set_name, container == "other"), op, kwargs)
+    first = sorted((out / "smooth").glob("*.gl*"))
+    for src in first:  # smoothing an output again: CUBICSPLINE inputs
+        one("resmooth", src, out / "resmooth" / src.name, "smooth", {})
+    for set_name in EXTRA_SETS:
+        op, container, kwargs = OPTION_SETS[set_name]
+        for src in extra:
+            dst = _target(src, out / f"extra_{set_name}", container == "other")
+            one(f"extra_{set_name}", src, dst, op, kwargs)
+    (out / "errors.json").write_text(json.dumps({"runs": runs, "errors": errors}, indent=1))
+
+
+def _run_child(root: Path, out: Path, corpus: list[Path], extra: list[Path]) -> None:
+    env = dict(os.environ, PYTHONPATH=str(root))
+    listing = out.with_suffix(".inputs.json")
+    listing.write_text(
+        json.dumps({"corpus": list(map(str, corpus)), "extra": list(map(str, extra))})
+    )
+    subprocess.run(
+        [sys.executable, __file__, "--child", str(out), str(listing)], env=env, check=True
+    )
+
+
+def _files(folder: Path) -> dict[str, Path]:
+    return {str(p.relative_to(folder)): p for p in folder.rglob("*") if p.is_file()}
+
+
+def compare(old: Path, new: Path) -> tuple[int, list[str]]:
+    """(files compared, the differences) between two output folders."""
+    a, b = _files(old), _files(new)
+    problems = [f"only in old: {n}" for n in sorted(a.keys() - b.keys())]
+    problems += [f"only in new: {n}" for n in sorted(b.keys() - a.keys())]
+    same = sorted(a.keys() & b.keys())
+    problems += [f"differs: {n}" for n in same if not filecmp.cmp(a[n], b[n], shallow=False)]
+    return len(same), problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--child"]:  # one checkout's runs: --child OUT LISTING
+        listing = json.loads(Path(argv[2]).read_text())
+        child(
+            Path(argv[1]), [Path(p) for p in listing["corpus"]], [Path(p) for p in listing["extra"]]
+        )
+        return 0
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("old", type=Path, help="the checkout to compare against (main)")
+    parser.add_argument("new", type=Path, nargs="?", default=ROOT, help="default: this one")
+    parser.add_argument("--extra", type=Path, action="append", default=[], help="more inputs")
+    parser.add_argument("--work", type=Path, help="keep the outputs here (default: a temp dir)")
+    args = parser.parse_args(argv)
+    work = args.work or Path(tempfile.mkdtemp(prefix="retime-same-output-"))
+    for name in ("old", "new"):
+        shutil.rmtree(work / name, ignore_errors=True)
+    corpus, extra = _inputs(args.extra, work / "synthetic")
+    for name, root in (("old", args.old), ("new", args.new)):
+        (work / name).mkdir(parents=True)
+        _run_child(root.resolve(), work / name, corpus, extra)
+    count, problems = compare(work / "old", work / "new")
+    runs = json.loads((work / "new" / "errors.json").read_text())
+    for line in problems:
+        print(line)
+    print(
+        f"{len(corpus)} corpus inputs, {len(extra)} extra inputs, {runs['runs']} runs, "
+        f"{len(runs['errors'])} of them refused (the messages are compared too); {count} "
+        f"files compared (errors.json included), {len(problems)} differences; outputs in {work}"
+    )
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
