@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,11 +38,10 @@ def _node_name(doc: GltfDocument, node: int | None) -> str:
     return name if isinstance(name, str) and name else f"node {node}"
 
 
-def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
+def _read_channel(doc: GltfDocument, a: int, c: int, samplers: list[dict[str, Any]]) -> Track:
     anim = doc.json["animations"][a]
     channel = anim["channels"][c]
     where = f"animations[{a}].channels[{c}]"
-    samplers = objects(doc.path, anim, "samplers", f"animations[{a}]")
     s = channel.get("sampler")
     if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < len(samplers):
         raise doc.error(f"sampler {show(s)} does not exist", where)
@@ -119,9 +119,12 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
     check_layout(doc)
     tracks = []
     for a, anim in enumerate(objects(path, doc.json, "animations")):
-        for c, _ in enumerate(objects(path, anim, "channels", f"animations[{a}]")):
+        channels = objects(path, anim, "channels", f"animations[{a}]")
+        # Checked once per animation, not per channel (that was quadratic in the channels).
+        samplers = objects(path, anim, "samplers", f"animations[{a}]") if channels else []
+        for c, _ in enumerate(channels):
             try:
-                tracks.append(_read_channel(doc, a, c))
+                tracks.append(_read_channel(doc, a, c, samplers))
             except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
                 # JSON of an unexpected shape (a string where an object belongs, ...).
                 raise doc.error(
