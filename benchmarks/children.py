@@ -9,6 +9,9 @@
 * ``usd-minimum SRC DST``: the least a Python program using pxr's Python API can do to
   write what ``retime smooth SRC -o DST`` writes for the benchmark's stage (see
   :func:`usd_minimum`); the runner checks that the two outputs are the same bytes.
+* ``spline-via-usdc SRC DST``: ``retime smooth SRC --usd-output spline`` written as a
+  ``.usdc`` beside ``DST`` (the API, in this process), then that layer exported as ``DST``
+  (a ``.usda``): whether the text is cheaper made from a crate file than by retime directly.
 * ``hermite TRACKS KEYS REPEAT``: ``retime.hermite.hermite_slopes`` on ``(TRACKS, KEYS)``
   times and ``(TRACKS, KEYS, 3)`` values in one call, ``REPEAT`` times after one warm-up
   call; prints one JSON line with the seconds of each call.
@@ -86,6 +89,21 @@ def usd_minimum(src: str, dst: str) -> None:
         raise SystemExit(f"could not write {dst}")
 
 
+def spline_via_usdc(src: str, dst: str) -> None:
+    """Smooth ``src`` into a spline ``.usdc`` beside ``dst``, then export that as ``dst``."""
+    from pathlib import Path
+
+    from pxr import Sdf
+
+    import retime
+
+    crate = Path(dst).with_suffix(".via.usdc")
+    retime.smooth_file(src, crate, usd_output="spline")
+    layer = Sdf.Layer.FindOrOpen(str(crate))
+    if layer is None or not layer.Export(dst):
+        raise SystemExit(f"could not write {dst}")
+
+
 def hermite_keys(tracks: int, keys: int, seed: int = 7) -> tuple[object, object]:
     """Uneven key times ``(tracks, keys)`` and random-walk values ``(tracks, keys, 3)``."""
     import numpy as np
@@ -158,6 +176,8 @@ def main(argv: list[str]) -> int:
         sdf_copy(*args)
     elif kind == "usd-minimum":
         usd_minimum(*args)
+    elif kind == "spline-via-usdc":
+        spline_via_usdc(*args)
     elif kind == "hermite":
         tracks, keys, repeat = (int(a) for a in args)
         print(json.dumps(hermite_bench(tracks, keys, repeat)))

@@ -7,7 +7,9 @@
   the root node and on every hundredth animated node.
 * :func:`make_usd`: a USD stage of ``prims`` ``Xform`` prims (in groups of 100 under
   ``/World``), each with a ``double3 xformOp:translate`` of ``samples`` time samples at
-  uneven whole frames, written as ``.usda`` and ``.usdc``.
+  uneven whole frames (or at every frame), written as ``.usda`` and ``.usdc``.
+* :func:`make_batch`: a folder of small GLBs (:func:`make_glb` with a seed per file), the
+  batch rows.
 
 Everything comes from a seeded ``numpy.random.Generator``, so the same parameters give the
 same bytes. The GLB is packed with the glTF builder the tests share
@@ -159,16 +161,19 @@ def make_glb(
 
 
 def usd_keys(
-    prims: int, samples: int, *, seed: int = SEED
+    prims: int, samples: int, *, seed: int = SEED, every_frame: bool = False
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The animation data of :func:`make_usd`.
 
     Returns ``(times, values)``: ``times`` ``(prims, samples)`` whole time codes from 0,
-    each gap 1 frame (three times in four) or 2 frames; ``values`` ``(prims, samples, 3)``,
-    a random walk around a per-prim offset.
+    each gap 1 frame (three times in four) or 2 frames (``every_frame``: always 1);
+    ``values`` ``(prims, samples, 3)``, a random walk around a per-prim offset.
     """
     rng = np.random.default_rng(seed + 1)
-    gaps = rng.choice(np.array([1.0, 2.0]), size=(prims, samples - 1), p=[0.75, 0.25])
+    if every_frame:
+        gaps = np.ones((prims, samples - 1))
+    else:
+        gaps = rng.choice(np.array([1.0, 2.0]), size=(prims, samples - 1), p=[0.75, 0.25])
     times = np.concatenate([np.zeros((prims, 1)), np.cumsum(gaps, axis=1)], axis=1)
     offset = rng.uniform(-10.0, 10.0, (prims, 1, 3))
     values = offset + np.cumsum(rng.normal(0.0, 0.05, (prims, samples, 3)), axis=1)
@@ -176,12 +181,19 @@ def usd_keys(
 
 
 def make_usd(
-    directory: Path, prims: int, samples: int, *, stem: str = "bench", seed: int = SEED
-) -> tuple[Path, Path]:
-    """Write ``STEM.usda`` and ``STEM.usdc`` into ``directory``; return their paths."""
+    directory: Path,
+    prims: int,
+    samples: int,
+    *,
+    stem: str = "bench",
+    seed: int = SEED,
+    every_frame: bool = False,
+    suffixes: tuple[str, ...] = (".usda", ".usdc"),
+) -> list[Path]:
+    """Write ``STEM`` with each of ``suffixes`` into ``directory``; return their paths."""
     from pxr import Gf, Sdf
 
-    times, values = usd_keys(prims, samples, seed=seed)
+    times, values = usd_keys(prims, samples, seed=seed, every_frame=every_frame)
     layer = Sdf.Layer.CreateAnonymous(".usda")
     layer.defaultPrim = "World"
     layer.timeCodesPerSecond = 24.0
@@ -212,21 +224,55 @@ def make_usd(
             for t, v in zip(times[p].tolist(), values[p].tolist(), strict=True):
                 layer.SetTimeSample(path, t, Gf.Vec3d(*v))
     directory.mkdir(parents=True, exist_ok=True)
-    usda, usdc = directory / f"{stem}.usda", directory / f"{stem}.usdc"
-    for target in (usda, usdc):
+    written = [directory / f"{stem}{suffix}" for suffix in suffixes]
+    for target in written:
         if not layer.Export(str(target)):
             raise RuntimeError(f"could not write {target}")
-    return usda, usdc
+    return written
+
+
+def make_batch(
+    folder: Path, files: int, nodes: int, keys: int, *, sphere: tuple[int, int] = (8, 16)
+) -> Path:
+    """Write ``files`` small GLBs ``NNNN.glb`` into ``folder`` (emptied first), each
+    :func:`make_glb` of ``nodes`` x ``keys`` with a seed of its own; return ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for old in folder.glob("*.glb"):
+        old.unlink()
+    for i in range(files):
+        make_glb(folder / f"{i:04d}.glb", nodes, keys, sphere=sphere, seed=SEED + i)
+    return folder
 
 
 def make_all(directory: Path, size: Size) -> dict[str, Path]:
-    """Write every benchmark input of ``size`` into ``directory``; name -> path."""
+    """Write every benchmark input of ``size`` into ``directory``; kind -> path."""
     names = input_names(size)
-    glb = make_glb(directory / names["glb"], size.gltf_nodes, size.gltf_keys, sphere=size.sphere)
-    usda, usdc = make_usd(
+    made = {
+        "glb": make_glb(
+            directory / names["glb"], size.gltf_nodes, size.gltf_keys, sphere=size.sphere
+        )
+    }
+    made["usda"], made["usdc"] = make_usd(
         directory, size.usd_prims, size.usd_samples, stem=Path(names["usda"]).stem
     )
-    return {"glb": glb, "usdc": usdc, "usda": usda}
+    (made["usdc_every"],) = make_usd(
+        directory,
+        size.usd_prims,
+        size.usd_samples,
+        stem=Path(names["usdc_every"]).stem,
+        every_frame=True,
+        suffixes=(".usdc",),
+    )
+    for shape, nodes, keys in size.glb_shapes:
+        kind = f"glb_{shape}"
+        made[kind] = make_glb(directory / names[kind], nodes, keys, sphere=size.sphere)
+    made["batch"] = make_batch(
+        directory / names["batch"], size.batch_files, size.batch_nodes, size.batch_keys
+    )
+    made["batch_one"] = make_batch(
+        directory / names["batch_one"], 1, size.batch_nodes, size.batch_keys
+    )
+    return made
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -236,7 +282,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "data")
     args = parser.parse_args(argv)
     for name, path in make_all(args.out, SIZES[args.size]).items():
-        print(f"{name}: {path} ({path.stat().st_size:,} bytes)")
+        files = sorted(path.iterdir()) if path.is_dir() else [path]
+        total = sum(f.stat().st_size for f in files)
+        print(f"{name}: {path} ({len(files)} file(s), {total:,} bytes)")
     return 0
 
 

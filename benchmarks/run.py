@@ -15,7 +15,15 @@ the generator changes):
   same output (checked: the same bytes) from nothing but the pxr calls the work needs, and
   the ratios of retime to it and of it to the floor;
 * the peer for the GLB: ``gltf-transform copy`` (npm ``@gltf-transform/cli``, installed with
-  ``npm install --prefix benchmarks``), and the ratio of retime to it.
+  ``npm install --prefix benchmarks``), and the ratio of retime to it;
+* the scaling GLBs (``long``: few channels of many keys, ``wide``: many channels of few keys,
+  each at a base size and at four times the keys): ``retime smooth`` and the peer on each,
+  the ratio, the cost per key at four times the keys against the base size, peak memory;
+* a batch of small GLBs with ``-j 1``, and the same command on a folder of one of them:
+  the difference is the cost per file beyond start-up; the peer is ``copy_many.mjs``
+  (gltf-transform's ``NodeIO`` reading and writing every file in one node process);
+* a ``.usdc`` stage keyed at every frame (nothing for ``smooth`` to add) against its floor;
+* ``--usd-output spline`` on the ``.usdc`` and the ``.usda``.
 
 Every command runs ``--repeat`` times (after ``--warmup`` untimed runs), each in a fresh
 process, the runs of different commands interleaved so that a slow moment of the machine
@@ -49,10 +57,11 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from sizes import SIZES, Size, input_names  # noqa: E402
+from sizes import SCALING, SIZES, Size, input_names  # noqa: E402
 
 CHILDREN = HERE / "children.py"
 GLTF_TRANSFORM = HERE / "node_modules" / ".bin" / "gltf-transform"
+COPY_MANY = HERE / "copy_many.mjs"
 THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 CORETYPE_VARS = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
 MB = 1024 * 1024
@@ -63,6 +72,12 @@ GLTF_FLOOR_RATIO = 1.5
 USD_FLOOR_RATIO = 2.0
 HELP_SECONDS = 0.3
 MEMORY_FACTOR, MEMORY_EXTRA_MB = 3.0, 200.0
+GLB_PEER_RATIO = 0.7  # the scaling GLBs: retime / gltf-transform copy
+PER_KEY_GROWTH = 1.15  # cost per key at four times the keys / at the base size
+SCALED_MEMORY_FACTOR, SCALED_MEMORY_EXTRA_MB = 2.5, 150.0  # at four times the keys
+BATCH_MS_PER_FILE = 2.5  # beyond start-up, -j 1
+EVERY_FRAME_FLOOR_RATIO = 1.25  # the stage keyed at every frame: retime / Sdf floor
+SPLINE_TO_BAKED = 1.5  # .usdc: --usd-output spline / samples
 
 
 @dataclass
@@ -85,7 +100,10 @@ class Command:
         if self.error:
             return
         if self.output is not None:
-            self.output.unlink(missing_ok=True)
+            if self.output.is_dir():
+                shutil.rmtree(self.output)
+            else:
+                self.output.unlink(missing_ok=True)
         start = time.perf_counter()
         proc = subprocess.Popen(
             self.argv,
@@ -104,7 +122,7 @@ class Command:
             tail = err.decode(errors="replace").strip().splitlines()[-5:]
             self.error = f"exit {proc.returncode}: " + " | ".join(tail)
             return
-        if self.output is not None and not self.output.is_file():
+        if self.output is not None and not self.output.exists():
             self.error = f"{self.output} was not written"
             return
         self.stdout = out.decode(errors="replace")
@@ -125,10 +143,17 @@ class Command:
             peak_rss_mb=[round(m, 1) for m in self.peak_rss_mb],
         )
         if self.input is not None:
-            doc["input_bytes"] = self.input.stat().st_size
+            doc["input_bytes"] = _bytes(self.input)
         if self.output is not None:
-            doc["output_bytes"] = self.output.stat().st_size
+            doc["output_bytes"] = _bytes(self.output)
         return doc
+
+
+def _bytes(path: Path) -> int:
+    """The size of a file, or of every file in a folder."""
+    if path.is_dir():
+        return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+    return path.stat().st_size
 
 
 def _drain(proc: subprocess.Popen[bytes]) -> tuple[bytes, bytes]:
@@ -192,7 +217,7 @@ def ensure_inputs(data: Path, size: Size) -> tuple[dict[str, Path], float | None
     fresh = (
         stamp_file.is_file()
         and stamp_file.read_text() == stamp
-        and all(p.is_file() for p in paths.values())
+        and all(p.exists() for p in paths.values())
     )
     if fresh:
         return paths, None
@@ -345,6 +370,74 @@ def build_commands(
                 env,
             )
         )
+    spline = ["--usd-output", "spline"]
+    for kind in ("usdc", "usda"):
+        out = work / f"spline.{kind}"
+        commands.append(
+            Command(
+                f"{kind}_spline_retime",
+                [*retime, "smooth", str(inputs[kind]), "-o", str(out), "-q", *spline],
+                f"retime smooth --usd-output spline, {kind}",
+                inputs[kind],
+                out,
+                env,
+            )
+        )
+    out = work / "spline_via_usdc.usda"
+    commands.append(
+        Command(
+            "usda_spline_via_usdc",
+            [py, str(CHILDREN), "spline-via-usdc", str(inputs["usda"]), str(out)],
+            "retime's spline output as .usdc (API, same process), then exported as .usda",
+            inputs["usda"],
+            out,
+            env,
+        )
+    )
+    every = inputs["usdc_every"]
+    commands += [
+        Command(
+            "usdc_every_retime",
+            [*retime, "smooth", str(every), "-o", str(work / "retime_every.usdc"), "-q"],
+            "retime smooth, .usdc keyed at every frame",
+            every,
+            work / "retime_every.usdc",
+            env,
+        ),
+        Command(
+            "usdc_every_floor",
+            [py, str(CHILDREN), "sdf", str(every), str(work / "floor_every.usdc")],
+            "Sdf.Layer open + export, .usdc keyed at every frame",
+            every,
+            work / "floor_every.usdc",
+            env,
+        ),
+    ]
+    for shape, _, _ in size.glb_shapes:
+        kind = f"glb_{shape}"
+        out = work / f"retime_{shape}.glb"
+        commands.append(
+            Command(
+                f"{kind}_retime",
+                [*retime, "smooth", str(inputs[kind]), "-o", str(out), "-q"],
+                f"retime smooth, GLB {shape}",
+                inputs[kind],
+                out,
+                env,
+            )
+        )
+    for batch in ("batch", "batch_one"):
+        out = work / f"retime_{batch}"
+        commands.append(
+            Command(
+                f"{batch}_retime",
+                [*retime, "smooth", str(inputs[batch]), "-o", str(out), "-j", "1", "-q"],
+                f"retime smooth -j 1, the folder {inputs[batch].name}",
+                inputs[batch],
+                out,
+                env,
+            )
+        )
     skipped = None
     if not GLTF_TRANSFORM.exists():
         skipped = "benchmarks/node_modules absent: run npm install --prefix benchmarks"
@@ -361,6 +454,32 @@ def build_commands(
                 env,
             )
         )
+        for shape, _, _ in size.glb_shapes:
+            kind = f"glb_{shape}"
+            out = work / f"peer_{shape}.glb"
+            commands.append(
+                Command(
+                    f"{kind}_peer",
+                    [str(GLTF_TRANSFORM), "copy", str(inputs[kind]), str(out)],
+                    f"gltf-transform copy, GLB {shape}",
+                    inputs[kind],
+                    out,
+                    env,
+                )
+            )
+        for batch in ("batch", "batch_one"):
+            out = work / f"peer_{batch}"
+            commands.append(
+                Command(
+                    f"{batch}_peer",
+                    ["node", str(COPY_MANY), str(inputs[batch]), str(out)],
+                    f"gltf-transform NodeIO read + write of every file, one node process, "
+                    f"the folder {inputs[batch].name}",
+                    inputs[batch],
+                    out,
+                    env,
+                )
+            )
     return commands, skipped
 
 
@@ -387,15 +506,18 @@ def _target(name: str, value: float | None, limit: float, unit: str, at_least: b
     }
 
 
-def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
+def summarise(commands: list[Command], skipped: str | None, size: Size) -> dict[str, Any]:
     """Measurements, ratios and the speed targets, as the JSON document's body."""
     by_name = {c.name: c for c in commands}
     results: dict[str, Any] = {c.name: c.result() for c in commands}
     if skipped:
-        results["glb_peer"] = {"what": "gltf-transform copy", "skipped": skipped}
+        peers = ["glb_peer", "batch_peer", "batch_one_peer"]
+        peers += [f"glb_{shape}_peer" for shape, _, _ in size.glb_shapes]
+        for name in peers:
+            results[name] = {"what": "gltf-transform", "skipped": skipped}
 
-    herm = by_name["hermite"]
-    if not herm.error:
+    herm = by_name.get("hermite")
+    if herm is not None and not herm.error:
         inner = json.loads(herm.stdout)
         median = statistics.median(inner["seconds"])
         results["hermite"].update(
@@ -422,6 +544,8 @@ def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
         a, b, c = median(f"{kind}_retime"), median(f"{kind}_minimum"), median(f"{kind}_floor")
         ratios[f"{kind}_retime_to_minimum"] = a / b if a and b else None
         ratios[f"{kind}_minimum_to_floor"] = b / c if b and c else None
+        if f"{kind}_retime" not in by_name or f"{kind}_minimum" not in by_name:
+            continue
         mine, theirs = by_name[f"{kind}_retime"].output, by_name[f"{kind}_minimum"].output
         if mine is not None and theirs is not None and mine.is_file() and theirs.is_file():
             # the minimum is a floor only if it does the same work: the same bytes out
@@ -432,10 +556,33 @@ def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
     ratios["glb_retime_to_peer"] = a / b if a and b else None
     ratios["glb_floor_to_peer"] = median("glb_floor") / b if median("glb_floor") and b else None
 
+    def ratio(top: str, bottom: str) -> float | None:
+        a, b = median(top), median(bottom)
+        return a / b if a and b else None
+
+    keys = {shape: nodes * count for shape, nodes, count in size.glb_shapes}
+    for shape in keys:
+        ratios[f"glb_{shape}_retime_to_peer"] = ratio(f"glb_{shape}_retime", f"glb_{shape}_peer")
+    for base, big in SCALING:
+        for who in ("retime", "peer"):
+            a, b = median(f"glb_{big}_{who}"), median(f"glb_{base}_{who}")
+            growth = (a / keys[big]) / (b / keys[base]) if a and b else None
+            ratios[f"glb_{base}_{who}_per_key_growth"] = growth
+    per_file: dict[str, float | None] = {}
+    for who in ("retime", "peer"):
+        a, b = median(f"batch_{who}"), median(f"batch_one_{who}")
+        per_file[who] = (a - b) / (size.batch_files - 1) * 1e3 if a and b else None
+    ratios["batch_retime_ms_per_file"] = per_file["retime"]
+    ratios["batch_peer_ms_per_file"] = per_file["peer"]
+    ratios["usdc_every_retime_to_floor"] = ratio("usdc_every_retime", "usdc_every_floor")
+    for kind in ("usdc", "usda"):
+        ratios[f"{kind}_spline_to_samples"] = ratio(f"{kind}_spline_retime", f"{kind}_retime")
+    ratios["usda_spline_via_usdc_to_direct"] = ratio("usda_spline_via_usdc", "usda_spline_retime")
+
     targets = [
         _target(
             "hermite keys/s, 1 core",
-            results["hermite"].get("keys_per_second"),
+            results.get("hermite", {}).get("keys_per_second"),
             HERMITE_KEYS_PER_SECOND,
             "keys/s",
             at_least=True,
@@ -449,13 +596,62 @@ def summarise(commands: list[Command], skipped: str | None) -> dict[str, Any]:
         _target("retime --help", median("help"), HELP_SECONDS, "s"),
     ]
     for kind in ("glb", "usdc", "usda"):
-        r = results[f"{kind}_retime"]
+        r = results.get(f"{kind}_retime", {"error": "not measured"})
         if "error" in r:
             targets.append(_target(f"{kind}: retime peak memory", None, 0.0, "MB"))
             continue
         limit = MEMORY_FACTOR * (r["input_bytes"] + r["output_bytes"]) / MB + MEMORY_EXTRA_MB
         r["memory_limit_mb"] = limit
         targets.append(_target(f"{kind}: retime peak memory", r["median_peak_rss_mb"], limit, "MB"))
+    for shape in keys:
+        targets.append(
+            _target(
+                f"glb {shape}: retime / gltf-transform copy",
+                ratios[f"glb_{shape}_retime_to_peer"],
+                GLB_PEER_RATIO,
+                "x",
+            )
+        )
+    for base, big in SCALING:
+        targets.append(
+            _target(
+                f"glb {base}: retime cost per key, {big} / {base}",
+                ratios[f"glb_{base}_retime_per_key_growth"],
+                PER_KEY_GROWTH,
+                "x",
+            )
+        )
+    for _, big in SCALING:
+        r = results.get(f"glb_{big}_retime", {"error": "not measured"})
+        value = None if "error" in r else r["median_peak_rss_mb"]
+        limit = 0.0
+        if value is not None:
+            limit = (
+                SCALED_MEMORY_FACTOR * (r["input_bytes"] + r["output_bytes"]) / MB
+                + SCALED_MEMORY_EXTRA_MB
+            )
+            r["memory_limit_mb"] = limit
+        targets.append(_target(f"glb {big}: retime peak memory", value, limit, "MB"))
+    targets += [
+        _target(
+            "batch -j 1: retime ms a file beyond start-up",
+            ratios["batch_retime_ms_per_file"],
+            BATCH_MS_PER_FILE,
+            "ms",
+        ),
+        _target(
+            "usdc keyed at every frame: retime / Sdf floor",
+            ratios["usdc_every_retime_to_floor"],
+            EVERY_FRAME_FLOOR_RATIO,
+            "x",
+        ),
+        _target(
+            "usdc: spline / samples output",
+            ratios["usdc_spline_to_samples"],
+            SPLINE_TO_BAKED,
+            "x",
+        ),
+    ]
     return {"measurements": results, "ratios": ratios, "targets": targets}
 
 
@@ -465,7 +661,8 @@ def profile(inputs: dict[str, Path], work: Path) -> dict[str, str]:
     for kind, src in inputs.items():
         report = work / f"profile_{kind}.txt"
         pyinstrument = [sys.executable, "-m", "pyinstrument", "-r", "text", "-o", str(report)]
-        smooth = ["-m", "retime", "smooth", str(src), "-o", str(work / f"profiled.{kind}"), "-q"]
+        out = work / f"profiled_{kind}{src.suffix}"  # a folder input: a folder output
+        smooth = ["-m", "retime", "smooth", str(src), "-o", str(out), "-j", "1", "-q"]
         subprocess.run(
             [*pyinstrument, *smooth],
             check=True,
@@ -495,7 +692,7 @@ def markdown(doc: dict[str, Any]) -> str:
         f"usd-core {m['usd-core']}, pygltflib {m['pygltflib']}, node {m['node']}, "
         f"gltf-transform {m['gltf-transform']}; retime {m['retime']} ({m['retime_commit']}).",
     ]
-    herm = res["hermite"]
+    herm = res.get("hermite", {})
     if "simd" in herm:
         blas = ", ".join(
             " ".join(str(b[k]) for k in ("internal_api", "version", "architecture") if b.get(k))
@@ -557,6 +754,7 @@ def markdown(doc: dict[str, Any]) -> str:
         lines.append(
             f"| {label} | {r['median_seconds']:.3f} | {r['median_peak_rss_mb']:.0f} | {shown} |"
         )
+    lines += _scaling_rows(doc)
     lines += ["", "| target | measured | limit | met |", "|---|--:|--:|:-:|"]
     for t in doc["targets"]:
         value = t["value"]
@@ -568,6 +766,82 @@ def markdown(doc: dict[str, Any]) -> str:
         met = {True: "yes", False: "**no**", None: "-"}[t["met"]]
         lines.append(f"| {t['target']} | {shown} | {limit} | {met} |")
     return "\n".join(lines)
+
+
+def _scaling_rows(doc: dict[str, Any]) -> list[str]:
+    """The table of the scaling GLBs, the batch, the stage keyed at every frame and splines."""
+    res, ratios = doc["measurements"], doc["ratios"]
+
+    def cell(name: str) -> tuple[str, str]:
+        r = res.get(name, {})
+        if "skipped" in r:
+            return "skipped", ""
+        if "error" in r:
+            return f"failed: {r['error'][:60]}", ""
+        if "median_seconds" not in r:
+            return "-", ""
+        return f"{r['median_seconds']:.3f}", f"{r['median_peak_rss_mb']:.0f}"
+
+    def times(value: float | None, what: str) -> str:
+        return "" if value is None else f"{value:.2f}x {what}"
+
+    lines = ["", "| measurement | median wall (s) | peak RSS (MB) | ratio |", "|---|--:|--:|--:|"]
+    for shape in (k[4:-7] for k in res if k.startswith("glb_") and k.endswith("_retime")):
+        if not shape:
+            continue
+        desc = doc["inputs"].get(f"glb_{shape}", {}).get("description", shape)
+        wall, rss = cell(f"glb_{shape}_retime")
+        ratio = times(ratios.get(f"glb_{shape}_retime_to_peer"), "peer")
+        growth = ratios.get(f"glb_{shape}_retime_per_key_growth")
+        if growth is not None:
+            ratio += f"; per key, x4 / x1: {growth:.2f}x"
+        lines.append(f"| `retime smooth` GLB {shape} ({desc}) | {wall} | {rss} | {ratio} |")
+        wall, rss = cell(f"glb_{shape}_peer")
+        growth = ratios.get(f"glb_{shape}_peer_per_key_growth")
+        ratio = "" if growth is None else f"per key, x4 / x1: {growth:.2f}x"
+        lines.append(f"| `gltf-transform copy` GLB {shape} | {wall} | {rss} | {ratio} |")
+    for who, label in (("retime", "`retime smooth -j 1`"), ("peer", "`copy_many.mjs` (peer)")):
+        per_file = ratios.get(f"batch_{who}_ms_per_file")
+        for batch in ("batch", "batch_one"):
+            wall, rss = cell(f"{batch}_{who}")
+            files = doc["inputs"].get(batch, {}).get("description", batch)
+            shown = (
+                f"{per_file:.2f} ms a file beyond start-up" if per_file and batch == "batch" else ""
+            )
+            lines.append(f"| {label} on {files} | {wall} | {rss} | {shown} |")
+    rows = [
+        (
+            "usdc_every_retime",
+            "`retime smooth` .usdc keyed at every frame",
+            "usdc_every_retime_to_floor",
+            "floor",
+        ),
+        ("usdc_every_floor", "Sdf open + export of it (floor)", None, ""),
+        (
+            "usdc_spline_retime",
+            "`retime smooth --usd-output spline` .usdc",
+            "usdc_spline_to_samples",
+            "samples",
+        ),
+        (
+            "usda_spline_retime",
+            "`retime smooth --usd-output spline` .usda",
+            "usda_spline_to_samples",
+            "samples",
+        ),
+        (
+            "usda_spline_via_usdc",
+            "spline .usdc, then exported as .usda",
+            "usda_spline_via_usdc_to_direct",
+            "direct .usda",
+        ),
+    ]
+    for name, label, ratio, what in rows:
+        wall, rss = cell(name)
+        lines.append(
+            f"| {label} | {wall} | {rss} | {times(ratios.get(ratio) if ratio else None, what)} |"
+        )
+    return lines
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -592,6 +866,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="also profile one retime smooth of each input with pyinstrument (pip install "
         "pyinstrument) and write the text profiles beside the outputs",
     )
+    parser.add_argument(
+        "--only",
+        help="comma-separated name prefixes: measure only these commands (hermite, help, "
+        "glb, usdc, usda, batch, ...); the targets of the others show '-'",
+    )
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args(argv)
     if args.repeat < 1 or args.warmup < 0:
@@ -605,6 +884,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     commands, skipped = build_commands(
         inputs, args.work.resolve(), size, args.repeat, args.keep_openblas_env
     )
+    if args.only:
+        prefixes = tuple(args.only.split(","))
+        commands = [c for c in commands if c.name.startswith(prefixes)]
     load_before = os.getloadavg()
     measure(commands, args.repeat, args.warmup, not args.quiet)
     load_after = os.getloadavg()
@@ -612,7 +894,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "glb": f"{size.gltf_nodes} nodes x {size.gltf_keys} LINEAR translation keys + a mesh",
         "usdc": f"{size.usd_prims} prims x {size.usd_samples} translate samples",
         "usda": f"{size.usd_prims} prims x {size.usd_samples} translate samples",
+        "usdc_every": f"{size.usd_prims} prims x {size.usd_samples} samples at every frame",
+        "batch": f"{size.batch_files} GLBs of {size.batch_nodes} x {size.batch_keys} keys",
+        "batch_one": f"1 GLB of {size.batch_nodes} x {size.batch_keys} keys",
     }
+    for shape, nodes, keys in size.glb_shapes:
+        descriptions[f"glb_{shape}"] = f"{nodes:,} channels x {keys:,} keys"
     doc = {
         "schema": 1,
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -625,12 +912,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "inputs": {
             k: {
                 "path": _shown([str(p)]),
-                "bytes": p.stat().st_size,
+                "bytes": _bytes(p),
                 "description": descriptions[k],
             }
             for k, p in inputs.items()
         },
-        **summarise(commands, skipped),
+        **summarise(commands, skipped, size),
         # The lowest peak RSS a child can show (see ensure_inputs): this process's own peak.
         "runner_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }

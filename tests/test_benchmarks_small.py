@@ -28,8 +28,22 @@ TIMED = [
     "usda_retime",
     "usda_minimum",
     "usda_floor",
+    "usdc_spline_retime",
+    "usda_spline_retime",
+    "usda_spline_via_usdc",
+    "usdc_every_retime",
+    "usdc_every_floor",
+    "glb_long_retime",
+    "glb_long_x4_retime",
+    "glb_wide_retime",
+    "glb_wide_x4_retime",
+    "batch_retime",
+    "batch_one_retime",
 ]
 FILES = [name for name in TIMED if name != "help"]
+PEERS = ["glb_peer", "batch_peer", "batch_one_peer"] + [
+    f"glb_{shape}_peer" for shape in ("long", "long_x4", "wide", "wide_x4")
+]
 
 
 @pytest.fixture(scope="module")
@@ -93,13 +107,26 @@ def test_hermite_measured(run: tuple[dict[str, Any], str]) -> None:
 
 def test_peer_measured_or_skipped(run: tuple[dict[str, Any], str]) -> None:
     doc, _ = run
-    peer = doc["measurements"]["glb_peer"]
-    if PEER.exists():
-        assert _positive(peer["median_seconds"]) and _positive(peer["output_bytes"]), peer
-        assert _positive(doc["ratios"]["glb_retime_to_peer"])
-    else:
-        assert "npm install --prefix benchmarks" in peer["skipped"]
-        assert doc["ratios"]["glb_retime_to_peer"] is None
+    for name in PEERS:
+        peer = doc["measurements"][name]
+        if PEER.exists():
+            assert _positive(peer["median_seconds"]) and _positive(peer["output_bytes"]), peer
+        else:
+            assert "npm install --prefix benchmarks" in peer["skipped"], name
+    ratios = ["glb_retime_to_peer", "glb_long_retime_to_peer", "glb_wide_x4_retime_to_peer"]
+    for name in ratios:
+        assert _positive(doc["ratios"][name]) if PEER.exists() else doc["ratios"][name] is None
+
+
+def test_scaling_and_batch_ratios(run: tuple[dict[str, Any], str]) -> None:
+    """Cost per key at four times the keys, and per file of a batch, are computed."""
+    ratios = run[0]["ratios"]
+    for shape in ("long", "wide"):
+        assert _positive(ratios[f"glb_{shape}_retime_per_key_growth"]), shape
+    # a difference of two short runs: any sign on a busy machine, but a number
+    assert isinstance(ratios["batch_retime_ms_per_file"], float)
+    for name in ("usdc_every_retime_to_floor", "usdc_spline_to_samples", "usda_spline_to_samples"):
+        assert _positive(ratios[name]), name
 
 
 def test_pxr_minimum_writes_what_retime_writes(run: tuple[dict[str, Any], str]) -> None:
@@ -116,9 +143,12 @@ def test_ratios_targets_machine(run: tuple[dict[str, Any], str]) -> None:
     for kind in ("glb", "usdc", "usda"):
         assert _positive(doc["ratios"][f"{kind}_retime_to_floor"]), kind
     targets = {t["target"]: t for t in doc["targets"]}
-    assert len(targets) == 9
+    assert len(targets) == 20
     for name, t in targets.items():
         if "gltf-transform" in name and not PEER.exists():
+            continue
+        if name.startswith("batch"):  # a difference of two runs, see above
+            assert isinstance(t["value"], float) and isinstance(t["met"], bool), t
             continue
         assert _positive(t["value"]) and isinstance(t["met"], bool), t
     machine = doc["machine"]
@@ -145,6 +175,24 @@ def test_generators_are_deterministic(tmp_path: Path) -> None:
             capture_output=True,
             timeout=300,
         )
-        digests.append({p.name: p.read_bytes() for p in sorted((tmp_path / name).iterdir())})
+        folder = tmp_path / name
+        digests.append(
+            {
+                str(p.relative_to(folder)): p.read_bytes()
+                for p in sorted(folder.rglob("*"))
+                if p.is_file()
+            }
+        )
     assert digests[0] == digests[1]
-    assert sorted(digests[0]) == ["bench_20x50.glb", "bench_50x20.usda", "bench_50x20.usdc"]
+    assert sorted(digests[0]) == [
+        "batch_1x2x10/0000.glb",
+        *(f"batch_5x2x10/{i:04d}.glb" for i in range(5)),
+        "bench_20x50.glb",
+        "bench_50x20.usda",
+        "bench_50x20.usdc",
+        "bench_50x20_every_frame.usdc",
+        "bench_long_2x500.glb",
+        "bench_long_x4_2x2000.glb",
+        "bench_wide_50x20.glb",
+        "bench_wide_x4_200x20.glb",
+    ]
