@@ -739,6 +739,8 @@ def markdown(doc: dict[str, Any]) -> str:
         if "error" in r:
             lines.append(f"| {label} | failed: {r['error'][:80]} | | |")
             continue
+        if "median_seconds" not in r:  # not measured (--only)
+            continue
         shown = ""
         if ratio and ratios.get(ratio) is not None:
             shown = f"{ratios[ratio]:.2f}x " + ("floor" if "floor" in ratio[-6:] else "")
