@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from ._atomic import leftovers
+from ._gc import collection_paused
 from ._lazy import module
 from .errors import RetimeError, UsageError, one_line, opt
 from .formats import SUFFIXES, check_input, format_for, format_name, read
@@ -64,6 +65,10 @@ class Job:
 
     def run(self) -> FileResult:
         """Read ``src``, plan the operation, write ``dst``; raises :class:`RetimeError`."""
+        with collection_paused():
+            return self._run()
+
+    def _run(self) -> FileResult:
         start = time.perf_counter()
         check_input(self.src)
         family = format_name(self.src)
