@@ -15,6 +15,7 @@ import os
 import re
 import stat
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -66,7 +67,9 @@ class GltfDocument:
         return value
 
 
-def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], bytes | None]:
+def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], memoryview | None]:
+    """The JSON of a GLB and its BIN chunk, a view of ``data`` (not a copy of it)."""
+
     def fail(message: str) -> RetimeError:
         return RetimeError(message, file=path)
 
@@ -79,7 +82,8 @@ def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], bytes | None]:
         raise fail(f"GLB version {version}; retime reads glTF 2.0")
     if length > len(data):
         raise fail(f"truncated GLB: header says {length} bytes, file has {len(data)}")
-    chunks: list[tuple[int, bytes]] = []
+    chunks: list[tuple[int, memoryview]] = []
+    whole = memoryview(data)
     offset = 12
     while offset < length:
         if offset + 8 > length:
@@ -91,11 +95,11 @@ def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], bytes | None]:
                 f"truncated GLB: chunk {len(chunks)} at byte {offset} needs {size} bytes, "
                 f"{length - start} left"
             )
-        chunks.append((kind, data[start : start + size]))
+        chunks.append((kind, whole[start : start + size]))
         offset = start + size + (-size % 4)
     if not chunks or chunks[0][0] != CHUNK_JSON:
         raise fail("GLB has no JSON chunk first")
-    doc = _parse_json(path, chunks[0][1])
+    doc = _parse_json(path, bytes(chunks[0][1]))
     binary = next((body for kind, body in chunks[1:] if kind == CHUNK_BIN), None)
     return doc, binary
 
@@ -351,22 +355,24 @@ def _json_bytes(doc: dict[str, Any], pretty: bool) -> bytes:
         return (jsontree.dumps(doc, indent, ascii=True) + end).encode("ascii")
 
 
-def glb_parts(doc: dict[str, Any], binary: bytes | None) -> list[bytes]:
+def glb_parts(doc: dict[str, Any], binary: Sequence[Bytes] | None) -> list[Bytes]:
     """A GLB container in pieces, to be written in order without joining them (the buffer is
-    never copied): JSON chunk padded with spaces, BIN chunk padded with zeros."""
+    never copied): JSON chunk padded with spaces, BIN chunk padded with zeros. ``binary`` is
+    the BIN chunk's content in pieces (their bytes, one after the other)."""
     text = _json_bytes(doc, pretty=False)
     text += b" " * (-len(text) % 4)
-    parts = [struct.pack("<II", len(text), CHUNK_JSON), text]
+    parts: list[Bytes] = [struct.pack("<II", len(text), CHUNK_JSON), text]
     if binary is not None:
-        pad = -len(binary) % 4
-        parts += [struct.pack("<II", len(binary) + pad, CHUNK_BIN), binary, b"\0" * pad]
-    total = 12 + sum(len(p) for p in parts)
+        size = sum(memoryview(b).nbytes for b in binary)
+        pad = -size % 4
+        parts += [struct.pack("<II", size + pad, CHUNK_BIN), *binary, b"\0" * pad]
+    total = 12 + sum(memoryview(p).nbytes for p in parts)
     return [struct.pack("<III", GLB_MAGIC, 2, total), *parts]
 
 
 def glb_bytes(doc: dict[str, Any], binary: bytes | None) -> bytes:
     """A GLB container: :func:`glb_parts` joined."""
-    return b"".join(glb_parts(doc, binary))
+    return b"".join(glb_parts(doc, None if binary is None else [binary]))
 
 
 def gltf_bytes(doc: dict[str, Any]) -> bytes:

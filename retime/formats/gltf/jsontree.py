@@ -6,7 +6,8 @@ recursive walk (``json.loads``, ``copy.deepcopy``, the pure-Python encoder behin
 long before memory runs out. So copying, walking and encoding here are iterative, and only
 parsing recurses: when the standard parser gives up, it runs again on a thread with a large
 stack and a recursion limit raised for :data:`MAX_DEPTH` levels. Deeper than that a file is
-refused: the bound keeps a hostile file from exhausting the C stack.
+refused: the bound keeps a hostile file from exhausting the C stack. Encoding tries the
+standard encoder first and falls back to the iterative one where it reaches the limit.
 """
 
 from __future__ import annotations
@@ -23,8 +24,6 @@ from typing import Any
 MAX_DEPTH = 10_000
 #: Stack of the thread that parses deep JSON; generous for MAX_DEPTH levels of the C parser.
 _DEEP_STACK = 256 * 1024 * 1024
-#: Below this depth the standard library's recursive functions are safe from any caller.
-_SHALLOW = 100
 
 
 class TooDeep(ValueError):
@@ -153,10 +152,19 @@ def _scalar(value: Any, ascii: bool = False) -> str:
 def dumps(value: Any, indent: int | None = None, ascii: bool = False) -> str:
     """``json.dumps(value, indent=indent, ensure_ascii=ascii)`` (compact separators without
     ``indent``), the same text at any depth."""
-    if depth(value) <= _SHALLOW:
+    # The standard encoder first: it raises RecursionError, never overflows the C stack, at
+    # the recursion limit, so only a deep tree pays for the encoder below (and no tree pays
+    # for a walk measuring its depth first).
+    try:
         if indent is None:
             return json.dumps(value, separators=(",", ":"), ensure_ascii=ascii)
         return json.dumps(value, indent=indent, ensure_ascii=ascii)
+    except RecursionError:
+        return _dumps_deep(value, indent, ascii)
+
+
+def _dumps_deep(value: Any, indent: int | None, ascii: bool) -> str:
+    """:func:`dumps` without recursion."""
     string = encode_basestring_ascii if ascii else encode_basestring
     item_sep, key_sep = (",", ":") if indent is None else (",", ": ")
     out: list[str] = []

@@ -32,7 +32,7 @@ from ...track import CUBIC, Track
 from ..base import Asset
 from . import jsontree
 from .accessors import COMPONENT_DTYPES, FLOAT, TYPE_SIZES
-from .container import GltfDocument, data_uri, glb_parts, gltf_bytes, reanchor_uris
+from .container import Bytes, GltfDocument, data_uri, glb_parts, gltf_bytes, reanchor_uris
 from .reader import ChannelSource
 
 ALIGN = 4  # glTF: buffer view offsets of vertex data are multiples of 4 (and of every type)
@@ -122,33 +122,46 @@ def _is_index(value: Any, size: int) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < size
 
 
-def _view_refs(value: Any) -> Iterator[dict[str, Any]]:
-    """Every object anywhere in the JSON (extensions included) with a ``bufferView`` index.
+#: Where a container sits in the JSON: the keys and indices from the top level down.
+JsonPath = tuple[str | int, ...]
+#: An object that names a buffer view: itself, if the writer may edit it as it is, else
+#: where it is (to be copied before it is edited: :meth:`_Builder.writable`).
+Holder = dict[str, Any] | JsonPath
 
-    Iterative (:func:`jsontree.walk`): ``extras`` may nest deeper than Python recurses.
+
+def _output_payloads(doc: GltfDocument, tracks: Sequence[Track]) -> list[np.ndarray]:
+    """Output data of each track's sampler in its interpolation, as float32 ``(keys, 3, k)``
+    (CUBICSPLINE: per key in-tangent, value, out-tangent) or ``(keys, 1, k)`` (LINEAR and
+    STEP: the values).
+
+    For weights the layout is the same with one scalar per morph target (spec 3.11). Tracks
+    of the same shape share one float32 array that each part is cast into, once, instead of
+    a float64 stack, a float32 copy and bytes per track. A slope can be finite in float64
+    and overflow float32 (keys 1e-39 apart give slopes near 1e39): such a track is refused
+    (the first in ``tracks``), since a file with infinite tangents is no animation.
     """
-    for node in jsontree.walk(value):
-        if isinstance(node, dict) and isinstance(node.get("bufferView"), int):
-            yield node
-
-
-def _output_payload(doc: GltfDocument, track: Track) -> bytes:
-    """Output data of a sampler in the track's interpolation: for CUBICSPLINE per key
-    in-tangent, value, out-tangent; for LINEAR and STEP the values.
-
-    For weights the layout is the same with one scalar per morph target (spec 3.11). A
-    slope can be finite in float64 and overflow float32 (keys 1e-39 apart give slopes near
-    1e39): such a track is refused, since a file with infinite tangents is no animation.
-    """
-    if track.interpolation == CUBIC:
-        keyed = np.stack([track.in_slopes, track.values, track.out_slopes], axis=1)
-    else:
-        keyed = track.values[:, None]
-    with np.errstate(over="ignore", invalid="ignore"):
-        stored = keyed.astype("<f4")
-    finite = np.isfinite(stored).reshape(stored.shape[0], -1).all(axis=1)
-    if not finite.all():
-        key = int(np.flatnonzero(~finite)[0])
+    groups: dict[tuple[bool, int, int], list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        groups[(track.interpolation == CUBIC, *track.values.shape)].append(i)
+    payloads: list[Any] = [None] * len(tracks)
+    bad: dict[int, int] = {}  # track -> its first key not finite as float32
+    for (cubic, n, k), members in groups.items():
+        parts = ("in_slopes", "values", "out_slopes") if cubic else ("values",)
+        block = np.empty((len(members), n, len(parts), k), "<f4")
+        with np.errstate(over="ignore", invalid="ignore"):
+            for j, name in enumerate(parts):
+                arrays = [getattr(tracks[i], name) for i in members]
+                np.stack(arrays, out=block[:, :, j, :], casting="same_kind")
+        finite = np.isfinite(block)
+        if not finite.all():
+            keys_ok = finite.reshape(len(members), n, -1).all(axis=2)
+            for row in np.flatnonzero(~keys_ok.all(axis=1)).tolist():
+                bad[members[row]] = int(np.flatnonzero(~keys_ok[row])[0])
+        for row, i in enumerate(members):
+            payloads[i] = block[row]
+    if bad:
+        first = min(bad)
+        track, key = tracks[first], bad[first]
         src: ChannelSource = track.source
         raise doc.error(
             f"the new keys of {track.target} {track.path} at key {key} "
@@ -156,20 +169,99 @@ def _output_payload(doc: GltfDocument, track: Track) -> bytes:
             "the track cannot be written",
             f"animations[{src.animation}].samplers[{src.sampler}]",
         )
-    return stored.tobytes()
+    return payloads
+
+
+def _shallow(value: Any) -> Any:
+    """A copy of ``value``, one level deep, if it is an object."""
+    return dict(value) if isinstance(value, dict) else value
 
 
 class _Builder:
-    """Edits a copy of the JSON; keeps the bytes of every buffer view alongside it."""
+    """Edits the JSON copy-on-write; keeps the bytes of every buffer view alongside it.
+
+    The input's JSON is never changed, and never copied whole: the lists the writer
+    renumbers or extends (buffer views, accessors, animations and their samplers) are
+    copied with each of their objects, the small parts whose accessor indices it renumbers
+    (meshes, skins, images, nodes with extensions) entirely, and anything else only along
+    the path to an object it edits (:meth:`writable`).
+    """
 
     def __init__(self, doc: GltfDocument) -> None:
         self.doc = doc
-        self.gltf = jsontree.copy_tree(doc.json)  # copy.deepcopy recurses: extras can be deep
-        self.views: list[bytes | None] = [None] * len(self.gltf.get("bufferViews", []))
+        # Containers the writer made, by id (held, so that no id is reused while this
+        # lives), and the lists whose every item it made.
+        self._made: dict[int, Any] = {}
+        self._made_items: dict[int, list[Any]] = {}
+        gltf = self.gltf = self.made(dict(doc.json))
+        for key in ("bufferViews", "accessors"):
+            if isinstance(gltf.get(key), list):
+                gltf[key] = self.made_items([_shallow(x) for x in gltf[key]])
+        if isinstance(gltf.get("animations"), list):
+            gltf["animations"] = self.made_items([self._animation(a) for a in gltf["animations"]])
+        for key in ("meshes", "skins", "images"):
+            if key in gltf:
+                gltf[key] = jsontree.copy_tree(gltf[key])
+        nodes = gltf.get("nodes")
+        if isinstance(nodes, list) and any(
+            isinstance(n, dict) and "extensions" in n for n in nodes
+        ):
+            gltf["nodes"] = [
+                jsontree.copy_tree(n) if isinstance(n, dict) and "extensions" in n else n
+                for n in nodes
+            ]
+        if isinstance(gltf.get("asset"), dict):
+            gltf["asset"] = dict(gltf["asset"])
+        self.views: list[Bytes | None] = [None] * len(gltf.get("bufferViews", []))
         self.new_inputs: dict[bytes, int] = {}
 
-    def add_accessor(self, payload: bytes, template: dict[str, Any], count: int) -> int:
-        self.gltf.setdefault("bufferViews", []).append({"buffer": 0, "byteLength": len(payload)})
+    def made(self, container: Any) -> Any:
+        """``container``, made by the writer: :meth:`writable` edits it without a copy."""
+        self._made[id(container)] = container
+        return container
+
+    def made_items(self, items: list[Any]) -> list[Any]:
+        """``items``, a list the writer made with every item in it (and all it will add)."""
+        self._made_items[id(items)] = self.made(items)
+        return items
+
+    def is_made(self, container: Any, parent: Any) -> bool:
+        """Whether the writer made ``container`` (an item of ``parent``)."""
+        return id(container) in self._made or id(parent) in self._made_items
+
+    def _animation(self, anim: Any) -> Any:
+        """An animation with its own list of samplers, each sampler copied."""
+        if not isinstance(anim, dict):
+            return anim
+        copy = dict(anim)
+        if isinstance(anim.get("samplers"), list):
+            copy["samplers"] = self.made_items([_shallow(x) for x in anim["samplers"]])
+        return self.made(copy)
+
+    def lookup(self, path: JsonPath) -> Any:
+        """The container at ``path``, to read."""
+        node: Any = self.gltf
+        for key in path:
+            node = node[key]
+        return node
+
+    def writable(self, path: JsonPath) -> Any:
+        """The container at ``path``, to edit: it and every container above it are copied
+        (one level deep) first unless the writer made them."""
+        node: Any = self.gltf
+        for key in path:
+            child = node[key]
+            if not self.is_made(child, node):
+                child = self.made(dict(child) if isinstance(child, dict) else list(child))
+                node[key] = child
+            node = child
+        return node
+
+    def add_accessor(self, payload: Bytes, template: dict[str, Any], count: int) -> int:
+        for key in ("bufferViews", "accessors"):
+            if key not in self.gltf:
+                self.gltf[key] = self.made_items([])
+        self.gltf["bufferViews"].append({"buffer": 0, "byteLength": len(payload)})
         self.views.append(payload)
         accessor = {
             "bufferView": len(self.views) - 1,
@@ -179,7 +271,7 @@ class _Builder:
         }
         if "name" in template:
             accessor["name"] = template["name"]
-        self.gltf.setdefault("accessors", []).append(accessor)
+        self.gltf["accessors"].append(accessor)
         return len(self.gltf["accessors"]) - 1
 
     def add_times(self, times: np.ndarray, template: dict[str, Any]) -> int:
@@ -194,13 +286,50 @@ class _Builder:
             self.new_inputs[payload] = index
         return self.new_inputs[payload]
 
-    def view_bytes(self, index: int) -> bytes:
+    def holders(self) -> list[Holder]:
+        """Every object with a ``bufferView`` index, anywhere in the JSON (extensions and
+        extras included) but among the buffer views themselves, in no particular order.
+
+        One iterative pass (``extras`` may nest deeper than Python recurses) that keeps
+        only the open containers and the keys down to them. The top level itself is listed
+        as the path ``()`` if it has such a key: it counts as a holder, as any object
+        does, but it is never renumbered.
+        """
+        gltf = self.gltf
+        found: list[Holder] = [()] if isinstance(gltf.get("bufferView"), int) else []
+        keys: list[str | int] = []  # down to the container of the innermost open frame
+        top = [(k, v) for k, v in gltf.items() if k != "bufferViews"]
+        frames: list[tuple[Iterator[tuple[Any, Any]], Any]] = [(iter(top), gltf)]
+        while frames:
+            items, parent = frames[-1]
+            for key, child in items:
+                kind = type(child)
+                if kind is dict:
+                    if isinstance(child.get("bufferView"), int):
+                        made = self.is_made(child, parent)
+                        found.append(child if made else (*keys, key))
+                    frames.append((iter(child.items()), child))
+                elif kind is list:
+                    frames.append((iter(enumerate(child)), child))
+                else:
+                    continue
+                keys.append(key)
+                break
+            else:
+                frames.pop()
+                if keys:
+                    keys.pop()
+        return found
+
+    def view_bytes(self, index: int) -> Bytes:
+        """The bytes of buffer view ``index``: new, or a view of the input's (no copy)."""
         payload = self.views[index]
         if payload is not None:
             return payload
         view = self.gltf["bufferViews"][index]
         start = int(view.get("byteOffset", 0))
-        return self.doc.buffers[view["buffer"]][start : start + int(view["byteLength"])]
+        data = memoryview(self.doc.buffers[view["buffer"]])
+        return data[start : start + int(view["byteLength"])]
 
 
 def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[Track]) -> set[int]:
@@ -213,6 +342,20 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
     for track in changed:
         src: ChannelSource = track.source
         by_sampler[src.animation, src.sampler].append(track)
+
+    def output_key(a: int, s: int, track: Track) -> tuple[int, int, bool, str, str]:
+        # STEP and LINEAR samplers read an output accessor alike (one value per key), so two
+        # such samplers sharing input and output that become the same kind of track get the
+        # same new accessors.
+        sampler = gltf["animations"][a]["samplers"][s]
+        cubic = sampler.get("interpolation", "LINEAR") == "CUBICSPLINE"
+        return (sampler["input"], sampler["output"], cubic, track.interpolation, track.path)
+
+    # The first track of each new output accessor gives its data, all made at once.
+    first: dict[tuple[int, int, bool, str, str], Track] = {}
+    for (a, s), tracks in by_sampler.items():
+        first.setdefault(output_key(a, s, tracks[0]), tracks[0])
+    payloads = dict(zip(first, _output_payloads(builder.doc, list(first.values())), strict=True))
     replaced: set[int] = set()
     # Channels of each sampler, per animation: the channels that move to a copy below leave
     # a sampler that is never looked at again, so one look at each animation is enough.
@@ -224,15 +367,11 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
             for c, ch in enumerate(anim["channels"]):
                 users_of[a][ch.get("sampler")].add(c)
         sampler = anim["samplers"][s]
-        # STEP and LINEAR samplers read an output accessor alike (one value per key), so two
-        # such samplers sharing input and output that become the same kind of track get the
-        # same new accessors.
         track = tracks[0]
-        cubic = sampler.get("interpolation", "LINEAR") == "CUBICSPLINE"
-        key = (sampler["input"], sampler["output"], cubic, track.interpolation, track.path)
+        key = output_key(a, s, track)
         if key not in new_outputs:
             template = gltf["accessors"][sampler["output"]]
-            payload = _output_payload(builder.doc, track)
+            payload = memoryview(payloads[key]).cast("B")
             count = len(payload) // 4 // (1 if template["type"] == "SCALAR" else track.components)
             same_times = np.array_equal(keys_of[a, track.source.channel], track.times)
             times = (
@@ -250,33 +389,38 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
             target = jsontree.copy_tree(sampler)
             anim["samplers"].append(target)
             for c in channels:
-                anim["channels"][c]["sampler"] = len(anim["samplers"]) - 1
+                builder.writable(("animations", a, "channels", c))["sampler"] = (
+                    len(anim["samplers"]) - 1
+                )
         target["interpolation"] = track.interpolation
         target["input"], target["output"] = new_outputs[key]
     return replaced
 
 
-def _compact_views(builder: _Builder, touched: set[int]) -> None:
+def _compact_views(builder: _Builder, touched: set[int], holders: list[Holder]) -> None:
     """Cut the bytes of removed accessors out of views that other accessors still use.
 
     Only plain views are compacted: no ``byteStride``, used by whole accessors alone (no
     sparse parts, images or extensions), no padded matrix columns. Each run of bytes still in
-    use moves by a multiple of 4, so every accessor keeps its alignment.
+    use moves by a multiple of 4, so every accessor keeps its alignment. ``holders``: the
+    objects that name a buffer view (:meth:`_Builder.holders`).
     """
     gltf = builder.gltf
+    # Every accessor is the writer's own (a copy), so never a path among the holders.
     accessors = {id(acc) for acc in gltf.get("accessors", [])}
-    users: dict[int, list[dict[str, Any]]] = defaultdict(list)
-    for holder in _view_refs({k: v for k, v in gltf.items() if k != "bufferViews"}):
-        users[holder["bufferView"]].append(holder)
+    users: dict[int, list[Holder]] = defaultdict(list)
+    for holder in holders:
+        users[_view_of(builder, holder)].append(holder)
     for index in sorted(touched):
         view = gltf["bufferViews"][index]
         holders = users.get(index, [])
         if not holders or "byteStride" in view or builder.views[index] is not None:
             continue
-        if any(id(h) not in accessors or h["type"] in ("MAT2", "MAT3") for h in holders):
+        accs = [h for h in holders if isinstance(h, dict) and id(h) in accessors]
+        if len(accs) < len(holders) or any(a["type"] in ("MAT2", "MAT3") for a in accs):
             continue
         runs: list[list[Any]] = []  # [start, end, accessors] of the bytes in use, merged
-        for acc in sorted(holders, key=lambda a: int(a.get("byteOffset", 0))):
+        for acc in sorted(accs, key=lambda a: int(a.get("byteOffset", 0))):
             start = int(acc.get("byteOffset", 0))
             size = COMPONENT_DTYPES[acc["componentType"]].itemsize * TYPE_SIZES[acc["type"]]
             end = start + size * int(acc["count"])
@@ -299,6 +443,11 @@ def _compact_views(builder: _Builder, touched: set[int]) -> None:
             view["byteLength"] = len(out)
 
 
+def _view_of(builder: _Builder, holder: Holder) -> Any:
+    """The ``bufferView`` index a holder names."""
+    return (builder.lookup(holder) if isinstance(holder, tuple) else holder)["bufferView"]
+
+
 def _prune(builder: _Builder, candidates: set[int]) -> None:
     """Remove candidate accessors nothing refers to any more, and views nothing uses."""
     gltf = builder.gltf
@@ -319,21 +468,26 @@ def _prune(builder: _Builder, candidates: set[int]) -> None:
         dead_set = set(dead)
         keep = [i for i in range(len(gltf["accessors"])) if i not in dead_set]
         remap = {old: new for new, old in enumerate(keep)}
-        gltf["accessors"] = [gltf["accessors"][i] for i in keep]
-        for holder, key in refs:
+        gltf["accessors"] = builder.made_items([gltf["accessors"][i] for i in keep])
+        for holder, key in refs:  # all in objects the builder copied (see _Builder)
             holder[key] = remap[holder[key]]
-        _compact_views(builder, touched)
-    holders = list(_view_refs({k: v for k, v in gltf.items() if k != "bufferViews"}))
-    if not all(_is_index(h["bufferView"], len(builder.views)) for h in holders):
+    holders = builder.holders()  # one walk, for the compaction and the renumbering
+    if dead:
+        _compact_views(builder, touched, holders)
+    indices = [_view_of(builder, h) for h in holders]
+    if not all(_is_index(i, len(builder.views)) for i in indices):
         return  # as for accessors: renumbering would give a dangling index a meaning
-    used_views = {h["bufferView"] for h in holders}
+    used_views = set(indices)
     keep_views = [i for i in range(len(builder.views)) if i in used_views]
     if len(keep_views) == len(builder.views):
         return
     remap = {old: new for new, old in enumerate(keep_views)}
-    for holder in holders:
-        holder["bufferView"] = remap[holder["bufferView"]]
-    gltf["bufferViews"] = [gltf["bufferViews"][i] for i in keep_views]
+    for holder, old in zip(holders, indices, strict=True):
+        if remap[old] == old or holder == ():  # the top level is never renumbered
+            continue
+        target = builder.writable(holder) if isinstance(holder, tuple) else holder
+        target["bufferView"] = remap[old]
+    gltf["bufferViews"] = builder.made_items([gltf["bufferViews"][i] for i in keep_views])
     builder.views = [builder.views[i] for i in keep_views]
 
 
@@ -342,9 +496,10 @@ def _strings(items: list[Any]) -> list[str]:
     return [i if isinstance(i, str) else "\0not a name" for i in items]
 
 
-def _pack(builder: _Builder) -> bytes:
-    """Lay every buffer view out in one buffer, each at an aligned offset."""
-    parts: list[bytes] = []
+def _pack(builder: _Builder) -> tuple[list[Bytes], int]:
+    """Lay every buffer view out in one buffer, each at an aligned offset: the buffer's
+    pieces in order (not joined: a GLB is written from them) and its length."""
+    parts: list[Bytes] = []
     offset = 0
     payloads = [builder.view_bytes(i) for i in range(len(builder.views))]
     for view, payload in zip(builder.gltf.get("bufferViews", []), payloads, strict=True):
@@ -357,7 +512,7 @@ def _pack(builder: _Builder) -> bytes:
             view["byteOffset"] = offset
         parts.append(payload)
         offset += len(payload)
-    return b"".join(parts)
+    return parts, offset
 
 
 def _stamp_generator(gltf: dict[str, Any]) -> None:
@@ -502,20 +657,21 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
     builder = _Builder(doc)
     replaced = _retarget(builder, changed, asset.tracks)
     _prune(builder, replaced)
-    binary = _pack(builder)
+    pieces, size = _pack(builder)
     gltf = builder.gltf
     _stamp_generator(gltf)
     reanchor_uris(gltf, doc.path.parent, dst.parent)
     first = (doc.json.get("buffers") or [{}])[0]
     buffer = {k: v for k, v in first.items() if k not in ("uri", "byteLength")}
-    buffer["byteLength"] = len(binary)
+    buffer["byteLength"] = size
     gltf["buffers"] = [buffer] if builder.views else []
     if not gltf["buffers"]:
         del gltf["buffers"]
     if dst.suffix.lower() == ".glb":
-        parts = glb_parts(gltf, binary if builder.views else None)
+        parts = glb_parts(gltf, pieces if builder.views else None)
         external = None
     else:
+        binary = b"".join(pieces)
         external = None if doc.embedded or not builder.views else binary
         if external is not None:
             buffer["uri"] = quote(buffer_name(dst.stem, binary))
