@@ -71,6 +71,16 @@ def key_problem(times: NDArray[np.float64], values: NDArray[np.float64]) -> str 
     """Why these keys cannot be a track, naming the first bad key; ``None`` if they can."""
     if times.shape[0] != values.shape[0]:
         return f"{times.shape[0]} key times but {values.shape[0]} values"
+    # The usual case first, in as few passes as it takes: increasing times whose first and
+    # last are finite are all finite (a NaN or an infinity inside breaks the increase).
+    if (
+        times.size
+        and np.isfinite(times[0])
+        and np.isfinite(times[-1])
+        and (np.diff(times) > 0).all()
+        and np.isfinite(values).all()
+    ):
+        return None
     bad = np.flatnonzero(~np.isfinite(times))
     if bad.size:
         return f"key time {bad[0]} is {times[bad[0]]}"

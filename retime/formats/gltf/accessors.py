@@ -135,6 +135,7 @@ def read_accessor(doc: GltfDocument, index: int) -> NDArray[Any]:
 
     Float accessors keep their float32 values (so they can be written back bit for bit);
     normalised integers become float64 in [0, 1] or [-1, 1]; other integers keep their type.
+    Elements read straight from a view are a read-only view of the buffer, not a copy.
     The layout was checked by :func:`check_layout`; here the data must fit its views, and an
     accessor whose elements are not all in a view (no view, or sparse) may not have more than
     ``limits.max_samples`` of them, since they are allocated from its ``count`` alone.
@@ -157,10 +158,11 @@ def read_accessor(doc: GltfDocument, index: int) -> NDArray[Any]:
         )
     if "bufferView" in acc:
         offset = acc.get("byteOffset", 0)
-        values = _view_array(doc, acc["bufferView"], offset, count, dtype, width, where).copy()
+        values = _view_array(doc, acc["bufferView"], offset, count, dtype, width, where)
     else:
         values = np.zeros((count, width), dtype)
     if sparse is not None:
+        values = values.copy()  # a view of the buffer, or zeros: substitutes go into a copy
         _apply_sparse(doc, sparse, values, dtype, width, where)
     if acc.get("normalized") is True and dtype.kind in "iu":
         return _dequantize(values)
