@@ -488,3 +488,41 @@ def test_held_key_with_tiny_chord(rule, values):
     # other chord's length.
     t = tangents([0.0, 1.0, 2.0], values, rule=rule)
     np.testing.assert_array_equal(t[1], [0.0])
+
+
+@pytest.mark.parametrize("block", [4, 5])
+@pytest.mark.parametrize("extra", [0, 1, 2, 3])
+def test_long_tracks_in_blocks_equal_the_whole_track(monkeypatch, block, extra):
+    """A track longer than a block is worked a block of keys at a time: every rule, end and
+    continuity gives bit for bit what the tangents and slopes of the whole track give."""
+    from retime.hermite import curve
+
+    monkeypatch.setattr(curve, "BLOCK_KEYS", block)
+    rng = np.random.default_rng(block * 10 + extra)
+    n = 3 * block + extra  # the last block has 0 to 3 extra keys (a one-key block included)
+    times = np.cumsum(rng.uniform(0.1, 2.0, n))
+    values = rng.normal(size=(n, 3)) * np.array([1.0, 1e-170, 1e170])  # tiny and huge chords
+    values[4] = values[3]  # a held key
+    for rule in sorted(RULES):
+        for ends in sorted(ENDS):
+            for continuity in sorted(CONTINUITY):
+                got = hermite_slopes(times, values, rule=rule, ends=ends, continuity=continuity)
+                whole = slopes(
+                    times, tangents(times, values, rule=rule, ends=ends), continuity=continuity
+                )
+                np.testing.assert_array_equal(got[0], whole[0])
+                np.testing.assert_array_equal(got[1], whole[1])
+    two = hermite_slopes(np.stack([times, times + 1.0]), np.stack([values, -values]))
+    np.testing.assert_array_equal(two[0][1], hermite_slopes(times + 1.0, -values)[0])
+
+
+def test_long_track_with_a_tangent_too_large_is_refused(monkeypatch):
+    from retime.hermite import curve
+
+    monkeypatch.setattr(curve, "BLOCK_KEYS", 4)
+    times = np.arange(10.0)
+    values = np.zeros((10, 1))
+    values[7] = 1.7e308  # the chords are finite, their blend is not
+    values[8] = -1.7e308
+    with pytest.raises(ValueError, match=r"`tangents` must be finite"):
+        hermite_slopes(times, values, ends="one-sided")

@@ -173,7 +173,13 @@ def hermite_slopes(
     tracks = int(np.prod(t.shape[:-1]))
     t2, v2 = t.reshape(tracks, n), v.reshape(tracks, n, k)
     in_s, out_s = np.empty_like(v2), np.empty_like(v2)
-    rows = max(1, BLOCK_KEYS // n)
+    if n > BLOCK_KEYS:
+        for row in range(tracks):
+            _long_track_slopes(
+                t2[row], v2[row], rule_func, end_func, convert, in_s[row], out_s[row]
+            )
+        return in_s.reshape(v.shape), out_s.reshape(v.shape)
+    rows = BLOCK_KEYS // n
     for start in range(0, t2.shape[0], rows):
         block = slice(start, start + rows)
         T = _tangents(t2[block], v2[block], rule_func, end_func)
@@ -181,6 +187,37 @@ def hermite_slopes(
             raise ValueError("`tangents` must be finite")  # as slopes() says it
         convert(np.diff(t2[block], axis=-1), T, (in_s[block], out_s[block]))
     return in_s.reshape(v.shape), out_s.reshape(v.shape)
+
+
+def _long_track_slopes(
+    t: Array,
+    v: Array,
+    rule_func: Callable,
+    end_func: Callable,
+    convert: Continuity,
+    in_s: Array,
+    out_s: Array,
+) -> None:
+    """:func:`hermite_slopes` of one track longer than :data:`BLOCK_KEYS`, into ``in_s`` and
+    ``out_s``, a block of keys at a time.
+
+    A key's tangent and slopes depend on its neighbours only, so each block is computed
+    with one more key on either side (whose own numbers, those of an end, are dropped) and
+    gives the numbers the whole track would: the temporaries stay in cache instead of
+    being as long as the track, each a fresh allocation the system has to zero.
+    """
+    n = t.shape[-1]
+    for start in range(0, n, BLOCK_KEYS):
+        stop = min(start + BLOCK_KEYS, n)
+        lo, hi = max(start - 1, 0), min(stop + 1, n)
+        keep = slice(start - lo, stop - lo)
+        T = _tangents(t[None, lo:hi], v[None, lo:hi], rule_func, end_func)
+        if not np.isfinite(T[:, keep]).all():
+            raise ValueError("`tangents` must be finite")  # as slopes() says it
+        block_in, block_out = np.empty_like(T), np.empty_like(T)
+        convert(np.diff(t[None, lo:hi], axis=-1), T, (block_in, block_out))
+        in_s[start:stop] = block_in[0, keep]
+        out_s[start:stop] = block_out[0, keep]
 
 
 def _segments(t: Array, x: Array) -> Array:

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from .._lazy import module
 from ..errors import opt
 from ..hermite import hermite_slopes
+from ..hermite.curve import BLOCK_KEYS
 from ..options import SmoothOptions
 from ..plan import Plan, selection_reason
 from ..track import CUBIC, Track
@@ -39,18 +40,25 @@ def smooth_tracks(tracks: Sequence[Track], options: SmoothOptions) -> list[Track
     """The tracks with recomputed slopes, computed together where their shapes agree.
 
     Tracks with the same number of keys and components are stacked and go through the
-    Hermite module in one vectorised call.
+    Hermite module in one vectorised call. Tracks longer than the Hermite module's block
+    (:data:`retime.hermite.curve.BLOCK_KEYS`) go alone: it works one such track at a time
+    anyway, and a stack would be a copy of all their keys.
     """
     groups: dict[tuple[int, int], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
         groups[track.values.shape].append(i)
     result: list[Track | None] = [None] * len(tracks)
-    for members in groups.values():
+    rule = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
+    for (keys, _), members in groups.items():
+        if keys > BLOCK_KEYS:
+            for i in members:
+                result[i] = tracks[i].with_slopes(
+                    *hermite_slopes(tracks[i].times, tracks[i].values, **rule)
+                )
+            continue
         times = np.stack([tracks[i].times for i in members])
         values = np.stack([tracks[i].values for i in members])
-        in_s, out_s = hermite_slopes(
-            times, values, rule=options.method, ends=options.ends, continuity=options.continuity
-        )
+        in_s, out_s = hermite_slopes(times, values, **rule)
         for row, i in enumerate(members):
             result[i] = tracks[i].with_slopes(in_s[row], out_s[row])
     return result  # type: ignore[return-value]
