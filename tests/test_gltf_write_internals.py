@@ -8,6 +8,7 @@ version on random data, and the input's JSON is checked to be unchanged by a wri
 
 from __future__ import annotations
 
+import io
 import json
 import sys
 import threading
@@ -178,8 +179,19 @@ def _track(rng: np.random.Generator, i: int, keys: int, width: int, kind: str) -
     )
 
 
+def _written(outputs: list[writer._Output]) -> bytes:
+    out = io.BytesIO()
+    writer._write_pieces(out, outputs)
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 7])
 @pytest.mark.parametrize("seed", range(20))
-def test_payloads_are_the_float32_stack_of_each_track(seed: int) -> None:
+def test_outputs_are_the_float32_stack_of_each_track(
+    monkeypatch: pytest.MonkeyPatch, seed: int, chunk: int
+) -> None:
+    """Whole tracks a chunk at a time, and long tracks' keys a chunk at a time."""
+    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
     rng = np.random.default_rng(seed)
     shapes = [(int(rng.integers(1, 40)), int(rng.integers(1, 5))) for _ in range(4)]
     tracks = [
@@ -190,14 +202,20 @@ def test_payloads_are_the_float32_stack_of_each_track(seed: int) -> None:
         for a in (t.values, t.in_slopes, t.out_slopes):
             if a is not None:
                 np.clip(a, -3e38, 3e38, out=a)
-    doc = _Doc({})
-    payloads = writer._output_payloads(doc, tracks)  # type: ignore[arg-type]
-    for track, payload in zip(tracks, payloads, strict=True):
-        assert payload.dtype == np.dtype("<f4") and payload.flags.c_contiguous
-        assert memoryview(payload).cast("B").tobytes() == _payload_by_stacking(track)
+    outputs = writer._outputs(_Doc({}), tracks)  # type: ignore[arg-type]
+    for track, output in zip(tracks, outputs, strict=True):
+        assert len(output) == len(_payload_by_stacking(track))
+        assert _written([output]) == _payload_by_stacking(track)
+    order = rng.permutation(len(tracks))  # runs of one shape, rows in any order
+    expected = b"".join(_payload_by_stacking(tracks[i]) for i in order)
+    assert _written([outputs[i] for i in order]) == expected
 
 
-def test_payloads_refuse_the_first_track_not_finite_as_float32() -> None:
+@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 4])
+def test_outputs_refuse_the_first_track_not_finite_as_float32(
+    monkeypatch: pytest.MonkeyPatch, chunk: int
+) -> None:
+    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
     rng = np.random.default_rng(0)
     tracks = [_track(rng, i, 6, 3, CUBIC) for i in range(5)]
     for t in tracks:
@@ -214,9 +232,13 @@ def test_payloads_refuse_the_first_track_not_finite_as_float32() -> None:
             return RetimeError(message, file=path, where=where)
 
     with pytest.raises(RetimeError) as caught:
-        writer._output_payloads(Doc({}), tracks)  # type: ignore[arg-type]
+        writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
     assert "n1 translation at key 2 (t=2)" in str(caught.value)
     assert "samplers[1]" in str(caught.value)
+    tracks[1].in_slopes[2, 0] = 0.0
+    tracks[1].values[5, 2] = np.inf  # a later key, in a later chunk if chunks are small
+    with pytest.raises(RetimeError, match=r"n1 translation at key 5 \(t=5\)"):
+        writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
 
 
 # ---- encoding at any depth --------------------------------------------------------------

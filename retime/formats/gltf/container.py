@@ -15,7 +15,7 @@ import os
 import re
 import stat
 import struct
-from collections.abc import Sequence
+from collections.abc import Sequence, Sized
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -355,18 +355,19 @@ def _json_bytes(doc: dict[str, Any], pretty: bool) -> bytes:
         return (jsontree.dumps(doc, indent, ascii=True) + end).encode("ascii")
 
 
-def glb_parts(doc: dict[str, Any], binary: Sequence[Bytes] | None) -> list[Bytes]:
+def glb_parts(doc: dict[str, Any], binary: Sequence[Sized] | None) -> list[Any]:
     """A GLB container in pieces, to be written in order without joining them (the buffer is
     never copied): JSON chunk padded with spaces, BIN chunk padded with zeros. ``binary`` is
-    the BIN chunk's content in pieces (their bytes, one after the other)."""
+    the BIN chunk's content in pieces of ``len()`` bytes each (the writer's own pieces are
+    made only as they are written), one after the other."""
     text = _json_bytes(doc, pretty=False)
-    text += b" " * (-len(text) % 4)
-    parts: list[Bytes] = [struct.pack("<II", len(text), CHUNK_JSON), text]
+    pad = b" " * (-len(text) % 4)  # a piece of its own: the text is not copied to pad it
+    parts: list[Any] = [struct.pack("<II", len(text) + len(pad), CHUNK_JSON), text, pad]
     if binary is not None:
-        size = sum(memoryview(b).nbytes for b in binary)
-        pad = -size % 4
-        parts += [struct.pack("<II", size + pad, CHUNK_BIN), *binary, b"\0" * pad]
-    total = 12 + sum(memoryview(p).nbytes for p in parts)
+        size = sum(len(b) for b in binary)
+        pad = b"\0" * (-size % 4)
+        parts += [struct.pack("<II", size + len(pad), CHUNK_BIN), *binary, pad]
+    total = 12 + sum(len(p) for p in parts)
     return [struct.pack("<III", GLB_MAGIC, 2, total), *parts]
 
 

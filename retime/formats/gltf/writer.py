@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import os
 import re
 import stat
@@ -129,39 +130,93 @@ JsonPath = tuple[str | int, ...]
 Holder = dict[str, Any] | JsonPath
 
 
-def _output_payloads(doc: GltfDocument, tracks: Sequence[Track]) -> list[np.ndarray]:
-    """Output data of each track's sampler in its interpolation, as float32 ``(keys, 3, k)``
-    (CUBICSPLINE: per key in-tangent, value, out-tangent) or ``(keys, 1, k)`` (LINEAR and
-    STEP: the values).
+#: Keys of float32 output data cast at a time (about 2.4 MB for translation splines).
+CHUNK_KEYS = 65_536
 
-    For weights the layout is the same with one scalar per morph target (spec 3.11). Tracks
-    of the same shape share one float32 array that each part is cast into, once, instead of
-    a float64 stack, a float32 copy and bytes per track. A slope can be finite in float64
-    and overflow float32 (keys 1e-39 apart give slopes near 1e39): such a track is refused
-    (the first in ``tracks``), since a file with infinite tangents is no animation.
+
+class _Outputs:
+    """The new sampler outputs of tracks of one shape, in their interpolation: CUBICSPLINE
+    per key in-tangent, value, out-tangent; LINEAR and STEP the values (weights: the same
+    layout with one scalar per morph target, spec 3.11).
+
+    They are never made whole: each time they are needed (checked before anything is
+    written, then written) they are cast from the tracks' float64 a chunk at a time into
+    one small float32 buffer, which is all the memory they take.
     """
+
+    def __init__(self, tracks: list[Track], cubic: bool, keys: int, width: int) -> None:
+        self.tracks = tracks
+        self.parts = ("in_slopes", "values", "out_slopes") if cubic else ("values",)
+        self.keys, self.width = keys, width
+        self.track_bytes = keys * len(self.parts) * width * 4
+        self._buffer: np.ndarray | None = None
+
+    def chunks(self, rows: Sequence[int]) -> Iterator[tuple[int, int, np.ndarray]]:
+        """``(row, first key, float32 chunk)`` for the tracks at ``rows``, in order: the
+        chunks, one after the other, are their outputs' bytes. A chunk is ``(keys, parts,
+        width)``: the keys of whole tracks one after the other, or some of one track's."""
+        n, k, parts = self.keys, self.width, self.parts
+        per_chunk = max(1, CHUNK_KEYS // n)  # whole tracks in a chunk, or one track's keys
+        span = min(n, CHUNK_KEYS)
+        if self._buffer is None:
+            self._buffer = np.empty((per_chunk * span, len(parts), k), "<f4")
+        buffer = self._buffer
+        with np.errstate(over="ignore", invalid="ignore"):
+            if n <= CHUNK_KEYS:
+                for at in range(0, len(rows), per_chunk):
+                    some = rows[at : at + per_chunk]
+                    chunk = buffer[: len(some) * n]
+                    for j, name in enumerate(parts):
+                        arrays = [getattr(self.tracks[r], name) for r in some]
+                        np.concatenate(arrays, out=chunk[:, j, :], casting="same_kind")
+                    yield some[0], 0, chunk
+                return
+            for row in rows:
+                track = self.tracks[row]
+                for first in range(0, n, span):
+                    last = min(first + span, n)
+                    chunk = buffer[: last - first]
+                    for j, name in enumerate(parts):
+                        chunk[:, j, :] = getattr(track, name)[first:last]
+                    yield row, first, chunk
+
+
+class _Output:
+    """The bytes of one new output accessor, a track's rows of an :class:`_Outputs`."""
+
+    def __init__(self, outputs: _Outputs, row: int) -> None:
+        self.outputs, self.row = outputs, row
+
+    def __len__(self) -> int:
+        return self.outputs.track_bytes
+
+
+def _outputs(doc: GltfDocument, tracks: Sequence[Track]) -> list[_Output]:
+    """Each track's new output data, checked: a slope can be finite in float64 and overflow
+    float32 (keys 1e-39 apart give slopes near 1e39), and such a track is refused (the first
+    in ``tracks``), since a file with infinite tangents is no animation."""
     groups: dict[tuple[bool, int, int], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
         groups[(track.interpolation == CUBIC, *track.values.shape)].append(i)
-    payloads: list[Any] = [None] * len(tracks)
+    made: list[Any] = [None] * len(tracks)
     bad: dict[int, int] = {}  # track -> its first key not finite as float32
     for (cubic, n, k), members in groups.items():
-        parts = ("in_slopes", "values", "out_slopes") if cubic else ("values",)
-        block = np.empty((len(members), n, len(parts), k), "<f4")
-        with np.errstate(over="ignore", invalid="ignore"):
-            for j, name in enumerate(parts):
-                arrays = [getattr(tracks[i], name) for i in members]
-                np.stack(arrays, out=block[:, :, j, :], casting="same_kind")
-        finite = np.isfinite(block)
-        if not finite.all():
-            keys_ok = finite.reshape(len(members), n, -1).all(axis=2)
-            for row in np.flatnonzero(~keys_ok.all(axis=1)).tolist():
-                bad[members[row]] = int(np.flatnonzero(~keys_ok[row])[0])
+        outputs = _Outputs([tracks[i] for i in members], cubic, n, k)
+        for row, first, chunk in outputs.chunks(range(len(members))):
+            finite = np.isfinite(chunk)
+            if finite.all():
+                continue
+            span = min(n, chunk.shape[0])  # keys of each track in the chunk
+            keys_ok = finite.reshape(-1, span, len(outputs.parts) * k).all(axis=2)
+            for offset in np.flatnonzero(~keys_ok.all(axis=1)).tolist():
+                i = members[row + offset]
+                key = first + int(np.flatnonzero(~keys_ok[offset])[0])
+                bad[i] = min(bad.get(i, key), key)
         for row, i in enumerate(members):
-            payloads[i] = block[row]
+            made[i] = _Output(outputs, row)
     if bad:
-        first = min(bad)
-        track, key = tracks[first], bad[first]
+        first_bad = min(bad)
+        track, key = tracks[first_bad], bad[first_bad]
         src: ChannelSource = track.source
         raise doc.error(
             f"the new keys of {track.target} {track.path} at key {key} "
@@ -169,7 +224,30 @@ def _output_payloads(doc: GltfDocument, tracks: Sequence[Track]) -> list[np.ndar
             "the track cannot be written",
             f"animations[{src.animation}].samplers[{src.sampler}]",
         )
-    return payloads
+    return made
+
+
+def _write_pieces(out: Any, pieces: Sequence[Bytes | _Output]) -> None:
+    """Write buffer pieces in order; the new outputs among them a chunk at a time, runs of
+    them from one :class:`_Outputs` together."""
+    run: list[_Output] = []
+
+    def flush() -> None:
+        if run:
+            outputs = run[0].outputs
+            for _, _, chunk in outputs.chunks([o.row for o in run]):
+                out.write(memoryview(chunk).cast("B"))
+            run.clear()
+
+    for piece in pieces:
+        if isinstance(piece, _Output):
+            if run and piece.outputs is not run[0].outputs:
+                flush()
+            run.append(piece)
+            continue
+        flush()
+        out.write(piece)
+    flush()
 
 
 def _shallow(value: Any) -> Any:
@@ -212,7 +290,7 @@ class _Builder:
             ]
         if isinstance(gltf.get("asset"), dict):
             gltf["asset"] = dict(gltf["asset"])
-        self.views: list[Bytes | None] = [None] * len(gltf.get("bufferViews", []))
+        self.views: list[Bytes | _Output | None] = [None] * len(gltf.get("bufferViews", []))
         self.new_inputs: dict[bytes, int] = {}
 
     def made(self, container: Any) -> Any:
@@ -257,7 +335,7 @@ class _Builder:
             node = child
         return node
 
-    def add_accessor(self, payload: Bytes, template: dict[str, Any], count: int) -> int:
+    def add_accessor(self, payload: Bytes | _Output, template: dict[str, Any], count: int) -> int:
         for key in ("bufferViews", "accessors"):
             if key not in self.gltf:
                 self.gltf[key] = self.made_items([])
@@ -321,7 +399,7 @@ class _Builder:
                     keys.pop()
         return found
 
-    def view_bytes(self, index: int) -> Bytes:
+    def view_bytes(self, index: int) -> Bytes | _Output:
         """The bytes of buffer view ``index``: new, or a view of the input's (no copy)."""
         payload = self.views[index]
         if payload is not None:
@@ -355,7 +433,7 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
     first: dict[tuple[int, int, bool, str, str], Track] = {}
     for (a, s), tracks in by_sampler.items():
         first.setdefault(output_key(a, s, tracks[0]), tracks[0])
-    payloads = dict(zip(first, _output_payloads(builder.doc, list(first.values())), strict=True))
+    outputs = dict(zip(first, _outputs(builder.doc, list(first.values())), strict=True))
     replaced: set[int] = set()
     # Channels of each sampler, per animation: the channels that move to a copy below leave
     # a sampler that is never looked at again, so one look at each animation is enough.
@@ -371,9 +449,10 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
         key = output_key(a, s, track)
         if key not in new_outputs:
             template = gltf["accessors"][sampler["output"]]
-            payload = memoryview(payloads[key]).cast("B")
+            payload = outputs[key]
             count = len(payload) // 4 // (1 if template["type"] == "SCALAR" else track.components)
-            same_times = np.array_equal(keys_of[a, track.source.channel], track.times)
+            old_times = keys_of[a, track.source.channel]
+            same_times = old_times is track.times or np.array_equal(old_times, track.times)
             times = (
                 sampler["input"]
                 if same_times
@@ -496,10 +575,11 @@ def _strings(items: list[Any]) -> list[str]:
     return [i if isinstance(i, str) else "\0not a name" for i in items]
 
 
-def _pack(builder: _Builder) -> tuple[list[Bytes], int]:
+def _pack(builder: _Builder) -> tuple[list[Bytes | _Output], int]:
     """Lay every buffer view out in one buffer, each at an aligned offset: the buffer's
-    pieces in order (not joined: a GLB is written from them) and its length."""
-    parts: list[Bytes] = []
+    pieces in order (not joined: a GLB is written from them, :func:`_write_pieces`) and its
+    length."""
+    parts: list[Bytes | _Output] = []
     offset = 0
     payloads = [builder.view_bytes(i) for i in range(len(builder.views))]
     for view, payload in zip(builder.gltf.get("bufferViews", []), payloads, strict=True):
@@ -671,7 +751,9 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
         parts = glb_parts(gltf, pieces if builder.views else None)
         external = None
     else:
-        binary = b"".join(pieces)
+        joined = io.BytesIO()
+        _write_pieces(joined, pieces)
+        binary = joined.getvalue()
         external = None if doc.embedded or not builder.views else binary
         if external is not None:
             buffer["uri"] = quote(buffer_name(dst.stem, binary))
@@ -680,8 +762,8 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
         parts = [gltf_bytes(gltf)]
     try:
         if dst.suffix.lower() == ".glb":
-            with atomic_paths(dst) as (tmp,), tmp.open("wb") as out:
-                out.writelines(parts)
+            with atomic_paths(dst) as (tmp,), tmp.open("wb", buffering=1 << 20) as out:
+                _write_pieces(out, parts)
         else:
             _publish_gltf(doc, dst, parts[0], external)
     except OSError as exc:  # a folder where the file belongs, a full disk...
