@@ -326,10 +326,10 @@ def read_document(path: Path, limits: Limits | None = None) -> GltfDocument:
 
 def reanchor_uris(doc: dict[str, Any], src_dir: Path, dst_dir: Path) -> None:
     """Rewrite relative image URIs so they still point at the same files from ``dst_dir``."""
-    if src_dir.resolve() == dst_dir.resolve():
-        return
     images = doc.get("images", [])
-    for image in images if isinstance(images, list) else ():
+    if not images or not isinstance(images, list) or src_dir.resolve() == dst_dir.resolve():
+        return  # nothing to rewrite (no folder is resolved for a file without images)
+    for image in images:
         # Only re-anchored, never opened: an image is not read whatever its uri names.
         uri = image.get("uri") if isinstance(image, dict) else None
         if not isinstance(uri, str) or not uri or uri.startswith("data:") or "\0" in uri:
