@@ -79,15 +79,20 @@ def hermite_spline(
     spline = Ts.Spline(precision)
     spline.SetCurveType(Ts.CurveTypeHermite)
     knot = Ts.Knot(precision, nextInterp=getattr(Ts, _INTERP[interpolation]))
+    # pxr's Python API has no bulk knot construction (Ts.KnotMap has no constructor from
+    # knots; usda text parsed by Sdf is slower still), so this is five calls a knot, the
+    # floor: SetKnot copies, so one knot edited per key (half the cost of a new Ts.Knot
+    # each), its methods bound once (a sixth less than looking them up per key).
+    set_time, set_value = knot.SetTime, knot.SetValue
+    set_pre, set_post, add = knot.SetPreTanSlope, knot.SetPostTanSlope, spline.SetKnot
     for t, v, pre, post in zip(
         times.tolist(), values.tolist(), in_slopes.tolist(), out_slopes.tolist(), strict=True
     ):
-        # SetKnot copies: one knot edited per key is half the cost of a new Ts.Knot each
-        knot.SetTime(t)
-        knot.SetValue(v)
-        knot.SetPreTanSlope(pre)
-        knot.SetPostTanSlope(post)
-        spline.SetKnot(knot)
+        set_time(t)
+        set_value(v)
+        set_pre(pre)
+        set_post(post)
+        add(knot)
     return spline
 
 
