@@ -1,15 +1,22 @@
-"""Whether two checkouts of retime write the same bytes for the same glTF inputs.
+"""Whether two checkouts of retime write the same bytes for the same inputs.
 
     python benchmarks/same_output.py OLD_ROOT [NEW_ROOT] [--extra FILE_OR_FOLDER ...]
 
-Runs, in one child process per checkout (``PYTHONPATH=ROOT``), every glTF and GLB under
-``fixtures/`` and the tests' synthetic files (strided views, shared samplers, sparse and
-quantised accessors) through a few option sets (``smooth`` by default, into the other
-container, with other tangent options and every path, ``reduce``, and ``smooth`` again on
-the first set's outputs), plus any ``--extra`` files (the benchmark inputs) with the first
-and fourth set. Then it compares every file written, byte for byte, and every error
-message. Speed work on the glTF path must leave all of them equal. Prints one line per
-difference and a summary; exits 1 if anything differs.
+Runs, in one child process per checkout (``PYTHONPATH=ROOT``):
+
+* every glTF and GLB under ``fixtures/`` and the tests' synthetic files (strided views,
+  shared samplers, sparse and quantised accessors) through a few option sets (``smooth`` by
+  default, into the other container, with other tangent options and every path,
+  ``reduce``), and ``smooth`` again on the first set's outputs;
+* every USD layer under ``fixtures/`` (but ``hostile/``, made to crash pxr) through
+  ``smooth`` baked, as splines (in its own format and as ``.usdc``), as an override layer,
+  and ``reduce``;
+* any ``--extra`` files (the benchmark inputs) through ``smooth`` and ``reduce`` (USD:
+  ``smooth`` baked and as splines).
+
+Then it compares every file written, byte for byte, and every error message. Speed work
+must leave all of them equal. Prints one line per difference and a summary; exits 1 if
+anything differs.
 """
 
 from __future__ import annotations
@@ -28,12 +35,14 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 GLTF_SUFFIXES = (".gltf", ".glb")
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
-#: name -> (operation, output suffix: "same" or "other" container, keyword options)
-OPTION_SETS: dict[str, tuple[str, str, dict[str, Any]]] = {
-    "smooth": ("smooth", "same", {}),
-    "smooth_other_container": ("smooth", "other", {}),
+#: name -> (family, operation, output suffix: "same", "other" container or a suffix, options)
+OPTION_SETS: dict[str, tuple[str, str, str, dict[str, Any]]] = {
+    "smooth": ("glTF", "smooth", "same", {}),
+    "smooth_other_container": ("glTF", "smooth", "other", {}),
     "smooth_options": (
+        "glTF",
         "smooth",
         "same",
         {
@@ -44,15 +53,27 @@ OPTION_SETS: dict[str, tuple[str, str, dict[str, Any]]] = {
             "include_step": True,
         },
     ),
-    "reduce": ("reduce", "same", {}),
+    "reduce": ("glTF", "reduce", "same", {}),
+    "usd_samples": ("USD", "smooth", "same", {}),
+    "usd_spline": ("USD", "smooth", "same", {"usd_output": "spline"}),
+    "usd_spline_usdc": ("USD", "smooth", ".usdc", {"usd_output": "spline"}),
+    "usd_override": ("USD", "smooth", ".usda", {"override": True}),
+    "usd_reduce": ("USD", "reduce", "same", {}),
 }
-EXTRA_SETS = ("smooth", "reduce")
+EXTRA_SETS = ("smooth", "reduce", "usd_samples", "usd_spline")
+
+
+def _family(path: Path) -> str:
+    return "glTF" if path.suffix.lower() in GLTF_SUFFIXES else "USD"
 
 
 def _inputs(extra: list[Path], synthetic: Path) -> tuple[list[Path], list[Path]]:
     """(the corpus: fixtures and synthetic files, the extra files)."""
+    suffixes = GLTF_SUFFIXES + USD_SUFFIXES
     fixtures = sorted(
-        p for p in (ROOT / "fixtures").rglob("*") if p.suffix.lower() in GLTF_SUFFIXES
+        p
+        for p in (ROOT / "fixtures").rglob("*")
+        if p.suffix.lower() in suffixes and "hostile" not in p.parts  # crash pxr on purpose
     )
     sys.path.insert(0, str(ROOT / "tests"))
     from support.gltf_synthetic import SYNTHETIC
@@ -61,15 +82,18 @@ def _inputs(extra: list[Path], synthetic: Path) -> tuple[list[Path], list[Path]]
     made = [make(synthetic / name) for name, make in SYNTHETIC.items()]
     more = []
     for item in extra:
-        more += sorted(item.rglob("*.gl*")) if item.is_dir() else [item]
+        found = item.rglob("*") if item.is_dir() else [item]
+        more += sorted(p for p in found if p.suffix.lower() in suffixes)
     return fixtures + made, more
 
 
-def _target(src: Path, out: Path, other: bool) -> Path:
+def _target(index: int, src: Path, out: Path, container: str) -> Path:
     suffix = src.suffix.lower()
-    if other:
+    if container == "other":
         suffix = ".glb" if suffix == ".gltf" else ".gltf"
-    return out / (src.parent.name + "__" + src.stem + suffix)
+    elif container != "same":
+        suffix = container
+    return out / f"{index:04d}_{src.stem}{suffix}"
 
 
 def child(out: Path, corpus: list[Path], extra: list[Path]) -> None:
@@ -88,17 +112,19 @@ def child(out: Path, corpus: list[Path], extra: list[Path]) -> None:
         except retime.RetimeError as exc:
             errors[f"{set_name}/{dst.name}"] = str(exc).replace(str(src), "SRC")
 
-    for set_name, (op, container, kwargs) in OPTION_SETS.items():
-        for src in corpus:
-            one(set_name, src, _target(src, out / set_name, container == "other"), op, kwargs)
+    def run_set(set_name: str, inputs: list[Path], folder: Path) -> None:
+        family, op, container, kwargs = OPTION_SETS[set_name]
+        for index, src in enumerate(inputs):
+            if _family(src) == family:
+                one(set_name, src, _target(index, src, folder, container), op, kwargs)
+
+    for set_name in OPTION_SETS:
+        run_set(set_name, corpus, out / set_name)
     first = sorted((out / "smooth").glob("*.gl*"))
     for src in first:  # smoothing an output again: CUBICSPLINE inputs
         one("resmooth", src, out / "resmooth" / src.name, "smooth", {})
     for set_name in EXTRA_SETS:
-        op, container, kwargs = OPTION_SETS[set_name]
-        for src in extra:
-            dst = _target(src, out / f"extra_{set_name}", container == "other")
-            one(f"extra_{set_name}", src, dst, op, kwargs)
+        run_set(set_name, extra, out / f"extra_{set_name}")
     (out / "errors.json").write_text(json.dumps({"runs": runs, "errors": errors}, indent=1))
 
 
