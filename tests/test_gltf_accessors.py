@@ -163,3 +163,53 @@ def test_the_decoder_and_the_builder_never_import_retime(module):
         [sys.executable, "-c", code], cwd=TESTS, capture_output=True, text=True, check=True
     )
     assert proc.stdout.strip() == "[]"
+
+
+# ---- the layout check's quick pass ------------------------------------------------------
+
+_ODD_VALUES = [None, True, False, -1, 0, 1, 3, 2**40, 1.0, "1", [1], {"a": 1}, 5126, "VEC3"]
+_FIELDS = {
+    "bufferViews": ["buffer", "byteOffset", "byteLength", "byteStride"],
+    "accessors": ["componentType", "type", "count", "byteOffset", "bufferView", "sparse"],
+}
+
+
+@pytest.mark.parametrize("seed", range(200))
+def test_the_quick_pass_never_accepts_what_the_named_checks_refuse(seed: int) -> None:
+    """``_plain`` says yes only where the check of every place by name finds nothing wrong:
+    else the file's first error would go unreported."""
+    from retime.formats.gltf import accessors
+
+    rng = np.random.default_rng(seed)
+    doc = read_document(MODELS / "BoxAnimated" / "glTF-Binary" / "BoxAnimated.glb")
+    for _ in range(rng.integers(1, 3)):  # spoil or remove a field or two
+        key = ["bufferViews", "accessors"][rng.integers(2)]
+        items = doc.json[key]
+        item = items[rng.integers(len(items))]
+        field = _FIELDS[key][rng.integers(len(_FIELDS[key]))]
+        if rng.random() < 0.2:
+            item.pop(field, None)
+        else:
+            item[field] = _ODD_VALUES[rng.integers(len(_ODD_VALUES))]
+    views, accs = doc.json["bufferViews"], doc.json["accessors"]
+    quick = accessors._plain(doc, views, accs)
+    try:
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(accessors, "_plain", lambda *args: False)
+            accessors.check_layout(doc)
+        named = True
+    except RetimeError:
+        named = False
+    assert named or not quick
+
+
+def test_the_quick_pass_accepts_every_fixture() -> None:
+    """The usual case takes the quick pass (sparse accessors excepted)."""
+    from retime.formats.gltf import accessors
+
+    for path in GLTF_REAL + GLTF_MADE:
+        doc = read_document(path)
+        views = doc.json.get("bufferViews", [])
+        accs = doc.json.get("accessors", [])
+        sparse = any("sparse" in a for a in accs)
+        assert accessors._plain(doc, views, accs) != sparse, path

@@ -33,6 +33,9 @@ def check_layout(doc: GltfDocument) -> None:
     end of its buffer) must be an error naming it here, not a crash later.
     """
     views = objects(doc.path, doc.json, "bufferViews")
+    accessors = objects(doc.path, doc.json, "accessors")
+    if _plain(doc, views, accessors):
+        return
     for i, view in enumerate(views):
         where = f"bufferViews[{i}]"
         buffer = doc.index(view.get("buffer"), "buffer", where, len(doc.buffers))
@@ -46,7 +49,7 @@ def check_layout(doc: GltfDocument) -> None:
                 f"({len(doc.buffers[buffer])} bytes)",
                 where,
             )
-    for i, acc in enumerate(objects(doc.path, doc.json, "accessors")):
+    for i, acc in enumerate(accessors):
         where = f"accessors[{i}]"
         # Looked up only if hashable: a list or object there is as unknown as a wrong number.
         component, shape = acc.get("componentType"), acc.get("type")
@@ -60,6 +63,39 @@ def check_layout(doc: GltfDocument) -> None:
             doc.index(acc["bufferView"], "bufferView", where, len(views))
         if "sparse" in acc:
             _check_sparse(doc, acc, where, len(views))
+
+
+def _plain(doc: GltfDocument, views: list[Any], accessors: list[Any]) -> bool:
+    """Whether every view and accessor passes :func:`check_layout` and none is sparse, found
+    in one pass that names nothing (a file of 80,000 accessors spent a quarter of its
+    reading building the names of places that had nothing wrong). ``False`` may also mean
+    something :func:`check_layout` accepts: it then checks every place by name."""
+    sizes = [len(b) for b in doc.buffers]
+    for view in views:
+        buffer, offset = view.get("buffer"), view.get("byteOffset", 0)
+        length = view.get("byteLength")
+        if not (type(buffer) is int and type(offset) is int and type(length) is int):
+            return False
+        if not (0 <= buffer < len(sizes) and offset >= 0 and length >= 0):
+            return False
+        if offset + length > sizes[buffer]:
+            return False
+        stride = view.get("byteStride", 4)
+        if type(stride) is not int or not 4 <= stride <= 252:
+            return False
+    for acc in accessors:
+        component, shape = acc.get("componentType"), acc.get("type")
+        if type(component) is not int or component not in COMPONENT_DTYPES:
+            return False
+        if type(shape) is not str or shape not in TYPE_SIZES:
+            return False
+        count, offset = acc.get("count"), acc.get("byteOffset", 0)
+        if type(count) is not int or type(offset) is not int or count < 0 or offset < 0:
+            return False
+        index = acc.get("bufferView", 0)
+        if type(index) is not int or not 0 <= index < len(views) or "sparse" in acc:
+            return False
+    return True
 
 
 def _check_sparse(doc: GltfDocument, acc: dict[str, Any], where: str, views: int) -> None:
