@@ -14,7 +14,8 @@ Runs, in one child process per checkout (``PYTHONPATH=ROOT``):
 * any ``--extra`` files (the benchmark inputs) through ``smooth`` and ``reduce`` (USD:
   ``smooth`` baked and as splines).
 
-Then it compares every file written, byte for byte, and every error message. Speed work
+Then it compares every file written, byte for byte, every error message and every track's
+report. Speed work
 must leave all of them equal. Prints one line per difference and a summary; exits 1 if
 anything differs.
 """
@@ -102,15 +103,22 @@ def child(out: Path, corpus: list[Path], extra: list[Path]) -> None:
 
     ops = {"smooth": retime.smooth_file, "reduce": retime.reduce_file}
     errors: dict[str, str] = {}
+    reports: dict[str, list[dict[str, Any]]] = {}
     runs = 0
 
     def one(set_name: str, src: Path, dst: Path, op: str, kwargs: dict[str, Any]) -> None:
         nonlocal runs
         runs += 1
         try:
-            ops[op](src, dst, **kwargs)
+            result = ops[op](src, dst, **kwargs)
         except retime.RetimeError as exc:
             errors[f"{set_name}/{dst.name}"] = str(exc).replace(str(src), "SRC")
+            return
+        # each track's report as the JSON of --json would hold it (the verdict, spans)
+        reports[f"{set_name}/{dst.name}"] = [
+            {k: v for k, v in vars(t).items() if k not in ("forecast", "tangents")}
+            for t in result.tracks
+        ]
 
     def run_set(set_name: str, inputs: list[Path], folder: Path) -> None:
         family, op, container, kwargs = OPTION_SETS[set_name]
@@ -126,6 +134,7 @@ def child(out: Path, corpus: list[Path], extra: list[Path]) -> None:
     for set_name in EXTRA_SETS:
         run_set(set_name, extra, out / f"extra_{set_name}")
     (out / "errors.json").write_text(json.dumps({"runs": runs, "errors": errors}, indent=1))
+    (out / "reports.json").write_text(json.dumps(reports, indent=1, sort_keys=True))
 
 
 def _run_child(root: Path, out: Path, corpus: list[Path], extra: list[Path]) -> None:
@@ -181,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"{len(corpus)} corpus inputs, {len(extra)} extra inputs, {runs['runs']} runs, "
         f"{len(runs['errors'])} of them refused (the messages are compared too); {count} "
-        f"files compared (errors.json included), {len(problems)} differences; outputs in {work}"
+        f"files compared (errors.json and reports.json included), {len(problems)} differences; "
+        f"outputs in {work}"
     )
     return 1 if problems else 0
 

@@ -56,27 +56,23 @@ class TrackReport:
         outcomes: Sequence[dict[str, Any] | None] = (),
     ) -> list[TrackReport]:
         """The report of each track, with the reason the operation leaves it alone
-        (``None``: it changes it). Spans and intervals come from a few numpy passes over all
-        the tracks at once (one pass per track took 0.1 s of a 10,000-track file)."""
+        (``None``: it changes it). Spans and intervals come from a few numpy passes over
+        many tracks at once (one pass per track took 0.1 s of a 10,000-track file), a block
+        of about a million keys at a time (whole arrays of every key were the largest
+        memory of a run on long tracks)."""
         if not tracks:
             return []
-        keys = np.fromiter((t.keys for t in tracks), np.intp, len(tracks))
-        ends = np.cumsum(keys)
-        starts = ends - keys
-        times = np.concatenate([t.times for t in tracks])
-        gaps = np.diff(times, append=np.nan)  # gaps[i] follows key i...
-        last = ends[keys > 0] - 1  # ...except at a track's last key, where it leaves the track
-        low, high = gaps.copy(), gaps
-        low[last], high[last] = np.inf, -np.inf
-        spaced = np.flatnonzero(keys > 1)
-        min_gap = np.full(len(tracks), np.nan)
-        max_gap = np.full(len(tracks), np.nan)
-        if spaced.size:
-            min_gap[spaced] = np.minimum.reduceat(low, starts[spaced])
-            max_gap[spaced] = np.maximum.reduceat(high, starts[spaced])
-        padded = np.append(times, np.nan)  # a track without keys starts and ends at NaN
-        first = padded[np.where(keys > 0, starts, times.size)]
-        final = padded[np.where(keys > 0, ends - 1, times.size)]
+        first, final, min_gap, max_gap = [], [], [], []
+        block: list[Track] = []
+        size = 0
+        for track in tracks:
+            block.append(track)
+            size += track.keys
+            if size >= _SPAN_KEYS:
+                _spans(block, first, final, min_gap, max_gap)
+                block, size = [], 0
+        if block:
+            _spans(block, first, final, min_gap, max_gap)
 
         def number(x: float) -> float | None:
             return None if x != x else x  # NaN: no such key or interval
@@ -100,13 +96,47 @@ class TrackReport:
                 tracks,
                 reasons,
                 outcomes or [None] * len(tracks),
-                first.tolist(),
-                final.tolist(),
-                min_gap.tolist(),
-                max_gap.tolist(),
+                first,
+                final,
+                min_gap,
+                max_gap,
                 strict=True,
             )
         ]
+
+
+#: Keys of the tracks whose spans :meth:`TrackReport.of_tracks` measures together.
+_SPAN_KEYS = 1 << 20
+
+
+def _spans(
+    tracks: Sequence[Track],
+    first: list[float],
+    final: list[float],
+    min_gap: list[float],
+    max_gap: list[float],
+) -> None:
+    """Append each track's first and last key time and its shortest and longest interval
+    (NaN where it has no such key or interval) to the four lists."""
+    keys = np.fromiter((t.keys for t in tracks), np.intp, len(tracks))
+    ends = np.cumsum(keys)
+    starts = ends - keys
+    times = np.concatenate([t.times for t in tracks])
+    gaps = np.diff(times, append=np.nan)  # gaps[i] follows key i...
+    last = ends[keys > 0] - 1  # ...except at a track's last key, where it leaves the track
+    low, high = gaps.copy(), gaps
+    low[last], high[last] = np.inf, -np.inf
+    spaced = np.flatnonzero(keys > 1)
+    shortest = np.full(len(tracks), np.nan)
+    longest = np.full(len(tracks), np.nan)
+    if spaced.size:
+        shortest[spaced] = np.minimum.reduceat(low, starts[spaced])
+        longest[spaced] = np.maximum.reduceat(high, starts[spaced])
+    padded = np.append(times, np.nan)  # a track without keys starts and ends at NaN
+    first += padded[np.where(keys > 0, starts, times.size)].tolist()
+    final += padded[np.where(keys > 0, ends - 1, times.size)].tolist()
+    min_gap += shortest.tolist()
+    max_gap += longest.tolist()
 
 
 @dataclass

@@ -232,8 +232,15 @@ def test_results_are_plain_objects(inputs: Path, tmp_path: Path) -> None:
     assert still.min_interval is None and still.start == still.end == 0.5
 
 
-def test_track_reports_span_and_intervals_of_every_track() -> None:
-    """Tracks of 0, 1, 2 and more keys side by side: each report sees its own keys only."""
+@pytest.mark.parametrize("block", [1 << 20, 1, 4, 7])
+def test_track_reports_span_and_intervals_of_every_track(
+    monkeypatch: pytest.MonkeyPatch, block: int
+) -> None:
+    """Tracks of 0, 1, 2 and more keys side by side: each report sees its own keys only,
+    whatever blocks of tracks they are measured in."""
+    from retime import results
+
+    monkeypatch.setattr(results, "_SPAN_KEYS", block)
     rng = np.random.default_rng(5)
     counts = [0, 1, 2, 5, 1, 0, 3, 40, 1]
     tracks = []
