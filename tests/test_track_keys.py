@@ -54,3 +54,65 @@ def test_non_finite_times_anywhere(times: list[float]) -> None:
     values = np.zeros((t.size, 3))
     assert key_problem(t, values) == _problem_by_definition(t, values)
     assert key_problem(t, values) is not None or t.size == 0
+
+
+# ---- the glTF reader checks many tracks' keys at once -------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_first_bad_channel_is_refused_as_one_at_a_time_would(tmp_path, seed) -> None:  # type: ignore[no-untyped-def]
+    """Many same-shaped channels, some spoiled: the error names the first spoiled one in
+    reading order, in :func:`key_problem`'s words."""
+    from support import gltf_factory
+
+    import retime
+
+    rng = np.random.default_rng(seed)
+    n, count = int(rng.integers(2, 12)), int(rng.integers(2, 40))
+    specs, problems = [], []
+    for i in range(count):
+        times = np.cumsum(rng.uniform(0.1, 1.0, n))
+        values = rng.normal(size=(n, 3))
+        if rng.random() < 0.15:
+            where = int(rng.integers(n))
+            if rng.random() < 0.5:
+                times[where] = SPOILERS[rng.integers(len(SPOILERS))]
+            else:
+                values[where, 1] = SPOILERS[rng.integers(3)]
+        specs.append(dict(node=f"N{i}", path="translation", times=times, values=values))
+        stored = times.astype("<f4").astype(np.float64), values.astype("<f4").astype(np.float64)
+        problems.append(key_problem(*stored))
+    doc = gltf_factory.load_base()
+    gltf_factory.add_channels(doc, specs)
+    src = gltf_factory.write(doc, tmp_path / "many.gltf")
+    first = next((i for i, p in enumerate(problems) if p), None)
+    if first is None:
+        retime.smooth_file(src, tmp_path / "out.glb")
+        return
+    with pytest.raises(retime.RetimeError) as caught:
+        retime.smooth_file(src, tmp_path / "out.glb")
+    assert problems[first] in str(caught.value)
+    assert f"samplers[{first + 1}]" in str(caught.value)  # the base file has one sampler
+
+
+@pytest.mark.parametrize("bad_first", [True, False])
+def test_bad_keys_then_malformed_json_and_the_reverse(tmp_path, bad_first) -> None:  # type: ignore[no-untyped-def]
+    """Whichever channel comes first is the error, bad keys or malformed JSON."""
+    from support import gltf_factory
+
+    import retime
+
+    spoiled = dict(node="Bad", path="translation", times=[0.0, 1.0, 1.0], values=np.zeros((3, 3)))
+    fine = dict(node="Fine", path="translation", times=[0.0, 1.0, 2.0], values=np.ones((3, 3)))
+    doc = gltf_factory.load_base()
+    gltf_factory.add_channels(doc, [spoiled, fine] if bad_first else [fine, spoiled])
+    broken = 2 if bad_first else 1  # channel 0 is the base file's
+    doc["animations"][0]["channels"][broken]["target"] = "not an object"
+    src = gltf_factory.write(doc, tmp_path / "mixed.gltf")
+    with pytest.raises(retime.RetimeError) as caught:
+        retime.smooth_file(src, tmp_path / "out.glb")
+    message = str(caught.value)
+    if bad_first:
+        assert "not strictly increasing at key 2" in message and "samplers[1]" in message
+    else:
+        assert "target must be an object" in message and "channels[1]" in message

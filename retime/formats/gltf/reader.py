@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -92,9 +93,7 @@ def _read_channel(doc: GltfDocument, a: int, c: int, samplers: list[dict[str, An
     width = out.shape[0] * out.shape[1] // (n * per_key)
     keyed = out.reshape(n, per_key, width)
     values = keyed[:, 1] if interpolation == CUBIC else keyed[:, 0]
-    problem = key_problem(times, values)
-    if problem:
-        raise doc.error(problem, where)
+    # The keys themselves (finite, increasing) are checked by _check_keys, many at once.
     return Track(
         target=_node_name(doc, node),
         path=path,
@@ -117,18 +116,62 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
     doc = read_document(path, limits)
     objects(path, doc.json, "nodes")  # target nodes are looked up by index
     check_layout(doc)
-    tracks = []
-    for a, anim in enumerate(objects(path, doc.json, "animations")):
-        channels = objects(path, anim, "channels", f"animations[{a}]")
-        # Checked once per animation, not per channel (that was quadratic in the channels).
-        samplers = objects(path, anim, "samplers", f"animations[{a}]") if channels else []
-        for c, _ in enumerate(channels):
-            try:
-                tracks.append(_read_channel(doc, a, c, samplers))
-            except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
-                # JSON of an unexpected shape (a string where an object belongs, ...).
-                raise doc.error(
-                    f"malformed animation data ({type(exc).__name__}: {exc})",
-                    f"animations[{a}].channels[{c}]",
-                ) from None
+    tracks: list[Track] = []
+    try:
+        for a, anim in enumerate(objects(path, doc.json, "animations")):
+            channels = objects(path, anim, "channels", f"animations[{a}]")
+            # Checked once per animation, not per channel (that was quadratic in channels).
+            samplers = objects(path, anim, "samplers", f"animations[{a}]") if channels else []
+            for c, _ in enumerate(channels):
+                try:
+                    tracks.append(_read_channel(doc, a, c, samplers))
+                except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
+                    # JSON of an unexpected shape (a string where an object belongs, ...).
+                    raise doc.error(
+                        f"malformed animation data ({type(exc).__name__}: {exc})",
+                        f"animations[{a}].channels[{c}]",
+                    ) from None
+    except Exception:
+        _check_keys(doc, tracks)  # bad keys of an earlier channel are the first error
+        raise
+    _check_keys(doc, tracks)
     return Asset(path, tracks, doc, limits)
+
+
+#: Keys of same-shaped tracks whose times and values are checked together.
+_CHECK_KEYS = 65_536
+
+
+def _check_keys(doc: GltfDocument, tracks: list[Track]) -> None:
+    """Refuse the first track whose keys cannot be a track (:func:`key_problem`: a time or
+    value not finite, times not increasing), in reading order.
+
+    Tracks of one shape are checked a block at a time in a few numpy passes (one check per
+    track was a sixth of reading 40,000 short channels); the test is the one
+    :func:`key_problem` passes good keys with, and :func:`key_problem` words the error.
+    """
+    groups: dict[tuple[int, ...], list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        groups[track.values.shape].append(i)
+    bad: list[int] = []
+    for (n, *_), members in groups.items():
+        if n >= _CHECK_KEYS // 16 or len(members) == 1:  # few long tracks: one by one
+            bad += [i for i in members if key_problem(tracks[i].times, tracks[i].values)]
+            continue
+        rows = max(1, _CHECK_KEYS // n)
+        for start in range(0, len(members), rows):
+            block = members[start : start + rows]
+            times = np.stack([tracks[i].times for i in block])
+            values = np.stack([tracks[i].values for i in block]).reshape(len(block), -1)
+            good = (
+                np.isfinite(times[:, 0])
+                & np.isfinite(times[:, -1])
+                & (np.diff(times, axis=1) > 0).all(axis=1)
+                & np.isfinite(values).all(axis=1)
+            )
+            bad += [block[row] for row in np.flatnonzero(~good).tolist()]
+    if bad:
+        track = tracks[min(bad)]
+        src: ChannelSource = track.source
+        where = f"animations[{src.animation}].samplers[{src.sampler}]"
+        raise doc.error(key_problem(track.times, track.values) or "keys not finite", where)
