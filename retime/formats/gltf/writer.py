@@ -250,6 +250,10 @@ def _write_pieces(out: Any, pieces: Sequence[Bytes | _Output]) -> None:
     flush()
 
 
+#: The JSON types that hold others.
+_CONTAINERS = frozenset({dict, list})
+
+
 def _shallow(value: Any) -> Any:
     """A copy of ``value``, one level deep, if it is an object."""
     return dict(value) if isinstance(value, dict) else value
@@ -369,15 +373,17 @@ class _Builder:
         extras included) but among the buffer views themselves, in no particular order.
 
         One iterative pass (``extras`` may nest deeper than Python recurses) that keeps
-        only the open containers and the keys down to them. The top level itself is listed
-        as the path ``()`` if it has such a key: it counts as a holder, as any object
-        does, but it is never renumbered.
+        only the open containers and the keys down to them, and opens only those holding
+        another container (found by C loops: most lists and objects hold numbers and
+        strings only). The top level itself is listed as the path ``()`` if it has such a
+        key: it counts as a holder, as any object does, but it is never renumbered.
         """
         gltf = self.gltf
         found: list[Holder] = [()] if isinstance(gltf.get("bufferView"), int) else []
         keys: list[str | int] = []  # down to the container of the innermost open frame
         top = [(k, v) for k, v in gltf.items() if k != "bufferViews"]
         frames: list[tuple[Iterator[tuple[Any, Any]], Any]] = [(iter(top), gltf)]
+        nests = _CONTAINERS.__contains__
         while frames:
             items, parent = frames[-1]
             for key, child in items:
@@ -386,8 +392,12 @@ class _Builder:
                     if isinstance(child.get("bufferView"), int):
                         made = self.is_made(child, parent)
                         found.append(child if made else (*keys, key))
+                    if not any(map(nests, map(type, child.values()))):
+                        continue
                     frames.append((iter(child.items()), child))
                 elif kind is list:
+                    if not any(map(nests, map(type, child))):
+                        continue
                     frames.append((iter(enumerate(child)), child))
                 else:
                     continue
