@@ -483,6 +483,24 @@ def build_commands(
     return commands, skipped
 
 
+def before_commands(commands: list[Command], checkout: Path, work: Path) -> list[Command]:
+    """A copy of every ``retime`` command that runs the retime of ``checkout`` instead,
+    named ``before_NAME``, writing into ``work/before/``."""
+    folder = work / "before"
+    folder.mkdir(parents=True, exist_ok=True)
+    copies = []
+    for cmd in commands:
+        if not cmd.name.endswith("_retime") and cmd.name != "usda_spline_via_usdc":
+            continue
+        output = None if cmd.output is None else folder / cmd.output.name
+        argv = [str(output) if output and a == str(cmd.output) else a for a in cmd.argv]
+        env = dict(cmd.env or os.environ, PYTHONPATH=str(checkout))
+        copies.append(
+            Command(f"before_{cmd.name}", argv, f"{cmd.what}, before", cmd.input, output, env)
+        )
+    return copies
+
+
 def measure(commands: list[Command], repeat: int, warmup: int, verbose: bool) -> None:
     """Run every command ``warmup`` + ``repeat`` times, interleaved, in fresh processes."""
     for round_ in range(warmup + repeat):
@@ -846,6 +864,27 @@ def _scaling_rows(doc: dict[str, Any]) -> list[str]:
     return lines
 
 
+def before_after(doc: dict[str, Any]) -> str:
+    """The before/after table of ``--before``: each retime command's median wall and peak."""
+    res = doc["measurements"]
+    lines = [
+        "| command | before (s) | after (s) | after / before | peak before (MB) | after |",
+        "|---|--:|--:|--:|--:|--:|",
+    ]
+    for name, before in res.items():
+        if not name.startswith("before_") or "median_seconds" not in before:
+            continue
+        after = res.get(name[len("before_") :], {})
+        if "median_seconds" not in after:
+            continue
+        lines.append(
+            f"| {after['what']} | {before['median_seconds']:.3f} | {after['median_seconds']:.3f}"
+            f" | {after['median_seconds'] / before['median_seconds']:.2f}x"
+            f" | {before['median_peak_rss_mb']:.0f} | {after['median_peak_rss_mb']:.0f} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Generate (or reuse) the inputs, measure, write the JSON, print the table."""
     parser = argparse.ArgumentParser(
@@ -869,6 +908,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         "pyinstrument) and write the text profiles beside the outputs",
     )
     parser.add_argument(
+        "--before",
+        type=Path,
+        metavar="CHECKOUT",
+        help="also run every retime command with PYTHONPATH=CHECKOUT (another checkout of "
+        "retime, e.g. a git worktree of the previous commit), interleaved with the others, "
+        "and print a before/after table",
+    )
+    parser.add_argument(
         "--only",
         help="comma-separated name prefixes: measure only these commands (hermite, help, "
         "glb, usdc, usda, batch, ...); the targets of the others show '-'",
@@ -889,6 +936,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.only:
         prefixes = tuple(args.only.split(","))
         commands = [c for c in commands if c.name.startswith(prefixes)]
+    if args.before:
+        commands += before_commands(commands, args.before.resolve(), args.work.resolve())
     load_before = os.getloadavg()
     measure(commands, args.repeat, args.warmup, not args.quiet)
     load_after = os.getloadavg()
@@ -928,6 +977,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=2) + "\n")
     print(markdown(doc))
+    if args.before:
+        doc["before"] = str(args.before)
+        print("\n" + before_after(doc))
+        args.out.write_text(json.dumps(doc, indent=2) + "\n")
     failed = [c.name for c in commands if c.error]
     if failed:
         print(f"failed: {', '.join(failed)}", file=sys.stderr)
