@@ -778,8 +778,9 @@ def markdown(doc: dict[str, Any]) -> str:
     lines += ["", "| target | measured | limit | met |", "|---|--:|--:|:-:|"]
     for t in doc["targets"]:
         value = t["value"]
-        if t["unit"] == "keys/s" and value is not None:
-            shown, limit = f"{value / 1e6:.1f} M", f"{t['rule']} {t['limit'] / 1e6:.0f} M"
+        if t["unit"] == "keys/s":
+            shown = "-" if value is None else f"{value / 1e6:.1f} M"
+            limit = f"{t['rule']} {t['limit'] / 1e6:.0f} M"
         else:
             shown = _fmt(value) + (f" {t['unit']}" if value is not None else "")
             limit = f"{t['rule']} {t['limit']:.4g} {t['unit']}"

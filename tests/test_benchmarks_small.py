@@ -196,3 +196,42 @@ def test_generators_are_deterministic(tmp_path: Path) -> None:
         "bench_wide_50x20.glb",
         "bench_wide_x4_200x20.glb",
     ]
+
+
+def test_before_runs_another_checkout_interleaved(tmp_path: Path) -> None:
+    """``--before CHECKOUT`` adds a copy of each retime command run from CHECKOUT (here this
+    very checkout) and a before/after table."""
+    out = tmp_path / "results.json"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(BENCH / "run.py"),
+            "--size",
+            "small",
+            "--repeat",
+            "1",
+            "--warmup",
+            "0",
+            "--only",
+            "glb_long",
+            "--before",
+            str(BENCH.parent),
+            "--out",
+            str(out),
+            "--data",
+            str(tmp_path / "data"),
+            "--work",
+            str(tmp_path / "work"),
+            "-q",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    results = json.loads(out.read_text())["measurements"]
+    for name in ("glb_long_retime", "glb_long_x4_retime"):
+        assert _positive(results[f"before_{name}"]["median_seconds"]), name
+        assert _positive(results[name]["median_seconds"]), name
+    assert "| retime smooth, GLB long |" in proc.stdout
