@@ -23,7 +23,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, is_dataclass, replace
 from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any, Protocol
@@ -31,9 +31,10 @@ from typing import Any, Protocol
 from ._atomic import leftovers
 from ._lazy import module
 from .errors import RetimeError, UsageError, one_line, opt
-from .formats import SUFFIXES, check_input, format_for, format_name, read
+from .formats import SUFFIXES, Asset, Format, check_input, format_for, format_name, read
 from .operations import operation
 from .options import Limits
+from .plan import Plan
 from .results import BatchResult, FileResult, TrackReport
 
 # The report's own metrics (numpy only, not the report extra), for inspect's tangent column.
@@ -75,17 +76,14 @@ class Job:
                 file=self.dst,
             )
         fmt, asset = read(self.src, self.limits)
-        plan = operation(self.operation).plan(
-            asset.tracks, self.options, meters_per_unit=asset.meters_per_unit
-        )
+        output = self.outputs.get(fmt.NAME)
+        plan = _planned(fmt, asset, self.operation, self.options, output)
         if self.dst is not None and not self.dry_run:
-            fmt.write(asset, plan.changed, self.dst, self.outputs.get(fmt.NAME))
+            fmt.write(asset, plan.changed, self.dst, output)
         reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
         if self.forecast is not None:
             name, options = self.forecast
-            other = operation(name).plan(
-                asset.tracks, options, meters_per_unit=asset.meters_per_unit
-            )
+            other = _planned(fmt, asset, name, options, _fixed(name, output))
             outcomes = other.outcomes or [None] * len(reports)
             reports = [
                 replace(
@@ -108,6 +106,22 @@ class Job:
         return FileResult(
             str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run
         )
+
+
+def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> Plan:
+    """The plan of operation ``name`` for ``asset``, less what writing with ``output`` would
+    not change (a track baked at its own keys is unchanged) or cannot hold."""
+    plan = operation(name).plan(asset.tracks, options, meters_per_unit=asset.meters_per_unit)
+    return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
+
+
+def _fixed(name: str, output: Any) -> Any:
+    """``output`` with the write options that operation ``name`` always uses (``reduce``
+    writes USD splines), for a forecast of it under another operation's options."""
+    fixed = getattr(operation(name), "FIXED_OUTPUT", {})
+    if output is None or not is_dataclass(output):
+        return output
+    return replace(output, **{k: v for k, v in fixed.items() if hasattr(output, k)})
 
 
 def run_guarded(job: Job, debug: bool = False) -> FileResult:

@@ -235,7 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=raw,
     )
     inspect.add_argument("inputs", nargs="+", metavar="FILE", help="files or folders")
-    _add_options(inspect, SmoothOptions, Limits)
+    # the write options too: whether a track changes depends on them (baked at its own keys,
+    # a USD track is unchanged)
+    _add_options(inspect, SmoothOptions, *_output_classes(), Limits)
     _add_common(inspect)
 
     report = commands.add_parser(
@@ -288,7 +290,8 @@ def _file_json(result: Any) -> dict[str, Any]:
         "dry_run": result.dry_run,
         "seconds": round(result.seconds, 6),
         "changed": [_track_json(t) for t in result.tracks if t.changed],
-        "skipped": [_track_json(t) for t in result.tracks if not t.changed],
+        "unchanged": [_track_json(t) for t in result.tracks if t.unchanged],
+        "skipped": [_track_json(t) for t in result.tracks if not t.changed and not t.unchanged],
     }
 
 
@@ -314,9 +317,10 @@ def _describe(result: Any, verb: str) -> str:
         before = sum(t.keys for t in done)
         after = sum(t.outcome["keys_after"] for t in done)
         keys = f" ({before} -> {after} keys)"
+    same = f", {result.unchanged} unchanged" if result.unchanged else ""
     return (
         f"{result.input} -> {result.output}: {verb} {result.changed} track"
-        f"{'s' if result.changed != 1 else ''}{keys}, left {result.skipped} alone "
+        f"{'s' if result.changed != 1 else ''}{keys}{same}, left {result.skipped} alone "
         f"({result.seconds:.2f} s)"
     )
 
@@ -461,7 +465,11 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 def _run_inspect(args: argparse.Namespace) -> int:
     batch = api.inspect_files(
-        args.inputs, debug=args.debug, **_values(args, SmoothOptions), **_values(args, Limits)
+        args.inputs,
+        debug=args.debug,
+        **_values(args, SmoothOptions),
+        **_written(args),
+        **_values(args, Limits),
     )
     for result in batch.files:
         if result.error:

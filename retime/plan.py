@@ -14,6 +14,20 @@ from typing import Any, NamedTuple, Protocol
 from .errors import opt
 from .track import STEP, Track
 
+#: How the reason of a track left alone begins when the operation's result would be the track
+#: itself (its output equals its input): such a track is reported unchanged.
+UNCHANGED = "unchanged"
+
+
+def unchanged(why: str) -> str:
+    """The reason for a track whose result equals it: ``unchanged: why``."""
+    return f"{UNCHANGED}: {why}"
+
+
+def is_unchanged(reason: str | None) -> bool:
+    """Whether a reason (:func:`unchanged`) says the track's result equals it."""
+    return reason is not None and reason.startswith(f"{UNCHANGED}:")
+
 
 class Plan(NamedTuple):
     """What an operation does to one asset.
@@ -29,6 +43,26 @@ class Plan(NamedTuple):
     reasons: list[str | None]
     changed: list[Track]
     outcomes: Sequence[dict[str, Any] | None] = ()
+
+    def settled(self, written: Sequence[str | None]) -> Plan:
+        """This plan with the changed tracks that the writer would not write left alone:
+        ``written[k]`` is why ``changed[k]`` is not written, or ``None`` to write it
+        (:meth:`retime.formats.base.Format.leaves_alone`). ``changed[k]`` replaces the
+        ``k``-th track whose reason is ``None``."""
+        if not any(written):
+            return self
+        reasons = list(self.reasons)
+        outcomes = list(self.outcomes)
+        kept = []
+        changing = [i for i, reason in enumerate(reasons) if reason is None]
+        for i, track, why in zip(changing, self.changed, written, strict=True):
+            if why is None:
+                kept.append(track)
+            else:
+                reasons[i] = why
+                if outcomes:
+                    outcomes[i] = None
+        return Plan(reasons, kept, outcomes)
 
 
 class Operation(Protocol):

@@ -8,6 +8,7 @@ from typing import Any
 
 from ._lazy import module
 from .errors import name_options
+from .plan import is_unchanged
 from .track import Track
 
 np = module("numpy")
@@ -38,6 +39,12 @@ class TrackReport:
     outcome: dict[str, Any] | None = None
     forecast: dict[str, Any] | None = field(default=None, compare=False)
     tangents: dict[str, dict[str, float]] | None = field(default=None, compare=False)
+
+    @property
+    def unchanged(self) -> bool:
+        """Whether the operation's result is the track itself (:func:`retime.plan.unchanged`):
+        it is not counted as changed, nor as skipped."""
+        return is_unchanged(self.note)
 
     @property
     def reason(self) -> str | None:
@@ -134,8 +141,14 @@ class FileResult:
         return sum(t.changed for t in self.tracks)
 
     @property
+    def unchanged(self) -> int:
+        """Tracks the operation would change, but whose result equals them."""
+        return sum(t.unchanged for t in self.tracks)
+
+    @property
     def skipped(self) -> int:
-        return sum(not t.changed for t in self.tracks)
+        """Tracks the operation leaves alone for another reason."""
+        return sum(not t.changed and not t.unchanged for t in self.tracks)
 
 
 @dataclass

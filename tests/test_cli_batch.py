@@ -146,9 +146,14 @@ def test_json_tracks_match_inspect_and_the_written_files(mixed: Mixed) -> None:
     total_changed = 0
     for entry in (f for f in doc["files"] if f["ok"]):
         tracks = inspected[Path(entry["input"]).resolve().as_posix()]
-        # smooth's changed/skipped lists are exactly what inspect predicts, with reasons.
+        # smooth's changed/unchanged/skipped lists are exactly what inspect predicts, with
+        # reasons; an unchanged track's reason says so.
+        same = [t for t in tracks if (t["reason"] or "").startswith("unchanged:")]
         assert entry["changed"] == [t for t in tracks if t["changed"]], entry["input"]
-        assert entry["skipped"] == [t for t in tracks if not t["changed"]], entry["input"]
+        assert entry["unchanged"] == same, entry["input"]
+        assert entry["skipped"] == [t for t in tracks if not t["changed"] and t not in same], entry[
+            "input"
+        ]
         assert all(t["reason"] for t in entry["skipped"])
         assert all(t["reason"] is None for t in entry["changed"])
         total_changed += len(entry["changed"])
@@ -225,11 +230,13 @@ def test_options_work_the_same_for_one_file_or_many(tmp_path: Path) -> None:
         assert proc.returncode == 0, proc.stderr
         assert (tmp_path / one).read_bytes() == (tmp_path / "many" / src.name).read_bytes()
     # The options took effect: the same verdicts as inspect with them, unlike the defaults
-    # (inspect takes the options that decide verdicts, not the USD writer's).
-    tangents = options[:3] + options[5:]
-    inspected = json.loads(retime("inspect", gltf, usd, *tangents, "--json").stdout)
+    # (the USD writer's options decide verdicts too: baked at its own keys, a track is
+    # unchanged).
+    inspected = json.loads(retime("inspect", gltf, usd, *options, "--json").stdout)
+    default = json.loads(retime("inspect", usd, "--json").stdout)
     for entry, predicted in zip(json.loads(many.stdout)["files"], inspected["files"], strict=True):
         assert entry["changed"] == [t for t in predicted["tracks"] if t["changed"]]
+    assert all(t["reason"].startswith("unchanged:") for t in default["files"][0]["tracks"])
     changed = {(t["target"], t["path"]) for t in json.loads(many.stdout)["files"][0]["changed"]}
     assert {("Stepper", "translation"), ("TwoKeys", "scale")} <= changed
     baked = json.loads(retime("inspect", tmp_path / "one.usda", "--json").stdout)

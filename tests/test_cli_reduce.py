@@ -101,9 +101,11 @@ def test_json_is_one_document_with_an_outcome_per_track(tree, batch):
             if written is not None:
                 assert (t["path"], o["keys_after"]) in written, (out, t)
         for t in f["skipped"]:
-            assert t["reason"], t
+            assert t["reason"] and not t["reason"].startswith("unchanged"), t
+        for t in f["unchanged"]:
+            assert t["reason"].startswith("unchanged: already sparse"), t
     sparse = next(f for f in doc["files"] if f["input"].endswith("object_sparse.glb"))
-    assert sparse["changed"] == [] and len(sparse["skipped"]) == 3
+    assert sparse["changed"] == [] and len(sparse["unchanged"]) == 3
 
 
 def test_dry_run_writes_nothing(tree, tmp_path):

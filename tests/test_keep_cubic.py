@@ -36,7 +36,8 @@ def test_keep_cubic_leaves_cubic_tracks_alone_with_the_reason(tmp_path) -> None:
 
 
 def test_keep_cubic_still_smooths_linear_tracks() -> None:
-    track = _translation(retime.inspect_file(USDA, keep_cubic=True))
+    # keyed at every frame: baked at two samples a frame, so that smoothing changes it
+    track = _translation(retime.inspect_file(USDA, keep_cubic=True, samples_per_frame=2))
     assert track.interpolation == "LINEAR" and track.changed
 
 

@@ -43,13 +43,20 @@ class Format(Protocol):
         """
         ...
 
+    def leaves_alone(self, asset: Asset, changed: Sequence[Track], output: Any) -> list[str | None]:
+        """Per track of ``changed``, why writing it with ``output`` would leave the file's
+        animation as it is (starting ``unchanged:``, :func:`retime.plan.unchanged`) or cannot
+        be done, or ``None`` to write it. Such tracks are reported left alone and not written.
+        """
+        ...
+
     def write(self, asset: Asset, changed: Sequence[Track], dst: Path, output: Any) -> None:
         """Write ``asset`` to ``dst`` with the ``changed`` tracks replacing the originals.
 
-        Each changed track is an original track of ``asset`` (same ``source``) with
-        ``interpolation == CUBIC`` and in/out slopes. ``output`` is an instance of the
-        format's write options (``None`` for a format without any); the limits are the
-        asset's own (:attr:`Asset.limits`). Writing is atomic: on error nothing is left at
-        ``dst``. The input file is never modified.
+        Each changed track is an original track of ``asset`` (same ``source``) with new
+        slopes, or new keys; with none, a format may copy the input's bytes. ``output`` is
+        an instance of the format's write options (``None`` for a format without any); the
+        limits are the asset's own (:attr:`Asset.limits`). Writing is atomic: on error
+        nothing is left at ``dst``. The input file is never modified.
         """
         ...

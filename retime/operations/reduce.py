@@ -26,7 +26,7 @@ from .._lazy import module
 from ..hermite import evaluate
 from ..hermite.fit import Fit, ToleranceError, best_fit, best_fit_many
 from ..options import ReduceOptions
-from ..plan import Plan, selection_reason
+from ..plan import Plan, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
@@ -136,7 +136,7 @@ def _fit_group(
             # Even keeping every key: a cubic track's own per-side slopes are not one slope
             # per key; other keys are off by their own rounding to the file's precision.
             fits.append(
-                "already sparse: its keys cannot be fewer within the tolerance"
+                unchanged("already sparse: its keys cannot be fewer within the tolerance")
                 if track.interpolation == CUBIC
                 else f"the tolerance is finer than the file's precision ({track.stored_as})"
             )
@@ -179,7 +179,9 @@ def plan(tracks: Sequence[Track], options: ReduceOptions, *, meters_per_unit: fl
                 "bytes_after": fit.bytes,
             }
             if fit.bytes >= _bytes(track):
-                reasons[i] = "already sparse: no smaller representation within the tolerance"
+                reasons[i] = unchanged(
+                    "already sparse: no smaller representation within the tolerance"
+                )
                 continue
             changed[i] = Track(
                 target=track.target,

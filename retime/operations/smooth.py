@@ -2,8 +2,8 @@
 
 Key times and values stay exactly as they were; every chosen track becomes a cubic Hermite
 track whose slopes come from :func:`retime.hermite.hermite_slopes`. A track that already has
-exactly those slopes (at the file's precision) is left alone, so smoothing an output again
-reports no change.
+exactly those slopes (at the file's precision) is reported unchanged, so smoothing an output
+again changes nothing.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from .._lazy import module
 from ..errors import opt
 from ..hermite import hermite_slopes
 from ..options import SmoothOptions
-from ..plan import Plan, selection_reason
+from ..plan import Plan, selection_reason, unchanged
 from ..track import CUBIC, Track
 
 np = module("numpy")
@@ -76,7 +76,7 @@ def plan(tracks: Sequence[Track], options: SmoothOptions, *, meters_per_unit: fl
     changed = []
     for i, new in zip(chosen, smoothed, strict=True):
         if _same_slopes(tracks[i], new):
-            reasons[i] = "already has these tangents"
+            reasons[i] = unchanged("already has these tangents")
         else:
             changed.append(new)
     return Plan(reasons, changed)
