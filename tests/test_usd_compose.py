@@ -180,7 +180,7 @@ def test_usdz_to_text_points_into_the_input_package(tmp_path):
     assert "SDF_FORMAT_ARGS" not in text
     assert text.startswith("#usda")
     before, after = open_stage(src), open_stage(out)
-    smoothed = {f"{t.target}.{t.source.attrs[0]}" for t in read(src).tracks}
+    smoothed = {f"{t.target}.{t.source.attrs[0]}" for t in read(src).tracks if t.source}
     assert diff(snapshot(before, smoothed), snapshot(after, smoothed)) == []
 
 

@@ -46,15 +46,25 @@ def stage_keys(stage, prim, attrs):
     return np.array(times), np.concatenate(columns, axis=1)
 
 
+def translate_tracks(asset):
+    """The tracks of translate ops; every other track is an animated op listed as kept."""
+    found = [t for t in asset.tracks if t.label.startswith("xformOp:translate")]
+    for track in asset.tracks:
+        if track not in found:
+            assert track.unsupported and "kept as it is" in track.unsupported, track
+    return found
+
+
 @pytest.mark.parametrize("name", sorted(USD_REAL_ANIMATED))
 def test_real_stage_tracks_are_the_composed_keys(name):
     asset = read(usd_real(name))
     count, precisions, keys = MANIFEST[name]
-    assert len(asset.tracks) == count
-    assert {t.source.precision for t in asset.tracks} == precisions
-    assert {t.keys for t in asset.tracks} == keys
+    tracks = translate_tracks(asset)
+    assert len(tracks) == count
+    assert {t.source.precision for t in tracks} == precisions
+    assert {t.keys for t in tracks} == keys
     stage = open_stage(usd_real(name))
-    for track in asset.tracks:
+    for track in tracks:
         assert track.path == "translation" and track.interpolation == LINEAR
         times, values = stage_keys(stage, track.target, track.source.attrs)
         assert track.times.tolist() == times.tolist()
@@ -65,7 +75,7 @@ def test_manifest_timings():
     assert read(usd_real("tcps48")).tracks[0].times.tolist() == [0.0, 200.0]
     assert read(usd_real("motion_blur")).tracks[0].times.tolist() == [-1.0, 10.0]
     assert read(usd_real("box_usdz")).tracks[0].times.tolist() == [0.0, 30.0, 60.0, 89.0]
-    (teapot,) = read(usd_real("teapot")).tracks
+    (teapot,) = translate_tracks(read(usd_real("teapot")))
     assert teapot.label == "xformOp:translate:zoomedIn"
     assert read(usd_real("fps48_tcps24")).document.frame == 0.5
     assert read(usd_real("tcps48")).document.frame == 2.0
@@ -73,7 +83,7 @@ def test_manifest_timings():
 
 def test_referenced_and_sublayered_keys_are_on_the_stage_timeline():
     asset = read(USD_MADE / "referenced" / "shot.usda")
-    tracks = {t.target: t for t in asset.tracks}
+    tracks = {t.target: t for t in translate_tracks(asset)}
     assert tracks["/Shot/Hero"].times.tolist() == [10.0, 19.0, 25.0, 47.5, 55.0, 82.0]
     assert tracks["/Props/Ball"].times.tolist() == [4.0, 10.0, 14.0, 28.0]  # tcps 12 -> 24
     assert tracks["/Props/Ball"].source.precision == "float"

@@ -78,8 +78,16 @@ def test_real_stage_baked(name, tmp_path):
     untouched = fingerprint([USD_FIXTURES])
     out = tmp_path / ("smoothed" + src.suffix)
     result = retime.smooth_file(src, out)
-    assert result.changed == len([t for t in result.tracks if t.keys >= 2]) > 0
+    frame = read(src).document.frame
+    animated = [(r, t) for r, t in zip(result.tracks, read(src).tracks, strict=True) if t.keys >= 2]
+    assert animated
+    for report, track in animated:
+        # baked at one sample a frame, a track keyed on every frame is its keys again
+        own_keys = bake_times(track.times, frame)[0].size == track.keys
+        assert report.unchanged == own_keys and report.changed == (not own_keys), report
     check_baked(src, out)
+    if result.changed == 0 and src.suffix != ".usdz":
+        assert out.read_bytes() == src.read_bytes()  # nothing to write: the input, copied
     assert fingerprint([USD_FIXTURES]) == untouched
 
 
@@ -127,17 +135,20 @@ def test_samples_per_frame_adds_sub_frame_samples(per_frame, tmp_path):
     out = tmp_path / "box.usdz"
     retime.smooth_file(src, out, samples_per_frame=per_frame)
     check_baked(src, out, samples_per_frame=per_frame)
-    (track,) = read(src).tracks
+    (track,) = [t for t in read(src).tracks if t.unsupported is None]
     times, _ = composed_samples(open_stage(out), op_path(track))
     assert len(times) == 89 * per_frame + 1
 
 
 def test_keys_at_every_frame_are_left_as_they_are(tmp_path):
-    """A track keyed at every frame bakes to its own keys: the samples do not change."""
+    """A track keyed at every frame bakes to its own keys: the samples do not change, and
+    the track is reported unchanged."""
     src = usd_real("teapot")
     out = tmp_path / "teapot.usda"
-    retime.smooth_file(src, out)
-    (track,) = read(src).tracks
+    result = retime.smooth_file(src, out)
+    (track,) = [t for t in read(src).tracks if t.unsupported is None]
+    (report,) = [r for r in result.tracks if r.label == track.label]
+    assert report.unchanged and not report.changed and result.changed == 0
     before, after = open_stage(src), open_stage(out)
     assert composed_samples(before, op_path(track))[1].tolist() == (
         composed_samples(after, op_path(track))[1].tolist()

@@ -182,4 +182,5 @@ def test_smoothing_spline_output_again_changes_nothing(tmp_path):
     again = retime.inspect_file(out, usd_output="spline")
     cubic = [t for t in again.tracks if t.interpolation == "CUBICSPLINE"]
     assert len(cubic) == first.changed
-    assert {t.reason for t in cubic} == {"already has these tangents"}
+    assert {t.reason for t in cubic} == {"unchanged: already has these tangents"}
+    assert all(t.unchanged for t in cubic)

@@ -28,6 +28,13 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
     return _reader.read(Path(path), limits)
 
 
+def leaves_alone(
+    asset: Asset, changed: Sequence[Track], output: UsdOutput | None
+) -> list[str | None]:
+    """Per changed track, why writing it would not change the stage (see :mod:`.writer`)."""
+    return _writer.leaves_alone(asset, changed, output or UsdOutput())
+
+
 def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput | None) -> None:
     """Write ``asset`` with the ``changed`` tracks to ``dst`` (see :mod:`.writer`)."""
     _writer.write(asset, changed, Path(dst), output or UsdOutput())

@@ -97,19 +97,36 @@ def reanchor(layer: Sdf.Layer, source: Sdf.Layer, folder: Path) -> None:
     anchored only if it exists beside ``source`` (else it is a resolver search path and stays
     as it is); absolute paths, URIs and ``\\`expression\\``` paths stay too.
     """
+    UsdUtils.ModifyAssetPaths(layer, lambda path: _anchored(path, source, folder))
 
-    def move(path: str) -> str:
-        if not path or path.startswith("`") or os.path.isabs(path) or _URI.match(path):
-            return path
-        absolute = source.ComputeAbsolutePath(path)
-        if absolute == path:
-            return path
-        outer = Ar.SplitPackageRelativePathOuter(absolute)[0]
-        if not path.startswith(("./", "../")) and not os.path.exists(outer):
-            return path
-        return relative_path(absolute, folder)
 
-    UsdUtils.ModifyAssetPaths(layer, move)
+def moves_paths(doc: UsdDocument, folder: Path) -> bool:
+    """Whether the root layer, saved in ``folder``, would need any asset path re-anchored
+    (:func:`reanchor`) to resolve to the same files as now."""
+    if not doc.is_package and _same_folder(folder, doc.path.parent):
+        return False
+    moved: list[str] = []
+
+    def probe(path: str) -> str:
+        if _anchored(path, doc.root, folder) != path:
+            moved.append(path)
+        return path  # unchanged: this only looks
+
+    UsdUtils.ModifyAssetPaths(doc.root, probe)
+    return bool(moved)
+
+
+def _anchored(path: str, source: Sdf.Layer, folder: Path) -> str:
+    """``path`` (relative to ``source``) as :func:`reanchor` writes it for ``folder``."""
+    if not path or path.startswith("`") or os.path.isabs(path) or _URI.match(path):
+        return path
+    absolute = source.ComputeAbsolutePath(path)
+    if absolute == path:
+        return path
+    outer = Ar.SplitPackageRelativePathOuter(absolute)[0]
+    if not path.startswith(("./", "../")) and not os.path.exists(outer):
+        return path
+    return relative_path(absolute, folder)
 
 
 def _same_folder(a: Path, b: Path) -> bool:

@@ -69,6 +69,72 @@ class OpSource:
         return self.axes is not None
 
 
+@dataclass(frozen=True, eq=False)
+class MatrixSource:
+    """A ``matrix4d xformOp:transform`` whose translation row is a track.
+
+    Attributes:
+        prim: the prim path on the stage.
+        attr: the op's attribute name (``xformOp:transform``, any suffix).
+        times: ``(n,)`` the stage times of its samples (the track's key times).
+        matrices: ``(n, 4, 4)`` its samples: the writer keeps their other rows, interpolated
+            between the samples as USD does (component by component, linearly).
+        root_spec, keys_in_root: as for :class:`OpSource`, for the one attribute.
+    """
+
+    prim: str
+    attr: str
+    times: np.ndarray
+    matrices: np.ndarray
+    root_spec: str | None = None
+    keys_in_root: bool = False
+    precision: str = "double"
+    type_name: str = "matrix4d"
+
+
+@dataclass(frozen=True, eq=False)
+class ArraySource:
+    """An animated array of vectors, one per joint: ``SkelAnimation.translations``.
+
+    Attributes:
+        prim: the animation prim's path.
+        attr: the attribute name (``translations``).
+        joints: the animation's joint names, one per element.
+        times: ``(n,)`` the stage times of its samples.
+        samples: ``(n, joints, 3)`` its samples: joints that are not tracks (constant ones,
+            or tracks left alone) are written as USD interpolates them.
+        precision, type_name: of the attribute (``float``, ``float3[]``).
+        root_spec, keys_in_root: as for :class:`OpSource`.
+    """
+
+    prim: str
+    attr: str
+    joints: tuple[str, ...]
+    times: np.ndarray
+    samples: np.ndarray
+    precision: str
+    type_name: str
+    root_spec: str | None = None
+    keys_in_root: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class JointSource:
+    """One joint of an :class:`ArraySource`: element ``index``, named ``joint``."""
+
+    array: ArraySource
+    index: int
+    joint: str
+
+    @property
+    def prim(self) -> str:
+        return self.array.prim
+
+    @property
+    def precision(self) -> str:
+        return self.array.precision
+
+
 @dataclass
 class UsdDocument:
     """The opened stage and what the writer needs to know about the input file.

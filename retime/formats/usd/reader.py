@@ -1,16 +1,19 @@
-"""Reading the translate animation of a composed USD stage into tracks.
+"""Reading the translation animation of a composed USD stage into tracks.
 
 Every prim of the stage is visited (``TraverseAll``: also overs, classes and inactive prims;
-instance proxies are not editable and are left alone). The ops are the ``xformOpOrder``
-entries of type ``translate`` (any suffix, any precision) and ``translateX/Y/Z``; an
-``!invert!`` entry shares its forward op's attribute, so each attribute is read once.
+instance proxies are not editable and are left alone). Tracks are made of:
 
-Keys are composed: times are stage time codes, with reference and sublayer offsets, scales and
-``timeCodesPerSecond`` rescaling applied. They are read at the Sdf level from the layer that
-holds the winning opinion, one ``GetInfo('timeSamples')`` per attribute mapped through that
-layer's offset (about 4x faster than ``Usd.Attribute.Get`` per sample: docs/formats.md,
-"Sdf and Usd API speeds"); value clips, which only the stage can resolve, go through
-``Usd.Attribute.Get``.
+- the ``xformOpOrder`` entries of type ``translate`` (any suffix, any precision) and
+  ``translateX/Y/Z``; an ``!invert!`` entry shares its forward op's attribute, so each
+  attribute is read once;
+- the translation row of a ``matrix4d xformOp:transform`` (Houdini's and Maya's usual op,
+  Blender's with its "MAT" option);
+- each joint whose translation moves in a ``SkelAnimation``'s ``translations``
+  (:mod:`.skeleton`), found once however many skeletons bind it.
+
+Other animated ops (rotations, orients, scales, an inverted matrix) and the joint rotations,
+scales and blend shape weights are listed as tracks left alone, with the reason, so that
+nothing animated goes unmentioned. Keys are read by :mod:`.keys`.
 """
 
 from __future__ import annotations
@@ -19,92 +22,54 @@ import contextlib
 import gc
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
-from pxr import Sdf, Ts, Usd, UsdGeom, Vt
+from pxr import Sdf, Usd, UsdGeom, Vt
 
-from ...errors import RetimeError, opt
+from ...errors import RetimeError
 from ...options import Limits
-from ...track import CUBIC, LINEAR, STEP, Track, key_problem
+from ...track import LINEAR, STEP, Track, key_problem
 from ..base import Asset
-from .model import AXES, DTYPES, OpSource, UsdDocument, axis_op_name, split_token
-from .stage import guarded, in_root, open_stage, winning_spec
-
-Array = NDArray[np.float64]
-
-#: Value type of a translate op -> (precision, components), keyed by the C++ type name so
-#: that role names (``vector3d``, ``point3f``) are accepted like ``double3`` and ``float3``.
-_OP_TYPES = {
-    "GfVec3d": ("double", 3),
-    "GfVec3f": ("float", 3),
-    "GfVec3h": ("half", 3),
-    "double": ("double", 1),
-    "float": ("float", 1),
-    "GfHalf": ("half", 1),
-}
-
-#: The Vt array that turns a list of sample values into one buffer (docs/formats.md, "Sdf and
-#: Usd API speeds": ``np.asarray(Vt.Vec3dArray(values))`` is 6-17x faster than ``np.array``).
-_VT_ARRAYS = {
-    ("double", 3): Vt.Vec3dArray,
-    ("float", 3): Vt.Vec3fArray,
-    ("half", 3): Vt.Vec3hArray,
-    ("double", 1): Vt.DoubleArray,
-    ("float", 1): Vt.FloatArray,
-    ("half", 1): Vt.HalfArray,
-}
-
-
-_STORED_AS = {precision: np.dtype(dtype).name for precision, dtype in DTYPES.items()}
-
-
-@dataclass(frozen=True)
-class _Keys:
-    """The composed keys of one attribute, values ``(n, components)``."""
-
-    times: Array
-    values: Array
-    interpolation: str
-    in_slopes: Array | None = None
-    out_slopes: Array | None = None
-    spline: bool = False
-    root_spec: str | None = None  # OpSource.root_specs
-    in_root: bool = False  # OpSource.keys_in_root
-
-    def kind(self) -> tuple[bytes, str, bool]:
-        """What single-axis ops must share to form one track: key times and curve kind."""
-        return self.times.tobytes(), self.interpolation, self.spline
+from . import skeleton
+from .keys import MATRIX, OP_TYPES, STORED_AS, Array, KeyContext, Keys, ValueType, read_keys
+from .model import AXES, MatrixSource, OpSource, UsdDocument, axis_op_name, split_token
+from .stage import guarded, open_stage
 
 
 @dataclass(frozen=True)
 class _Op:
-    """One translate entry of ``xformOpOrder``."""
+    """One entry of ``xformOpOrder``: ``xformOp:KIND:SUFFIX``, maybe ``!invert!``."""
 
     position: int
     name: str
-    axis: int | None  # None: a vector op; 0-2: translateX/Y/Z
+    kind: str  # translate, translateX, rotateXYZ, orient, scale, transform...
+    axis: int | None  # translateX/Y/Z: 0-2; else None
     suffix: str
     inverted: bool
 
+    @property
+    def translates(self) -> bool:
+        return self.kind.startswith("translate")
 
-class _Context:
-    """What every op of one stage is read with."""
+
+#: What each kind of op that retime does not change is, in glTF's words, for its listing.
+_KEPT_PATHS = {"orient": "rotation", "scale": "scale", "transform": "translation"}
+
+
+class _Context(KeyContext):
+    """What every prim of one stage is read with: the key context and the parsed op order."""
 
     def __init__(
         self, root: Sdf.Layer, sample_interpolation: str, path: Path, limits: Limits
     ) -> None:
-        self.root = root
-        self.sample_interpolation = sample_interpolation  # LINEAR, or STEP if samples are held
-        self.path = path
-        self.limits = limits
+        super().__init__(root, sample_interpolation, path, limits)
         self._order: Vt.TokenArray | None = None
         self._ops: tuple[_Op, ...] = ()
 
-    def translate_ops(self, order: Vt.TokenArray, prim: Usd.Prim) -> tuple[_Op, ...]:
-        """:func:`translate_ops` of a prim's order, kept while the next prims share it: most
+    def ops(self, order: Vt.TokenArray, prim: Usd.Prim) -> tuple[_Op, ...]:
+        """:func:`xform_ops` of a prim's order, kept while the next prims share it: most
         prims of a scene do, and comparing two orders (in C++) is 25 times cheaper than
         turning one into Python strings."""
         if self._order is None or type(order) is not type(self._order) or order != self._order:
@@ -115,18 +80,8 @@ class _Context:
                     file=self.path,
                     where=str(prim.GetPath()),
                 )
-            self._order, self._ops = order, translate_ops(order)
+            self._order, self._ops = order, xform_ops(order)
         return self._ops
-
-    def check_count(self, count: int, attr: Usd.Attribute) -> None:
-        """Refuse an attribute with more keys than :attr:`Limits.max_samples` before they
-        are read: a hostile file can hold more than memory does."""
-        if count > self.limits.max_samples:
-            raise RetimeError(
-                f"{count} keys, more than {opt('max_samples')} ({self.limits.max_samples})",
-                file=self.path,
-                where=str(attr.GetPath()),
-            )
 
 
 def read(path: Path, limits: Limits | None = None) -> Asset:
@@ -216,8 +171,8 @@ def _check_keys(tracks: list[Track], file: Path) -> None:
             raise RetimeError(problem, file=file, where=f"{track.target}.{track.label}")
 
 
-def translate_ops(order: Sequence[str]) -> tuple[_Op, ...]:
-    """The translate entries of an ``xformOpOrder``, in order."""
+def xform_ops(order: Sequence[str]) -> tuple[_Op, ...]:
+    """The ``xformOp:`` entries of an ``xformOpOrder``, in order."""
     ops = []
     for position, token in enumerate(order):
         name, inverted = split_token(token)
@@ -225,34 +180,104 @@ def translate_ops(order: Sequence[str]) -> tuple[_Op, ...]:
         if len(parts) < 2 or parts[0] != "xformOp":
             continue
         kind, suffix = parts[1], ":".join(parts[2:])
-        if kind == "translate":
-            ops.append(_Op(position, name, None, suffix, inverted))
-        elif kind in ("translateX", "translateY", "translateZ"):
-            ops.append(_Op(position, name, AXES.index(kind[-1]), suffix, inverted))
+        axis = AXES.index(kind[-1]) if kind in ("translateX", "translateY", "translateZ") else None
+        ops.append(_Op(position, name, kind, axis, suffix, inverted))
     return tuple(ops)
 
 
+def translate_ops(order: Sequence[str]) -> tuple[_Op, ...]:
+    """The translate entries of an ``xformOpOrder``, in order."""
+    return tuple(op for op in xform_ops(order) if op.translates)
+
+
 def _prim_tracks(prim: Usd.Prim, context: _Context) -> Iterator[Track]:
+    if prim.GetTypeName() == "SkelAnimation":
+        yield from skeleton.animation_tracks(prim, context)
     order_attr = prim.GetAttribute("xformOpOrder")
     order = order_attr.Get() if order_attr else None
     if not order:
         return
     seen: set[str] = set()
-    ops = context.translate_ops(order, prim)
+    ops = context.ops(order, prim)
     for op in ops:
-        if op.axis is None and op.name not in seen:
+        if op.kind == "translate" and op.name not in seen:
             seen.add(op.name)
             yield from _vector_track(prim, op.name, context)
     for run in _axis_runs([op for op in ops if op.axis is not None]):
         yield from _axis_tracks(prim, run, seen, context)
+    inverted = {op.name for op in ops if op.inverted}
+    for op in ops:
+        if op.translates or op.name in seen:
+            continue
+        seen.add(op.name)
+        if op.kind == "transform" and op.name not in inverted:
+            yield from _matrix_track(prim, op.name, context)
+        else:
+            yield from _kept_op(prim, op, context)
+
+
+def _matrix_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
+    """The translation row of a ``matrix4d`` transform op as a track (row-vector matrices:
+    the translation is the fourth row's first three numbers)."""
+    attr = prim.GetAttribute(name)
+    if not attr or attr.GetTypeName().cppTypeName != "GfMatrix4d":
+        return
+    keys = read_keys(attr, MATRIX, context)
+    if isinstance(keys, str):
+        yield _left_alone(prim, name, keys)
+        return
+    if keys is None:
+        return
+    matrices = keys.values
+    bad = np.flatnonzero(~np.isfinite(matrices).all(axis=(1, 2)))
+    if bad.size:
+        raise RetimeError(
+            f"key {bad[0]} (t={keys.times[bad[0]]:g}) has a non-finite matrix value",
+            file=context.path,
+            where=f"{prim.GetPath()}.{name}",
+        )
+    source = MatrixSource(
+        prim=str(prim.GetPath()),
+        attr=name,
+        times=keys.times,
+        matrices=matrices,
+        root_spec=keys.root_spec,
+        keys_in_root=keys.in_root,
+    )
+    yield Track(
+        target=source.prim,
+        path="translation",
+        times=keys.times,
+        values=np.ascontiguousarray(matrices[:, 3, :3]),
+        interpolation=keys.interpolation,
+        source=source,
+        label=name,
+        stored_as="float64",
+    )
+
+
+def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
+    """An animated op that retime keeps as it is (a rotation, a scale, an inverted matrix),
+    listed with why."""
+    attr = prim.GetAttribute(op.name)
+    if not attr or not attr.ValueMightBeTimeVarying():
+        return
+    path = _KEPT_PATHS.get(op.kind, "rotation" if op.kind.startswith("rotate") else "")
+    if op.kind == "transform":
+        reason = "an inverted matrix op (!invert!): kept as it is"
+    elif path:
+        reason = f"{path} op: kept as it is (retime changes translation)"
+    else:
+        reason = f"{op.kind} op: kept as it is (not a translation)"
+    yield _left_alone(prim, op.name, reason, path or "translation")
 
 
 def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
     attr = prim.GetAttribute(name)
     op_type = _op_type(attr)
-    if op_type is None or op_type[1] != 3:
+    if op_type is None or op_type.components != 3:
         return
-    keys = _read_keys(attr, op_type, context)
+    keys = read_keys(attr, op_type, context)
     if isinstance(keys, str):
         yield _left_alone(prim, name, keys)
     elif keys is not None:
@@ -260,7 +285,7 @@ def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
             prim=str(prim.GetPath()),
             attrs=(name,),
             axes=None,
-            precision=op_type[0],
+            precision=op_type.precision,
             type_name=str(attr.GetTypeName()),
             spline=keys.spline,
             root_specs=(keys.root_spec,),
@@ -295,20 +320,20 @@ def _axis_tracks(
     prim: Usd.Prim, run: list[_Op], seen: set[str], context: _Context
 ) -> Iterator[Track]:
     """One track per set of ops in ``run`` that share key times, curve kind and precision."""
-    groups: dict[tuple, list[tuple[int, str, _Keys]]] = {}
+    groups: dict[tuple, list[tuple[int, str, Keys]]] = {}
     for op in run:
         if op.name in seen:
             continue
         seen.add(op.name)
         attr = prim.GetAttribute(op.name)
         op_type = _op_type(attr)
-        if op_type is None or op_type[1] != 1:
+        if op_type is None or op_type.components != 1:
             continue
-        keys = _read_keys(attr, op_type, context)
+        keys = read_keys(attr, op_type, context)
         if isinstance(keys, str):
             yield _left_alone(prim, op.name, keys)
         elif keys is not None:
-            group = (*keys.kind(), op_type[0], str(attr.GetTypeName()))
+            group = (*keys.kind(), op_type.precision, str(attr.GetTypeName()))
             groups.setdefault(group, []).append((op.axis, op.name, keys))
     for group, members in groups.items():
         members.sort(key=lambda member: member[0])
@@ -326,7 +351,7 @@ def _axis_tracks(
         yield _track(source, _columns([keys for _, _, keys in members]), axis_label(source))
 
 
-def _columns(parts: list[_Keys]) -> _Keys:
+def _columns(parts: list[Keys]) -> Keys:
     """Single-axis keys with the same times as one multi-component set of keys."""
     first = parts[0]
 
@@ -335,7 +360,7 @@ def _columns(parts: list[_Keys]) -> _Keys:
             return None
         return np.concatenate([getattr(p, field) for p in parts], axis=1)
 
-    return _Keys(
+    return Keys(
         first.times,
         stack("values"),
         first.interpolation,
@@ -352,11 +377,12 @@ def axis_label(source: OpSource) -> str:
     return axis_op_name(source.attrs[0], "/".join(AXES[a] for a in source.axes or ()))
 
 
-def _left_alone(prim: Usd.Prim, label: str, reason: str) -> Track:
-    """An animated op that is not a curve retime can smooth: listed, with why, never written."""
+def _left_alone(prim: Usd.Prim, label: str, reason: str, path: str = "translation") -> Track:
+    """An animated property that is not a curve retime can smooth: listed, with why, never
+    written."""
     return Track(
         target=str(prim.GetPath()),
-        path="translation",
+        path=path,
         times=np.empty(0),
         values=np.empty((0, 3)),
         label=label,
@@ -364,7 +390,7 @@ def _left_alone(prim: Usd.Prim, label: str, reason: str) -> Track:
     )
 
 
-def _track(source: OpSource, keys: _Keys, label: str) -> Track:
+def _track(source: OpSource, keys: Keys, label: str) -> Track:
     return Track(
         target=source.prim,
         path="translation",
@@ -375,136 +401,11 @@ def _track(source: OpSource, keys: _Keys, label: str) -> Track:
         out_slopes=keys.out_slopes,
         source=source,
         label=label,
-        stored_as=_STORED_AS[source.precision],
+        stored_as=STORED_AS[source.precision],
     )
 
 
-def _op_type(attr: Usd.Attribute) -> tuple[str, int] | None:
+def _op_type(attr: Usd.Attribute) -> ValueType | None:
     if not attr:
         return None
-    return _OP_TYPES.get(attr.GetTypeName().cppTypeName)
-
-
-VALUE_BLOCK = "time samples include a value block"
-SPLINE_SHAPE = "a spline with loops, value blocks or jumps"
-
-
-def _read_keys(
-    attr: Usd.Attribute, op_type: tuple[str, int], context: _Context
-) -> _Keys | str | None:
-    """The composed keys of ``attr``; ``None`` if it is not animated; a reason (``str``) if
-    it is animated in a way retime leaves alone."""
-    source = attr.GetResolveInfo(Usd.TimeCode.EarliestTime()).GetSource()
-    found = winning_spec(attr)
-    path = in_root(found, attr.GetPath(), context.root)
-    root_spec = None if path is None else str(path)
-    if source == Usd.ResolveInfoSourceSpline:
-        keys = _spline_keys(attr.GetSpline(), attr, context)
-        return SPLINE_SHAPE if keys is None else replace(keys, root_spec=root_spec)
-    if source == Usd.ResolveInfoSourceTimeSamples:
-        if found is not None:
-            context.check_count(found[0].layer.GetNumTimeSamplesForPath(found[0].path), attr)
-        samples = _layer_samples(found, op_type, attr, context)
-        in_root_samples = samples is not None and root_spec is not None
-    elif source == Usd.ResolveInfoSourceValueClips:
-        samples, in_root_samples = None, False
-    else:
-        return None
-    if samples is None:
-        context.check_count(attr.GetNumTimeSamples(), attr)
-        samples = _stage_samples(attr, op_type, context)
-    if samples is None or isinstance(samples, str):
-        return samples
-    return _Keys(
-        *samples, context.sample_interpolation, root_spec=root_spec, in_root=in_root_samples
-    )
-
-
-def _layer_samples(
-    found: tuple[Sdf.AttributeSpec, Sdf.LayerOffset] | None,
-    op_type: tuple[str, int],
-    attr: Usd.Attribute,
-    context: _Context,
-) -> tuple[Array, Array] | None:
-    """Samples of the winning layer, times mapped to the stage; ``None`` to ask the stage."""
-    if found is None:
-        return None
-    spec, offset = found
-    samples = spec.GetInfo("timeSamples")  # {layer time: value}, in time order
-    times = np.fromiter(samples.keys(), np.float64, len(samples))
-    if not offset.IsIdentity():
-        times = times * offset.scale + offset.offset  # Sdf.LayerOffset * t, vectorised
-    values = _as_array(list(samples.values()), op_type, attr, context)
-    if values is None:
-        return None
-    return times, values
-
-
-def _stage_samples(
-    attr: Usd.Attribute, op_type: tuple[str, int], context: _Context
-) -> tuple[Array, Array] | str | None:
-    """Samples as the stage resolves them, one ``Get`` per time (value clips); ``None`` if
-    there are none, :data:`VALUE_BLOCK` if one is blocked."""
-    times = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
-    if times.size == 0:
-        return None
-    values = [attr.Get(float(t)) for t in times]
-    if any(v is None for v in values):  # a value block
-        return VALUE_BLOCK
-    array = _as_array(values, op_type, attr, context)
-    return VALUE_BLOCK if array is None else (times, array)
-
-
-def _as_array(
-    values: list, op_type: tuple[str, int], attr: Usd.Attribute, context: _Context
-) -> Array | None:
-    """Sample values as ``(n, components)`` float64; ``None`` if a sample is a value block.
-
-    Raises :class:`RetimeError` for a sample that is not a number or vector of the op's
-    size (a string where a time sample belongs, in a hand-edited or corrupt file)."""
-    try:
-        array = np.asarray(_VT_ARRAYS[op_type](values), dtype=np.float64)
-    except TypeError:  # a value block, or values of another type than the op's
-        if any(isinstance(v, Sdf.ValueBlock) for v in values):
-            return None
-        try:
-            array = np.array([np.asarray(v, dtype=np.float64) for v in values])
-            return array.reshape(len(values), op_type[1])
-        except (TypeError, ValueError):
-            kinds = sorted({type(v).__name__ for v in values})
-            raise RetimeError(
-                f"time samples hold {', '.join(kinds)} values, not the "
-                f"{op_type[1]} number(s) of a {attr.GetTypeName()} translate op",
-                file=context.path,
-                where=str(attr.GetPath()),
-            ) from None
-    return array.reshape(len(values), op_type[1])
-
-
-def _spline_keys(spline: Ts.Spline, attr: Usd.Attribute, context: _Context) -> _Keys | None:
-    """The knots of a spline (already in stage time: ``GetSpline`` applies the offsets).
-
-    Splines with loops, value blocks or dual-valued knots (jumps) are not a simple keyed curve
-    and are left alone. Held / linear / curve segments give STEP / LINEAR / CUBIC tracks; the
-    slopes of a linear segment are its chord slope, which makes the Hermite form exact.
-    """
-    if spline.HasLoops() or spline.HasValueBlocks():
-        return None
-    context.check_count(len(spline.GetKnots()), attr)
-    knots = list(spline.GetKnots().values())
-    if not knots or any(k.IsDualValued() for k in knots):
-        return None
-    times = np.array([k.GetTime() for k in knots], dtype=np.float64)
-    values = np.array([[k.GetValue()] for k in knots], dtype=np.float64)
-    segments = [k.GetNextInterpolation() for k in knots[:-1]]
-    if segments and all(s == Ts.InterpHeld for s in segments):
-        return _Keys(times, values, STEP, spline=True)
-    if all(s == Ts.InterpLinear for s in segments):
-        return _Keys(times, values, LINEAR, spline=True)
-    in_slopes = np.array([[k.GetPreTanSlope()] for k in knots], dtype=np.float64)
-    out_slopes = np.array([[k.GetPostTanSlope()] for k in knots], dtype=np.float64)
-    for i, segment in enumerate(segments):
-        if segment == Ts.InterpLinear:
-            chord = (values[i + 1] - values[i]) / (times[i + 1] - times[i])
-            out_slopes[i] = in_slopes[i + 1] = chord
-    return _Keys(times, values, CUBIC, in_slopes, out_slopes, spline=True)
+    return OP_TYPES.get(attr.GetTypeName().cppTypeName)

@@ -29,9 +29,11 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import shutil
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pxr import Ar, Sdf, UsdUtils, Vt
@@ -40,12 +42,23 @@ from ..._atomic import atomic_paths
 from ...errors import RetimeError, opt
 from ...hermite import evaluate
 from ...options import Limits
-from ...track import CUBIC, Track
+from ...track import CUBIC, STEP, Track
 from ..base import Asset
 from . import authoring
 from .baking import bake_count, bake_times_stacked
-from .layers import encoding, override_layer, root_copy, root_in_place
-from .model import AXES, DTYPES, INVERT, OpSource, UsdDocument, axis_op_name, split_token
+from .layers import encoding, moves_paths, override_layer, root_copy, root_in_place
+from .model import (
+    AXES,
+    DTYPES,
+    INVERT,
+    ArraySource,
+    JointSource,
+    MatrixSource,
+    OpSource,
+    UsdDocument,
+    axis_op_name,
+    split_token,
+)
 from .options import UsdOutput
 from .package import Entry, read_entries, write_package
 from .stage import guarded, quiet, root_spec_path
@@ -59,14 +72,76 @@ _SCALAR_TYPES = {
 }
 
 
+#: Why a track whose output would equal its input is not written (every key already is a
+#: baked sample), with what to do for a curve that matters.
+UNCHANGED = (
+    "unchanged: every key already is a baked sample ({opt:samples_per_frame} 2 or more bakes "
+    "sub-frames, for motion blur; retime reduce finds the few keys behind them)"
+)
+#: Why a matrix op or a joint is not written as a spline.
+SCALAR_SPLINES = (
+    "USD splines hold single numbers, not matrices or joint arrays: only baked samples can "
+    "hold this curve ({opt:usd_output} samples)"
+)
+
+
+def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> list[str | None]:
+    """Per changed track, why writing it would leave the stage's animation as it is, or why it
+    cannot be written as asked; ``None`` for a track to write.
+
+    Baked at the keys' own times (every key on the sample grid, nothing between them) a
+    curve is its keys again: such a track is :data:`UNCHANGED`. USD has splines only for
+    scalar attributes, so matrix ops and joint arrays are never splines
+    (:data:`SCALAR_SPLINES`).
+    """
+    doc: UsdDocument = asset.document
+    original = {id(t.source): t for t in asset.tracks}
+    reasons: list[str | None] = [None] * len(changed)
+    if output.usd_output == "spline":
+        for i, track in enumerate(changed):
+            if isinstance(track.source, MatrixSource | JointSource):
+                reasons[i] = SCALAR_SPLINES
+        return reasons
+    candidates: dict[int, list[int]] = {}
+    for i, track in enumerate(changed):
+        old = original.get(id(track.source))
+        if (
+            old is not None
+            and not getattr(track.source, "spline", False)
+            and np.array_equal(old.times, track.times)
+            and np.array_equal(old.values, track.values)
+            # at most the keys on the grid (bake_count counts them twice): no sample grid
+            # of a hostile span is made here (the writer refuses it by its count)
+            and bake_count(track.times, doc.frame, output.samples_per_frame) <= 2 * track.keys
+        ):
+            candidates.setdefault(track.keys, []).append(i)
+    for members in candidates.values():
+        keys = np.stack([changed[i].times for i in members])
+        for rows, times, _ in bake_times_stacked(keys, doc.frame, output.samples_per_frame):
+            if times.shape[1] == keys.shape[1]:
+                for row in rows.tolist():
+                    reasons[members[row]] = UNCHANGED
+    return reasons
+
+
 def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) -> None:
-    """Write the stage of ``asset`` with ``changed`` tracks to ``dst`` (see module doc)."""
+    """Write the stage of ``asset`` with ``changed`` tracks to ``dst`` (see module doc).
+
+    With nothing changed, the output is the input's own bytes, copied (nothing at all is
+    written over the input itself) whenever that is the same stage: same encoding, no
+    override layer asked for, and asset paths that resolve alike from ``dst``'s folder.
+    """
     doc: UsdDocument = asset.document
     if output.override and _same_file(dst, doc.path):
         raise RetimeError(
             "an override layer sublayers the input: choose another output than the input",
             file=dst,
         )
+    if not changed and _copyable(doc, dst, output):
+        if not _same_file(dst, doc.path):
+            with guarded(dst, "cannot write USD"), atomic_paths(dst) as (tmp,):
+                shutil.copyfile(doc.path, tmp)
+        return
     suffix = dst.suffix.lower()
     repack = suffix == ".usdz" and doc.is_package and not output.override
     # guarded: a full disk, a read-only folder or a failing pxr call is one clear error
@@ -107,6 +182,8 @@ class _Author:
         self.into_root = into_root
         self.limits = limits or Limits()
         self.order_edits: dict[str, dict[str, list[str]]] = {}
+        # per joint array, its baked joints: (index, track, times, between, between_values)
+        self.joints: dict[ArraySource, list[tuple[int, Track, Any, Any, Any]]] = {}
 
     def path(self, source: OpSource, index: int) -> Sdf.Path:
         """Where to author ``source.attrs[index]``: at the path of the root layer's spec that
@@ -158,6 +235,7 @@ class _Author:
         for track, result in zip(tracks, baked, strict=True):
             assert result is not None  # bake_times_stacked yields every row once
             self._samples(track, *result)
+        self._write_arrays()
 
     def _check_counts(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
         """Refuse, before anything is allocated, a track that would bake more samples than
@@ -179,28 +257,39 @@ class _Author:
                     where=_where(track),
                 )
 
-    def _adds_only(self, source: OpSource) -> bool:
-        """Whether the keys already are the samples of the specs authored into."""
-        return self.into_root and source.keys_in_root
-
     def _samples(
         self, track: Track, times: np.ndarray, between: np.ndarray, between_values: np.ndarray
     ) -> None:
-        """Author one track's baked samples on its attribute(s), in the op's precision:
-        ``times`` every sample time, ``between`` False at the keys, ``between_values`` the
-        curve at the other times."""
-        source: OpSource = track.source
-        adds_only = self._adds_only(source)
-        if adds_only:
+        """Author one track's baked samples, in the attribute's precision: ``times`` every
+        sample time, ``between`` False at the keys, ``between_values`` the curve at the other
+        times. A joint's samples wait for the other joints of its array
+        (:meth:`_write_arrays`)."""
+        source = track.source
+        if isinstance(source, JointSource):
+            self.joints.setdefault(source.array, []).append(
+                (source.index, track, times, between, between_values)
+            )
+            return
+        if self.into_root and source.keys_in_root:
             # The spec holds exactly the keys: add the samples between them, so a track
             # keyed at every frame costs nothing (one SetTimeSample per sample is the
             # floor of Sdf authoring: docs/formats.md, "Sdf and Usd API speeds").
             if not between_values.size:
                 return
-            times, values = times[between], between_values
+            values, times, adds_only = between_values, times[between], True
         else:
             values = np.empty((times.size, track.components))
             values[~between], values[between] = track.values, between_values
+            adds_only = False
+        if isinstance(source, MatrixSource):
+            self._matrix_samples(track, source, times, values, adds_only)
+        else:
+            self._op_samples(track, source, times, values, adds_only)
+
+    def _op_samples(
+        self, track: Track, source: OpSource, times: np.ndarray, values: np.ndarray, adds_only: bool
+    ) -> None:
+        """Samples of a translate op (or of each single-axis op)."""
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
             values = values.astype(DTYPES[source.precision], copy=False)
         _check_finite(track, "baked values", values, self.doc.path)
@@ -213,6 +302,56 @@ class _Author:
             else:
                 type_name = Sdf.ValueTypeNames.Find(source.type_name)
                 authoring.set_samples(self.layer, path, type_name, times, samples)
+
+    def _matrix_samples(
+        self,
+        track: Track,
+        source: MatrixSource,
+        times: np.ndarray,
+        values: np.ndarray,
+        adds_only: bool,
+    ) -> None:
+        """Samples of a matrix op: the matrices as USD interpolates them at ``times``, with
+        the curve as their translation row, so rotation, scale and shear play as before."""
+        matrices = as_interpolated(source.times, source.matrices, times, track.interpolation)
+        matrices[:, 3, :3] = values
+        _check_finite(track, "baked values", matrices, self.doc.path)
+        path = _attr_path(source.prim, source.attr, source.root_spec)
+        samples = Vt.Matrix4dArray.FromNumpy(matrices)
+        if adds_only:
+            authoring.add_samples(self.layer, path, times, samples)
+        else:
+            type_name = Sdf.ValueTypeNames.Find(source.type_name)
+            authoring.set_samples(self.layer, path, type_name, times, samples)
+
+    def _write_arrays(self) -> None:
+        """Author each joint array whose joints were baked: at every sample time the whole
+        array, the baked joints' curves in it and the other joints as USD interpolates them."""
+        for array, joints in self.joints.items():
+            _, first, times, between, _ = joints[0]
+            adds_only = self.into_root and array.keys_in_root
+            at = times[between] if adds_only else times
+            samples = as_interpolated(array.times, array.samples, at, first.interpolation)
+            for index, track, own_times, own_between, between_values in joints:
+                # the joints of one array share their keys, so they share their sample times
+                assert np.array_equal(own_times, times) and np.array_equal(own_between, between)
+                if adds_only:
+                    samples[:, index] = between_values
+                else:
+                    samples[~between, index], samples[between, index] = track.values, between_values
+            if not at.size:
+                continue
+            with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+                stored = samples.astype(DTYPES[array.precision], copy=False)
+            _check_finite(first, "baked values", stored, self.doc.path)
+            vt_array = _VEC3_ARRAYS[array.precision]
+            values = [vt_array.FromNumpy(row) for row in stored]
+            path = _attr_path(array.prim, array.attr, array.root_spec)
+            if adds_only:
+                authoring.add_samples(self.layer, path, at, values)
+            else:
+                type_name = Sdf.ValueTypeNames.Find(array.type_name)
+                authoring.set_samples(self.layer, path, type_name, at, values)
 
     def splines(self, tracks: Sequence[Track]) -> None:
         """Write every track as splines, then the ``xformOpOrder`` of prims that changed."""
@@ -298,6 +437,28 @@ class _Author:
             authoring.set_tokens(self.layer, path, order)
 
 
+def _attr_path(prim: str, attr: str, root_spec: str | None) -> Sdf.Path:
+    """Where to author ``prim.attr``: at the root layer's spec of its winning opinion if
+    there is one (maybe inside a variant), else at the composed path."""
+    return Sdf.Path(root_spec) if root_spec else Sdf.Path(prim).AppendProperty(attr)
+
+
+def as_interpolated(
+    keys: np.ndarray, samples: np.ndarray, times: np.ndarray, interpolation: str
+) -> np.ndarray:
+    """``samples`` (``(n, ...)`` at ``keys``) at ``times`` as USD interpolates them: linearly,
+    component by component (``(1 - a) * v0 + a * v1``, as ``Usd_Lerp``), or held for a
+    stage whose interpolation is held; clamped to the first and last sample."""
+    right = np.clip(np.searchsorted(keys, times, side="right"), 1, max(keys.size - 1, 1))
+    if keys.size == 1 or interpolation == STEP:
+        index = np.clip(np.searchsorted(keys, times, side="right") - 1, 0, keys.size - 1)
+        return samples[index].copy()
+    left = right - 1
+    alpha = np.clip((times - keys[left]) / (keys[right] - keys[left]), 0.0, 1.0)
+    alpha = alpha.reshape(-1, *([1] * (samples.ndim - 1)))
+    return (1.0 - alpha) * samples[left] + alpha * samples[right]
+
+
 def _where(track: Track) -> str:
     """A track in an error: ``/Prim.xformOp:translate``."""
     return f"{track.target}.{track.label}"
@@ -333,6 +494,15 @@ def _scratch() -> Iterator[Path]:
 
 def _same_file(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
+
+
+def _copyable(doc: UsdDocument, dst: Path, output: UsdOutput) -> bool:
+    """Whether the input's bytes at ``dst`` are the stage that writing it would give."""
+    return (
+        not output.override
+        and dst.suffix.lower() == doc.path.suffix.lower()
+        and not moves_paths(doc, dst.parent)
+    )
 
 
 def _export(layer: Sdf.Layer, path: Path, usd_encoding: str | None, source: Path) -> None:

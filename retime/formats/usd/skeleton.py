@@ -1,0 +1,118 @@
+"""Reading skeleton animation: the joint translations of a ``SkelAnimation`` as tracks.
+
+A ``UsdSkelAnimation`` holds the motion of all its joints in arrays, one element per joint
+(in the order of its ``joints``): ``translations`` (``float3[]``), ``rotations`` (``quatf[]``),
+``scales`` (``half3[]``), each with one array per time sample. Every joint whose translation
+moves is a track of its own, with the animation prim and the joint as its target
+(``/Rig/Skel/Anim[Root/Hip]``); the writer bakes the whole array again. The animation prim is
+visited once by the stage traversal, however many skeletons bind it through
+``skel:animationSource`` and however it is reached (a reference, a payload), and its keys are
+composed like any other (offsets and rescaling applied).
+
+Joint rotations, scales and blend shape weights are listed as left alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+from pxr import Usd
+
+from ...errors import RetimeError
+from ...track import Track
+from .keys import STORED_AS, KeyContext, Keys, ValueType, read_keys
+from .model import ArraySource, JointSource
+
+#: The value types of ``translations`` that are read, by C++ type name.
+_ARRAY_TYPES = {
+    "VtArray<GfVec3f>": ValueType("float", (None, 3), "SkelAnimation translations"),
+    "VtArray<GfVec3d>": ValueType("double", (None, 3), "SkelAnimation translations"),
+    "VtArray<GfVec3h>": ValueType("half", (None, 3), "SkelAnimation translations"),
+}
+
+#: The other animated arrays of an animation, in glTF's words, with why they are left alone.
+_KEPT = {
+    "rotations": ("rotation", "joint rotations: kept as they are (retime changes translation)"),
+    "scales": ("scale", "joint scales: kept as they are (retime changes translation)"),
+    "blendShapeWeights": ("weights", "blend shape weights: kept as they are"),
+}
+
+
+def joint_target(prim: str, joint: str) -> str:
+    """How a joint's track names its target: ``/Rig/Skel/Anim[Root/Hip]``."""
+    return f"{prim}[{joint}]"
+
+
+def animation_tracks(prim: Usd.Prim, context: KeyContext) -> Iterator[Track]:
+    """The tracks of one ``SkelAnimation`` prim: a track per joint whose translation moves,
+    and a track left alone per other animated array."""
+    path = str(prim.GetPath())
+    joints_attr = prim.GetAttribute("joints")
+    joints = tuple(str(j) for j in (joints_attr.Get() if joints_attr else None) or ())
+    attr = prim.GetAttribute("translations")
+    value_type = _ARRAY_TYPES.get(attr.GetTypeName().cppTypeName) if attr else None
+    if value_type is not None:
+        keys = read_keys(attr, value_type, context)
+        if isinstance(keys, str):
+            yield _left_alone(path, "translations", "translation", keys)
+        elif keys is not None:
+            yield from _joint_tracks(path, joints, keys, value_type, attr, context)
+    for name, (channel, reason) in _KEPT.items():
+        other = prim.GetAttribute(name)
+        if other and other.ValueMightBeTimeVarying():
+            yield _left_alone(path, name, channel, reason)
+
+
+def _joint_tracks(
+    path: str,
+    joints: tuple[str, ...],
+    keys: Keys,
+    value_type: ValueType,
+    attr: Usd.Attribute,
+    context: KeyContext,
+) -> Iterator[Track]:
+    samples = keys.values
+    if samples.shape[1] != len(joints):
+        raise RetimeError(
+            f"translations has {samples.shape[1]} elements per sample but the animation "
+            f"names {len(joints)} joints",
+            file=context.path,
+            where=str(attr.GetPath()),
+        )
+    array = ArraySource(
+        prim=path,
+        attr="translations",
+        joints=joints,
+        times=keys.times,
+        samples=samples,
+        precision=value_type.precision,
+        type_name=str(attr.GetTypeName()),
+        root_spec=keys.root_spec,
+        keys_in_root=keys.in_root,
+    )
+    # a joint whose translation never changes is not animated (exporters write every joint
+    # at every frame): it is written back as it is, but is no track
+    moving = np.flatnonzero((samples != samples[:1]).any(axis=(0, 2)))
+    for index in moving.tolist():
+        yield Track(
+            target=joint_target(path, joints[index]),
+            path="translation",
+            times=array.times,
+            values=np.ascontiguousarray(samples[:, index, :]),
+            interpolation=keys.interpolation,
+            source=JointSource(array, index, joints[index]),
+            label="translations",
+            stored_as=STORED_AS[value_type.precision],
+        )
+
+
+def _left_alone(path: str, label: str, channel: str, reason: str) -> Track:
+    return Track(
+        target=path,
+        path=channel,
+        times=np.empty(0),
+        values=np.empty((0, 3)),
+        label=label,
+        unsupported=reason,
+    )

@@ -1,0 +1,417 @@
+"""USD as DCCs export it: skeleton animation, matrix ops, other ops beside a translate, and
+truthful results on stages keyed at every frame.
+
+The sub-frame values of every output are checked against independent references: the
+Hermite module's own curve (Chen & Li eq. 8) through the keys the reader found, and pxr's
+own interpolation of the input for everything retime keeps (a matrix's 3x3 part, joints
+that are not tracks, orient ops). Fixtures are Blender 4.5's own exports
+(``fixtures/blender/``) and stages built here.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+from support.cli import assert_no_traceback, error_lines, retime
+from support.usd_support import open_stage, validation_errors
+
+from retime.formats.usd import read
+from retime.formats.usd.model import JointSource, MatrixSource
+from retime.hermite import evaluate
+from retime.operations.smooth import smooth_tracks
+from retime.options import SmoothOptions
+
+BLENDER = Path(__file__).resolve().parent.parent / "fixtures" / "blender"
+
+
+def curve_of(track, times):
+    """The frame-aware curve (default options) through ``track``'s keys, at ``times``."""
+    (smooth,) = smooth_tracks([track], SmoothOptions())
+    values, _ = evaluate(smooth.times, smooth.values, smooth.in_slopes, smooth.out_slopes, times)
+    return values
+
+
+def tracks_of(path):
+    return {(t.target, t.label): t for t in read(path).tracks}
+
+
+def sample_times(attr):
+    return np.array(attr.GetTimeSamples(), dtype=np.float64)
+
+
+def smooth(src, dst, *args):
+    proc = retime("smooth", src, "-o", dst, *args)
+    assert proc.returncode == 0, proc.stderr
+    assert_no_traceback(proc)
+    return proc
+
+
+def smooth_json(src, dst, *args):
+    doc = json.loads(smooth(src, dst, "--json", *args).stdout)
+    (result,) = doc["files"]
+    return result
+
+
+# ------------------------------------------------------------------- stages built here
+
+
+def _matrix(angle: float, scale: tuple[float, float, float], shear: float, move) -> Gf.Matrix4d:
+    """Rotation about Z, non-uniform scale and an XY shear, then a translation (row vectors)."""
+    c, s = np.cos(angle), np.sin(angle)
+    rotate = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+    shape = np.diag(scale) @ np.array([[1, shear, 0], [0, 1, 0], [0, 0, 1]])
+    m = np.eye(4)
+    m[:3, :3] = shape @ rotate
+    m[3, :3] = move
+    return Gf.Matrix4d(m.tolist())
+
+
+#: Uneven key times, as in the paper's experiment, and a path with curvature.
+TIMES = (0.0, 10.0, 15.0, 40.0, 45.0, 60.0)
+PATH = ((0, 0, 0), (1, 2, 0), (2, 2.5, 0.5), (4, 1, 1), (5, 1.5, 0.5), (6, 3, 0))
+
+
+def build_matrix_stage(path: Path) -> None:
+    stage = Usd.Stage.CreateNew(str(path))
+    stage.SetTimeCodesPerSecond(24)
+    stage.SetFramesPerSecond(24)
+    xform = UsdGeom.Xform.Define(stage, "/M")
+    op = xform.AddTransformOp()
+    for i, (t, p) in enumerate(zip(TIMES, PATH, strict=True)):
+        op.Set(_matrix(0.4 * i, (1 + 0.3 * i, 0.5 + 0.1 * i, 2 - 0.2 * i), 0.15 * i, p), t)
+    stage.Save()
+
+
+def build_orient_stage(path: Path) -> None:
+    stage = Usd.Stage.CreateNew(str(path))
+    xform = UsdGeom.Xform.Define(stage, "/O")
+    translate = xform.AddTranslateOp()
+    orient = xform.AddOrientOp()
+    for t, p in zip(TIMES, PATH, strict=True):
+        translate.Set(Gf.Vec3d(*p), t)
+    for t, angle in ((0.0, 0.0), (20.0, 90.0), (60.0, 200.0)):
+        rotation = Gf.Rotation(Gf.Vec3d(0, 0, 1), angle).GetQuat()
+        orient.Set(Gf.Quatf(rotation), t)
+    stage.Save()
+
+
+JOINTS = ["Hip", "Hip/Knee", "Hip/Knee/Foot"]
+
+
+def build_skeleton_stages(folder: Path, offset: float = 5.0, scale: float = 2.0) -> Path:
+    """``anim.usda`` with a SkelAnimation (joint Hip moves, Knee and Foot stay, rotations move)
+    and ``scene.usda`` that references it with a time offset and scale, bound by two
+    skeletons through ``skel:animationSource``. Returns the scene."""
+    anim_stage = Usd.Stage.CreateNew(str(folder / "anim.usda"))
+    anim = UsdSkel.Animation.Define(anim_stage, "/Anim")
+    anim.GetJointsAttr().Set(JOINTS)
+    for t, p in zip(TIMES, PATH, strict=True):
+        anim.GetTranslationsAttr().Set(Vt.Vec3fArray([p, (0, 1, 0), (0, 1, 0)]), t)
+        angle = Gf.Rotation(Gf.Vec3d(1, 0, 0), t).GetQuat()
+        anim.GetRotationsAttr().Set(Vt.QuatfArray([Gf.Quatf(angle)] * 3), t)
+    anim_stage.GetRootLayer().defaultPrim = "Anim"
+    anim_stage.Save()
+
+    scene = Usd.Stage.CreateNew(str(folder / "scene.usda"))
+    scene.SetTimeCodesPerSecond(24)
+    scene.SetFramesPerSecond(24)
+    UsdSkel.Root.Define(scene, "/Rig")
+    animation = scene.DefinePrim("/Rig/Anim")
+    animation.GetReferences().AddReference("./anim.usda", Sdf.LayerOffset(offset, scale))
+    for name in ("SkelA", "SkelB"):
+        skel = UsdSkel.Skeleton.Define(scene, f"/Rig/{name}")
+        skel.GetJointsAttr().Set(JOINTS)
+        rest = Vt.Matrix4dArray([Gf.Matrix4d(1)] * 3)
+        skel.GetRestTransformsAttr().Set(rest)
+        skel.GetBindTransformsAttr().Set(rest)
+        binding = UsdSkel.BindingAPI.Apply(skel.GetPrim())
+        binding.CreateAnimationSourceRel().SetTargets(["/Rig/Anim"])
+    scene.Save()
+    return folder / "scene.usda"
+
+
+# ------------------------------------------------------------------------ skeletons
+
+
+def test_skeleton_through_a_reference_with_a_time_offset(tmp_path):
+    src = build_skeleton_stages(tmp_path)
+    tracks = [t for t in read(src).tracks if isinstance(t.source, JointSource)]
+    # found once although two skeletons bind it; only the joint that moves is a track
+    assert [t.target for t in tracks] == ["/Rig/Anim[Hip]"]
+    (hip,) = tracks
+    np.testing.assert_array_equal(hip.times, [2 * t + 5 for t in TIMES])  # stage time
+    out = tmp_path / "out" / "scene.usda"
+    result = smooth_json(src, out, "--samples-per-frame", "2")
+    assert [t["target"] for t in result["changed"]] == ["/Rig/Anim[Hip]"]
+    stage = open_stage(out)
+    attr = UsdSkel.Animation(stage.GetPrimAtPath("/Rig/Anim")).GetTranslationsAttr()
+    times = sample_times(attr)
+    assert times[0] == hip.times[0] and times[-1] == hip.times[-1]
+    np.testing.assert_allclose(np.diff(times).max(), 0.5)  # two samples a frame
+    values = np.array([np.asarray(attr.Get(t)) for t in times])
+    np.testing.assert_allclose(values[:, 0], curve_of(hip, times), rtol=0, atol=3e-6)
+    np.testing.assert_array_equal(values[:, 1:], np.tile([0.0, 1.0, 0.0], (len(times), 2, 1)))
+    # keys are bit-exact; rotations are the input's
+    at_keys = np.array([np.asarray(attr.Get(t))[0] for t in hip.times])
+    np.testing.assert_array_equal(at_keys, hip.values.astype(np.float32))
+    source = open_stage(src)
+    before = source.GetPrimAtPath("/Rig/Anim").GetAttribute("rotations")
+    after = stage.GetPrimAtPath("/Rig/Anim").GetAttribute("rotations")
+    assert before.GetTimeSamples() == after.GetTimeSamples()
+    for t in (5.0, 17.5, 33.25):
+        assert before.Get(t) == after.Get(t)
+    assert validation_errors(stage) <= validation_errors(source)
+
+
+def test_skeleton_listing_names_what_is_kept(tmp_path):
+    src = build_skeleton_stages(tmp_path)
+    result = smooth_json(src, tmp_path / "o.usda", "--dry-run")
+    kept = {(t["target"], t["label"]): t["reason"] for t in result["skipped"]}
+    assert kept[("/Rig/Anim", "rotations")].startswith("joint rotations: kept as they are")
+
+
+def test_blender_armature_joints_at_sub_frames(tmp_path):
+    src = BLENDER / "armature.usda"
+    out = tmp_path / "armature.usda"
+    result = smooth_json(src, out, "--samples-per-frame", "4")
+    joints = {k: t for k, t in tracks_of(src).items() if isinstance(t.source, JointSource)}
+    assert {t["target"] for t in result["changed"]} == {k[0] for k in joints}
+    assert "/root/Rig/Rig/RigAction[Root]" in {k[0] for k in joints}
+    stage = open_stage(out)
+    anim = stage.GetPrimAtPath("/root/Rig/Rig/RigAction")
+    attr = anim.GetAttribute("translations")
+    times = sample_times(attr)
+    np.testing.assert_allclose(np.diff(times), 0.25)
+    values = np.array([np.asarray(attr.Get(t)) for t in times])
+    for track in joints.values():
+        index = track.source.index
+        np.testing.assert_allclose(values[:, index], curve_of(track, times), rtol=0, atol=2e-6)
+    source = open_stage(src)
+    original = source.GetPrimAtPath("/root/Rig/Rig/RigAction")
+    for name in ("rotations", "joints"):
+        kept = original.GetAttribute(name)
+        assert kept.GetTimeSamples() == anim.GetAttribute(name).GetTimeSamples()
+    assert validation_errors(stage) <= validation_errors(source)
+
+
+# ------------------------------------------------------------------------ matrix ops
+
+
+def test_matrix_op_with_shear_and_non_uniform_scale(tmp_path):
+    src = tmp_path / "matrix.usda"
+    build_matrix_stage(src)
+    (track,) = read(src).tracks
+    assert isinstance(track.source, MatrixSource) and track.label == "xformOp:transform"
+    np.testing.assert_array_equal(track.values, np.array(PATH, dtype=float))
+    out = tmp_path / "out.usda"
+    smooth(src, out, "--samples-per-frame", "4")
+    before, after = open_stage(src), open_stage(out)
+    attr = after.GetAttributeAtPath("/M.xformOp:transform")
+    times = sample_times(attr)
+    assert len(times) == 4 * 60 + 1
+    written = np.array([np.array(attr.Get(t)) for t in times])
+    kept = np.array(
+        [np.array(before.GetAttributeAtPath("/M.xformOp:transform").Get(t)) for t in times]
+    )
+    # rotation, scale and shear play exactly as USD interpolated them before
+    np.testing.assert_allclose(written[:, :3, :], kept[:, :3, :], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(written[:, :, 3], kept[:, :, 3])
+    np.testing.assert_allclose(written[:, 3, :3], curve_of(track, times), rtol=0, atol=1e-12)
+    # at the keys: the input's matrices, bit for bit
+    at_keys = np.isin(times, track.times)
+    np.testing.assert_array_equal(written[at_keys], kept[at_keys])
+    assert validation_errors(after) <= validation_errors(before)
+
+
+def test_blender_matrix_export_at_sub_frames(tmp_path):
+    src = BLENDER / "object_mat.usda"
+    out = tmp_path / "object_mat.usda"
+    result = smooth_json(src, out, "--samples-per-frame", "4")
+    assert [t["label"] for t in result["changed"]] == ["xformOp:transform"]
+    (track,) = [t for t in read(src).tracks if isinstance(t.source, MatrixSource)]
+    before, after = open_stage(src), open_stage(out)
+    attr = after.GetAttributeAtPath("/root/Cube.xformOp:transform")
+    times = sample_times(attr)
+    written = np.array([np.array(attr.Get(t)) for t in times])
+    source = before.GetAttributeAtPath("/root/Cube.xformOp:transform")
+    kept = np.array([np.array(source.Get(t)) for t in times])
+    np.testing.assert_allclose(written[:, :3], kept[:, :3], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(written[:, 3, :3], curve_of(track, times), rtol=0, atol=1e-12)
+    assert validation_errors(after) <= validation_errors(before)
+
+
+def test_an_inverted_matrix_op_is_listed_not_read(tmp_path):
+    src = tmp_path / "inverted.usda"
+    stage = Usd.Stage.CreateNew(str(src))
+    xform = UsdGeom.Xform.Define(stage, "/I")
+    attr = xform.AddTransformOp(isInverseOp=True).GetAttr()
+    for t, p in zip(TIMES, PATH, strict=True):
+        attr.Set(_matrix(0.0, (1, 1, 1), 0.0, p), t)
+    stage.Save()
+    (track,) = read(src).tracks
+    assert track.unsupported and "inverted matrix op" in track.unsupported
+
+
+# -------------------------------------------------------------- ops beside a translate
+
+
+def test_orient_beside_translate_keeps_its_samples(tmp_path):
+    src = tmp_path / "orient.usda"
+    build_orient_stage(src)
+    found = tracks_of(src)
+    assert found[("/O", "xformOp:orient")].unsupported.startswith("rotation op: kept as it is")
+    out = tmp_path / "out.usda"
+    result = smooth_json(src, out, "--samples-per-frame", "2")
+    assert [t["label"] for t in result["changed"]] == ["xformOp:translate"]
+    assert [t["label"] for t in result["skipped"]] == ["xformOp:orient"]
+    before, after = open_stage(src), open_stage(out)
+    orient_before = before.GetAttributeAtPath("/O.xformOp:orient")
+    orient_after = after.GetAttributeAtPath("/O.xformOp:orient")
+    assert orient_before.GetTimeSamples() == orient_after.GetTimeSamples()
+    for t in (3.5, 12.0, 30.5, 59.5):
+        assert orient_before.Get(t) == orient_after.Get(t)
+    translate = after.GetAttributeAtPath("/O.xformOp:translate")
+    times = sample_times(translate)
+    values = np.array([list(translate.Get(t)) for t in times])
+    expected = curve_of(found[("/O", "xformOp:translate")], times)
+    np.testing.assert_allclose(values, expected, rtol=0, atol=1e-12)
+    assert validation_errors(after) <= validation_errors(before)
+
+
+def test_blender_trs_and_tos_exports_list_rotation_and_scale_ops():
+    for name, rotation in (
+        ("object.usda", "xformOp:rotateXYZ"),
+        ("object_tos.usda", "xformOp:orient"),
+    ):
+        found = tracks_of(BLENDER / name)
+        assert found[("/root/Cube", rotation)].path == "rotation"
+        assert found[("/root/Cube", rotation)].unsupported
+        assert found[("/root/Cube", "xformOp:scale")].path == "scale"
+        assert found[("/root/Cube", "xformOp:translate")].keys == 61
+
+
+# ------------------------------------------------------------- truthful: unchanged
+
+
+@pytest.mark.parametrize(
+    "name", ["object.usda", "object_tos.usda", "object_mat.usda", "armature.usda", "camera.usda"]
+)
+def test_keyed_at_every_frame_is_unchanged_and_copied(tmp_path, name):
+    src = BLENDER / name
+    out = tmp_path / name
+    proc = smooth(src, out)
+    assert "smoothed 0 tracks" in proc.stdout and " unchanged" in proc.stdout
+    assert out.read_bytes() == src.read_bytes()
+    result = smooth_json(src, tmp_path / "again" / name)
+    assert result["changed"] == []
+    assert result["unchanged"], "every translation track is reported unchanged"
+    for track in result["unchanged"]:
+        assert track["changed"] is False
+        assert track["reason"].startswith("unchanged: every key already is a baked sample")
+        assert "--samples-per-frame" in track["reason"] and "retime reduce" in track["reason"]
+    assert all(not t["reason"].startswith("unchanged") for t in result["skipped"])
+
+
+def test_inspect_says_unchanged_before(tmp_path):
+    proc = retime("inspect", BLENDER / "object.usda", "--json")
+    assert proc.returncode == 0, proc.stderr
+    (result,) = json.loads(proc.stdout)["files"]
+    by_label = {t["label"]: t for t in result["tracks"]}
+    assert by_label["xformOp:translate"]["reason"].startswith("unchanged:")
+    text = retime("inspect", BLENDER / "object.usda").stdout
+    assert "unchanged: every key already is a baked sample" in text
+    # at sub-frames the curve matters: inspect says smooth changes it
+    proc = retime("inspect", BLENDER / "object.usda", "--json", "--samples-per-frame", "2")
+    (result,) = json.loads(proc.stdout)["files"]
+    by_label = {t["label"]: t for t in result["tracks"]}
+    assert by_label["xformOp:translate"]["reason"] is None
+
+
+def test_nothing_changed_in_place_writes_nothing(tmp_path):
+    src = tmp_path / "object.usda"
+    shutil.copy(BLENDER / "object.usda", src)
+    before = src.stat().st_mtime_ns, src.read_bytes()
+    proc = retime("smooth", src, "--in-place")
+    assert proc.returncode == 0, proc.stderr
+    assert (src.stat().st_mtime_ns, src.read_bytes()) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["object.usda"]
+
+
+def test_nothing_changed_elsewhere_re_anchors_a_reference(tmp_path):
+    """A copy would break a relative reference in another folder: the stage is re-exported
+    with the path re-anchored, and composes to the same animation."""
+    stage = Usd.Stage.CreateNew(str(tmp_path / "child.usda"))
+    op = UsdGeom.Xform.Define(stage, "/C").AddTranslateOp()
+    for frame in range(5):
+        op.Set(Gf.Vec3d(frame, frame * frame, 0), float(frame))
+    stage.GetRootLayer().defaultPrim = "C"
+    stage.Save()
+    scene = Usd.Stage.CreateNew(str(tmp_path / "scene.usda"))
+    scene.DefinePrim("/Scene").GetReferences().AddReference("./child.usda")
+    scene.Save()
+    out = tmp_path / "elsewhere" / "deeper" / "scene.usda"
+    result = smooth_json(tmp_path / "scene.usda", out)
+    assert [t["target"] for t in result["unchanged"]] == ["/Scene"]
+    assert out.read_bytes() != (tmp_path / "scene.usda").read_bytes()
+    written = open_stage(out)
+    attr = written.GetAttributeAtPath("/Scene.xformOp:translate")
+    assert attr.GetTimeSamples() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert attr.Get(2.0) == Gf.Vec3d(2, 4, 0)
+
+
+# ------------------------------------------------------------- splines and reduce
+
+
+def test_spline_output_leaves_matrix_and_joint_tracks_alone(tmp_path):
+    for name in ("object_mat.usda", "armature.usda"):
+        src = BLENDER / name
+        result = smooth_json(src, tmp_path / name, "--usd-output", "spline")
+        assert result["changed"] == []
+        reasons = {t["reason"] for t in result["skipped"] if t["label"] != "rotations"}
+        assert any(r.startswith("USD splines hold single numbers") for r in reasons), reasons
+        assert (tmp_path / name).read_bytes() == src.read_bytes()
+
+
+def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path):
+    proc = retime("reduce", BLENDER / "armature.usda", "-o", tmp_path / "a.usda", "--json")
+    assert proc.returncode == 0, proc.stderr
+    (result,) = json.loads(proc.stdout)["files"]
+    joints = [t for t in result["skipped"] if t["label"] == "translations"]
+    assert joints and all("USD splines hold single numbers" in t["reason"] for t in joints)
+    proc = retime("reduce", BLENDER / "object_tos.usda", "-o", tmp_path / "o.usda", "--json")
+    (result,) = json.loads(proc.stdout)["files"]
+    assert [t["label"] for t in result["changed"]] == ["xformOp:translate"]
+    assert result["changed"][0]["outcome"]["keys_after"] < 61
+
+
+# --------------------------------------------------------------------------- hostile
+
+
+def test_joint_arrays_of_changing_length_are_one_error(tmp_path):
+    src = tmp_path / "ragged.usda"
+    stage = Usd.Stage.CreateNew(str(src))
+    anim = UsdSkel.Animation.Define(stage, "/Anim")
+    anim.GetJointsAttr().Set(["A", "B"])
+    anim.GetTranslationsAttr().Set(Vt.Vec3fArray([(0, 0, 0), (1, 1, 1)]), 0)
+    anim.GetTranslationsAttr().Set(Vt.Vec3fArray([(0, 0, 0)]), 1)
+    stage.Save()
+    before = src.read_bytes()
+    proc = retime("smooth", src, "-o", tmp_path / "out.usda")
+    assert proc.returncode == 1
+    assert_no_traceback(proc)
+    (line,) = error_lines(proc.stderr)
+    assert str(src) in line and "/Anim.translations" in line and "1 to 2 elements" in line
+    assert not (tmp_path / "out.usda").exists() and src.read_bytes() == before
+
+
+def test_joint_arrays_beyond_the_sample_limit_are_refused(tmp_path):
+    src = build_skeleton_stages(tmp_path)
+    proc = retime("smooth", src, "-o", tmp_path / "out.usda", "--max-samples", "10")
+    assert proc.returncode == 1
+    (line,) = error_lines(proc.stderr)
+    assert "18 values, more than --max-samples (10)" in line
