@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import pytest
 
 if TYPE_CHECKING:
+    from support.blender import Blender
     from support.cli import Mixed
 
 # ---- folders ------------------------------------------------------------------------------------
@@ -28,6 +29,7 @@ USD_MADE = USD_FIXTURES / "made"  # hand-made USD stages (fixtures/usd/make_fixt
 OPENUSD = USD_FIXTURES / "OpenUSD"  # real stages from the OpenUSD repository
 OPENUSD_TESTENV = OPENUSD / "pxr" / "usdImaging" / "usdImagingGL" / "testenv"
 USD_WG = USD_FIXTURES / "usd-wg-assets"  # real stages from the USD working group's assets
+BLENDER_FIXTURES = FIXTURES / "blender"  # Blender's own exports (fixtures/blender/README.md)
 
 # ---- the corpus of real and made files ----------------------------------------------------------
 
@@ -90,3 +92,24 @@ def mixed(tmp_path_factory: pytest.TempPathFactory) -> Mixed:
     from support.cli import Mixed
 
     return Mixed(tmp_path_factory.mktemp("mixed"))
+
+
+@pytest.fixture(scope="session")
+def blender() -> Blender:
+    """Blender's Python module in an interpreter of its own (``support.blender.find``).
+
+    Skips when there is none, saying how to get one; fails when one is named or installed
+    but cannot run the tests (no bpy, another Blender release).
+    """
+    from support import blender as bl
+
+    problem = None
+    try:
+        found = bl.find()
+    except bl.BlenderUnusable as exc:
+        problem = str(exc)
+    if problem is not None:
+        pytest.fail(problem, pytrace=False)
+    if found is None:
+        pytest.skip(f"Blender (bpy {bl.VERSION}) is not installed: {bl.ENABLE}")
+    return found

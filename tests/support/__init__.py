@@ -8,5 +8,7 @@
   made fixture;
 - ``gltf_corpus``: the smoothed outputs the glTF tests share, built once per session;
 - ``node_tools``: the Khronos validator and three.js in Node; ``usd_support``: USD helpers;
-  ``cli``: running the ``retime`` console script.
+  ``cli``: running the ``retime`` console script;
+- ``blender``: Blender's Python module in an interpreter of its own, importing outputs and
+  checking what it plays (``assert_plays``).
 """

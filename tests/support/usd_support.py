@@ -241,3 +241,17 @@ def translate_samples(path: Path) -> dict[tuple[str, str], dict[float, tuple[flo
                     values[t] = tuple(map(float, v)) if hasattr(v, "__len__") else (float(v),)
                 found[(str(prim.GetPath()), attr.GetName())] = values
     return found
+
+
+def world_positions(path: Path, prim: str, local: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Points given in the parent space of ``prim`` (``local``, one row per time), in world
+    space at each of ``times``: the world position of the prim's origin when ``local`` is
+    the value of its leading translate ops (later ops rotate and scale about that origin)."""
+    stage = open_stage(path)
+    xformable = UsdGeom.Xformable(stage.GetPrimAtPath(prim))
+    assert xformable, f"{path}: {prim} is not xformable"
+    out = np.empty((len(times), 3))
+    for i, (t, p) in enumerate(zip(times, local, strict=True)):
+        parent = np.array(xformable.ComputeParentToWorldTransform(float(t)))
+        out[i] = (np.append(p, 1.0) @ parent)[:3]  # Gf matrices act on row vectors
+    return out
