@@ -26,6 +26,7 @@ check of what Blender plays is one test calling ``support.blender.assert_plays``
 
 from __future__ import annotations
 
+import re
 import shutil
 from collections import defaultdict
 from dataclasses import dataclass
@@ -333,3 +334,14 @@ def test_usd_core_plays_samples(made, case):
         np.testing.assert_allclose(
             between[name], (want[name][:-1] + want[name][1:]) / 2, rtol=0, atol=FLOAT64_TOL
         )
+
+
+def test_readme_table_names_these_tests():
+    """Every test the README's "Which viewers play it" section cites is one of this module."""
+    from conftest import ROOT
+
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Which viewers play it", 1)[1].split("\n## ", 1)[0]
+    cited = set(re.findall(r"`(test_\w+)`", section))
+    assert len(cited) >= 7
+    assert cited <= {name for name in globals() if name.startswith("test_")}
