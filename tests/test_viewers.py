@@ -66,11 +66,16 @@ USD_CASES = {
     "camera": "camera.usda",
     "object_reduced": "object_reduced.usda",
 }
+#: Made and imported with the cases, for checks of other animation than translate ops (a
+#: ``matrix4d xformOp:transform``; UsdSkel joint translations): such a check is one test
+#: giving ``assert_plays`` the expected positions of ``made.output(RUN, NAME)``.
+MORE_USD = {"object_mat": "object_mat.usda", "armature": "armature.usda"}
 GLTF_CASES = {
     "object_sparse": "object_sparse.glb",
     "camera_sparse": "camera_sparse.glb",
     "object_sampled": "object_sampled.glb",
 }
+ALL_CASES = {**USD_CASES, **MORE_USD, **GLTF_CASES}
 #: The three ``smooth`` runs over the inputs, by output folder.
 RUNS = {"s4": ("--samples-per-frame", "4"), "s1": (), "spline": ("--usd-output", "spline")}
 #: A difference of curves that is not float rounding: 100 float32 steps at 1-2 m.
@@ -84,10 +89,10 @@ class Made:
     root: Path
 
     def input(self, case: str) -> Path:
-        return self.root / "in" / {**USD_CASES, **GLTF_CASES}[case]
+        return self.root / "in" / ALL_CASES[case]
 
     def output(self, run: str, case: str) -> Path:
-        return self.root / run / {**USD_CASES, **GLTF_CASES}[case]
+        return self.root / run / ALL_CASES[case]
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +100,7 @@ def made(tmp_path_factory: pytest.TempPathFactory) -> Made:
     root = tmp_path_factory.mktemp("viewers")
     inputs = root / "in"
     inputs.mkdir()
-    for name in [*USD_CASES.values(), *GLTF_CASES.values()]:
+    for name in ALL_CASES.values():
         if name != USD_CASES["object_reduced"]:
             shutil.copy(BLENDER_FIXTURES / name, inputs / name)
     runs = [("reduce", BLENDER_FIXTURES / "object.usda", "-o", inputs / "object_reduced.usda")]
@@ -110,7 +115,7 @@ def made(tmp_path_factory: pytest.TempPathFactory) -> Made:
 def played(blender: Blender, made: Made) -> dict[Path, Imported]:
     """Every file the Blender tests look at, imported in one Blender process (the tests'
     ``assert_plays`` calls then find them imported)."""
-    files = [made.output(run, case) for run in RUNS for case in USD_CASES]
+    files = [made.output(run, case) for run in RUNS for case in [*USD_CASES, *MORE_USD]]
     files += [made.output("s4", case) for case in GLTF_CASES]
     files += [made.input(case) for case in GLTF_CASES]
     return blender.imports(files, FRAMES)
@@ -120,12 +125,12 @@ def played(blender: Blender, made: Made) -> dict[Path, Imported]:
 
 
 def usd_curve(src: Path, frames: np.ndarray) -> dict[str, np.ndarray]:
-    """retime's curve of every translate op ``smooth`` changes in ``src``: world positions at
-    ``frames``, by Blender's object name (the prim's name).
+    """retime's curve of every prim whose translation ``smooth`` changes in ``src``: world
+    positions at ``frames``, by Blender's object name (the prim's name).
 
     The Blender exports are Z up in metres with a time code per frame, which Blender's USD
-    importer takes as they are (checked here); the translate ops lead ``xformOpOrder``, so
-    their value is the prim's origin in its parent's space.
+    importer takes as they are; the animated values are the prim's origin in its parent's
+    space (translate ops lead ``xformOpOrder``, or one matrix op): both checked here.
     """
     stage = open_stage(src)
     assert UsdGeom.GetStageUpAxis(stage) == "Z" and UsdGeom.GetStageMetersPerUnit(stage) == 1
@@ -136,16 +141,24 @@ def usd_curve(src: Path, frames: np.ndarray) -> dict[str, np.ndarray]:
     assert by_prim, f"{src}: nothing to smooth"
     curves = {}
     for prim, tracks in by_prim.items():
-        order = list(stage.GetPrimAtPath(prim).GetAttribute("xformOpOrder").Get())
-        attrs = {a for t in tracks for a in t.source.attrs}
-        assert set(order[: len(attrs)]) == attrs, (prim, order)
         assert sum(t.components for t in tracks) == 3, prim
-        local = np.zeros((frames.size, 3))
-        for t in tracks:
-            value, _ = evaluate(t.times, t.values, t.in_slopes, t.out_slopes, frames)
-            local[:, list(t.source.axes or (0, 1, 2))] = value
-        curves[prim.rsplit("/", 1)[-1]] = world_positions(src, prim, local, frames)
+        keys = np.unique(np.concatenate([t.times for t in tracks]))
+        xformable = UsdGeom.Xformable(stage.GetPrimAtPath(prim))
+        origin = [np.array(xformable.GetLocalTransformation(float(k)))[3, :3] for k in keys]
+        scale = max(1.0, max(float(np.abs(t.values).max()) for t in tracks))
+        np.testing.assert_allclose(origin, _local(tracks, keys), rtol=0, atol=1e-9 * scale)
+        curves[prim.rsplit("/", 1)[-1]] = world_positions(src, prim, _local(tracks, frames), frames)
     return curves
+
+
+def _local(tracks: list[Track], at: np.ndarray) -> np.ndarray:
+    """The smoothed translation of one prim at ``at``, from its tracks (one vector op, or
+    single-axis ops each holding some of the axes)."""
+    local = np.zeros((at.size, 3))
+    for t in tracks:
+        value, _ = evaluate(t.times, t.values, t.in_slopes, t.out_slopes, at)
+        local[:, list(getattr(t.source, "axes", None) or (0, 1, 2))] = value
+    return local
 
 
 def gltf_tracks(path: Path) -> dict[str, Track]:

@@ -243,15 +243,23 @@ def translate_samples(path: Path) -> dict[tuple[str, str], dict[float, tuple[flo
     return found
 
 
-def world_positions(path: Path, prim: str, local: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Points given in the parent space of ``prim`` (``local``, one row per time), in world
-    space at each of ``times``: the world position of the prim's origin when ``local`` is
-    the value of its leading translate ops (later ops rotate and scale about that origin)."""
+def world_positions(
+    path: Path, prim: str, points: np.ndarray, times: np.ndarray, space: str = "parent"
+) -> np.ndarray:
+    """Points given in the parent space of ``prim`` (one row per time), in world space at
+    each of ``times``: the world position of the prim's origin when ``points`` are the values
+    of its leading translate ops (later ops rotate and scale about that origin).
+
+    ``space="local"``: the points are in the prim's own space instead (a root joint's
+    translation in its Skeleton's space)."""
     stage = open_stage(path)
     xformable = UsdGeom.Xformable(stage.GetPrimAtPath(prim))
     assert xformable, f"{path}: {prim} is not xformable"
+    to_world = {
+        "parent": xformable.ComputeParentToWorldTransform,
+        "local": xformable.ComputeLocalToWorldTransform,
+    }[space]
     out = np.empty((len(times), 3))
-    for i, (t, p) in enumerate(zip(times, local, strict=True)):
-        parent = np.array(xformable.ComputeParentToWorldTransform(float(t)))
-        out[i] = (np.append(p, 1.0) @ parent)[:3]  # Gf matrices act on row vectors
+    for i, (t, p) in enumerate(zip(times, points, strict=True)):
+        out[i] = (np.append(p, 1.0) @ np.array(to_world(float(t))))[:3]  # Gf: row vectors
     return out
