@@ -228,6 +228,22 @@ def test_blender_plays_usd_samples_at_frames(blender, played, made, case):
     assert off > DISTINCT
 
 
+def test_blender_plays_matrix_op_samples_at_sub_frames(blender, played, made):
+    """Blender's "MAT" export (one ``matrix4d xformOp:transform``) baked at 4 samples a frame:
+    Blender plays the curve in the translation row at every quarter frame."""
+    want = usd_curve(made.input("object_mat"), FRAMES)
+    assert_plays(blender, made.output("s4", "object_mat"), FRAMES, want)
+
+
+def test_blender_plays_root_joint_samples_at_sub_frames(blender, played, made):
+    """The armature's root joint (a ``SkelAnimation`` translation) baked at 4 samples a frame:
+    the pose bone's head follows the curve at every quarter frame, in the skeleton's space."""
+    src = made.input("armature")
+    (root,) = [t for t in smoothed_tracks(src) if t.target.endswith("[Root]")]
+    want = world_positions(src, "/root/Rig/Rig", _local([root], FRAMES), FRAMES, space="local")
+    assert_plays(blender, made.output("s4", "armature"), FRAMES, {"Rig/Root": want})
+
+
 @pytest.mark.parametrize("case", USD_CASES)
 def test_blender_45_drops_usd_splines(blender, played, made, case):
     """Blender 4.5's USD importer ignores ``translateX/Y/Z`` splines: every smoothed object
