@@ -170,9 +170,18 @@ def test_skeleton_through_a_reference_with_a_time_offset(tmp_path):
 
 def test_skeleton_listing_names_what_is_kept(tmp_path):
     src = build_skeleton_stages(tmp_path)
+    stage = Usd.Stage.Open(str(tmp_path / "anim.usda"))
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Anim"))
+    anim.GetBlendShapesAttr().Set(["smile"])
+    for t, weight in ((0.0, 0.0), (30.0, 1.0)):
+        anim.GetBlendShapeWeightsAttr().Set(Vt.FloatArray([weight]), t)
+    stage.Save()
     result = smooth_json(src, tmp_path / "o.usda", "--dry-run")
-    kept = {(t["target"], t["label"]): t["reason"] for t in result["skipped"]}
-    assert kept[("/Rig/Anim", "rotations")].startswith("joint rotations: kept as they are")
+    kept = {(t["target"], t["label"]): (t["path"], t["reason"]) for t in result["skipped"]}
+    path, reason = kept[("/Rig/Anim", "rotations")]
+    assert path == "rotation" and reason.startswith("joint rotations: kept as they are")
+    path, reason = kept[("/Rig/Anim", "blendShapeWeights")]
+    assert path == "weights" and reason.startswith("blend shape weights: kept")
 
 
 def test_blender_armature_joints_at_sub_frames(tmp_path):
