@@ -397,7 +397,10 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
             print(_describe(result, verb))
             if args.dry_run and args.verbose:
                 for t in result.tracks:
-                    state = args.command if t.changed else f"skip: {t.describe(flag)}"
+                    if t.changed:
+                        state = args.command
+                    else:  # an unchanged track's reason says so itself
+                        state = ("" if t.unchanged else "skip: ") + t.describe(flag)
                     print(f"  {t.target} {t.path} [{t.label}]: {state}{_outcome(t)}")
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")

@@ -34,6 +34,8 @@ SOURCES = [
     FIXTURES / "blender" / "armature_sparse.glb",
     USD_MADE / "ops.usda",
     FIXTURES / "blender" / "camera.usda",
+    FIXTURES / "blender" / "armature.usda",  # SkelAnimation arrays
+    FIXTURES / "blender" / "object_mat.usda",  # a matrix op
 ]
 EXTREMES = ["-1", "1e300", "nan", "inf", "99999999999", "0", "4294967295", "-0.0", "1e-39"]
 

@@ -424,3 +424,14 @@ def test_joint_arrays_beyond_the_sample_limit_are_refused(tmp_path):
     assert proc.returncode == 1
     (line,) = error_lines(proc.stderr)
     assert "18 values, more than --max-samples (10)" in line
+
+
+def test_dry_run_detail_says_unchanged_not_skip(tmp_path):
+    proc = retime("smooth", BLENDER / "object.usda", "-o", tmp_path / "o.usda", "--dry-run", "-v")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert "would smooth 0 tracks, 1 unchanged, left 2 alone" in lines[0]
+    (translate,) = [line for line in lines if "[xformOp:translate]" in line]
+    assert "[xformOp:translate]: unchanged: every key already is a baked sample" in translate
+    assert "skip:" not in translate
+    assert not (tmp_path / "o.usda").exists()
