@@ -74,3 +74,22 @@ def test_inspect_text_and_json_show_the_comparison() -> None:
     i = next(i for i, t in enumerate(file["tracks"]) if t["path"] == "translation")
     assert set(file["tangents"][i]) == {"authored", "rule"}
     assert set(file["tangents"][i]["rule"]) == {"speed_jump", "overshoot"}
+
+
+def test_a_comparison_that_overflows_is_no_number() -> None:
+    """Keys of 1e306 (a hostile or corrupt file) make an authored curve whose overshoot is
+    beyond float64: the comparison says so instead of reporting inf, which JSON cannot hold."""
+    import numpy as np
+
+    from retime.options import SmoothOptions
+    from retime.report.tangents import compare_tangents, describe
+    from retime.track import CUBIC, Track
+
+    values = np.array([[0.0, 0, 0], [1, 2, 1e306], [2, 0, 0]])
+    in_slopes = np.array([[0.0, 0, 0], [0, 0, 1e306], [0, 0, 0]])
+    out_slopes = np.array([[0.0, 0, 1e306], [0, 0, -1e306], [0, 0, 0]])
+    track = Track("n", "translation", np.array([0.0, 1, 2]), values, CUBIC, in_slopes, out_slopes)
+    comparison = compare_tangents(track, SmoothOptions())
+    assert comparison["authored"]["overshoot"] is None
+    json.dumps(comparison, allow_nan=False)
+    assert "overshoot beyond float64" in describe(comparison)

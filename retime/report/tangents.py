@@ -9,6 +9,9 @@ neither depends on the time unit, so the file's own times serve.
 
 from __future__ import annotations
 
+import math
+
+from .._lazy import module
 from ..hermite import hermite_slopes
 from ..options import VECTOR_PATHS, SmoothOptions
 from ..track import CUBIC, Track
@@ -16,16 +19,24 @@ from .curves import SMOOTH, Curve, file_curve, hermite_coeffs
 from .metrics import OVERSHOOT, SPEED_JUMP_MAX, Metric
 from .model import samples_per_segment
 
+np = module("numpy")
+
 #: The metrics compared, by the key they have in the comparison.
 COMPARED: dict[str, Metric] = {"speed_jump": SPEED_JUMP_MAX, "overshoot": OVERSHOOT}
 
 
-def _measure(curve: Curve) -> dict[str, float]:
+def _measure(curve: Curve) -> dict[str, float | None]:
+    """The compared metrics of ``curve``; ``None`` for one that overflows (keys of 1e300
+    make a curve whose overshoot is beyond float64): not a number to report."""
     smp = curve.sample(samples_per_segment(curve.segments))
-    return {key: metric.compute(smp, curve.values).value for key, metric in COMPARED.items()}
+    with np.errstate(over="ignore", invalid="ignore"):
+        values = {key: metric.compute(smp, curve.values).value for key, metric in COMPARED.items()}
+    return {key: value if math.isfinite(value) else None for key, value in values.items()}
 
 
-def compare_tangents(track: Track, options: SmoothOptions) -> dict[str, dict[str, float]] | None:
+def compare_tangents(
+    track: Track, options: SmoothOptions
+) -> dict[str, dict[str, float | None]] | None:
     """``{"authored": {...}, "rule": {...}}``, each with ``speed_jump`` and ``overshoot``,
     for a cubic track of a property the rules can smooth; ``None`` for any other track."""
     if (
@@ -53,9 +64,14 @@ def compare_tangents(track: Track, options: SmoothOptions) -> dict[str, dict[str
     return {"authored": _measure(file_curve(track)), "rule": _measure(rule)}
 
 
-def describe(comparison: dict[str, dict[str, float]]) -> str:
+def describe(comparison: dict[str, dict[str, float | None]]) -> str:
     """The comparison in one line: ``authored: speed jump 0.00, overshoot 0; rule: ...``."""
+
+    def number(value: float | None, spec: str) -> str:
+        return "beyond float64" if value is None else format(value, spec)
+
     return "; ".join(
-        f"{side}: speed jump {m['speed_jump']:.2f}, overshoot {m['overshoot']:.3g}"
+        f"{side}: speed jump {number(m['speed_jump'], '.2f')}, "
+        f"overshoot {number(m['overshoot'], '.3g')}"
         for side, m in comparison.items()
     )
