@@ -82,7 +82,9 @@ def test_dry_run_prints_one_line_per_file_without_verbose(tmp_path: Path) -> Non
         verbose = retime(command, inputs, "-o", tmp_path / "out", "--dry-run", "--verbose")
         assert verbose.returncode == 0, verbose.stderr
         detail = verbose.stdout.splitlines()
-        assert len(detail) > len(lines) and any("skip: " in ln for ln in detail)
+        # every track left alone says why: skipped, or unchanged (reduce: already sparse)
+        alone = [ln for ln in detail if ln.startswith("  ") and f": {command}" not in ln]
+        assert alone and all(("]: skip: " in ln) or ("]: unchanged: " in ln) for ln in alone)
         untimed = [re.sub(r"[\d.]+ s\b", "", ln) for ln in detail if not ln.startswith("  ")]
         assert untimed == [re.sub(r"[\d.]+ s\b", "", ln) for ln in lines]
     assert not (tmp_path / "out").exists()
