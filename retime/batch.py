@@ -128,8 +128,13 @@ def run_guarded(job: Job, debug: bool = False) -> FileResult:
             message = f"{job.src}: needs more memory than allowed ({opt('max_memory')})"
         else:
             message = one_line(f"{job.src}: unexpected {type(exc).__name__}: {exc}")
+    return failure(job, message, time.perf_counter() - start)
+
+
+def failure(job: Job, message: str, seconds: float = 0.0) -> FileResult:
+    """The result of ``job`` failing with the error line ``message``."""
     output = None if job.dst is None else str(job.dst)
-    return FileResult(str(job.src), output, [], time.perf_counter() - start, message, job.dry_run)
+    return FileResult(str(job.src), output, [], seconds, message, job.dry_run)
 
 
 # ----------------------------------------------------------------------------- discovery
@@ -310,7 +315,7 @@ class Isolated:
                 for proc, _, i, _ in running.values():
                     proc.kill()
                     proc.join()
-                    _remove_leftovers(jobs[i], proc.pid)
+                    remove_leftovers(jobs[i], proc.pid)
 
 
 def _worker_context() -> Any:
@@ -336,29 +341,36 @@ def _serve(conn: Any, scratch: str) -> None:
     # and cleans up after them, so a worker neither stops on its own nor prints a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _, hard = resource.getrlimit(resource.RLIMIT_AS)
     while (message := conn.recv()) is not None:
         job, debug = message
-        limit = job.limits.max_memory * 2**20
-        if hard != resource.RLIM_INFINITY:
-            limit = min(limit, hard)
-        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+        limit_memory(job.limits)
         conn.send(run_guarded(job, debug))
 
 
-def _remove_leftovers(job: Job, pid: int) -> None:
-    """Remove the temporaries that worker ``pid`` left beside ``job``'s output."""
+def limit_memory(limits: Limits) -> tuple[int, int]:
+    """Bound this process's address space to ``limits.max_memory`` (the soft limit only, so
+    it may be raised again); returns the ``(soft, hard)`` limits it had before."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = limits.max_memory * 2**20
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    return soft, hard
+
+
+def remove_leftovers(job: Job, pid: int) -> None:
+    """Remove the temporaries that process ``pid`` left beside ``job``'s output."""
     if job.dst is not None:
         for leftover in leftovers(job.dst.parent, pid):
             with contextlib.suppress(OSError):
                 leftover.unlink()
 
 
-def _crashed(job: Job, proc: Any, seconds: float, late: bool) -> FileResult:
-    """The result of a job whose worker died or was stopped for taking too long, after
-    removing what the worker left beside the output."""
-    code = proc.exitcode
-    _remove_leftovers(job, proc.pid)
+def ended(job: Job, code: int | None, late: bool) -> str:
+    """What became of ``job`` when the process running it ended with exit code ``code``
+    (negative: the signal that killed it), or was stopped at its time limit (``late``)."""
+    if late:
+        return f"stopped after {job.limits.max_seconds} s ({opt('max_seconds')}); nothing written"
     if code is not None and code < 0:
         try:
             cause = f"signal {-code}, {signal.Signals(-code).name}"
@@ -367,18 +379,17 @@ def _crashed(job: Job, proc: Any, seconds: float, late: bool) -> FileResult:
     else:
         cause = f"exit code {code}"
     library = "the USD library (pxr)" if format_name(job.src) == "USD" else "native code"
-    if late:
-        message = (
-            f"{job.src}: stopped after {job.limits.max_seconds} s "
-            f"({opt('max_seconds')}); nothing written"
-        )
-    else:
-        message = (
-            f"{job.src}: {library} crashed while retime worked on it ({cause}; a crash on "
-            f"running out of memory is bounded by {opt('max_memory')}); nothing written"
-        )
-    output = None if job.dst is None else str(job.dst)
-    return FileResult(str(job.src), output, [], seconds, message, job.dry_run)
+    return (
+        f"{library} crashed while retime worked on it ({cause}; a crash on running out of "
+        f"memory is bounded by {opt('max_memory')}); nothing written"
+    )
+
+
+def _crashed(job: Job, proc: Any, seconds: float, late: bool) -> FileResult:
+    """The result of a job whose worker died or was stopped for taking too long, after
+    removing what the worker left beside the output."""
+    remove_leftovers(job, proc.pid)
+    return failure(job, f"{job.src}: {ended(job, proc.exitcode, late)}", seconds)
 
 
 def executor_for(jobs: int | None, count: int) -> Executor:
