@@ -10,13 +10,14 @@ of the formats' write options (``usd_output``, ``samples_per_frame``, ``override
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from . import batch
+from . import batch, cluster
 from .batch import Job, find_inputs
 from .errors import RetimeError, UsageError, opt
 from .formats import FORMATS
@@ -24,6 +25,9 @@ from .operations import operation as operation_module
 from .operations import operation_options
 from .options import Limits, ReduceOptions, SmoothOptions, build, split
 from .results import BatchResult, FileResult, TrackReport
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 __all__ = [
     "BatchResult",
@@ -121,6 +125,9 @@ def smooth_files(
     *,
     in_place: bool = False,
     jobs: int | None = None,
+    client: Client | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | os.PathLike[str] | None = None,
     dry_run: bool = False,
     options: SmoothOptions | None = None,
     progress: batch.Progress | None = None,
@@ -135,10 +142,17 @@ def smooth_files(
     Results come back in input order whatever finishes first; ``progress`` and ``on_result``
     hear of each file as it finishes. ``jobs`` defaults to the number of CPU cores. Finding
     no file to work on is a :class:`RetimeError`.
+
+    On a Dask cluster instead (the ``cluster`` extra), each file is a task: ``client`` is a
+    ``distributed.Client`` of yours, ``scheduler`` a scheduler's address (or ``"local:N"``
+    for N worker processes started here) and ``scheduler_file`` the file a scheduler wrote
+    its address to (see :mod:`retime.cluster`). The workers must see the inputs and
+    outputs at the same paths; the results are those of a local batch.
     """
     pairs = find_inputs(inputs, output, in_place=in_place)
     work = _jobs("smooth", pairs, options, kwargs, dry_run)
-    return _run(inputs, work, jobs, progress, on_result, debug)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def reduce_file(
@@ -166,6 +180,9 @@ def reduce_files(
     *,
     in_place: bool = False,
     jobs: int | None = None,
+    client: Client | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | os.PathLike[str] | None = None,
     dry_run: bool = False,
     options: ReduceOptions | None = None,
     progress: batch.Progress | None = None,
@@ -173,21 +190,41 @@ def reduce_files(
     debug: bool = False,
     **kwargs: Any,
 ) -> BatchResult:
-    """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them."""
+    """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them
+    (here or on a Dask cluster)."""
     pairs = find_inputs(inputs, output, in_place=in_place)
     work = _jobs("reduce", pairs, options, kwargs, dry_run)
-    return _run(inputs, work, jobs, progress, on_result, debug)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def _run(
     inputs: Sequence[str | os.PathLike[str]],
     work: Sequence[Job],
-    jobs: int | None,
+    where: Mapping[str, Any],
     progress: batch.Progress | None,
     on_result: Callable[[FileResult], None] | None,
     debug: bool,
 ) -> BatchResult:
-    """Run a batch's jobs; finding no file to work on is a :class:`RetimeError`."""
+    """Run a batch's jobs where ``where`` says: ``jobs`` at once here, or on the Dask cluster
+    of ``client``, ``scheduler`` or ``scheduler_file`` (at most one of the four is given).
+    Finding no file to work on is a :class:`RetimeError`."""
+    given = [name for name, value in where.items() if value is not None]
+    if len(given) > 1:
+        raise UsageError(f"give either {opt(given[0])} or {opt(given[1])}", option=given[1])
     if not work:
         raise RetimeError("no glTF or USD files found in " + " ".join(map(str, inputs)))
-    return batch.run(work, jobs_at_once=jobs, progress=progress, on_result=on_result, debug=debug)
+    if given in ([], ["jobs"]):
+        return batch.run(
+            work, jobs_at_once=where["jobs"], progress=progress, on_result=on_result, debug=debug
+        )
+    connection = (
+        contextlib.nullcontext(where["client"])  # the caller's: left open
+        if where["client"] is not None
+        else cluster.connect(where["scheduler"], where["scheduler_file"])
+    )
+    with connection as client:
+        executor = cluster.Cluster(client)
+        return batch.run(
+            work, executor=executor, progress=progress, on_result=on_result, debug=debug
+        )

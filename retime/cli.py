@@ -170,13 +170,27 @@ def _add_batch_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with --dry-run, also one line per track: what it would do, or why it is skipped",
     )
-    parser.add_argument(
+    how = parser.add_mutually_exclusive_group()
+    how.add_argument(
         "-j",
         "--jobs",
         type=_positive,
         default=None,
         metavar="N",
         help="files processed in parallel (default: number of cores)",
+    )
+    how.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run each file as a task on the Dask cluster whose scheduler is at ADDRESS "
+        "(tcp://HOST:8786), or on local:N, N worker processes started here; the workers "
+        "must see INPUT and OUTPUT at the same paths (needs retime[cluster])",
+    )
+    how.add_argument(
+        "--scheduler-file",
+        metavar="PATH",
+        help="as --scheduler, for the scheduler that wrote its address to PATH "
+        "(dask scheduler --scheduler-file PATH)",
     )
 
 
@@ -364,6 +378,8 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
             args.output,
             in_place=args.in_place,
             jobs=args.jobs,
+            scheduler=args.scheduler,
+            scheduler_file=args.scheduler_file,
             dry_run=args.dry_run,
             progress=progress,
             debug=args.debug,
