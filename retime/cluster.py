@@ -177,7 +177,8 @@ class Cluster:
     def map(self, jobs: Sequence[Job], debug: bool) -> Iterator[tuple[int, FileResult]]:
         batch = uuid.uuid4().hex  # the keys' prefix names the operation on the dashboard
         keys = [f"retime-{job.operation}-{batch}-{i}" for i, job in enumerate(jobs)]
-        futures = self.client.map(_attempt, jobs, [debug] * len(jobs), key=keys)
+        here = [os.getcwd()] * len(jobs)  # what relative paths are relative to
+        futures = self.client.map(_attempt, jobs, [debug] * len(jobs), here, key=keys)
         # Only the futures still running are held, so the cluster forgets each result
         # once it is here.
         waiting = {f.key: (i, f) for i, f in enumerate(futures)}
@@ -198,7 +199,7 @@ class Cluster:
                             yield i, failure(job, f"{job.src}: {_died(deaths, exc)}")
                             continue
                         key = f"retime-{job.operation}-alone-{batch}-{i}"
-                        again = self.client.submit(_alone, job, debug, deaths, key=key)
+                        again = self.client.submit(_alone, job, debug, here[i], deaths, key=key)
                         alone[key] = deaths
                         waiting[key] = (i, again)
                         done.add(again)
@@ -247,10 +248,35 @@ def _lost(exc: BaseException) -> str:
 # ----------------------------------------------------------------------------- on a worker
 
 
-def _attempt(job: Job, debug: bool) -> FileResult:
-    """A job as a Dask task: in the worker's own process, under the job's limits."""
+def _attempt(job: Job, debug: bool, folder: str) -> FileResult:
+    """A job as a Dask task: in the worker's own process, under the job's limits, its
+    relative paths taken from the caller's working ``folder``."""
     with _one_file, _limited(job.limits):
-        return run_guarded(job, debug)
+        if not _relative(job):
+            return run_guarded(job, debug)
+        before = os.getcwd()
+        try:
+            os.chdir(folder)
+        except OSError:
+            return failure(job, f"{job.src}: {_elsewhere(folder)}")
+        try:
+            return run_guarded(job, debug)
+        finally:
+            os.chdir(before)
+
+
+def _relative(job: Job) -> bool:
+    """Whether ``job`` names a file by a path relative to the working folder."""
+    return not job.src.is_absolute() or (job.dst is not None and not job.dst.is_absolute())
+
+
+def _elsewhere(folder: str) -> str:
+    """The error of a file given relative to a folder this worker does not have."""
+    worker = distributed.get_worker().address
+    return one_line(
+        f"is relative to {folder}, which the Dask worker {worker} does not have: the workers "
+        "must see the inputs and outputs at the same paths (a shared filesystem)"
+    )
 
 
 @contextlib.contextmanager
@@ -269,17 +295,20 @@ def _limited(limits: Limits) -> Iterator[None]:
         timer.cancel()
 
 
-def _alone(job: Job, debug: bool, deaths: int) -> FileResult:
+def _alone(job: Job, debug: bool, folder: str, deaths: int) -> FileResult:
     """A job whose workers all died (``deaths`` of them), run once more in a fresh process
-    of its own on this worker, under its limits as a local batch runs it: a crash there is
-    this file's error line, and a file that only shared a worker with a crashing one
-    succeeds."""
+    of its own on this worker, in the caller's working ``folder`` and under the job's limits
+    as a local batch runs it: a crash there is this file's error line, and a file that only
+    shared a worker with a crashing one succeeds."""
     start = time.perf_counter()
+    if _relative(job) and not os.path.isdir(folder):
+        return failure(job, f"{job.src}: {_elsewhere(folder)}")
     child = subprocess.Popen(
         [sys.executable, "-c", _CHILD],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=None if debug else subprocess.DEVNULL,
+        cwd=folder if _relative(job) else None,
     )
     try:
         out, _ = child.communicate(pickle.dumps((job, debug)), timeout=job.limits.max_seconds)

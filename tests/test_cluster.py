@@ -141,6 +141,30 @@ def test_the_python_api_runs_a_batch_on_a_given_client(
     assert not (tmp_path / "again").exists()
 
 
+def test_relative_paths_are_relative_to_where_retime_runs(
+    cluster: LoopbackCluster, inputs: Path, tmp_path: Path
+) -> None:
+    """The workers run in a folder of their own; a file named relative to the caller's
+    working folder is read and written there, and reported as it was named."""
+    shutil.copytree(inputs / "made", tmp_path / "in")
+    proc = retime(
+        "smooth",
+        "in",
+        "-o",
+        "out",
+        "--json",
+        "--scheduler-file",
+        cluster.scheduler_file,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    files = json.loads(proc.stdout)["files"]
+    assert [(f["input"], f["output"]) for f in files] == [
+        (f"in/{name}", f"out/{name}") for name in sorted(files_under(tmp_path / "in"))
+    ]
+    assert files_under(tmp_path / "out") == files_under(tmp_path / "in")
+
+
 def test_the_progress_bar_follows_the_tasks(
     cluster: LoopbackCluster, inputs: Path, tmp_path: Path
 ) -> None:
@@ -149,6 +173,7 @@ def test_the_progress_bar_follows_the_tasks(
     code, terminal, _ = run_in_pty(args, tmp_path)
     assert code == 0, terminal
     assert BAR.search(terminal) and f"{n}/{n} [" in terminal, terminal
+    assert len(files_under(tmp_path / "out")) == n
 
 
 def test_local_n_starts_worker_processes_here(

@@ -66,6 +66,7 @@ class LoopbackCluster:
         with open(self.folder / f"{name}.log", "wb") as log:
             return subprocess.Popen(
                 [sys.executable, "-m", "dask", *args],
+                cwd=self.folder,  # not the caller's: relative paths must not work by chance
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 env=ENV,
