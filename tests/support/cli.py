@@ -33,8 +33,8 @@ RETIME = shutil.which("retime")
 SUFFIXES = (".gltf", ".glb", ".usd", ".usda", ".usdc", ".usdz")
 GLTF_SUFFIXES = (".gltf", ".glb")
 # Must not be imported by --help: retime's heavy dependencies and the independent decoder
-# (numpy, pxr, pygltflib), and the report command's libraries.
-HEAVY = ("numpy", "pxr", "pygltflib", "scipy", "plotly", "matplotlib")
+# (numpy, pxr, pygltflib), the report command's libraries and the cluster's (dask).
+HEAVY = ("numpy", "pxr", "pygltflib", "scipy", "plotly", "matplotlib", "dask", "distributed")
 ERROR_PREFIX = "retime: error: "
 # tqdm's bar: "n/total [elapsed<remaining, rate...]".
 BAR = re.compile(r"\d+/\d+ \[\d\d:\d\d<")
