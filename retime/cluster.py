@@ -98,6 +98,7 @@ def connect(
                 # A crash restarts a worker; the nanny's warnings would break the
                 # command line's one line per error (the file's result says it instead).
                 silence_logs=logging.CRITICAL,
+                preload=[__name__],  # dask_setup below, in each worker process
             ) as local_cluster,
             distributed.Client(local_cluster, set_as_default=False) as client,
         ):
@@ -246,6 +247,16 @@ def _lost(exc: BaseException) -> str:
 
 
 # ----------------------------------------------------------------------------- on a worker
+
+
+def dask_setup(worker: Any) -> None:
+    """Dask's preload hook, run in each worker process of ``local:N`` as it starts.
+
+    Ctrl-C reaches the whole process group, workers included: the batch's own process
+    cancels the tasks and closes the cluster, so a worker neither stops on its own nor
+    prints a traceback.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _attempt(job: Job, debug: bool, folder: str) -> FileResult:

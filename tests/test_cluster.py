@@ -12,8 +12,10 @@ own.
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -187,6 +189,33 @@ def test_local_n_starts_worker_processes_here(
     assert proc.stderr == ""
     _same_outputs(out, ref_out)
     assert _document(proc, out) == _document(ref, ref_out)
+
+
+def test_ctrl_c_stops_a_local_n_batch_with_one_line(tmp_path: Path) -> None:
+    """A terminal's Ctrl-C reaches the whole process group, the local workers too: the batch
+    stops with one line, and no worker prints a traceback of its own."""
+    pytest.importorskip("distributed", reason=NO_DASK)
+    src, out = tmp_path / "in", tmp_path / "out"
+    src.mkdir()
+    for i in range(300):
+        shutil.copy(USD_MADE / "ops.usda", src / f"{i:03d}.usda")
+    assert RETIME is not None
+    proc = subprocess.Popen(
+        [RETIME, "smooth", str(src), "-o", str(out), "--scheduler", "local:2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 60
+    while not (out.is_dir() and any(out.iterdir())) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert stderr == "retime: error: interrupted\n"
+    assert 0 < len(files_under(out)) < 300
+    assert not temp_leftovers(out)
 
 
 # ---- workers that die -----------------------------------------------------------------------
