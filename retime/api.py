@@ -221,7 +221,7 @@ def _run(
     connection = (
         contextlib.nullcontext(where["client"])  # the caller's: left open
         if where["client"] is not None
-        else cluster.connect(where["scheduler"], where["scheduler_file"])
+        else cluster.connect(where["scheduler"], where["scheduler_file"], debug=debug)
     )
     with connection as client:
         executor = cluster.Cluster(client)

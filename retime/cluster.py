@@ -66,7 +66,10 @@ _one_file = threading.Lock()
 
 @contextlib.contextmanager
 def connect(
-    scheduler: str | None = None, scheduler_file: str | os.PathLike[str] | None = None
+    scheduler: str | None = None,
+    scheduler_file: str | os.PathLike[str] | None = None,
+    *,
+    debug: bool = False,
 ) -> Iterator[Client]:
     """A client of the Dask scheduler at ``scheduler`` or of the one that wrote
     ``scheduler_file``, closed on exit.
@@ -75,9 +78,20 @@ def connect(
     ``LocalCluster`` of N worker processes of one thread on this machine, started here and
     closed on exit. A scheduler that does not answer within :data:`CONNECT_SECONDS` is a
     :class:`RetimeError`; without dask installed, a :class:`UsageError` says how to install
-    the ``cluster`` extra.
+    the ``cluster`` extra. Dask's log lines stay off stderr until the client is closed,
+    unless ``debug`` (see :class:`Cluster`).
     """
     require("distributed", extra="cluster")  # the install hint before any other complaint
+    quiet = contextlib.nullcontext() if debug else _dask_logs_off()
+    with quiet, _connect(scheduler, scheduler_file) as client:
+        yield client
+
+
+@contextlib.contextmanager
+def _connect(
+    scheduler: str | None, scheduler_file: str | os.PathLike[str] | None
+) -> Iterator[Client]:
+    """The client of :func:`connect`, closed on exit."""
     if scheduler is not None and (local := _LOCAL.fullmatch(scheduler)):
         workers = int(local.group(1)) if local.group(1).isdigit() else 0
         if workers < 1:
@@ -263,13 +277,12 @@ def _attempt(job: Job, debug: bool, folder: str) -> FileResult:
     """A job as a Dask task: in the worker's own process, under the job's limits, its
     relative paths taken from the caller's working ``folder``."""
     with _one_file, _limited(job.limits):
-        if not _relative(job):
-            return run_guarded(job, debug)
         before = os.getcwd()
-        try:
-            os.chdir(folder)
-        except OSError:
-            return failure(job, f"{job.src}: {_elsewhere(folder)}")
+        if _relative(job):
+            try:
+                os.chdir(folder)
+            except OSError:
+                return failure(job, f"{job.src}: {_elsewhere(folder)}")
         try:
             return run_guarded(job, debug)
         finally:
