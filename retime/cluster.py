@@ -306,17 +306,52 @@ def _elsewhere(folder: str) -> str:
 @contextlib.contextmanager
 def _limited(limits: Limits) -> Iterator[None]:
     """``limits`` on this worker process while one file runs in it: ``max_memory`` bounds
-    its address space (restored after), and at ``max_seconds`` a timer kills the process,
-    which Dask then handles as a worker that died running the file."""
-    timer = threading.Timer(limits.max_seconds, os.kill, (os.getpid(), signal.SIGKILL))
-    timer.daemon = True
-    timer.start()
+    its address space (restored after), and at ``max_seconds`` the watchdog kills the
+    process, which Dask then handles as a worker that died running the file."""
+    _watchdog.start(limits.max_seconds)
     before = limit_memory(limits)
     try:
         yield
     finally:
         resource.setrlimit(resource.RLIMIT_AS, before)
-        timer.cancel()
+        _watchdog.stop()
+
+
+class _Watchdog:
+    """One thread that kills this process when the file it works on passes its deadline
+    (a timer thread per file cost 0.1 ms a file)."""
+
+    def __init__(self) -> None:
+        self._deadline: float | None = None
+        self._changed = threading.Condition()
+        self._thread: threading.Thread | None = None
+
+    def start(self, seconds: float) -> None:
+        """Watch a file that may take ``seconds`` from now."""
+        with self._changed:
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(target=self._watch, daemon=True)
+                self._thread.start()
+            self._deadline = time.monotonic() + seconds
+            self._changed.notify()
+
+    def stop(self) -> None:
+        """The file is done in time."""
+        with self._changed:
+            self._deadline = None
+
+    def _watch(self) -> None:
+        with self._changed:
+            while True:
+                if self._deadline is None:
+                    self._changed.wait()
+                elif (left := self._deadline - time.monotonic()) > 0:
+                    self._changed.wait(left)
+                else:
+                    os.kill(os.getpid(), signal.SIGKILL)
+
+
+_watchdog = _Watchdog()
 
 
 def _alone(job: Job, debug: bool, folder: str, deaths: int) -> FileResult:

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import pytest
 from conftest import FIXTURES, MADE, USD_MADE
+from support import gltf_factory
 from support.cli import (
     BAR,
     RETIME,
@@ -286,6 +287,24 @@ def test_a_file_that_crashes_every_worker_fails_alone(
     files = json.loads(proc.stdout)["files"]
     assert [f["ok"] for f in files] == [False] + [True] * 6
     _same_outputs(out, tmp_path / "ref")
+
+
+def test_a_file_over_its_time_limit_is_stopped_on_every_worker_and_reported(
+    cluster: LoopbackCluster, tmp_path: Path
+) -> None:
+    src = tmp_path / "in"
+    gltf_factory.big_file(src / "a_big.gltf", channels=400, keys=4000)
+    shutil.copy(MADE / "paper_uneven.gltf", src / "b_ok.gltf")
+    out = tmp_path / "out"
+    proc = retime(
+        "reduce", src, "-o", out, "--max-seconds", "1", "--scheduler-file", cluster.scheduler_file
+    )
+    assert proc.returncode == 1
+    assert error_lines(proc.stderr) == [
+        f"retime: error: {src / 'a_big.gltf'}: 4 Dask workers died running it; in a process of "
+        "its own, stopped after 1 s (--max-seconds); nothing written"
+    ]
+    assert files_under(out) == {"b_ok.gltf"}
 
 
 # ---- errors -------------------------------------------------------------------------------------
