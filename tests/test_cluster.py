@@ -289,6 +289,27 @@ def test_a_file_that_crashes_every_worker_fails_alone(
     _same_outputs(out, tmp_path / "ref")
 
 
+def test_a_file_over_its_memory_limit_fails_as_in_one_process(
+    cluster: LoopbackCluster, tmp_path: Path
+) -> None:
+    """Unbounded, this file makes pxr allocate until the machine runs out; under the memory
+    limit set on the worker process while it works on the file, the allocation fails and the
+    file is refused with the line of a local batch, the worker still alive."""
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copy(FIXTURES / "hostile" / "unbounded_allocation.usdc", src / "a_corrupt.usdc")
+    shutil.copy(USD_MADE / "ops.usda", src / "b_ok.usda")
+    limit = ["--max-memory", "3000"]
+    ref = retime("smooth", src, "-o", tmp_path / "ref", "-j", "1", *limit)
+    proc = retime(
+        "smooth", src, "-o", tmp_path / "out", *limit, "--scheduler-file", cluster.scheduler_file
+    )
+    assert proc.returncode == ref.returncode == 1
+    assert error_lines(proc.stderr) == error_lines(ref.stderr) == proc.stderr.splitlines()
+    assert "a_corrupt.usdc" in proc.stderr and "Dask" not in proc.stderr
+    _same_outputs(tmp_path / "out", tmp_path / "ref")
+
+
 def test_a_file_over_its_time_limit_is_stopped_on_every_worker_and_reported(
     cluster: LoopbackCluster, tmp_path: Path
 ) -> None:
