@@ -3,7 +3,8 @@ processes on loopback (``support.dask_cluster``), as a farm runs them.
 
 Every file is written with the bytes of a ``-j 1`` run and the ``--json`` document is the
 same; a worker killed mid-batch has its files run on the others; a file that crashes every
-worker it lands on fails alone, after a bounded number of tries; a scheduler that nobody
+worker it lands on fails alone, after a bounded number of tries, and so does one over its
+time limit, while one over its memory limit fails as in one process; a scheduler that nobody
 runs, and dask not being installed, are one error line each. The console script runs in a
 subprocess (``support.cli.retime``); the Python API in this process, with a client of its
 own.
@@ -38,6 +39,9 @@ from support.cli import (
     temp_leftovers,
     without_seconds,
 )
+
+from retime.api import reduce_files, smooth_files
+from retime.errors import UsageError
 
 if TYPE_CHECKING:
     from support.dask_cluster import LoopbackCluster
@@ -127,12 +131,9 @@ def test_a_cluster_writes_what_one_process_writes(
 def test_the_python_api_runs_a_batch_on_a_given_client(
     cluster: LoopbackCluster, inputs: Path, reference: dict[str, Any], tmp_path: Path
 ) -> None:
-    import retime
-    from retime.errors import UsageError
-
     ref_out, ref = reference["smooth"]
     heard: list[str] = []
-    batch = retime.smooth_files(
+    batch = smooth_files(
         [inputs], tmp_path / "out", client=cluster.client, on_result=lambda r: heard.append(r.input)
     )
     assert [f.input for f in batch.files] == [f["input"] for f in json.loads(ref.stdout)["files"]]
@@ -140,7 +141,7 @@ def test_the_python_api_runs_a_batch_on_a_given_client(
     _same_outputs(tmp_path / "out", ref_out)
     assert cluster.client.status == "running"  # the caller's client is left open
     with pytest.raises(UsageError, match="give either jobs or client"):
-        retime.reduce_files([inputs], tmp_path / "again", jobs=2, client=cluster.client)
+        reduce_files([inputs], tmp_path / "again", jobs=2, client=cluster.client)
     assert not (tmp_path / "again").exists()
 
 
