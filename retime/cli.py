@@ -40,6 +40,7 @@ examples:
   retime smooth walk.glb -o walk_smooth.glb
   retime smooth shot.usda -o shot_smooth.usda --usd-output spline
   retime smooth exports/ -o smoothed/ -j 4 --json > report.json
+  retime smooth /farm/exports -o /farm/smoothed --scheduler tcp://10.0.0.5:8786
   retime smooth scene.gltf --in-place --paths translation,scale
 
 USD --usd-output spline writes OpenUSD Ts Hermite splines (xformOp:translateX/Y/Z); reading
@@ -52,6 +53,7 @@ examples:
   retime reduce walk_baked.glb -o walk.glb
   retime reduce shot.usda -o shot_keys.usda --tolerance 0.001
   retime reduce exports/ -o reduced/ -j 4 --json > report.json
+  retime reduce /farm/exports -o /farm/reduced --scheduler-file /farm/dask/scheduler.json
   retime reduce rig.glb --in-place --angle-tolerance 0.1 --paths translation,rotation
 
 The guarantee: at every original key time, the reduced curve as a player evaluates it
