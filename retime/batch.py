@@ -3,8 +3,9 @@
 A :class:`Job` is everything one file needs (the operation, its options, the format write
 options, the limits, the input and output paths) and :meth:`Job.run` is the whole work on
 that file: read, plan, write. It is plain data, so any executor can run it: in this process
-(:class:`InProcess`) or in worker processes (:class:`Isolated`, the default of a
-batch, where a crash in native code fails only the file that caused it). :func:`run` hands the
+(:class:`InProcess`), in worker processes (:class:`Isolated`, the default of a batch, where
+a crash in native code fails only the file that caused it) or as tasks on a Dask cluster
+(:class:`retime.cluster.Cluster`). :func:`run` hands the
 jobs to an executor and returns their results in input order whatever finishes first; a bad
 file never stops the batch, its :class:`~retime.results.FileResult` carries the error line.
 """
