@@ -271,8 +271,13 @@ def test_a_file_that_crashes_every_worker_fails_alone(
     shutil.copy(CRASH, src / "a_crash.usdc")
     for i in range(3):  # files that share workers with it
         shutil.copy(MADE / "paper_uneven.gltf", src / f"b{i}.gltf")
-        shutil.copy(USD_MADE / "ops.usda", src / f"c{i}.usda")
+        shutil.copy(BLENDER / "object_sampled.glb", src / f"c{i}.glb")
     ref = retime("smooth", src, "-o", tmp_path / "ref", "--json", "-j", "1")
+    # pxr reads memory it does not own on this file: in a process that has opened other
+    # stages before, it is sometimes refused with an error instead of crashing. So every
+    # worker that gets it starts afresh (the nanny's restarts do that after each crash) and
+    # the files beside it are glTF, which pxr never sees.
+    cluster.client.restart()
     out = tmp_path / "out"
     proc = retime("smooth", src, "-o", out, "--json", "--scheduler-file", cluster.scheduler_file)
     assert proc.returncode == ref.returncode == 1
