@@ -40,6 +40,7 @@ examples:
   retime smooth walk.glb -o walk_smooth.glb
   retime smooth shot.usda -o shot_smooth.usda --usd-output spline
   retime smooth exports/ -o smoothed/ -j 4 --json > report.json
+  retime smooth /farm/exports -o /farm/smoothed --scheduler tcp://10.0.0.5:8786
   retime smooth scene.gltf --in-place --paths translation,scale
 
 USD --usd-output spline writes OpenUSD Ts Hermite splines (xformOp:translateX/Y/Z); reading
@@ -52,6 +53,7 @@ examples:
   retime reduce walk_baked.glb -o walk.glb
   retime reduce shot.usda -o shot_keys.usda --tolerance 0.001
   retime reduce exports/ -o reduced/ -j 4 --json > report.json
+  retime reduce /farm/exports -o /farm/reduced --scheduler-file /farm/dask/scheduler.json
   retime reduce rig.glb --in-place --angle-tolerance 0.1 --paths translation,rotation
 
 The guarantee: at every original key time, the reduced curve as a player evaluates it
@@ -170,13 +172,27 @@ def _add_batch_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with --dry-run, also one line per track: what it would do, or why it is skipped",
     )
-    parser.add_argument(
+    how = parser.add_mutually_exclusive_group()
+    how.add_argument(
         "-j",
         "--jobs",
         type=_positive,
         default=None,
         metavar="N",
         help="files processed in parallel (default: number of cores)",
+    )
+    how.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run each file as a task on the Dask cluster whose scheduler is at ADDRESS "
+        "(tcp://HOST:8786), or on local:N, N worker processes started here; the workers "
+        "must see INPUT and OUTPUT at the same paths (needs retime[cluster])",
+    )
+    how.add_argument(
+        "--scheduler-file",
+        metavar="PATH",
+        help="as --scheduler, for the scheduler that wrote its address to PATH "
+        "(dask scheduler --scheduler-file PATH)",
     )
 
 
@@ -368,6 +384,8 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
             args.output,
             in_place=args.in_place,
             jobs=args.jobs,
+            scheduler=args.scheduler,
+            scheduler_file=args.scheduler_file,
             dry_run=args.dry_run,
             progress=progress,
             debug=args.debug,
