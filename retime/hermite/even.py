@@ -1,0 +1,310 @@
+"""Retiming keys for an even speed: key times from arc length, solved to a fixed point.
+
+Tangents cannot fix timing: with keys at frames 0, 10, 15, 40, 45, 60 along a path whose chords
+are alike, every tangent rule leaves the speed uneven, because the key times spend 10 frames on
+one stretch of path and 5 on the next. This module moves the key times instead. It keeps every
+key value, their order and the first and last time, and solves for interior times at which the
+curve through the keys (the rule's tangents at those times) covers arc length at a rate that is
+the same in every segment::
+
+    Δ_i / D = L_i(t) / Σ_j L_j(t),     L_i(t) = ∫_0^1 |dP_i/du| du
+
+within each stretch of duration ``D`` between held keys (the ends are always held). The arc
+lengths ``L_i`` depend on the times through the tangents, so the times are a fixed point
+``t = F(t)``, found by iterating ``F`` from the file's own times (:func:`even_times`). With one
+slope per key (``continuity="velocity"``) the speed is continuous at every key, and the mean
+speed of every segment of a stretch is ``Σ L / D``.
+
+Notation as in :mod:`.curve`: keys ``i = 0..n`` at times ``t_i``, values ``P_i``, intervals
+``Δ_i = t_{i+1} - t_i``. Pure numpy, whole arrays of tracks, no I/O.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
+from .._lazy import module
+from ._checks import as_keys
+from .curve import DEFAULT_RULE, hermite_slopes
+from .rules import chord_length
+
+np = module("numpy")
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+    Array = NDArray[np.float64]
+
+#: The tangents ``even`` retimes with unless told otherwise: one slope per key (speed
+#: continuous across keys) and the end chords' own speed at the ends. With zero end tangents
+#: every track would start and stop at rest, which no retiming can make even.
+EVEN_ENDS = "one-sided"
+EVEN_CONTINUITY = "velocity"
+
+#: The fixed point is reached when no interval changes by more than this share of its
+#: stretch's duration in one iteration; after :data:`MAX_ITERATIONS` the iteration stops and
+#: says so (:attr:`Evening.converged`). On the worked example it takes 8 iterations; on 2,000
+#: random tracks (3 to 30 keys, repeated values among them) never more than 13.
+TOLERANCE = 1e-12
+MAX_ITERATIONS = 100
+
+#: The least duration of a segment, as a share of the mean segment duration of its stretch
+#: (``D / m`` for ``m`` segments). A segment that does not move (a repeated value) would get
+#: no time at all; it gets this much, and the moving segments share the rest in proportion to
+#: their arc length. So times stay strictly increasing, and a pause keeps a trace of itself.
+MIN_SHARE = 0.01
+
+#: Arc lengths: Gauss-Legendre quadrature with :data:`GAUSS_POINTS` nodes on each of
+#: :data:`GAUSS_PIECES` equal parts of a segment. ``|dP/du|`` is the square root of a quartic,
+#: smooth except where the speed touches zero; 4 x 8 nodes measure the worked example's
+#: segments to 1e-15.
+GAUSS_POINTS = 8
+GAUSS_PIECES = 4
+
+#: Segment evaluations per block of tracks in :func:`segment_lengths` (bounds temporaries).
+BLOCK = 1 << 17
+
+#: Chords shorter than this share of a track's longest chord are "not moving" for the turn
+#: angles of :func:`key_turns` (float32 rounding of a repeated value is not a direction).
+STILL = 1e-9
+
+
+class Evening(NamedTuple):
+    """What :func:`even_times` found, per track (leading dimensions of its input).
+
+    Attributes:
+        times: ``(..., n)`` the new key times.
+        iterations: ``(...)`` iterations until the change fell below the tolerance
+            (``max_iterations`` where it never did).
+        converged: ``(...)`` whether it did.
+        change: ``(...)`` the largest change of an interval in the last iteration, as a
+            share of its stretch's duration.
+    """
+
+    times: Array
+    iterations: NDArray[np.intp]
+    converged: NDArray[np.bool_]
+    change: Array
+
+
+def _gauss() -> tuple[Array, Array]:
+    """Nodes ``u`` in (0, 1) and weights summing to 1 of the composite Gauss-Legendre rule."""
+    x, w = np.polynomial.legendre.leggauss(GAUSS_POINTS)
+    pieces = np.arange(GAUSS_PIECES)[:, None]
+    u = ((pieces + (x + 1.0) / 2.0) / GAUSS_PIECES).ravel()
+    return u, np.tile(w / (2.0 * GAUSS_PIECES), GAUSS_PIECES)
+
+
+def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: Array) -> Array:
+    """Arc length of every segment of keyed Hermite tracks, ``(..., n - 1)``.
+
+    On segment ``i`` with per-``u`` tangents ``m0 = Δ_i b_i`` and ``m1 = Δ_i a_{i+1}``
+    (``a`` in-slopes, ``b`` out-slopes, as :func:`retime.hermite.evaluate` plays them)::
+
+        dP/du = (6u - 6u²) d_i + (3u² - 4u + 1) m0 + (3u² - 2u) m1,   L_i = ∫_0^1 |dP/du| du
+
+    by composite Gauss-Legendre quadrature. Arrays as checked by the callers: ``times``
+    ``(..., n)``, the others ``(..., n, k)``.
+    """
+    u, w = _gauss()
+    basis = np.stack([6 * u - 6 * u**2, 3 * u**2 - 4 * u + 1, 3 * u**2 - 2 * u])  # (3, q)
+    n, k = values.shape[-2:]
+    t2 = times.reshape(-1, n)
+    dt = np.diff(t2, axis=-1)[..., None]
+    d = np.diff(values.reshape(-1, n, k), axis=-2)
+    m0 = out_slopes.reshape(-1, n, k)[:, :-1] * dt
+    m1 = in_slopes.reshape(-1, n, k)[:, 1:] * dt
+    parts = np.stack([d, m0, m1], axis=-2)  # (B, n-1, 3, k)
+    out = np.empty(dt.shape[:-1])
+    rows = max(1, BLOCK // (max(n - 1, 1) * u.size))
+    for start in range(0, t2.shape[0], rows):
+        block = slice(start, start + rows)
+        velocity = np.einsum("bsjk,jq->bsqk", parts[block], basis)
+        out[block] = np.linalg.norm(velocity, axis=-1) @ w
+    return out.reshape((*times.shape[:-1], n - 1))
+
+
+def _held_mask(held: ArrayLike | None, shape: tuple[int, ...]) -> NDArray[np.bool_]:
+    """``held`` broadcast to ``shape`` as booleans, with the first and last key always held."""
+    mask = np.zeros(shape, dtype=bool) if held is None else np.asarray(held, dtype=bool)
+    try:
+        mask = np.broadcast_to(mask, shape).copy()
+    except ValueError:
+        raise ValueError(
+            f"`held` must have the shape of `times` {shape} (or of one track), got {mask.shape}"
+        ) from None
+    mask[..., 0] = mask[..., -1] = True
+    return mask
+
+
+class _Stretches:
+    """Where each segment's stretch (the run of segments between two held keys) begins and
+    ends, for tracks ``(B, n)``; stretches are numbered across all tracks for ``bincount``."""
+
+    def __init__(self, t: Array, held: NDArray[np.bool_]) -> None:
+        b, n = t.shape
+        keys = np.arange(n)
+        self.start_key = np.maximum.accumulate(np.where(held, keys, 0), axis=1)  # (B, n)
+        last = np.where(held, keys, n - 1)[:, ::-1]
+        end_key = np.minimum.accumulate(last, axis=1)[:, ::-1]
+        seg_start = self.start_key[:, :-1]
+        seg_end = end_key[:, 1:]
+        rows = np.arange(b)[:, None]
+        self.ids = (rows * n + seg_start).ravel()  # one id per stretch: its first key
+        self.size = b * n
+        self.duration = (t[rows, seg_end] - t[rows, seg_start]).ravel()  # per segment
+        self.floor = MIN_SHARE * self.duration / (seg_end - seg_start).ravel()
+
+    def total(self, x: Array) -> Array:
+        """The sum of per-segment ``x`` over each segment's stretch, per segment."""
+        return np.bincount(self.ids, x, self.size)[self.ids]
+
+
+def _shares(lengths: Array, current: Array, stretches: _Stretches) -> Array:
+    """Durations proportional to arc length within each stretch, none below its floor.
+
+    ``Δ_i = max(floor, λ L_i)`` with ``λ`` per stretch such that the durations add up to the
+    stretch's duration: the segments below the floor are fixed at it one round at a time
+    (at most one round per segment; the longest segment never reaches the floor while
+    :data:`MIN_SHARE` is below 1/2). A stretch that does not move at all keeps ``current``.
+    """
+    floored = np.zeros(lengths.shape, dtype=bool)
+    while True:
+        free = stretches.total(np.where(floored, 0.0, lengths))
+        fixed = stretches.total(np.where(floored, stretches.floor, 0.0))
+        with np.errstate(invalid="ignore", divide="ignore"):  # free == 0: kept below
+            scale = (stretches.duration - fixed) / free
+            share = np.where(floored, stretches.floor, scale * lengths)
+        below = ~floored & (share < stretches.floor) & (free > 0)
+        if not below.any():
+            break
+        floored |= below
+    return np.where(free > 0, share, current)
+
+
+def _times_from(t: Array, durations: Array, stretches: _Stretches) -> Array:
+    """Key times with these interval durations, every held key exactly where it was."""
+    b, n = t.shape
+    cum = np.zeros((b, n))
+    np.cumsum(durations.reshape(b, n - 1), axis=1, out=cum[:, 1:])
+    rows = np.arange(b)[:, None]
+    start = stretches.start_key
+    return t[rows, start] + (cum - cum[rows, start])
+
+
+def even_times(
+    times: ArrayLike,
+    values: ArrayLike,
+    *,
+    held: ArrayLike | None = None,
+    rule: str = DEFAULT_RULE,
+    ends: str = EVEN_ENDS,
+    continuity: str = EVEN_CONTINUITY,
+    tolerance: float = TOLERANCE,
+    max_iterations: int = MAX_ITERATIONS,
+) -> Evening:
+    """Key times at which the curve through ``values`` has an even speed (module docstring).
+
+    ``times`` ``(..., n)`` and ``values`` ``(..., n, k)`` as everywhere in this module, with
+    ``n >= 2``. ``held``: booleans ``(n,)`` or ``(..., n)``, keys that keep their times (the
+    first and last always do); each stretch between held keys is evened on its own. ``rule``,
+    ``ends`` and ``continuity`` name the tangents the curve is measured with, at every
+    iteration (:func:`retime.hermite.hermite_slopes`).
+
+    Each iteration measures the segments' arc lengths with the tangents at the current times
+    (:func:`segment_lengths`) and shares every stretch's duration among its segments in
+    proportion to them, no segment below :data:`MIN_SHARE` of the stretch's mean (a segment
+    that does not move gets that floor). It stops when no interval changes by more than
+    ``tolerance`` of its stretch's duration. A stretch that does not move keeps its times.
+    The times are strictly increasing; :class:`ValueError` if rounding would make two equal
+    (keys too close for their magnitude).
+    """
+    t, v = as_keys(times, values, min_keys=2)
+    n, k = v.shape[-2:]
+    t2 = t.reshape(-1, n).copy()
+    v2 = v.reshape(-1, n, k)
+    held2 = _held_mask(held, t.shape).reshape(-1, n)
+    stretches = _Stretches(t2, held2)
+    tracks = t2.shape[0]
+    iterations = np.full(tracks, max_iterations, dtype=np.intp)
+    change = np.zeros(tracks)
+    for step in range(1, max_iterations + 1):
+        in_s, out_s = hermite_slopes(t2, v2, rule=rule, ends=ends, continuity=continuity)
+        current = np.diff(t2, axis=1).ravel()
+        durations = _shares(segment_lengths(t2, v2, in_s, out_s).ravel(), current, stretches)
+        moved = np.abs(durations - current) / stretches.duration
+        change = moved.reshape(tracks, n - 1).max(axis=1)
+        t2 = _times_from(t2, durations, stretches)
+        done = change <= tolerance
+        iterations = np.where(done & (iterations == max_iterations), step, iterations)
+        if done.all():
+            break
+    if not (np.diff(t2, axis=1) > 0).all():
+        raise ValueError("`times` cannot be evened: keys too close in time for their magnitude")
+    shape = t.shape[:-1]
+    return Evening(
+        t2.reshape(t.shape),
+        iterations.reshape(shape),
+        (change <= tolerance).reshape(shape),
+        change.reshape(shape),
+    )
+
+
+def snap_times(times: ArrayLike, held: ArrayLike | None, frame: float) -> Array | None:
+    """One track's key times rounded to whole frames ``j * frame``, strictly increasing.
+
+    Held keys (and the first and last) keep their times, on a frame or not. The keys between
+    two held keys go to the nearest frame strictly inside their stretch, moved on by a frame
+    where two would land on one; ``None`` if a stretch has fewer frames inside it than keys
+    to place.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    mask = _held_mask(held, t.shape)
+    out = t.copy()
+    anchors = np.flatnonzero(mask)
+    for a, b in itertools.pairwise(anchors):
+        count = b - a - 1
+        if count == 0:
+            continue
+        lo = math.floor(t[a] / frame) + 1
+        lo += lo * frame <= t[a]  # a start just below a frame in floating point
+        hi = math.ceil(t[b] / frame) - 1
+        hi -= hi * frame >= t[b]
+        if hi - lo + 1 < count:
+            return None
+        place = np.arange(count)
+        index = np.clip(np.round(t[a + 1 : b] / frame), lo + place, hi - count + 1 + place)
+        index = np.maximum.accumulate(index - place) + place  # one frame apart at least
+        out[a + 1 : b] = index * frame
+    return out
+
+
+def key_turns(values: ArrayLike) -> Array:
+    """How far the path turns at each interior key, in radians, ``(..., n - 2)``.
+
+    ``θ_i = ∠(d_{i-1}, d_i)``, the angle between the chords on either side of key ``i``: the
+    direction change of the key polyline, which a curve through the keys must make somewhere
+    near the key. A chord that does not move (shorter than :data:`STILL` of the track's
+    longest) is bridged: the turn at a pause is the angle between the last moving chord
+    before it and the first after it, and 0 where one side never moves. A turn near 180° is a
+    path that doubles back, which no timing can take at an even speed.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    n = v.shape[-2]
+    if n < 3:
+        return np.zeros((*v.shape[:-2], 0))
+    d = np.diff(v, axis=-2)
+    length = chord_length(d)
+    moving = length > STILL * length.max(axis=-1, keepdims=True)
+    unit = np.where(moving[..., None], d / np.where(moving, length, 1.0)[..., None], 0.0)
+    index = np.arange(n - 1)
+    before = np.maximum.accumulate(np.where(moving, index, -1), axis=-1)[..., :-1]
+    after = np.minimum.accumulate(np.where(moving, index, n - 1)[..., ::-1], axis=-1)[..., ::-1]
+    after = after[..., 1:]
+    ok = (before >= 0) & (after < n - 1)
+    a = np.take_along_axis(unit, np.clip(before, 0, n - 2)[..., None], axis=-2)
+    b = np.take_along_axis(unit, np.clip(after, 0, n - 2)[..., None], axis=-2)
+    angle = 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    return np.where(ok, angle, 0.0)

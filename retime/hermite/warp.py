@@ -1,0 +1,185 @@
+"""A time warp, and keyed tracks moved through it so that they play the same motion later or
+sooner: what ``even`` does to every other animated property of an object it retimes.
+
+When ``even`` moves a translation's key times from ``s_j`` to ``t_j``, the object's rotation,
+scale and weights must follow, or its orientation would no longer be where it was at each
+point of the path. The warp is the piecewise linear map through those pairs::
+
+    W(s) = t_j + (s - s_j) (t_{j+1} - t_j) / (s_{j+1} - s_j)     for s_j <= s <= s_{j+1}
+
+with slope 1 before ``s_0`` and after ``s_n`` (``even`` keeps both ends, so ``W`` is the
+identity there). A track ``x(s)`` moved through it is ``y(t) = x(W⁻¹(t))``: the same value at
+the corresponding time. :func:`warp_keys` makes that exact for a player's interpolation: it
+first adds a key wherever ``W`` bends inside a segment of the track (a knot ``s_j`` with a
+different rate on either side), with the value and slope the track has there, so that ``W`` is
+linear on every segment; then each key moves to ``W(s)`` and each cubic slope is divided by
+the rate ``W'`` on its side (a segment played faster has steeper slopes). LINEAR and STEP keys
+need no slopes; a LINEAR rotation's added key is on the slerp between its neighbours, as glTF
+players interpolate rotations.
+
+Pure numpy, no I/O.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+from .._lazy import module
+from .curve import evaluate
+
+np = module("numpy")
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+    Array = NDArray[np.float64]
+
+#: A bend of the warp closer than this share of a track's time span to one of its keys adds
+#: no key: the two would be the same time once stored (float32 times in glTF), and the
+#: motion between them too short to tell.
+SEPARATION = 1e-6
+
+#: Interpolations, as :mod:`retime.track` names them (this module does not import tracks).
+STEP, LINEAR, CUBIC = "STEP", "LINEAR", "CUBICSPLINE"
+
+
+@dataclass(frozen=True, eq=False)
+class TimeWarp:
+    """The piecewise linear time warp ``W`` through ``(old[j], new[j])`` (module docstring).
+
+    Attributes:
+        old, new: ``(m,)`` strictly increasing times, ``W(old[j]) = new[j]``.
+        lead: the track whose retiming made the warp, for people (``Mover translation``).
+        scope: ``object``: it moves the other properties of the object the lead animates;
+            ``animation``: every property of the animation (glTF: the lead's animation;
+            USD: the stage).
+    """
+
+    old: Array
+    new: Array
+    lead: str = ""
+    scope: str = "object"
+
+    def __call__(self, s: ArrayLike) -> Array:
+        """``W(s)``, any shape."""
+        x = np.asarray(s, dtype=np.float64)
+        inside = np.interp(x, self.old, self.new)
+        before = x + (self.new[0] - self.old[0])
+        after = x + (self.new[-1] - self.old[-1])
+        return np.where(x < self.old[0], before, np.where(x > self.old[-1], after, inside))
+
+    def inverse(self, t: ArrayLike) -> Array:
+        """``W⁻¹(t)``: the original time of the new time ``t``."""
+        return TimeWarp(self.new, self.old)(t)
+
+    @property
+    def rates(self) -> Array:
+        """``W'`` on each interval ``(old[j], old[j+1])``, ``(m - 1,)``."""
+        return np.diff(self.new) / np.diff(self.old)
+
+    @property
+    def identity(self) -> bool:
+        """Whether ``W(s) = s`` everywhere."""
+        return bool(np.array_equal(self.old, self.new))
+
+    def bends(self) -> Array:
+        """The old times where ``W'`` changes: knots with another rate on either side (the
+        ends included, where the rate outside is 1)."""
+        rates = np.concatenate([[1.0], self.rates, [1.0]])
+        return self.old[rates[:-1] != rates[1:]]
+
+
+class Keys(NamedTuple):
+    """Keys of one track: times ``(n,)``, values ``(n, k)``, and cubic slopes or ``None``."""
+
+    times: Array
+    values: Array
+    in_slopes: Array | None = None
+    out_slopes: Array | None = None
+
+
+def _slerp(a: Array, b: Array, u: Array) -> Array:
+    """Spherical interpolation of quaternions ``(m, 4)`` by ``u`` ``(m,)``, the short way
+    round (``b`` negated where ``a · b < 0``), linear and normalised where they nearly agree:
+    as three.js (``Quaternion.slerpFlat``) and the glTF spec interpolate LINEAR rotations."""
+    dot = np.einsum("ij,ij->i", a, b)
+    b = np.where(dot[:, None] < 0, -b, b)
+    dot = np.abs(dot)
+    u = u[:, None]
+    angle = np.arccos(np.clip(dot, -1.0, 1.0))[:, None]
+    sin = np.sin(angle)
+    near = (1.0 - dot)[:, None] < 1e-12
+    with np.errstate(invalid="ignore", divide="ignore"):
+        wa = np.where(near, 1.0 - u, np.sin((1.0 - u) * angle) / sin)
+        wb = np.where(near, u, np.sin(u * angle) / sin)
+    q = wa * a + wb * b
+    return np.where(near, q / np.linalg.norm(q, axis=1, keepdims=True), q)
+
+
+def _added_times(warp: TimeWarp, times: Array) -> Array:
+    """The warp's bends strictly inside the track's span, not at (or next to) one of its keys."""
+    if times.size < 2:
+        return np.empty(0)
+    bends = warp.bends()
+    bends = bends[(bends > times[0]) & (bends < times[-1])]
+    if not bends.size:
+        return bends
+    near = np.clip(np.searchsorted(times, bends), 1, times.size - 1)
+    gap = np.minimum(bends - times[near - 1], times[near] - bends)
+    return bends[gap > SEPARATION * (times[-1] - times[0])]
+
+
+def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Keys:
+    """Values (and slopes) of a track at times ``at`` inside its span, as a player has them."""
+    t, v = keys.times, keys.values
+    seg = np.clip(np.searchsorted(t, at, side="right") - 1, 0, t.size - 2)
+    if interpolation == CUBIC:
+        value, slope = evaluate(t, v, keys.in_slopes, keys.out_slopes, at)
+        return Keys(at, value, slope, slope.copy())
+    u = (at - t[seg]) / (t[seg + 1] - t[seg])
+    if rotation and interpolation == LINEAR:
+        return Keys(at, _slerp(v[seg], v[seg + 1], u))
+    if interpolation == LINEAR:
+        return Keys(at, v[seg] + u[:, None] * (v[seg + 1] - v[seg]))
+    return Keys(at, v[seg].copy())
+
+
+def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool = False) -> Keys:
+    """``keys`` moved through ``warp`` so that the track plays ``x(W⁻¹(t))`` (module docstring).
+
+    Keys are added where the warp bends inside a segment (not for STEP keys, which hold their
+    value anyway), then every time becomes ``W(s)`` and every cubic slope is divided by the
+    rate of the warp on its side of the key (the first in-slope and the last out-slope, which
+    no segment uses, by the rate next to them). ``rotation``: values are quaternions, and
+    LINEAR keys are added on the slerp. The added keys are exact: on each segment of the result
+    the warp is linear, and a linear change of time is what every interpolation commutes with.
+    """
+    t = np.asarray(keys.times, dtype=np.float64)
+    cubic = interpolation == CUBIC
+    if interpolation != STEP and t.size >= 2:
+        added = _added_times(warp, t)
+        if added.size:
+            extra = _values_at(keys, interpolation, added, rotation)
+            order = np.argsort(np.concatenate([t, added]), kind="stable")
+
+            def merged(a: Array | None, b: Array | None) -> Array | None:
+                return None if a is None or b is None else np.concatenate([a, b])[order]
+
+            keys = Keys(
+                merged(keys.times, extra.times),
+                merged(keys.values, extra.values),
+                merged(keys.in_slopes, extra.in_slopes),
+                merged(keys.out_slopes, extra.out_slopes),
+            )
+            t = keys.times
+    new = warp(t)
+    if not cubic or t.size < 2:
+        return Keys(new, keys.values, keys.in_slopes, keys.out_slopes)
+    rate = (np.diff(new) / np.diff(t))[:, None]
+    return Keys(
+        new,
+        keys.values,
+        keys.in_slopes / np.concatenate([rate[:1], rate]),
+        keys.out_slopes / np.concatenate([rate, rate[-1:]]),
+    )
