@@ -40,9 +40,17 @@ class Operation(Protocol):
     #: the dataclass of its options (:mod:`retime.options`)
     OPTIONS: type
 
-    def plan(self, tracks: Sequence[Track], options: Any, *, meters_per_unit: float = 1.0) -> Plan:
+    def plan(
+        self,
+        tracks: Sequence[Track],
+        options: Any,
+        *,
+        meters_per_unit: float = 1.0,
+        frame: float | None = None,
+    ) -> Plan:
         """Decide what the operation does to ``tracks`` (all the tracks of one asset, whose
-        positions are in units of ``meters_per_unit`` metres)."""
+        positions are in units of ``meters_per_unit`` metres and whose frames are ``frame``
+        time units long, ``None`` if the file has no frame rate)."""
         ...
 
 

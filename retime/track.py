@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -11,6 +12,8 @@ np = module("numpy")
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
+
+    from .hermite.warp import TimeWarp
 
 STEP = "STEP"
 LINEAR = "LINEAR"
@@ -38,6 +41,14 @@ class Track:
             can be compared at the precision the file can hold.
         unsupported: why the reader could not make this animated property a curve retime
             can smooth (the track then has no keys and is never written), or ``None``.
+        owner: ``(clip, object)``, hashable keys saying which object the track animates in
+            which animation, where ``target`` alone cannot (glTF: the animation and node
+            indices; node names need not be unique). ``None``: the asset is one animation
+            and ``target`` names the object (USD prim paths).
+        warp: for a track whose key times an operation moved (``even``), the time warp that
+            moved them (:class:`retime.hermite.warp.TimeWarp`); writers of formats whose
+            other animated properties are not tracks (USD's other xform ops) move those
+            through it too. ``None`` otherwise.
     """
 
     target: str
@@ -51,6 +62,8 @@ class Track:
     label: str = ""
     stored_as: str = "float64"
     unsupported: str | None = None
+    owner: tuple[Hashable, Hashable] | None = None
+    warp: TimeWarp | None = field(default=None, repr=False)
 
     @property
     def keys(self) -> int:

@@ -17,7 +17,9 @@ class Asset:
 
     ``meters_per_unit`` is the length of one unit of the file's positions (glTF: 1; USD:
     the stage's ``metersPerUnit``). ``seconds_per_unit`` is the length of one unit of its
-    key times, in seconds (glTF: 1; USD: ``1 / timeCodesPerSecond``). ``document`` is
+    key times, in seconds (glTF: 1; USD: ``1 / timeCodesPerSecond``).
+    ``frames_per_second`` is the file's frame rate, if it has one (USD: ``framesPerSecond``;
+    glTF has none). ``document`` is
     whatever the format's writer needs to save the file back losslessly (the glTF JSON and
     buffers, the USD stage and layers); nothing outside the format looks inside it.
     """
@@ -28,6 +30,14 @@ class Asset:
     limits: Limits = field(default_factory=Limits, repr=False)
     meters_per_unit: float = 1.0
     seconds_per_unit: float = 1.0
+    frames_per_second: float | None = None
+
+    @property
+    def frame(self) -> float | None:
+        """The length of a frame in the unit of the key times, if the file has a frame rate."""
+        if self.frames_per_second is None:
+            return None
+        return 1.0 / (self.frames_per_second * self.seconds_per_unit)
 
 
 class Format(Protocol):

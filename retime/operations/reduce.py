@@ -145,10 +145,17 @@ def _fit_group(
     return fits
 
 
-def plan(tracks: Sequence[Track], options: ReduceOptions, *, meters_per_unit: float = 1.0) -> Plan:
+def plan(
+    tracks: Sequence[Track],
+    options: ReduceOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
     """Decide what ``reduce`` does: per track the smallest representation within tolerance.
 
-    Tracks of the same property, interpolation and precision are fitted together.
+    Tracks of the same property, interpolation and precision are fitted together; the frame
+    rate does not matter (baked keys are told by their spacing, whatever it is).
     """
     reasons: list[str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks

@@ -66,10 +66,17 @@ def _same_slopes(old: Track, new: Track) -> bool:
     )
 
 
-def plan(tracks: Sequence[Track], options: SmoothOptions, *, meters_per_unit: float = 1.0) -> Plan:
+def plan(
+    tracks: Sequence[Track],
+    options: SmoothOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
     """Decide what ``smooth`` does: a skip reason per track and the smoothed tracks.
 
-    Tangent rules are invariant to scale, so the scene's unit does not matter here."""
+    Tangent rules are invariant to scale, so neither the scene's unit nor its frame rate
+    matters here."""
     reasons = [skip_reason(t, options) for t in tracks]
     chosen = [i for i, r in enumerate(reasons) if r is None]
     smoothed = smooth_tracks([tracks[i] for i in chosen], options)

@@ -108,6 +108,7 @@ def _read_channel(doc: GltfDocument, a: int, c: int) -> Track:
         if isinstance(anim.get("name"), str) and anim["name"]
         else f"animation {a}",
         stored_as="float32",  # what the writer stores slopes in (spec: float outputs)
+        owner=(a, node),
     )
 
 
