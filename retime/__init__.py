@@ -19,6 +19,8 @@ __version__ = "0.1.0"
 
 if TYPE_CHECKING:
     from .api import (
+        even_file,
+        even_files,
         inspect_file,
         inspect_files,
         reduce_file,
@@ -28,7 +30,7 @@ if TYPE_CHECKING:
     )
     from .errors import RetimeError
     from .operations.smooth import smooth_tracks
-    from .options import Limits, ReduceOptions, SmoothOptions
+    from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions
     from .results import BatchResult, FileResult, TrackReport
     from .track import Track
 
@@ -41,6 +43,8 @@ __getattr__ = attributes(
         "inspect_files": "retime.api",
         "reduce_file": "retime.api",
         "reduce_files": "retime.api",
+        "even_file": "retime.api",
+        "even_files": "retime.api",
         "smooth_tracks": "retime.operations.smooth",
         "BatchResult": "retime.results",
         "FileResult": "retime.results",
@@ -48,6 +52,7 @@ __getattr__ = attributes(
         "Limits": "retime.options",
         "SmoothOptions": "retime.options",
         "ReduceOptions": "retime.options",
+        "EvenOptions": "retime.options",
         "RetimeError": "retime.errors",
         "Track": "retime.track",
     },
@@ -56,6 +61,7 @@ __getattr__ = attributes(
 
 __all__ = [
     "BatchResult",
+    "EvenOptions",
     "FileResult",
     "Limits",
     "ReduceOptions",
@@ -64,6 +70,8 @@ __all__ = [
     "Track",
     "TrackReport",
     "__version__",
+    "even_file",
+    "even_files",
     "inspect_file",
     "inspect_files",
     "reduce_file",

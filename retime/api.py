@@ -22,13 +22,15 @@ from .errors import RetimeError, UsageError, opt
 from .formats import FORMATS
 from .operations import operation as operation_module
 from .operations import operation_options
-from .options import Limits, ReduceOptions, SmoothOptions, build, split
+from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, build, split
 from .results import BatchResult, FileResult, TrackReport
 
 __all__ = [
     "BatchResult",
     "FileResult",
     "TrackReport",
+    "even_file",
+    "even_files",
     "find_inputs",
     "inspect_file",
     "inspect_files",
@@ -72,11 +74,19 @@ def _jobs(
 def inspect_file(
     src: str | os.PathLike[str], *, options: SmoothOptions | None = None, **kwargs: Any
 ) -> FileResult:
-    """Report every animated track of ``src``, whether ``smooth`` would change it, and what
-    ``reduce`` (default tolerances) would keep of it (:attr:`TrackReport.forecast`), and how
+    """Report every animated track of ``src``, whether ``smooth`` would change it, what
+    ``reduce`` (default tolerances) would keep of it (:attr:`TrackReport.forecast`), what
+    ``even`` (default options) would make of its speed (:attr:`TrackReport.even`), and how
     each cubic track's authored tangents compare with the rule's (:attr:`TrackReport.tangents`)."""
     job = _jobs("smooth", [(src, None)], options, kwargs)[0]
-    return replace(job, forecast=("reduce", ReduceOptions()), compare_tangents=True).run()
+    return _inspecting(job).run()
+
+
+def _inspecting(job: Job) -> Job:
+    """``job`` with what ``inspect`` adds to the verdicts of ``smooth``."""
+    return replace(
+        job, forecast=("reduce", ReduceOptions()), even=EvenOptions(), compare_tangents=True
+    )
 
 
 def smooth_file(
@@ -108,10 +118,7 @@ def inspect_files(
     """:func:`inspect_file` for many files or folders, one at a time in a worker process (a
     crash fails only its file); a bad file is an error result."""
     pairs = [(f, None) for f in batch.find_files(inputs)]
-    jobs = [
-        replace(j, forecast=("reduce", ReduceOptions()), compare_tangents=True)
-        for j in _jobs("smooth", pairs, options, kwargs)
-    ]
+    jobs = [_inspecting(j) for j in _jobs("smooth", pairs, options, kwargs)]
     return batch.run(jobs, jobs_at_once=1, debug=debug)
 
 
@@ -176,6 +183,45 @@ def reduce_files(
     """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them."""
     pairs = find_inputs(inputs, output, in_place=in_place)
     work = _jobs("reduce", pairs, options, kwargs, dry_run)
+    return _run(inputs, work, jobs, progress, on_result, debug)
+
+
+def even_file(
+    src: str | os.PathLike[str],
+    dst: str | os.PathLike[str],
+    *,
+    options: EvenOptions | None = None,
+    dry_run: bool = False,
+    **kwargs: Any,
+) -> FileResult:
+    """Retime the translation keys of ``src`` for an even speed and write the result to ``dst``.
+
+    Every other channel of an evened node (USD: the other xform ops of its prim) is moved by
+    the same time warp. Keyword options are the fields of :class:`EvenOptions` (``method``,
+    ``warp``, ``lead``, ``hold``, ``snap_frames``, ...), of the formats' write options and of
+    :class:`Limits`. Each evened track's :attr:`TrackReport.outcome` holds its speed CV
+    before and after, its sharpest key turn and, where it cannot be even, why (``limit``).
+    Raises :class:`RetimeError` on bad input.
+    """
+    return _jobs("even", [(src, dst)], options, kwargs, dry_run)[0].run()
+
+
+def even_files(
+    inputs: Sequence[str | os.PathLike[str]],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    in_place: bool = False,
+    jobs: int | None = None,
+    dry_run: bool = False,
+    options: EvenOptions | None = None,
+    progress: batch.Progress | None = None,
+    on_result: Callable[[FileResult], None] | None = None,
+    debug: bool = False,
+    **kwargs: Any,
+) -> BatchResult:
+    """:func:`even_file` for many files or folders, as :func:`smooth_files` runs them."""
+    pairs = find_inputs(inputs, output, in_place=in_place)
+    work = _jobs("even", pairs, options, kwargs, dry_run)
     return _run(inputs, work, jobs, progress, on_result, debug)
 
 

@@ -31,9 +31,10 @@ from typing import Any, Protocol
 from ._atomic import leftovers
 from ._lazy import module
 from .errors import RetimeError, UsageError, one_line, opt
-from .formats import SUFFIXES, check_input, format_for, format_name, read
+from .formats import SUFFIXES, Asset, check_input, format_for, format_name, read
 from .operations import operation
 from .options import Limits
+from .plan import Plan
 from .results import BatchResult, FileResult, TrackReport
 
 # The report's own metrics (numpy only, not the report extra), for inspect's tangent column.
@@ -47,7 +48,8 @@ class Job:
     ``dst`` is ``None`` to write nothing (``inspect``); ``dry_run`` plans without writing.
     ``outputs`` maps a format's name (:data:`retime.formats.FORMATS`) to its write options.
     ``forecast`` is another operation and its options, only planned, whose verdicts join
-    each track's report (``inspect`` shows what ``reduce`` would keep). With
+    each track's report (``inspect`` shows what ``reduce`` would keep); ``even`` is the
+    options of a forecast of ``even`` alike (:attr:`TrackReport.even`). With
     ``compare_tangents`` each cubic track's report also compares its authored tangents with
     those of the options' rule (``inspect``).
     """
@@ -60,6 +62,7 @@ class Job:
     limits: Limits = field(default_factory=Limits)
     dry_run: bool = False
     forecast: tuple[str, Any] | None = None
+    even: Any = None
     compare_tangents: bool = False
 
     def run(self) -> FileResult:
@@ -75,30 +78,16 @@ class Job:
                 file=self.dst,
             )
         fmt, asset = read(self.src, self.limits)
-        plan = operation(self.operation).plan(
-            asset.tracks, self.options, meters_per_unit=asset.meters_per_unit
-        )
+        plan = _plan(asset, self.operation, self.options)
         if self.dst is not None and not self.dry_run:
             fmt.write(asset, plan.changed, self.dst, self.outputs.get(fmt.NAME))
         reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
         if self.forecast is not None:
-            name, options = self.forecast
-            other = operation(name).plan(
-                asset.tracks, options, meters_per_unit=asset.meters_per_unit
-            )
-            outcomes = other.outcomes or [None] * len(reports)
-            reports = [
-                replace(
-                    r,
-                    forecast={
-                        "operation": name,
-                        "changes": why is None,
-                        "reason": why,
-                        **(o or {}),
-                    },
-                )
-                for r, why, o in zip(reports, other.reasons, outcomes, strict=True)
-            ]
+            verdicts = _forecast(asset, *self.forecast)
+            reports = [replace(r, forecast=v) for r, v in zip(reports, verdicts, strict=True)]
+        if self.even is not None:
+            verdicts = _forecast(asset, "even", self.even)
+            reports = [replace(r, even=v) for r, v in zip(reports, verdicts, strict=True)]
         if self.compare_tangents:
             reports = [
                 replace(r, tangents=report_tangents.compare_tangents(t, self.options))
@@ -108,6 +97,24 @@ class Job:
         return FileResult(
             str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run
         )
+
+
+def _plan(asset: Asset, name: str, options: Any) -> Plan:
+    """Operation ``name``'s plan for ``asset``, with the asset's units and frame length."""
+    return operation(name).plan(
+        asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame
+    )
+
+
+def _forecast(asset: Asset, name: str, options: Any) -> list[dict[str, Any]]:
+    """Per track, what operation ``name`` would do to it: whether it changes it, why not,
+    and what the operation measured."""
+    other = _plan(asset, name, options)
+    outcomes = other.outcomes or [None] * len(asset.tracks)
+    return [
+        {"operation": name, "changes": why is None, "reason": why, **(o or {})}
+        for why, o in zip(other.reasons, outcomes, strict=True)
+    ]
 
 
 def run_guarded(job: Job, debug: bool = False) -> FileResult:

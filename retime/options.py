@@ -20,6 +20,7 @@ from typing import Any, ClassVar, TypeVar
 
 from .errors import UsageError, opt
 from .hermite import CONTINUITY, DEFAULT_CONTINUITY, DEFAULT_ENDS, DEFAULT_RULE, ENDS, RULES
+from .hermite.even import EVEN_CONTINUITY, EVEN_ENDS
 from .hermite.registry import Registry
 
 T = TypeVar("T")
@@ -351,3 +352,111 @@ class ReduceOptions:
 
     def __post_init__(self) -> None:
         check(self)
+
+
+#: How ``even`` shares its time warps: one per object, or one for a whole animation.
+WARP_SCOPES = ("node", "animation")
+
+
+def _key_numbers(keys: tuple[Any, ...]) -> str | None:
+    for key in keys:
+        text = str(key).strip()
+        if isinstance(key, bool) or not (isinstance(key, int) or text.isdigit()) or int(key) < 0:
+            return f"{opt('hold')} takes key numbers (0 is the first key), got {key!r}"
+    return None
+
+
+@dataclass(frozen=True)
+class EvenOptions:
+    """How ``even`` retimes keys for an even speed, and what moves with them.
+
+    Attributes:
+        method, ends, continuity: the tangents the evened curve is measured and written with,
+            as in ``smooth``; by default one slope per key (speed continuous at keys) and the
+            end chords' speed at the ends.
+        warp: ``node``: each node (USD: prim) with animated translation is evened, and its
+            other channels (USD: its other xform ops) follow its warp; ``animation``: the
+            translation of :attr:`lead` is evened and one warp moves the whole animation
+            (USD: the stage), for rigs whose parts must stay in step.
+        lead: with ``warp="animation"``, the node (glTF: its name; USD: the prim path)
+            whose translation is evened.
+        hold: key numbers (0 is the first) that keep their times: contacts, cuts. Each
+            stretch between held keys is evened on its own; the first and last key always
+            keep theirs.
+        snap_frames: round the new key times to whole frames, keeping them increasing.
+        fps: the frame rate of :attr:`snap_frames` for glTF, whose times are seconds without
+            a frame rate; USD stages use their own ``framesPerSecond``.
+    """
+
+    GROUP: ClassVar[str] = "timing"
+
+    method: str = option(
+        DEFAULT_RULE,
+        "tangent rule: {choices} (default: %(default)s)",
+        choices=RULES,
+        metavar="RULE",
+        group="tangents",
+    )
+    ends: str = option(
+        EVEN_ENDS,
+        "tangents of the first and last key: {choices} (default: %(default)s)",
+        choices=ENDS,
+        metavar="END",
+        group="tangents",
+    )
+    continuity: str = option(
+        EVEN_CONTINUITY,
+        "{choices} (default: %(default)s: speed continuous at keys)",
+        choices=CONTINUITY,
+        metavar="MODE",
+        group="tangents",
+    )
+    warp: str = option(
+        "node",
+        "node: even each node's (USD: prim's) translation and move its other channels (USD: "
+        "xform ops) with it; animation: one warp from --lead for the whole animation (USD: "
+        "the stage) (default: %(default)s)",
+        choices=WARP_SCOPES,
+    )
+    lead: str = option(
+        "",
+        "with --warp animation, the node whose translation is evened (glTF: its name; USD: "
+        "the prim path)",
+        metavar="NODE",
+    )
+    hold: tuple[int, ...] = option(
+        (),
+        "comma-separated key numbers (0 is the first) that keep their times, e.g. contacts "
+        "or cuts; each stretch between them is evened on its own",
+        metavar="KEYS",
+        check=_key_numbers,
+    )
+    snap_frames: bool = option(
+        False, "round the new key times to whole frames (keeping them increasing)"
+    )
+    fps: float = option(
+        24.0,
+        "the frame rate of --snap-frames for glTF, which has none; USD uses the stage's "
+        "framesPerSecond (default: %(default)s)",
+        metavar="FPS",
+        minimum_value=0.0,
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
+        object.__setattr__(self, "hold", tuple(sorted({int(k) for k in self.hold})))
+        if self.warp == "animation" and not self.lead:
+            raise UsageError(
+                f"{opt('warp')} animation needs {opt('lead')}: the node whose translation "
+                "leads the warp",
+                option="lead",
+            )
+        if self.lead and self.warp != "animation":
+            raise UsageError(
+                f"{opt('lead')} applies only to {opt('warp')} animation", option="lead"
+            )
+
+    @classmethod
+    def from_kwargs(cls, **options: object) -> EvenOptions:
+        """Build options from keyword arguments, refusing names that are not options."""
+        return build(cls, options)

@@ -19,7 +19,8 @@ class TrackReport:
 
     ``outcome`` is what the operation measured of its result (``reduce``: keys kept, worst
     deviation, bytes); ``forecast`` what another operation would do (``inspect``: ``reduce``),
-    which is not part of the track's verdict (nor of equality). ``tangents`` compares a cubic
+    which is not part of the track's verdict (nor of equality); ``even`` is the same for
+    ``even`` (``inspect``: its speed before and after). ``tangents`` compares a cubic
     track's authored tangents with the rule's (``inspect``:
     :func:`retime.report.tangents.compare_tangents`), also outside equality.
     """
@@ -37,6 +38,7 @@ class TrackReport:
     note: str | None = field(default=None, repr=False)
     outcome: dict[str, Any] | None = None
     forecast: dict[str, Any] | None = field(default=None, compare=False)
+    even: dict[str, Any] | None = field(default=None, compare=False)
     tangents: dict[str, dict[str, float]] | None = field(default=None, compare=False)
 
     @property

@@ -16,6 +16,7 @@ from ..plan import Operation
 OPERATIONS = {
     "smooth": "retime.operations.smooth",
     "reduce": "retime.operations.reduce",
+    "even": "retime.operations.even",
 }
 
 

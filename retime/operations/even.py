@@ -1,0 +1,412 @@
+"""``even``: move key times so that translation has an even speed, and move the rest alike.
+
+Tracks are grouped by what shares one time warp: the tracks of one object in one animation
+(a glTF node in one animation, a USD prim), or with ``warp="animation"`` all the tracks of one
+animation (a USD stage is one). Each group has a *lead*, a translation track: the object's
+first translation that can be evened, or the translation of the object named ``lead``. Its
+key values and their order, and its first and last key time, stay; its interior key times
+become those at which the curve through the keys (the options' tangents, by default
+frame-aware with one slope per key) has an even speed (:func:`retime.hermite.even.even_times`),
+and it is written as a cubic track with those tangents. The lead's old and new key times
+define a time warp (:class:`retime.hermite.warp.TimeWarp`) that moves every other track of the
+group (rotation, scale, weights, another translate op) so that at each new time it shows what
+it showed at the corresponding old time.
+
+Speed is measured as the report measures it (:data:`retime.report.metrics.SPEED_CV`), for the
+file as it plays now, for the same tangents at the old times (what tangents alone achieve) and
+after. Where the result is still uneven the outcome says why: a path that turns sharply at a
+key must slow down there, whatever its timing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Hashable, Sequence
+from typing import Any, NamedTuple
+
+from .._lazy import module
+from ..errors import RetimeError, opt, quote
+from ..hermite import hermite_slopes
+from ..hermite.even import Evening, key_turns, snap_times
+from ..hermite.even import even_times as solve
+from ..hermite.warp import Keys, TimeWarp, warp_keys
+from ..options import EvenOptions
+from ..plan import Plan
+from ..track import CUBIC, STEP, Track
+
+np = module("numpy")
+# The report's own speed measure (numpy only, not the report extra), so that ``even`` and the
+# report agree on what "even" means.
+curves = module("retime.report.curves")
+metrics = module("retime.report.metrics")
+report_model = module("retime.report.model")
+
+NAME = "even"
+VERB = "evened"
+OPTIONS = EvenOptions
+
+#: A speed CV at or below this is even; above it the outcome says why the track is not.
+EVEN_CV = 0.1
+
+#: A key turn at least this sharp is named as a reason the speed cannot be even.
+SHARP_TURN_DEG = 60.0
+
+#: New key times within this share of the track's span of its current ones (or within one
+#: unit in the last place of the file's precision) are the times it has: the solver settles
+#: to 1e-12 of a stretch, so evening an even track changes nothing.
+SAME_TIMES = 1e-9
+
+#: Slopes within this many units in the last place of the file's precision (of the track's
+#: largest slope) are the slopes it has: times read back from a file are rounded, and so are
+#: the slopes computed from them.
+SAME_SLOPES_ULPS = 8
+
+
+def speed_cv(times: Any, values: Any, in_slopes: Any, out_slopes: Any) -> float:
+    """The report's speed CV of a keyed Hermite curve (``nan`` if it never moves)."""
+    coeffs = curves.hermite_coeffs(times, values, in_slopes, out_slopes)
+    return _cv(curves.Curve("", "", "", times, values, coeffs))
+
+
+def _cv(curve: Any) -> float:
+    smp = curve.sample(report_model.samples_per_segment(curve.segments))
+    return metrics.speed_cv(smp.times, smp.velocity)
+
+
+def _number(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _owner(track: Track) -> tuple[Hashable, Hashable]:
+    return track.owner or (None, track.target)
+
+
+def _lead_reason(track: Track, options: EvenOptions) -> str | None:
+    """Why a translation track cannot be evened, or ``None``."""
+    if track.unsupported:
+        return track.unsupported
+    if track.keys < 2:
+        return "single key"
+    if track.interpolation == STEP:
+        return "STEP keys jump between held values: there is no speed to even"
+    beyond = [k for k in options.hold if k >= track.keys]
+    if beyond:
+        return f"{opt('hold')} names key {beyond[0]}, but the track has keys 0..{track.keys - 1}"
+    if track.keys == 2:
+        return "two keys: no key time between the first and last to move"
+    if sum(0 < k < track.keys - 1 for k in options.hold) == track.keys - 2:
+        return f"every key keeps its time ({opt('hold')})"
+    return None
+
+
+class _Group(NamedTuple):
+    """Tracks that share one warp: ``lead`` (an index, or ``None`` with the ``reason`` the
+    group is left alone) and every member, the lead included."""
+
+    lead: int | None
+    members: list[int]
+    reason: str | None = None
+
+
+def _groups(tracks: Sequence[Track], options: EvenOptions) -> list[_Group]:
+    """The groups of ``tracks`` (module docstring), in order of their first track."""
+    found: dict[Hashable, list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        clip, obj = _owner(track)
+        found[(clip, obj) if options.warp == "node" else clip].append(i)
+    if options.warp == "node":
+        return [_object_group(tracks, members, options) for members in found.values()]
+    groups = [_animation_group(tracks, members, options) for members in found.values()]
+    if tracks and all(g.reason and g.reason.startswith(_NO_LEAD) for g in groups):
+        raise RetimeError(f"no animated translation of {quote(options.lead)} ({opt('lead')})")
+    return groups
+
+
+def _object_group(tracks: Sequence[Track], members: list[int], options: EvenOptions) -> _Group:
+    moves = [i for i in members if tracks[i].path == "translation"]
+    for i in moves:
+        if _lead_reason(tracks[i], options) is None:
+            return _Group(i, members)
+    if not moves:
+        return _Group(None, members, "no animated translation of its object to even")
+    return _Group(None, members, "its object's translation is not evened")
+
+
+_NO_LEAD = "no translation of"
+
+
+def _animation_group(tracks: Sequence[Track], members: list[int], options: EvenOptions) -> _Group:
+    leads = [
+        i for i in members if tracks[i].target == options.lead and tracks[i].path == "translation"
+    ]
+    if len({_owner(tracks[i]) for i in leads}) > 1:
+        raise RetimeError(
+            f"several animated objects are named {quote(options.lead)} ({opt('lead')})"
+        )
+    if not leads:
+        return _Group(
+            None, members, f"{_NO_LEAD} {opt('lead')} {quote(options.lead)} in its animation"
+        )
+    why = _lead_reason(tracks[leads[0]], options)
+    if why is not None:
+        return _Group(None, members, f"the translation of {opt('lead')} is not evened: {why}")
+    return _Group(leads[0], members)
+
+
+def _held(options: EvenOptions, keys: int) -> Any:
+    mask = np.zeros(keys, dtype=bool)
+    mask[list(options.hold)] = True
+    return mask
+
+
+def _solve(group: Sequence[Track], options: EvenOptions) -> list[Evening | str]:
+    """:func:`retime.hermite.even.even_times` of tracks of one shape, together; a track whose
+    keys cannot be evened (too close for their magnitude) gets the reason instead."""
+    kw = {
+        "held": _held(options, group[0].keys),
+        "rule": options.method,
+        "ends": options.ends,
+        "continuity": options.continuity,
+    }
+    try:
+        e = solve(np.stack([t.times for t in group]), np.stack([t.values for t in group]), **kw)
+        return [Evening(*(field[row] for field in e)) for row in range(len(group))]
+    except ValueError:  # one track spoils the batch: solve each alone
+        pass
+    found: list[Evening | str] = []
+    for track in group:
+        try:
+            found.append(solve(track.times, track.values, **kw))
+        except ValueError as exc:
+            found.append(f"cannot be evened: {str(exc).replace('`', '')}")
+    return found
+
+
+def _same_times(old: Any, new: Any, stored_as: str) -> bool:
+    """Whether ``new`` key times are the ``old`` ones, to the solver's precision or to one
+    unit in the last place of the file's (times read back from a file are rounded)."""
+    ulp = np.abs(np.spacing(old.astype(stored_as))).astype(np.float64)
+    return bool(np.all(np.abs(new - old) <= np.maximum(SAME_TIMES * (old[-1] - old[0]), ulp)))
+
+
+def _stored_apart(times: Any, stored_as: str) -> bool:
+    """Whether ``times`` stay strictly increasing once stored at the file's precision."""
+    with np.errstate(over="ignore"):
+        return bool((np.diff(times.astype(stored_as)) > 0).all())
+
+
+def _same_slopes(track: Track, in_s: Any, out_s: Any) -> bool:
+    """Whether ``track`` already is cubic with these slopes, at the file's precision."""
+    if track.interpolation != CUBIC or track.in_slopes is None or track.out_slopes is None:
+        return False
+    old = np.concatenate([track.in_slopes, track.out_slopes])
+    new = np.concatenate([in_s, out_s])
+    slack = SAME_SLOPES_ULPS * np.finfo(np.dtype(track.stored_as)).eps * np.abs(new).max()
+    return bool(np.all(np.abs(old - new) <= slack))
+
+
+def _why_uneven(outcome: dict[str, Any], values: Any, options: EvenOptions) -> str | None:
+    """Why the evened speed is not even (a CV above :data:`EVEN_CV`, or a solve that did not
+    settle), in words; ``None`` if it is even."""
+    causes = []
+    if not outcome["converged"]:
+        causes.append(
+            f"the key times did not settle in {outcome['iterations']} iterations (last change "
+            f"{outcome['last_change']:.2g} of a stretch)"
+        )
+    cv = outcome["speed_cv_after"]
+    if cv is None or cv <= EVEN_CV:
+        return "; ".join(causes) or None
+    if outcome["turn_deg"] >= SHARP_TURN_DEG:
+        causes.append(
+            f"the path turns {outcome['turn_deg']:.0f}° at key {outcome['turn_key']} "
+            f"(t={outcome['turn_time']:g}) and must slow down there"
+        )
+    chords = np.linalg.norm(np.diff(values, axis=0), axis=1)
+    still = np.flatnonzero(chords <= 1e-9 * chords.max())
+    if still.size:
+        causes.append(f"it stops between keys {still[0]} and {still[0] + 1} (a repeated value)")
+    if options.ends == "zero":
+        causes.append(f"{opt('ends')} zero starts and ends at rest")
+    if options.hold:
+        causes.append(f"the held keys keep their times ({opt('hold')})")
+    unsnapped = outcome["speed_cv_unsnapped"]
+    if unsnapped is not None and unsnapped <= EVEN_CV:
+        causes.append(f"the rounding to frames ({opt('snap_frames')})")
+    if not causes:
+        causes.append("its speed varies within its segments")
+    return f"speed CV {cv:.2g}: cannot be even: " + "; ".join(causes)
+
+
+class _Evened(NamedTuple):
+    """One lead evened: its new track and warp, or the ``reason`` it is left alone (with the
+    ``outcome`` where it was measured: an even track)."""
+
+    track: Track | None
+    warp: TimeWarp | None
+    outcome: dict[str, Any] | None
+    reason: str | None = None
+
+
+def _measure(track: Track, times: Any, slopes: Any, options: EvenOptions) -> dict[str, Any]:
+    """The lead's outcome: speed CVs before and after, the sharpest key turn."""
+    kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
+    turns = np.degrees(key_turns(track.values))
+    sharpest = int(np.argmax(turns)) if turns.size else None
+    at_old = hermite_slopes(track.times, track.values, **kw)
+    return {
+        "speed_cv_before": _number(_cv(curves.file_curve(track))),
+        "speed_cv_tangents": _number(speed_cv(track.times, track.values, *at_old)),
+        "speed_cv_after": _number(speed_cv(times, track.values, *slopes)),
+        "speed_cv_unsnapped": None,
+        "turn_deg": 0.0 if sharpest is None else float(turns[sharpest]),
+        "turn_key": None if sharpest is None else sharpest + 1,
+        "turn_time": None if sharpest is None else float(track.times[sharpest + 1]),
+        "times_after": times.tolist(),
+    }
+
+
+def _even_lead(track: Track, solved: Evening | str, options: EvenOptions, frame: float) -> _Evened:
+    """The evened track of one lead, its warp, and what was measured."""
+    if isinstance(solved, str):
+        return _Evened(None, None, None, solved)
+    kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
+    times = solved.times
+    unsnapped = None
+    if options.snap_frames:
+        unsnapped = speed_cv(times, track.values, *hermite_slopes(times, track.values, **kw))
+        times = snap_times(times, _held(options, track.keys), frame)
+        if times is None:
+            return _Evened(
+                None,
+                None,
+                None,
+                f"{opt('snap_frames')}: its keys do not fit on distinct frames "
+                f"({frame:g} long) between the keys that keep their times",
+            )
+    if _same_times(track.times, times, track.stored_as):
+        times = track.times  # exactly: an even track stays as it is
+    elif not _stored_apart(times, track.stored_as):
+        return _Evened(
+            None, None, None, f"its new key times are too close to store apart as {track.stored_as}"
+        )
+    slopes = hermite_slopes(times, track.values, **kw)
+    outcome = _measure(track, times, slopes, options)
+    outcome["speed_cv_unsnapped"] = None if unsnapped is None else _number(unsnapped)
+    outcome["iterations"] = int(solved.iterations)
+    outcome["converged"] = bool(solved.converged)
+    outcome["last_change"] = float(solved.change)
+    outcome["limit"] = _why_uneven(outcome, track.values, options)
+    if times is track.times and _same_slopes(track, *slopes):
+        return _Evened(None, None, outcome, "already even")
+    scope = "object" if options.warp == "node" else "animation"
+    warp = TimeWarp(track.times, times, f"{track.target} {track.path}", scope)
+    evened = Track(
+        target=track.target,
+        path=track.path,
+        times=times,
+        values=track.values,
+        interpolation=CUBIC,
+        in_slopes=slopes[0],
+        out_slopes=slopes[1],
+        source=track.source,
+        label=track.label,
+        stored_as=track.stored_as,
+        owner=track.owner,
+        warp=warp,
+    )
+    return _Evened(evened, warp, outcome)
+
+
+def _warped(track: Track, warp: TimeWarp) -> Track | str:
+    """``track`` moved through ``warp``, or why it is left as it is."""
+    if track.unsupported:
+        return track.unsupported
+    if track.keys < 2:
+        return "single key"
+    keys = warp_keys(
+        warp,
+        Keys(track.times, track.values, track.in_slopes, track.out_slopes),
+        track.interpolation,
+        rotation=track.path == "rotation",
+    )
+    if keys.times.size == track.keys and np.array_equal(keys.times, track.times):
+        return "the warp leaves its keys where they were"
+    if not _stored_apart(keys.times, track.stored_as):
+        return f"its warped key times are too close to store apart as {track.stored_as}"
+    return Track(
+        target=track.target,
+        path=track.path,
+        times=keys.times,
+        values=keys.values,
+        interpolation=track.interpolation,
+        in_slopes=keys.in_slopes,
+        out_slopes=keys.out_slopes,
+        source=track.source,
+        label=track.label,
+        stored_as=track.stored_as,
+        owner=track.owner,
+        warp=warp,
+    )
+
+
+def plan(
+    tracks: Sequence[Track],
+    options: EvenOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
+    """Decide what ``even`` does: per group (module docstring) the evened lead and the warped
+    rest, or why they are left alone.
+
+    ``frame`` is the length of a frame in the tracks' time unit (USD: ``timeCodesPerSecond /
+    framesPerSecond`` time codes); ``None`` for a file without a frame rate (glTF), whose
+    times are seconds: a frame is then ``1 / options.fps``. Speeds do not depend on the unit
+    of length, so ``meters_per_unit`` does not matter. The leads of one shape are evened in
+    one vectorised solve.
+    """
+    reasons: list[str | None] = [None] * len(tracks)
+    outcomes: list[dict[str, Any] | None] = [None] * len(tracks)
+    changed: dict[int, Track] = {}
+    groups = _groups(tracks, options)
+    shapes: dict[tuple[int, ...], list[int]] = defaultdict(list)
+    for group in groups:
+        if group.lead is not None:
+            shapes[tracks[group.lead].values.shape].append(group.lead)
+    solved: dict[int, Evening | str] = {}
+    for leads in shapes.values():
+        solved.update(zip(leads, _solve([tracks[i] for i in leads], options), strict=True))
+    length = frame if frame is not None else 1.0 / options.fps
+    for group in groups:
+        if group.lead is None:
+            for i in group.members:
+                own = options.warp == "node" and tracks[i].path == "translation"
+                reasons[i] = (_lead_reason(tracks[i], options) if own else None) or group.reason
+            continue
+        lead = tracks[group.lead]
+        evened = _even_lead(lead, solved[group.lead], options, length)
+        outcomes[group.lead] = evened.outcome
+        if evened.track is None or evened.warp is None:
+            reasons[group.lead] = evened.reason
+            state = "already even" if evened.reason == "already even" else "left alone"
+            for i in group.members:
+                if i != group.lead:
+                    reasons[i] = f"its lead {lead.target} {lead.path} is {state}"
+            continue
+        changed[group.lead] = evened.track
+        for i in group.members:
+            if i == group.lead:
+                continue
+            warped = _warped(tracks[i], evened.warp)
+            if isinstance(warped, str):
+                reasons[i] = warped
+                continue
+            changed[i] = warped
+            outcomes[i] = {
+                "warped_by": evened.warp.lead,
+                "keys_before": tracks[i].keys,
+                "keys_after": warped.keys,
+            }
+    return Plan(reasons, [changed[i] for i in sorted(changed)], outcomes)
