@@ -27,7 +27,7 @@ from ._lazy import module
 from .errors import RetimeError, UsageError, name_options, one_line
 from .formats import FORMATS
 from .operations import reduce as reduce_op
-from .options import Limits, ReduceOptions, SmoothOptions, specs
+from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, specs
 
 # The report's modules compute with numpy and plot with plotly or matplotlib.
 report = module("retime.report")
@@ -58,6 +58,21 @@ The guarantee: at every original key time, the reduced curve as a player evaluat
 (float32 keys, glTF's cubic formula, normalised quaternions) is within the tolerance of the
 original value. USD translate ops are written as Hermite splines (xformOp:translateX/Y/Z),
 which need an OpenUSD build with spline support (checked with usd-core 26.11).
+"""
+
+EVEN_EXAMPLES = """\
+examples:
+  retime even flythrough.glb -o flythrough_even.glb
+  retime even shot.usda -o shot_even.usda --usd-output spline
+  retime even walk.glb -o walk_even.glb --hold 4,9 --snap-frames
+  retime even rig.glb -o rig_even.glb --warp animation --lead Root
+  retime even exports/ --dry-run -v
+
+Key values, their order and the first and last key time stay; the interior key times move so
+that each segment lasts in proportion to its arc length. Every other channel of an evened node
+(USD: the other xform ops of its prim) moves with it through the same time warp. A path that
+turns sharply at a key must slow down there: the output says so, with the speed CV before and
+after and the sharpest turn.
 """
 
 INSPECT_EXAMPLES = """\
@@ -226,6 +241,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_options(reduce, ReduceOptions, *_output_classes(), Limits, fixed=reduce_op.FIXED_OUTPUT)
     _add_common(reduce)
 
+    even = commands.add_parser(
+        "even",
+        help="move key times so that translation has an even speed, and the rest with it",
+        description="Retime the translation keys of each node (USD: prim) so that its speed is "
+        "even: arc length per segment proportional to duration, with the frame-aware tangents "
+        "written as cubic keys. Key values, their order and the first and last key time "
+        "stay. The same time warp moves the node's other channels (rotation, scale, weights; "
+        "USD: its other xform ops). Everything else in the file survives.",
+        epilog=EVEN_EXAMPLES,
+        formatter_class=raw,
+    )
+    _add_batch_arguments(even)
+    _add_options(even, EvenOptions, *_output_classes(), Limits)
+    _add_common(even)
+
     inspect = commands.add_parser(
         "inspect",
         help="list animated tracks and whether smooth would change them",
@@ -308,6 +338,8 @@ def _print_json(doc: Any) -> None:
 
 
 def _describe(result: Any, verb: str) -> str:
+    if result.tracks and any(t.outcome and "speed_cv_after" in t.outcome for t in result.tracks):
+        return _describe_even(result, verb)
     keys = ""
     done = [t for t in result.tracks if t.changed and t.outcome]
     if done:  # reduce: the keys of the changed tracks, before and after
@@ -317,6 +349,26 @@ def _describe(result: Any, verb: str) -> str:
     return (
         f"{result.input} -> {result.output}: {verb} {result.changed} track"
         f"{'s' if result.changed != 1 else ''}{keys}, left {result.skipped} alone "
+        f"({result.seconds:.2f} s)"
+    )
+
+
+def _describe_even(result: Any, verb: str) -> str:
+    """``even``'s line for a file: the tracks evened, with their speed CV before and after
+    (the median over several), the tracks warped with them, the tracks left alone."""
+    leads = [t for t in result.tracks if t.changed and t.outcome and "speed_cv_after" in t.outcome]
+    moved = sum(t.changed for t in result.tracks) - len(leads)
+    speed = ""
+    cvs = [(t.outcome["speed_cv_before"], t.outcome["speed_cv_after"]) for t in leads]
+    cvs = [(a, b) for a, b in cvs if a is not None and b is not None]
+    if cvs:
+        before, after = (sorted(x)[(len(x) - 1) // 2] for x in zip(*cvs, strict=True))
+        median = " median" if len(cvs) > 1 else ""
+        speed = f" (speed CV{median} {before:.2g} -> {after:.2g})"
+    warped = f", warped {moved} with {'them' if len(leads) > 1 else 'it'}" if moved else ""
+    return (
+        f"{result.input} -> {result.output}: {verb} {len(leads)} track"
+        f"{'s' if len(leads) != 1 else ''}{speed}{warped}, left {result.skipped} alone "
         f"({result.seconds:.2f} s)"
     )
 
@@ -352,6 +404,10 @@ def _run_smooth(args: argparse.Namespace) -> int:
 
 def _run_reduce(args: argparse.Namespace) -> int:
     return _run_batch(args, api.reduce_files, ReduceOptions, "reduced")
+
+
+def _run_even(args: argparse.Namespace) -> int:
+    return _run_batch(args, api.even_files, EvenOptions, "evened")
 
 
 def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> int:
@@ -395,21 +451,64 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
                 for t in result.tracks:
                     state = args.command if t.changed else f"skip: {t.describe(flag)}"
                     print(f"  {t.target} {t.path} [{t.label}]: {state}{_outcome(t)}")
+            else:  # a track that cannot be even says so, verbose or not
+                for t in result.tracks:
+                    if t.changed and t.outcome and t.outcome.get("limit"):
+                        print(f"  {t.target} {t.path} [{t.label}]: {_evenness(t.outcome)}")
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
     return 1 if batch.failed else 0
 
 
 def _outcome(track: Any) -> str:
-    """What ``reduce`` measured of a track, for people: keys kept and worst deviation."""
+    """What ``reduce`` measured of a track, for people: keys kept and worst deviation; for
+    ``even``, its speed (:func:`_evenness`)."""
     o = track.outcome
     if not o:
         return ""
+    if "speed_cv_after" in o or "warped_by" in o:
+        return f" ({_evenness(o)})"
     unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
     return (
         f" ({track.keys} -> {o['keys_after']} keys {o['interpolation_after']}, "
         f"{o['bytes_before']} -> {o['bytes_after']} bytes, max error {o['max_error']:.3g}{unit})"
     )
+
+
+def _evenness(o: dict[str, Any]) -> str:
+    """What ``even`` measured of a track: its speed CV before, with the rule's tangents at
+    the old times, and after; the sharpest key turn; why it cannot be even. For a track
+    warped with another: by which, and its keys."""
+    if "warped_by" in o:
+        return f"warped with {o['warped_by']}, {o['keys_before']} -> {o['keys_after']} keys"
+
+    def cv(x: float | None) -> str:
+        return "-" if x is None else f"{x:.2g}"
+
+    text = f"speed CV {cv(o['speed_cv_before'])} -> {cv(o['speed_cv_after'])}"
+    text += f"; tangents alone {cv(o['speed_cv_tangents'])}"
+    if o["speed_cv_unsnapped"] is not None:
+        text += f"; {cv(o['speed_cv_unsnapped'])} before rounding to frames"
+    if o["turn_key"] is not None:
+        text += f"; sharpest turn {o['turn_deg']:.0f}° at key {o['turn_key']}"
+    if o["limit"]:
+        text += f"; cannot be even: {name_options(o['limit'], flag)}"
+    return text
+
+
+def _even_cell(even: dict[str, Any] | None) -> str:
+    """What ``even`` would do to a track, for the inspect table."""
+    if not even:
+        return "-"
+    if "speed_cv_after" in even:
+        cvs = [even["speed_cv_before"], even["speed_cv_after"]]
+        text = " -> ".join("-" if x is None else f"{x:.2g}" for x in cvs)
+        if even["limit"]:
+            text += f" (cannot be even: {name_options(even['limit'], flag)})"
+        return text if even["changes"] else f"{text}: {name_options(even['reason'], flag)}"
+    if even["changes"]:
+        return "warped"
+    return f"no: {name_options(even['reason'], flag)}"
 
 
 def _inspect_rows(result: Any) -> list[list[str]]:
@@ -427,6 +526,7 @@ def _inspect_rows(result: Any) -> list[list[str]]:
                 gaps,
                 "yes" if t.changed else f"no: {t.describe(flag)}",
                 _forecast(t.forecast),
+                _even_cell(t.even),
                 _tangents(t.tangents),
             ]
         )
@@ -478,6 +578,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
                     "seconds": round(r.seconds, 6),
                     "tracks": [_track_json(t) for t in r.tracks],
                     "reduce": [_forecast_json(t.forecast) for t in r.tracks],
+                    "even": [_forecast_json(t.even) for t in r.tracks],
                     "tangents": [t.tangents for t in r.tracks],
                 }
                 for r in batch.files
@@ -496,6 +597,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
             "key interval",
             "smooth changes it",
             "reduce keeps",
+            "even: speed CV",
             "cubic tangents",
         ]
         for r in batch.files:
@@ -519,7 +621,7 @@ def _track_json(track: Any) -> dict[str, Any]:
     from dataclasses import asdict
 
     doc = asdict(track)
-    del doc["note"], doc["forecast"], doc["tangents"]
+    del doc["note"], doc["forecast"], doc["even"], doc["tangents"]
     doc["reason"] = track.describe(flag)
     return doc
 
@@ -597,6 +699,7 @@ def _run_view(args: argparse.Namespace) -> int:
 COMMANDS = {
     "smooth": _run_smooth,
     "reduce": _run_reduce,
+    "even": _run_even,
     "inspect": _run_inspect,
     "report": _run_report,
     "view": _run_view,

@@ -236,7 +236,7 @@ def _why_uneven(outcome: dict[str, Any], values: Any, options: EvenOptions) -> s
         causes.append(f"the rounding to frames ({opt('snap_frames')})")
     if not causes:
         causes.append("its speed varies within its segments")
-    return f"speed CV {cv:.2g}: cannot be even: " + "; ".join(causes)
+    return "; ".join(causes)
 
 
 class _Evened(NamedTuple):
