@@ -141,9 +141,10 @@ def _held_mask(held: ArrayLike | None, shape: tuple[int, ...]) -> NDArray[np.boo
 
 class _Stretches:
     """Where each segment's stretch (the run of segments between two held keys) begins and
-    ends, for tracks ``(B, n)``; stretches are numbered across all tracks for ``bincount``."""
+    ends, for tracks ``(B, n)`` with values ``(B, n, k)``; stretches are numbered across all
+    tracks for ``bincount``. ``still`` marks the keys of stretches that do not move."""
 
-    def __init__(self, t: Array, held: NDArray[np.bool_]) -> None:
+    def __init__(self, t: Array, v: Array, held: NDArray[np.bool_]) -> None:
         b, n = t.shape
         keys = np.arange(n)
         self.start_key = np.maximum.accumulate(np.where(held, keys, 0), axis=1)  # (B, n)
@@ -156,6 +157,9 @@ class _Stretches:
         self.size = b * n
         self.duration = (t[rows, seg_end] - t[rows, seg_start]).ravel()  # per segment
         self.floor = MIN_SHARE * self.duration / (seg_end - seg_start).ravel()
+        chords = chord_length(np.diff(v, axis=1)).ravel()
+        still = (self.total(chords) == 0).reshape(b, n - 1)
+        self.still = np.concatenate([still[:, :1], still], axis=1)  # key j: segment j - 1
 
     def total(self, x: Array) -> Array:
         """The sum of per-segment ``x`` over each segment's stretch, per segment."""
@@ -185,13 +189,14 @@ def _shares(lengths: Array, current: Array, stretches: _Stretches) -> Array:
 
 
 def _times_from(t: Array, durations: Array, stretches: _Stretches) -> Array:
-    """Key times with these interval durations, every held key exactly where it was."""
+    """Key times with these interval durations, every held key exactly where it was (and
+    every key of a stretch that does not move)."""
     b, n = t.shape
     cum = np.zeros((b, n))
     np.cumsum(durations.reshape(b, n - 1), axis=1, out=cum[:, 1:])
     rows = np.arange(b)[:, None]
     start = stretches.start_key
-    return t[rows, start] + (cum - cum[rows, start])
+    return np.where(stretches.still, t, t[rows, start] + (cum - cum[rows, start]))
 
 
 def even_times(
@@ -216,8 +221,9 @@ def even_times(
     Each iteration measures the segments' arc lengths with the tangents at the current times
     (:func:`segment_lengths`) and shares every stretch's duration among its segments in
     proportion to them, no segment below :data:`MIN_SHARE` of the stretch's mean (a segment
-    that does not move gets that floor). It stops when no interval changes by more than
-    ``tolerance`` of its stretch's duration. A stretch that does not move keeps its times.
+    that does not move gets that floor). A track stops when no interval changes by more than
+    ``tolerance`` of its stretch's duration, so tracks evened together get the times each
+    gets alone. A stretch that does not move keeps its times.
     The times are strictly increasing; :class:`ValueError` if rounding would make two equal
     (keys too close for their magnitude).
     """
@@ -226,20 +232,22 @@ def even_times(
     t2 = t.reshape(-1, n).copy()
     v2 = v.reshape(-1, n, k)
     held2 = _held_mask(held, t.shape).reshape(-1, n)
-    stretches = _Stretches(t2, held2)
+    stretches = _Stretches(t2, v2, held2)
     tracks = t2.shape[0]
     iterations = np.full(tracks, max_iterations, dtype=np.intp)
-    change = np.zeros(tracks)
+    change = np.full(tracks, np.inf)
+    active = np.ones(tracks, dtype=bool)  # a track stops where it settles: alone or not alike
     for step in range(1, max_iterations + 1):
         in_s, out_s = hermite_slopes(t2, v2, rule=rule, ends=ends, continuity=continuity)
         current = np.diff(t2, axis=1).ravel()
         durations = _shares(segment_lengths(t2, v2, in_s, out_s).ravel(), current, stretches)
-        moved = np.abs(durations - current) / stretches.duration
-        change = moved.reshape(tracks, n - 1).max(axis=1)
-        t2 = _times_from(t2, durations, stretches)
-        done = change <= tolerance
-        iterations = np.where(done & (iterations == max_iterations), step, iterations)
-        if done.all():
+        moved = (np.abs(durations - current) / stretches.duration).reshape(tracks, n - 1)
+        change = np.where(active, moved.max(axis=1), change)
+        t2 = np.where(active[:, None], _times_from(t2, durations, stretches), t2)
+        settled = active & (change <= tolerance)
+        iterations[settled] = step
+        active &= ~settled
+        if not active.any():
             break
     if not (np.diff(t2, axis=1) > 0).all():
         raise ValueError("`times` cannot be evened: keys too close in time for their magnitude")
