@@ -5,7 +5,8 @@ has new ones (``reduce``: fewer keys, CUBICSPLINE, LINEAR or STEP). Accessors an
 be shared (one input by many samplers, one sampler by many channels, one output accessor by
 samplers of different animations), so nothing shared is rewritten in place: each changed
 sampler gets a new output accessor (and a new input accessor where its times changed, one
-per distinct set of times), and a sampler that also drives channels left alone is cloned.
+per distinct set of times), and a sampler that also drives channels left alone, or channels
+that change differently (``even``: a translation evened, a scale warped), is cloned.
 Accessors and buffer views that the change orphans are removed, and the buffer is rebuilt
 from the views still in use.
 """
@@ -208,14 +209,14 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
     times where they changed); return the accessors replaced."""
     gltf = builder.gltf
     keys_of = {(t.source.animation, t.source.channel): t.times for t in originals}
-    new_outputs: dict[tuple[int, int, bool, str, str], tuple[int, int]] = {}
+    new_outputs: dict[tuple[int, int, bytes, bytes], tuple[int, int]] = {}
     by_sampler: dict[tuple[int, int], list[Track]] = defaultdict(list)
     for track in changed:
         src: ChannelSource = track.source
         by_sampler[src.animation, src.sampler].append(track)
     replaced: set[int] = set()
     # Channels of each sampler, per animation: the channels that move to a copy below leave
-    # a sampler that is never looked at again, so one look at each animation is enough.
+    # the sampler to the others, so one look at each animation is enough.
     users_of: dict[int, dict[Any, set[int]]] = {}
     for (a, s), tracks in by_sampler.items():
         anim = gltf["animations"][a]
@@ -224,36 +225,72 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
             for c, ch in enumerate(anim["channels"]):
                 users_of[a][ch.get("sampler")].add(c)
         sampler = anim["samplers"][s]
-        # STEP and LINEAR samplers read an output accessor alike (one value per key), so two
-        # such samplers sharing input and output that become the same kind of track get the
-        # same new accessors.
-        track = tracks[0]
-        cubic = sampler.get("interpolation", "LINEAR") == "CUBICSPLINE"
-        key = (sampler["input"], sampler["output"], cubic, track.interpolation, track.path)
-        if key not in new_outputs:
-            template = gltf["accessors"][sampler["output"]]
+        for alike in _alike(tracks):
+            track = alike[0]
+            # Samplers that share input and output and become the same keys get the same new
+            # accessors (STEP and LINEAR samplers read an output accessor alike).
             payload = _output_payload(builder.doc, track)
-            count = len(payload) // 4 // (1 if template["type"] == "SCALAR" else track.components)
-            same_times = np.array_equal(keys_of[a, track.source.channel], track.times)
-            times = (
-                sampler["input"]
-                if same_times
-                else builder.add_times(track.times, gltf["accessors"][sampler["input"]])
-            )
-            new_outputs[key] = (times, builder.add_accessor(payload, template, count))
-        replaced.update((sampler["input"], sampler["output"]))
-        channels = {t.source.channel for t in tracks}
-        users = users_of[a].get(s, set())
-        if users <= channels:
-            target = sampler
-        else:  # the sampler also drives channels left alone: give ours a copy
-            target = jsontree.copy_tree(sampler)
-            anim["samplers"].append(target)
-            for c in channels:
-                anim["channels"][c]["sampler"] = len(anim["samplers"]) - 1
-        target["interpolation"] = track.interpolation
-        target["input"], target["output"] = new_outputs[key]
+            key = (sampler["input"], sampler["output"], payload, track.times.tobytes())
+            if key not in new_outputs:
+                template = gltf["accessors"][sampler["output"]]
+                size = 1 if template["type"] == "SCALAR" else track.components
+                same_times = np.array_equal(keys_of[a, track.source.channel], track.times)
+                times = (
+                    sampler["input"]
+                    if same_times
+                    else builder.add_times(track.times, gltf["accessors"][sampler["input"]])
+                )
+                new_outputs[key] = (
+                    times,
+                    builder.add_accessor(payload, template, len(payload) // 4 // size),
+                )
+            replaced.update((sampler["input"], sampler["output"]))
+            channels = {t.source.channel for t in alike}
+            users = users_of[a][s]
+            if users <= channels:
+                target = sampler
+            else:  # the sampler also drives other channels: give ours a copy
+                target = jsontree.copy_tree(sampler)
+                anim["samplers"].append(target)
+                for c in channels:
+                    anim["channels"][c]["sampler"] = len(anim["samplers"]) - 1
+                users -= channels
+            target["interpolation"] = track.interpolation
+            target["input"], target["output"] = new_outputs[key]
     return replaced
+
+
+def _alike(tracks: list[Track]) -> list[list[Track]]:
+    """The changed tracks of one sampler, grouped by their new keys: channels that shared a
+    sampler may change differently (``even`` evens a translation and warps a scale that
+    shared its sampler), and each different result needs a sampler of its own."""
+    if len(tracks) == 1:
+        return [tracks]
+    groups: list[list[Track]] = []
+    for track in tracks:
+        for group in groups:
+            if _same_keys(group[0], track):
+                group.append(track)
+                break
+        else:
+            groups.append([track])
+    return groups
+
+
+def _same_keys(a: Track, b: Track) -> bool:
+    """Whether two changed tracks would be written as the same sampler data."""
+    return (
+        a.interpolation == b.interpolation
+        and np.array_equal(a.times, b.times)
+        and all(
+            (x is None and y is None) or (x is not None and y is not None and np.array_equal(x, y))
+            for x, y in (
+                (a.values, b.values),
+                (a.in_slopes, b.in_slopes),
+                (a.out_slopes, b.out_slopes),
+            )
+        )
+    )
 
 
 def _compact_views(builder: _Builder, touched: set[int]) -> None:
