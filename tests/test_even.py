@@ -1,0 +1,327 @@
+"""``retime even`` on glTF files, checked by independent readers and by three.js.
+
+* The paper's uneven keys: the speed CV (the report's definition) falls from about 0.9 to at
+  most 0.1; the values are the same, in order, and so are the first and last key times;
+  three.js plays the file as the Hermite curve (eq. 8) of its new keys and slopes; the
+  Khronos validator finds nothing.
+* A camera whose rotation keys are on other times than its translation's: after ``even`` its
+  orientation at each new time ``W(s)`` is the original orientation at ``s`` (within 1e-6),
+  with ``W`` read from the two files' translation key times.
+* A path with a 150° turn: the CV improves by at least 25 %, and the output says it cannot be
+  even because of the turn.
+* An even file stays as it is; held keys keep their times; frames are whole with
+  ``--snap-frames``; ``--warp animation --lead`` moves a whole rig with one warp; a channel
+  that shared its sampler with the evened translation keeps its own interpolation; an input
+  accessor shared with a channel left alone is never rewritten.
+
+Files are read back with the independent decoder (``support.gltf_decode``), never retime.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import MADE
+from support import gltf_decode as dec
+from support import node_tools
+from support.cli import ERROR_PREFIX, assert_no_traceback, error_lines, retime
+from support.gltf_builder import Builder, glb_bytes
+from support.reduce_play import hermite_bake, quaternion_about
+
+import retime as api
+from retime.report.curves import Curve, hermite_coeffs
+from retime.report.model import measure
+
+needs_node = pytest.mark.skipif(
+    not node_tools.node_available(), reason="node is not installed (needed for three.js)"
+)
+
+GENERATOR = "retime tests/test_even.py"
+PAPER_UNEVEN = MADE / "paper_uneven.gltf"
+
+
+def cv_of(ch: dec.Channel) -> float:
+    """The report's speed CV of a decoded channel as the file plays it (LINEAR or cubic)."""
+    t = ch.times.astype(np.float64)
+    v = ch.values.astype(np.float64)
+    if ch.interpolation == dec.CUBIC:
+        a, b = ch.in_tangents.astype(np.float64), ch.out_tangents.astype(np.float64)
+    else:
+        chord = np.diff(v, axis=0) / np.diff(t)[:, None]
+        a = np.concatenate([chord[:1], chord])
+        b = np.concatenate([chord, chord[-1:]])
+    return measure(Curve("c", "c", "file", t, v, hermite_coeffs(t, v, a, b))).values["speed_cv"]
+
+
+def only(path: Path, prop: str = "translation") -> dec.Channel:
+    (ch,) = [c for c in dec.channels(dec.load(path)).values() if c.path == prop]
+    return ch
+
+
+def write_glb(path: Path, nodes: list[str], channels: list[tuple[int, str, str, list, list]]):
+    """A GLB with the named nodes and one sampler per channel ``(node, path, interpolation,
+    times, values)``, all in one animation."""
+    b = Builder()
+    samplers = []
+    chans = []
+    for i, (node, prop, interp, times, values) in enumerate(channels):
+        samplers.append(
+            {
+                "input": b.times(times),
+                "output": b.add(np.asarray(values, "<f4")),
+                "interpolation": interp,
+            }
+        )
+        chans.append({"sampler": i, "target": {"node": node, "path": prop}})
+    body = {
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(nodes)))}],
+        "nodes": [{"name": n} for n in nodes],
+        "animations": [{"name": "Take", "samplers": samplers, "channels": chans}],
+    }
+    path.write_bytes(glb_bytes(b.document(body, GENERATOR), b.binary()))
+    return path
+
+
+# ---- the paper's uneven keys -------------------------------------------------------------------
+
+
+@needs_node
+def test_paper_uneven_becomes_even_and_plays_as_its_curve(tmp_path: Path) -> None:
+    out = tmp_path / "even.gltf"
+    result = api.even_file(PAPER_UNEVEN, out)
+    (track,) = result.tracks
+    assert track.changed
+    before, after = only(PAPER_UNEVEN), only(out)
+    assert 0.85 < cv_of(before) < 0.95
+    assert cv_of(after) <= 0.1
+    assert track.outcome["speed_cv_after"] == pytest.approx(cv_of(after), abs=1e-3)
+    assert 0.85 < track.outcome["speed_cv_tangents"] < 0.95
+    # the same path: every value, in order; the same start and end
+    assert np.array_equal(after.values, before.values)
+    assert after.times[0] == before.times[0] and after.times[-1] == before.times[-1]
+    assert (np.diff(after.times) > 0).all()
+    assert not np.array_equal(after.times, before.times)
+    assert after.interpolation == dec.CUBIC
+    # three.js plays eq. 8 of the new keys (the glTF Hermite of the stored slopes)
+    t = after.times.astype(np.float64)
+    at = np.sort(
+        np.concatenate([t, (t[:-1, None] + np.diff(t)[:, None] * [0.25, 0.5, 0.75]).ravel()])
+    )
+    played = node_tools.three_sample(out, at.tolist())["clips"][0]["tracks"][0]["values"]
+    expected = hermite_bake(
+        t,
+        after.values.astype(np.float64),
+        after.in_tangents.astype(np.float64),
+        after.out_tangents.astype(np.float64),
+        at,
+    )
+    assert np.abs(np.asarray(played) - expected).max() < 1e-5
+    assert node_tools.validator_codes(out, node_tools.WARNING) == set()
+
+
+def test_evening_an_even_file_changes_nothing(tmp_path: Path) -> None:
+    once = tmp_path / "once.glb"
+    api.even_file(PAPER_UNEVEN, once)
+    again = api.even_file(once, tmp_path / "twice.glb")
+    (track,) = again.tracks
+    assert not track.changed and track.reason == "already even"
+    assert track.outcome["speed_cv_after"] <= 0.1
+
+
+# ---- a camera: translation and rotation keys at other times ------------------------------------
+
+
+CAMERA_PATH = [[0, 0, 0], [1, 0, 0.2], [2, 0.5, 0.4], [2.5, 1.5, 0.4], [2.4, 3, 0.2], [1, 4, 0]]
+CAMERA_TIMES = [0.0, 0.5, 0.8, 2.5, 3.0, 4.0]
+TURN_TIMES = [0.0, 1.3, 2.1, 3.7]  # the rotation's own keys
+TURN_DEGREES = np.array([0.0, 70.0, 160.0, 250.0])
+
+
+def camera(path: Path) -> Path:
+    quats = quaternion_about(np.array([0.2, 1.0, 0.1]), TURN_DEGREES)
+    return write_glb(
+        path,
+        ["Camera"],
+        [
+            (0, "translation", "LINEAR", CAMERA_TIMES, CAMERA_PATH),
+            (0, "rotation", "LINEAR", TURN_TIMES, quats),
+        ],
+    )
+
+
+@needs_node
+def test_the_camera_keeps_its_orientation_at_each_point_of_the_path(tmp_path: Path) -> None:
+    src = camera(tmp_path / "camera.glb")
+    out = tmp_path / "camera_even.glb"
+    result = api.even_file(src, out)
+    assert [t.changed for t in result.tracks] == [True, True]
+    old, new = only(src).times.astype(np.float64), only(out).times.astype(np.float64)
+    rotation = only(out, "rotation")
+    assert rotation.interpolation == "LINEAR"
+    assert rotation.keys > len(TURN_TIMES)  # keys added where the warp bends inside a segment
+    s = np.linspace(0.0, 4.0, 161)
+    w = np.interp(s, old, new)  # the warp, from the files alone
+    before = node_tools.three_sample(src, s.tolist(), paths={"rotation"})
+    after = node_tools.three_sample(out, w.tolist(), paths={"rotation"})
+    q0 = np.asarray(before["clips"][0]["tracks"][0]["values"])
+    q1 = np.asarray(after["clips"][0]["tracks"][0]["values"])
+    q1 = np.where(np.sum(q0 * q1, axis=1, keepdims=True) < 0, -q1, q1)
+    assert np.abs(q1 - q0).max() < 1e-6
+    # without the warp (the original rotation keys at the new times) it would be far off
+    q_stale = node_tools.three_sample(src, w.tolist(), paths={"rotation"})
+    stale = np.asarray(q_stale["clips"][0]["tracks"][0]["values"])
+    assert np.abs(np.abs(np.sum(q0 * stale, axis=1)) - 1).max() > 1e-3
+    assert node_tools.validator_codes(out, node_tools.WARNING) == set()
+
+
+# ---- a path that turns 150 degrees -------------------------------------------------------------
+
+
+def turning_path(path: Path) -> Path:
+    a = np.radians(150)
+    back = np.array([np.cos(a), np.sin(a), 0.0])
+    points = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]]
+    points += [list(np.array([3.0, 0, 0]) + k * back) for k in (1, 2, 3)]
+    return write_glb(
+        path, ["Car"], [(0, "translation", "LINEAR", [0, 1, 1.5, 4, 5, 5.5, 8], points)]
+    )
+
+
+def test_a_sharp_turn_improves_and_says_why_it_cannot_be_even(tmp_path: Path) -> None:
+    src = turning_path(tmp_path / "turn.glb")
+    out = tmp_path / "turn_even.glb"
+    (track,) = api.even_file(src, out).tracks
+    o = track.outcome
+    assert cv_of(only(out)) <= 0.75 * cv_of(only(src))
+    assert o["speed_cv_after"] <= 0.75 * o["speed_cv_before"]
+    assert o["speed_cv_after"] > 0.1
+    assert o["turn_deg"] == pytest.approx(150, abs=1e-3) and o["turn_key"] == 3
+    assert "turns 150°" in o["limit"] and "slow down" in o["limit"]
+
+    proc = retime("even", src, "-o", tmp_path / "dry.glb", "--dry-run", "-v")
+    assert proc.returncode == 0, proc.stderr
+    line = next(x for x in proc.stdout.splitlines() if "Car translation" in x)
+    assert "cannot be even" in line and "150°" in line and "speed CV" in line
+    assert not (tmp_path / "dry.glb").exists()
+
+    proc = retime("even", src, "-o", tmp_path / "real.glb")  # said without -v too
+    assert "cannot be even" in proc.stdout and "turns 150°" in proc.stdout
+
+    proc = retime("even", src, "-o", tmp_path / "json.glb", "--json")
+    doc = json.loads(proc.stdout)
+    (changed,) = doc["files"][0]["changed"]
+    assert "turns 150°" in changed["outcome"]["limit"]
+    assert changed["outcome"]["turn_deg"] == pytest.approx(150, abs=1e-3)
+
+    proc = retime("inspect", src)
+    assert "cannot be even" in proc.stdout and "150°" in proc.stdout
+
+
+# ---- options -----------------------------------------------------------------------------------
+
+
+def test_held_keys_keep_their_times(tmp_path: Path) -> None:
+    out = tmp_path / "held.glb"
+    api.even_file(PAPER_UNEVEN, out, hold=[2])
+    before, after = only(PAPER_UNEVEN).times, only(out).times
+    assert after[2] == before[2] == 15
+    assert not np.array_equal(after, before)
+
+
+def test_snap_frames_puts_keys_on_frames_and_reports_the_cost(tmp_path: Path) -> None:
+    out = tmp_path / "snapped.glb"
+    (track,) = api.even_file(PAPER_UNEVEN, out, snap_frames=True, fps=2).tracks
+    frames = only(out).times.astype(np.float64) * 2
+    assert np.array_equal(frames, np.round(frames))
+    o = track.outcome
+    assert o["speed_cv_unsnapped"] == pytest.approx(0.0627, abs=1e-3)
+    assert o["speed_cv_unsnapped"] <= o["speed_cv_after"] <= 0.1
+
+
+def test_one_warp_for_a_rig(tmp_path: Path) -> None:
+    """``--warp animation --lead Root``: the arm's rotation and the prop's translation (its own
+    keys, not evened) move with the root's warp."""
+    quats = quaternion_about(np.array([0, 0, 1.0]), np.array([0.0, 90, 180]))
+    src = write_glb(
+        tmp_path / "rig.glb",
+        ["Root", "Arm", "Prop"],
+        [
+            (0, "translation", "LINEAR", CAMERA_TIMES, CAMERA_PATH),
+            (1, "rotation", "LINEAR", [0, 2, 4], quats),
+            (2, "translation", "LINEAR", [0, 1, 4], [[0, 0, 0], [0, 5, 0], [0, 6, 0]]),
+        ],
+    )
+    out = tmp_path / "rig_even.glb"
+    result = api.even_file(src, out, warp="animation", lead="Root")
+    assert [t.changed for t in result.tracks] == [True, True, True]
+    assert [t.outcome.get("warped_by") for t in result.tracks[1:]] == ["Root translation"] * 2
+    chans = {c.node: c for c in dec.channels(dec.load(out)).values()}
+    w = chans[0].times.astype(np.float64)
+    old = np.asarray(CAMERA_TIMES, np.float32).astype(np.float64)
+    assert chans[2].interpolation == "LINEAR"
+    assert chans[2].times == pytest.approx(
+        np.unique(np.interp(np.r_[[0, 1, 4], old[1:-1]], old, w)), abs=1e-6
+    )
+    # per node instead, the arm and the prop have no evened translation of their own to follow
+    per_node = api.even_file(src, tmp_path / "nodes.glb")
+    assert [t.changed for t in per_node.tracks] == [True, False, True]
+
+    proc = retime("even", src, "-o", tmp_path / "x.glb", "--warp", "animation")
+    assert proc.returncode == 2
+    (line,) = error_lines(proc.stderr)
+    assert "--lead" in line
+    proc = retime("even", src, "-o", tmp_path / "x.glb", "--warp", "animation", "--lead", "Nope")
+    assert proc.returncode == 1
+    (line,) = error_lines(proc.stderr)
+    assert "'Nope'" in line and "--lead" in line
+    assert_no_traceback(proc)
+
+
+def test_a_channel_sharing_the_evened_sampler_keeps_its_interpolation(tmp_path: Path) -> None:
+    """Translation and scale read one sampler: the translation is evened (cubic), the scale
+    is warped (LINEAR at the new times); each gets its own sampler, and both play."""
+    uneven = only(PAPER_UNEVEN)
+    keys = (uneven.times.tolist(), uneven.values.tolist())
+    src = write_glb(tmp_path / "shared.glb", ["N"], [(0, "translation", "LINEAR", *keys)])
+    doc = dec.raw_json(src)
+    doc["animations"][0]["channels"].append({"sampler": 0, "target": {"node": 0, "path": "scale"}})
+    binary = dict(dec.glb_chunks(src.read_bytes()))[dec.GLB_BIN]
+    src.write_bytes(glb_bytes(doc, binary))
+    out = tmp_path / "shared_even.glb"
+    api.even_file(src, out)
+    move, scale = only(out), only(out, "scale")
+    assert move.interpolation == dec.CUBIC and scale.interpolation == "LINEAR"
+    assert np.array_equal(scale.times, move.times)
+    assert np.array_equal(scale.values, only(src, "scale").values)
+
+
+def test_shared_input_accessors_are_never_rewritten(tmp_path: Path) -> None:
+    """every_channel.gltf: one input accessor for most samplers; the STEP channel left alone
+    keeps the original times and data."""
+    src = MADE / "every_channel.gltf"
+    out = tmp_path / "every.gltf"
+    api.even_file(src, out)
+    before, after = dec.channels(dec.load(src)), dec.channels(dec.load(out))
+    step = next(k for k, c in before.items() if c.interpolation == "STEP")
+    assert np.array_equal(after[step].times, before[step].times)
+    assert np.array_equal(after[step].raw, before[step].raw)
+
+
+def test_bad_options_are_one_error_line(tmp_path: Path) -> None:
+    for args, flag in ((["--hold", "two"], "--hold"), (["--fps", "0"], "--fps")):
+        proc = retime("even", PAPER_UNEVEN, "-o", tmp_path / "x.gltf", *args)
+        assert proc.returncode == 2, proc.stderr
+        (line,) = error_lines(proc.stderr)
+        assert line.startswith(ERROR_PREFIX) and flag in line
+    proc = retime("even", PAPER_UNEVEN, "-o", tmp_path / "x.gltf", "--hold", "9")
+    assert proc.returncode == 0
+    assert (
+        "--hold names key 9"
+        in retime(
+            "even", PAPER_UNEVEN, "-o", tmp_path / "y.gltf", "--hold", "9", "--dry-run", "-v"
+        ).stdout
+    )
