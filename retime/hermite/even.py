@@ -44,9 +44,10 @@ EVEN_ENDS = "one-sided"
 EVEN_CONTINUITY = "velocity"
 
 #: The fixed point is reached when no interval changes by more than this share of its
-#: stretch's duration in one iteration; after :data:`MAX_ITERATIONS` the iteration stops and
-#: says so (:attr:`Evening.converged`). On the worked example it takes 8 iterations; on 2,000
-#: random tracks (3 to 30 keys, repeated values among them) never more than 13.
+#: stretch's duration in one iteration (or by more than the floating point resolution of its
+#: times, where that is coarser: keys 0.01 apart at t = 256); after :data:`MAX_ITERATIONS`
+#: the iteration stops and says so (:attr:`Evening.converged`). The worked example takes 9
+#: iterations.
 TOLERANCE = 1e-12
 MAX_ITERATIONS = 100
 
@@ -157,6 +158,9 @@ class _Stretches:
         self.size = b * n
         self.duration = (t[rows, seg_end] - t[rows, seg_start]).ravel()  # per segment
         self.floor = MIN_SHARE * self.duration / (seg_end - seg_start).ravel()
+        # the finest change of an interval its times can show, as a share of the stretch
+        magnitude = np.maximum(np.abs(t[rows, seg_start]), np.abs(t[rows, seg_end])).ravel()
+        self.resolution = 8 * np.finfo(np.float64).eps * magnitude / self.duration
         chords = chord_length(np.diff(v, axis=1)).ravel()
         still = (self.total(chords) == 0).reshape(b, n - 1)
         self.still = np.concatenate([still[:, :1], still], axis=1)  # key j: segment j - 1
@@ -241,7 +245,9 @@ def even_times(
         in_s, out_s = hermite_slopes(t2, v2, rule=rule, ends=ends, continuity=continuity)
         current = np.diff(t2, axis=1).ravel()
         durations = _shares(segment_lengths(t2, v2, in_s, out_s).ravel(), current, stretches)
-        moved = (np.abs(durations - current) / stretches.duration).reshape(tracks, n - 1)
+        moved = np.abs(durations - current) / stretches.duration
+        # a change the times cannot hold (at their floating point resolution) is none
+        moved = np.where(moved <= stretches.resolution, 0.0, moved).reshape(tracks, n - 1)
         change = np.where(active, moved.max(axis=1), change)
         t2 = np.where(active[:, None], _times_from(t2, durations, stretches), t2)
         settled = active & (change <= tolerance)

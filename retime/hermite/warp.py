@@ -89,6 +89,26 @@ class TimeWarp:
         rates = np.concatenate([[1.0], self.rates, [1.0]])
         return self.old[rates[:-1] != rates[1:]]
 
+    def rate(self, s: ArrayLike, *, after: bool) -> Array:
+        """``W'`` just after (or just before) the old times ``s``: 1 outside the knots."""
+        rates = np.concatenate([[1.0], self.rates, [1.0]])
+        return rates[np.searchsorted(self.old, s, side="right" if after else "left")]
+
+    def added_times(self, times: ArrayLike) -> Array:
+        """The bends strictly inside the span of keys at ``times``, not at (or, by
+        :data:`SEPARATION` of the span, next to) one of them: where a track moved through
+        the warp needs a key of its own for the warp to be linear on each of its segments."""
+        t = np.asarray(times, dtype=np.float64)
+        if t.size < 2:
+            return np.empty(0)
+        bends = self.bends()
+        bends = bends[(bends > t[0]) & (bends < t[-1])]
+        if not bends.size:
+            return bends
+        near = np.clip(np.searchsorted(t, bends), 1, t.size - 1)
+        gap = np.minimum(bends - t[near - 1], t[near] - bends)
+        return bends[gap > SEPARATION * (t[-1] - t[0])]
+
 
 class Keys(NamedTuple):
     """Keys of one track: times ``(n,)``, values ``(n, k)``, and cubic slopes or ``None``."""
@@ -117,19 +137,6 @@ def _slerp(a: Array, b: Array, u: Array) -> Array:
     return np.where(near, q / np.linalg.norm(q, axis=1, keepdims=True), q)
 
 
-def _added_times(warp: TimeWarp, times: Array) -> Array:
-    """The warp's bends strictly inside the track's span, not at (or next to) one of its keys."""
-    if times.size < 2:
-        return np.empty(0)
-    bends = warp.bends()
-    bends = bends[(bends > times[0]) & (bends < times[-1])]
-    if not bends.size:
-        return bends
-    near = np.clip(np.searchsorted(times, bends), 1, times.size - 1)
-    gap = np.minimum(bends - times[near - 1], times[near] - bends)
-    return bends[gap > SEPARATION * (times[-1] - times[0])]
-
-
 def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Keys:
     """Values (and slopes) of a track at times ``at`` inside its span, as a player has them."""
     t, v = keys.times, keys.values
@@ -148,17 +155,17 @@ def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Key
 def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool = False) -> Keys:
     """``keys`` moved through ``warp`` so that the track plays ``x(W⁻¹(t))`` (module docstring).
 
-    Keys are added where the warp bends inside a segment (not for STEP keys, which hold their
-    value anyway), then every time becomes ``W(s)`` and every cubic slope is divided by the
-    rate of the warp on its side of the key (the first in-slope and the last out-slope, which
-    no segment uses, by the rate next to them). ``rotation``: values are quaternions, and
-    LINEAR keys are added on the slerp. The added keys are exact: on each segment of the result
-    the warp is linear, and a linear change of time is what every interpolation commutes with.
+    Keys are added where the warp bends inside a segment (:meth:`TimeWarp.added_times`; not
+    for STEP keys, which hold their value anyway), then every time becomes ``W(s)`` and every
+    cubic slope is divided by the rate of the warp on its side of the key. ``rotation``: values
+    are quaternions, and LINEAR keys are added on the slerp. The added keys are exact: on each
+    segment of the result the warp is linear, and a linear change of time is what every
+    interpolation commutes with.
     """
     t = np.asarray(keys.times, dtype=np.float64)
     cubic = interpolation == CUBIC
     if interpolation != STEP and t.size >= 2:
-        added = _added_times(warp, t)
+        added = warp.added_times(t)
         if added.size:
             extra = _values_at(keys, interpolation, added, rotation)
             order = np.argsort(np.concatenate([t, added]), kind="stable")
@@ -176,10 +183,9 @@ def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool 
     new = warp(t)
     if not cubic or t.size < 2:
         return Keys(new, keys.values, keys.in_slopes, keys.out_slopes)
-    rate = (np.diff(new) / np.diff(t))[:, None]
     return Keys(
         new,
         keys.values,
-        keys.in_slopes / np.concatenate([rate[:1], rate]),
-        keys.out_slopes / np.concatenate([rate, rate[-1:]]),
+        keys.in_slopes / warp.rate(t, after=False)[:, None],
+        keys.out_slopes / warp.rate(t, after=True)[:, None],
     )
