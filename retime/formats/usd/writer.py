@@ -40,9 +40,9 @@ from ..._atomic import atomic_paths
 from ...errors import RetimeError, opt
 from ...hermite import evaluate
 from ...options import Limits
-from ...track import CUBIC, Track
+from ...track import CUBIC, STEP, Track
 from ..base import Asset
-from . import authoring
+from . import authoring, warping
 from .baking import bake_count, bake_times_stacked
 from .layers import encoding, override_layer, root_copy, root_in_place
 from .model import AXES, DTYPES, INVERT, OpSource, UsdDocument, axis_op_name, split_token
@@ -71,6 +71,8 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
     repack = suffix == ".usdz" and doc.is_package and not output.override
     # guarded: a full disk, a read-only folder or a failing pxr call is one clear error
     with guarded(dst, "cannot write USD"), atomic_paths(dst) as (tmp,), _scratch() as scratch:
+        # Retimed prims' other xform ops (``even``), read before anything is authored.
+        others = warping.collect(doc, asset.tracks, changed)
         # The folder of the file the layer is saved as: its relative paths resolve from there.
         folder = scratch if suffix == ".usdz" else dst.parent
         with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
@@ -86,6 +88,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
                 author.splines(changed)
             else:
                 author.bake(changed, output.samples_per_frame)
+            warping.author(layer, others)
         if repack:
             _repack(layer, doc, scratch, tmp)
         elif suffix == ".usdz":
@@ -128,6 +131,7 @@ class _Author:
         are then authored in the tracks' order, which is the order of new specs in the layer.
         """
         self._check_counts(tracks, samples_per_frame)
+        tracks = [self._as_cubic(t) for t in tracks]
         stacks: dict[tuple[int, int], list[int]] = {}
         for i, track in enumerate(tracks):
             stacks.setdefault((track.keys, track.components), []).append(i)
@@ -159,6 +163,25 @@ class _Author:
             assert result is not None  # bake_times_stacked yields every row once
             self._samples(track, *result)
 
+    def _as_cubic(self, track: Track) -> Track:
+        """``track`` as the cubic Hermite track of the same motion, for baking: LINEAR keys
+        get their chords' slopes (``even`` warps a prim's other translate ops as they were).
+        Held keys (a spline's, moved by ``even``) cannot be baked into samples, which the
+        stage interpolates linearly."""
+        if track.interpolation == CUBIC:
+            return track
+        if track.interpolation == STEP:
+            raise RetimeError(
+                f"held (STEP) keys cannot be baked into linearly interpolated samples (use "
+                f"{opt('usd_output')} spline)",
+                file=self.doc.path,
+                where=_where(track),
+            )
+        chords = np.diff(track.values, axis=0) / np.diff(track.times)[:, None]
+        ins = np.concatenate([np.zeros_like(chords[:1]), chords])
+        outs = np.concatenate([chords, np.zeros_like(chords[:1])])
+        return track.with_slopes(ins, outs)
+
     def _check_counts(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
         """Refuse, before anything is allocated, a track that would bake more samples than
         :attr:`Limits.max_samples` (keys at 0 and 1e8, or a frame of a millionth of a time
@@ -179,9 +202,10 @@ class _Author:
                     where=_where(track),
                 )
 
-    def _adds_only(self, source: OpSource) -> bool:
-        """Whether the keys already are the samples of the specs authored into."""
-        return self.into_root and source.keys_in_root
+    def _adds_only(self, track: Track) -> bool:
+        """Whether the keys already are the samples of the specs authored into (not if an
+        operation moved them: ``even``)."""
+        return self.into_root and track.source.keys_in_root and track.warp is None
 
     def _samples(
         self, track: Track, times: np.ndarray, between: np.ndarray, between_values: np.ndarray
@@ -190,7 +214,7 @@ class _Author:
         ``times`` every sample time, ``between`` False at the keys, ``between_values`` the
         curve at the other times."""
         source: OpSource = track.source
-        adds_only = self._adds_only(source)
+        adds_only = self._adds_only(track)
         if adds_only:
             # The spec holds exactly the keys: add the samples between them, so a track
             # keyed at every frame costs nothing (one SetTimeSample per sample is the

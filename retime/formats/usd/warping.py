@@ -1,0 +1,172 @@
+"""Moving a retimed prim's other animated xform ops through its time warp (``even``).
+
+The reader makes tracks of translate ops only, and ``even`` moves those itself. A prim whose
+translation is retimed has other ops (rotate, orient, scale, transform) that must follow the
+same warp, or its orientation would no longer be where it was at each point of its path. This
+module does that at the Sdf and Usd level, beside the writer:
+
+- :func:`collect` reads, before anything is authored, every animated xform op of the prims a
+  warp applies to (the prims of the changed tracks; every prim of the stage for a warp of
+  ``scope="animation"``), except the ops that are tracks of the asset. Composed values are
+  read from the stage, so layer offsets, ``timeCodesPerSecond`` rescaling and value clips are
+  applied, and times are stage times.
+- Time samples move to ``W(s)``. Where the warp bends between two samples a sample is added
+  with the value the stage interpolates there (:meth:`retime.hermite.warp.TimeWarp.added_times`),
+  so that the warp is linear between every two samples and the stage's own interpolation
+  (linear, held, slerp for quaternions) plays ``x(W⁻¹(t))`` exactly.
+- A spline is broken down at the same bends (``Ts.Spline.Breakdown``, which keeps its shape),
+  then each knot moves to ``W(s)``; its slopes are divided and its tangent widths multiplied
+  by the warp's rate on their side (a width is a time, a slope a value per time), so every
+  segment is the same curve played at the new rate. Extrapolation is unchanged: the warp is
+  the identity outside its knots.
+- :func:`author` writes the results into the layer the writer authors into, at the path of the
+  root layer's spec that holds the winning opinion (as the writer does for translate ops), or
+  at the composed path as a stronger opinion.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pxr import Sdf, Ts, Usd, UsdGeom
+
+from ...errors import RetimeError
+from ...hermite.warp import TimeWarp
+from ...track import Track
+from . import authoring
+from .model import UsdDocument
+from .stage import root_spec_path
+
+_ANIMATED = (Usd.ResolveInfoSourceTimeSamples, Usd.ResolveInfoSourceValueClips)
+
+
+@dataclass(frozen=True)
+class Warped:
+    """One op's attribute moved through a warp: where to author it and its new opinion (time
+    samples ``times`` and ``values``, or a ``spline``)."""
+
+    path: Sdf.Path
+    type_name: Sdf.ValueTypeName
+    times: np.ndarray | None = None
+    values: Sequence[Any] = ()
+    spline: Ts.Spline | None = None
+
+
+def _warps(tracks: Sequence[Track]) -> tuple[dict[str, TimeWarp], TimeWarp | None]:
+    """The warp of each prim, and the one for the whole stage if there is one."""
+    per_prim: dict[str, TimeWarp] = {}
+    for track in tracks:
+        if track.warp is not None:
+            if track.warp.scope == "animation":
+                return {}, track.warp
+            per_prim[track.target] = track.warp
+    return per_prim, None
+
+
+def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track]) -> list[Warped]:
+    """Every other animated xform op of the warped prims, moved through its prim's warp.
+
+    ``tracks`` are all the tracks of the asset: their ops are moved by the operation itself and
+    are left out here. Reads only: call it before anything is authored. Raises
+    :class:`RetimeError` for an op that cannot be moved exactly (a value block among its
+    samples, a spline that loops).
+    """
+    per_prim, everywhere = _warps(changed)
+    if everywhere is None and not per_prim:
+        return []
+    tracked: dict[str, set[str]] = {}
+    for track in tracks:
+        names = getattr(track.source, "attrs", None) or (track.label,)
+        tracked.setdefault(track.target, set()).update(names)
+    stage = doc.stage
+    prims = (
+        stage.TraverseAll()
+        if everywhere is not None
+        else (stage.GetPrimAtPath(p) for p in per_prim)
+    )
+    found: list[Warped] = []
+    for prim in prims:
+        path = str(prim.GetPath())
+        warp = everywhere or per_prim[path]
+        if not prim.IsA(UsdGeom.Xformable) or prim.IsInstanceProxy():
+            continue
+        seen = set(tracked.get(path, ()))
+        for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+            attr = op.GetAttr()
+            if attr.GetName() in seen:
+                continue
+            seen.add(attr.GetName())
+            moved = _moved(attr, warp, doc)
+            if moved is not None:
+                found.append(moved)
+    return found
+
+
+def _target(attr: Usd.Attribute, doc: UsdDocument) -> Sdf.Path:
+    """Where the writer authors ``attr``: the root layer's winning spec, else the attribute."""
+    return root_spec_path(attr, doc.root) or attr.GetPath()
+
+
+def _moved(attr: Usd.Attribute, warp: TimeWarp, doc: UsdDocument) -> Warped | None:
+    """``attr``'s opinion moved through ``warp``; ``None`` if it is not animated (or holds
+    one sample, which no warp moves)."""
+    source = attr.GetResolveInfo(Usd.TimeCode.EarliestTime()).GetSource()
+    if source == Usd.ResolveInfoSourceSpline:
+        return _moved_spline(attr, warp, doc)
+    if source not in _ANIMATED:
+        return None
+    times = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
+    if times.size < 2:
+        return None
+    times = np.union1d(times, warp.added_times(times))
+    values = [attr.Get(float(t)) for t in times]
+    if any(v is None for v in values):
+        raise RetimeError(
+            "cannot move this op through the time warp: its time samples include a value block",
+            file=doc.path,
+            where=str(attr.GetPath()),
+        )
+    return Warped(_target(attr, doc), attr.GetTypeName(), warp(times), values)
+
+
+def _moved_spline(attr: Usd.Attribute, warp: TimeWarp, doc: UsdDocument) -> Warped | None:
+    spline = attr.GetSpline()
+    if spline.HasLoops():
+        raise RetimeError(
+            "cannot move this op through the time warp: its spline loops",
+            file=doc.path,
+            where=str(attr.GetPath()),
+        )
+    knots = list(spline.GetKnots().values())
+    if len(knots) < 2:
+        return None
+    for time in warp.added_times([k.GetTime() for k in knots]):
+        spline.Breakdown(float(time))
+    moved = Ts.Spline(spline.GetValueTypeName())
+    moved.SetCurveType(spline.GetCurveType())
+    moved.SetPreExtrapolation(spline.GetPreExtrapolation())
+    moved.SetPostExtrapolation(spline.GetPostExtrapolation())
+    for knot in spline.GetKnots().values():
+        time = knot.GetTime()
+        before = float(warp.rate(time, after=False))
+        after = float(warp.rate(time, after=True))
+        knot.SetTime(float(warp(time)))
+        knot.SetPreTanSlope(knot.GetPreTanSlope() / before)
+        knot.SetPostTanSlope(knot.GetPostTanSlope() / after)
+        knot.SetPreTanWidth(knot.GetPreTanWidth() * before)
+        knot.SetPostTanWidth(knot.GetPostTanWidth() * after)
+        moved.SetKnot(knot)
+    return Warped(_target(attr, doc), attr.GetTypeName(), spline=moved)
+
+
+def author(layer: Sdf.Layer, warped: Sequence[Warped]) -> None:
+    """Author every moved op into ``layer`` (inside the writer's ``Sdf.ChangeBlock``)."""
+    for item in warped:
+        if item.spline is not None:
+            authoring.set_spline(layer, item.path, item.type_name, item.spline)
+        else:
+            assert item.times is not None
+            authoring.set_samples(layer, item.path, item.type_name, item.times, item.values)
