@@ -8,7 +8,7 @@ import pytest
 from retime.hermite import evaluate, hermite_slopes
 from retime.options import SmoothOptions
 from retime.report import PAPER_FRAMES, candidate_curves, evaluate_track, paper_experiment_tracks
-from retime.report.curves import FILE, REFERENCE, SMOOTH
+from retime.report.curves import EVEN, FILE, REFERENCE, SMOOTH
 from retime.track import CUBIC, LINEAR, STEP, Track
 
 
@@ -26,12 +26,17 @@ def test_every_hermite_curve_is_what_retime_hermite_evaluates():
         for curve in candidate_curves(track, opts):
             if curve.role in (FILE, REFERENCE):
                 continue
+            times, ends = track.times, opts.ends
             rule, _, continuity = curve.name.partition("/")
+            if curve.role == EVEN:  # the same keys at other times, with even's own tangents
+                times, rule, ends, continuity = curve.times, opts.method, "one-sided", "velocity"
+                assert not np.array_equal(times, track.times)
+                assert (times[0], times[-1]) == (track.times[0], track.times[-1])
             a, b = hermite_slopes(
-                track.times, track.values, rule=rule, ends=opts.ends,
+                times, track.values, rule=rule, ends=ends,
                 continuity=continuity or opts.continuity,
             )  # fmt: skip
-            want_p, want_v = evaluate(track.times, track.values, a, b, at)
+            want_p, want_v = evaluate(times, track.values, a, b, at)
             got_p, got_v = curve.at(at)
             np.testing.assert_allclose(got_p, want_p, atol=1e-12, err_msg=curve.name)
             np.testing.assert_allclose(got_v, want_v, atol=1e-11, err_msg=curve.name)
@@ -105,7 +110,7 @@ def test_curves_of_the_default_options():
     curves = candidate_curves(paper_experiment_tracks()[0])
     names = [c.name for c in curves]
     assert names == [
-        "file", "frame-aware", "centripetal", "catmull-rom", "frame-aware/velocity",
+        "file", "frame-aware", "centripetal", "catmull-rom", "frame-aware/velocity", "even",
         "natural-spline", "pchip",
     ]  # fmt: skip
     assert [c.name for c in curves if c.role == SMOOTH] == ["frame-aware"]

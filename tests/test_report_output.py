@@ -50,7 +50,7 @@ def test_json_is_plain_and_complete(paper):
     fig = {c["name"]: c["paper_figure"] for c in data["tracks"][0]["curves"]}
     assert fig == {
         "file": None, "frame-aware": 5, "centripetal": 4, "catmull-rom": None,
-        "frame-aware/velocity": None, "natural-spline": 2, "pchip": 3,
+        "frame-aware/velocity": None, "even": None, "natural-spline": 2, "pchip": 3,
     }  # fmt: skip
 
 
@@ -181,8 +181,8 @@ def test_html_is_one_self_contained_file(paper, tmp_path):
     figs = _figures(page)
     assert len(figs) == 2
     meta = figs[0]["layout"]["meta"]
-    assert meta["curves"][0] == "file" and len(meta["markers3d"]) == 7
-    assert len(figs[0]["data"]) == 4 * 7 + 2
+    assert meta["curves"][0] == "file" and len(meta["markers3d"]) == 8
+    assert len(figs[0]["data"]) == 4 * 8 + 2
     assert len(figs[0]["layout"]["sliders"][0]["steps"]) == len(meta["slider_times"])
     assert [p.name for p in tmp_path.iterdir()] == ["report.html"]  # no temporary left
 

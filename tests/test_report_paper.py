@@ -115,8 +115,11 @@ def test_uneven_frames_shape_continuity_trades_speed_jumps_for_fairness():
     assert t["frame-aware"]["speed_jump_max"] == pytest.approx(0.8, abs=1e-9)
     assert t["frame-aware/velocity"]["speed_jump_max"] == pytest.approx(0.0, abs=1e-9)
     assert t["frame-aware"]["bending_energy"] < t["frame-aware/velocity"]["bending_energy"]
+    # fairest of the curves at the file's key times ("even" moves them, and bends less still)
     assert t["frame-aware"]["bending_energy"] == min(v["bending_energy"] for k, v in t.items()
-                                                     if k != "file")  # fmt: skip
+                                                     if k not in ("file", "even"))  # fmt: skip
+    assert t["even"]["bending_energy"] < t["frame-aware"]["bending_energy"]
+    assert t["even"]["speed_cv"] <= 0.1 and t["even"]["speed_jump_max"] == pytest.approx(0.0)
     # The natural spline loops between the held keys: most turning, largest overshoot.
     assert max(t, key=lambda k: t[k]["turning_deg"]) == "natural-spline"
     assert max(t, key=lambda k: t[k]["overshoot"]) == "natural-spline"

@@ -1,8 +1,9 @@
 """The candidate curves of one track, as piecewise cubics over time.
 
-Every curve the report compares goes through the same keys at the same times, and every one is
-a cubic polynomial on each key interval, so one representation serves all of them: on segment
-``i`` (``t_i <= t <= t_{i+1}``, ``s = t - t_i``)::
+Every curve the report compares goes through the same keys (all but ``even`` at the same
+times, and from the same first to the same last time), and every one is a cubic polynomial on
+each key interval, so one representation serves all of them: on segment ``i``
+(``t_i <= t <= t_{i+1}``, ``s = t - t_i``)::
 
     P(t) = c[0, i] s³ + c[1, i] s² + c[2, i] s + c[3, i]
 
@@ -16,6 +17,9 @@ The curves (:func:`candidate_curves`):
 - one curve per tangent rule of :data:`retime.hermite.RULES` (frame-aware, centripetal,
   catmull-rom) with the options' end condition and continuity: what ``smooth`` would write;
 - the default rule with the other continuity (``frame-aware/velocity``: one slope per key);
+- ``even``: what ``retime even`` writes, the options' rule with one slope per key and one-sided
+  ends through the same keys at the times that make its speed even
+  (:func:`retime.hermite.even.even_times`): what retiming gains over tangents alone;
 - ``natural-spline``: the C² natural cubic spline through the keys over time (paper fig. 2);
 - ``pchip``: the shape-preserving piecewise cubic Hermite interpolant (paper fig. 3).
 
@@ -31,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._lazy import module
 from ..hermite import RULES, hermite_slopes
+from ..hermite.even import EVEN_CONTINUITY, EVEN_ENDS, even_times
 from ..options import SmoothOptions
 from ..track import CUBIC, LINEAR, STEP, Track
 
@@ -40,7 +45,7 @@ interpolate = module("scipy.interpolate", extra="report")
 Array = NDArray[np.float64]
 
 #: Roles of a curve in the report.
-FILE, SMOOTH, RULE, REFERENCE = "file", "smooth", "rule", "reference"
+FILE, SMOOTH, RULE, EVEN, REFERENCE = "file", "smooth", "rule", "even", "reference"
 
 #: The figure of Chen & Li (2016) that shows each curve.
 PAPER_FIGURE = {"natural-spline": 2, "pchip": 3, "centripetal": 4, "frame-aware": 5}
@@ -67,8 +72,8 @@ class Curve:
         name: a short id (``file``, ``frame-aware``, ``pchip``, ...).
         label: what people read in tables and legends.
         role: :data:`FILE`, :data:`SMOOTH` (what ``smooth`` writes with the options),
-            :data:`RULE` (another tangent rule) or :data:`REFERENCE` (the paper's comparison
-            curves, from scipy).
+            :data:`RULE` (another tangent rule), :data:`EVEN` (what ``even`` writes: other key
+            times) or :data:`REFERENCE` (the paper's comparison curves, from scipy).
         times: ``(n,)`` key times; values: ``(n, k)`` keys.
         coeffs: ``(4, n - 1, k)`` cubic coefficients per segment, highest power first.
         jumps: the position jumps at keys (STEP): velocity metrics are undefined.
@@ -198,6 +203,19 @@ def _hermite_curve(
     return Curve(name, label, role, track.times, track.values, coeffs)
 
 
+def _even_curve(track: Track, rule: str) -> Curve | None:
+    """The curve ``retime even`` writes with ``rule``: the same keys at evened times, with one
+    slope per key and one-sided ends; ``None`` for keys too close to be evened."""
+    tangents = {"rule": rule, "ends": EVEN_ENDS, "continuity": EVEN_CONTINUITY}
+    try:
+        times = even_times(track.times, track.values, **tangents).times
+    except ValueError:
+        return None
+    in_s, out_s = hermite_slopes(times, track.values, **tangents)
+    coeffs = hermite_coeffs(times, track.values, in_s, out_s)
+    return Curve("even", f"even ({rule}, retimed)", EVEN, times, track.values, coeffs)
+
+
 def _scipy_curve(track: Track, name: str, label: str, kind: str) -> Curve:
     CubicSpline, PchipInterpolator = interpolate.CubicSpline, interpolate.PchipInterpolator
     if kind == "natural":
@@ -212,7 +230,8 @@ def candidate_curves(track: Track, options: SmoothOptions | None = None) -> list
 
     The Hermite curves use ``options.ends`` and ``options.continuity``; the one for
     ``options.method`` has role :data:`SMOOTH`. The extra variant is ``options.method``
-    with the other continuity. Needs at least 2 keys.
+    with the other continuity, and ``even`` is ``options.method`` with ``even``'s own
+    tangents at evened times. Needs at least 2 keys.
     """
     if track.keys < 2:
         raise ValueError(f"{track.target} {track.path}: a curve needs at least 2 keys")
@@ -227,6 +246,9 @@ def candidate_curves(track: Track, options: SmoothOptions | None = None) -> list
     other = "velocity" if opts.continuity == "shape" else "shape"
     name = f"{opts.method}/{other}"
     curves.append(_hermite_curve(track, name, name, RULE, opts.method, opts.ends, other))
+    even = _even_curve(track, opts.method)
+    if even is not None:
+        curves.append(even)
     curves.append(_scipy_curve(track, "natural-spline", "natural spline", "natural"))
     curves.append(_scipy_curve(track, "pchip", "PCHIP", "pchip"))
     return curves

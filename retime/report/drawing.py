@@ -22,8 +22,9 @@ COLORS = {
     "catmull-rom": "#2ca02c",
     "natural-spline": "#9467bd",
     "pchip": "#ff7f0e",
+    "even": "#e377c2",
 }
-SPARE_COLORS = ("#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
+SPARE_COLORS = ("#8c564b", "#17becf", "#bcbd22", "#7f7f7f")
 
 
 def curve_color(curve: Curve, index: int) -> str:
