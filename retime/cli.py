@@ -358,13 +358,17 @@ def _describe_even(result: Any, verb: str) -> str:
     (the median over several), the tracks warped with them, the tracks left alone."""
     leads = [t for t in result.tracks if t.changed and t.outcome and "speed_cv_after" in t.outcome]
     moved = sum(t.changed for t in result.tracks) - len(leads)
-    speed = ""
+    parts = []
     cvs = [(t.outcome["speed_cv_before"], t.outcome["speed_cv_after"]) for t in leads]
     cvs = [(a, b) for a, b in cvs if a is not None and b is not None]
     if cvs:
         before, after = (sorted(x)[(len(x) - 1) // 2] for x in zip(*cvs, strict=True))
         median = " median" if len(cvs) > 1 else ""
-        speed = f" (speed CV{median} {before:.2g} -> {after:.2g})"
+        parts.append(f"speed CV{median} {before:.2g} -> {after:.2g}")
+    uneven = sum(bool(t.outcome["limit"]) for t in leads)
+    if uneven:  # never pretend: say how many are still uneven, and where to read why
+        parts.append(f"{uneven} cannot be even (why: --dry-run -v)")
+    speed = f" ({'; '.join(parts)})" if parts else ""
     warped = f", warped {moved} with {'them' if len(leads) > 1 else 'it'}" if moved else ""
     return (
         f"{result.input} -> {result.output}: {verb} {len(leads)} track"
@@ -451,10 +455,6 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
                 for t in result.tracks:
                     state = args.command if t.changed else f"skip: {t.describe(flag)}"
                     print(f"  {t.target} {t.path} [{t.label}]: {state}{_outcome(t)}")
-            else:  # a track that cannot be even says so, verbose or not
-                for t in result.tracks:
-                    if t.changed and t.outcome and t.outcome.get("limit"):
-                        print(f"  {t.target} {t.path} [{t.label}]: {_evenness(t.outcome)}")
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
     return 1 if batch.failed else 0

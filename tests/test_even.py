@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MADE
+from conftest import CESIUM_GLB, MADE
 from support import gltf_decode as dec
 from support import node_tools
 from support.cli import ERROR_PREFIX, assert_no_traceback, error_lines, retime
@@ -209,7 +209,8 @@ def test_a_sharp_turn_improves_and_says_why_it_cannot_be_even(tmp_path: Path) ->
     assert not (tmp_path / "dry.glb").exists()
 
     proc = retime("even", src, "-o", tmp_path / "real.glb")  # said without -v too
-    assert "cannot be even" in proc.stdout and "turns 150°" in proc.stdout
+    (line,) = proc.stdout.splitlines()
+    assert "1 cannot be even (why: --dry-run -v)" in line
 
     proc = retime("even", src, "-o", tmp_path / "json.glb", "--json")
     doc = json.loads(proc.stdout)
@@ -325,3 +326,30 @@ def test_bad_options_are_one_error_line(tmp_path: Path) -> None:
             "even", PAPER_UNEVEN, "-o", tmp_path / "y.gltf", "--hold", "9", "--dry-run", "-v"
         ).stdout
     )
+
+
+def test_a_skinned_character_moves_every_joint_with_its_own_warp(tmp_path: Path) -> None:
+    """CesiumMan: each joint's rotation and scale keys move through the warp of that joint's
+    translation, and the output validates as the input does."""
+    out = tmp_path / "cesium.glb"
+    result = api.even_file(CESIUM_GLB, out)
+    assert sum(t.changed for t in result.tracks) > 40
+    before, after = dec.channels(dec.load(CESIUM_GLB)), dec.channels(dec.load(out))
+    moves = {c.node: k for k, c in before.items() if c.path == "translation"}
+    checked = 0
+    for key, ch in before.items():
+        if ch.path == "translation" or ch.interpolation == "STEP":
+            continue
+        lead = moves[ch.node]
+        old, new = before[lead].times.astype(np.float64), after[lead].times.astype(np.float64)
+        if np.array_equal(old, new):
+            continue  # that joint's translation is left alone, and so is the rest of it
+        expected = np.interp(ch.times.astype(np.float64), old, new)
+        assert after[key].times == pytest.approx(expected, abs=2e-6)
+        assert np.array_equal(after[key].raw, ch.raw)  # same keys: the warp bends only there
+        checked += 1
+    assert checked > 30
+    if node_tools.node_available():
+        assert node_tools.validator_codes(out, node_tools.WARNING) == node_tools.validator_codes(
+            CESIUM_GLB, node_tools.WARNING
+        )

@@ -57,6 +57,9 @@ SHARP_TURN_DEG = 60.0
 #: to 1e-12 of a stretch, so evening an even track changes nothing.
 SAME_TIMES = 1e-9
 
+#: A speed CV that falls by less than this is no gain: the track is left as it is.
+NO_GAIN = 1e-6
+
 #: Slopes within this many units in the last place of the file's precision (of the track's
 #: largest slope) are the slopes it has: times read back from a file are rounded, and so are
 #: the slopes computed from them.
@@ -300,6 +303,17 @@ def _even_lead(track: Track, solved: Evening | str, options: EvenOptions, frame:
     outcome["limit"] = _why_uneven(outcome, track.values, options)
     if times is track.times and _same_slopes(track, *slopes):
         return _Evened(None, None, outcome, "already even")
+    before, after = outcome["speed_cv_before"], outcome["speed_cv_after"]
+    if before is not None and after is not None and not after < before - NO_GAIN:
+        # A LINEAR path that doubles back keeps its speed through the turn, with a jump in
+        # velocity there; a curve must slow down, and no timing makes it as even.
+        return _Evened(
+            None,
+            None,
+            outcome,
+            f"evening would not make its speed more even (speed CV {before:.2g}, evened "
+            f"{after:.2g})",
+        )
     scope = "object" if options.warp == "node" else "animation"
     warp = TimeWarp(track.times, times, f"{track.target} {track.path}", scope)
     evened = Track(
@@ -390,7 +404,7 @@ def plan(
         outcomes[group.lead] = evened.outcome
         if evened.track is None or evened.warp is None:
             reasons[group.lead] = evened.reason
-            state = "already even" if evened.reason == "already even" else "left alone"
+            state = "already even" if evened.reason == "already even" else "not evened"
             for i in group.members:
                 if i != group.lead:
                     reasons[i] = f"its lead {lead.target} {lead.path} is {state}"
