@@ -406,7 +406,7 @@ class EvenOptions:
     )
     continuity: str = option(
         EVEN_CONTINUITY,
-        "{choices} (default: %(default)s: speed continuous at keys)",
+        "{choices} (default: %(default)s)",
         choices=CONTINUITY,
         metavar="MODE",
         group="tangents",
