@@ -353,3 +353,20 @@ def test_a_skinned_character_moves_every_joint_with_its_own_warp(tmp_path: Path)
         assert node_tools.validator_codes(out, node_tools.WARNING) == node_tools.validator_codes(
             CESIUM_GLB, node_tools.WARNING
         )
+
+
+def test_inspect_forecasts_even(tmp_path: Path) -> None:
+    """inspect's JSON has an ``even`` entry per track: the lead's speed before and after, a
+    follower ``warped``, the reason for a track left alone."""
+    src = camera(tmp_path / "camera.glb")
+    proc = retime("inspect", src, "--json")
+    assert proc.returncode == 0, proc.stderr
+    (file,) = json.loads(proc.stdout)["files"]
+    lead, follower = file["even"]
+    assert lead["changes"] and lead["speed_cv_after"] <= 0.1 < lead["speed_cv_before"]
+    assert follower["changes"] and follower["warped_by"] == "Camera translation"
+    table = retime("inspect", src).stdout
+    assert "even: speed CV" in table and "warped" in table
+    # even with the API, in one process, as the command line says
+    result = api.inspect_file(src)
+    assert result.tracks[0].even["speed_cv_after"] == pytest.approx(lead["speed_cv_after"])
