@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Hashable, Sequence
+from dataclasses import replace
 from typing import Any, NamedTuple
 
 from .._lazy import module
@@ -120,10 +121,14 @@ def _groups(tracks: Sequence[Track], options: EvenOptions) -> list[_Group]:
         found[(clip, obj) if options.warp == "node" else clip].append(i)
     if options.warp == "node":
         return [_object_group(tracks, members, options) for members in found.values()]
-    groups = [_animation_group(tracks, members, options) for members in found.values()]
-    if tracks and all(g.reason and g.reason.startswith(_NO_LEAD) for g in groups):
+    if tracks and not any(_is_lead(t, options) for t in tracks):
         raise RetimeError(f"no animated translation of {quote(options.lead)} ({opt('lead')})")
-    return groups
+    return [_animation_group(tracks, members, options) for members in found.values()]
+
+
+def _is_lead(track: Track, options: EvenOptions) -> bool:
+    """Whether ``track`` is the translation of the object named by ``options.lead``."""
+    return track.target == options.lead and track.path == "translation"
 
 
 def _object_group(tracks: Sequence[Track], members: list[int], options: EvenOptions) -> _Group:
@@ -136,20 +141,15 @@ def _object_group(tracks: Sequence[Track], members: list[int], options: EvenOpti
     return _Group(None, members, "its object's translation is not evened")
 
 
-_NO_LEAD = "no translation of"
-
-
 def _animation_group(tracks: Sequence[Track], members: list[int], options: EvenOptions) -> _Group:
-    leads = [
-        i for i in members if tracks[i].target == options.lead and tracks[i].path == "translation"
-    ]
+    leads = [i for i in members if _is_lead(tracks[i], options)]
     if len({_owner(tracks[i]) for i in leads}) > 1:
         raise RetimeError(
             f"several animated objects are named {quote(options.lead)} ({opt('lead')})"
         )
     if not leads:
         return _Group(
-            None, members, f"{_NO_LEAD} {opt('lead')} {quote(options.lead)} in its animation"
+            None, members, f"no translation of {opt('lead')} {quote(options.lead)} in its animation"
         )
     why = _lead_reason(tracks[leads[0]], options)
     if why is not None:
@@ -316,19 +316,9 @@ def _even_lead(track: Track, solved: Evening | str, options: EvenOptions, frame:
         )
     scope = "object" if options.warp == "node" else "animation"
     warp = TimeWarp(track.times, times, f"{track.target} {track.path}", scope)
-    evened = Track(
-        target=track.target,
-        path=track.path,
-        times=times,
-        values=track.values,
-        interpolation=CUBIC,
-        in_slopes=slopes[0],
-        out_slopes=slopes[1],
-        source=track.source,
-        label=track.label,
-        stored_as=track.stored_as,
-        owner=track.owner,
-        warp=warp,
+    in_s, out_s = slopes
+    evened = replace(
+        track, times=times, interpolation=CUBIC, in_slopes=in_s, out_slopes=out_s, warp=warp
     )
     return _Evened(evened, warp, outcome)
 
@@ -349,18 +339,12 @@ def _warped(track: Track, warp: TimeWarp) -> Track | str:
         return "the warp leaves its keys where they were"
     if not _stored_apart(keys.times, track.stored_as):
         return f"its warped key times are too close to store apart as {track.stored_as}"
-    return Track(
-        target=track.target,
-        path=track.path,
+    return replace(
+        track,
         times=keys.times,
         values=keys.values,
-        interpolation=track.interpolation,
         in_slopes=keys.in_slopes,
         out_slopes=keys.out_slopes,
-        source=track.source,
-        label=track.label,
-        stored_as=track.stored_as,
-        owner=track.owner,
         warp=warp,
     )
 
