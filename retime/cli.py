@@ -480,7 +480,10 @@ def _evenness(o: dict[str, Any]) -> str:
     the old times, and after; the sharpest key turn; why it cannot be even. For a track
     warped with another: by which, and its keys."""
     if "warped_by" in o:
-        return f"warped with {o['warped_by']}, {o['keys_before']} -> {o['keys_after']} keys"
+        text = f"warped with {o['warped_by']}, {o['keys_before']} -> {o['keys_after']} keys"
+        if o["max_error_deg"]:
+            text += f", within {o['max_error_deg']:.2g}° of the original"
+        return text
 
     def cv(x: float | None) -> str:
         return "-" if x is None else f"{x:.2g}"

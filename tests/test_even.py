@@ -29,7 +29,7 @@ from support import gltf_decode as dec
 from support import node_tools
 from support.cli import ERROR_PREFIX, assert_no_traceback, error_lines, retime
 from support.gltf_builder import Builder, glb_bytes
-from support.reduce_play import hermite_bake, quaternion_about
+from support.reduce_play import hermite_bake, quaternion_about, rotation_angle_deg
 
 import retime as api
 from retime.report.curves import Curve, hermite_coeffs
@@ -370,3 +370,48 @@ def test_inspect_forecasts_even(tmp_path: Path) -> None:
     # even with the API, in one process, as the command line says
     result = api.inspect_file(src)
     assert result.tracks[0].even["speed_cv_after"] == pytest.approx(lead["speed_cv_after"])
+
+
+@needs_node
+def test_a_cubic_rotation_stays_valid_and_says_how_close_it_is(tmp_path: Path) -> None:
+    """A CUBICSPLINE rotation keyed at other times: its added keys are unit quaternions (the
+    validator's rule), which a normalised cubic cannot split exactly; the outcome's
+    ``max_error_deg`` is what three.js shows, and it is small."""
+    turn_times = np.array([0, 0.6, 1.3, 1.9, 2.1, 2.9, 3.7])
+    quats = quaternion_about(np.array([0.2, 1, 0.1]), np.array([0.0, 30, 70, 110, 160, 200, 250]))
+    ins, outs = hermite_slopes_of(turn_times, quats)
+    cubic = np.stack([ins, quats, outs], 1).reshape(-1, 4)
+    src = write_glb(
+        tmp_path / "cubic.glb",
+        ["Camera"],
+        [
+            (0, "translation", "LINEAR", CAMERA_TIMES, CAMERA_PATH),
+            (0, "rotation", "CUBICSPLINE", turn_times, cubic),
+        ],
+    )
+    out = tmp_path / "cubic_even.glb"
+    moved = api.even_file(src, out).tracks[1]
+    assert moved.changed and 0 < moved.outcome["max_error_deg"] < 0.1
+    assert node_tools.validator_codes(out, node_tools.WARNING) == set()
+    old, new = only(src).times.astype(np.float64), only(out).times.astype(np.float64)
+    s = np.linspace(0.0, 4.0, 401)
+    seen = rotation_angle_deg(rotations(src, s), rotations(out, np.interp(s, old, new)))
+    assert seen.max() <= moved.outcome["max_error_deg"] * 1.05 + 1e-4
+
+
+def rotations(path: Path, times: np.ndarray) -> np.ndarray:
+    """The rotation three.js plays at ``times`` (the file's only rotation channel)."""
+    sample = node_tools.three_sample(path, times.tolist(), paths={"rotation"})
+    return np.asarray(sample["clips"][0]["tracks"][0]["values"])
+
+
+def hermite_slopes_of(times: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Catmull-Rom slopes per unit of time, written out: ``(P_{i+1} - P_{i-1}) / 2`` per
+    segment, divided by the interval on each side; zero at the ends."""
+    tangent = np.zeros_like(values)
+    tangent[1:-1] = (values[2:] - values[:-2]) / 2
+    dt = np.diff(times)[:, None]
+    ins, outs = np.zeros_like(values), np.zeros_like(values)
+    ins[1:] = tangent[1:] / dt
+    outs[:-1] = tangent[:-1] / dt
+    return ins, outs

@@ -143,6 +143,9 @@ def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Key
     seg = np.clip(np.searchsorted(t, at, side="right") - 1, 0, t.size - 2)
     if interpolation == CUBIC:
         value, slope = evaluate(t, v, keys.in_slopes, keys.out_slopes, at)
+        if rotation:  # a key must be a unit quaternion; players normalise between keys
+            norm = np.linalg.norm(value, axis=1, keepdims=True)
+            value, slope = value / norm, slope / norm
         return Keys(at, value, slope, slope.copy())
     u = (at - t[seg]) / (t[seg + 1] - t[seg])
     if rotation and interpolation == LINEAR:
@@ -160,7 +163,10 @@ def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool 
     cubic slope is divided by the rate of the warp on its side of the key. ``rotation``: values
     are quaternions, and LINEAR keys are added on the slerp. The added keys are exact: on each
     segment of the result the warp is linear, and a linear change of time is what every
-    interpolation commutes with.
+    interpolation commutes with. One case is not: a cubic rotation is played normalised, and
+    its added key must be a unit quaternion, so it is the curve's value and slope divided by
+    the value's length (the direction and its rate of change are the curve's, but not the
+    segments on either side); :func:`rotation_deviation` measures what that costs.
     """
     t = np.asarray(keys.times, dtype=np.float64)
     cubic = interpolation == CUBIC
@@ -188,4 +194,21 @@ def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool 
         keys.values,
         keys.in_slopes / warp.rate(t, after=False)[:, None],
         keys.out_slopes / warp.rate(t, after=True)[:, None],
+    )
+
+
+def rotation_deviation(warp: TimeWarp, old: Keys, new: Keys, samples: int = 16) -> float:
+    """The largest angle, in radians, between a cubic rotation track as it was at ``s`` and
+    moved through ``warp`` at ``W(s)``, both normalised as players show them; ``samples``
+    times on each segment of the moved track."""
+    u = np.linspace(0.0, 1.0, samples + 1)[:-1]
+    at = np.append((new.times[:-1, None] + np.diff(new.times)[:, None] * u).ravel(), new.times[-1])
+    played, _ = evaluate(new.times, new.values, new.in_slopes, new.out_slopes, at)
+    was, _ = evaluate(old.times, old.values, old.in_slopes, old.out_slopes, warp.inverse(at))
+    a = played / np.linalg.norm(played, axis=1, keepdims=True)
+    b = was / np.linalg.norm(was, axis=1, keepdims=True)
+    b = np.where(np.sum(a * b, axis=1, keepdims=True) < 0, -b, b)
+    # 4 atan2(|a - b|, |a + b|) is the rotation angle between unit quaternions a and b
+    return float(
+        np.max(4.0 * np.arctan2(np.linalg.norm(a - b, axis=1), np.linalg.norm(a + b, axis=1)))
     )

@@ -31,7 +31,7 @@ from ..errors import RetimeError, opt, quote
 from ..hermite import hermite_slopes
 from ..hermite.even import Evening, key_turns, snap_times
 from ..hermite.even import even_times as solve
-from ..hermite.warp import Keys, TimeWarp, warp_keys
+from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
 from ..options import EvenOptions
 from ..plan import Plan
 from ..track import CUBIC, STEP, Track
@@ -349,6 +349,15 @@ def _warped(track: Track, warp: TimeWarp) -> Track | str:
     )
 
 
+def _deviation(old: Track, new: Track, warp: TimeWarp) -> float:
+    """How far a warped track strays from the original at the corresponding times, in degrees:
+    0 but for a cubic rotation with keys added (:func:`retime.hermite.warp.warp_keys`)."""
+    if old.path != "rotation" or old.interpolation != CUBIC or new.keys == old.keys:
+        return 0.0
+    keys = [Keys(t.times, t.values, t.in_slopes, t.out_slopes) for t in (old, new)]
+    return math.degrees(rotation_deviation(warp, *keys))
+
+
 def plan(
     tracks: Sequence[Track],
     options: EvenOptions,
@@ -406,5 +415,6 @@ def plan(
                 "warped_by": evened.warp.lead,
                 "keys_before": tracks[i].keys,
                 "keys_after": warped.keys,
+                "max_error_deg": _deviation(tracks[i], warped, evened.warp),
             }
     return Plan(reasons, [changed[i] for i in sorted(changed)], outcomes)
