@@ -184,13 +184,13 @@ def test_missing_input_is_one_error_line(tmp_path: Path) -> None:
     assert not (tmp_path / "out.glb").exists()
 
 
-@pytest.mark.parametrize("command", ["report", "view", "inspect", "smooth", "reduce"])
+@pytest.mark.parametrize("command", ["report", "view", "inspect", "smooth", "reduce", "even"])
 def test_a_missing_path_is_named_as_missing_not_as_a_file_type(
     tmp_path: Path, command: str
 ) -> None:
     """A path that is not there says so, whatever its suffix (none here), in every command."""
     missing = tmp_path / "nowhere"
-    writes = ["-o", tmp_path / "out.glb"] if command in ("smooth", "reduce") else []
+    writes = ["-o", tmp_path / "out.glb"] if command in ("smooth", "reduce", "even") else []
     proc = retime(command, missing, *writes)
     assert proc.returncode == 1, proc.stderr
     assert_no_traceback(proc)

@@ -72,7 +72,7 @@ def test_dry_run_prints_one_line_per_file_without_verbose(tmp_path: Path) -> Non
     (inputs / "deep").mkdir(parents=True)
     shutil.copy(MADE / "every_channel.gltf", inputs)
     shutil.copy(MADE / "paper_uneven.gltf", inputs / "deep")
-    for command in ("smooth", "reduce"):
+    for command in ("smooth", "reduce", "even"):
         proc = retime(command, inputs, "-o", tmp_path / "out", "--dry-run", "-j", "1")
         assert proc.returncode == 0, proc.stderr
         lines = proc.stdout.splitlines()

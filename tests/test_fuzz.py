@@ -82,7 +82,7 @@ def mutants(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-@pytest.mark.parametrize("command", ["smooth", "reduce"])
+@pytest.mark.parametrize("command", ["smooth", "reduce", "even"])
 def test_every_mutant_is_done_or_refused_in_one_line(mutants: Path, command: str) -> None:
     work = mutants.parent
     before = digest(work)

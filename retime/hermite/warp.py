@@ -145,6 +145,7 @@ def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Key
         value, slope = evaluate(t, v, keys.in_slopes, keys.out_slopes, at)
         if rotation:  # a key must be a unit quaternion; players normalise between keys
             norm = np.linalg.norm(value, axis=1, keepdims=True)
+            norm = np.where(norm > 0, norm, 1.0)  # a zero quaternion has no direction to keep
             value, slope = value / norm, slope / norm
         return Keys(at, value, slope, slope.copy())
     u = (at - t[seg]) / (t[seg + 1] - t[seg])
@@ -200,13 +201,15 @@ def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool 
 def rotation_deviation(warp: TimeWarp, old: Keys, new: Keys, samples: int = 16) -> float:
     """The largest angle, in radians, between a cubic rotation track as it was at ``s`` and
     moved through ``warp`` at ``W(s)``, both normalised as players show them; ``samples``
-    times on each segment of the moved track."""
+    times on each segment of the moved track. ``nan`` where the track passes through a zero
+    quaternion (no rotation at all)."""
     u = np.linspace(0.0, 1.0, samples + 1)[:-1]
     at = np.append((new.times[:-1, None] + np.diff(new.times)[:, None] * u).ravel(), new.times[-1])
     played, _ = evaluate(new.times, new.values, new.in_slopes, new.out_slopes, at)
     was, _ = evaluate(old.times, old.values, old.in_slopes, old.out_slopes, warp.inverse(at))
-    a = played / np.linalg.norm(played, axis=1, keepdims=True)
-    b = was / np.linalg.norm(was, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):  # zero quaternions: nan, no angle
+        a = played / np.linalg.norm(played, axis=1, keepdims=True)
+        b = was / np.linalg.norm(was, axis=1, keepdims=True)
     b = np.where(np.sum(a * b, axis=1, keepdims=True) < 0, -b, b)
     # 4 atan2(|a - b|, |a + b|) is the rotation angle between unit quaternions a and b
     return float(

@@ -351,7 +351,8 @@ def _warped(track: Track, warp: TimeWarp) -> Track | str:
 
 def _deviation(old: Track, new: Track, warp: TimeWarp) -> float:
     """How far a warped track strays from the original at the corresponding times, in degrees:
-    0 but for a cubic rotation with keys added (:func:`retime.hermite.warp.warp_keys`)."""
+    0 but for a cubic rotation with keys added (:func:`retime.hermite.warp.warp_keys`), and
+    ``nan`` for one that has no direction somewhere (a zero quaternion)."""
     if old.path != "rotation" or old.interpolation != CUBIC or new.keys == old.keys:
         return 0.0
     keys = [Keys(t.times, t.values, t.in_slopes, t.out_slopes) for t in (old, new)]
@@ -415,6 +416,6 @@ def plan(
                 "warped_by": evened.warp.lead,
                 "keys_before": tracks[i].keys,
                 "keys_after": warped.keys,
-                "max_error_deg": _deviation(tracks[i], warped, evened.warp),
+                "max_error_deg": _number(_deviation(tracks[i], warped, evened.warp)),
             }
     return Plan(reasons, [changed[i] for i in sorted(changed)], outcomes)
