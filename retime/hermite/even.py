@@ -98,32 +98,47 @@ def _gauss() -> tuple[Array, Array]:
     return u, np.tile(w / (2.0 * GAUSS_PIECES), GAUSS_PIECES)
 
 
+def segment_derivatives(
+    times: Array, values: Array, in_slopes: Array, out_slopes: Array, u: Array
+) -> Array:
+    """``dP/du`` of every segment of keyed Hermite tracks at the parameters ``u`` ``(q,)``:
+    ``(B, n - 1, q, k)`` for tracks ``(B, n)``. On segment ``i``, with the per-``u`` tangents
+    ``m0 = Δ_i b_i`` and ``m1 = Δ_i a_{i+1}`` (``a`` in-slopes, ``b`` out-slopes, as
+    :func:`retime.hermite.evaluate` plays them)::
+
+        dP/du = (6u - 6u²) d_i + (3u² - 4u + 1) m0 + (3u² - 2u) m1
+
+    The velocity in time is ``dP/du / Δ_i``.
+    """
+    basis = np.stack([6 * u - 6 * u**2, 3 * u**2 - 4 * u + 1, 3 * u**2 - 2 * u])  # (3, q)
+    dt = np.diff(times, axis=-1)[..., None]
+    parts = np.stack(
+        [
+            np.diff(values, axis=-2),
+            out_slopes[:, :-1] * dt,
+            in_slopes[:, 1:] * dt,
+        ],
+        axis=-1,
+    )  # (B, n - 1, k, 3): one matrix product with the basis
+    return np.swapaxes(parts @ basis, -1, -2)
+
+
 def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: Array) -> Array:
-    """Arc length of every segment of keyed Hermite tracks, ``(..., n - 1)``.
-
-    On segment ``i`` with per-``u`` tangents ``m0 = Δ_i b_i`` and ``m1 = Δ_i a_{i+1}``
-    (``a`` in-slopes, ``b`` out-slopes, as :func:`retime.hermite.evaluate` plays them)::
-
-        dP/du = (6u - 6u²) d_i + (3u² - 4u + 1) m0 + (3u² - 2u) m1,   L_i = ∫_0^1 |dP/du| du
-
-    by composite Gauss-Legendre quadrature. Arrays as checked by the callers: ``times``
-    ``(..., n)``, the others ``(..., n, k)``.
+    """Arc length of every segment of keyed Hermite tracks, ``(..., n - 1)``:
+    ``L_i = ∫_0^1 |dP/du| du`` (:func:`segment_derivatives`) by composite Gauss-Legendre
+    quadrature. Arrays as checked by the callers: ``times`` ``(..., n)``, the others
+    ``(..., n, k)``; a block of tracks at a time, to bound the temporaries.
     """
     u, w = _gauss()
-    basis = np.stack([6 * u - 6 * u**2, 3 * u**2 - 4 * u + 1, 3 * u**2 - 2 * u])  # (3, q)
     n, k = values.shape[-2:]
-    t2 = times.reshape(-1, n)
-    dt = np.diff(t2, axis=-1)[..., None]
-    d = np.diff(values.reshape(-1, n, k), axis=-2)
-    m0 = out_slopes.reshape(-1, n, k)[:, :-1] * dt
-    m1 = in_slopes.reshape(-1, n, k)[:, 1:] * dt
-    parts = np.stack([d, m0, m1], axis=-2)  # (B, n-1, 3, k)
-    out = np.empty(dt.shape[:-1])
+    t2, v2 = times.reshape(-1, n), values.reshape(-1, n, k)
+    a2, b2 = in_slopes.reshape(-1, n, k), out_slopes.reshape(-1, n, k)
+    out = np.empty((t2.shape[0], n - 1))
     rows = max(1, BLOCK // (max(n - 1, 1) * u.size))
     for start in range(0, t2.shape[0], rows):
         block = slice(start, start + rows)
-        velocity = np.einsum("bsjk,jq->bsqk", parts[block], basis)
-        out[block] = np.linalg.norm(velocity, axis=-1) @ w
+        du = segment_derivatives(t2[block], v2[block], a2[block], b2[block], u)
+        out[block] = np.sqrt(np.einsum("bsqk,bsqk->bsq", du, du)) @ w
     return out.reshape((*times.shape[:-1], n - 1))
 
 
@@ -241,10 +256,14 @@ def even_times(
     iterations = np.full(tracks, max_iterations, dtype=np.intp)
     change = np.full(tracks, np.inf)
     active = np.ones(tracks, dtype=bool)  # a track stops where it settles: alone or not alike
+    lengths = np.zeros((tracks, n - 1))
     for step in range(1, max_iterations + 1):
-        in_s, out_s = hermite_slopes(t2, v2, rule=rule, ends=ends, continuity=continuity)
+        # only the tracks still moving are measured; a settled track's lengths are not used
+        on = np.flatnonzero(active)
+        in_s, out_s = hermite_slopes(t2[on], v2[on], rule=rule, ends=ends, continuity=continuity)
+        lengths[on] = segment_lengths(t2[on], v2[on], in_s, out_s)
         current = np.diff(t2, axis=1).ravel()
-        durations = _shares(segment_lengths(t2, v2, in_s, out_s).ravel(), current, stretches)
+        durations = _shares(lengths.ravel(), current, stretches)
         moved = np.abs(durations - current) / stretches.duration
         # a change the times cannot hold (at their floating point resolution) is none
         moved = np.where(moved <= stretches.resolution, 0.0, moved).reshape(tracks, n - 1)

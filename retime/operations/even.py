@@ -29,7 +29,7 @@ from typing import Any, NamedTuple
 from .._lazy import module
 from ..errors import RetimeError, opt, quote
 from ..hermite import hermite_slopes
-from ..hermite.even import Evening, key_turns, snap_times
+from ..hermite.even import Evening, key_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
 from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
 from ..options import EvenOptions
@@ -39,7 +39,6 @@ from ..track import CUBIC, STEP, Track
 np = module("numpy")
 # The report's own speed measure (numpy only, not the report extra), so that ``even`` and the
 # report agree on what "even" means.
-curves = module("retime.report.curves")
 metrics = module("retime.report.metrics")
 report_model = module("retime.report.model")
 
@@ -66,16 +65,39 @@ NO_GAIN = 1e-6
 #: the slopes computed from them.
 SAME_SLOPES_ULPS = 8
 
-
-def speed_cv(times: Any, values: Any, in_slopes: Any, out_slopes: Any) -> float:
-    """The report's speed CV of a keyed Hermite curve (``nan`` if it never moves)."""
-    coeffs = curves.hermite_coeffs(times, values, in_slopes, out_slopes)
-    return _cv(curves.Curve("", "", "", times, values, coeffs))
+#: Samples per block of tracks in :func:`speed_cvs` (bounds the temporaries).
+SAMPLE_BLOCK = 1 << 17
 
 
-def _cv(curve: Any) -> float:
-    smp = curve.sample(report_model.samples_per_segment(curve.segments))
-    return metrics.speed_cv(smp.times, smp.velocity)
+def speed_cvs(times: Any, values: Any, in_slopes: Any, out_slopes: Any) -> Any:
+    """The report's speed CV of each of many keyed Hermite tracks of one shape, ``(B,)``
+    (``nan`` for one that never moves): :func:`retime.report.metrics.speed_cv` of each track
+    sampled as the report samples it, the velocities of a block of tracks computed at once."""
+    tracks, n = times.shape
+    u = np.linspace(0.0, 1.0, report_model.samples_per_segment(n - 1))
+    out = np.empty(tracks)
+    rows = max(1, SAMPLE_BLOCK // ((n - 1) * u.size))
+    for start in range(0, tracks, rows):
+        block = slice(start, start + rows)
+        dt = np.diff(times[block], axis=1)[..., None]
+        at = times[block, :-1, None] + dt * u
+        du = segment_derivatives(
+            times[block], values[block], in_slopes[block], out_slopes[block], u
+        )
+        velocity = du / dt[..., None]
+        for row in range(at.shape[0]):
+            out[start + row] = metrics.speed_cv(at[row], velocity[row])
+    return out
+
+
+def _file_slopes(track: Track) -> tuple[Any, Any]:
+    """The slopes of the motion as the file plays it: a cubic track's own, a LINEAR track's
+    chords (the Hermite form of a straight segment)."""
+    if track.interpolation == CUBIC and track.in_slopes is not None:
+        return track.in_slopes, track.out_slopes
+    chords = np.diff(track.values, axis=0) / np.diff(track.times)[:, None]
+    zero = np.zeros_like(chords[:1])
+    return np.concatenate([zero, chords]), np.concatenate([chords, zero])
 
 
 def _number(x: float) -> float | None:
@@ -244,7 +266,7 @@ def _why_uneven(outcome: dict[str, Any], values: Any, options: EvenOptions) -> s
 
 class _Evened(NamedTuple):
     """One lead evened: its new track and warp, or the ``reason`` it is left alone (with the
-    ``outcome`` where it was measured: an even track)."""
+    ``outcome`` where it was measured)."""
 
     track: Track | None
     warp: TimeWarp | None
@@ -252,54 +274,87 @@ class _Evened(NamedTuple):
     reason: str | None = None
 
 
-def _measure(track: Track, times: Any, slopes: Any, options: EvenOptions) -> dict[str, Any]:
-    """The lead's outcome: speed CVs before and after, the sharpest key turn."""
+def _new_times(track: Track, solved: Evening | str, options: EvenOptions, frame: float) -> Any:
+    """The lead's new key times (snapped to frames if asked; its own where they are the
+    same), or why it has none."""
+    if isinstance(solved, str):
+        return solved
+    times = solved.times
+    if options.snap_frames:
+        times = snap_times(times, _held(options, track.keys), frame)
+        if times is None:
+            return (
+                f"{opt('snap_frames')}: its keys do not fit on distinct frames ({frame:g} "
+                "long) between the keys that keep their times"
+            )
+    if _same_times(track.times, times, track.stored_as):
+        return track.times  # exactly: an even track stays as it is
+    if not _stored_apart(times, track.stored_as):
+        return f"its new key times are too close to store apart as {track.stored_as}"
+    return times
+
+
+def _even_leads(
+    leads: Sequence[Track], solved: Sequence[Evening | str], options: EvenOptions, frame: float
+) -> list[_Evened]:
+    """Leads of one shape evened: their new times, then the speed CVs of all of them at once
+    (the file's, the tangents' at the old times, the evened and, when snapping, the unsnapped
+    curve's), then each one's outcome and new track."""
     kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
+    found = [_new_times(t, e, options, frame) for t, e in zip(leads, solved, strict=True)]
+    results = {
+        i: _Evened(None, None, None, why) for i, why in enumerate(found) if isinstance(why, str)
+    }
+    timed = [i for i in range(len(leads)) if i not in results]
+    if timed:
+        values = np.stack([leads[i].values for i in timed])
+        old = np.stack([leads[i].times for i in timed])
+        new = np.stack([found[i] for i in timed])
+        slopes = hermite_slopes(new, values, **kw)
+        files = [_file_slopes(leads[i]) for i in timed]
+        file_in, file_out = (np.stack([f[side] for f in files]) for side in (0, 1))
+        cvs = {
+            "speed_cv_before": speed_cvs(old, values, file_in, file_out),
+            "speed_cv_tangents": speed_cvs(old, values, *hermite_slopes(old, values, **kw)),
+            "speed_cv_after": speed_cvs(new, values, *slopes),
+        }
+        if options.snap_frames:
+            unsnapped = np.stack([solved[i].times for i in timed])  # type: ignore[union-attr]
+            at = hermite_slopes(unsnapped, values, **kw)
+            cvs["speed_cv_unsnapped"] = speed_cvs(unsnapped, values, *at)
+        for row, i in enumerate(timed):
+            measured = {key: _number(float(cv[row])) for key, cv in cvs.items()}
+            evening = solved[i]
+            assert not isinstance(evening, str)  # it has new times
+            row_slopes = (slopes[0][row], slopes[1][row])
+            results[i] = _evened(leads[i], found[i], row_slopes, evening, measured, options)
+    return [results[i] for i in range(len(leads))]
+
+
+def _evened(
+    track: Track,
+    times: Any,
+    slopes: tuple[Any, Any],
+    solved: Evening,
+    measured: dict[str, float | None],
+    options: EvenOptions,
+) -> _Evened:
+    """One lead's outcome and new track, or why it is left as it is."""
     turns = np.degrees(key_turns(track.values))
     sharpest = int(np.argmax(turns)) if turns.size else None
-    at_old = hermite_slopes(track.times, track.values, **kw)
-    return {
-        "speed_cv_before": _number(_cv(curves.file_curve(track))),
-        "speed_cv_tangents": _number(speed_cv(track.times, track.values, *at_old)),
-        "speed_cv_after": _number(speed_cv(times, track.values, *slopes)),
-        "speed_cv_unsnapped": None,
+    outcome: dict[str, Any] = {
+        "speed_cv_before": measured["speed_cv_before"],
+        "speed_cv_tangents": measured["speed_cv_tangents"],
+        "speed_cv_after": measured["speed_cv_after"],
+        "speed_cv_unsnapped": measured.get("speed_cv_unsnapped"),
         "turn_deg": 0.0 if sharpest is None else float(turns[sharpest]),
         "turn_key": None if sharpest is None else sharpest + 1,
         "turn_time": None if sharpest is None else float(track.times[sharpest + 1]),
         "times_after": times.tolist(),
+        "iterations": int(solved.iterations),
+        "converged": bool(solved.converged),
+        "last_change": float(solved.change),
     }
-
-
-def _even_lead(track: Track, solved: Evening | str, options: EvenOptions, frame: float) -> _Evened:
-    """The evened track of one lead, its warp, and what was measured."""
-    if isinstance(solved, str):
-        return _Evened(None, None, None, solved)
-    kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
-    times = solved.times
-    unsnapped = None
-    if options.snap_frames:
-        unsnapped = speed_cv(times, track.values, *hermite_slopes(times, track.values, **kw))
-        times = snap_times(times, _held(options, track.keys), frame)
-        if times is None:
-            return _Evened(
-                None,
-                None,
-                None,
-                f"{opt('snap_frames')}: its keys do not fit on distinct frames "
-                f"({frame:g} long) between the keys that keep their times",
-            )
-    if _same_times(track.times, times, track.stored_as):
-        times = track.times  # exactly: an even track stays as it is
-    elif not _stored_apart(times, track.stored_as):
-        return _Evened(
-            None, None, None, f"its new key times are too close to store apart as {track.stored_as}"
-        )
-    slopes = hermite_slopes(times, track.values, **kw)
-    outcome = _measure(track, times, slopes, options)
-    outcome["speed_cv_unsnapped"] = None if unsnapped is None else _number(unsnapped)
-    outcome["iterations"] = int(solved.iterations)
-    outcome["converged"] = bool(solved.converged)
-    outcome["last_change"] = float(solved.change)
     outcome["limit"] = _why_uneven(outcome, track.values, options)
     if times is track.times and _same_slopes(track, *slopes):
         return _Evened(None, None, outcome, "already even")
@@ -383,10 +438,14 @@ def plan(
     for group in groups:
         if group.lead is not None:
             shapes[tracks[group.lead].values.shape].append(group.lead)
-    solved: dict[int, Evening | str] = {}
-    for leads in shapes.values():
-        solved.update(zip(leads, _solve([tracks[i] for i in leads], options), strict=True))
     length = frame if frame is not None else 1.0 / options.fps
+    evened_leads: dict[int, _Evened] = {}
+    for leads in shapes.values():
+        group_tracks = [tracks[i] for i in leads]
+        solved = _solve(group_tracks, options)
+        evened_leads.update(
+            zip(leads, _even_leads(group_tracks, solved, options, length), strict=True)
+        )
     for group in groups:
         if group.lead is None:
             for i in group.members:
@@ -394,7 +453,7 @@ def plan(
                 reasons[i] = (_lead_reason(tracks[i], options) if own else None) or group.reason
             continue
         lead = tracks[group.lead]
-        evened = _even_lead(lead, solved[group.lead], options, length)
+        evened = evened_leads[group.lead]
         outcomes[group.lead] = evened.outcome
         if evened.track is None or evened.warp is None:
             reasons[group.lead] = evened.reason
