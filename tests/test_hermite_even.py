@@ -59,7 +59,7 @@ def polyline_lengths(times: np.ndarray, values: np.ndarray, **tangents: str) -> 
 
 
 def test_paper_uneven_keys_become_even() -> None:
-    """From about 0.9 to at most 0.1 (0.063): the issue's example, same values, same ends."""
+    """From about 0.9 to at most 0.1 (0.063): the paper's uneven keys, same values, same ends."""
     before = report_cv(UNEVEN, PAPER)
     evened = even_times(UNEVEN, PAPER)
     after = report_cv(evened.times, PAPER)
