@@ -33,7 +33,6 @@ from typing import Any
 import numpy as np
 from pxr import Sdf, Ts, Usd, UsdGeom
 
-from ...errors import RetimeError
 from ...hermite.warp import TimeWarp
 from ...track import Track
 from . import authoring
@@ -69,18 +68,19 @@ def _warps(tracks: Sequence[Track]) -> tuple[dict[str, TimeWarp], TimeWarp | Non
 def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track]) -> list[Warped]:
     """Every other animated xform op of the warped prims, moved through its prim's warp.
 
-    ``tracks`` are all the tracks of the asset: their ops are moved by the operation itself and
-    are left out here. Reads only: call it before anything is authored. Raises
-    :class:`RetimeError` for an op that cannot be moved exactly (a value block among its
-    samples, a spline that loops).
+    ``tracks`` are all the tracks of the asset: the ops whose keys are tracks are moved by the
+    operation itself and are left out here; the ops the reader only lists (a rotation kept as
+    it is) are moved here. Reads only: call it before anything is authored. An op that cannot
+    be moved exactly (a value block among its samples, a spline that loops) stays as it is.
     """
     per_prim, everywhere = _warps(changed)
     if everywhere is None and not per_prim:
         return []
     tracked: dict[str, set[str]] = {}
-    for track in tracks:
-        names = getattr(track.source, "attrs", None) or (track.label,)
-        tracked.setdefault(track.target, set()).update(names)
+    for track in tracks:  # the ops whose keys are tracks, which the operation moves itself
+        source = track.source
+        names = getattr(source, "attrs", None) or (getattr(source, "attr", None),)
+        tracked.setdefault(track.target, set()).update(n for n in names if n)
     stage = doc.stage
     prims = (
         stage.TraverseAll()
@@ -124,22 +124,14 @@ def _moved(attr: Usd.Attribute, warp: TimeWarp, doc: UsdDocument) -> Warped | No
     times = np.union1d(times, warp.added_times(times))
     values = [attr.Get(float(t)) for t in times]
     if any(v is None for v in values):
-        raise RetimeError(
-            "cannot move this op through the time warp: its time samples include a value block",
-            file=doc.path,
-            where=str(attr.GetPath()),
-        )
+        return None  # a value block: the reader lists the op as one retime leaves alone
     return Warped(_target(attr, doc), attr.GetTypeName(), warp(times), values)
 
 
 def _moved_spline(attr: Usd.Attribute, warp: TimeWarp, doc: UsdDocument) -> Warped | None:
     spline = attr.GetSpline()
     if spline.HasLoops():
-        raise RetimeError(
-            "cannot move this op through the time warp: its spline loops",
-            file=doc.path,
-            where=str(attr.GetPath()),
-        )
+        return None  # the reader lists a looping spline as one retime leaves alone
     knots = list(spline.GetKnots().values())
     if len(knots) < 2:
         return None
