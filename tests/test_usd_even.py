@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Ts, Usd, UsdGeom
+from pxr import Gf, Sdf, Ts, Usd, UsdGeom
 from support.usd_support import open_stage, validation_errors
 
 import retime
@@ -198,3 +198,20 @@ def test_a_held_spline_moves_with_the_warp(tmp_path: Path) -> None:
     assert {k.GetNextInterpolation() for k in knots} == {Ts.InterpHeld}
     with pytest.raises(retime.RetimeError, match=r"held \(STEP\) keys cannot be baked"):
         retime.even_file(tmp_path / "held.usda", tmp_path / "baked.usda")
+
+
+def test_an_op_with_a_value_block_stays_as_it_is(tmp_path: Path) -> None:
+    """A rotate op whose samples hold a value block cannot be moved exactly: it is left as it
+    is, and the rest of the stage is written."""
+    stage, cam = stage_with(tmp_path / "blocked.usda", CAMERA_FRAMES, CAMERA_PATH)
+    rotate = cam.AddRotateZOp()
+    rotate.Set(10.0, 0)
+    rotate.GetAttr().Set(Sdf.ValueBlock(), 30)
+    rotate.Set(40.0, 60)
+    stage.GetRootLayer().Save()
+    out = tmp_path / "blocked_even.usda"
+    (track,) = retime.even_file(tmp_path / "blocked.usda", out).tracks
+    assert track.changed
+    written = open_stage(out)
+    attr = written.GetPrimAtPath("/Cam").GetAttribute("xformOp:rotateZ")
+    assert attr.GetTimeSamples() == [0, 30, 60]
