@@ -23,7 +23,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, is_dataclass, replace
 from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any, Protocol
@@ -31,7 +31,7 @@ from typing import Any, Protocol
 from ._atomic import leftovers
 from ._lazy import module
 from .errors import RetimeError, UsageError, one_line, opt
-from .formats import SUFFIXES, Asset, check_input, format_for, format_name, read
+from .formats import SUFFIXES, Asset, Format, check_input, format_for, format_name, read
 from .operations import operation
 from .options import Limits
 from .plan import Plan
@@ -78,15 +78,16 @@ class Job:
                 file=self.dst,
             )
         fmt, asset = read(self.src, self.limits)
-        plan = _plan(asset, self.operation, self.options)
+        output = self.outputs.get(fmt.NAME)
+        plan = _planned(fmt, asset, self.operation, self.options, output)
         if self.dst is not None and not self.dry_run:
-            fmt.write(asset, plan.changed, self.dst, self.outputs.get(fmt.NAME))
+            fmt.write(asset, plan.changed, self.dst, output)
         reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
         if self.forecast is not None:
-            verdicts = _forecast(asset, *self.forecast)
+            verdicts = _forecast(fmt, asset, *self.forecast, output)
             reports = [replace(r, forecast=v) for r, v in zip(reports, verdicts, strict=True)]
         if self.even is not None:
-            verdicts = _forecast(asset, "even", self.even)
+            verdicts = _forecast(fmt, asset, "even", self.even, output)
             reports = [replace(r, even=v) for r, v in zip(reports, verdicts, strict=True)]
         if self.compare_tangents:
             reports = [
@@ -99,22 +100,36 @@ class Job:
         )
 
 
-def _plan(asset: Asset, name: str, options: Any) -> Plan:
-    """Operation ``name``'s plan for ``asset``, with the asset's units and frame length."""
-    return operation(name).plan(
+def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> Plan:
+    """The plan of operation ``name`` for ``asset`` (with the asset's units and frame length),
+    less what writing with ``output`` would not change (a track baked at its own keys is
+    unchanged) or cannot hold."""
+    plan = operation(name).plan(
         asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame
     )
+    return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
 
 
-def _forecast(asset: Asset, name: str, options: Any) -> list[dict[str, Any]]:
-    """Per track, what operation ``name`` would do to it: whether it changes it, why not,
-    and what the operation measured."""
-    other = _plan(asset, name, options)
+def _forecast(
+    fmt: Format, asset: Asset, name: str, options: Any, output: Any
+) -> list[dict[str, Any]]:
+    """Per track, what operation ``name`` would do to it under another operation's write
+    options: whether it changes it, why not, and what the operation measured."""
+    other = _planned(fmt, asset, name, options, _fixed(name, output))
     outcomes = other.outcomes or [None] * len(asset.tracks)
     return [
         {"operation": name, "changes": why is None, "reason": why, **(o or {})}
         for why, o in zip(other.reasons, outcomes, strict=True)
     ]
+
+
+def _fixed(name: str, output: Any) -> Any:
+    """``output`` with the write options that operation ``name`` always uses (``reduce``
+    writes USD splines), for a forecast of it under another operation's options."""
+    fixed = getattr(operation(name), "FIXED_OUTPUT", {})
+    if output is None or not is_dataclass(output):
+        return output
+    return replace(output, **{k: v for k, v in fixed.items() if hasattr(output, k)})
 
 
 def run_guarded(job: Job, debug: bool = False) -> FileResult:

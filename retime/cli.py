@@ -265,7 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=raw,
     )
     inspect.add_argument("inputs", nargs="+", metavar="FILE", help="files or folders")
-    _add_options(inspect, SmoothOptions, Limits)
+    # the write options too: whether a track changes depends on them (baked at its own keys,
+    # a USD track is unchanged)
+    _add_options(inspect, SmoothOptions, *_output_classes(), Limits)
     _add_common(inspect)
 
     report = commands.add_parser(
@@ -318,7 +320,8 @@ def _file_json(result: Any) -> dict[str, Any]:
         "dry_run": result.dry_run,
         "seconds": round(result.seconds, 6),
         "changed": [_track_json(t) for t in result.tracks if t.changed],
-        "skipped": [_track_json(t) for t in result.tracks if not t.changed],
+        "unchanged": [_track_json(t) for t in result.tracks if t.unchanged],
+        "skipped": [_track_json(t) for t in result.tracks if not t.changed and not t.unchanged],
     }
 
 
@@ -346,9 +349,10 @@ def _describe(result: Any, verb: str) -> str:
         before = sum(t.keys for t in done)
         after = sum(t.outcome["keys_after"] for t in done)
         keys = f" ({before} -> {after} keys)"
+    same = f", {result.unchanged} unchanged" if result.unchanged else ""
     return (
         f"{result.input} -> {result.output}: {verb} {result.changed} track"
-        f"{'s' if result.changed != 1 else ''}{keys}, left {result.skipped} alone "
+        f"{'s' if result.changed != 1 else ''}{keys}{same}, left {result.skipped} alone "
         f"({result.seconds:.2f} s)"
     )
 
@@ -453,7 +457,10 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
             print(_describe(result, verb))
             if args.dry_run and args.verbose:
                 for t in result.tracks:
-                    state = args.command if t.changed else f"skip: {t.describe(flag)}"
+                    if t.changed:
+                        state = args.command
+                    else:  # an unchanged track's reason says so itself
+                        state = ("" if t.unchanged else "skip: ") + t.describe(flag)
                     print(f"  {t.target} {t.path} [{t.label}]: {state}{_outcome(t)}")
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
@@ -564,7 +571,11 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 def _run_inspect(args: argparse.Namespace) -> int:
     batch = api.inspect_files(
-        args.inputs, debug=args.debug, **_values(args, SmoothOptions), **_values(args, Limits)
+        args.inputs,
+        debug=args.debug,
+        **_values(args, SmoothOptions),
+        **_written(args),
+        **_values(args, Limits),
     )
     for result in batch.files:
         if result.error:

@@ -241,3 +241,25 @@ def translate_samples(path: Path) -> dict[tuple[str, str], dict[float, tuple[flo
                     values[t] = tuple(map(float, v)) if hasattr(v, "__len__") else (float(v),)
                 found[(str(prim.GetPath()), attr.GetName())] = values
     return found
+
+
+def world_positions(
+    path: Path, prim: str, points: np.ndarray, times: np.ndarray, space: str = "parent"
+) -> np.ndarray:
+    """Points given in the parent space of ``prim`` (one row per time), in world space at
+    each of ``times``: the world position of the prim's origin when ``points`` are the values
+    of its leading translate ops (later ops rotate and scale about that origin).
+
+    ``space="local"``: the points are in the prim's own space instead (a root joint's
+    translation in its Skeleton's space)."""
+    stage = open_stage(path)
+    xformable = UsdGeom.Xformable(stage.GetPrimAtPath(prim))
+    assert xformable, f"{path}: {prim} is not xformable"
+    to_world = {
+        "parent": xformable.ComputeParentToWorldTransform,
+        "local": xformable.ComputeLocalToWorldTransform,
+    }[space]
+    out = np.empty((len(times), 3))
+    for i, (t, p) in enumerate(zip(times, points, strict=True)):
+        out[i] = (np.append(p, 1.0) @ np.array(to_world(float(t))))[:3]  # Gf: row vectors
+    return out
