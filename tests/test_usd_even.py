@@ -210,8 +210,8 @@ def test_an_op_with_a_value_block_stays_as_it_is(tmp_path: Path) -> None:
     rotate.Set(40.0, 60)
     stage.GetRootLayer().Save()
     out = tmp_path / "blocked_even.usda"
-    (track,) = retime.even_file(tmp_path / "blocked.usda", out).tracks
-    assert track.changed
+    result = retime.even_file(tmp_path / "blocked.usda", out)
+    assert next(t for t in result.tracks if t.path == "translation").changed
     written = open_stage(out)
     attr = written.GetPrimAtPath("/Cam").GetAttribute("xformOp:rotateZ")
     assert attr.GetTimeSamples() == [0, 30, 60]
