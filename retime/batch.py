@@ -49,7 +49,8 @@ class Job:
     ``dst`` is ``None`` to write nothing (``inspect``); ``dry_run`` plans without writing.
     ``outputs`` maps a format's name (:data:`retime.formats.FORMATS`) to its write options.
     ``forecast`` is another operation and its options, only planned, whose verdicts join
-    each track's report (``inspect`` shows what ``reduce`` would keep). With
+    each track's report (``inspect`` shows what ``reduce`` would keep); ``even`` is the
+    options of a forecast of ``even`` alike (:attr:`TrackReport.even`). With
     ``compare_tangents`` each cubic track's report also compares its authored tangents with
     those of the options' rule (``inspect``).
     """
@@ -62,6 +63,7 @@ class Job:
     limits: Limits = field(default_factory=Limits)
     dry_run: bool = False
     forecast: tuple[str, Any] | None = None
+    even: Any = None
     compare_tangents: bool = False
 
     def run(self) -> FileResult:
@@ -83,21 +85,11 @@ class Job:
             fmt.write(asset, plan.changed, self.dst, output)
         reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
         if self.forecast is not None:
-            name, options = self.forecast
-            other = _planned(fmt, asset, name, options, _fixed(name, output))
-            outcomes = other.outcomes or [None] * len(reports)
-            reports = [
-                replace(
-                    r,
-                    forecast={
-                        "operation": name,
-                        "changes": why is None,
-                        "reason": why,
-                        **(o or {}),
-                    },
-                )
-                for r, why, o in zip(reports, other.reasons, outcomes, strict=True)
-            ]
+            verdicts = _forecast(fmt, asset, *self.forecast, output)
+            reports = [replace(r, forecast=v) for r, v in zip(reports, verdicts, strict=True)]
+        if self.even is not None:
+            verdicts = _forecast(fmt, asset, "even", self.even, output)
+            reports = [replace(r, even=v) for r, v in zip(reports, verdicts, strict=True)]
         if self.compare_tangents:
             reports = [
                 replace(r, tangents=report_tangents.compare_tangents(t, self.options))
@@ -110,10 +102,26 @@ class Job:
 
 
 def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> Plan:
-    """The plan of operation ``name`` for ``asset``, less what writing with ``output`` would
-    not change (a track baked at its own keys is unchanged) or cannot hold."""
-    plan = operation(name).plan(asset.tracks, options, meters_per_unit=asset.meters_per_unit)
+    """The plan of operation ``name`` for ``asset`` (with the asset's units and frame length),
+    less what writing with ``output`` would not change (a track baked at its own keys is
+    unchanged) or cannot hold."""
+    plan = operation(name).plan(
+        asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame
+    )
     return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
+
+
+def _forecast(
+    fmt: Format, asset: Asset, name: str, options: Any, output: Any
+) -> list[dict[str, Any]]:
+    """Per track, what operation ``name`` would do to it under another operation's write
+    options: whether it changes it, why not, and what the operation measured."""
+    other = _planned(fmt, asset, name, options, _fixed(name, output))
+    outcomes = other.outcomes or [None] * len(asset.tracks)
+    return [
+        {"operation": name, "changes": why is None, "reason": why, **(o or {})}
+        for why, o in zip(other.reasons, outcomes, strict=True)
+    ]
 
 
 def _fixed(name: str, output: Any) -> Any:

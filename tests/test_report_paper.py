@@ -115,8 +115,11 @@ def test_uneven_frames_shape_continuity_trades_speed_jumps_for_fairness():
     assert t["frame-aware"]["speed_jump_max"] == pytest.approx(0.8, abs=1e-9)
     assert t["frame-aware/velocity"]["speed_jump_max"] == pytest.approx(0.0, abs=1e-9)
     assert t["frame-aware"]["bending_energy"] < t["frame-aware/velocity"]["bending_energy"]
+    # fairest of the curves at the file's key times ("even" moves them, and bends less still)
     assert t["frame-aware"]["bending_energy"] == min(v["bending_energy"] for k, v in t.items()
-                                                     if k != "file")  # fmt: skip
+                                                     if k not in ("file", "even"))  # fmt: skip
+    assert t["even"]["bending_energy"] < t["frame-aware"]["bending_energy"]
+    assert t["even"]["speed_cv"] <= 0.1 and t["even"]["speed_jump_max"] == pytest.approx(0.0)
     # The natural spline loops between the held keys: most turning, largest overshoot.
     assert max(t, key=lambda k: t[k]["turning_deg"]) == "natural-spline"
     assert max(t, key=lambda k: t[k]["overshoot"]) == "natural-spline"
@@ -131,6 +134,7 @@ README_ROWS = {
   centripetal [fig. 4]             0.2775      0.0000    255.65       0.00   19.667    0.06135
   catmull-rom                      0.2709      0.0000    261.19       0.00       19    0.07406
   frame-aware/velocity             0.2742      0.0000    258.44       0.00   19.255    0.06766
+  even (frame-aware, retimed)      0.0627      0.0000    258.52       0.00   8.6074    0.05065
   natural spline [fig. 2]          0.1744      0.0000    267.47       0.00   9.8182       0.14
   PCHIP [fig. 3]                   0.2402      0.0000    225.24       0.00       24          0
 """,
@@ -140,6 +144,7 @@ README_ROWS = {
   centripetal [fig. 4]             0.9128      0.8000    255.65       0.00  0.072091    0.06135
   catmull-rom                      0.9046      0.8000    261.19       0.00  0.054673    0.07406
   frame-aware/velocity             0.9377      0.0000    320.60       0.00   0.16768     0.1317
+  even (frame-aware, retimed)      0.0627      0.0000    258.52       0.00  0.0049811    0.05065
   natural spline [fig. 2]          0.6448      0.0000    535.08       0.00  0.047988     0.5048
   PCHIP [fig. 3]                   0.9963      0.0000    201.64       0.00   0.24316          0
 """,
@@ -149,6 +154,7 @@ README_ROWS = {
   centripetal [fig. 4]             0.1963      0.0000    263.96       0.00   11.667    0.06135
   catmull-rom                      0.1870      0.0000    271.27       0.00       11    0.07406
   frame-aware/velocity             0.1916      0.0000    267.63       0.00   11.255    0.06766
+  even (frame-aware, retimed)      0.0627      0.0000    258.52       0.00   8.6074    0.05065
   natural spline [fig. 2]          0.1744      0.0000    267.47       0.00   9.8182       0.14
   PCHIP [fig. 3]                   0.2402      0.0000    225.24       0.00       24          0
 """,

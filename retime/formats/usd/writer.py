@@ -44,7 +44,7 @@ from ...hermite import evaluate
 from ...options import Limits
 from ...track import CUBIC, STEP, Track
 from ..base import Asset
-from . import authoring
+from . import authoring, warping
 from .baking import bake_count, bake_times_stacked
 from .layers import encoding, moves_paths, override_layer, root_copy, root_in_place
 from .model import (
@@ -85,6 +85,11 @@ SCALAR_SPLINES = (
 )
 
 
+#: Why ``even`` does not retime a SkelAnimation's joints: they share one array's sample times,
+#: and the joint rotations, which are no tracks, would need the same warp.
+RETIMED_JOINTS = "a skeleton joint: its SkelAnimation's joints share their times (not retimed)"
+
+
 def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> list[str | None]:
     """Per changed track, why writing it would leave the stage's animation as it is, or why it
     cannot be written as asked; ``None`` for a track to write.
@@ -97,10 +102,13 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
     doc: UsdDocument = asset.document
     original = {id(t.source): t for t in asset.tracks}
     reasons: list[str | None] = [None] * len(changed)
+    for i, track in enumerate(changed):
+        if track.warp is not None and isinstance(track.source, JointSource):
+            reasons[i] = RETIMED_JOINTS
     if output.usd_output == "spline":
         for i, track in enumerate(changed):
             if isinstance(track.source, MatrixSource | JointSource):
-                reasons[i] = SCALAR_SPLINES
+                reasons[i] = reasons[i] or SCALAR_SPLINES
         return reasons
     candidates: dict[int, list[int]] = {}
     for i, track in enumerate(changed):
@@ -146,6 +154,8 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
     repack = suffix == ".usdz" and doc.is_package and not output.override
     # guarded: a full disk, a read-only folder or a failing pxr call is one clear error
     with guarded(dst, "cannot write USD"), atomic_paths(dst) as (tmp,), _scratch() as scratch:
+        # Retimed prims' other xform ops (``even``), read before anything is authored.
+        others = warping.collect(doc, asset.tracks, changed)
         # The folder of the file the layer is saved as: its relative paths resolve from there.
         folder = scratch if suffix == ".usdz" else dst.parent
         with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
@@ -161,6 +171,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
                 author.splines(changed)
             else:
                 author.bake(changed, output.samples_per_frame)
+            warping.author(layer, others)
         if repack:
             _repack(layer, doc, scratch, tmp)
         elif suffix == ".usdz":
@@ -205,6 +216,7 @@ class _Author:
         are then authored in the tracks' order, which is the order of new specs in the layer.
         """
         self._check_counts(tracks, samples_per_frame)
+        tracks = [self._as_cubic(t) for t in tracks]
         stacks: dict[tuple[int, int], list[int]] = {}
         for i, track in enumerate(tracks):
             stacks.setdefault((track.keys, track.components), []).append(i)
@@ -237,6 +249,25 @@ class _Author:
             self._samples(track, *result)
         self._write_arrays()
 
+    def _as_cubic(self, track: Track) -> Track:
+        """``track`` as the cubic Hermite track of the same motion, for baking: LINEAR keys
+        get their chords' slopes (``even`` warps a prim's other translate ops as they were).
+        Held keys (a spline's, moved by ``even``) cannot be baked into samples, which the
+        stage interpolates linearly."""
+        if track.interpolation == CUBIC:
+            return track
+        if track.interpolation == STEP:
+            raise RetimeError(
+                f"held (STEP) keys cannot be baked into linearly interpolated samples (use "
+                f"{opt('usd_output')} spline)",
+                file=self.doc.path,
+                where=_where(track),
+            )
+        chords = np.diff(track.values, axis=0) / np.diff(track.times)[:, None]
+        ins = np.concatenate([np.zeros_like(chords[:1]), chords])
+        outs = np.concatenate([chords, np.zeros_like(chords[:1])])
+        return track.with_slopes(ins, outs)
+
     def _check_counts(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
         """Refuse, before anything is allocated, a track that would bake more samples than
         :attr:`Limits.max_samples` (keys at 0 and 1e8, or a frame of a millionth of a time
@@ -257,6 +288,11 @@ class _Author:
                     where=_where(track),
                 )
 
+    def _adds_only(self, track: Track, keys_in_root: bool) -> bool:
+        """Whether the keys already are the samples of the specs authored into (not if an
+        operation moved them: ``even``)."""
+        return self.into_root and keys_in_root and track.warp is None
+
     def _samples(
         self, track: Track, times: np.ndarray, between: np.ndarray, between_values: np.ndarray
     ) -> None:
@@ -270,7 +306,7 @@ class _Author:
                 (source.index, track, times, between, between_values)
             )
             return
-        if self.into_root and source.keys_in_root:
+        if self._adds_only(track, source.keys_in_root):
             # The spec holds exactly the keys: add the samples between them, so a track
             # keyed at every frame costs nothing (one SetTimeSample per sample is the
             # floor of Sdf authoring: docs/formats.md, "Sdf and Usd API speeds").
@@ -313,7 +349,9 @@ class _Author:
     ) -> None:
         """Samples of a matrix op: the matrices as USD interpolates them at ``times``, with
         the curve as their translation row, so rotation, scale and shear play as before."""
-        matrices = as_interpolated(source.times, source.matrices, times, track.interpolation)
+        # the other rows at the times they had (``even`` moved the keys through a warp)
+        at = times if track.warp is None else track.warp.inverse(times)
+        matrices = as_interpolated(source.times, source.matrices, at, track.interpolation)
         matrices[:, 3, :3] = values
         _check_finite(track, "baked values", matrices, self.doc.path)
         path = _attr_path(source.prim, source.attr, source.root_spec)
@@ -329,7 +367,7 @@ class _Author:
         array, the baked joints' curves in it and the other joints as USD interpolates them."""
         for array, joints in self.joints.items():
             _, first, times, between, _ = joints[0]
-            adds_only = self.into_root and array.keys_in_root
+            adds_only = self._adds_only(first, array.keys_in_root)
             at = times[between] if adds_only else times
             samples = as_interpolated(array.times, array.samples, at, first.interpolation)
             for index, track, own_times, own_between, between_values in joints:
