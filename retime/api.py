@@ -231,6 +231,9 @@ def even_files(
     *,
     in_place: bool = False,
     jobs: int | None = None,
+    client: Client | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | os.PathLike[str] | None = None,
     dry_run: bool = False,
     options: EvenOptions | None = None,
     progress: batch.Progress | None = None,
@@ -238,10 +241,12 @@ def even_files(
     debug: bool = False,
     **kwargs: Any,
 ) -> BatchResult:
-    """:func:`even_file` for many files or folders, as :func:`smooth_files` runs them."""
+    """:func:`even_file` for many files or folders, as :func:`smooth_files` runs them
+    (here or on a Dask cluster)."""
     pairs = find_inputs(inputs, output, in_place=in_place)
     work = _jobs("even", pairs, options, kwargs, dry_run)
-    return _run(inputs, work, jobs, progress, on_result, debug)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def _run(

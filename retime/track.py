@@ -49,6 +49,9 @@ class Track:
             moved them (:class:`retime.hermite.warp.TimeWarp`); writers of formats whose
             other animated properties are not tracks (USD's other xform ops) move those
             through it too. ``None`` otherwise.
+        follows: for an ``unsupported`` track, that its format's writer moves its keys in
+            time with its object's warp although no operation reads them (a USD rotation op
+            kept as it is): ``even`` then reports it changed with the object.
     """
 
     target: str
@@ -64,6 +67,7 @@ class Track:
     unsupported: str | None = None
     owner: tuple[Hashable, Hashable] | None = None
     warp: TimeWarp | None = field(default=None, repr=False)
+    follows: bool = False
 
     @property
     def keys(self) -> int:

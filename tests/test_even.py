@@ -128,7 +128,7 @@ def test_evening_an_even_file_changes_nothing(tmp_path: Path) -> None:
     api.even_file(PAPER_UNEVEN, once)
     again = api.even_file(once, tmp_path / "twice.glb")
     (track,) = again.tracks
-    assert not track.changed and track.reason == "already even"
+    assert not track.changed and track.unchanged and track.reason == "unchanged: already even"
     assert track.outcome["speed_cv_after"] <= 0.1
 
 

@@ -215,3 +215,29 @@ def test_an_op_with_a_value_block_stays_as_it_is(tmp_path: Path) -> None:
     written = open_stage(out)
     attr = written.GetPrimAtPath("/Cam").GetAttribute("xformOp:rotateZ")
     assert attr.GetTimeSamples() == [0, 30, 60]
+
+
+def test_the_ops_that_follow_the_warp_are_reported_with_it(tmp_path: Path) -> None:
+    """The camera's rotate op is no track of its own (retime keeps rotations as they are) but
+    moves with the warp: even reports it changed, warped by the lead; an op whose value block
+    keeps it from moving stays listed as kept, and says why."""
+    src = camera(tmp_path / "camera.usda")
+    result = retime.even_file(src, tmp_path / "camera_even.usda")
+    (rotate,) = [t for t in result.tracks if t.label == "xformOp:rotateXYZ"]
+    assert rotate.changed and rotate.outcome == {"warped_by": "/Cam translation"}
+    stage, cam = stage_with(tmp_path / "blocked.usda", CAMERA_FRAMES, CAMERA_PATH)
+    blocked = cam.AddRotateZOp()
+    blocked.Set(10.0, 0)
+    blocked.GetAttr().Set(Sdf.ValueBlock(), 30)
+    blocked.Set(40.0, 60)
+    stage.GetRootLayer().Save()
+    result = retime.even_file(tmp_path / "blocked.usda", tmp_path / "blocked_even.usda")
+    (kept,) = [t for t in result.tracks if t.label == "xformOp:rotateZ"]
+    assert not kept.changed and kept.reason.startswith("kept as it is: a value block")
+    # the smooth command, which moves no key times, still keeps it as it is
+    (smoothed,) = [
+        t
+        for t in retime.inspect_file(tmp_path / "blocked.usda").tracks
+        if t.label == "xformOp:rotateZ"
+    ]
+    assert smoothed.reason.startswith("rotation op: kept as it is")

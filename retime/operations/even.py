@@ -33,7 +33,7 @@ from ..hermite.even import Evening, key_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
 from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
 from ..options import EvenOptions
-from ..plan import Plan
+from ..plan import Plan, is_unchanged, unchanged
 from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
@@ -357,7 +357,7 @@ def _evened(
     }
     outcome["limit"] = _why_uneven(outcome, track.values, options)
     if times is track.times and _same_slopes(track, *slopes):
-        return _Evened(None, None, outcome, "already even")
+        return _Evened(None, None, outcome, unchanged("already even"))
     before, after = outcome["speed_cv_before"], outcome["speed_cv_after"]
     if before is not None and after is not None and not after < before - NO_GAIN:
         # A LINEAR path that doubles back keeps its speed through the turn, with a jump in
@@ -379,9 +379,10 @@ def _evened(
 
 
 def _warped(track: Track, warp: TimeWarp) -> Track | str:
-    """``track`` moved through ``warp``, or why it is left as it is."""
+    """``track`` moved through ``warp``, or why it is left as it is. A track that only
+    ``follows`` (a USD op kept as it is) is moved by its format's writer: it gets the warp."""
     if track.unsupported:
-        return track.unsupported
+        return replace(track, warp=warp) if track.follows else track.unsupported
     if track.keys < 2:
         return "single key"
     keys = warp_keys(
@@ -457,10 +458,13 @@ def plan(
         outcomes[group.lead] = evened.outcome
         if evened.track is None or evened.warp is None:
             reasons[group.lead] = evened.reason
-            state = "already even" if evened.reason == "already even" else "not evened"
+            same = is_unchanged(evened.reason)
             for i in group.members:
                 if i != group.lead:
-                    reasons[i] = f"its lead {lead.target} {lead.path} is {state}"
+                    state = f"its lead {lead.target} {lead.path} is"
+                    reasons[i] = (
+                        unchanged(f"{state} already even") if same else f"{state} not evened"
+                    )
             continue
         changed[group.lead] = evened.track
         for i in group.members:
@@ -471,6 +475,9 @@ def plan(
                 reasons[i] = warped
                 continue
             changed[i] = warped
+            if warped.follows:  # no keys here: the writer moves the op's own
+                outcomes[i] = {"warped_by": evened.warp.lead}
+                continue
             outcomes[i] = {
                 "warped_by": evened.warp.lead,
                 "keys_before": tracks[i].keys,

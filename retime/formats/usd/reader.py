@@ -270,7 +270,7 @@ def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
         reason = f"{path} op: kept as it is (retime changes translation)"
     else:
         reason = f"{op.kind} op: kept as it is (not a translation)"
-    yield _left_alone(prim, op.name, reason, path or "translation")
+    yield _left_alone(prim, op.name, reason, path or "translation", follows=True)
 
 
 def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
@@ -378,9 +378,11 @@ def axis_label(source: OpSource) -> str:
     return axis_op_name(source.attrs[0], "/".join(AXES[a] for a in source.axes or ()))
 
 
-def _left_alone(prim: Usd.Prim, label: str, reason: str, path: str = "translation") -> Track:
+def _left_alone(
+    prim: Usd.Prim, label: str, reason: str, path: str = "translation", follows: bool = False
+) -> Track:
     """An animated property that is not a curve retime can smooth: listed, with why, never
-    written."""
+    written as a track (an op that ``follows`` is moved in time with its prim's warp)."""
     return Track(
         target=str(prim.GetPath()),
         path=path,
@@ -388,6 +390,7 @@ def _left_alone(prim: Usd.Prim, label: str, reason: str, path: str = "translatio
         values=np.empty((0, 3)),
         label=label,
         unsupported=reason,
+        follows=follows,
     )
 
 

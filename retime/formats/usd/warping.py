@@ -105,6 +105,22 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
     return found
 
 
+#: Why an op that follows its prim's warp stays as it is after all.
+UNMOVED = (
+    "kept as it is: a value block among its samples (or a looping spline) cannot be moved "
+    "through the warp exactly"
+)
+
+
+def why_unmoved(doc: UsdDocument, track: Track) -> str | None:
+    """Why the op of a track that ``follows`` its prim's warp cannot be moved through it
+    (:data:`UNMOVED`), or ``None`` if :func:`collect` moves it."""
+    attr = doc.stage.GetPrimAtPath(track.target).GetAttribute(track.label)
+    if track.warp is None or not attr or _moved(attr, track.warp, doc) is None:
+        return UNMOVED
+    return None
+
+
 def _target(attr: Usd.Attribute, doc: UsdDocument) -> Sdf.Path:
     """Where the writer authors ``attr``: the root layer's winning spec, else the attribute."""
     return root_spec_path(attr, doc.root) or attr.GetPath()

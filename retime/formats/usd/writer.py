@@ -103,7 +103,9 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
     original = {id(t.source): t for t in asset.tracks}
     reasons: list[str | None] = [None] * len(changed)
     for i, track in enumerate(changed):
-        if track.warp is not None and isinstance(track.source, JointSource):
+        if track.follows:  # an op moved with its prim's warp (warping), if it can be
+            reasons[i] = warping.why_unmoved(doc, track)
+        elif track.warp is not None and isinstance(track.source, JointSource):
             reasons[i] = RETIMED_JOINTS
     if output.usd_output == "spline":
         for i, track in enumerate(changed):
@@ -112,6 +114,8 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
         return reasons
     candidates: dict[int, list[int]] = {}
     for i, track in enumerate(changed):
+        if track.follows:
+            continue
         old = original.get(id(track.source))
         if (
             old is not None
@@ -167,10 +171,12 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
             else:
                 layer = root_in_place(doc, None if repack else folder)
             author = _Author(doc, layer, into_root=not output.override, limits=asset.limits)
+            # a track that only follows a warp has no keys: warping moves its op's own
+            curves = [t for t in changed if not t.follows]
             if output.usd_output == "spline":
-                author.splines(changed)
+                author.splines(curves)
             else:
-                author.bake(changed, output.samples_per_frame)
+                author.bake(curves, output.samples_per_frame)
             warping.author(layer, others)
         if repack:
             _repack(layer, doc, scratch, tmp)
