@@ -14,7 +14,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -183,6 +183,21 @@ def test_retiming_an_even_track_changes_nothing(track) -> None:
 
 @SETTINGS
 @given(tracks())
+# paths so short that the squares of their speed underflow (found by hypothesis)
+@example(
+    (
+        np.array([0, 0.5, 75.5, 150.5, 225.5]),
+        np.array([[1e-300], [0], [0], [0], [1]]),
+        np.array([False, False, False, True, False]),
+    )
+)
+@example(
+    (
+        np.array([0.0, 0.5, 54.5, 108.5]),
+        np.array([[0.0], [1.67e-164], [1.67e-164], [1.67e-164]]),
+        np.zeros(4, bool),
+    )
+)
 def test_every_segment_gets_at_least_the_floor(track) -> None:
     times, values, held = track
     evened = even_times(times, values, held=held).times

@@ -138,7 +138,8 @@ def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: A
     for start in range(0, t2.shape[0], rows):
         block = slice(start, start + rows)
         du = segment_derivatives(t2[block], v2[block], a2[block], b2[block], u)
-        out[block] = np.sqrt(np.einsum("bsqk,bsqk->bsq", du, du)) @ w
+        # |dP/du| without under- or overflow: squares of a path of 1e-164 are zero
+        out[block] = chord_length(du) @ w
     return out.reshape((*times.shape[:-1], n - 1))
 
 
