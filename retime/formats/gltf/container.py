@@ -15,6 +15,7 @@ import os
 import re
 import stat
 import struct
+from collections.abc import Sequence, Sized
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -66,7 +67,9 @@ class GltfDocument:
         return value
 
 
-def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], bytes | None]:
+def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], memoryview | None]:
+    """The JSON of a GLB and its BIN chunk, a view of ``data`` (not a copy of it)."""
+
     def fail(message: str) -> RetimeError:
         return RetimeError(message, file=path)
 
@@ -79,7 +82,8 @@ def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], bytes | None]:
         raise fail(f"GLB version {version}; retime reads glTF 2.0")
     if length > len(data):
         raise fail(f"truncated GLB: header says {length} bytes, file has {len(data)}")
-    chunks: list[tuple[int, bytes]] = []
+    chunks: list[tuple[int, memoryview]] = []
+    whole = memoryview(data)
     offset = 12
     while offset < length:
         if offset + 8 > length:
@@ -91,11 +95,11 @@ def _parse_glb(path: Path, data: bytes) -> tuple[dict[str, Any], bytes | None]:
                 f"truncated GLB: chunk {len(chunks)} at byte {offset} needs {size} bytes, "
                 f"{length - start} left"
             )
-        chunks.append((kind, data[start : start + size]))
+        chunks.append((kind, whole[start : start + size]))
         offset = start + size + (-size % 4)
     if not chunks or chunks[0][0] != CHUNK_JSON:
         raise fail("GLB has no JSON chunk first")
-    doc = _parse_json(path, chunks[0][1])
+    doc = _parse_json(path, bytes(chunks[0][1]))
     binary = next((body for kind, body in chunks[1:] if kind == CHUNK_BIN), None)
     return doc, binary
 
@@ -322,10 +326,10 @@ def read_document(path: Path, limits: Limits | None = None) -> GltfDocument:
 
 def reanchor_uris(doc: dict[str, Any], src_dir: Path, dst_dir: Path) -> None:
     """Rewrite relative image URIs so they still point at the same files from ``dst_dir``."""
-    if src_dir.resolve() == dst_dir.resolve():
-        return
     images = doc.get("images", [])
-    for image in images if isinstance(images, list) else ():
+    if not images or not isinstance(images, list) or src_dir.resolve() == dst_dir.resolve():
+        return  # nothing to rewrite (no folder is resolved for a file without images)
+    for image in images:
         # Only re-anchored, never opened: an image is not read whatever its uri names.
         uri = image.get("uri") if isinstance(image, dict) else None
         if not isinstance(uri, str) or not uri or uri.startswith("data:") or "\0" in uri:
@@ -351,22 +355,25 @@ def _json_bytes(doc: dict[str, Any], pretty: bool) -> bytes:
         return (jsontree.dumps(doc, indent, ascii=True) + end).encode("ascii")
 
 
-def glb_parts(doc: dict[str, Any], binary: bytes | None) -> list[bytes]:
+def glb_parts(doc: dict[str, Any], binary: Sequence[Sized] | None) -> list[Any]:
     """A GLB container in pieces, to be written in order without joining them (the buffer is
-    never copied): JSON chunk padded with spaces, BIN chunk padded with zeros."""
+    never copied): JSON chunk padded with spaces, BIN chunk padded with zeros. ``binary`` is
+    the BIN chunk's content in pieces of ``len()`` bytes each (the writer's own pieces are
+    made only as they are written), one after the other."""
     text = _json_bytes(doc, pretty=False)
-    text += b" " * (-len(text) % 4)
-    parts = [struct.pack("<II", len(text), CHUNK_JSON), text]
+    pad = b" " * (-len(text) % 4)  # a piece of its own: the text is not copied to pad it
+    parts: list[Any] = [struct.pack("<II", len(text) + len(pad), CHUNK_JSON), text, pad]
     if binary is not None:
-        pad = -len(binary) % 4
-        parts += [struct.pack("<II", len(binary) + pad, CHUNK_BIN), binary, b"\0" * pad]
+        size = sum(len(b) for b in binary)
+        pad = b"\0" * (-size % 4)
+        parts += [struct.pack("<II", size + len(pad), CHUNK_BIN), *binary, pad]
     total = 12 + sum(len(p) for p in parts)
     return [struct.pack("<III", GLB_MAGIC, 2, total), *parts]
 
 
 def glb_bytes(doc: dict[str, Any], binary: bytes | None) -> bytes:
     """A GLB container: :func:`glb_parts` joined."""
-    return b"".join(glb_parts(doc, binary))
+    return b"".join(glb_parts(doc, None if binary is None else [binary]))
 
 
 def gltf_bytes(doc: dict[str, Any]) -> bytes:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import io
 import os
 import re
 import stat
@@ -33,7 +34,7 @@ from ...track import CUBIC, Track
 from ..base import Asset
 from . import jsontree
 from .accessors import COMPONENT_DTYPES, FLOAT, TYPE_SIZES
-from .container import GltfDocument, data_uri, glb_parts, gltf_bytes, reanchor_uris
+from .container import Bytes, GltfDocument, data_uri, glb_parts, gltf_bytes, reanchor_uris
 from .reader import ChannelSource
 
 ALIGN = 4  # glTF: buffer view offsets of vertex data are multiples of 4 (and of every type)
@@ -123,33 +124,100 @@ def _is_index(value: Any, size: int) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < size
 
 
-def _view_refs(value: Any) -> Iterator[dict[str, Any]]:
-    """Every object anywhere in the JSON (extensions included) with a ``bufferView`` index.
+#: Where a container sits in the JSON: the keys and indices from the top level down.
+JsonPath = tuple[str | int, ...]
+#: An object that names a buffer view: itself, if the writer may edit it as it is, else
+#: where it is (to be copied before it is edited: :meth:`_Builder.writable`).
+Holder = dict[str, Any] | JsonPath
 
-    Iterative (:func:`jsontree.walk`): ``extras`` may nest deeper than Python recurses.
+
+#: Keys of float32 output data cast at a time (about 2.4 MB for translation splines).
+CHUNK_KEYS = 65_536
+
+
+class _Outputs:
+    """The new sampler outputs of tracks of one shape, in their interpolation: CUBICSPLINE
+    per key in-tangent, value, out-tangent; LINEAR and STEP the values (weights: the same
+    layout with one scalar per morph target, spec 3.11).
+
+    They are never made whole: each time they are needed (checked before anything is
+    written, then written) they are cast from the tracks' float64 a chunk at a time into
+    one small float32 buffer, which is all the memory they take.
     """
-    for node in jsontree.walk(value):
-        if isinstance(node, dict) and isinstance(node.get("bufferView"), int):
-            yield node
+
+    def __init__(self, tracks: list[Track], cubic: bool, keys: int, width: int) -> None:
+        self.tracks = tracks
+        self.parts = ("in_slopes", "values", "out_slopes") if cubic else ("values",)
+        self.keys, self.width = keys, width
+        self.track_bytes = keys * len(self.parts) * width * 4
+        self._buffer: np.ndarray | None = None
+
+    def chunks(self, rows: Sequence[int]) -> Iterator[tuple[int, int, np.ndarray]]:
+        """``(row, first key, float32 chunk)`` for the tracks at ``rows``, in order: the
+        chunks, one after the other, are their outputs' bytes. A chunk is ``(keys, parts,
+        width)``: the keys of whole tracks one after the other, or some of one track's."""
+        n, k, parts = self.keys, self.width, self.parts
+        per_chunk = max(1, CHUNK_KEYS // n)  # whole tracks in a chunk, or one track's keys
+        span = min(n, CHUNK_KEYS)
+        if self._buffer is None:
+            self._buffer = np.empty((per_chunk * span, len(parts), k), "<f4")
+        buffer = self._buffer
+        with np.errstate(over="ignore", invalid="ignore"):
+            if n <= CHUNK_KEYS:
+                for at in range(0, len(rows), per_chunk):
+                    some = rows[at : at + per_chunk]
+                    chunk = buffer[: len(some) * n]
+                    for j, name in enumerate(parts):
+                        arrays = [getattr(self.tracks[r], name) for r in some]
+                        np.concatenate(arrays, out=chunk[:, j, :], casting="same_kind")
+                    yield some[0], 0, chunk
+                return
+            for row in rows:
+                track = self.tracks[row]
+                for first in range(0, n, span):
+                    last = min(first + span, n)
+                    chunk = buffer[: last - first]
+                    for j, name in enumerate(parts):
+                        chunk[:, j, :] = getattr(track, name)[first:last]
+                    yield row, first, chunk
 
 
-def _output_payload(doc: GltfDocument, track: Track) -> bytes:
-    """Output data of a sampler in the track's interpolation: for CUBICSPLINE per key
-    in-tangent, value, out-tangent; for LINEAR and STEP the values.
+class _Output:
+    """The bytes of one new output accessor, a track's rows of an :class:`_Outputs`."""
 
-    For weights the layout is the same with one scalar per morph target (spec 3.11). A
-    slope can be finite in float64 and overflow float32 (keys 1e-39 apart give slopes near
-    1e39): such a track is refused, since a file with infinite tangents is no animation.
-    """
-    if track.interpolation == CUBIC:
-        keyed = np.stack([track.in_slopes, track.values, track.out_slopes], axis=1)
-    else:
-        keyed = track.values[:, None]
-    with np.errstate(over="ignore", invalid="ignore"):
-        stored = keyed.astype("<f4")
-    finite = np.isfinite(stored).reshape(stored.shape[0], -1).all(axis=1)
-    if not finite.all():
-        key = int(np.flatnonzero(~finite)[0])
+    def __init__(self, outputs: _Outputs, row: int) -> None:
+        self.outputs, self.row = outputs, row
+
+    def __len__(self) -> int:
+        return self.outputs.track_bytes
+
+
+def _outputs(doc: GltfDocument, tracks: Sequence[Track]) -> list[_Output]:
+    """Each track's new output data, checked: a slope can be finite in float64 and overflow
+    float32 (keys 1e-39 apart give slopes near 1e39), and such a track is refused (the first
+    in ``tracks``), since a file with infinite tangents is no animation."""
+    groups: dict[tuple[bool, int, int], list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        groups[(track.interpolation == CUBIC, *track.values.shape)].append(i)
+    made: list[Any] = [None] * len(tracks)
+    bad: dict[int, int] = {}  # track -> its first key not finite as float32
+    for (cubic, n, k), members in groups.items():
+        outputs = _Outputs([tracks[i] for i in members], cubic, n, k)
+        for row, first, chunk in outputs.chunks(range(len(members))):
+            finite = np.isfinite(chunk)
+            if finite.all():
+                continue
+            span = min(n, chunk.shape[0])  # keys of each track in the chunk
+            keys_ok = finite.reshape(-1, span, len(outputs.parts) * k).all(axis=2)
+            for offset in np.flatnonzero(~keys_ok.all(axis=1)).tolist():
+                i = members[row + offset]
+                key = first + int(np.flatnonzero(~keys_ok[offset])[0])
+                bad[i] = min(bad.get(i, key), key)
+        for row, i in enumerate(members):
+            made[i] = _Output(outputs, row)
+    if bad:
+        first_bad = min(bad)
+        track, key = tracks[first_bad], bad[first_bad]
         src: ChannelSource = track.source
         raise doc.error(
             f"the new keys of {track.target} {track.path} at key {key} "
@@ -157,20 +225,122 @@ def _output_payload(doc: GltfDocument, track: Track) -> bytes:
             "the track cannot be written",
             f"animations[{src.animation}].samplers[{src.sampler}]",
         )
-    return stored.tobytes()
+    return made
+
+
+def _write_pieces(out: Any, pieces: Sequence[Bytes | _Output]) -> None:
+    """Write buffer pieces in order; the new outputs among them a chunk at a time, runs of
+    them from one :class:`_Outputs` together."""
+    run: list[_Output] = []
+
+    def flush() -> None:
+        if run:
+            outputs = run[0].outputs
+            for _, _, chunk in outputs.chunks([o.row for o in run]):
+                out.write(memoryview(chunk).cast("B"))
+            run.clear()
+
+    for piece in pieces:
+        if isinstance(piece, _Output):
+            if run and piece.outputs is not run[0].outputs:
+                flush()
+            run.append(piece)
+            continue
+        flush()
+        out.write(piece)
+    flush()
+
+
+def _shallow(value: Any) -> Any:
+    """A copy of ``value``, one level deep, if it is an object."""
+    return dict(value) if isinstance(value, dict) else value
 
 
 class _Builder:
-    """Edits a copy of the JSON; keeps the bytes of every buffer view alongside it."""
+    """Edits the JSON copy-on-write; keeps the bytes of every buffer view alongside it.
+
+    The input's JSON is never changed, and never copied whole: the lists the writer
+    renumbers or extends (buffer views, accessors, animations and their samplers) are
+    copied with each of their objects, the small parts whose accessor indices it renumbers
+    (meshes, skins, images, nodes with extensions) entirely, and anything else only along
+    the path to an object it edits (:meth:`writable`).
+    """
 
     def __init__(self, doc: GltfDocument) -> None:
         self.doc = doc
-        self.gltf = jsontree.copy_tree(doc.json)  # copy.deepcopy recurses: extras can be deep
-        self.views: list[bytes | None] = [None] * len(self.gltf.get("bufferViews", []))
+        # Containers the writer made, by id (held, so that no id is reused while this
+        # lives), and the lists whose every item it made.
+        self._made: dict[int, Any] = {}
+        self._made_items: dict[int, list[Any]] = {}
+        gltf = self.gltf = self.made(dict(doc.json))
+        for key in ("bufferViews", "accessors"):
+            if isinstance(gltf.get(key), list):
+                gltf[key] = self.made_items([_shallow(x) for x in gltf[key]])
+        if isinstance(gltf.get("animations"), list):
+            gltf["animations"] = self.made_items([self._animation(a) for a in gltf["animations"]])
+        for key in ("meshes", "skins", "images"):
+            if key in gltf:
+                gltf[key] = jsontree.copy_tree(gltf[key])
+        nodes = gltf.get("nodes")
+        if isinstance(nodes, list) and any(
+            isinstance(n, dict) and "extensions" in n for n in nodes
+        ):
+            gltf["nodes"] = [
+                jsontree.copy_tree(n) if isinstance(n, dict) and "extensions" in n else n
+                for n in nodes
+            ]
+        if isinstance(gltf.get("asset"), dict):
+            gltf["asset"] = dict(gltf["asset"])
+        self.views: list[Bytes | _Output | None] = [None] * len(gltf.get("bufferViews", []))
         self.new_inputs: dict[bytes, int] = {}
 
-    def add_accessor(self, payload: bytes, template: dict[str, Any], count: int) -> int:
-        self.gltf.setdefault("bufferViews", []).append({"buffer": 0, "byteLength": len(payload)})
+    def made(self, container: Any) -> Any:
+        """``container``, made by the writer: :meth:`writable` edits it without a copy."""
+        self._made[id(container)] = container
+        return container
+
+    def made_items(self, items: list[Any]) -> list[Any]:
+        """``items``, a list the writer made with every item in it (and all it will add)."""
+        self._made_items[id(items)] = self.made(items)
+        return items
+
+    def is_made(self, container: Any, parent: Any) -> bool:
+        """Whether the writer made ``container`` (an item of ``parent``)."""
+        return id(container) in self._made or id(parent) in self._made_items
+
+    def _animation(self, anim: Any) -> Any:
+        """An animation with its own list of samplers, each sampler copied."""
+        if not isinstance(anim, dict):
+            return anim
+        copy = dict(anim)
+        if isinstance(anim.get("samplers"), list):
+            copy["samplers"] = self.made_items([_shallow(x) for x in anim["samplers"]])
+        return self.made(copy)
+
+    def lookup(self, path: JsonPath) -> Any:
+        """The container at ``path``, to read."""
+        node: Any = self.gltf
+        for key in path:
+            node = node[key]
+        return node
+
+    def writable(self, path: JsonPath) -> Any:
+        """The container at ``path``, to edit: it and every container above it are copied
+        (one level deep) first unless the writer made them."""
+        node: Any = self.gltf
+        for key in path:
+            child = node[key]
+            if not self.is_made(child, node):
+                child = self.made(dict(child) if isinstance(child, dict) else list(child))
+                node[key] = child
+            node = child
+        return node
+
+    def add_accessor(self, payload: Bytes | _Output, template: dict[str, Any], count: int) -> int:
+        for key in ("bufferViews", "accessors"):
+            if key not in self.gltf:
+                self.gltf[key] = self.made_items([])
+        self.gltf["bufferViews"].append({"buffer": 0, "byteLength": len(payload)})
         self.views.append(payload)
         accessor = {
             "bufferView": len(self.views) - 1,
@@ -180,7 +350,7 @@ class _Builder:
         }
         if "name" in template:
             accessor["name"] = template["name"]
-        self.gltf.setdefault("accessors", []).append(accessor)
+        self.gltf["accessors"].append(accessor)
         return len(self.gltf["accessors"]) - 1
 
     def add_times(self, times: np.ndarray, template: dict[str, Any]) -> int:
@@ -195,13 +365,50 @@ class _Builder:
             self.new_inputs[payload] = index
         return self.new_inputs[payload]
 
-    def view_bytes(self, index: int) -> bytes:
+    def holders(self) -> list[Holder]:
+        """Every object with a ``bufferView`` index, anywhere in the JSON (extensions and
+        extras included) but among the buffer views themselves, in no particular order.
+
+        One iterative pass (``extras`` may nest deeper than Python recurses) that keeps
+        only the open containers and the keys down to them. The top level itself is listed
+        as the path ``()`` if it has such a key: it counts as a holder, as any object
+        does, but it is never renumbered.
+        """
+        gltf = self.gltf
+        found: list[Holder] = [()] if isinstance(gltf.get("bufferView"), int) else []
+        keys: list[str | int] = []  # down to the container of the innermost open frame
+        top = [(k, v) for k, v in gltf.items() if k != "bufferViews"]
+        frames: list[tuple[Iterator[tuple[Any, Any]], Any]] = [(iter(top), gltf)]
+        while frames:
+            items, parent = frames[-1]
+            for key, child in items:
+                kind = type(child)
+                if kind is dict:
+                    if isinstance(child.get("bufferView"), int):
+                        made = self.is_made(child, parent)
+                        found.append(child if made else (*keys, key))
+                    frames.append((iter(child.items()), child))
+                elif kind is list:
+                    frames.append((iter(enumerate(child)), child))
+                else:
+                    continue
+                keys.append(key)
+                break
+            else:
+                frames.pop()
+                if keys:
+                    keys.pop()
+        return found
+
+    def view_bytes(self, index: int) -> Bytes | _Output:
+        """The bytes of buffer view ``index``: new, or a view of the input's (no copy)."""
         payload = self.views[index]
         if payload is not None:
             return payload
         view = self.gltf["bufferViews"][index]
         start = int(view.get("byteOffset", 0))
-        return self.doc.buffers[view["buffer"]][start : start + int(view["byteLength"])]
+        data = memoryview(self.doc.buffers[view["buffer"]])
+        return data[start : start + int(view["byteLength"])]
 
 
 def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[Track]) -> set[int]:
@@ -209,11 +416,28 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
     times where they changed); return the accessors replaced."""
     gltf = builder.gltf
     keys_of = {(t.source.animation, t.source.channel): t.times for t in originals}
-    new_outputs: dict[tuple[int, int, bytes, bytes], tuple[int, int]] = {}
+    new_outputs: dict[tuple[int, int, bool, str, str, int | None], tuple[int, int]] = {}
     by_sampler: dict[tuple[int, int], list[Track]] = defaultdict(list)
     for track in changed:
         src: ChannelSource = track.source
         by_sampler[src.animation, src.sampler].append(track)
+
+    def output_key(a: int, s: int, track: Track) -> tuple[int, int, bool, str, str, int | None]:
+        # STEP and LINEAR samplers read an output accessor alike (one value per key), so two
+        # such samplers sharing input and output that become the same kind of track get the
+        # same new accessors. A warped track's data depends on its warp and on its part in it
+        # (``even``: the lead evened, the others moved), so it shares with no other sampler.
+        sampler = gltf["animations"][a]["samplers"][s]
+        cubic = sampler.get("interpolation", "LINEAR") == "CUBICSPLINE"
+        own = None if track.warp is None else id(track)
+        return (sampler["input"], sampler["output"], cubic, track.interpolation, track.path, own)
+
+    # The first track of each new output accessor gives its data, all made at once.
+    first: dict[tuple[int, int, bool, str, str, int | None], Track] = {}
+    for (a, s), tracks in by_sampler.items():
+        for alike in _alike(tracks):
+            first.setdefault(output_key(a, s, alike[0]), alike[0])
+    outputs = dict(zip(first, _outputs(builder.doc, list(first.values())), strict=True))
     replaced: set[int] = set()
     # Channels of each sampler, per animation: the channels that move to a copy below leave
     # the sampler to the others, so one look at each animation is enough.
@@ -227,14 +451,13 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
         sampler = anim["samplers"][s]
         for alike in _alike(tracks):
             track = alike[0]
-            # Samplers that share input and output and become the same keys get the same new
-            # accessors (STEP and LINEAR samplers read an output accessor alike).
-            payload = _output_payload(builder.doc, track)
-            key = (sampler["input"], sampler["output"], payload, track.times.tobytes())
+            key = output_key(a, s, track)
             if key not in new_outputs:
                 template = gltf["accessors"][sampler["output"]]
+                payload = outputs[key]
                 size = 1 if template["type"] == "SCALAR" else track.components
-                same_times = np.array_equal(keys_of[a, track.source.channel], track.times)
+                old_times = keys_of[a, track.source.channel]
+                same_times = old_times is track.times or np.array_equal(old_times, track.times)
                 times = (
                     sampler["input"]
                     if same_times
@@ -246,14 +469,16 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
                 )
             replaced.update((sampler["input"], sampler["output"]))
             channels = {t.source.channel for t in alike}
-            users = users_of[a][s]
+            users = users_of[a].setdefault(s, set())
             if users <= channels:
                 target = sampler
             else:  # the sampler also drives other channels: give ours a copy
                 target = jsontree.copy_tree(sampler)
                 anim["samplers"].append(target)
                 for c in channels:
-                    anim["channels"][c]["sampler"] = len(anim["samplers"]) - 1
+                    builder.writable(("animations", a, "channels", c))["sampler"] = (
+                        len(anim["samplers"]) - 1
+                    )
                 users -= channels
             target["interpolation"] = track.interpolation
             target["input"], target["output"] = new_outputs[key]
@@ -293,27 +518,30 @@ def _same_keys(a: Track, b: Track) -> bool:
     )
 
 
-def _compact_views(builder: _Builder, touched: set[int]) -> None:
+def _compact_views(builder: _Builder, touched: set[int], holders: list[Holder]) -> None:
     """Cut the bytes of removed accessors out of views that other accessors still use.
 
     Only plain views are compacted: no ``byteStride``, used by whole accessors alone (no
     sparse parts, images or extensions), no padded matrix columns. Each run of bytes still in
-    use moves by a multiple of 4, so every accessor keeps its alignment.
+    use moves by a multiple of 4, so every accessor keeps its alignment. ``holders``: the
+    objects that name a buffer view (:meth:`_Builder.holders`).
     """
     gltf = builder.gltf
+    # Every accessor is the writer's own (a copy), so never a path among the holders.
     accessors = {id(acc) for acc in gltf.get("accessors", [])}
-    users: dict[int, list[dict[str, Any]]] = defaultdict(list)
-    for holder in _view_refs({k: v for k, v in gltf.items() if k != "bufferViews"}):
-        users[holder["bufferView"]].append(holder)
+    users: dict[int, list[Holder]] = defaultdict(list)
+    for holder in holders:
+        users[_view_of(builder, holder)].append(holder)
     for index in sorted(touched):
         view = gltf["bufferViews"][index]
         holders = users.get(index, [])
         if not holders or "byteStride" in view or builder.views[index] is not None:
             continue
-        if any(id(h) not in accessors or h["type"] in ("MAT2", "MAT3") for h in holders):
+        accs = [h for h in holders if isinstance(h, dict) and id(h) in accessors]
+        if len(accs) < len(holders) or any(a["type"] in ("MAT2", "MAT3") for a in accs):
             continue
         runs: list[list[Any]] = []  # [start, end, accessors] of the bytes in use, merged
-        for acc in sorted(holders, key=lambda a: int(a.get("byteOffset", 0))):
+        for acc in sorted(accs, key=lambda a: int(a.get("byteOffset", 0))):
             start = int(acc.get("byteOffset", 0))
             size = COMPONENT_DTYPES[acc["componentType"]].itemsize * TYPE_SIZES[acc["type"]]
             end = start + size * int(acc["count"])
@@ -336,6 +564,11 @@ def _compact_views(builder: _Builder, touched: set[int]) -> None:
             view["byteLength"] = len(out)
 
 
+def _view_of(builder: _Builder, holder: Holder) -> Any:
+    """The ``bufferView`` index a holder names."""
+    return (builder.lookup(holder) if isinstance(holder, tuple) else holder)["bufferView"]
+
+
 def _prune(builder: _Builder, candidates: set[int]) -> None:
     """Remove candidate accessors nothing refers to any more, and views nothing uses."""
     gltf = builder.gltf
@@ -356,21 +589,26 @@ def _prune(builder: _Builder, candidates: set[int]) -> None:
         dead_set = set(dead)
         keep = [i for i in range(len(gltf["accessors"])) if i not in dead_set]
         remap = {old: new for new, old in enumerate(keep)}
-        gltf["accessors"] = [gltf["accessors"][i] for i in keep]
-        for holder, key in refs:
+        gltf["accessors"] = builder.made_items([gltf["accessors"][i] for i in keep])
+        for holder, key in refs:  # all in objects the builder copied (see _Builder)
             holder[key] = remap[holder[key]]
-        _compact_views(builder, touched)
-    holders = list(_view_refs({k: v for k, v in gltf.items() if k != "bufferViews"}))
-    if not all(_is_index(h["bufferView"], len(builder.views)) for h in holders):
+    holders = builder.holders()  # one walk, for the compaction and the renumbering
+    if dead:
+        _compact_views(builder, touched, holders)
+    indices = [_view_of(builder, h) for h in holders]
+    if not all(_is_index(i, len(builder.views)) for i in indices):
         return  # as for accessors: renumbering would give a dangling index a meaning
-    used_views = {h["bufferView"] for h in holders}
+    used_views = set(indices)
     keep_views = [i for i in range(len(builder.views)) if i in used_views]
     if len(keep_views) == len(builder.views):
         return
     remap = {old: new for new, old in enumerate(keep_views)}
-    for holder in holders:
-        holder["bufferView"] = remap[holder["bufferView"]]
-    gltf["bufferViews"] = [gltf["bufferViews"][i] for i in keep_views]
+    for holder, old in zip(holders, indices, strict=True):
+        if remap[old] == old or holder == ():  # the top level is never renumbered
+            continue
+        target = builder.writable(holder) if isinstance(holder, tuple) else holder
+        target["bufferView"] = remap[old]
+    gltf["bufferViews"] = builder.made_items([gltf["bufferViews"][i] for i in keep_views])
     builder.views = [builder.views[i] for i in keep_views]
 
 
@@ -379,9 +617,11 @@ def _strings(items: list[Any]) -> list[str]:
     return [i if isinstance(i, str) else "\0not a name" for i in items]
 
 
-def _pack(builder: _Builder) -> bytes:
-    """Lay every buffer view out in one buffer, each at an aligned offset."""
-    parts: list[bytes] = []
+def _pack(builder: _Builder) -> tuple[list[Bytes | _Output], int]:
+    """Lay every buffer view out in one buffer, each at an aligned offset: the buffer's
+    pieces in order (not joined: a GLB is written from them, :func:`_write_pieces`) and its
+    length."""
+    parts: list[Bytes | _Output] = []
     offset = 0
     payloads = [builder.view_bytes(i) for i in range(len(builder.views))]
     for view, payload in zip(builder.gltf.get("bufferViews", []), payloads, strict=True):
@@ -394,7 +634,7 @@ def _pack(builder: _Builder) -> bytes:
             view["byteOffset"] = offset
         parts.append(payload)
         offset += len(payload)
-    return b"".join(parts)
+    return parts, offset
 
 
 def _stamp_generator(gltf: dict[str, Any]) -> None:
@@ -539,20 +779,23 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
     builder = _Builder(doc)
     replaced = _retarget(builder, changed, asset.tracks)
     _prune(builder, replaced)
-    binary = _pack(builder)
+    pieces, size = _pack(builder)
     gltf = builder.gltf
     _stamp_generator(gltf)
     reanchor_uris(gltf, doc.path.parent, dst.parent)
     first = (doc.json.get("buffers") or [{}])[0]
     buffer = {k: v for k, v in first.items() if k not in ("uri", "byteLength")}
-    buffer["byteLength"] = len(binary)
+    buffer["byteLength"] = size
     gltf["buffers"] = [buffer] if builder.views else []
     if not gltf["buffers"]:
         del gltf["buffers"]
     if dst.suffix.lower() == ".glb":
-        parts = glb_parts(gltf, binary if builder.views else None)
+        parts = glb_parts(gltf, pieces if builder.views else None)
         external = None
     else:
+        joined = io.BytesIO()
+        _write_pieces(joined, pieces)
+        binary = joined.getvalue()
         external = None if doc.embedded or not builder.views else binary
         if external is not None:
             buffer["uri"] = quote(buffer_name(dst.stem, binary))
@@ -561,8 +804,8 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
         parts = [gltf_bytes(gltf)]
     try:
         if dst.suffix.lower() == ".glb":
-            with atomic_paths(dst) as (tmp,), tmp.open("wb") as out:
-                out.writelines(parts)
+            with atomic_paths(dst) as (tmp,), tmp.open("wb", buffering=1 << 20) as out:
+                _write_pieces(out, parts)
         else:
             _publish_gltf(doc, dst, parts[0], external)
     except OSError as exc:  # a folder where the file belongs, a full disk...
