@@ -18,8 +18,6 @@ nothing animated goes unmentioned. Keys are read by :mod:`.keys`.
 
 from __future__ import annotations
 
-import contextlib
-import gc
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -28,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, Vt
 
+from ..._gc import collection_paused
 from ...errors import RetimeError
 from ...options import Limits
 from ...track import LINEAR, STEP, Track, key_problem
@@ -99,7 +98,7 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
         rates = _check_rates(stage, path)
         held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
         context = _Context(stage.GetRootLayer(), STEP if held else LINEAR, path, limits)
-        with _collection_paused():
+        with collection_paused():  # a stage gives a million short-lived Gf vectors
             tracks = [t for prim in stage.TraverseAll() for t in _prim_tracks(prim, context)]
         document = UsdDocument(path, stage, *rates)
     _check_keys([t for t in tracks if t.unsupported is None], path)
@@ -132,23 +131,6 @@ def _check_rates(stage: Usd.Stage, path: Path) -> tuple[float, float]:
         if not (math.isfinite(rate) and rate > 0):
             raise RetimeError(f"{name} is {rate}: it must be a positive number", file=path)
     return rates
-
-
-@contextlib.contextmanager
-def _collection_paused() -> Iterator[None]:
-    """No cyclic garbage collection while the prims are read.
-
-    Each attribute's samples arrive as a dict of Gf vectors, a million short-lived objects
-    for a large stage; the collector's passes over them (and over the tracks kept) find
-    nothing and cost a seventh of reading 10,000 prims.
-    """
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
 
 
 def _check_keys(tracks: list[Track], file: Path) -> None:
