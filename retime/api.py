@@ -10,25 +10,31 @@ of the formats' write options (``usd_output``, ``samples_per_frame``, ``override
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from . import batch
+from . import batch, cluster
 from .batch import Job, find_inputs
 from .errors import RetimeError, UsageError, opt
 from .formats import FORMATS
 from .operations import operation as operation_module
 from .operations import operation_options
-from .options import Limits, ReduceOptions, SmoothOptions, build, split
+from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, build, split
 from .results import BatchResult, FileResult, TrackReport
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 __all__ = [
     "BatchResult",
     "FileResult",
     "TrackReport",
+    "even_file",
+    "even_files",
     "find_inputs",
     "inspect_file",
     "inspect_files",
@@ -72,11 +78,19 @@ def _jobs(
 def inspect_file(
     src: str | os.PathLike[str], *, options: SmoothOptions | None = None, **kwargs: Any
 ) -> FileResult:
-    """Report every animated track of ``src``, whether ``smooth`` would change it, and what
-    ``reduce`` (default tolerances) would keep of it (:attr:`TrackReport.forecast`), and how
+    """Report every animated track of ``src``, whether ``smooth`` would change it, what
+    ``reduce`` (default tolerances) would keep of it (:attr:`TrackReport.forecast`), what
+    ``even`` (default options) would make of its speed (:attr:`TrackReport.even`), and how
     each cubic track's authored tangents compare with the rule's (:attr:`TrackReport.tangents`)."""
     job = _jobs("smooth", [(src, None)], options, kwargs)[0]
-    return replace(job, forecast=("reduce", ReduceOptions()), compare_tangents=True).run()
+    return _inspecting(job).run()
+
+
+def _inspecting(job: Job) -> Job:
+    """``job`` with what ``inspect`` adds to the verdicts of ``smooth``."""
+    return replace(
+        job, forecast=("reduce", ReduceOptions()), even=EvenOptions(), compare_tangents=True
+    )
 
 
 def smooth_file(
@@ -108,10 +122,7 @@ def inspect_files(
     """:func:`inspect_file` for many files or folders, one at a time in a worker process (a
     crash fails only its file); a bad file is an error result."""
     pairs = [(f, None) for f in batch.find_files(inputs)]
-    jobs = [
-        replace(j, forecast=("reduce", ReduceOptions()), compare_tangents=True)
-        for j in _jobs("smooth", pairs, options, kwargs)
-    ]
+    jobs = [_inspecting(j) for j in _jobs("smooth", pairs, options, kwargs)]
     return batch.run(jobs, jobs_at_once=1, debug=debug)
 
 
@@ -121,6 +132,9 @@ def smooth_files(
     *,
     in_place: bool = False,
     jobs: int | None = None,
+    client: Client | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | os.PathLike[str] | None = None,
     dry_run: bool = False,
     options: SmoothOptions | None = None,
     progress: batch.Progress | None = None,
@@ -135,10 +149,17 @@ def smooth_files(
     Results come back in input order whatever finishes first; ``progress`` and ``on_result``
     hear of each file as it finishes. ``jobs`` defaults to the number of CPU cores. Finding
     no file to work on is a :class:`RetimeError`.
+
+    On a Dask cluster instead (the ``cluster`` extra), each file is a task: ``client`` is a
+    ``distributed.Client`` of yours, ``scheduler`` a scheduler's address (or ``"local:N"``
+    for N worker processes started here) and ``scheduler_file`` the file a scheduler wrote
+    its address to (see :mod:`retime.cluster`). The workers must see the inputs and
+    outputs at the same paths; the results are those of a local batch.
     """
     pairs = find_inputs(inputs, output, in_place=in_place)
     work = _jobs("smooth", pairs, options, kwargs, dry_run)
-    return _run(inputs, work, jobs, progress, on_result, debug)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def reduce_file(
@@ -166,6 +187,9 @@ def reduce_files(
     *,
     in_place: bool = False,
     jobs: int | None = None,
+    client: Client | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | os.PathLike[str] | None = None,
     dry_run: bool = False,
     options: ReduceOptions | None = None,
     progress: batch.Progress | None = None,
@@ -173,21 +197,85 @@ def reduce_files(
     debug: bool = False,
     **kwargs: Any,
 ) -> BatchResult:
-    """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them."""
+    """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them
+    (here or on a Dask cluster)."""
     pairs = find_inputs(inputs, output, in_place=in_place)
     work = _jobs("reduce", pairs, options, kwargs, dry_run)
-    return _run(inputs, work, jobs, progress, on_result, debug)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
+
+
+def even_file(
+    src: str | os.PathLike[str],
+    dst: str | os.PathLike[str],
+    *,
+    options: EvenOptions | None = None,
+    dry_run: bool = False,
+    **kwargs: Any,
+) -> FileResult:
+    """Retime the translation keys of ``src`` for an even speed and write the result to ``dst``.
+
+    Every other channel of an evened node (USD: the other xform ops of its prim) is moved by
+    the same time warp. Keyword options are the fields of :class:`EvenOptions` (``method``,
+    ``warp``, ``lead``, ``hold``, ``snap_frames``, ...), of the formats' write options and of
+    :class:`Limits`. Each evened track's :attr:`TrackReport.outcome` holds its speed CV
+    before and after, its sharpest key turn and, where it cannot be even, why (``limit``).
+    Raises :class:`RetimeError` on bad input.
+    """
+    return _jobs("even", [(src, dst)], options, kwargs, dry_run)[0].run()
+
+
+def even_files(
+    inputs: Sequence[str | os.PathLike[str]],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    in_place: bool = False,
+    jobs: int | None = None,
+    client: Client | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | os.PathLike[str] | None = None,
+    dry_run: bool = False,
+    options: EvenOptions | None = None,
+    progress: batch.Progress | None = None,
+    on_result: Callable[[FileResult], None] | None = None,
+    debug: bool = False,
+    **kwargs: Any,
+) -> BatchResult:
+    """:func:`even_file` for many files or folders, as :func:`smooth_files` runs them
+    (here or on a Dask cluster)."""
+    pairs = find_inputs(inputs, output, in_place=in_place)
+    work = _jobs("even", pairs, options, kwargs, dry_run)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def _run(
     inputs: Sequence[str | os.PathLike[str]],
     work: Sequence[Job],
-    jobs: int | None,
+    where: Mapping[str, Any],
     progress: batch.Progress | None,
     on_result: Callable[[FileResult], None] | None,
     debug: bool,
 ) -> BatchResult:
-    """Run a batch's jobs; finding no file to work on is a :class:`RetimeError`."""
+    """Run a batch's jobs where ``where`` says: ``jobs`` at once here, or on the Dask cluster
+    of ``client``, ``scheduler`` or ``scheduler_file`` (at most one of the four is given).
+    Finding no file to work on is a :class:`RetimeError`."""
+    given = [name for name, value in where.items() if value is not None]
+    if len(given) > 1:
+        raise UsageError(f"give either {opt(given[0])} or {opt(given[1])}", option=given[1])
     if not work:
         raise RetimeError("no glTF or USD files found in " + " ".join(map(str, inputs)))
-    return batch.run(work, jobs_at_once=jobs, progress=progress, on_result=on_result, debug=debug)
+    if given in ([], ["jobs"]):
+        return batch.run(
+            work, jobs_at_once=where["jobs"], progress=progress, on_result=on_result, debug=debug
+        )
+    connection = (
+        contextlib.nullcontext(where["client"])  # the caller's: left open
+        if where["client"] is not None
+        else cluster.connect(where["scheduler"], where["scheduler_file"], debug=debug)
+    )
+    with connection as client:
+        executor = cluster.Cluster(client)
+        return batch.run(
+            work, executor=executor, progress=progress, on_result=on_result, debug=debug
+        )

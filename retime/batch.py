@@ -3,8 +3,9 @@
 A :class:`Job` is everything one file needs (the operation, its options, the format write
 options, the limits, the input and output paths) and :meth:`Job.run` is the whole work on
 that file: read, plan, write. It is plain data, so any executor can run it: in this process
-(:class:`InProcess`) or in worker processes (:class:`Isolated`, the default of a
-batch, where a crash in native code fails only the file that caused it). :func:`run` hands the
+(:class:`InProcess`), in worker processes (:class:`Isolated`, the default of a batch, where
+a crash in native code fails only the file that caused it) or as tasks on a Dask cluster
+(:class:`retime.cluster.Cluster`). :func:`run` hands the
 jobs to an executor and returns their results in input order whatever finishes first; a bad
 file never stops the batch, its :class:`~retime.results.FileResult` carries the error line.
 """
@@ -23,7 +24,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, is_dataclass, replace
 from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any, Protocol
@@ -32,9 +33,10 @@ from ._atomic import leftovers
 from ._gc import collection_paused
 from ._lazy import module
 from .errors import RetimeError, UsageError, one_line, opt
-from .formats import SUFFIXES, check_input, format_for, format_name, read
+from .formats import SUFFIXES, Asset, Format, check_input, format_for, format_name, read
 from .operations import operation
 from .options import Limits
+from .plan import Plan
 from .results import BatchResult, FileResult, TrackReport
 
 # The report's own metrics (numpy only, not the report extra), for inspect's tangent column.
@@ -48,7 +50,8 @@ class Job:
     ``dst`` is ``None`` to write nothing (``inspect``); ``dry_run`` plans without writing.
     ``outputs`` maps a format's name (:data:`retime.formats.FORMATS`) to its write options.
     ``forecast`` is another operation and its options, only planned, whose verdicts join
-    each track's report (``inspect`` shows what ``reduce`` would keep). With
+    each track's report (``inspect`` shows what ``reduce`` would keep); ``even`` is the
+    options of a forecast of ``even`` alike (:attr:`TrackReport.even`). With
     ``compare_tangents`` each cubic track's report also compares its authored tangents with
     those of the options' rule (``inspect``).
     """
@@ -61,6 +64,7 @@ class Job:
     limits: Limits = field(default_factory=Limits)
     dry_run: bool = False
     forecast: tuple[str, Any] | None = None
+    even: Any = None
     compare_tangents: bool = False
 
     def run(self) -> FileResult:
@@ -80,30 +84,17 @@ class Job:
                 file=self.dst,
             )
         fmt, asset = read(self.src, self.limits)
-        plan = operation(self.operation).plan(
-            asset.tracks, self.options, meters_per_unit=asset.meters_per_unit
-        )
+        output = self.outputs.get(fmt.NAME)
+        plan = _planned(fmt, asset, self.operation, self.options, output)
         if self.dst is not None and not self.dry_run:
-            fmt.write(asset, plan.changed, self.dst, self.outputs.get(fmt.NAME))
+            fmt.write(asset, plan.changed, self.dst, output)
         reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
         if self.forecast is not None:
-            name, options = self.forecast
-            other = operation(name).plan(
-                asset.tracks, options, meters_per_unit=asset.meters_per_unit
-            )
-            outcomes = other.outcomes or [None] * len(reports)
-            reports = [
-                replace(
-                    r,
-                    forecast={
-                        "operation": name,
-                        "changes": why is None,
-                        "reason": why,
-                        **(o or {}),
-                    },
-                )
-                for r, why, o in zip(reports, other.reasons, outcomes, strict=True)
-            ]
+            verdicts = _forecast(fmt, asset, *self.forecast, output)
+            reports = [replace(r, forecast=v) for r, v in zip(reports, verdicts, strict=True)]
+        if self.even is not None:
+            verdicts = _forecast(fmt, asset, "even", self.even, output)
+            reports = [replace(r, even=v) for r, v in zip(reports, verdicts, strict=True)]
         if self.compare_tangents:
             reports = [
                 replace(r, tangents=report_tangents.compare_tangents(t, self.options))
@@ -113,6 +104,38 @@ class Job:
         return FileResult(
             str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run
         )
+
+
+def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> Plan:
+    """The plan of operation ``name`` for ``asset`` (with the asset's units and frame length),
+    less what writing with ``output`` would not change (a track baked at its own keys is
+    unchanged) or cannot hold."""
+    plan = operation(name).plan(
+        asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame
+    )
+    return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
+
+
+def _forecast(
+    fmt: Format, asset: Asset, name: str, options: Any, output: Any
+) -> list[dict[str, Any]]:
+    """Per track, what operation ``name`` would do to it under another operation's write
+    options: whether it changes it, why not, and what the operation measured."""
+    other = _planned(fmt, asset, name, options, _fixed(name, output))
+    outcomes = other.outcomes or [None] * len(asset.tracks)
+    return [
+        {"operation": name, "changes": why is None, "reason": why, **(o or {})}
+        for why, o in zip(other.reasons, outcomes, strict=True)
+    ]
+
+
+def _fixed(name: str, output: Any) -> Any:
+    """``output`` with the write options that operation ``name`` always uses (``reduce``
+    writes USD splines), for a forecast of it under another operation's options."""
+    fixed = getattr(operation(name), "FIXED_OUTPUT", {})
+    if output is None or not is_dataclass(output):
+        return output
+    return replace(output, **{k: v for k, v in fixed.items() if hasattr(output, k)})
 
 
 def run_guarded(job: Job, debug: bool = False) -> FileResult:
@@ -133,8 +156,13 @@ def run_guarded(job: Job, debug: bool = False) -> FileResult:
             message = f"{job.src}: needs more memory than allowed ({opt('max_memory')})"
         else:
             message = one_line(f"{job.src}: unexpected {type(exc).__name__}: {exc}")
+    return failure(job, message, time.perf_counter() - start)
+
+
+def failure(job: Job, message: str, seconds: float = 0.0) -> FileResult:
+    """The result of ``job`` failing with the error line ``message``."""
     output = None if job.dst is None else str(job.dst)
-    return FileResult(str(job.src), output, [], time.perf_counter() - start, message, job.dry_run)
+    return FileResult(str(job.src), output, [], seconds, message, job.dry_run)
 
 
 # ----------------------------------------------------------------------------- discovery
@@ -315,7 +343,7 @@ class Isolated:
                 for proc, _, i, _ in running.values():
                     proc.kill()
                     proc.join()
-                    _remove_leftovers(jobs[i], proc.pid)
+                    remove_leftovers(jobs[i], proc.pid)
 
 
 def _worker_context() -> Any:
@@ -341,29 +369,36 @@ def _serve(conn: Any, scratch: str) -> None:
     # and cleans up after them, so a worker neither stops on its own nor prints a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _, hard = resource.getrlimit(resource.RLIMIT_AS)
     while (message := conn.recv()) is not None:
         job, debug = message
-        limit = job.limits.max_memory * 2**20
-        if hard != resource.RLIM_INFINITY:
-            limit = min(limit, hard)
-        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+        limit_memory(job.limits)
         conn.send(run_guarded(job, debug))
 
 
-def _remove_leftovers(job: Job, pid: int) -> None:
-    """Remove the temporaries that worker ``pid`` left beside ``job``'s output."""
+def limit_memory(limits: Limits) -> tuple[int, int]:
+    """Bound this process's address space to ``limits.max_memory`` (the soft limit only, so
+    it may be raised again); returns the ``(soft, hard)`` limits it had before."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = limits.max_memory * 2**20
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    return soft, hard
+
+
+def remove_leftovers(job: Job, pid: int) -> None:
+    """Remove the temporaries that process ``pid`` left beside ``job``'s output."""
     if job.dst is not None:
         for leftover in leftovers(job.dst.parent, pid):
             with contextlib.suppress(OSError):
                 leftover.unlink()
 
 
-def _crashed(job: Job, proc: Any, seconds: float, late: bool) -> FileResult:
-    """The result of a job whose worker died or was stopped for taking too long, after
-    removing what the worker left beside the output."""
-    code = proc.exitcode
-    _remove_leftovers(job, proc.pid)
+def ended(job: Job, code: int | None, late: bool) -> str:
+    """What became of ``job`` when the process running it ended with exit code ``code``
+    (negative: the signal that killed it), or was stopped at its time limit (``late``)."""
+    if late:
+        return f"stopped after {job.limits.max_seconds} s ({opt('max_seconds')}); nothing written"
     if code is not None and code < 0:
         try:
             cause = f"signal {-code}, {signal.Signals(-code).name}"
@@ -372,18 +407,17 @@ def _crashed(job: Job, proc: Any, seconds: float, late: bool) -> FileResult:
     else:
         cause = f"exit code {code}"
     library = "the USD library (pxr)" if format_name(job.src) == "USD" else "native code"
-    if late:
-        message = (
-            f"{job.src}: stopped after {job.limits.max_seconds} s "
-            f"({opt('max_seconds')}); nothing written"
-        )
-    else:
-        message = (
-            f"{job.src}: {library} crashed while retime worked on it ({cause}; a crash on "
-            f"running out of memory is bounded by {opt('max_memory')}); nothing written"
-        )
-    output = None if job.dst is None else str(job.dst)
-    return FileResult(str(job.src), output, [], seconds, message, job.dry_run)
+    return (
+        f"{library} crashed while retime worked on it ({cause}; a crash on running out of "
+        f"memory is bounded by {opt('max_memory')}); nothing written"
+    )
+
+
+def _crashed(job: Job, proc: Any, seconds: float, late: bool) -> FileResult:
+    """The result of a job whose worker died or was stopped for taking too long, after
+    removing what the worker left beside the output."""
+    remove_leftovers(job, proc.pid)
+    return failure(job, f"{job.src}: {ended(job, proc.exitcode, late)}", seconds)
 
 
 def executor_for(jobs: int | None, count: int) -> Executor:

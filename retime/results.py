@@ -8,6 +8,7 @@ from typing import Any
 
 from ._lazy import module
 from .errors import name_options
+from .plan import is_unchanged
 from .track import Track
 
 np = module("numpy")
@@ -19,7 +20,8 @@ class TrackReport:
 
     ``outcome`` is what the operation measured of its result (``reduce``: keys kept, worst
     deviation, bytes); ``forecast`` what another operation would do (``inspect``: ``reduce``),
-    which is not part of the track's verdict (nor of equality). ``tangents`` compares a cubic
+    which is not part of the track's verdict (nor of equality); ``even`` is the same for
+    ``even`` (``inspect``: its speed before and after). ``tangents`` compares a cubic
     track's authored tangents with the rule's (``inspect``:
     :func:`retime.report.tangents.compare_tangents`), also outside equality.
     """
@@ -37,7 +39,14 @@ class TrackReport:
     note: str | None = field(default=None, repr=False)
     outcome: dict[str, Any] | None = None
     forecast: dict[str, Any] | None = field(default=None, compare=False)
+    even: dict[str, Any] | None = field(default=None, compare=False)
     tangents: dict[str, dict[str, float]] | None = field(default=None, compare=False)
+
+    @property
+    def unchanged(self) -> bool:
+        """Whether the operation's result is the track itself (:func:`retime.plan.unchanged`):
+        it is not counted as changed, nor as skipped."""
+        return is_unchanged(self.note)
 
     @property
     def reason(self) -> str | None:
@@ -164,8 +173,14 @@ class FileResult:
         return sum(t.changed for t in self.tracks)
 
     @property
+    def unchanged(self) -> int:
+        """Tracks the operation would change, but whose result equals them."""
+        return sum(t.unchanged for t in self.tracks)
+
+    @property
     def skipped(self) -> int:
-        return sum(not t.changed for t in self.tracks)
+        """Tracks the operation leaves alone for another reason."""
+        return sum(not t.changed and not t.unchanged for t in self.tracks)
 
 
 @dataclass

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -11,6 +12,8 @@ np = module("numpy")
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
+
+    from .hermite.warp import TimeWarp
 
 STEP = "STEP"
 LINEAR = "LINEAR"
@@ -38,6 +41,17 @@ class Track:
             can be compared at the precision the file can hold.
         unsupported: why the reader could not make this animated property a curve retime
             can smooth (the track then has no keys and is never written), or ``None``.
+        owner: ``(clip, object)``, hashable keys saying which object the track animates in
+            which animation, where ``target`` alone cannot (glTF: the animation and node
+            indices; node names need not be unique). ``None``: the asset is one animation
+            and ``target`` names the object (USD prim paths).
+        warp: for a track whose key times an operation moved (``even``), the time warp that
+            moved them (:class:`retime.hermite.warp.TimeWarp`); writers of formats whose
+            other animated properties are not tracks (USD's other xform ops) move those
+            through it too. ``None`` otherwise.
+        follows: for an ``unsupported`` track, that its format's writer moves its keys in
+            time with its object's warp although no operation reads them (a USD rotation op
+            kept as it is): ``even`` then reports it changed with the object.
     """
 
     target: str
@@ -51,6 +65,9 @@ class Track:
     label: str = ""
     stored_as: str = "float64"
     unsupported: str | None = None
+    owner: tuple[Hashable, Hashable] | None = None
+    warp: TimeWarp | None = field(default=None, repr=False)
+    follows: bool = False
 
     @property
     def keys(self) -> int:

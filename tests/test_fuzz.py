@@ -34,6 +34,8 @@ SOURCES = [
     FIXTURES / "blender" / "armature_sparse.glb",
     USD_MADE / "ops.usda",
     FIXTURES / "blender" / "camera.usda",
+    FIXTURES / "blender" / "armature.usda",  # SkelAnimation arrays
+    FIXTURES / "blender" / "object_mat.usda",  # a matrix op
 ]
 EXTREMES = ["-1", "1e300", "nan", "inf", "99999999999", "0", "4294967295", "-0.0", "1e-39"]
 
@@ -82,7 +84,7 @@ def mutants(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-@pytest.mark.parametrize("command", ["smooth", "reduce"])
+@pytest.mark.parametrize("command", ["smooth", "reduce", "even"])
 def test_every_mutant_is_done_or_refused_in_one_line(mutants: Path, command: str) -> None:
     work = mutants.parent
     before = digest(work)

@@ -17,7 +17,9 @@ class Asset:
 
     ``meters_per_unit`` is the length of one unit of the file's positions (glTF: 1; USD:
     the stage's ``metersPerUnit``). ``seconds_per_unit`` is the length of one unit of its
-    key times, in seconds (glTF: 1; USD: ``1 / timeCodesPerSecond``). ``document`` is
+    key times, in seconds (glTF: 1; USD: ``1 / timeCodesPerSecond``).
+    ``frames_per_second`` is the file's frame rate, if it has one (USD: ``framesPerSecond``;
+    glTF has none). ``document`` is
     whatever the format's writer needs to save the file back losslessly (the glTF JSON and
     buffers, the USD stage and layers); nothing outside the format looks inside it.
     """
@@ -28,6 +30,14 @@ class Asset:
     limits: Limits = field(default_factory=Limits, repr=False)
     meters_per_unit: float = 1.0
     seconds_per_unit: float = 1.0
+    frames_per_second: float | None = None
+
+    @property
+    def frame(self) -> float | None:
+        """The length of a frame in the unit of the key times, if the file has a frame rate."""
+        if self.frames_per_second is None:
+            return None
+        return 1.0 / (self.frames_per_second * self.seconds_per_unit)
 
 
 class Format(Protocol):
@@ -43,13 +53,20 @@ class Format(Protocol):
         """
         ...
 
+    def leaves_alone(self, asset: Asset, changed: Sequence[Track], output: Any) -> list[str | None]:
+        """Per track of ``changed``, why writing it with ``output`` would leave the file's
+        animation as it is (starting ``unchanged:``, :func:`retime.plan.unchanged`) or cannot
+        be done, or ``None`` to write it. Such tracks are reported left alone and not written.
+        """
+        ...
+
     def write(self, asset: Asset, changed: Sequence[Track], dst: Path, output: Any) -> None:
         """Write ``asset`` to ``dst`` with the ``changed`` tracks replacing the originals.
 
-        Each changed track is an original track of ``asset`` (same ``source``) with
-        ``interpolation == CUBIC`` and in/out slopes. ``output`` is an instance of the
-        format's write options (``None`` for a format without any); the limits are the
-        asset's own (:attr:`Asset.limits`). Writing is atomic: on error nothing is left at
-        ``dst``. The input file is never modified.
+        Each changed track is an original track of ``asset`` (same ``source``) with new
+        slopes, or new keys; with none, a format may copy the input's bytes. ``output`` is
+        an instance of the format's write options (``None`` for a format without any); the
+        limits are the asset's own (:attr:`Asset.limits`). Writing is atomic: on error
+        nothing is left at ``dst``. The input file is never modified.
         """
         ...

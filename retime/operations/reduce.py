@@ -26,7 +26,7 @@ from .._lazy import module
 from ..hermite import evaluate
 from ..hermite.fit import Fit, ToleranceError, best_fit, best_fit_many
 from ..options import ReduceOptions
-from ..plan import Plan, selection_reason
+from ..plan import Plan, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
@@ -136,7 +136,7 @@ def _fit_group(
             # Even keeping every key: a cubic track's own per-side slopes are not one slope
             # per key; other keys are off by their own rounding to the file's precision.
             fits.append(
-                "already sparse: its keys cannot be fewer within the tolerance"
+                unchanged("already sparse: its keys cannot be fewer within the tolerance")
                 if track.interpolation == CUBIC
                 else f"the tolerance is finer than the file's precision ({track.stored_as})"
             )
@@ -145,10 +145,17 @@ def _fit_group(
     return fits
 
 
-def plan(tracks: Sequence[Track], options: ReduceOptions, *, meters_per_unit: float = 1.0) -> Plan:
+def plan(
+    tracks: Sequence[Track],
+    options: ReduceOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
     """Decide what ``reduce`` does: per track the smallest representation within tolerance.
 
-    Tracks of the same property, interpolation and precision are fitted together.
+    Tracks of the same property, interpolation and precision are fitted together; the frame
+    rate does not matter (baked keys are told by their spacing, whatever it is).
     """
     reasons: list[str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
@@ -179,7 +186,9 @@ def plan(tracks: Sequence[Track], options: ReduceOptions, *, meters_per_unit: fl
                 "bytes_after": fit.bytes,
             }
             if fit.bytes >= _bytes(track):
-                reasons[i] = "already sparse: no smaller representation within the tolerance"
+                reasons[i] = unchanged(
+                    "already sparse: no smaller representation within the tolerance"
+                )
                 continue
             changed[i] = Track(
                 target=track.target,

@@ -2,8 +2,8 @@
 
 Key times and values stay exactly as they were; every chosen track becomes a cubic Hermite
 track whose slopes come from :func:`retime.hermite.hermite_slopes`. A track that already has
-exactly those slopes (at the file's precision) is left alone, so smoothing an output again
-reports no change.
+exactly those slopes (at the file's precision) is reported unchanged, so smoothing an output
+again changes nothing.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from ..errors import opt
 from ..hermite import hermite_slopes
 from ..hermite.curve import BLOCK_KEYS
 from ..options import SmoothOptions
-from ..plan import Plan, selection_reason
+from ..plan import Plan, selection_reason, unchanged
 from ..track import CUBIC, Track
 
 np = module("numpy")
@@ -74,17 +74,24 @@ def _same_slopes(old: Track, new: Track) -> bool:
     )
 
 
-def plan(tracks: Sequence[Track], options: SmoothOptions, *, meters_per_unit: float = 1.0) -> Plan:
+def plan(
+    tracks: Sequence[Track],
+    options: SmoothOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
     """Decide what ``smooth`` does: a skip reason per track and the smoothed tracks.
 
-    Tangent rules are invariant to scale, so the scene's unit does not matter here."""
+    Tangent rules are invariant to scale, so neither the scene's unit nor its frame rate
+    matters here."""
     reasons = [skip_reason(t, options) for t in tracks]
     chosen = [i for i, r in enumerate(reasons) if r is None]
     smoothed = smooth_tracks([tracks[i] for i in chosen], options)
     changed = []
     for i, new in zip(chosen, smoothed, strict=True):
         if _same_slopes(tracks[i], new):
-            reasons[i] = "already has these tangents"
+            reasons[i] = unchanged("already has these tangents")
         else:
             changed.append(new)
     return Plan(reasons, changed)

@@ -1,0 +1,487 @@
+"""``even``: move key times so that translation has an even speed, and move the rest alike.
+
+Tracks are grouped by what shares one time warp: the tracks of one object in one animation
+(a glTF node in one animation, a USD prim), or with ``warp="animation"`` all the tracks of one
+animation (a USD stage is one). Each group has a *lead*, a translation track: the object's
+first translation that can be evened, or the translation of the object named ``lead``. Its
+key values and their order, and its first and last key time, stay; its interior key times
+become those at which the curve through the keys (the options' tangents, by default
+frame-aware with one slope per key) has an even speed (:func:`retime.hermite.even.even_times`),
+and it is written as a cubic track with those tangents. The lead's old and new key times
+define a time warp (:class:`retime.hermite.warp.TimeWarp`) that moves every other track of the
+group (rotation, scale, weights, another translate op) so that at each new time it shows what
+it showed at the corresponding old time.
+
+Speed is measured as the report measures it (:data:`retime.report.metrics.SPEED_CV`), for the
+file as it plays now, for the same tangents at the old times (what tangents alone achieve) and
+after. Where the result is still uneven the outcome says why: a path that turns sharply at a
+key must slow down there, whatever its timing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Hashable, Sequence
+from dataclasses import replace
+from typing import Any, NamedTuple
+
+from .._lazy import module
+from ..errors import RetimeError, opt, quote
+from ..hermite import hermite_slopes
+from ..hermite.even import Evening, key_turns, segment_derivatives, snap_times
+from ..hermite.even import even_times as solve
+from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
+from ..options import EvenOptions
+from ..plan import Plan, is_unchanged, unchanged
+from ..track import CUBIC, STEP, Track
+
+np = module("numpy")
+# The report's own speed measure (numpy only, not the report extra), so that ``even`` and the
+# report agree on what "even" means.
+metrics = module("retime.report.metrics")
+report_model = module("retime.report.model")
+
+NAME = "even"
+VERB = "evened"
+OPTIONS = EvenOptions
+
+#: A speed CV at or below this is even; above it the outcome says why the track is not.
+EVEN_CV = 0.1
+
+#: A key turn at least this sharp is named as a reason the speed cannot be even.
+SHARP_TURN_DEG = 60.0
+
+#: New key times within this share of the track's span of its current ones (or within one
+#: unit in the last place of the file's precision) are the times it has: the solver settles
+#: to 1e-12 of a stretch, so evening an even track changes nothing.
+SAME_TIMES = 1e-9
+
+#: A speed CV that falls by less than this is no gain: the track is left as it is.
+NO_GAIN = 1e-6
+
+#: Slopes within this many units in the last place of the file's precision (of the track's
+#: largest slope) are the slopes it has: times read back from a file are rounded, and so are
+#: the slopes computed from them.
+SAME_SLOPES_ULPS = 8
+
+#: Samples per block of tracks in :func:`speed_cvs` (bounds the temporaries).
+SAMPLE_BLOCK = 1 << 17
+
+
+def speed_cvs(times: Any, values: Any, in_slopes: Any, out_slopes: Any) -> Any:
+    """The report's speed CV of each of many keyed Hermite tracks of one shape, ``(B,)``
+    (``nan`` for one that never moves): :func:`retime.report.metrics.speed_cv` of each track
+    sampled as the report samples it, the velocities of a block of tracks computed at once."""
+    tracks, n = times.shape
+    u = np.linspace(0.0, 1.0, report_model.samples_per_segment(n - 1))
+    out = np.empty(tracks)
+    rows = max(1, SAMPLE_BLOCK // ((n - 1) * u.size))
+    for start in range(0, tracks, rows):
+        block = slice(start, start + rows)
+        dt = np.diff(times[block], axis=1)[..., None]
+        at = times[block, :-1, None] + dt * u
+        du = segment_derivatives(
+            times[block], values[block], in_slopes[block], out_slopes[block], u
+        )
+        velocity = du / dt[..., None]
+        for row in range(at.shape[0]):
+            out[start + row] = metrics.speed_cv(at[row], velocity[row])
+    return out
+
+
+def _file_slopes(track: Track) -> tuple[Any, Any]:
+    """The slopes of the motion as the file plays it: a cubic track's own, a LINEAR track's
+    chords (the Hermite form of a straight segment)."""
+    if track.interpolation == CUBIC and track.in_slopes is not None:
+        return track.in_slopes, track.out_slopes
+    chords = np.diff(track.values, axis=0) / np.diff(track.times)[:, None]
+    zero = np.zeros_like(chords[:1])
+    return np.concatenate([zero, chords]), np.concatenate([chords, zero])
+
+
+def _number(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _owner(track: Track) -> tuple[Hashable, Hashable]:
+    return track.owner or (None, track.target)
+
+
+def _lead_reason(track: Track, options: EvenOptions) -> str | None:
+    """Why a translation track cannot be evened, or ``None``."""
+    if track.unsupported:
+        return track.unsupported
+    if track.keys < 2:
+        return "single key"
+    if track.interpolation == STEP:
+        return "STEP keys jump between held values: there is no speed to even"
+    beyond = [k for k in options.hold if k >= track.keys]
+    if beyond:
+        return f"{opt('hold')} names key {beyond[0]}, but the track has keys 0..{track.keys - 1}"
+    if track.keys == 2:
+        return "two keys: no key time between the first and last to move"
+    if sum(0 < k < track.keys - 1 for k in options.hold) == track.keys - 2:
+        return f"every key keeps its time ({opt('hold')})"
+    return None
+
+
+class _Group(NamedTuple):
+    """Tracks that share one warp: ``lead`` (an index, or ``None`` with the ``reason`` the
+    group is left alone) and every member, the lead included."""
+
+    lead: int | None
+    members: list[int]
+    reason: str | None = None
+
+
+def _groups(tracks: Sequence[Track], options: EvenOptions) -> list[_Group]:
+    """The groups of ``tracks`` (module docstring), in order of their first track."""
+    found: dict[Hashable, list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        clip, obj = _owner(track)
+        found[(clip, obj) if options.warp == "node" else clip].append(i)
+    if options.warp == "node":
+        return [_object_group(tracks, members, options) for members in found.values()]
+    if tracks and not any(_is_lead(t, options) for t in tracks):
+        raise RetimeError(f"no animated translation of {quote(options.lead)} ({opt('lead')})")
+    return [_animation_group(tracks, members, options) for members in found.values()]
+
+
+def _is_lead(track: Track, options: EvenOptions) -> bool:
+    """Whether ``track`` is the translation of the object named by ``options.lead``."""
+    return track.target == options.lead and track.path == "translation"
+
+
+def _object_group(tracks: Sequence[Track], members: list[int], options: EvenOptions) -> _Group:
+    moves = [i for i in members if tracks[i].path == "translation"]
+    for i in moves:
+        if _lead_reason(tracks[i], options) is None:
+            return _Group(i, members)
+    if not moves:
+        return _Group(None, members, "no animated translation of its object to even")
+    return _Group(None, members, "its object's translation is not evened")
+
+
+def _animation_group(tracks: Sequence[Track], members: list[int], options: EvenOptions) -> _Group:
+    leads = [i for i in members if _is_lead(tracks[i], options)]
+    if len({_owner(tracks[i]) for i in leads}) > 1:
+        raise RetimeError(
+            f"several animated objects are named {quote(options.lead)} ({opt('lead')})"
+        )
+    if not leads:
+        return _Group(
+            None, members, f"no translation of {opt('lead')} {quote(options.lead)} in its animation"
+        )
+    why = _lead_reason(tracks[leads[0]], options)
+    if why is not None:
+        return _Group(None, members, f"the translation of {opt('lead')} is not evened: {why}")
+    return _Group(leads[0], members)
+
+
+def _held(options: EvenOptions, keys: int) -> Any:
+    mask = np.zeros(keys, dtype=bool)
+    mask[list(options.hold)] = True
+    return mask
+
+
+def _solve(group: Sequence[Track], options: EvenOptions) -> list[Evening | str]:
+    """:func:`retime.hermite.even.even_times` of tracks of one shape, together; a track whose
+    keys cannot be evened (too close for their magnitude) gets the reason instead."""
+    kw = {
+        "held": _held(options, group[0].keys),
+        "rule": options.method,
+        "ends": options.ends,
+        "continuity": options.continuity,
+    }
+    try:
+        e = solve(np.stack([t.times for t in group]), np.stack([t.values for t in group]), **kw)
+        return [Evening(*(field[row] for field in e)) for row in range(len(group))]
+    except ValueError:  # one track spoils the batch: solve each alone
+        pass
+    found: list[Evening | str] = []
+    for track in group:
+        try:
+            found.append(solve(track.times, track.values, **kw))
+        except ValueError as exc:
+            found.append(f"cannot be evened: {str(exc).replace('`', '')}")
+    return found
+
+
+def _same_times(old: Any, new: Any, stored_as: str) -> bool:
+    """Whether ``new`` key times are the ``old`` ones, to the solver's precision or to one
+    unit in the last place of the file's (times read back from a file are rounded)."""
+    ulp = np.abs(np.spacing(old.astype(stored_as))).astype(np.float64)
+    return bool(np.all(np.abs(new - old) <= np.maximum(SAME_TIMES * (old[-1] - old[0]), ulp)))
+
+
+def _stored_apart(times: Any, stored_as: str) -> bool:
+    """Whether ``times`` stay strictly increasing once stored at the file's precision."""
+    with np.errstate(over="ignore"):
+        return bool((np.diff(times.astype(stored_as)) > 0).all())
+
+
+def _same_slopes(track: Track, in_s: Any, out_s: Any) -> bool:
+    """Whether ``track`` already is cubic with these slopes, at the file's precision."""
+    if track.interpolation != CUBIC or track.in_slopes is None or track.out_slopes is None:
+        return False
+    old = np.concatenate([track.in_slopes, track.out_slopes])
+    new = np.concatenate([in_s, out_s])
+    slack = SAME_SLOPES_ULPS * np.finfo(np.dtype(track.stored_as)).eps * np.abs(new).max()
+    return bool(np.all(np.abs(old - new) <= slack))
+
+
+def _why_uneven(outcome: dict[str, Any], values: Any, options: EvenOptions) -> str | None:
+    """Why the evened speed is not even (a CV above :data:`EVEN_CV`, or a solve that did not
+    settle), in words; ``None`` if it is even."""
+    causes = []
+    if not outcome["converged"]:
+        causes.append(
+            f"the key times did not settle in {outcome['iterations']} iterations (last change "
+            f"{outcome['last_change']:.2g} of a stretch)"
+        )
+    cv = outcome["speed_cv_after"]
+    if cv is None or cv <= EVEN_CV:
+        return "; ".join(causes) or None
+    if outcome["turn_deg"] >= SHARP_TURN_DEG:
+        causes.append(
+            f"the path turns {outcome['turn_deg']:.0f}° at key {outcome['turn_key']} "
+            f"(t={outcome['turn_time']:g}) and must slow down there"
+        )
+    chords = np.linalg.norm(np.diff(values, axis=0), axis=1)
+    still = np.flatnonzero(chords <= 1e-9 * chords.max())
+    if still.size:
+        causes.append(f"it stops between keys {still[0]} and {still[0] + 1} (a repeated value)")
+    if options.ends == "zero":
+        causes.append(f"{opt('ends')} zero starts and ends at rest")
+    if options.hold:
+        causes.append(f"the held keys keep their times ({opt('hold')})")
+    unsnapped = outcome["speed_cv_unsnapped"]
+    if unsnapped is not None and unsnapped <= EVEN_CV:
+        causes.append(f"the rounding to frames ({opt('snap_frames')})")
+    if not causes:
+        causes.append("its speed varies within its segments")
+    return "; ".join(causes)
+
+
+class _Evened(NamedTuple):
+    """One lead evened: its new track and warp, or the ``reason`` it is left alone (with the
+    ``outcome`` where it was measured)."""
+
+    track: Track | None
+    warp: TimeWarp | None
+    outcome: dict[str, Any] | None
+    reason: str | None = None
+
+
+def _new_times(track: Track, solved: Evening | str, options: EvenOptions, frame: float) -> Any:
+    """The lead's new key times (snapped to frames if asked; its own where they are the
+    same), or why it has none."""
+    if isinstance(solved, str):
+        return solved
+    times = solved.times
+    if options.snap_frames:
+        times = snap_times(times, _held(options, track.keys), frame)
+        if times is None:
+            return (
+                f"{opt('snap_frames')}: its keys do not fit on distinct frames ({frame:g} "
+                "long) between the keys that keep their times"
+            )
+    if _same_times(track.times, times, track.stored_as):
+        return track.times  # exactly: an even track stays as it is
+    if not _stored_apart(times, track.stored_as):
+        return f"its new key times are too close to store apart as {track.stored_as}"
+    return times
+
+
+def _even_leads(
+    leads: Sequence[Track], solved: Sequence[Evening | str], options: EvenOptions, frame: float
+) -> list[_Evened]:
+    """Leads of one shape evened: their new times, then the speed CVs of all of them at once
+    (the file's, the tangents' at the old times, the evened and, when snapping, the unsnapped
+    curve's), then each one's outcome and new track."""
+    kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
+    found = [_new_times(t, e, options, frame) for t, e in zip(leads, solved, strict=True)]
+    results = {
+        i: _Evened(None, None, None, why) for i, why in enumerate(found) if isinstance(why, str)
+    }
+    timed = [i for i in range(len(leads)) if i not in results]
+    if timed:
+        values = np.stack([leads[i].values for i in timed])
+        old = np.stack([leads[i].times for i in timed])
+        new = np.stack([found[i] for i in timed])
+        slopes = hermite_slopes(new, values, **kw)
+        files = [_file_slopes(leads[i]) for i in timed]
+        file_in, file_out = (np.stack([f[side] for f in files]) for side in (0, 1))
+        cvs = {
+            "speed_cv_before": speed_cvs(old, values, file_in, file_out),
+            "speed_cv_tangents": speed_cvs(old, values, *hermite_slopes(old, values, **kw)),
+            "speed_cv_after": speed_cvs(new, values, *slopes),
+        }
+        if options.snap_frames:
+            unsnapped = np.stack([solved[i].times for i in timed])  # type: ignore[union-attr]
+            at = hermite_slopes(unsnapped, values, **kw)
+            cvs["speed_cv_unsnapped"] = speed_cvs(unsnapped, values, *at)
+        for row, i in enumerate(timed):
+            measured = {key: _number(float(cv[row])) for key, cv in cvs.items()}
+            evening = solved[i]
+            assert not isinstance(evening, str)  # it has new times
+            row_slopes = (slopes[0][row], slopes[1][row])
+            results[i] = _evened(leads[i], found[i], row_slopes, evening, measured, options)
+    return [results[i] for i in range(len(leads))]
+
+
+def _evened(
+    track: Track,
+    times: Any,
+    slopes: tuple[Any, Any],
+    solved: Evening,
+    measured: dict[str, float | None],
+    options: EvenOptions,
+) -> _Evened:
+    """One lead's outcome and new track, or why it is left as it is."""
+    turns = np.degrees(key_turns(track.values))
+    sharpest = int(np.argmax(turns)) if turns.size else None
+    outcome: dict[str, Any] = {
+        "speed_cv_before": measured["speed_cv_before"],
+        "speed_cv_tangents": measured["speed_cv_tangents"],
+        "speed_cv_after": measured["speed_cv_after"],
+        "speed_cv_unsnapped": measured.get("speed_cv_unsnapped"),
+        "turn_deg": 0.0 if sharpest is None else float(turns[sharpest]),
+        "turn_key": None if sharpest is None else sharpest + 1,
+        "turn_time": None if sharpest is None else float(track.times[sharpest + 1]),
+        "times_after": times.tolist(),
+        "iterations": int(solved.iterations),
+        "converged": bool(solved.converged),
+        "last_change": float(solved.change),
+    }
+    outcome["limit"] = _why_uneven(outcome, track.values, options)
+    if times is track.times and _same_slopes(track, *slopes):
+        return _Evened(None, None, outcome, unchanged("already even"))
+    before, after = outcome["speed_cv_before"], outcome["speed_cv_after"]
+    if before is not None and after is not None and not after < before - NO_GAIN:
+        # A LINEAR path that doubles back keeps its speed through the turn, with a jump in
+        # velocity there; a curve must slow down, and no timing makes it as even.
+        return _Evened(
+            None,
+            None,
+            outcome,
+            f"evening would not make its speed more even (speed CV {before:.2g}, evened "
+            f"{after:.2g})",
+        )
+    scope = "object" if options.warp == "node" else "animation"
+    warp = TimeWarp(track.times, times, f"{track.target} {track.path}", scope)
+    in_s, out_s = slopes
+    evened = replace(
+        track, times=times, interpolation=CUBIC, in_slopes=in_s, out_slopes=out_s, warp=warp
+    )
+    return _Evened(evened, warp, outcome)
+
+
+def _warped(track: Track, warp: TimeWarp) -> Track | str:
+    """``track`` moved through ``warp``, or why it is left as it is. A track that only
+    ``follows`` (a USD op kept as it is) is moved by its format's writer: it gets the warp."""
+    if track.unsupported:
+        return replace(track, warp=warp) if track.follows else track.unsupported
+    if track.keys < 2:
+        return "single key"
+    keys = warp_keys(
+        warp,
+        Keys(track.times, track.values, track.in_slopes, track.out_slopes),
+        track.interpolation,
+        rotation=track.path == "rotation",
+    )
+    if keys.times.size == track.keys and np.array_equal(keys.times, track.times):
+        return "the warp leaves its keys where they were"
+    if not _stored_apart(keys.times, track.stored_as):
+        return f"its warped key times are too close to store apart as {track.stored_as}"
+    return replace(
+        track,
+        times=keys.times,
+        values=keys.values,
+        in_slopes=keys.in_slopes,
+        out_slopes=keys.out_slopes,
+        warp=warp,
+    )
+
+
+def _deviation(old: Track, new: Track, warp: TimeWarp) -> float:
+    """How far a warped track strays from the original at the corresponding times, in degrees:
+    0 but for a cubic rotation with keys added (:func:`retime.hermite.warp.warp_keys`), and
+    ``nan`` for one that has no direction somewhere (a zero quaternion)."""
+    if old.path != "rotation" or old.interpolation != CUBIC or new.keys == old.keys:
+        return 0.0
+    keys = [Keys(t.times, t.values, t.in_slopes, t.out_slopes) for t in (old, new)]
+    return math.degrees(rotation_deviation(warp, *keys))
+
+
+def plan(
+    tracks: Sequence[Track],
+    options: EvenOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
+    """Decide what ``even`` does: per group (module docstring) the evened lead and the warped
+    rest, or why they are left alone.
+
+    ``frame`` is the length of a frame in the tracks' time unit (USD: ``timeCodesPerSecond /
+    framesPerSecond`` time codes); ``None`` for a file without a frame rate (glTF), whose
+    times are seconds: a frame is then ``1 / options.fps``. Speeds do not depend on the unit
+    of length, so ``meters_per_unit`` does not matter. The leads of one shape are evened in
+    one vectorised solve.
+    """
+    reasons: list[str | None] = [None] * len(tracks)
+    outcomes: list[dict[str, Any] | None] = [None] * len(tracks)
+    changed: dict[int, Track] = {}
+    groups = _groups(tracks, options)
+    shapes: dict[tuple[int, ...], list[int]] = defaultdict(list)
+    for group in groups:
+        if group.lead is not None:
+            shapes[tracks[group.lead].values.shape].append(group.lead)
+    length = frame if frame is not None else 1.0 / options.fps
+    evened_leads: dict[int, _Evened] = {}
+    for leads in shapes.values():
+        group_tracks = [tracks[i] for i in leads]
+        solved = _solve(group_tracks, options)
+        evened_leads.update(
+            zip(leads, _even_leads(group_tracks, solved, options, length), strict=True)
+        )
+    for group in groups:
+        if group.lead is None:
+            for i in group.members:
+                own = options.warp == "node" and tracks[i].path == "translation"
+                reasons[i] = (_lead_reason(tracks[i], options) if own else None) or group.reason
+            continue
+        lead = tracks[group.lead]
+        evened = evened_leads[group.lead]
+        outcomes[group.lead] = evened.outcome
+        if evened.track is None or evened.warp is None:
+            reasons[group.lead] = evened.reason
+            same = is_unchanged(evened.reason)
+            for i in group.members:
+                if i != group.lead:
+                    state = f"its lead {lead.target} {lead.path} is"
+                    reasons[i] = (
+                        unchanged(f"{state} already even") if same else f"{state} not evened"
+                    )
+            continue
+        changed[group.lead] = evened.track
+        for i in group.members:
+            if i == group.lead:
+                continue
+            warped = _warped(tracks[i], evened.warp)
+            if isinstance(warped, str):
+                reasons[i] = warped
+                continue
+            changed[i] = warped
+            if warped.follows:  # no keys here: the writer moves the op's own
+                outcomes[i] = {"warped_by": evened.warp.lead}
+                continue
+            outcomes[i] = {
+                "warped_by": evened.warp.lead,
+                "keys_before": tracks[i].keys,
+                "keys_after": warped.keys,
+                "max_error_deg": _number(_deviation(tracks[i], warped, evened.warp)),
+            }
+    return Plan(reasons, [changed[i] for i in sorted(changed)], outcomes)
