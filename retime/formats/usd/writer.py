@@ -2,16 +2,15 @@
 
 Where the opinions go:
 
-- by default OUTPUT is the input's root layer with the smoothed opinions authored into it.
-  Baking edits the reader's own root layer in place (:func:`.layers.root_in_place`).
-  Splines go into a copy of it (:func:`.layers.root_copy`), because the spline writer reads
-  the composed stage while it authors and must see the input there; so does the layer of a
-  ``.usdz`` (USD edits no asset path inside a package). Where the root layer already holds
-  an op's winning opinion (at the prim, or inside one of its variants) it is replaced in
-  place; where the animation comes from a weaker layer (a sublayer, a reference) a stronger
-  opinion is added at the prim's path. The root layer's time codes are the stage's, so
-  either way the times written are stage times and the composed result is the smoothed
-  curve.
+- by default OUTPUT is the input's root layer with the smoothed opinions authored into it,
+  in place (:func:`.layers.root_in_place`): whatever the writer reads of the composed stage
+  it reads before the first edit. The layer of a ``.usdz`` is edited as a copy
+  (:func:`.layers.root_copy`: USD edits no asset path inside a package). Where the root
+  layer already holds an op's winning opinion (at the prim, or inside one of its variants)
+  it is replaced in place; where the animation comes from a weaker layer (a sublayer, a
+  reference) a stronger opinion is added at the prim's path. The root layer's time codes
+  are the stage's, so either way the times written are stage times and the composed result
+  is the smoothed curve.
 - with ``override``, OUTPUT is a new layer that sublayers the input
   (:func:`.layers.override_layer`) and holds only ``over`` opinions, at the same paths (an
   opinion in a variant of the root layer gets a stronger one in the same variant).
@@ -36,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pxr import Ar, Sdf, UsdUtils, Vt
+from pxr import Ar, Sdf, Usd, UsdUtils, Vt
 
 from ..._atomic import atomic_paths
 from ...errors import RetimeError, opt
@@ -165,7 +164,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
         with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
             if output.override:
                 layer = override_layer(doc, folder)
-            elif output.usd_output == "spline" or doc.is_package:
+            elif doc.is_package:
                 # USD refuses to edit asset paths in a package's layer: edit a copy of it
                 layer = root_copy(doc, None if repack else folder)
             else:
@@ -398,13 +397,39 @@ class _Author:
                 authoring.set_samples(self.layer, path, type_name, at, values)
 
     def splines(self, tracks: Sequence[Track]) -> None:
-        """Write every track as splines, then the ``xformOpOrder`` of prims that changed."""
-        for track in tracks:
-            self._spline(track)
-        self._write_orders()
+        """Write every track as splines, then the ``xformOpOrder`` of prims that changed.
 
-    def _spline(self, track: Track) -> None:
-        """One Hermite spline per axis; a vector op becomes ``translateX/Y/Z`` ops."""
+        Everything read from the composed stage (the axis op names in use, the variant and
+        the current ``xformOpOrder`` of each prim) is read before the first edit: the
+        splines are authored into the stage's own root layer, whose edits the stage would
+        otherwise see as it goes (copying the layer instead cost a tenth of the run).
+        """
+        paths = [self._spline_paths(track) for track in tracks]
+        orders = self._new_orders()
+        for track, (spline_paths, replaced) in zip(tracks, paths, strict=True):
+            if replaced is not None and self.into_root:
+                authoring.remove_property(self.layer, replaced)
+            self._spline(track, spline_paths)
+        for path, order in orders:
+            authoring.set_tokens(self.layer, path, order)
+
+    def _spline_paths(self, track: Track) -> tuple[list[Sdf.Path], Sdf.Path | None]:
+        """Where ``track``'s splines go, one path per axis, and the vector op they replace
+        (``None`` for single-axis ops); refuses names in use and orders outside a variant."""
+        source: OpSource = track.source
+        if source.single_axis:
+            return [self.path(source, index) for index in range(len(source.attrs))], None
+        op_path = self.path(source, 0)
+        prim = self.doc.stage.GetPrimAtPath(source.prim)
+        names = self._axis_names(source, prim)
+        owner = op_path.GetPrimOrPrimVariantSelectionPath()
+        if owner.ContainsPrimVariantSelection():
+            self._check_variant_order(source, owner, prim)
+        self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
+        return [owner.AppendProperty(name) for name in names], op_path
+
+    def _spline(self, track: Track, paths: Sequence[Sdf.Path]) -> None:
+        """One Hermite spline per axis, at ``paths``."""
         source: OpSource = track.source
         type_name = _SCALAR_TYPES[source.precision]
         dtype = DTYPES[source.precision]
@@ -414,18 +439,6 @@ class _Author:
         with np.errstate(over="ignore", invalid="ignore"):  # checked just below
             for what, slopes in (("in-slopes", in_s), ("out-slopes", out_s)):
                 _check_finite(track, what, slopes.astype(dtype), self.doc.path)
-        if source.single_axis:
-            paths = [self.path(source, index) for index in range(len(source.attrs))]
-        else:
-            op_path = self.path(source, 0)
-            names = self._axis_names(source)
-            owner = op_path.GetPrimOrPrimVariantSelectionPath()
-            if owner.ContainsPrimVariantSelection():
-                self._check_variant_order(source, owner)
-            paths = [owner.AppendProperty(name) for name in names]
-            if self.into_root:
-                authoring.remove_property(self.layer, op_path)
-            self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
         for column, path in enumerate(paths):
             spline = authoring.hermite_spline(
                 source.precision,
@@ -437,13 +450,13 @@ class _Author:
             )
             authoring.set_spline(self.layer, path, type_name, spline)
 
-    def _axis_names(self, source: OpSource) -> list[str]:
+    def _axis_names(self, source: OpSource, prim: Usd.Prim) -> list[str]:
         """``xformOp:translate:sfx`` -> ``xformOp:translateX:sfx``... refusing names in use."""
         names = [axis_op_name(source.attrs[0], axis) for axis in AXES]
-        prim = self.doc.stage.GetPrimAtPath(source.prim)
-        order = set(prim.GetAttribute("xformOpOrder").Get() or ())
+        taken = set(prim.GetAuthoredPropertyNames())
+        taken.update(prim.GetAttribute("xformOpOrder").Get() or ())
         for name in names:
-            if prim.GetAttribute(name).IsAuthored() or name in order:
+            if name in taken:
                 raise RetimeError(
                     f"cannot write {source.attrs[0]} as single-axis spline ops: {name} "
                     f"already exists (use {opt('usd_output')} samples)",
@@ -452,12 +465,11 @@ class _Author:
                 )
         return names
 
-    def _check_variant_order(self, source: OpSource, owner: Sdf.Path) -> None:
+    def _check_variant_order(self, source: OpSource, owner: Sdf.Path, prim: Usd.Prim) -> None:
         """Refuse to convert an op animated inside a variant whose ``xformOpOrder`` is not
         authored in that variant too: the new order would apply to the other variants,
         whose ops would then be missing."""
-        attr = self.doc.stage.GetPrimAtPath(source.prim).GetAttribute("xformOpOrder")
-        order = root_spec_path(attr, self.doc.root)
+        order = root_spec_path(prim.GetAttribute("xformOpOrder"), self.doc.root)
         if order is None or order.GetPrimOrPrimVariantSelectionPath() != owner:
             variant = "=".join(owner.GetVariantSelection())
             raise RetimeError(
@@ -468,8 +480,10 @@ class _Author:
                 where=source.prim,
             )
 
-    def _write_orders(self) -> None:
-        """Author the ``xformOpOrder`` of every prim whose vector op became single-axis ops."""
+    def _new_orders(self) -> list[tuple[Sdf.Path, list[str]]]:
+        """Where and what to author as the ``xformOpOrder`` of every prim whose vector op
+        becomes single-axis ops (read from the stage as it is)."""
+        orders = []
         for prim_path, edits in self.order_edits.items():
             attr = self.doc.stage.GetPrimAtPath(prim_path).GetAttribute("xformOpOrder")
             path = root_spec_path(attr, self.doc.root) or attr.GetPath()
@@ -478,7 +492,8 @@ class _Author:
                 name, inverted = split_token(token)
                 prefix = INVERT if inverted else ""
                 order.extend(prefix + n for n in edits.get(name, [name]))
-            authoring.set_tokens(self.layer, path, order)
+            orders.append((path, order))
+        return orders
 
 
 def _attr_path(prim: str, attr: str, root_spec: str | None) -> Sdf.Path:
