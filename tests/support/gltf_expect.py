@@ -255,7 +255,9 @@ def check_roundtrip(
     assert gen_b == gen_a or (gen_b.startswith(gen_a) and "retime" in gen_b[len(gen_a) :]), (
         f"generator {gen_a!r} became {gen_b!r}"
     )
-    check_layout(a, b, orphans_ok=orphans_ok)
+    if smoothed or Path(src).read_bytes() != Path(dst).read_bytes():
+        # (with nothing changed, retime may copy the input: its layout is the input's own)
+        check_layout(a, b, orphans_ok=orphans_ok)
     return RoundTrip(a, b, before, after, smoothed, kept)
 
 

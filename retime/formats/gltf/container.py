@@ -324,6 +324,17 @@ def read_document(path: Path, limits: Limits | None = None) -> GltfDocument:
     return GltfDocument(path, doc, buffers, binary=is_glb, embedded=embedded, limits=limits)
 
 
+def is_relative_uri(uri: Any) -> bool:
+    """Whether ``uri`` names a file relative to its glTF's folder: not a data URI, not
+    ``scheme:...``, not absolute."""
+    return (
+        isinstance(uri, str)
+        and bool(uri)
+        and not uri.startswith(("data:", "/"))
+        and not _SCHEME.match(uri)
+    )
+
+
 def reanchor_uris(doc: dict[str, Any], src_dir: Path, dst_dir: Path) -> None:
     """Rewrite relative image URIs so they still point at the same files from ``dst_dir``."""
     images = doc.get("images", [])
@@ -332,9 +343,7 @@ def reanchor_uris(doc: dict[str, Any], src_dir: Path, dst_dir: Path) -> None:
     for image in images:
         # Only re-anchored, never opened: an image is not read whatever its uri names.
         uri = image.get("uri") if isinstance(image, dict) else None
-        if not isinstance(uri, str) or not uri or uri.startswith("data:") or "\0" in uri:
-            continue
-        if _SCHEME.match(uri) or uri.startswith("/"):
+        if not is_relative_uri(uri) or "\0" in uri:
             continue
         try:
             target = (src_dir / unquote(uri)).resolve()

@@ -18,6 +18,7 @@ import hashlib
 import io
 import os
 import re
+import shutil
 import stat
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
@@ -34,7 +35,15 @@ from ...track import CUBIC, Track
 from ..base import Asset
 from . import jsontree
 from .accessors import COMPONENT_DTYPES, FLOAT, TYPE_SIZES
-from .container import Bytes, GltfDocument, data_uri, glb_parts, gltf_bytes, reanchor_uris
+from .container import (
+    Bytes,
+    GltfDocument,
+    data_uri,
+    glb_parts,
+    gltf_bytes,
+    is_relative_uri,
+    reanchor_uris,
+)
 from .reader import ChannelSource
 
 ALIGN = 4  # glTF: buffer view offsets of vertex data are multiples of 4 (and of every type)
@@ -782,8 +791,19 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
     glTF has no write options: the container follows ``dst``'s suffix. A ``.gltf`` whose
     input had external buffers gets one buffer file of its own, ``STEM.<hash>.bin``
     (:func:`buffer_name`), never the input's. All bytes are made before any file is created.
+
+    With nothing changed, the output is the input's own bytes, copied (and nothing at all is
+    written over the input itself) whenever the copy is the same asset: see :func:`_copyable`.
     """
     doc: GltfDocument = asset.document
+    if not changed and _copyable(doc, dst):
+        if doc.path.resolve() != dst.resolve():
+            try:
+                with atomic_paths(dst) as (tmp,):
+                    shutil.copyfile(doc.path, tmp)
+            except OSError as exc:
+                raise _write_error(doc, dst, exc) from None
+        return
     if "EXT_meshopt_compression" in _strings(_list(doc.json.get("extensionsUsed"))):
         raise RetimeError("EXT_meshopt_compression buffers are not supported yet", file=doc.path)
     builder = _Builder(doc)
@@ -820,6 +840,21 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
             _publish_gltf(doc, dst, parts[0], external)
     except OSError as exc:  # a folder where the file belongs, a full disk...
         raise _write_error(doc, dst, exc) from None
+
+
+def _copyable(doc: GltfDocument, dst: Path) -> bool:
+    """Whether the input's bytes at ``dst`` are the asset that writing it would give: the
+    same container, no buffer file beside it (the output never shares one with its input),
+    and every image it names found alike from ``dst``'s folder."""
+    if dst.suffix.lower() != doc.path.suffix.lower():
+        return False
+    buffers = [b for b in _list(doc.json.get("buffers")) if isinstance(b, dict)]
+    if any(isinstance(b.get("uri"), str) and not b["uri"].startswith("data:") for b in buffers):
+        return False
+    if doc.path.parent.resolve() == dst.parent.resolve():
+        return True
+    images = [i for i in _list(doc.json.get("images")) if isinstance(i, dict)]
+    return not any(is_relative_uri(image.get("uri")) for image in images)
 
 
 def _list(value: Any) -> list[Any]:
