@@ -161,6 +161,14 @@ def tracks(draw):
 
 @SETTINGS
 @given(tracks())
+# a path whose whole length is subnormal: its duration over its length overflows (hypothesis)
+@example(
+    (
+        np.array([0.0, 1.0, 2.0]),
+        np.array([[0.0], [2.22507386e-309], [2.22507386e-309]]),
+        np.zeros(3, bool),
+    )
+)
 def test_times_stay_strictly_increasing_with_held_keys_exact(track) -> None:
     times, values, held = track
     evened = even_times(times, values, held=held)

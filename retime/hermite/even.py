@@ -199,8 +199,11 @@ def _shares(lengths: Array, current: Array, stretches: _Stretches) -> Array:
         free = stretches.total(np.where(floored, 0.0, lengths))
         fixed = stretches.total(np.where(floored, stretches.floor, 0.0))
         with np.errstate(invalid="ignore", divide="ignore"):  # free == 0: kept below
-            scale = (stretches.duration - fixed) / free
-            share = np.where(floored, stretches.floor, scale * lengths)
+            # each length's share of the free length first: for a path of 1e-309 in all,
+            # duration / free overflows, while lengths / free is at most 1
+            share = np.where(
+                floored, stretches.floor, (stretches.duration - fixed) * (lengths / free)
+            )
         below = ~floored & (share < stretches.floor) & (free > 0)
         if not below.any():
             break
