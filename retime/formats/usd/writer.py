@@ -5,7 +5,8 @@ Where the opinions go:
 - by default OUTPUT is the input's root layer with the smoothed opinions authored into it,
   in place (:func:`.layers.root_in_place`): whatever the writer reads of the composed stage
   it reads before the first edit. The layer of a ``.usdz`` is edited as a copy
-  (:func:`.layers.root_copy`: USD edits no asset path inside a package). Where the root
+  (:func:`.layers.root_copy`: USD edits no asset path inside a package), and so is a crate
+  layer whose splines are written as text (:func:`_splines_as_text_from_crate`). Where the root
   layer already holds an op's winning opinion (at the prim, or inside one of its variants)
   it is replaced in place; where the animation comes from a weaker layer (a sublayer, a
   reference) a stronger opinion is added at the prim's path. The root layer's time codes
@@ -164,7 +165,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
         with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
             if output.override:
                 layer = override_layer(doc, folder)
-            elif doc.is_package:
+            elif doc.is_package or _splines_as_text_from_crate(doc, dst, output):
                 # USD refuses to edit asset paths in a package's layer: edit a copy of it
                 layer = root_copy(doc, None if repack else folder)
             else:
@@ -553,6 +554,17 @@ def _scratch() -> Iterator[Path]:
 
 def _same_file(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
+
+
+def _splines_as_text_from_crate(doc: UsdDocument, dst: Path, output: UsdOutput) -> bool:
+    """Whether splines go from a crate (``.usdc``) root layer into a text file: pxr's text
+    writer then takes 1.3 to 1.5 times as long on splines held in the crate layer's data as
+    on the same splines in a copy of it (measured on 30,000 splines of 100 knots: 10.3 to
+    11.8 s against 6.7 to 8.0 s, the copy 0.5 s), so these are written from a copy."""
+    # (a .usd output keeps the input's encoding: crate here)
+    return (
+        output.usd_output == "spline" and dst.suffix.lower() == ".usda" and encoding(doc) == "usdc"
+    )
 
 
 def _copyable(doc: UsdDocument, dst: Path, output: UsdOutput) -> bool:
