@@ -260,8 +260,15 @@ def test_usd_spline_override_for_many_files(tmp_path: Path) -> None:
         assert ".spline" in (out / src.name).read_text()
     doc = json.loads(retime("inspect", out / cubes.name, "--json").stdout)
     tracks = doc["files"][0]["tracks"]
-    assert [(t["target"], t["interpolation"]) for t in tracks] == [
+    curves = [t for t in tracks if t["keys"]]
+    assert [(t["target"], t["interpolation"]) for t in curves] == [
         ("/MyCube1", "CUBICSPLINE"),
         ("/MyCube2", "CUBICSPLINE"),
     ]
+    # an override cannot remove the vector op the splines replace: it stays, out of the order
+    assert sorted((t["target"], t["label"]) for t in tracks if not t["keys"]) == [
+        ("/MyCube1", "xformOp:translate"),
+        ("/MyCube2", "xformOp:translate"),
+    ]
+    assert all("not in xformOpOrder" in t["reason"] for t in tracks if not t["keys"])
     assert not any(t["changed"] for t in tracks)

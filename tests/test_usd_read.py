@@ -13,7 +13,7 @@ from support.usd_support import open_stage
 
 import retime
 from retime.formats.usd import read
-from retime.formats.usd.reader import translate_ops
+from retime.formats.usd.reader import OTHER_ATTRIBUTE, UNORDERED_OP, translate_ops
 from retime.track import CUBIC, LINEAR, STEP
 
 #: What each real stage holds, as measured with pxr: (tracks, precision, keys per track).
@@ -182,7 +182,7 @@ def Xform "A"
     assert kinds == {"xformOp:translateX": STEP, "xformOp:translateY": LINEAR}
 
 
-def test_value_blocks_are_listed_as_left_alone_and_inactive_ops_are_not_tracks(tmp_path):
+def test_value_blocks_and_ops_outside_the_order_are_listed_as_left_alone(tmp_path):
     path = stage_file(
         tmp_path,
         """
@@ -194,14 +194,17 @@ def Xform "A"
 }
 """,
     )
-    (track,) = read(path).tracks  # the op not in xformOpOrder is no track at all
+    track, unused = read(path).tracks  # the op not in xformOpOrder is listed, never a curve
     assert (track.target, track.label) == ("/A", "xformOp:translate")
     assert track.unsupported == "time samples include a value block"
     assert track.keys == 0
+    assert (unused.label, unused.keys) == ("xformOp:translate:unused", 0)
+    assert unused.unsupported == UNORDERED_OP
     # inspect says why; smooth leaves the samples exactly as they were.
     report = retime.inspect_file(path)
     assert [(t.changed, t.reason, t.start) for t in report.tracks] == [
-        (False, "time samples include a value block", None)
+        (False, "time samples include a value block", None),
+        (False, UNORDERED_OP, None),
     ]
     out = tmp_path / "out.usda"
     result = retime.smooth_file(path, out)
@@ -248,3 +251,50 @@ def test_pxr_is_imported_only_for_usd_files():
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
     )
     assert run.stdout.strip() == "False"
+
+
+def test_every_other_animated_attribute_is_listed_as_kept(tmp_path):
+    """A camera's focal length, visibility, a mesh's points: listed with why, never dropped
+    unmentioned, and written exactly as they were."""
+    path = stage_file(
+        tmp_path,
+        """
+def Camera "Cam"
+{
+    float focalLength.timeSamples = { 0: 35, 10: 50 }
+    float fStop.timeSamples = { 0: 2.8 }
+    token visibility.timeSamples = { 0: "inherited", 5: "invisible" }
+    float horizontalAperture = 20.955
+    rel proxyPrim = </Cam>
+    double3 xformOp:translate.timeSamples = { 0: (0, 0, 0), 4: (1, 0, 0), 10: (3, 0, 0) }
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Mesh "Shape"
+{
+    point3f[] points.timeSamples = { 0: [(0, 0, 0)], 1: [(1, 0, 0)] }
+}
+""",
+    )
+    tracks = read(path).tracks
+    listed = [(t.target, t.path, t.label, t.unsupported) for t in tracks if t.unsupported]
+    # one sample is no animation; a default and a relationship are none either
+    assert sorted(listed) == [
+        ("/Cam", "property", "focalLength", OTHER_ATTRIBUTE),
+        ("/Cam", "property", "visibility", OTHER_ATTRIBUTE),
+        ("/Shape", "property", "points", OTHER_ATTRIBUTE),
+    ]
+    assert [t.label for t in tracks if not t.unsupported] == ["xformOp:translate"]
+    out = tmp_path / "out.usda"
+    result = retime.smooth_file(path, out, samples_per_frame=2)
+    assert result.changed == 1
+    assert sorted(t.label for t in result.tracks if t.reason == OTHER_ATTRIBUTE) == [
+        "focalLength",
+        "points",
+        "visibility",
+    ]
+    before, after = Sdf.Layer.FindOrOpen(str(path)), Sdf.Layer.FindOrOpen(str(out))
+    for prop in ("/Cam.focalLength", "/Cam.visibility", "/Shape.points"):
+        attr = Sdf.Path(prop)
+        assert after.ListTimeSamplesForPath(attr) == before.ListTimeSamplesForPath(attr)
+        for t in before.ListTimeSamplesForPath(attr):
+            assert after.QueryTimeSample(attr, t) == before.QueryTimeSample(attr, t)

@@ -96,7 +96,9 @@ def test_stage_without_translate_animation_is_unchanged(name, tmp_path):
     src = usd_real(name)
     out = tmp_path / src.name
     result = retime.smooth_file(src, out)
-    assert result.tracks == []
+    # other animated attributes are listed with why they are kept, never changed
+    assert result.changed == 0
+    assert all(t.reason and not t.keys for t in result.tracks), result.tracks
     assert diff(snapshot(open_stage(src)), snapshot(open_stage(out))) == []
 
 

@@ -174,14 +174,45 @@ def translate_ops(order: Sequence[str]) -> tuple[_Op, ...]:
 
 
 def _prim_tracks(prim: Usd.Prim, context: _Context) -> Iterator[Track]:
+    """Every track of one prim: its skeleton animation, its xform ops, then every other
+    animated attribute, listed as kept."""
+    read: set[str] = {"xformOpOrder"}
     if prim.GetTypeName() == "SkelAnimation":
         yield from skeleton.animation_tracks(prim, context)
+        read.update(skeleton.ARRAYS)
     order_attr = prim.GetAttribute("xformOpOrder")
     order = order_attr.Get() if order_attr else None
-    if not order:
-        return
+    if order:
+        ops = context.ops(order, prim)
+        read.update(op.name for op in ops)
+        yield from _op_tracks(prim, ops, context)
+    yield from _other_attributes(prim, read)
+
+
+#: Why an animated attribute that is no xform op is not a track.
+OTHER_ATTRIBUTE = "animated, not a transform op: kept as it is, at its own times"
+#: Why an animated xform op that ``xformOpOrder`` does not name is not a track.
+UNORDERED_OP = "an xform op not in xformOpOrder (no part of the transform): kept as it is"
+
+
+def _other_attributes(prim: Usd.Prim, read: set[str]) -> Iterator[Track]:
+    """The prim's animated attributes that are none of the ``read`` ones (a camera's focal
+    length, a mesh's points, visibility...), each listed with why retime keeps it: retime
+    changes translation, and says what it leaves, never drops it unmentioned."""
+    for name in prim.GetAuthoredPropertyNames():
+        if name in read:
+            continue
+        attr = prim.GetAttribute(name)  # invalid for a relationship
+        # (not ValueMightBeTimeVarying, which fails on a sample at a NaN time)
+        if attr and (attr.GetNumTimeSamples() > 1 or attr.HasSpline()):
+            reason = UNORDERED_OP if name.startswith("xformOp:") else OTHER_ATTRIBUTE
+            yield _left_alone(prim, name, reason, "property")
+
+
+def _op_tracks(prim: Usd.Prim, ops: tuple[_Op, ...], context: _Context) -> Iterator[Track]:
+    """The tracks of a prim's xform ops: translate ops (vector, single-axis runs), matrix
+    ops, and every other animated op listed as kept."""
     seen: set[str] = set()
-    ops = context.ops(order, prim)
     for op in ops:
         if op.kind == "translate" and op.name not in seen:
             seen.add(op.name)

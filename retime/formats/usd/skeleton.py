@@ -39,6 +39,10 @@ _KEPT = {
 }
 
 
+#: Every array of a SkelAnimation that this module reads or lists.
+ARRAYS = ("joints", "translations", *_KEPT)
+
+
 def joint_target(prim: str, joint: str) -> str:
     """How a joint's track names its target: ``/Rig/Skel/Anim[Root/Hip]``."""
     return f"{prim}[{joint}]"
