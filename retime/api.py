@@ -17,7 +17,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import batch, cluster
+from . import batch
+from ._lazy import module
 from .batch import Job, find_inputs
 from .errors import RetimeError, UsageError, opt
 from .formats import FORMATS
@@ -25,6 +26,9 @@ from .operations import operation as operation_module
 from .operations import operation_options
 from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, build, split
 from .results import BatchResult, FileResult, TrackReport
+
+# Only a batch on a Dask cluster needs it (and its asyncio, a sixth of the start-up).
+cluster = module("retime.cluster")
 
 if TYPE_CHECKING:
     from distributed import Client

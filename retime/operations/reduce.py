@@ -20,16 +20,21 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._lazy import module
 from ..hermite import evaluate
-from ..hermite.fit import Fit, ToleranceError, best_fit, best_fit_many
 from ..options import ReduceOptions
 from ..plan import Plan, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
+# The fitting module is the largest of the Hermite package (a tenth of the command line's
+# start-up): loaded when ``reduce`` first fits, not by every command that lists its options.
+fitting = module("retime.hermite.fit")
+
+if TYPE_CHECKING:
+    from ..hermite.fit import Fit
 
 NAME = "reduce"
 VERB = "reduced"
@@ -125,14 +130,16 @@ def _fit_group(
     motions = [motion(t) for t in tracks]
     candidates = None if tracks[0].interpolation == STEP else [m[2] for m in motions]
     try:
-        return list(best_fit_many([m[:2] for m in motions], tolerance, candidates=candidates, **kw))
+        return list(
+            fitting.best_fit_many([m[:2] for m in motions], tolerance, candidates=candidates, **kw)
+        )
     except ValueError:  # one track spoils the batch (ToleranceError too): fit each alone
         pass
     fits: list[Fit | str] = []
     for (times, values, mask), track in zip(motions, tracks, strict=True):
         try:
-            fits.append(best_fit(times, values, tolerance, candidates=mask, **kw))
-        except ToleranceError:
+            fits.append(fitting.best_fit(times, values, tolerance, candidates=mask, **kw))
+        except fitting.ToleranceError:
             # Even keeping every key: a cubic track's own per-side slopes are not one slope
             # per key; other keys are off by their own rounding to the file's precision.
             fits.append(
