@@ -29,6 +29,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any, Protocol
 
+from . import _cores as cores
 from ._atomic import leftovers
 from ._gc import collection_paused
 from ._lazy import module
@@ -295,7 +296,8 @@ class Isolated:
 
             def start() -> None:
                 parent, child = context.Pipe()
-                proc = context.Process(target=_serve, args=(child, scratch), daemon=True)
+                threads = cores.share(min(self.workers, len(jobs)))
+                proc = context.Process(target=_serve, args=(child, scratch, threads), daemon=True)
                 proc.start()
                 child.close()
                 assign(parent, proc)
@@ -357,8 +359,12 @@ def _worker_context() -> Any:
     return context
 
 
-def _serve(conn: Any, scratch: str) -> None:
+def _serve(conn: Any, scratch: str, threads: int = 1) -> None:
     """A worker: run each job received, send its result back, until told to stop.
+
+    Its jobs may compute with up to ``threads`` threads (:mod:`retime._cores`): the
+    worker's share of the cores, so that the workers of a batch never ask for more
+    threads between them than there are cores.
 
     Each job runs under its own memory limit (``RLIMIT_AS``, the soft limit only, so the
     next job may raise it again): a file that makes a library allocate without bound then
@@ -369,6 +375,7 @@ def _serve(conn: Any, scratch: str) -> None:
     # and cleans up after them, so a worker neither stops on its own nor prints a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    cores.set_threads(threads)
     while (message := conn.recv()) is not None:
         job, debug = message
         limit_memory(job.limits)

@@ -33,7 +33,8 @@ class Track:
         values: ``(n, k)`` float64 key values.
         interpolation: :data:`STEP`, :data:`LINEAR` or :data:`CUBIC`.
         in_slopes, out_slopes: ``(n, k)`` slopes per time unit entering and leaving each key,
-            for :data:`CUBIC` tracks; ``None`` otherwise.
+            for :data:`CUBIC` tracks; ``None`` otherwise. float64, or the type of
+            ``slopes_written_as`` in a track an operation made.
         source: the reader's reference back into the file (opaque to everything else).
         label: a short name of the channel as the file calls it (``xformOp:translate``).
         stored_as: the numpy type the file keeps values and slopes in (``float32`` for glTF,
@@ -52,6 +53,11 @@ class Track:
         follows: for an ``unsupported`` track, that its format's writer moves its keys in
             time with its object's warp although no operation reads them (a USD rotation op
             kept as it is): ``even`` then reports it changed with the object.
+        slopes_written_as: the numpy type its format's writer casts the slopes of a new
+            track of this one to, whatever the write options (glTF: ``float32``), or
+            ``None`` if it may keep them as they are (USD splines hold doubles). An
+            operation may compute such slopes at that type directly: the file is the same,
+            and the float64 slopes of a long track are never held whole.
     """
 
     target: str
@@ -68,6 +74,7 @@ class Track:
     owner: tuple[Hashable, Hashable] | None = None
     warp: TimeWarp | None = field(default=None, repr=False)
     follows: bool = False
+    slopes_written_as: str | None = None
 
     @property
     def keys(self) -> int:

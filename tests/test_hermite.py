@@ -526,3 +526,117 @@ def test_long_track_with_a_tangent_too_large_is_refused(monkeypatch):
     values[8] = -1.7e308
     with pytest.raises(ValueError, match=r"`tangents` must be finite"):
         hermite_slopes(times, values, ends="one-sided")
+
+
+# ---------------------------------------------------------------------------------------------
+# Slopes at the file's precision, float32 keys read a block at a time, threads: the numbers
+# must be those of the plain float64 computation, cast once.
+# ---------------------------------------------------------------------------------------------
+
+
+def _keys32(n: int, seed: int, tracks: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """float32 keys at uneven times, with a held key: ``(n,)``, or ``(tracks, n)`` if given."""
+    rng = np.random.default_rng(seed)
+    shape = (tracks, n) if tracks else (n,)
+    times = np.cumsum(rng.uniform(0.5, 1.5, shape), axis=-1).astype(np.float32) / 30
+    values = rng.normal(size=(*shape, 3)).cumsum(axis=-2).astype(np.float32)
+    if n > 4:
+        values[..., 4, :] = values[..., 3, :]
+    return times, values
+
+
+@pytest.mark.parametrize("block", [4, 5, 7])
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 16, 29])
+@pytest.mark.parametrize("tracks", [0, 3])
+def test_float32_keys_and_slopes_equal_the_float64_slopes_cast(monkeypatch, block, n, tracks):
+    """float32 keys (never made float64 whole), float32 slopes (cast a block at a time), in
+    one thread or several: bit for bit the float64 slopes of the float64 keys, cast."""
+    from retime.hermite import curve
+
+    monkeypatch.setattr(curve, "BLOCK_KEYS", block)
+    monkeypatch.setattr(curve, "THREAD_KEYS", 1)  # threads even for these few keys
+    times, values = _keys32(n, block * 100 + n, tracks)
+    for rule in sorted(RULES):
+        for continuity in sorted(CONTINUITY):
+            kw = {"rule": rule, "ends": "one-sided", "continuity": continuity}
+            want = hermite_slopes(times.astype(np.float64), values.astype(np.float64), **kw)
+            assert want[0].dtype == np.float64
+            for dtype in (np.float32, np.float16, np.float64):
+                for threads in (1, 2, 3):
+                    got = hermite_slopes(times, values, dtype=dtype, threads=threads, **kw)
+                    for g, w in zip(got, want, strict=True):
+                        assert g.dtype == dtype and g.shape == w.shape
+                        np.testing.assert_array_equal(g, w.astype(dtype))
+                        assert np.isfinite(g).all()
+
+
+def test_float32_slopes_of_a_long_track_with_the_real_block(monkeypatch):
+    # Odd block boundaries at the real block size: 2.5 blocks, threads that split them.
+    from retime.hermite import curve
+
+    times, values = _keys32(curve.BLOCK_KEYS * 5 // 2 + 3, 7)
+    want = hermite_slopes(times.astype(np.float64), values.astype(np.float64))
+    monkeypatch.setattr(curve, "THREAD_KEYS", curve.BLOCK_KEYS)
+    got = hermite_slopes(times, values, dtype=np.float32, threads=2)
+    np.testing.assert_array_equal(got[0], want[0].astype(np.float32))
+    np.testing.assert_array_equal(got[1], want[1].astype(np.float32))
+
+
+@pytest.mark.parametrize("threads", [1, 3])
+def test_long_track_errors_are_those_of_the_whole_keys(monkeypatch, threads):
+    """Keys are checked a block at a time, but the error is the one the whole keys get: a
+    time before a value, a bad key before a tangent too large, whichever block each is in."""
+    from retime.hermite import curve
+
+    monkeypatch.setattr(curve, "BLOCK_KEYS", 4)
+    monkeypatch.setattr(curve, "THREAD_KEYS", 1)
+    times, values = np.arange(20.0), np.zeros((20, 1))
+    bad_value = values.copy()
+    bad_value[2] = np.nan
+    bad_time = times.copy()
+    bad_time[17] = np.inf
+    with pytest.raises(ValueError, match=r"`times` must be finite"):
+        hermite_slopes(bad_time, bad_value, threads=threads)
+    with pytest.raises(ValueError, match=r"`values` must be finite"):
+        hermite_slopes(times.astype(np.float32), bad_value.astype(np.float32), threads=threads)
+    back = times.copy()
+    back[13] = back[12]
+    with pytest.raises(ValueError, match=r"strictly increasing"):
+        hermite_slopes(back, values, threads=threads)
+    huge = values.copy()
+    huge[2], huge[3] = 1.7e308, -1.7e308  # tangents not finite in the first block
+    with pytest.raises(ValueError, match=r"`tangents` must be finite"):
+        hermite_slopes(times, huge, ends="one-sided", threads=threads)
+    huge[15] = np.nan  # ... and a bad value later: the value is named
+    with pytest.raises(ValueError, match=r"`values` must be finite"):
+        hermite_slopes(times, huge, ends="one-sided", threads=threads)
+
+
+def test_threads_only_for_enough_keys(monkeypatch):
+    """A thread is started only for :data:`THREAD_KEYS` keys or more, never more than asked."""
+    import threading
+
+    from retime.hermite import curve
+
+    started: list[int] = []
+
+    class Counted(threading.Thread):
+        def start(self) -> None:
+            started.append(1)
+            super().start()
+
+    monkeypatch.setattr(threading, "Thread", Counted)
+    monkeypatch.setattr(curve, "BLOCK_KEYS", 8)
+    monkeypatch.setattr(curve, "THREAD_KEYS", 32)
+    times, values = _keys32(40, 1)  # 40 keys: one thread's worth
+    hermite_slopes(times, values, threads=4)
+    assert started == []
+    times, values = _keys32(100, 2)  # 3 threads' worth: two helpers beside the caller's
+    hermite_slopes(times, values, threads=8)
+    assert len(started) == 2
+    started.clear()
+    hermite_slopes(times, values, threads=1)
+    assert started == []
+    times, values = _keys32(6, 3, tracks=20)  # short tracks stacked: 120 keys
+    hermite_slopes(times, values, threads=2)
+    assert len(started) == 1

@@ -6,7 +6,7 @@ arrays and raises ``ValueError`` naming the offending argument.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .._lazy import module
 
@@ -27,6 +27,33 @@ def as_keys(
     """
     t = np.asarray(times, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
+    key_shapes(t, v, min_keys=min_keys, name=name)
+    check_keys(t, v, name=name)
+    return t, v
+
+
+def as_float_keys(
+    times: ArrayLike, values: ArrayLike, *, min_keys: int = 1
+) -> tuple[NDArray[np.floating], NDArray[np.floating]]:
+    """Keys as arrays of shapes checked as :func:`as_keys` checks them, but neither their
+    numbers checked nor float32 arrays converted: a caller that works a block of keys at a
+    time converts and checks each block (float32 to float64 is exact, so the numbers are
+    those of :func:`as_keys`) instead of copying a whole track first."""
+    t, v = np.asarray(times), np.asarray(values)
+    if t.dtype.name not in _KEPT:
+        t = t.astype(np.float64)
+    if v.dtype.name not in _KEPT:
+        v = v.astype(np.float64)
+    key_shapes(t, v, min_keys=min_keys, name="values")
+    return t, v
+
+
+#: The float types :func:`as_float_keys` keeps as they are (names: numpy loads on first use).
+_KEPT = ("float32", "float64")
+
+
+def key_shapes(t: NDArray[Any], v: NDArray[Any], *, min_keys: int, name: str) -> None:
+    """The shape checks of :func:`as_keys`."""
     if t.ndim < 1:
         raise ValueError("`times` must be at least 1-D, one entry per key")
     if v.shape[:-1] != t.shape or v.ndim != t.ndim + 1:
@@ -37,13 +64,26 @@ def as_keys(
     n = t.shape[-1]
     if n < min_keys:
         raise ValueError(f"`times` must have at least {min_keys} keys, got {n}")
+
+
+def check_keys(t: NDArray[Any], v: NDArray[Any], *, name: str = "values") -> None:
+    """The number checks of :func:`as_keys`: finite times and values, increasing times."""
     if not np.isfinite(t).all():
         raise ValueError("`times` must be finite")
     if not np.isfinite(v).all():
         raise ValueError(f"`{name}` must be finite")
-    if n > 1 and not (np.diff(t, axis=-1) > 0).all():
+    if t.shape[-1] > 1 and not (np.diff(t, axis=-1) > 0).all():
         raise ValueError("`times` must be strictly increasing")
-    return t, v
+
+
+def keys_good(t: NDArray[Any], v: NDArray[Any]) -> bool:
+    """Whether :func:`check_keys` passes (a float32 time difference has the sign of the
+    exact one, so float32 keys pass exactly when their float64 copies do)."""
+    return bool(
+        np.isfinite(t).all()
+        and np.isfinite(v).all()
+        and (t.shape[-1] < 2 or (np.diff(t, axis=-1) > 0).all())
+    )
 
 
 def as_slopes(name: str, slopes: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.float64]:

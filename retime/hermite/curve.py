@@ -16,11 +16,11 @@ independent tracks of equal length, processed together without a Python loop.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 from .._lazy import module
-from ._checks import as_keys, as_slopes
+from ._checks import as_float_keys, as_keys, as_slopes, check_keys, keys_good
 from .ends import ENDS
 from .registry import Registry
 from .rules import RULES, _share
@@ -28,7 +28,7 @@ from .rules import RULES, _share
 np = module("numpy")
 
 if TYPE_CHECKING:
-    from numpy.typing import ArrayLike, NDArray
+    from numpy.typing import ArrayLike, DTypeLike, NDArray
 
     Array = NDArray[np.float64]
     Continuity = Callable[..., tuple[Array, Array]]
@@ -156,68 +156,154 @@ def hermite_slopes(
     rule: str = DEFAULT_RULE,
     ends: str = DEFAULT_ENDS,
     continuity: str = DEFAULT_CONTINUITY,
-) -> tuple[Array, Array]:
+    dtype: DTypeLike = None,
+    threads: int = 1,
+) -> tuple[NDArray[Any], NDArray[Any]]:
     """Tangents by ``rule`` and ``ends``, converted to file slopes: what the writers store.
 
     The same numbers as ``slopes(times, tangents(times, values, ...))``, computed a block of
     tracks at a time (about :data:`BLOCK_KEYS` keys each) so that the temporaries stay in
     the processor's cache: on many tracks several times faster than whole arrays at once.
+
+    ``dtype``: the float type of the slopes returned (default float64). They are computed in
+    float64 a block at a time and cast once, so they are bit for bit
+    ``hermite_slopes(...)[i].astype(dtype)``; a caller that stores float32 never holds the
+    float64 slopes of a whole track. float32 keys are read a block at a time too (their
+    float64 copies are exact), never copied whole.
+
+    ``threads``: at most this many threads share the blocks of a call with many of them
+    (:data:`THREAD_KEYS` keys or more a thread); numpy lets go of the interpreter while it
+    computes, so they run on as many cores. The numbers do not depend on it.
     """
     convert = CONTINUITY.choose(continuity)
     rule_func = RULES.choose(rule)
     end_func = ENDS.choose(ends)
-    t, v = as_keys(times, values)
+    out_type = np.dtype(np.float64 if dtype is None else dtype)
+    t, v = as_float_keys(times, values)
     n, k = v.shape[-2:]
     if n < 2:
-        return np.zeros_like(v), np.zeros_like(v)
+        check_keys(t, v)
+        return np.zeros(v.shape, out_type), np.zeros(v.shape, out_type)
     tracks = int(np.prod(t.shape[:-1]))
     t2, v2 = t.reshape(tracks, n), v.reshape(tracks, n, k)
-    in_s, out_s = np.empty_like(v2), np.empty_like(v2)
-    if n > BLOCK_KEYS:
-        for row in range(tracks):
-            _long_track_slopes(
-                t2[row], v2[row], rule_func, end_func, convert, in_s[row], out_s[row]
-            )
-        return in_s.reshape(v.shape), out_s.reshape(v.shape)
-    rows = BLOCK_KEYS // n
-    for start in range(0, t2.shape[0], rows):
-        block = slice(start, start + rows)
-        T = _tangents(t2[block], v2[block], rule_func, end_func)
-        if not np.isfinite(T).all():
-            raise ValueError("`tangents` must be finite")  # as slopes() says it
-        convert(np.diff(t2[block], axis=-1), T, (in_s[block], out_s[block]))
+    in_s, out_s = np.empty(v2.shape, out_type), np.empty(v2.shape, out_type)
+    if n > BLOCK_KEYS:  # a block of keys at a time, each track alone
+        work = [(row, start) for row in range(tracks) for start in range(0, n, BLOCK_KEYS)]
+
+        def run(part: Sequence[tuple[int, int]]) -> str | None:
+            return _key_blocks(t2, v2, part, rule_func, end_func, convert, in_s, out_s)
+
+    else:  # whole tracks, as many as make a block
+        t2, v2 = as_keys(t2, v2)  # float64 (a copy of float32 keys), checked
+        rows = BLOCK_KEYS // n
+        work = [(start, start + rows) for start in range(0, tracks, rows)]
+
+        def run(part: Sequence[tuple[int, int]]) -> str | None:
+            return _track_blocks(t2, v2, part, rule_func, end_func, convert, in_s, out_s)
+
+    problem = _shared(run, work, min(threads, tracks * n // THREAD_KEYS))
+    if problem is not None:
+        check_keys(t, v)  # a bad key: the error as for the whole keys at once
+        raise ValueError("`tangents` must be finite")  # as slopes() says it
     return in_s.reshape(v.shape), out_s.reshape(v.shape)
 
 
-def _long_track_slopes(
+#: Keys a thread of :func:`hermite_slopes` has at least: fewer would cost more to start
+#: and join than they save.
+THREAD_KEYS = 4 * BLOCK_KEYS
+
+
+def _shared(
+    run: Callable[[Sequence[Any]], str | None], work: Sequence[Any], threads: int
+) -> str | None:
+    """``run`` over ``work`` (a list of blocks that write disjoint slopes), split into
+    ``threads`` contiguous parts run at once (here alone if ``threads`` < 2); the first
+    problem any part reported, or ``None``."""
+    threads = max(1, min(threads, len(work)))
+    if threads == 1:
+        return run(work)
+    import threading
+
+    bounds = [len(work) * i // threads for i in range(threads + 1)]
+    found: list[str | None] = [None] * threads
+
+    def part(i: int) -> None:
+        found[i] = run(work[bounds[i] : bounds[i + 1]])
+
+    helpers = [threading.Thread(target=part, args=(i,)) for i in range(1, threads)]
+    for helper in helpers:
+        helper.start()
+    try:
+        part(0)
+    finally:
+        for helper in helpers:
+            helper.join()
+    return next((f for f in found if f is not None), None)
+
+
+def _track_blocks(
     t: Array,
     v: Array,
+    blocks: Sequence[tuple[int, int]],
     rule_func: Callable,
     end_func: Callable,
     convert: Continuity,
-    in_s: Array,
-    out_s: Array,
-) -> None:
-    """:func:`hermite_slopes` of one track longer than :data:`BLOCK_KEYS`, into ``in_s`` and
-    ``out_s``, a block of keys at a time.
+    in_s: NDArray[Any],
+    out_s: NDArray[Any],
+) -> str | None:
+    """The slopes of the tracks ``t[a:b]``, ``v[a:b]`` (float64, checked) of each block
+    ``(a, b)`` into ``in_s[a:b]`` and ``out_s[a:b]``; ``"tangents"`` if one is not finite."""
+    direct = in_s.dtype == np.float64
+    for a, b in blocks:
+        T = _tangents(t[a:b], v[a:b], rule_func, end_func)
+        if not np.isfinite(T).all():
+            return "tangents"
+        dt = np.diff(t[a:b], axis=-1)
+        if direct:
+            convert(dt, T, (in_s[a:b], out_s[a:b]))
+        else:  # float64, cast once
+            in_s[a:b], out_s[a:b] = convert(dt, T)
+    return None
+
+
+def _key_blocks(
+    t: NDArray[Any],
+    v: NDArray[Any],
+    blocks: Sequence[tuple[int, int]],
+    rule_func: Callable,
+    end_func: Callable,
+    convert: Continuity,
+    in_s: NDArray[Any],
+    out_s: NDArray[Any],
+) -> str | None:
+    """The slopes of keys ``start`` to ``start + BLOCK_KEYS`` of track ``row``, for each
+    block ``(row, start)`` of tracks longer than :data:`BLOCK_KEYS`, into ``in_s[row]`` and
+    ``out_s[row]``; ``"keys"`` if a key is bad (not finite, times not increasing),
+    ``"tangents"`` if a tangent is not finite.
 
     A key's tangent and slopes depend on its neighbours only, so each block is computed
     with one more key on either side (whose own numbers, those of an end, are dropped) and
     gives the numbers the whole track would: the temporaries stay in cache instead of
-    being as long as the track, each a fresh allocation the system has to zero.
+    being as long as the track, each a fresh allocation the system has to zero. The keys
+    are checked and made float64 here, a block at a time, for the same reason.
     """
     n = t.shape[-1]
-    for start in range(0, n, BLOCK_KEYS):
+    for row, start in blocks:
         stop = min(start + BLOCK_KEYS, n)
         lo, hi = max(start - 1, 0), min(stop + 1, n)
+        tb, vb = t[row, lo:hi], v[row, lo:hi]
+        if not keys_good(tb, vb):
+            return "keys"
+        tb = tb.astype(np.float64)[None]
+        vb = vb.astype(np.float64)[None]
         keep = slice(start - lo, stop - lo)
-        T = _tangents(t[None, lo:hi], v[None, lo:hi], rule_func, end_func)
+        T = _tangents(tb, vb, rule_func, end_func)
         if not np.isfinite(T[:, keep]).all():
-            raise ValueError("`tangents` must be finite")  # as slopes() says it
-        block_in, block_out = np.empty_like(T), np.empty_like(T)
-        convert(np.diff(t[None, lo:hi], axis=-1), T, (block_in, block_out))
-        in_s[start:stop] = block_in[0, keep]
-        out_s[start:stop] = block_out[0, keep]
+            return "tangents"
+        block_in, block_out = convert(np.diff(tb, axis=-1), T)
+        in_s[row, start:stop] = block_in[0, keep]
+        out_s[row, start:stop] = block_out[0, keep]
+    return None
 
 
 def _segments(t: Array, x: Array) -> Array:

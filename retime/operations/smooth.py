@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Sequence
 
+from .. import _cores as cores
 from .._lazy import module
 from ..errors import opt
 from ..hermite import hermite_slopes
@@ -36,29 +37,42 @@ def skip_reason(track: Track, options: SmoothOptions) -> str | None:
     return reason
 
 
-def smooth_tracks(tracks: Sequence[Track], options: SmoothOptions) -> list[Track]:
+def smooth_tracks(
+    tracks: Sequence[Track], options: SmoothOptions, *, as_written: bool = False, threads: int = 1
+) -> list[Track]:
     """The tracks with recomputed slopes, computed together where their shapes agree.
 
     Tracks with the same number of keys and components are stacked and go through the
     Hermite module in one vectorised call. Tracks longer than the Hermite module's block
     (:data:`retime.hermite.curve.BLOCK_KEYS`) go alone: it works one such track at a time
     anyway, and a stack would be a copy of all their keys.
+
+    ``as_written``: the slopes of a track whose format casts them to a type whatever the
+    options (:attr:`Track.slopes_written_as`) come at that type (the same file, from a
+    quarter of the memory with float32); otherwise float64. ``threads``: how many threads
+    the Hermite module may use for a call of many keys (:func:`retime.hermite.hermite_slopes`).
     """
-    groups: dict[tuple[int, int], list[int]] = defaultdict(list)
+    groups: dict[tuple[tuple[int, ...], str], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
-        groups[track.values.shape].append(i)
+        dtype = (as_written and track.slopes_written_as) or "float64"
+        groups[(track.values.shape, dtype)].append(i)
     result: list[Track | None] = [None] * len(tracks)
-    rule = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
-    for (keys, _), members in groups.items():
+    rule = {
+        "rule": options.method,
+        "ends": options.ends,
+        "continuity": options.continuity,
+        "threads": threads,
+    }
+    for ((keys, _), dtype), members in groups.items():
         if keys > BLOCK_KEYS:
             for i in members:
                 result[i] = tracks[i].with_slopes(
-                    *hermite_slopes(tracks[i].times, tracks[i].values, **rule)
+                    *hermite_slopes(tracks[i].times, tracks[i].values, dtype=dtype, **rule)
                 )
             continue
         times = np.stack([tracks[i].times for i in members])
         values = np.stack([tracks[i].values for i in members])
-        in_s, out_s = hermite_slopes(times, values, **rule)
+        in_s, out_s = hermite_slopes(times, values, dtype=dtype, **rule)
         for row, i in enumerate(members):
             result[i] = tracks[i].with_slopes(in_s[row], out_s[row])
     return result  # type: ignore[return-value]
@@ -87,7 +101,9 @@ def plan(
     matters here."""
     reasons = [skip_reason(t, options) for t in tracks]
     chosen = [i for i, r in enumerate(reasons) if r is None]
-    smoothed = smooth_tracks([tracks[i] for i in chosen], options)
+    smoothed = smooth_tracks(
+        [tracks[i] for i in chosen], options, as_written=True, threads=cores.threads()
+    )
     changed = []
     for i, new in zip(chosen, smoothed, strict=True):
         if _same_slopes(tracks[i], new):

@@ -107,6 +107,7 @@ def _read_channel(doc: GltfDocument, a: int, c: int, samplers: list[dict[str, An
         if isinstance(anim.get("name"), str) and anim["name"]
         else f"animation {a}",
         stored_as="float32",  # what the writer stores slopes in (spec: float outputs)
+        slopes_written_as="float32",  # whatever the options: glTF has none
         owner=(a, node),
     )
 
