@@ -130,7 +130,8 @@ def _spans(
     keys = np.fromiter((t.keys for t in tracks), np.intp, len(tracks))
     ends = np.cumsum(keys)
     starts = ends - keys
-    times = np.concatenate([t.times for t in tracks])
+    # float64 as the tracks read them, made here from the keys as given (glTF: float32).
+    times = np.concatenate([t.key_times for t in tracks], dtype=np.float64)
     gaps = np.diff(times, append=np.nan)  # gaps[i] follows key i...
     last = ends[keys > 0] - 1  # ...except at a track's last key, where it leaves the track
     low, high = gaps.copy(), gaps

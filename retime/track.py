@@ -15,6 +15,36 @@ if TYPE_CHECKING:
 
     from .hermite.warp import TimeWarp
 
+
+class _Keys:
+    """A key field of :class:`Track` (``times``, ``values``): float64 to whoever reads it.
+
+    A reader may give the file's own float32 numbers instead (glTF): they are kept as they
+    are, readable as ``key_times`` / ``key_values`` by code that works at the file's
+    precision (the Hermite module, the glTF writer), and made float64 the first time the
+    field itself is read, once. The copy is exact, so every reader sees the numbers it saw
+    when readers converted eagerly; a ``smooth`` of a glTF file never makes it at all (the
+    float64 copy of 4M keys was a quarter of the work).
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.given, self.made = f"_given_{name}", f"_made_{name}"
+
+    def __get__(self, track: Any, owner: type | None = None) -> Any:
+        if track is None:  # on the class: no default (dataclasses ask)
+            raise AttributeError(self.given[7:])
+        made = track.__dict__.get(self.made)
+        if made is None:
+            given = track.__dict__[self.given]
+            made = given if given.dtype == np.float64 else given.astype(np.float64)
+            track.__dict__[self.made] = made
+        return made
+
+    def __set__(self, track: Any, value: Any) -> None:
+        track.__dict__[self.given] = value
+        track.__dict__.pop(self.made, None)
+
+
 STEP = "STEP"
 LINEAR = "LINEAR"
 CUBIC = "CUBICSPLINE"  # cubic Hermite with per-side slopes (glTF CUBICSPLINE, USD Ts Hermite)
@@ -29,8 +59,10 @@ class Track:
         path: the animated property, in glTF words: ``translation``, ``rotation``, ``scale``
             or ``weights`` (a USD translate op is ``translation``).
         times: ``(n,)`` float64 key times, strictly increasing, in the file's unit
-            (glTF: seconds; USD: time codes).
-        values: ``(n, k)`` float64 key values.
+            (glTF: seconds; USD: time codes). A reader may give float32 ones (the file's
+            own numbers): reading the field gives them as float64, made once on first read;
+            :attr:`key_times` gives them as given.
+        values: ``(n, k)`` float64 key values; float32 as given alike (:attr:`key_values`).
         interpolation: :data:`STEP`, :data:`LINEAR` or :data:`CUBIC`.
         in_slopes, out_slopes: ``(n, k)`` slopes per time unit entering and leaving each key,
             for :data:`CUBIC` tracks; ``None`` otherwise. float64, or the type of
@@ -62,8 +94,8 @@ class Track:
 
     target: str
     path: str
-    times: NDArray[np.float64]
-    values: NDArray[np.float64]
+    times: NDArray[np.float64] = _Keys()  # type: ignore[assignment]
+    values: NDArray[np.float64] = _Keys()  # type: ignore[assignment]
     interpolation: str = LINEAR
     in_slopes: NDArray[np.float64] | None = None
     out_slopes: NDArray[np.float64] | None = None
@@ -77,18 +109,37 @@ class Track:
     slopes_written_as: str | None = None
 
     @property
+    def key_times(self) -> NDArray[np.floating]:
+        """The key times as the reader gave them: float64, or the file's float32 (the same
+        numbers as :attr:`times`, without making a float64 copy)."""
+        return self.__dict__["_given_times"]  # type: ignore[no-any-return]
+
+    @property
+    def key_values(self) -> NDArray[np.floating]:
+        """The key values as the reader gave them (see :attr:`key_times`)."""
+        return self.__dict__["_given_values"]  # type: ignore[no-any-return]
+
+    @property
     def keys(self) -> int:
         """Number of keys."""
-        return int(self.times.shape[0])
+        return int(self.key_times.shape[0])
 
     @property
     def components(self) -> int:
         """Number of components per value (3 for translation)."""
-        return int(self.values.shape[1])
+        return int(self.key_values.shape[1])
 
-    def with_slopes(self, in_slopes: NDArray[np.float64], out_slopes: NDArray[np.float64]) -> Track:
-        """A copy of this track as a cubic Hermite track with the given slopes."""
-        return replace(self, interpolation=CUBIC, in_slopes=in_slopes, out_slopes=out_slopes)
+    def with_slopes(self, in_slopes: NDArray[Any], out_slopes: NDArray[Any]) -> Track:
+        """A copy of this track as a cubic Hermite track with the given slopes (its keys
+        as they were given, not made float64)."""
+        return replace(
+            self,
+            times=self.key_times,
+            values=self.key_values,
+            interpolation=CUBIC,
+            in_slopes=in_slopes,
+            out_slopes=out_slopes,
+        )
 
 
 def key_problem(times: NDArray[np.float64], values: NDArray[np.float64]) -> str | None:

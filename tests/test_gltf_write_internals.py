@@ -241,6 +241,49 @@ def test_outputs_refuse_the_first_track_not_finite_as_float32(
         writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
 
 
+@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 4])
+@pytest.mark.parametrize("values_type", [np.float32, np.float64])
+def test_float32_outputs_are_checked_where_they_are(
+    monkeypatch: pytest.MonkeyPatch, chunk: int, values_type: type
+) -> None:
+    """Tracks longer than a chunk whose parts are all float32 (smoothed glTF tracks: the
+    file's keys, slopes at float32) are checked without the interleaving copy: the same
+    bytes, and the same first key refused, as through the chunks."""
+    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
+    rng = np.random.default_rng(1)
+    n = 2 * chunk + 3
+    tracks = []
+    for i in range(4):
+        t = _track(rng, i, n, 3, CUBIC)
+        tracks.append(
+            Track(
+                target=t.target,
+                path=t.path,
+                times=t.times.astype(np.float32),
+                values=np.clip(t.values, -1, 1).astype(values_type),
+                interpolation=CUBIC,
+                in_slopes=np.clip(t.in_slopes, -1, 1).astype(np.float32),
+                out_slopes=np.clip(t.out_slopes, -1, 1).astype(np.float32),
+                source=t.source,
+            )
+        )
+    outputs = writer._outputs(_Doc({}), tracks)  # type: ignore[arg-type]
+    assert _written(outputs) == b"".join(map(_payload_by_stacking, tracks))
+    path = Path("x.glb")
+
+    class Doc(_Doc):
+        def error(self, message: str, where: str | None = None) -> RetimeError:
+            return RetimeError(message, file=path, where=where)
+
+    tracks[2].out_slopes[n - 2, 1] = np.inf
+    tracks[1].in_slopes[n - 1, 0] = -np.inf  # the last key of a later chunk
+    tracks[1].out_slopes[chunk + 1, 2] = np.nan  # an earlier key of that track
+    with pytest.raises(RetimeError) as caught:
+        writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
+    assert f"n1 translation at key {chunk + 1} (t={chunk + 1})" in str(caught.value)
+    assert "samplers[1]" in str(caught.value)
+
+
 # ---- encoding at any depth --------------------------------------------------------------
 
 

@@ -116,3 +116,47 @@ def test_bad_keys_then_malformed_json_and_the_reverse(tmp_path, bad_first) -> No
         assert "not strictly increasing at key 2" in message and "samplers[1]" in message
     else:
         assert "target must be an object" in message and "channels[1]" in message
+
+
+# ---- keys as the reader gave them ----------------------------------------------------------
+
+
+def test_float32_keys_read_as_float64_once() -> None:
+    """A track given the file's float32 keys reads them as float64 (the exact copy, made
+    once), keeps them as given for code at the file's precision, and passes them on."""
+    from retime.track import Track
+
+    times = np.array([0.0, 0.1, 0.25], np.float32)
+    values = np.array([[1.0, 2.0, 3.0], [0.1, 0.2, 0.3], [4.0, 5.0, 6.0]], np.float32)
+    track = Track("n", "translation", times, values)
+    assert track.key_times is times and track.key_values is values
+    assert track.times.dtype == np.float64 and track.values.dtype == np.float64
+    np.testing.assert_array_equal(track.times, times.astype(np.float64))
+    assert track.times is track.times  # made once
+    assert (track.keys, track.components) == (3, 3)
+    cubic = track.with_slopes(np.zeros((3, 3), np.float32), np.ones((3, 3), np.float32))
+    assert cubic.key_values is values  # not made float64 on the way
+    moved = Track("n", "translation", np.arange(3.0), np.zeros((3, 3)))
+    assert moved.key_times is moved.times  # float64 given: the same array
+
+
+def test_gltf_smooth_keeps_file_numbers_and_float32_slopes() -> None:
+    """A glTF track's keys are views of the file's float32 numbers; ``smooth`` gives it
+    float32 slopes, the float64 slopes of its float64 keys cast (the writer's cast before)."""
+    from conftest import MADE
+
+    from retime.formats.gltf import read
+    from retime.hermite import hermite_slopes
+    from retime.operations import smooth
+    from retime.options import SmoothOptions
+
+    asset = read(next(p for p in sorted(MADE.glob("*.gltf")) if "cubic" not in p.name))
+    tracks = [t for t in asset.tracks if t.path == "translation" and t.keys > 1]
+    assert tracks and all(t.key_times.dtype == np.float32 for t in tracks)
+    plan = smooth.plan(tracks, SmoothOptions())
+    assert plan.changed
+    for new in plan.changed:
+        assert new.in_slopes.dtype == np.float32
+        want = hermite_slopes(new.times, new.values)
+        np.testing.assert_array_equal(new.in_slopes, want[0].astype(np.float32))
+        np.testing.assert_array_equal(new.out_slopes, want[1].astype(np.float32))

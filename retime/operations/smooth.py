@@ -45,7 +45,8 @@ def smooth_tracks(
     Tracks with the same number of keys and components are stacked and go through the
     Hermite module in one vectorised call. Tracks longer than the Hermite module's block
     (:data:`retime.hermite.curve.BLOCK_KEYS`) go alone: it works one such track at a time
-    anyway, and a stack would be a copy of all their keys.
+    anyway, and a stack would be a copy of all their keys. Keys go in as the reader gave
+    them (:attr:`Track.key_values`: glTF's float32, made float64 a block at a time there).
 
     ``as_written``: the slopes of a track whose format casts them to a type whatever the
     options (:attr:`Track.slopes_written_as`) come at that type (the same file, from a
@@ -55,7 +56,7 @@ def smooth_tracks(
     groups: dict[tuple[tuple[int, ...], str], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
         dtype = (as_written and track.slopes_written_as) or "float64"
-        groups[(track.values.shape, dtype)].append(i)
+        groups[(track.key_values.shape, dtype)].append(i)
     result: list[Track | None] = [None] * len(tracks)
     rule = {
         "rule": options.method,
@@ -67,11 +68,11 @@ def smooth_tracks(
         if keys > BLOCK_KEYS:
             for i in members:
                 result[i] = tracks[i].with_slopes(
-                    *hermite_slopes(tracks[i].times, tracks[i].values, dtype=dtype, **rule)
+                    *hermite_slopes(tracks[i].key_times, tracks[i].key_values, dtype=dtype, **rule)
                 )
             continue
-        times = np.stack([tracks[i].times for i in members])
-        values = np.stack([tracks[i].values for i in members])
+        times = np.stack([tracks[i].key_times for i in members])
+        values = np.stack([tracks[i].key_values for i in members])
         in_s, out_s = hermite_slopes(times, values, dtype=dtype, **rule)
         for row, i in enumerate(members):
             result[i] = tracks[i].with_slopes(in_s[row], out_s[row])

@@ -67,8 +67,10 @@ def _read_channel(doc: GltfDocument, a: int, c: int, samplers: list[dict[str, An
     times = read_accessor(doc, sampler["input"])
     if times.shape[1] != 1:
         raise doc.error(f"input accessor {sampler['input']} is not SCALAR", where)
-    times = times[:, 0].astype(np.float64)
-    out = read_accessor(doc, sampler["output"]).astype(np.float64)
+    # float32 keys stay the file's numbers (the track makes them float64 if it is asked to,
+    # :class:`retime.track.Track`); anything else (normalised integers) is made float64 now.
+    times = _float(times[:, 0])
+    out = _float(read_accessor(doc, sampler["output"]))
     n = times.shape[0]
     if n > doc.limits.max_samples:
         raise doc.error(
@@ -100,8 +102,8 @@ def _read_channel(doc: GltfDocument, a: int, c: int, samplers: list[dict[str, An
         times=times,
         values=np.ascontiguousarray(values),
         interpolation=interpolation,
-        in_slopes=np.ascontiguousarray(keyed[:, 0]) if interpolation == CUBIC else None,
-        out_slopes=np.ascontiguousarray(keyed[:, 2]) if interpolation == CUBIC else None,
+        in_slopes=_slopes(keyed[:, 0]) if interpolation == CUBIC else None,
+        out_slopes=_slopes(keyed[:, 2]) if interpolation == CUBIC else None,
         source=ChannelSource(a, c, s, sampler["input"], sampler["output"], node),
         label=anim["name"]
         if isinstance(anim.get("name"), str) and anim["name"]
@@ -110,6 +112,16 @@ def _read_channel(doc: GltfDocument, a: int, c: int, samplers: list[dict[str, An
         slopes_written_as="float32",  # whatever the options: glTF has none
         owner=(a, node),
     )
+
+
+def _float(array: np.ndarray) -> np.ndarray:
+    """Keys as a track holds them: float32 as they are (a view of the file), else float64."""
+    return array if array.dtype == np.float32 else array.astype(np.float64)
+
+
+def _slopes(array: np.ndarray) -> np.ndarray:
+    """Authored slopes as a track holds them: float64, contiguous."""
+    return np.ascontiguousarray(array, dtype=np.float64)
 
 
 def read(path: Path, limits: Limits | None = None) -> Asset:
@@ -154,17 +166,19 @@ def _check_keys(doc: GltfDocument, tracks: list[Track]) -> None:
     """
     groups: dict[tuple[int, ...], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
-        groups[track.values.shape].append(i)
+        groups[track.key_values.shape].append(i)
     bad: list[int] = []
     for (n, *_), members in groups.items():
         if n >= _CHECK_KEYS // 16 or len(members) == 1:  # few long tracks: one by one
-            bad += [i for i in members if key_problem(tracks[i].times, tracks[i].values)]
+            # The file's float32 numbers: a float32 difference has the sign of the exact
+            # one, so they pass exactly when their float64 copies would.
+            bad += [i for i in members if key_problem(tracks[i].key_times, tracks[i].key_values)]
             continue
         rows = max(1, _CHECK_KEYS // n)
         for start in range(0, len(members), rows):
             block = members[start : start + rows]
-            times = np.stack([tracks[i].times for i in block])
-            values = np.stack([tracks[i].values for i in block]).reshape(len(block), -1)
+            times = np.stack([tracks[i].key_times for i in block])
+            values = np.stack([tracks[i].key_values for i in block]).reshape(len(block), -1)
             good = (
                 np.isfinite(times[:, 0])
                 & np.isfinite(times[:, -1])

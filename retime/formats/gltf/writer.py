@@ -147,7 +147,8 @@ class _Outputs:
 
     def __init__(self, tracks: list[Track], cubic: bool, keys: int, width: int) -> None:
         self.tracks = tracks
-        self.parts = ("in_slopes", "values", "out_slopes") if cubic else ("values",)
+        # The keys as the reader gave them (the file's float32 for a smoothed track).
+        self.parts = ("in_slopes", "key_values", "out_slopes") if cubic else ("key_values",)
         self.keys, self.width = keys, width
         self.track_bytes = keys * len(self.parts) * width * 4
         self._buffer: np.ndarray | None = None
@@ -181,6 +182,19 @@ class _Outputs:
                         chunk[:, j, :] = getattr(track, name)[first:last]
                     yield row, first, chunk
 
+    def stored_finite(self) -> bool:
+        """Whether every part of every track is float32 already, and finite: the chunks
+        then hold these very numbers. ``False`` says nothing (a part of another type, or a
+        number not finite): the chunks tell."""
+        parts = [getattr(track, name) for track in self.tracks for name in self.parts]
+        if any(part.dtype != np.float32 for part in parts):
+            return False
+        return all(
+            np.isfinite(part[first : first + CHUNK_KEYS]).all()
+            for part in parts
+            for first in range(0, len(part), CHUNK_KEYS)
+        )
+
 
 class _Output:
     """The bytes of one new output accessor, a track's rows of an :class:`_Outputs`."""
@@ -198,12 +212,15 @@ def _outputs(doc: GltfDocument, tracks: Sequence[Track]) -> list[_Output]:
     in ``tracks``), since a file with infinite tangents is no animation."""
     groups: dict[tuple[bool, int, int], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
-        groups[(track.interpolation == CUBIC, *track.values.shape)].append(i)
+        groups[(track.interpolation == CUBIC, *track.key_values.shape)].append(i)
     made: list[Any] = [None] * len(tracks)
     bad: dict[int, int] = {}  # track -> its first key not finite as float32
     for (cubic, n, k), members in groups.items():
         outputs = _Outputs([tracks[i] for i in members], cubic, n, k)
-        for row, first, chunk in outputs.chunks(range(len(members))):
+        # Long tracks already float32 (smoothed: the file's keys, slopes cast by the
+        # Hermite module) are checked where they are, without the interleaving copy.
+        checked = n > CHUNK_KEYS and outputs.stored_finite()
+        for row, first, chunk in () if checked else outputs.chunks(range(len(members))):
             finite = np.isfinite(chunk)
             if finite.all():
                 continue
@@ -425,7 +442,7 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
     """Point every changed channel at new data in the track's interpolation (and at new key
     times where they changed); return the accessors replaced."""
     gltf = builder.gltf
-    keys_of = {(t.source.animation, t.source.channel): t.times for t in originals}
+    keys_of = {(t.source.animation, t.source.channel): t.key_times for t in originals}
     new_outputs: dict[tuple[int, int, bool, str, str, int | None], tuple[int, int]] = {}
     by_sampler: dict[tuple[int, int], list[Track]] = defaultdict(list)
     for track in changed:
@@ -467,11 +484,13 @@ def _retarget(builder: _Builder, changed: Sequence[Track], originals: Sequence[T
                 payload = outputs[key]
                 size = 1 if template["type"] == "SCALAR" else track.components
                 old_times = keys_of[a, track.source.channel]
-                same_times = old_times is track.times or np.array_equal(old_times, track.times)
+                same_times = old_times is track.key_times or np.array_equal(
+                    old_times, track.key_times
+                )
                 times = (
                     sampler["input"]
                     if same_times
-                    else builder.add_times(track.times, gltf["accessors"][sampler["input"]])
+                    else builder.add_times(track.key_times, gltf["accessors"][sampler["input"]])
                 )
                 new_outputs[key] = (
                     times,
@@ -516,11 +535,11 @@ def _same_keys(a: Track, b: Track) -> bool:
     """Whether two changed tracks would be written as the same sampler data."""
     return (
         a.interpolation == b.interpolation
-        and np.array_equal(a.times, b.times)
+        and np.array_equal(a.key_times, b.key_times)
         and all(
             (x is None and y is None) or (x is not None and y is not None and np.array_equal(x, y))
             for x, y in (
-                (a.values, b.values),
+                (a.key_values, b.key_values),
                 (a.in_slopes, b.in_slopes),
                 (a.out_slopes, b.out_slopes),
             )
