@@ -33,6 +33,7 @@ from . import _cores as cores
 from ._atomic import leftovers
 from ._gc import collection_paused
 from ._lazy import module
+from ._memory import keep_freed_memory
 from .errors import RetimeError, UsageError, one_line, opt
 from .formats import SUFFIXES, Asset, Format, check_input, format_for, format_name, read
 from .operations import operation
@@ -364,7 +365,8 @@ def _serve(conn: Any, scratch: str, threads: int = 1) -> None:
 
     Its jobs may compute with up to ``threads`` threads (:mod:`retime._cores`): the
     worker's share of the cores, so that the workers of a batch never ask for more
-    threads between them than there are cores.
+    threads between them than there are cores. Its allocator keeps the temporaries numpy
+    frees instead of re-faulting them (:mod:`retime._memory`).
 
     Each job runs under its own memory limit (``RLIMIT_AS``, the soft limit only, so the
     next job may raise it again): a file that makes a library allocate without bound then
@@ -376,6 +378,7 @@ def _serve(conn: Any, scratch: str, threads: int = 1) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     cores.set_threads(threads)
+    keep_freed_memory()
     while (message := conn.recv()) is not None:
         job, debug = message
         limit_memory(job.limits)

@@ -67,8 +67,9 @@ class TrackReport:
         """The report of each track, with the reason the operation leaves it alone
         (``None``: it changes it). Spans and intervals come from a few numpy passes over
         many tracks at once (one pass per track took 0.1 s of a 10,000-track file), a block
-        of about a million keys at a time (whole arrays of every key were the largest
-        memory of a run on long tracks)."""
+        of about :data:`_SPAN_KEYS` keys at a time (whole arrays of every key were the
+        largest memory of a run on long tracks; blocks of a few MB are memory a worker's
+        allocator reuses, :mod:`retime._memory`, where larger ones were fresh pages)."""
         if not tracks:
             return []
         first, final, min_gap, max_gap = [], [], [], []
@@ -114,8 +115,9 @@ class TrackReport:
         ]
 
 
-#: Keys of the tracks whose spans :meth:`TrackReport.of_tracks` measures together.
-_SPAN_KEYS = 1 << 20
+#: Keys of the tracks whose spans :meth:`TrackReport.of_tracks` measures together (2 MB
+#: of float64 times: below :data:`retime._memory.MMAP_BYTES`).
+_SPAN_KEYS = 1 << 18
 
 
 def _spans(

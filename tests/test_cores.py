@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -47,8 +48,10 @@ def test_each_worker_gets_its_share(
 
 
 def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    """The real worker loop hands its share to the jobs it runs (:func:`_cores.threads`)."""
-    seen: list[int] = []
+    """The real worker loop hands its share to the jobs it runs (:func:`_cores.threads`),
+    and has its allocator keep freed memory (:mod:`retime._memory`) before the first."""
+    seen: list[object] = []
+    monkeypatch.setattr(batch, "keep_freed_memory", lambda: seen.append("memory"))
     monkeypatch.setattr(batch, "run_guarded", lambda job, debug: seen.append(_cores.threads()))
     monkeypatch.setattr(batch.signal, "signal", lambda *args: None)
     monkeypatch.setattr(batch, "limit_memory", lambda limits: None)
@@ -67,4 +70,14 @@ def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
             pass
 
     batch._serve(Pipe(), str(tmp_path), 3)
-    assert seen == [3]
+    assert seen == ["memory", 3]
+
+
+def test_the_allocator_keeps_freed_memory_on_glibc() -> None:
+    """On glibc both thresholds are set (``mallopt`` answers 1); elsewhere nothing is."""
+    import platform
+
+    from retime import _memory
+
+    glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+    assert _memory.keep_freed_memory() is glibc
