@@ -284,6 +284,61 @@ def test_float32_outputs_are_checked_where_they_are(
     assert "samplers[1]" in str(caught.value)
 
 
+def _long_outputs(chunk: int, tracks: int = 3) -> list[writer._Output]:
+    rng = np.random.default_rng(2)
+    made = []
+    for i in range(tracks):
+        t = _track(rng, i, 5 * chunk + 2, 3, CUBIC)
+        for a in (t.values, t.in_slopes, t.out_slopes):
+            np.clip(a, -1.0, 1.0, out=a)
+        made.append(t)
+    return writer._outputs(_Doc({}), made)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 3])
+def test_written_behind_is_written_in_turn(monkeypatch: pytest.MonkeyPatch, chunk: int) -> None:
+    """A thread writing while the next chunk is cast writes the very bytes of writing each
+    piece in turn, in their order; one job thread, or too few bytes, start no thread."""
+    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
+    monkeypatch.setattr(writer, "BEHIND_BYTES", 1)
+    outputs = _long_outputs(chunk)
+    pieces = [b"head", outputs[2], memoryview(b"mid"), outputs[0], outputs[1], b"tail"]
+    started: list[int] = []
+    real = writer._Behind
+
+    class Counted(real):  # type: ignore[misc, valid-type]
+        def __init__(self, *args: Any) -> None:
+            started.append(1)
+            super().__init__(*args)
+
+    monkeypatch.setattr(writer, "_Behind", Counted)
+    in_turn, behind = io.BytesIO(), io.BytesIO()
+    writer._write_pieces(in_turn, pieces, threads=1)
+    assert started == []
+    writer._write_pieces(behind, pieces, threads=2)
+    assert started == [1]
+    assert behind.getvalue() == in_turn.getvalue()
+    assert in_turn.getvalue().startswith(b"head") and in_turn.getvalue().endswith(b"tail")
+    monkeypatch.setattr(writer, "BEHIND_BYTES", 1 << 40)
+    writer._write_pieces(io.BytesIO(), pieces, threads=2)
+    assert started == [1]
+
+
+def test_an_error_writing_behind_is_raised(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(writer, "CHUNK_KEYS", 3)
+    monkeypatch.setattr(writer, "BEHIND_BYTES", 1)
+    outputs = _long_outputs(3)
+
+    class Full(io.BytesIO):
+        def write(self, data: Any) -> int:
+            if self.tell() > 100:
+                raise OSError(28, "No space left on device")
+            return super().write(data)
+
+    with pytest.raises(OSError, match="No space left"):
+        writer._write_pieces(Full(), [b"head", *outputs], threads=2)
+
+
 # ---- encoding at any depth --------------------------------------------------------------
 
 

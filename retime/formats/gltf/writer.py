@@ -20,7 +20,7 @@ import os
 import re
 import stat
 from collections import defaultdict
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote, unquote
@@ -28,6 +28,7 @@ from urllib.parse import quote, unquote
 import numpy as np
 
 from ... import __version__
+from ... import _cores as cores
 from ..._atomic import atomic_paths, commit, folder_lock, temporary
 from ...errors import RetimeError
 from ...track import CUBIC, Track
@@ -153,21 +154,36 @@ class _Outputs:
         self.track_bytes = keys * len(self.parts) * width * 4
         self._buffer: np.ndarray | None = None
 
-    def chunks(self, rows: Sequence[int]) -> Iterator[tuple[int, int, np.ndarray]]:
+    def buffer_shape(self) -> tuple[int, int, int]:
+        """The shape of the float32 buffer a chunk is cast into."""
+        per_chunk = max(1, CHUNK_KEYS // self.keys)  # whole tracks, or one track's keys
+        return (per_chunk * min(self.keys, CHUNK_KEYS), len(self.parts), self.width)
+
+    def chunks(
+        self, rows: Sequence[int], buffers: Callable[[], np.ndarray] | None = None
+    ) -> Iterator[tuple[int, int, np.ndarray]]:
         """``(row, first key, float32 chunk)`` for the tracks at ``rows``, in order: the
         chunks, one after the other, are their outputs' bytes. A chunk is ``(keys, parts,
-        width)``: the keys of whole tracks one after the other, or some of one track's."""
-        n, k, parts = self.keys, self.width, self.parts
+        width)``: the keys of whole tracks one after the other, or some of one track's.
+
+        Each chunk is a view of one buffer of :meth:`buffer_shape`, reused for the next
+        chunk; or of ``buffers()`` for each chunk (a pool whose buffers come back once
+        written, :class:`_Behind`)."""
+        n, parts = self.keys, self.parts
         per_chunk = max(1, CHUNK_KEYS // n)  # whole tracks in a chunk, or one track's keys
         span = min(n, CHUNK_KEYS)
-        if self._buffer is None:
-            self._buffer = np.empty((per_chunk * span, len(parts), k), "<f4")
-        buffer = self._buffer
+        if self._buffer is None and buffers is None:
+            self._buffer = np.empty(self.buffer_shape(), "<f4")
+        own = self._buffer
+
+        def take() -> np.ndarray:
+            return own if buffers is None else buffers()  # type: ignore[return-value]
+
         with np.errstate(over="ignore", invalid="ignore"):
             if n <= CHUNK_KEYS:
                 for at in range(0, len(rows), per_chunk):
                     some = rows[at : at + per_chunk]
-                    chunk = buffer[: len(some) * n]
+                    chunk = take()[: len(some) * n]
                     for j, name in enumerate(parts):
                         arrays = [getattr(self.tracks[r], name) for r in some]
                         np.concatenate(arrays, out=chunk[:, j, :], casting="same_kind")
@@ -177,7 +193,7 @@ class _Outputs:
                 track = self.tracks[row]
                 for first in range(0, n, span):
                     last = min(first + span, n)
-                    chunk = buffer[: last - first]
+                    chunk = take()[: last - first]
                     for j, name in enumerate(parts):
                         chunk[:, j, :] = getattr(track, name)[first:last]
                     yield row, first, chunk
@@ -245,16 +261,99 @@ def _outputs(doc: GltfDocument, tracks: Sequence[Track]) -> list[_Output]:
     return made
 
 
-def _write_pieces(out: Any, pieces: Sequence[Bytes | _Output]) -> None:
+#: New output bytes from which a GLB is written through a thread (:class:`_Behind`) where
+#: the job may use two: fewer are written sooner than a thread starts.
+BEHIND_BYTES = 16 << 20
+
+
+class _Behind:
+    """Writes to ``out`` from a thread of its own while the caller casts the next chunk.
+
+    The chunks come from a pool of two buffers (:meth:`buffer`): one is written while the
+    other is filled, and a buffer goes back to the pool only once its bytes are out, so the
+    file is byte for byte what writing each chunk in turn gives. The system's copy of the
+    bytes into the file and numpy's casts both run without the interpreter's lock, on two
+    cores. An error of the thread (a full disk) is raised to the caller, at its next write
+    or at :meth:`close`.
+    """
+
+    def __init__(self, out: Any, shape: tuple[int, int, int]) -> None:
+        import queue
+        import threading
+
+        self.out = out
+        self.todo: Any = queue.SimpleQueue()  # (bytes, its pool buffer or None); None: stop
+        self.free: Any = queue.SimpleQueue()
+        for _ in range(2):
+            self.free.put(np.empty(shape, "<f4"))
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name="retime-glb-writer", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while (item := self.todo.get()) is not None:
+            data, buffer = item
+            if self.error is None:
+                try:
+                    self.out.write(data)
+                except BaseException as exc:  # raised in the caller's thread
+                    self.error = exc
+            if buffer is not None:
+                self.free.put(buffer)  # even after an error: the caller may be waiting
+
+    def buffer(self) -> np.ndarray:
+        """A buffer of the pool, once its last bytes have been written."""
+        return self.free.get()  # type: ignore[no-any-return]
+
+    def write(self, data: Any, buffer: np.ndarray | None = None) -> None:
+        """Write ``data`` after everything before it; ``buffer``: the pool's buffer that
+        ``data`` is a view of, to reuse once written."""
+        if self.error is not None:
+            raise self.error
+        self.todo.put((data, buffer))
+
+    def close(self) -> None:
+        """Wait until everything is written; raise the thread's error, if any."""
+        self.todo.put(None)
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
+
+
+def _write_pieces(out: Any, pieces: Sequence[Bytes | _Output], threads: int = 1) -> None:
     """Write buffer pieces in order; the new outputs among them a chunk at a time, runs of
-    them from one :class:`_Outputs` together."""
+    them from one :class:`_Outputs` together.
+
+    With ``threads`` of 2 or more and at least :data:`BEHIND_BYTES` of new outputs of one
+    shape, a thread writes while the next chunk is cast (:class:`_Behind`)."""
+    outputs = [p for p in pieces if isinstance(p, _Output)]
+    shapes = {id(o.outputs): o.outputs for o in outputs}
+    if threads >= 2 and len(shapes) == 1 and sum(map(len, outputs)) >= BEHIND_BYTES:
+        behind = _Behind(out, outputs[0].outputs.buffer_shape())
+        try:
+            _write_in_order(behind, pieces, behind.buffer)
+        finally:
+            behind.close()
+        return
+    _write_in_order(out, pieces, None)
+
+
+def _write_in_order(
+    out: Any, pieces: Sequence[Bytes | _Output], buffers: Callable[[], np.ndarray] | None
+) -> None:
+    """:func:`_write_pieces` to ``out``: a file, or a :class:`_Behind` and its pool of
+    ``buffers``."""
     run: list[_Output] = []
 
     def flush() -> None:
         if run:
             outputs = run[0].outputs
-            for _, _, chunk in outputs.chunks([o.row for o in run]):
-                out.write(memoryview(chunk).cast("B"))
+            for _, _, chunk in outputs.chunks([o.row for o in run], buffers):
+                data = memoryview(chunk).cast("B")
+                if buffers is None:
+                    out.write(data)
+                else:
+                    out.write(data, chunk.base)
             run.clear()
 
     for piece in pieces:
@@ -834,7 +933,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
     try:
         if dst.suffix.lower() == ".glb":
             with atomic_paths(dst) as (tmp,), tmp.open("wb", buffering=1 << 20) as out:
-                _write_pieces(out, parts)
+                _write_pieces(out, parts, cores.threads())
         else:
             _publish_gltf(doc, dst, parts[0], external)
     except OSError as exc:  # a folder where the file belongs, a full disk...
