@@ -640,3 +640,29 @@ def test_threads_only_for_enough_keys(monkeypatch):
     times, values = _keys32(6, 3, tracks=20)  # short tracks stacked: 120 keys
     hermite_slopes(times, values, threads=2)
     assert len(started) == 1
+
+
+@pytest.mark.parametrize("threads", [1, 3])
+def test_stacked_track_errors_are_those_of_the_whole_keys(monkeypatch, threads):
+    """Short tracks are checked a block of tracks at a time too: the error is the one the
+    whole stack gets (a time before a value, a bad key before a tangent too large)."""
+    from retime.hermite import curve
+
+    monkeypatch.setattr(curve, "BLOCK_KEYS", 8)  # one track of 5 keys a block
+    monkeypatch.setattr(curve, "THREAD_KEYS", 1)
+    times = np.tile(np.arange(5.0), (10, 1))
+    values = np.zeros((10, 5, 1))
+    values[0, 2] = np.nan
+    bad_times = times.copy()
+    bad_times[7, 3] = np.inf
+    with pytest.raises(ValueError, match=r"`times` must be finite"):
+        hermite_slopes(bad_times.astype(np.float32), values, threads=threads)
+    with pytest.raises(ValueError, match=r"`values` must be finite"):
+        hermite_slopes(times, values, threads=threads)
+    huge = np.zeros((10, 5, 1))
+    huge[0, 1], huge[0, 2] = 1.7e308, -1.7e308
+    with pytest.raises(ValueError, match=r"`tangents` must be finite"):
+        hermite_slopes(times, huge, ends="one-sided", threads=threads)
+    huge[9, 4] = np.nan
+    with pytest.raises(ValueError, match=r"`values` must be finite"):
+        hermite_slopes(times, huge, ends="one-sided", threads=threads)

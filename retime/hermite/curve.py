@@ -194,7 +194,6 @@ def hermite_slopes(
             return _key_blocks(t2, v2, part, rule_func, end_func, convert, in_s, out_s)
 
     else:  # whole tracks, as many as make a block
-        t2, v2 = as_keys(t2, v2)  # float64 (a copy of float32 keys), checked
         rows = BLOCK_KEYS // n
         work = [(start, start + rows) for start in range(0, tracks, rows)]
 
@@ -251,14 +250,20 @@ def _track_blocks(
     in_s: NDArray[Any],
     out_s: NDArray[Any],
 ) -> str | None:
-    """The slopes of the tracks ``t[a:b]``, ``v[a:b]`` (float64, checked) of each block
-    ``(a, b)`` into ``in_s[a:b]`` and ``out_s[a:b]``; ``"tangents"`` if one is not finite."""
+    """The slopes of the tracks ``t[a:b]``, ``v[a:b]`` of each block ``(a, b)`` into
+    ``in_s[a:b]`` and ``out_s[a:b]``; ``"keys"`` if a key is bad, ``"tangents"`` if a
+    tangent is not finite. The keys are checked and made float64 a block at a time, as
+    :func:`_key_blocks` does."""
     direct = in_s.dtype == np.float64
     for a, b in blocks:
-        T = _tangents(t[a:b], v[a:b], rule_func, end_func)
+        if not keys_good(t[a:b], v[a:b]):
+            return "keys"
+        tb = np.asarray(t[a:b], dtype=np.float64)
+        vb = np.asarray(v[a:b], dtype=np.float64)
+        T = _tangents(tb, vb, rule_func, end_func)
         if not np.isfinite(T).all():
             return "tangents"
-        dt = np.diff(t[a:b], axis=-1)
+        dt = np.diff(tb, axis=-1)
         if direct:
             convert(dt, T, (in_s[a:b], out_s[a:b]))
         else:  # float64, cast once
@@ -294,8 +299,8 @@ def _key_blocks(
         tb, vb = t[row, lo:hi], v[row, lo:hi]
         if not keys_good(tb, vb):
             return "keys"
-        tb = tb.astype(np.float64)[None]
-        vb = vb.astype(np.float64)[None]
+        tb = np.asarray(tb, dtype=np.float64)[None]
+        vb = np.asarray(vb, dtype=np.float64)[None]
         keep = slice(start - lo, stop - lo)
         T = _tangents(tb, vb, rule_func, end_func)
         if not np.isfinite(T[:, keep]).all():
