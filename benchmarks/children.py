@@ -12,6 +12,8 @@
 * ``spline-via-usdc SRC DST``: ``retime smooth SRC --usd-output spline`` written as a
   ``.usdc`` beside ``DST`` (the API, in this process), then that layer exported as ``DST``
   (a ``.usda``): whether the text is cheaper made from a crate file than by retime directly.
+* ``glb-minimum SRC DST [THREADS]``: the least a Python program with numpy and retime's
+  Hermite module can do to smooth a long benchmark GLB (see :func:`glb_minimum`).
 * ``hermite TRACKS KEYS REPEAT``: ``retime.hermite.hermite_slopes`` on ``(TRACKS, KEYS)``
   times and ``(TRACKS, KEYS, 3)`` values in one call, ``REPEAT`` times after one warm-up
   call; prints one JSON line with the seconds of each call.
@@ -87,6 +89,57 @@ def usd_minimum(src: str, dst: str) -> None:
                     layer.SetTimeSample(paths[row], t, v)
     if not layer.Export(dst, comment=""):
         raise SystemExit(f"could not write {dst}")
+
+
+def glb_minimum(src: str, dst: str, threads: str = "1") -> None:
+    """Smooth a long benchmark GLB (one animation of LINEAR VEC3 translations, tightly
+    packed float32) with nothing but the work: read the file, the Hermite module's float32
+    slopes of each sampler, the input's JSON and key times then the CUBICSPLINE outputs
+    interleaved a chunk at a time (the bytes of retime's output but for its JSON edits and
+    padding: not a valid GLB), a rename over ``dst``. No checks, no JSON edits, no
+    reports: the floor of ``retime smooth`` on these files, whose start-up, reading,
+    slopes and writing it shares."""
+    import os
+    import struct
+
+    import numpy as np
+
+    from retime._memory import keep_freed_memory
+    from retime.hermite import hermite_slopes
+
+    keep_freed_memory()
+    with open(src, "rb") as f:
+        data = f.read()
+    (size,) = struct.unpack_from("<I", data, 12)
+    doc = json.loads(data[20 : 20 + size])
+    binary = 20 + size + 8
+
+    def array(index: int) -> np.ndarray:
+        acc = doc["accessors"][index]
+        view = doc["bufferViews"][acc["bufferView"]]
+        width = 1 if acc["type"] == "SCALAR" else 3
+        start = binary + view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+        return np.frombuffer(data, "<f4", acc["count"] * width, start).reshape(-1, width)
+
+    outputs, times = [], []
+    for sampler in doc["animations"][0]["samplers"]:
+        values = array(sampler["output"])
+        times.append(array(sampler["input"])[:, 0])
+        slopes = hermite_slopes(times[-1], values, dtype=np.float32, threads=int(threads))
+        outputs.append((slopes[0], values, slopes[1]))
+    tmp = f"{dst}.minimum-tmp"
+    with open(tmp, "wb", buffering=0) as out:
+        out.write(data[:binary])
+        for keys in times:
+            out.write(memoryview(keys).cast("B"))
+        chunk = np.empty((65_536, 3, 3), "<f4")
+        for parts in outputs:
+            for first in range(0, len(parts[1]), len(chunk)):
+                last = min(first + len(chunk), len(parts[1]))
+                for j, part in enumerate(parts):
+                    chunk[: last - first, j] = part[first:last]
+                out.write(memoryview(chunk[: last - first]).cast("B"))
+    os.replace(tmp, dst)
 
 
 def spline_via_usdc(src: str, dst: str) -> None:
@@ -176,6 +229,8 @@ def main(argv: list[str]) -> int:
         sdf_copy(*args)
     elif kind == "usd-minimum":
         usd_minimum(*args)
+    elif kind == "glb-minimum":
+        glb_minimum(*args)
     elif kind == "spline-via-usdc":
         spline_via_usdc(*args)
     elif kind == "hermite":
