@@ -27,6 +27,9 @@ from .operations import operation_options
 from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, build, split
 from .results import BatchResult, FileResult, TrackReport
 
+# Only a batch on a Dask cluster needs it (and its asyncio, a sixth of the start-up).
+cluster = module("retime.cluster")
+
 if TYPE_CHECKING:
     from distributed import Client
 

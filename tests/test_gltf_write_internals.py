@@ -241,6 +241,104 @@ def test_outputs_refuse_the_first_track_not_finite_as_float32(
         writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
 
 
+@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 4])
+@pytest.mark.parametrize("values_type", [np.float32, np.float64])
+def test_float32_outputs_are_checked_where_they_are(
+    monkeypatch: pytest.MonkeyPatch, chunk: int, values_type: type
+) -> None:
+    """Tracks longer than a chunk whose parts are all float32 (smoothed glTF tracks: the
+    file's keys, slopes at float32) are checked without the interleaving copy: the same
+    bytes, and the same first key refused, as through the chunks."""
+    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
+    rng = np.random.default_rng(1)
+    n = 2 * chunk + 3
+    tracks = []
+    for i in range(4):
+        t = _track(rng, i, n, 3, CUBIC)
+        tracks.append(
+            Track(
+                target=t.target,
+                path=t.path,
+                times=t.times.astype(np.float32),
+                values=np.clip(t.values, -1, 1).astype(values_type),
+                interpolation=CUBIC,
+                in_slopes=np.clip(t.in_slopes, -1, 1).astype(np.float32),
+                out_slopes=np.clip(t.out_slopes, -1, 1).astype(np.float32),
+                source=t.source,
+            )
+        )
+    outputs = writer._outputs(_Doc({}), tracks)  # type: ignore[arg-type]
+    assert _written(outputs) == b"".join(map(_payload_by_stacking, tracks))
+    path = Path("x.glb")
+
+    class Doc(_Doc):
+        def error(self, message: str, where: str | None = None) -> RetimeError:
+            return RetimeError(message, file=path, where=where)
+
+    tracks[2].out_slopes[n - 2, 1] = np.inf
+    tracks[1].in_slopes[n - 1, 0] = -np.inf  # the last key of a later chunk
+    tracks[1].out_slopes[chunk + 1, 2] = np.nan  # an earlier key of that track
+    with pytest.raises(RetimeError) as caught:
+        writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
+    assert f"n1 translation at key {chunk + 1} (t={chunk + 1})" in str(caught.value)
+    assert "samplers[1]" in str(caught.value)
+
+
+def _long_outputs(chunk: int, tracks: int = 3) -> list[writer._Output]:
+    rng = np.random.default_rng(2)
+    made = []
+    for i in range(tracks):
+        t = _track(rng, i, 5 * chunk + 2, 3, CUBIC)
+        for a in (t.values, t.in_slopes, t.out_slopes):
+            np.clip(a, -1.0, 1.0, out=a)
+        made.append(t)
+    return writer._outputs(_Doc({}), made)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 3])
+def test_written_behind_is_written_in_turn(monkeypatch: pytest.MonkeyPatch, chunk: int) -> None:
+    """A thread writing while the next chunk is cast writes the very bytes of writing each
+    piece in turn, in their order; one job thread, or too few bytes, start no thread."""
+    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
+    monkeypatch.setattr(writer, "BEHIND_BYTES", 1)
+    outputs = _long_outputs(chunk)
+    pieces = [b"head", outputs[2], memoryview(b"mid"), outputs[0], outputs[1], b"tail"]
+    started: list[int] = []
+    real = writer._Behind
+
+    class Counted(real):  # type: ignore[misc, valid-type]
+        def __init__(self, *args: Any) -> None:
+            started.append(1)
+            super().__init__(*args)
+
+    monkeypatch.setattr(writer, "_Behind", Counted)
+    in_turn, behind = io.BytesIO(), io.BytesIO()
+    writer._write_pieces(in_turn, pieces, threads=1)
+    assert started == []
+    writer._write_pieces(behind, pieces, threads=2)
+    assert started == [1]
+    assert behind.getvalue() == in_turn.getvalue()
+    assert in_turn.getvalue().startswith(b"head") and in_turn.getvalue().endswith(b"tail")
+    monkeypatch.setattr(writer, "BEHIND_BYTES", 1 << 40)
+    writer._write_pieces(io.BytesIO(), pieces, threads=2)
+    assert started == [1]
+
+
+def test_an_error_writing_behind_is_raised(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(writer, "CHUNK_KEYS", 3)
+    monkeypatch.setattr(writer, "BEHIND_BYTES", 1)
+    outputs = _long_outputs(3)
+
+    class Full(io.BytesIO):
+        def write(self, data: Any) -> int:
+            if self.tell() > 100:
+                raise OSError(28, "No space left on device")
+            return super().write(data)
+
+    with pytest.raises(OSError, match="No space left"):
+        writer._write_pieces(Full(), [b"head", *outputs], threads=2)
+
+
 # ---- encoding at any depth --------------------------------------------------------------
 
 
