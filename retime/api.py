@@ -33,8 +33,6 @@ cluster = module("retime.cluster")
 if TYPE_CHECKING:
     from distributed import Client
 
-# Only a batch on a Dask cluster needs it (it imports asyncio, logging, subprocess...).
-cluster = module("retime.cluster")
 
 __all__ = [
     "BatchResult",
