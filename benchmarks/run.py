@@ -29,13 +29,15 @@ Every command runs ``--repeat`` times (after ``--warmup`` untimed runs), each in
 process, the runs of different commands interleaved so that a slow moment of the machine
 falls on all of them alike; the median is reported. Wall time is the whole process, start
 to exit, measured by the parent; peak memory is the child's own maximum resident set size
-from ``wait4``. The results go to a JSON file and a Markdown table on stdout, with the
-machine they were measured on.
+from ``wait4``. retime's modules are byte-compiled first, as installing it does
+(:func:`compile_bytecode`). The results go to a JSON file and a Markdown table on stdout,
+with the machine they were measured on.
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import hashlib
 import json
 import os
@@ -481,6 +483,15 @@ def build_commands(
                 )
             )
     return commands, skipped
+
+
+def compile_bytecode(checkouts: list[Path]) -> None:
+    """Byte-compile the ``retime`` package of each checkout, as installing it does, so that
+    every run loads cached bytecode: with ``PYTHONDONTWRITEBYTECODE`` set (as on the
+    machines here) Python would otherwise compile retime's modules again in every process
+    (about 40 ms a run), which no installed package pays."""
+    for checkout in checkouts:
+        compileall.compile_dir(str(checkout / "retime"), quiet=1)
 
 
 def before_commands(commands: list[Command], checkout: Path, work: Path) -> list[Command]:
@@ -939,6 +950,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         commands = [c for c in commands if c.name.startswith(prefixes)]
     if args.before:
         commands += before_commands(commands, args.before.resolve(), args.work.resolve())
+    compile_bytecode([ROOT, *([args.before.resolve()] if args.before else [])])
     load_before = os.getloadavg()
     measure(commands, args.repeat, args.warmup, not args.quiet)
     load_after = os.getloadavg()
