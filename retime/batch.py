@@ -35,7 +35,16 @@ from ._gc import collection_paused
 from ._lazy import module
 from ._memory import keep_freed_memory
 from .errors import RetimeError, UsageError, one_line, opt
-from .formats import SUFFIXES, Asset, Format, check_input, format_for, format_name, read
+from .formats import (
+    FORMATS,
+    SUFFIXES,
+    Asset,
+    Format,
+    check_input,
+    format_for,
+    format_name,
+    read,
+)
 from .operations import operation
 from .options import Limits
 from .plan import Plan
@@ -365,8 +374,10 @@ def _serve(conn: Any, scratch: str, threads: int = 1) -> None:
 
     Its jobs may compute with up to ``threads`` threads (:mod:`retime._cores`): the
     worker's share of the cores, so that the workers of a batch never ask for more
-    threads between them than there are cores. Its allocator keeps the temporaries numpy
-    frees instead of re-faulting them (:mod:`retime._memory`).
+    threads between them than there are cores. From its first glTF file on, its allocator
+    keeps the temporaries numpy frees instead of re-faulting them (:mod:`retime._memory`);
+    not for USD alone, whose allocations are pxr's (it cost a USD stage 2 to 4 %, in more
+    page faults).
 
     Each job runs under its own memory limit (``RLIMIT_AS``, the soft limit only, so the
     next job may raise it again): a file that makes a library allocate without bound then
@@ -378,9 +389,11 @@ def _serve(conn: Any, scratch: str, threads: int = 1) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     cores.set_threads(threads)
-    keep_freed_memory()
+    kept = False
     while (message := conn.recv()) is not None:
         job, debug = message
+        if not kept and Path(job.src).suffix.lower() in FORMATS["glTF"].suffixes:
+            kept = keep_freed_memory() or True  # once: it is the process's setting
         limit_memory(job.limits)
         conn.send(run_guarded(job, debug))
 

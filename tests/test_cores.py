@@ -49,7 +49,8 @@ def test_each_worker_gets_its_share(
 
 def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     """The real worker loop hands its share to the jobs it runs (:func:`_cores.threads`),
-    and has its allocator keep freed memory (:mod:`retime._memory`) before the first."""
+    and has its allocator keep freed memory (:mod:`retime._memory`) from its first glTF
+    job on, once; never for USD jobs alone."""
     seen: list[object] = []
     monkeypatch.setattr(batch, "keep_freed_memory", lambda: seen.append("memory"))
     monkeypatch.setattr(batch, "run_guarded", lambda job, debug: seen.append(_cores.threads()))
@@ -61,7 +62,12 @@ def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
 
     class Pipe:
         def __init__(self) -> None:
-            self.messages = [(SimpleNamespace(limits=None), False), None]
+            self.messages = [
+                (SimpleNamespace(limits=None, src=Path("a.usdc")), False),
+                (SimpleNamespace(limits=None, src=Path("b.glb")), False),
+                (SimpleNamespace(limits=None, src=Path("c.gltf")), False),
+                None,
+            ]
 
         def recv(self) -> object:
             return self.messages.pop(0)
@@ -70,7 +76,7 @@ def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
             pass
 
     batch._serve(Pipe(), str(tmp_path), 3)
-    assert seen == ["memory", 3]
+    assert seen == [3, "memory", 3, 3]
 
 
 def test_the_allocator_keeps_freed_memory_on_glibc() -> None:
