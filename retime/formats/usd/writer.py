@@ -401,9 +401,9 @@ class _Author:
         """Write every track as splines, then the ``xformOpOrder`` of prims that changed.
 
         Everything read from the composed stage (the axis op names in use, the variant and
-        the current ``xformOpOrder`` of each prim) is read before the first edit: the
-        splines are authored into the stage's own root layer, whose edits the stage would
-        otherwise see as it goes (copying the layer instead cost a tenth of the run).
+        the current ``xformOpOrder`` of each prim) is read before the first edit: by default
+        the splines are authored into the stage's own root layer, whose edits the stage
+        would otherwise see as it goes (a copy of the layer cost a tenth of the run).
         """
         paths = [self._spline_paths(track) for track in tracks]
         orders = self._new_orders()
