@@ -12,6 +12,7 @@ from pathlib import Path
 from conftest import BOX_GLB, MODELS
 from support import gltf_decode as dec
 from support.cli import retime
+from support.gltf_builder import glb_bytes
 
 TRIANGLE = MODELS / "AnimatedTriangle"  # rotation keys only: nothing for smooth to change
 
@@ -76,16 +77,9 @@ def _with_image(glb: Path, uri: str) -> bytes:
     (length,) = struct.unpack_from("<I", data, 12)
     doc = json.loads(data[20 : 20 + length])
     doc["images"] = [*doc.get("images", []), {"uri": uri}]
-    text = json.dumps(doc, separators=(",", ":")).encode()
-    text += b" " * (-len(text) % 4)
-    rest = data[20 + length :]
-    total = 12 + 8 + len(text) + len(rest)
-    return (
-        struct.pack("<III", 0x46546C67, 2, total)
-        + struct.pack("<II", len(text), 0x4E4F534A)
-        + text
-        + rest
-    )
+    (bin_length,) = struct.unpack_from("<I", data, 20 + length)
+    start = 20 + length + 8
+    return glb_bytes(doc, data[start : start + bin_length])
 
 
 def test_a_relative_image_is_re_anchored_not_copied_elsewhere(tmp_path):
