@@ -161,11 +161,10 @@ def smooth_files(
     its address to (see :mod:`retime.cluster`). The workers must see the inputs and
     outputs at the same paths; the results are those of a local batch.
     """
-    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
     pairs = find_inputs(inputs, output, in_place=in_place)
-    return _run(
-        inputs, "smooth", pairs, (options, kwargs, dry_run), where, progress, on_result, debug
-    )
+    work = _jobs("smooth", pairs, options, kwargs, dry_run)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def reduce_file(
@@ -205,11 +204,10 @@ def reduce_files(
 ) -> BatchResult:
     """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them
     (here or on a Dask cluster)."""
-    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
     pairs = find_inputs(inputs, output, in_place=in_place)
-    return _run(
-        inputs, "reduce", pairs, (options, kwargs, dry_run), where, progress, on_result, debug
-    )
+    work = _jobs("reduce", pairs, options, kwargs, dry_run)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def even_file(
@@ -250,32 +248,26 @@ def even_files(
 ) -> BatchResult:
     """:func:`even_file` for many files or folders, as :func:`smooth_files` runs them
     (here or on a Dask cluster)."""
-    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
     pairs = find_inputs(inputs, output, in_place=in_place)
-    return _run(
-        inputs, "even", pairs, (options, kwargs, dry_run), where, progress, on_result, debug
-    )
+    work = _jobs("even", pairs, options, kwargs, dry_run)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def _run(
     inputs: Sequence[str | os.PathLike[str]],
-    operation: str,
-    pairs: Sequence[tuple[Path, Path | None]],
-    job_options: tuple[Any, Mapping[str, Any], bool],
+    work: Sequence[Job],
     where: Mapping[str, Any],
     progress: batch.Progress | None,
     on_result: Callable[[FileResult], None] | None,
     debug: bool,
 ) -> BatchResult:
-    """The batch form of every operation: a job per ``(src, dst)`` pair of ``inputs`` (with
-    ``job_options``: the options object, keyword options and ``dry_run``), run where
-    ``where`` says: ``jobs`` at once here, or on the Dask cluster of ``client``,
-    ``scheduler`` or ``scheduler_file`` (at most one of the four is given). Finding no file
-    to work on is a :class:`RetimeError`."""
+    """The batch form of every operation: run its jobs where ``where`` says, ``jobs`` at
+    once here, or on the Dask cluster of ``client``, ``scheduler`` or ``scheduler_file`` (at
+    most one of the four is given). Finding no file to work on is a :class:`RetimeError`."""
     given = [name for name, value in where.items() if value is not None]
     if len(given) > 1:
         raise UsageError(f"give either {opt(given[0])} or {opt(given[1])}", option=given[1])
-    work = _jobs(operation, pairs, *job_options)
     if not work:
         raise RetimeError("no glTF or USD files found in " + " ".join(map(str, inputs)))
     if given in ([], ["jobs"]):
