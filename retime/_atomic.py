@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -98,3 +99,12 @@ def atomic_paths(*destinations: Path) -> Iterator[list[Path]]:
         yield temps
         for tmp, dst in zip(temps, destinations, strict=True):
             commit(tmp, dst)
+
+
+def copy_into_place(src: Path, dst: Path) -> None:
+    """Make ``dst`` a copy of ``src``, atomically (:func:`atomic_paths`); nothing at all
+    when they are the same file (an output that is its own input and stays as it was)."""
+    if src.resolve() == dst.resolve():
+        return
+    with atomic_paths(dst) as (tmp,):
+        shutil.copyfile(src, tmp)

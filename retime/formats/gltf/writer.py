@@ -18,7 +18,6 @@ import hashlib
 import io
 import os
 import re
-import shutil
 import stat
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
@@ -30,7 +29,7 @@ import numpy as np
 
 from ... import __version__
 from ... import _cores as cores
-from ..._atomic import atomic_paths, commit, folder_lock, temporary
+from ..._atomic import atomic_paths, commit, copy_into_place, folder_lock, temporary
 from ...errors import RetimeError
 from ...track import CUBIC, Track
 from ..base import Asset
@@ -915,12 +914,10 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
     """
     doc: GltfDocument = asset.document
     if not changed and _copyable(doc, dst):
-        if doc.path.resolve() != dst.resolve():
-            try:
-                with atomic_paths(dst) as (tmp,):
-                    shutil.copyfile(doc.path, tmp)
-            except OSError as exc:
-                raise _write_error(doc, dst, exc) from None
+        try:
+            copy_into_place(doc.path, dst)
+        except OSError as exc:
+            raise _write_error(doc, dst, exc) from None
         return
     if "EXT_meshopt_compression" in _strings(_list(doc.json.get("extensionsUsed"))):
         raise RetimeError("EXT_meshopt_compression buffers are not supported yet", file=doc.path)

@@ -29,7 +29,6 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import shutil
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -38,7 +37,7 @@ from typing import Any
 import numpy as np
 from pxr import Ar, Sdf, Usd, UsdUtils, Vt
 
-from ..._atomic import atomic_paths
+from ..._atomic import atomic_paths, copy_into_place
 from ...errors import RetimeError, opt
 from ...hermite import evaluate
 from ...options import Limits
@@ -150,9 +149,8 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
             file=dst,
         )
     if not changed and _copyable(doc, dst, output):
-        if not _same_file(dst, doc.path):
-            with guarded(dst, "cannot write USD"), atomic_paths(dst) as (tmp,):
-                shutil.copyfile(doc.path, tmp)
+        with guarded(dst, "cannot write USD"):
+            copy_into_place(doc.path, dst)
         return
     suffix = dst.suffix.lower()
     repack = suffix == ".usdz" and doc.is_package and not output.override
