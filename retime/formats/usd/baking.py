@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -73,18 +73,20 @@ def bake_times_stacked(
         yield np.array([row]), times[None], at_keys[None]
 
 
-def bake_count(keys: Array, frame: float, samples_per_frame: int = 1) -> float:
-    """How many samples :func:`bake_times` gives for ``keys``, at most, without making them.
+def bake_counts(keys: Sequence[Array], frame: float, samples_per_frame: int = 1) -> Array:
+    """How many samples :func:`bake_times` gives for each track's ``keys``, at most, without
+    making them.
 
     That is the sample grid from the first key to the last plus every key: at most the
-    keys more than the exact count (a key on the grid is one sample, not two). A float,
-    so that the count of hostile keys (times 0 and 1e300, or a frame of 1e-9 time codes)
-    is a number to refuse, not an overflow or an allocation of terabytes.
+    keys more than the exact count (a key on the grid is one sample, not two). Floats, so
+    that the count of hostile keys (times 0 and 1e300, or a frame of 1e-9 time codes) is a
+    number to refuse (``inf`` past the largest float), not an overflow or an allocation of
+    terabytes. Only each track's first and last key and its length matter, so tracks of any
+    lengths are counted together.
     """
+    firsts = np.fromiter((k[0] for k in keys), np.float64, len(keys))
+    lasts = np.fromiter((k[-1] for k in keys), np.float64, len(keys))
+    sizes = np.fromiter((len(k) for k in keys), np.float64, len(keys))
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        span = (np.float64(keys[-1]) - np.float64(keys[0])) / (
-            np.float64(frame) / samples_per_frame
-        )
-    if not np.isfinite(span):
-        return math.inf
-    return math.floor(span) + 1.0 + len(keys)
+        span = (lasts - firsts) / (np.float64(frame) / samples_per_frame)
+        return np.where(np.isfinite(span), np.floor(span) + 1.0 + sizes, np.inf)

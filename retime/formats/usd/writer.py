@@ -31,6 +31,7 @@ import math
 import os
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Set as AbstractSet
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +45,7 @@ from ...options import Limits
 from ...track import CUBIC, STEP, Track
 from ..base import Asset
 from . import authoring, warping
-from .baking import bake_count, bake_times_stacked
+from .baking import bake_counts, bake_times_stacked
 from .layers import encoding, moves_paths, override_layer, root_copy, root_in_place
 from .model import (
     AXES,
@@ -111,28 +112,38 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
             if isinstance(track.source, MatrixSource | JointSource):
                 reasons[i] = reasons[i] or SCALAR_SPLINES
         return reasons
+    spf = output.samples_per_frame
     candidates: dict[int, list[int]] = {}
     for i, track in enumerate(changed):
-        if track.follows:
-            continue
         old = original.get(id(track.source))
         if (
-            old is not None
+            not track.follows
+            and old is not None
             and not getattr(track.source, "spline", False)
-            and np.array_equal(old.times, track.times)
-            and np.array_equal(old.values, track.values)
-            # at most the keys on the grid (bake_count counts them twice): no sample grid
-            # of a hostile span is made here (the writer refuses it by its count)
-            and bake_count(track.times, doc.frame, output.samples_per_frame) <= 2 * track.keys
+            and _same_keys(old, track)
         ):
             candidates.setdefault(track.keys, []).append(i)
-    for members in candidates.values():
+    for count, members in candidates.items():
+        # at most the keys on the grid (bake_counts counts them twice): no sample grid of a
+        # hostile span is made here (the writer refuses it by its count)
+        counts = bake_counts([changed[i].times for i in members], doc.frame, spf)
+        members = [i for i, small in zip(members, counts <= 2 * count, strict=True) if small]
+        if not members:
+            continue
         keys = np.stack([changed[i].times for i in members])
-        for rows, times, _ in bake_times_stacked(keys, doc.frame, output.samples_per_frame):
-            if times.shape[1] == keys.shape[1]:
+        for rows, times, _ in bake_times_stacked(keys, doc.frame, spf):
+            if times.shape[1] == count:
                 for row in rows.tolist():
                     reasons[members[row]] = UNCHANGED
     return reasons
+
+
+def _same_keys(old: Track, new: Track) -> bool:
+    """Whether ``new`` has the keys of ``old`` (an operation that keeps them passes the same
+    arrays on: no comparison needed)."""
+    return (old.key_times is new.key_times or np.array_equal(old.times, new.times)) and (
+        old.key_values is new.key_values or np.array_equal(old.values, new.values)
+    )
 
 
 def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) -> None:
@@ -176,12 +187,13 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
             else:
                 author.bake(curves, output.samples_per_frame)
             warping.author(layer, others)
+        finite = author.finite
         if repack:
-            _repack(layer, doc, scratch, tmp)
+            _repack(layer, doc, scratch, tmp, finite)
         elif suffix == ".usdz":
-            _package(layer, doc, scratch / f"{dst.stem}.usdc", tmp, asset.limits)
+            _package(layer, doc, scratch / f"{dst.stem}.usdc", tmp, asset.limits, finite)
         else:
-            _export(layer, tmp, encoding(doc) if suffix == ".usd" else None, doc.path)
+            _export(layer, tmp, encoding(doc) if suffix == ".usd" else None, doc.path, finite)
 
 
 class _Author:
@@ -199,6 +211,8 @@ class _Author:
         self.order_edits: dict[str, dict[str, list[str]]] = {}
         # per joint array, its baked joints: (index, track, times, between, between_values)
         self.joints: dict[ArraySource, list[tuple[int, Track, Any, Any, Any]]] = {}
+        #: attribute paths whose every time sample is at a finite time (see _author_samples)
+        self.finite: set[Sdf.Path] = set()
 
     def path(self, source: OpSource, index: int) -> Sdf.Path:
         """Where to author ``source.attrs[index]``: at the path of the root layer's spec that
@@ -277,20 +291,21 @@ class _Author:
         :attr:`Limits.max_samples` (keys at 0 and 1e8, or a frame of a millionth of a time
         code, would be terabytes)."""
         limit = self.limits.max_samples
-        for track in tracks:
-            count = bake_count(track.times, self.doc.frame, samples_per_frame)
-            if count > limit:
-                if math.isinf(count):
-                    amount = "an unbounded number of"
-                else:  # keys far apart make counts of 300 digits: say them briefly
-                    amount = f"about {count:.0f}" if count < 1e15 else f"about {count:.3g}"
-                raise RetimeError(
-                    f"baking would write {amount} samples, more than {opt('max_samples')} "
-                    f"({limit}); use fewer {opt('samples_per_frame')} or {opt('usd_output')} "
-                    "spline",
-                    file=self.doc.path,
-                    where=_where(track),
-                )
+        counts = bake_counts([t.times for t in tracks], self.doc.frame, samples_per_frame)
+        over = np.flatnonzero(counts > limit)
+        if over.size:
+            count = float(counts[over[0]])
+            if math.isinf(count):
+                amount = "an unbounded number of"
+            else:  # keys far apart make counts of 300 digits: say them briefly
+                amount = f"about {count:.0f}" if count < 1e15 else f"about {count:.3g}"
+            raise RetimeError(
+                f"baking would write {amount} samples, more than {opt('max_samples')} "
+                f"({limit}); use fewer {opt('samples_per_frame')} or {opt('usd_output')} "
+                "spline",
+                file=self.doc.path,
+                where=_where(tracks[over[0]]),
+            )
 
     def _adds_only(self, track: Track, keys_in_root: bool) -> bool:
         """Whether the keys already are the samples of the specs authored into (not if an
@@ -337,11 +352,7 @@ class _Author:
             path = self.path(source, index)
             column = values[:, index] if source.single_axis else values
             samples = _sample_values(column, source.precision)
-            if adds_only:
-                authoring.add_samples(self.layer, path, times, samples)
-            else:
-                type_name = Sdf.ValueTypeNames.Find(source.type_name)
-                authoring.set_samples(self.layer, path, type_name, times, samples)
+            self._author_samples(path, source.type_name, times, samples, adds_only)
 
     def _matrix_samples(
         self,
@@ -360,11 +371,7 @@ class _Author:
         _check_finite(track, "baked values", matrices, self.doc.path)
         path = _attr_path(source.prim, source.attr, source.root_spec)
         samples = Vt.Matrix4dArray.FromNumpy(matrices)
-        if adds_only:
-            authoring.add_samples(self.layer, path, times, samples)
-        else:
-            type_name = Sdf.ValueTypeNames.Find(source.type_name)
-            authoring.set_samples(self.layer, path, type_name, times, samples)
+        self._author_samples(path, source.type_name, times, samples, adds_only)
 
     def _write_arrays(self) -> None:
         """Author each joint array whose joints were baked: at every sample time the whole
@@ -389,11 +396,22 @@ class _Author:
             vt_array = _VEC3_ARRAYS[array.precision]
             values = [vt_array.FromNumpy(row) for row in stored]
             path = _attr_path(array.prim, array.attr, array.root_spec)
-            if adds_only:
-                authoring.add_samples(self.layer, path, at, values)
-            else:
-                type_name = Sdf.ValueTypeNames.Find(array.type_name)
-                authoring.set_samples(self.layer, path, type_name, at, values)
+            self._author_samples(path, array.type_name, at, values, adds_only)
+
+    def _author_samples(
+        self, path: Sdf.Path, type_name: str, times: np.ndarray, values: object, adds_only: bool
+    ) -> None:
+        """Author samples at ``path``: added between the keys its spec holds (``adds_only``),
+        or replacing its samples. A path whose sample times are then all finite is noted in
+        :attr:`finite`: the reader checked the keys and these times are checked here, so the
+        check before a crate export need not read its times again."""
+        if adds_only:
+            authoring.add_samples(self.layer, path, times, values)
+        else:
+            spec_type = Sdf.ValueTypeNames.Find(type_name)
+            authoring.set_samples(self.layer, path, spec_type, times, values)
+        if np.isfinite(times).all():
+            self.finite.add(path)
 
     def splines(self, tracks: Sequence[Track]) -> None:
         """Write every track as splines, then the ``xformOpOrder`` of prims that changed.
@@ -574,32 +592,44 @@ def _copyable(doc: UsdDocument, dst: Path, output: UsdOutput) -> bool:
     )
 
 
-def _export(layer: Sdf.Layer, path: Path, usd_encoding: str | None, source: Path) -> None:
+def _export(
+    layer: Sdf.Layer,
+    path: Path,
+    usd_encoding: str | None,
+    source: Path,
+    finite: AbstractSet[Sdf.Path] = frozenset(),
+) -> None:
     """Save ``layer`` at ``path``, format by suffix (``usd_encoding`` for a ``.usd``).
 
     A crate (``.usdc``) layer with a time sample at a NaN time is refused first: the crate
     writer sorts sample times, NaN breaks the ordering, and the process crashes
-    (``Sdf.Layer.Export`` segfaulted in most runs).
+    (``Sdf.Layer.Export`` segfaulted in most runs). ``finite``: attribute paths known to
+    have finite sample times only, which that check skips.
     """
     crate = (usd_encoding or path.suffix.lower().lstrip(".")) == "usdc"
     if crate:
-        check_sample_times(layer, source)
+        check_sample_times(layer, source, finite)
     args = {"format": usd_encoding} if usd_encoding else {}
     with quiet() as diagnostics:
         if not layer.Export(str(path), comment="", args=args):
             raise RetimeError(f"USD could not write the layer{diagnostics.summary()}", file=path)
 
 
-def check_sample_times(layer: Sdf.Layer, source: Path) -> None:
+def check_sample_times(
+    layer: Sdf.Layer, source: Path, finite: AbstractSet[Sdf.Path] = frozenset()
+) -> None:
     """Refuse a layer holding a time sample at a non-finite time (see :func:`_export`).
 
-    Every attribute spec is visited: ``ListAllTimeSamples`` cannot be used, since a NaN
-    time is lost when it is merged into one ordered set with the others.
+    Every attribute spec is visited but those at the ``finite`` paths (whose times the
+    caller knows): ``ListAllTimeSamples`` cannot be used, since a NaN time is lost when it
+    is merged into one ordered set with the others.
     """
     bad: list[Sdf.Path] = []
 
     def visit(path: Sdf.Path) -> None:
-        if bad or not path.IsPropertyPath() or not layer.GetNumTimeSamplesForPath(path):
+        if bad or not path.IsPropertyPath() or path in finite:
+            return
+        if not layer.GetNumTimeSamplesForPath(path):
             return
         times = layer.ListTimeSamplesForPath(path)
         if not np.isfinite(np.fromiter(times, np.float64, len(times))).all():
@@ -615,23 +645,32 @@ def check_sample_times(layer: Sdf.Layer, source: Path) -> None:
         )
 
 
-def _repack(layer: Sdf.Layer, doc: UsdDocument, scratch: Path, tmp: Path) -> None:
+def _repack(
+    layer: Sdf.Layer, doc: UsdDocument, scratch: Path, tmp: Path, finite: AbstractSet[Sdf.Path]
+) -> None:
     """The input package with its root layer replaced; every other file byte for byte."""
     entries = read_entries(doc.path)
     root = entries[0]
     written = scratch / Path(root.name).name
     usd_encoding = encoding(doc) if written.suffix.lower() == ".usd" else None
-    _export(layer, written, usd_encoding, doc.path)
+    _export(layer, written, usd_encoding, doc.path, finite)
     write_package([Entry(root.name, written.read_bytes()), *entries[1:]], tmp)
 
 
-def _package(layer: Sdf.Layer, doc: UsdDocument, root: Path, tmp: Path, limits: Limits) -> None:
+def _package(
+    layer: Sdf.Layer,
+    doc: UsdDocument,
+    root: Path,
+    tmp: Path,
+    limits: Limits,
+    finite: AbstractSet[Sdf.Path],
+) -> None:
     """A new package of ``layer`` and everything it depends on (``CreateNewUsdzPackage``
     collects and re-points them), rewritten with fixed timestamps for repeatable bytes.
 
     Only files inside the input's folder tree are packaged (:func:`check_dependencies`).
     """
-    _export(layer, root, None, doc.path)
+    _export(layer, root, None, doc.path, finite)
     layers = check_dependencies(root, doc.path, limits)
     for dependency in layers:  # re-exported by the packager when it re-points their paths
         if dependency.GetFileFormat().formatId == "usdc" or dependency.realPath.endswith(".usdc"):
