@@ -31,7 +31,7 @@ from support.usd_support import (
 import retime
 from retime.formats import usd as usd_format
 from retime.formats.usd import read
-from retime.formats.usd.baking import bake_times, bake_times_stacked
+from retime.formats.usd.baking import bake_counts, bake_times, bake_times_stacked
 from retime.formats.usd.options import UsdOutput
 from retime.hermite import evaluate
 from retime.operations.smooth import plan
@@ -278,6 +278,30 @@ def test_stacked_bake_times_are_each_tracks_own(frame, per_frame):
             np.testing.assert_array_equal(row_at, expected_at)
             seen.append(row)
     assert sorted(seen) == list(range(len(keys)))
+
+
+@pytest.mark.parametrize(("frame", "per_frame"), [(1.0, 1), (1.0, 4), (0.5, 2), (1 / 7, 1)])
+def test_bake_counts_bound_the_samples_from_above(frame, per_frame):
+    """Tracks of different lengths counted together: each count is at least the samples
+    bake_times makes and at most one more per key (a key on the grid is counted twice)."""
+    rng = np.random.default_rng(5)
+    keys = [np.cumsum(rng.uniform(0.1, 3.0, n)) for n in (2, 3, 7, 7, 40)]
+    keys.append(np.arange(6) * frame / per_frame)  # every key on the grid: counted twice
+    counts = bake_counts(keys, frame, per_frame)
+    assert counts.shape == (len(keys),)
+    for track_keys, count in zip(keys, counts, strict=True):
+        made = bake_times(track_keys, frame, per_frame)[0].size
+        assert made <= count <= made + track_keys.size
+    assert counts[-1] == 2 * keys[-1].size
+
+
+def test_bake_counts_of_hostile_spans_are_numbers_to_refuse():
+    """Spans past the largest float count as infinitely many samples, never overflow; the
+    rest are the grid's size plus the keys."""
+    keys = [np.array([-1e308, 1e308]), np.array([0.0, 1e300]), np.array([0.0, 0.5, 1.0])]
+    tiny = bake_counts(keys, 2.0**-30)  # a frame of 2^-30 time codes: exact divisions
+    assert np.isinf(tiny[0]) and np.isinf(tiny[1]) and tiny[2] == 2**30 + 1 + 3
+    assert bake_counts(keys[1:], 1.0).tolist() == [1e300, 2 + 3]
 
 
 def test_stacked_bake_times_of_a_key_a_hair_off_the_grid():
