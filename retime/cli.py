@@ -505,6 +505,8 @@ def _evenness(o: dict[str, Any]) -> str:
     the old times, and after; the sharpest key turn; why it cannot be even. For a track
     warped with another: by which, and its keys."""
     if "warped_by" in o:
+        if "keys_before" not in o:  # a kept op or array the writer moves: no keys of its own
+            return f"warped with {o['warped_by']}"
         text = f"warped with {o['warped_by']}, {o['keys_before']} -> {o['keys_after']} keys"
         if o["max_error_deg"]:
             text += f", within {o['max_error_deg']:.2g}° of the original"

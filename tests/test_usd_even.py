@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pxr import Gf, Sdf, Ts, Usd, UsdGeom
+from support.cli import retime as cli
 from support.usd_support import open_stage, validation_errors
 
 import retime
@@ -241,3 +242,14 @@ def test_the_ops_that_follow_the_warp_are_reported_with_it(tmp_path: Path) -> No
         if t.label == "xformOp:rotateZ"
     ]
     assert smoothed.reason.startswith("rotation op: kept as it is")
+
+
+def test_the_detail_lines_name_what_follows_the_warp(tmp_path: Path) -> None:
+    """``even --dry-run -v`` gives one line per track; an op that only follows the warp has
+    no keys of its own to count, and says by which track it is moved."""
+    src = camera(tmp_path / "camera.usda")
+    proc = cli("even", src, "-o", tmp_path / "o.usda", "--dry-run", "-v")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert "  /Cam rotation [xformOp:rotateXYZ]: even (warped with /Cam translation)" in lines
+    assert len(lines) == 4 and not proc.stderr
