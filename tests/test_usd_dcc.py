@@ -20,6 +20,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 from support.cli import assert_no_traceback, error_lines, retime
 from support.usd_support import open_stage, validation_errors
 
+import retime as api
 from retime.formats.usd import read
 from retime.formats.usd.model import JointSource, MatrixSource
 from retime.hermite import evaluate
@@ -209,6 +210,73 @@ def test_blender_armature_joints_at_sub_frames(tmp_path):
 
 
 # ------------------------------------------------------------------------ matrix ops
+
+
+def quaternions(attr, times):
+    """``(len(times), joints, 4)``: the rotations the stage gives at each time (real part first)."""
+    return np.array([[[q.GetReal(), *q.GetImaginary()] for q in attr.Get(float(t))] for t in times])
+
+
+def test_one_warp_for_the_stage_moves_the_whole_skeleton_animation(tmp_path):
+    """``even --warp animation`` with a joint as the lead: the joint's keys move to their new
+    times, the joints that are no tracks stay as they were, and the rotations (no track) are
+    at each new time W(s) what they were at s, through the reference's offset and scale. Each
+    joint by its own warp (the default) is left alone, with the reason."""
+    src = build_skeleton_stages(tmp_path)
+    out = tmp_path / "out" / "scene.usda"
+    result = api.even_file(src, out, warp="animation", lead="/Rig/Anim[Hip]")
+    by = {(t.target, t.label): t for t in result.tracks}
+    hip, rotations = by["/Rig/Anim[Hip]", "translations"], by["/Rig/Anim", "rotations"]
+    assert hip.changed and rotations.changed
+    assert rotations.outcome == {"warped_by": "/Rig/Anim[Hip] translation"}
+    old = np.array([2 * t + 5 for t in TIMES])  # stage times: the reference's offset and scale
+    new = np.asarray(hip.outcome["times_after"])
+    assert new[0] == old[0] and new[-1] == old[-1] and not np.allclose(new, old)
+    source, stage = open_stage(src), open_stage(out)
+    before, after = (st.GetPrimAtPath("/Rig/Anim") for st in (source, stage))
+    translations = after.GetAttribute("translations")
+    at_keys = np.array([np.asarray(translations.Get(float(t))) for t in new])
+    np.testing.assert_array_equal(at_keys[:, 0], np.asarray(PATH, dtype=np.float32))
+    np.testing.assert_array_equal(at_keys[:, 1:], np.tile([0.0, 1.0, 0.0], (len(new), 2, 1)))
+    s = np.linspace(old[0], old[-1], 241)
+    moved = quaternions(after.GetAttribute("rotations"), np.interp(s, old, new))
+    original = quaternions(before.GetAttribute("rotations"), s)
+    np.testing.assert_allclose(moved, original, rtol=0, atol=2e-6)
+    assert np.abs(quaternions(after.GetAttribute("rotations"), s) - original).max() > 0.05
+    assert validation_errors(stage) <= validation_errors(source)
+    # a warp per joint: the joints share their times, so none is retimed
+    result = api.even_file(src, tmp_path / "per_joint.usda")
+    (hip,) = [t for t in result.tracks if t.target == "/Rig/Anim[Hip]"]
+    assert not hip.changed and "only one warp for the whole stage moves them" in hip.reason
+    kept = open_stage(tmp_path / "per_joint.usda")
+    assert kept.GetPrimAtPath("/Rig/Anim").GetAttribute("rotations").GetTimeSamples() == list(old)
+
+
+def test_blender_armature_evened_by_its_root_joint(tmp_path):
+    """Blender's armature (three joints keyed at every frame, rotations too) with its root
+    joint as the lead: every joint's key values are at the new times, bit for bit, and the
+    rotations play as before through the warp."""
+    src = BLENDER / "armature.usda"
+    out = tmp_path / "armature_even.usda"
+    root = "/root/Rig/Rig/RigAction[Root]"
+    result = api.even_file(src, out, warp="animation", lead=root)
+    joints = {t.target: t for t in read(src).tracks if isinstance(t.source, JointSource)}
+    changed = {t.target for t in result.tracks if t.changed}
+    assert set(joints) <= changed and "/root/Rig/Rig/RigAction" in changed
+    (lead,) = [t for t in result.tracks if t.target == root]
+    old, new = joints[root].times, np.asarray(lead.outcome["times_after"])
+    stage = open_stage(out)
+    anim = stage.GetPrimAtPath("/root/Rig/Rig/RigAction")
+    translations = anim.GetAttribute("translations")
+    at_keys = np.array([np.asarray(translations.Get(float(t))) for t in new])
+    for track in joints.values():
+        index = track.source.index
+        np.testing.assert_array_equal(at_keys[:, index], track.values.astype(np.float32))
+    s = np.linspace(old[0], old[-1], 481)
+    source = open_stage(src)
+    before = source.GetPrimAtPath("/root/Rig/Rig/RigAction").GetAttribute("rotations")
+    moved = quaternions(anim.GetAttribute("rotations"), np.interp(s, old, new))
+    np.testing.assert_allclose(moved, quaternions(before, s), rtol=0, atol=2e-6)
 
 
 def test_matrix_op_with_shear_and_non_uniform_scale(tmp_path):

@@ -9,7 +9,9 @@ visited once by the stage traversal, however many skeletons bind it through
 ``skel:animationSource`` and however it is reached (a reference, a payload), and its keys are
 composed like any other (offsets and rescaling applied).
 
-Joint rotations, scales and blend shape weights are listed as left alone.
+Joint rotations, scales and blend shape weights are listed as left alone; they follow a
+warp of the whole stage (``even --warp animation``), which moves every array of the
+animation alike (the writer's :mod:`.warping`).
 """
 
 from __future__ import annotations
@@ -65,7 +67,7 @@ def animation_tracks(prim: Usd.Prim, context: KeyContext) -> Iterator[Track]:
     for name, (channel, reason) in _KEPT.items():
         other = prim.GetAttribute(name)
         if other and other.ValueMightBeTimeVarying():
-            yield _left_alone(path, name, channel, reason)
+            yield _left_alone(path, name, channel, reason, follows=True)
 
 
 def _joint_tracks(
@@ -111,7 +113,7 @@ def _joint_tracks(
         )
 
 
-def _left_alone(path: str, label: str, channel: str, reason: str) -> Track:
+def _left_alone(path: str, label: str, channel: str, reason: str, follows: bool = False) -> Track:
     return Track(
         target=path,
         path=channel,
@@ -119,4 +121,5 @@ def _left_alone(path: str, label: str, channel: str, reason: str) -> Track:
         values=np.empty((0, 3)),
         label=label,
         unsupported=reason,
+        follows=follows,
     )

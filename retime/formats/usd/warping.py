@@ -7,9 +7,12 @@ module does that at the Sdf and Usd level, beside the writer:
 
 - :func:`collect` reads, before anything is authored, every animated xform op of the prims a
   warp applies to (the prims of the changed tracks; every prim of the stage for a warp of
-  ``scope="animation"``), except the ops that are tracks of the asset. Composed values are
-  read from the stage, so layer offsets, ``timeCodesPerSecond`` rescaling and value clips are
-  applied, and times are stage times.
+  ``scope="animation"``), except the ops that are tracks of the asset. A warp of the whole
+  stage also moves every animated array of each ``SkelAnimation`` (rotations, scales,
+  blend shape weights, and translations unless the writer bakes them from joint tracks):
+  its joints share one set of sample times, so only one warp for all of them can move them.
+  Composed values are read from the stage, so layer offsets, ``timeCodesPerSecond``
+  rescaling and value clips are applied, and times are stage times.
 - Time samples move to ``W(s)``. Where the warp bends between two samples a sample is added
   with the value the stage interpolates there (:meth:`retime.hermite.warp.TimeWarp.added_times`),
   so that the warp is linear between every two samples and the stage's own interpolation
@@ -36,7 +39,8 @@ from pxr import Sdf, Ts, Usd, UsdGeom
 from ...hermite.warp import TimeWarp
 from ...track import Track
 from . import authoring
-from .model import UsdDocument
+from .model import JointSource, UsdDocument
+from .skeleton import ARRAYS
 from .stage import root_spec_path
 
 _ANIMATED = (Usd.ResolveInfoSourceTimeSamples, Usd.ResolveInfoSourceValueClips)
@@ -81,6 +85,7 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
         source = track.source
         names = getattr(source, "attrs", None) or (getattr(source, "attr", None),)
         tracked.setdefault(track.target, set()).update(n for n in names if n)
+    baked_arrays = {t.source.array.prim for t in changed if isinstance(t.source, JointSource)}
     stage = doc.stage
     prims = (
         stage.TraverseAll()
@@ -91,7 +96,13 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
     for prim in prims:
         path = str(prim.GetPath())
         warp = everywhere or per_prim[path]
-        if not prim.IsA(UsdGeom.Xformable) or prim.IsInstanceProxy():
+        if prim.IsInstanceProxy():
+            continue
+        if everywhere is not None and prim.GetTypeName() == "SkelAnimation":
+            skip = {"joints", "translations"} if path in baked_arrays else {"joints"}
+            found.extend(_moved_arrays(prim, [a for a in ARRAYS if a not in skip], warp, doc))
+            continue
+        if not prim.IsA(UsdGeom.Xformable):
             continue
         seen = set(tracked.get(path, ()))
         for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
@@ -103,6 +114,15 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
             if moved is not None:
                 found.append(moved)
     return found
+
+
+def _moved_arrays(
+    prim: Usd.Prim, names: Sequence[str], warp: TimeWarp, doc: UsdDocument
+) -> list[Warped]:
+    """The animation's arrays ``names`` that are animated, each moved through ``warp``."""
+    attrs = (prim.GetAttribute(name) for name in names)
+    moved = (_moved(attr, warp, doc) for attr in attrs if attr)
+    return [m for m in moved if m is not None]
 
 
 #: Why an op that follows its prim's warp stays as it is after all.

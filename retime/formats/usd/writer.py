@@ -85,9 +85,13 @@ SCALAR_SPLINES = (
 )
 
 
-#: Why ``even`` does not retime a SkelAnimation's joints: they share one array's sample times,
-#: and the joint rotations, which are no tracks, would need the same warp.
-RETIMED_JOINTS = "a skeleton joint: its SkelAnimation's joints share their times (not retimed)"
+#: Why ``even`` does not retime a SkelAnimation's joints each by its own warp: they share one
+#: array's sample times, and the joint rotations, which are no tracks, would need the same
+#: warp. One warp of the whole stage (``--warp animation``) moves them all.
+RETIMED_JOINTS = (
+    "a skeleton joint: its SkelAnimation's joints share their times, so only one warp for the "
+    "whole stage moves them ({opt:warp} animation)"
+)
 
 
 def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> list[str | None]:
@@ -102,11 +106,16 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
     doc: UsdDocument = asset.document
     original = {id(t.source): t for t in asset.tracks}
     reasons: list[str | None] = [None] * len(changed)
-    for i, track in enumerate(changed):
-        if track.follows:  # an op moved with its prim's warp (warping), if it can be
-            reasons[i] = warping.why_unmoved(doc, track)
-        elif track.warp is not None and isinstance(track.source, JointSource):
-            reasons[i] = RETIMED_JOINTS
+    with guarded(doc.path, "cannot read USD"):  # what pxr prints stays off the terminal
+        for i, track in enumerate(changed):
+            if track.follows:  # an op moved with its prim's warp (warping), if it can be
+                reasons[i] = warping.why_unmoved(doc, track)
+            elif (
+                track.warp is not None
+                and track.warp.scope != "animation"
+                and isinstance(track.source, JointSource)
+            ):
+                reasons[i] = RETIMED_JOINTS
     if output.usd_output == "spline":
         for i, track in enumerate(changed):
             if isinstance(track.source, MatrixSource | JointSource):
@@ -380,7 +389,9 @@ class _Author:
             _, first, times, between, _ = joints[0]
             adds_only = self._adds_only(first, array.keys_in_root)
             at = times[between] if adds_only else times
-            samples = as_interpolated(array.times, array.samples, at, first.interpolation)
+            # the other joints at the times they had (a warp of the whole stage moved them all)
+            was = at if first.warp is None else first.warp.inverse(at)
+            samples = as_interpolated(array.times, array.samples, was, first.interpolation)
             for index, track, own_times, own_between, between_values in joints:
                 # the joints of one array share their keys, so they share their sample times
                 assert np.array_equal(own_times, times) and np.array_equal(own_between, between)
