@@ -250,6 +250,42 @@ def test_one_warp_for_the_stage_moves_the_whole_skeleton_animation(tmp_path):
     assert not hip.changed and "only one warp for the whole stage moves them" in hip.reason
     kept = open_stage(tmp_path / "per_joint.usda")
     assert kept.GetPrimAtPath("/Rig/Anim").GetAttribute("rotations").GetTimeSamples() == list(old)
+    # as splines the joints stay (USD has no array splines), and so do the rotations with them
+    out = tmp_path / "splines.usda"
+    result = api.even_file(src, out, warp="animation", lead="/Rig/Anim[Hip]", usd_output="spline")
+    by = {(t.target, t.label): t for t in result.tracks}
+    hip, rotations = by["/Rig/Anim[Hip]", "translations"], by["/Rig/Anim", "rotations"]
+    assert not hip.changed and hip.reason.startswith("USD splines hold single numbers")
+    assert not rotations.changed and "joint translations are not retimed" in rotations.reason
+    kept = open_stage(out)
+    assert kept.GetPrimAtPath("/Rig/Anim").GetAttribute("rotations").GetTimeSamples() == list(old)
+
+
+def test_joint_translations_left_alone_keep_the_rest_of_the_animation(tmp_path):
+    """A value block among the joint translations keeps them as they are: with a prim as
+    the lead of a stage-wide warp, the prim moves, and the animation's rotations, whose
+    times are the translations' too, stay with them."""
+    src = build_skeleton_stages(tmp_path)
+    anim = Usd.Stage.Open(str(tmp_path / "anim.usda"))
+    UsdSkel.Animation(anim.GetPrimAtPath("/Anim")).GetTranslationsAttr().Set(Sdf.ValueBlock(), 12.0)
+    anim.Save()
+    scene = Usd.Stage.Open(str(src))
+    mover = UsdGeom.Xform.Define(scene, "/Mover").AddTranslateOp()
+    for t, p in zip(TIMES, PATH, strict=True):
+        mover.Set(Gf.Vec3d(*p), t)
+    scene.Save()
+    out = tmp_path / "out.usda"
+    result = api.even_file(src, out, warp="animation", lead="/Mover")
+    by = {(t.target, t.label): t for t in result.tracks}
+    assert by["/Mover", "xformOp:translate"].changed
+    translations, rotations = by["/Rig/Anim", "translations"], by["/Rig/Anim", "rotations"]
+    assert not translations.changed and "value block" in translations.reason
+    assert not rotations.changed and "joint translations are not retimed" in rotations.reason
+    written, source = open_stage(out), open_stage(src)
+    before, after = (
+        st.GetPrimAtPath("/Rig/Anim").GetAttribute("rotations") for st in (source, written)
+    )
+    assert after.GetTimeSamples() == before.GetTimeSamples()
 
 
 def test_blender_armature_evened_by_its_root_joint(tmp_path):

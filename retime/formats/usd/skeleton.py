@@ -45,6 +45,16 @@ _KEPT = {
 ARRAYS = ("joints", "translations", *_KEPT)
 
 
+def animation_of(track: Track) -> str | None:
+    """The SkelAnimation prim whose joint translations ``track`` is part of (a joint's track,
+    or the whole array left alone: a value block among its samples), else ``None``."""
+    if isinstance(track.source, JointSource):
+        return track.source.array.prim
+    if track.unsupported and track.label == "translations" and track.path == "translation":
+        return track.target  # the reader's op tracks are named xformOp:...
+    return None
+
+
 def joint_target(prim: str, joint: str) -> str:
     """How a joint's track names its target: ``/Rig/Skel/Anim[Root/Hip]``."""
     return f"{prim}[{joint}]"

@@ -39,8 +39,8 @@ from pxr import Sdf, Ts, Usd, UsdGeom
 from ...hermite.warp import TimeWarp
 from ...track import Track
 from . import authoring
-from .model import JointSource, UsdDocument
-from .skeleton import ARRAYS
+from .model import UsdDocument
+from .skeleton import ARRAYS, animation_of
 from .stage import root_spec_path
 
 _ANIMATED = (Usd.ResolveInfoSourceTimeSamples, Usd.ResolveInfoSourceValueClips)
@@ -85,7 +85,8 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
         source = track.source
         names = getattr(source, "attrs", None) or (getattr(source, "attr", None),)
         tracked.setdefault(track.target, set()).update(n for n in names if n)
-    baked_arrays = {t.source.array.prim for t in changed if isinstance(t.source, JointSource)}
+    baked_arrays = joint_animations(changed)
+    still_arrays = joint_animations(tracks) - baked_arrays
     stage = doc.stage
     prims = (
         stage.TraverseAll()
@@ -99,8 +100,9 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
         if prim.IsInstanceProxy():
             continue
         if everywhere is not None and prim.GetTypeName() == "SkelAnimation":
-            skip = {"joints", "translations"} if path in baked_arrays else {"joints"}
-            found.extend(_moved_arrays(prim, [a for a in ARRAYS if a not in skip], warp, doc))
+            if path not in still_arrays:  # else its joints are not retimed: nothing moves
+                skip = {"joints", "translations"} if path in baked_arrays else {"joints"}
+                found.extend(_moved_arrays(prim, [a for a in ARRAYS if a not in skip], warp, doc))
             continue
         if not prim.IsA(UsdGeom.Xformable):
             continue
@@ -114,6 +116,11 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
             if moved is not None:
                 found.append(moved)
     return found
+
+
+def joint_animations(tracks: Sequence[Track]) -> set[str]:
+    """The SkelAnimation prims whose joint translations are among ``tracks``."""
+    return {prim for prim in map(animation_of, tracks) if prim is not None}
 
 
 def _moved_arrays(

@@ -92,6 +92,12 @@ RETIMED_JOINTS = (
     "a skeleton joint: its SkelAnimation's joints share their times, so only one warp for the "
     "whole stage moves them ({opt:warp} animation)"
 )
+#: Why a SkelAnimation's other arrays do not follow the warp: they share their sample times
+#: with its joint translations, which are not written.
+STILL_ARRAYS = (
+    "kept as it is: its SkelAnimation's joint translations are not retimed, and its arrays "
+    "share their times"
+)
 
 
 def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> list[str | None]:
@@ -120,6 +126,7 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
         for i, track in enumerate(changed):
             if isinstance(track.source, MatrixSource | JointSource):
                 reasons[i] = reasons[i] or SCALAR_SPLINES
+        _still_arrays(asset, changed, reasons)
         return reasons
     spf = output.samples_per_frame
     candidates: dict[int, list[int]] = {}
@@ -144,7 +151,24 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
             if times.shape[1] == count:
                 for row in rows.tolist():
                     reasons[members[row]] = UNCHANGED
+    _still_arrays(asset, changed, reasons)
     return reasons
+
+
+def _still_arrays(asset: Asset, changed: Sequence[Track], reasons: list[str | None]) -> None:
+    """Give the arrays that follow a warp (rotations, scales, weights) of each SkelAnimation
+    whose joint tracks are all left as they are the reason :data:`STILL_ARRAYS`: moved alone,
+    they would no longer match the joint translations at any time (:mod:`.warping` leaves
+    them alike)."""
+    written = {
+        t.source.array.prim
+        for t, why in zip(changed, reasons, strict=True)
+        if why is None and isinstance(t.source, JointSource)
+    }
+    still = warping.joint_animations(asset.tracks) - written
+    for i, track in enumerate(changed):
+        if track.follows and reasons[i] is None and track.target in still:
+            reasons[i] = STILL_ARRAYS
 
 
 def _same_keys(old: Track, new: Track) -> bool:
