@@ -253,3 +253,21 @@ def test_the_detail_lines_name_what_follows_the_warp(tmp_path: Path) -> None:
     lines = proc.stdout.splitlines()
     assert "  /Cam rotation [xformOp:rotateXYZ]: even (warped with /Cam translation)" in lines
     assert len(lines) == 4 and not proc.stderr
+
+
+def test_an_op_that_follows_is_bounded_by_max_samples(tmp_path: Path) -> None:
+    """The warp reads a kept op's every sample: more than ``--max-samples`` of them is one
+    error line, before they are read, and nothing is written."""
+    stage, cam = stage_with(tmp_path / "dense.usda", UNEVEN, PAPER)
+    rotate = cam.AddRotateZOp()
+    for t in range(61):
+        rotate.Set(float(t), t)
+    stage.GetRootLayer().Save()
+    out = tmp_path / "out" / "dense_even.usda"
+    proc = cli("even", tmp_path / "dense.usda", "-o", out, "--max-samples", "50")
+    assert proc.returncode == 1
+    (line,) = proc.stderr.splitlines()
+    assert "61 samples, more than --max-samples (50)" in line and "/Cam.xformOp:rotateZ" in line
+    assert not out.exists()
+    proc = cli("even", tmp_path / "dense.usda", "-o", out, "--max-samples", "100")
+    assert proc.returncode == 0, proc.stderr

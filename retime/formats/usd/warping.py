@@ -37,8 +37,10 @@ import numpy as np
 from pxr import Sdf, Ts, Usd, UsdGeom
 
 from ...hermite.warp import TimeWarp
-from ...track import Track
+from ...options import Limits
+from ...track import LINEAR, Track
 from . import authoring
+from .keys import KeyContext
 from .model import UsdDocument
 from .skeleton import ARRAYS, animation_of
 from .stage import root_spec_path
@@ -69,7 +71,9 @@ def _warps(tracks: Sequence[Track]) -> tuple[dict[str, TimeWarp], TimeWarp | Non
     return per_prim, None
 
 
-def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track]) -> list[Warped]:
+def collect(
+    doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track], limits: Limits
+) -> list[Warped]:
     """Every other animated xform op of the warped prims, moved through its prim's warp.
 
     ``tracks`` are all the tracks of the asset: the ops whose keys are tracks are moved by the
@@ -102,7 +106,8 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
         if everywhere is not None and prim.GetTypeName() == "SkelAnimation":
             if path not in still_arrays:  # else its joints are not retimed: nothing moves
                 skip = {"joints", "translations"} if path in baked_arrays else {"joints"}
-                found.extend(_moved_arrays(prim, [a for a in ARRAYS if a not in skip], warp, doc))
+                names = [a for a in ARRAYS if a not in skip]
+                found.extend(_moved_arrays(prim, names, warp, doc, limits))
             continue
         if not prim.IsA(UsdGeom.Xformable):
             continue
@@ -112,7 +117,7 @@ def collect(doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track])
             if attr.GetName() in seen:
                 continue
             seen.add(attr.GetName())
-            moved = _moved(attr, warp, doc)
+            moved = _moved(attr, warp, doc, limits)
             if moved is not None:
                 found.append(moved)
     return found
@@ -124,11 +129,11 @@ def joint_animations(tracks: Sequence[Track]) -> set[str]:
 
 
 def _moved_arrays(
-    prim: Usd.Prim, names: Sequence[str], warp: TimeWarp, doc: UsdDocument
+    prim: Usd.Prim, names: Sequence[str], warp: TimeWarp, doc: UsdDocument, limits: Limits
 ) -> list[Warped]:
     """The animation's arrays ``names`` that are animated, each moved through ``warp``."""
     attrs = (prim.GetAttribute(name) for name in names)
-    moved = (_moved(attr, warp, doc) for attr in attrs if attr)
+    moved = (_moved(attr, warp, doc, limits) for attr in attrs if attr)
     return [m for m in moved if m is not None]
 
 
@@ -139,11 +144,11 @@ UNMOVED = (
 )
 
 
-def why_unmoved(doc: UsdDocument, track: Track) -> str | None:
+def why_unmoved(doc: UsdDocument, track: Track, limits: Limits) -> str | None:
     """Why the op of a track that ``follows`` its prim's warp cannot be moved through it
     (:data:`UNMOVED`), or ``None`` if :func:`collect` moves it."""
     attr = doc.stage.GetPrimAtPath(track.target).GetAttribute(track.label)
-    if track.warp is None or not attr or _moved(attr, track.warp, doc) is None:
+    if track.warp is None or not attr or _moved(attr, track.warp, doc, limits) is None:
         return UNMOVED
     return None
 
@@ -153,17 +158,24 @@ def _target(attr: Usd.Attribute, doc: UsdDocument) -> Sdf.Path:
     return root_spec_path(attr, doc.root) or attr.GetPath()
 
 
-def _moved(attr: Usd.Attribute, warp: TimeWarp, doc: UsdDocument) -> Warped | None:
+def _moved(attr: Usd.Attribute, warp: TimeWarp, doc: UsdDocument, limits: Limits) -> Warped | None:
     """``attr``'s opinion moved through ``warp``; ``None`` if it is not animated (or holds
-    one sample, which no warp moves)."""
+    one sample, which no warp moves). Refuses more samples (or array values) than
+    :attr:`Limits.max_samples` before reading them, as the reader does for tracks."""
     source = attr.GetResolveInfo(Usd.TimeCode.EarliestTime()).GetSource()
     if source == Usd.ResolveInfoSourceSpline:
         return _moved_spline(attr, warp, doc)
     if source not in _ANIMATED:
         return None
-    times = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
-    if times.size < 2:
+    context = KeyContext(doc.root, LINEAR, doc.path, limits)
+    count = attr.GetNumTimeSamples()
+    context.check_count(count, attr, "samples")
+    if count < 2:
         return None
+    times = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
+    if attr.GetTypeName().isArray:  # joint rotations: an array a sample
+        first = attr.Get(float(times[0]))
+        context.check_count(count * len(first or ()), attr, "values")
     times = np.union1d(times, warp.added_times(times))
     values = [attr.Get(float(t)) for t in times]
     if any(v is None for v in values):

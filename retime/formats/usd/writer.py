@@ -115,7 +115,7 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
     with guarded(doc.path, "cannot read USD"):  # what pxr prints stays off the terminal
         for i, track in enumerate(changed):
             if track.follows:  # an op moved with its prim's warp (warping), if it can be
-                reasons[i] = warping.why_unmoved(doc, track)
+                reasons[i] = warping.why_unmoved(doc, track, asset.limits)
             elif (
                 track.warp is not None
                 and track.warp.scope != "animation"
@@ -201,7 +201,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
     # guarded: a full disk, a read-only folder or a failing pxr call is one clear error
     with guarded(dst, "cannot write USD"), atomic_paths(dst) as (tmp,), _scratch() as scratch:
         # Retimed prims' other xform ops (``even``), read before anything is authored.
-        others = warping.collect(doc, asset.tracks, changed)
+        others = warping.collect(doc, asset.tracks, changed, asset.limits)
         # The folder of the file the layer is saved as: its relative paths resolve from there.
         folder = scratch if suffix == ".usdz" else dst.parent
         with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
