@@ -8,7 +8,8 @@ Inputs are Blender's own exports (``fixtures/blender/``): ``object.usda`` (TRS o
 are far from straight lines), and ``object_sparse.glb``, ``camera_sparse.glb`` (CUBICSPLINE
 keys) and ``object_sampled.glb`` (a LINEAR key at every frame). The ``retime`` console script
 smooths the folder three times: USD baked at 4 samples a frame, at 1 (the default), and as
-splines; glTF is CUBICSPLINE each time.
+splines; glTF is CUBICSPLINE each time. It also evens ``armature.usda`` by its root joint,
+with one warp for the stage, at 4 samples a frame.
 
 The expected motion is computed here: the tracks ``smooth`` plans for the input (retime's USD
 reader and the smooth operation; for glTF, the CUBICSPLINE track read back from the output)
@@ -49,10 +50,11 @@ from support.blender import (
 from support.cli import retime
 from support.usd_support import open_stage, smoothed_tracks, world_positions
 
-from retime.formats import gltf
+from retime.formats import gltf, usd
 from retime.hermite import evaluate
+from retime.operations import even
 from retime.operations.smooth import smooth_tracks
-from retime.options import SmoothOptions
+from retime.options import EvenOptions, SmoothOptions
 from retime.track import Track
 
 #: Every quarter frame of the scenes (Blender frames; USD time code = frame, glTF s = frame/24).
@@ -78,6 +80,9 @@ GLTF_CASES = {
 ALL_CASES = {**USD_CASES, **MORE_USD, **GLTF_CASES}
 #: The three ``smooth`` runs over the inputs, by output folder.
 RUNS = {"s4": ("--samples-per-frame", "4"), "s1": (), "spline": ("--usd-output", "spline")}
+#: The armature evened by its root joint, one warp for the stage, baked at 4 samples a frame.
+EVEN_ROOT = "/root/Rig/Rig/RigAction[Root]"
+EVEN_ARGS = ("--warp", "animation", "--lead", EVEN_ROOT, "--samples-per-frame", "4")
 #: A difference of curves that is not float rounding: 100 float32 steps at 1-2 m.
 DISTINCT = 1.2e-5
 
@@ -105,6 +110,8 @@ def made(tmp_path_factory: pytest.TempPathFactory) -> Made:
             shutil.copy(BLENDER_FIXTURES / name, inputs / name)
     runs = [("reduce", BLENDER_FIXTURES / "object.usda", "-o", inputs / "object_reduced.usda")]
     runs += [("smooth", inputs, "-o", root / run, *args) for run, args in RUNS.items()]
+    runs += [("even", inputs / MORE_USD["armature"], "-o", root / "even" / "armature.usda")]
+    runs[-1] += EVEN_ARGS
     for args in runs:
         proc = retime(*args)
         assert proc.returncode == 0, proc.stderr
@@ -118,6 +125,7 @@ def played(blender: Blender, made: Made) -> dict[Path, Imported]:
     files = [made.output(run, case) for run in RUNS for case in [*USD_CASES, *MORE_USD]]
     files += [made.output("s4", case) for case in GLTF_CASES]
     files += [made.input(case) for case in GLTF_CASES]
+    files += [made.output("even", "armature")]
     return blender.imports(files, FRAMES)
 
 
@@ -242,6 +250,21 @@ def test_blender_plays_root_joint_samples_at_sub_frames(blender, played, made):
     (root,) = [t for t in smoothed_tracks(src) if t.target.endswith("[Root]")]
     want = world_positions(src, "/root/Rig/Rig", _local([root], FRAMES), FRAMES, space="local")
     assert_plays(blender, made.output("s4", "armature"), FRAMES, {"Rig/Root": want})
+
+
+def test_blender_plays_an_evened_root_joint(blender, played, made):
+    """The armature evened by its root joint (``even --warp animation``: its joints and
+    rotations move with one warp): the pose bone's head follows the evened curve, the one
+    ``even`` plans for the input, at every quarter frame, and not the input's timing."""
+    src = made.input("armature")
+    asset = usd.read(src)
+    plan = even.plan(asset.tracks, EvenOptions(warp="animation", lead=EVEN_ROOT), frame=asset.frame)
+    (lead,) = [t for t in plan.changed if t.target == EVEN_ROOT]
+    want = world_positions(src, "/root/Rig/Rig", _local([lead], FRAMES), FRAMES, space="local")
+    assert_plays(blender, made.output("even", "armature"), FRAMES, {"Rig/Root": want})
+    (root,) = [t for t in smoothed_tracks(src) if t.target == EVEN_ROOT]
+    before = world_positions(src, "/root/Rig/Rig", _local([root], FRAMES), FRAMES, space="local")
+    assert np.abs(want - before).max() > 100 * DISTINCT  # the timing moved
 
 
 @pytest.mark.parametrize("case", USD_CASES)
