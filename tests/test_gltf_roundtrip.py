@@ -545,8 +545,8 @@ def test_unknown_extension_survives_and_the_motion_is_right(tmp_path):
     strict=True,
     reason="writer._prune keeps every orphaned accessor (and its bytes) when extensionsUsed names "
     "an extension outside PRUNE_SAFE_EXTENSIONS, because such an extension might hold accessor "
-    "indices and renumbering would corrupt it. Kept on purpose (valid output, only larger); the "
-    "README (glTF) says orphans are removed, which this case does not do yet.",
+    "indices and renumbering would corrupt it. Kept on purpose (valid output, only larger), as "
+    "the README (glTF) says.",
 )
 def test_unknown_extension_output_has_no_orphans(tmp_path):
     # (the same bytes as the output validated in the test above)
