@@ -84,12 +84,25 @@ def mutants(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-@pytest.mark.parametrize("command", ["smooth", "reduce", "even"])
-def test_every_mutant_is_done_or_refused_in_one_line(mutants: Path, command: str) -> None:
+#: The batches, by name: a command and its options. ``even-stage`` is one warp for the whole
+#: stage, led by the Blender armature's root joint (its SkelAnimation moves whole); the files
+#: without that joint are refused, each in one line.
+BATCHES = {
+    "smooth": ("smooth",),
+    "reduce": ("reduce",),
+    "even": ("even",),
+    "even-stage": ("even", "--warp", "animation", "--lead", "/root/Rig/Rig/RigAction[Root]"),
+}
+
+
+@pytest.mark.parametrize("batch", BATCHES)
+def test_every_mutant_is_done_or_refused_in_one_line(mutants: Path, batch: str) -> None:
     work = mutants.parent
     before = digest(work)
-    out = work / f"out-{command}"
-    proc = retime(command, mutants, "-o", out, "--json", "-j", "2", "--max-memory", "2000")
+    out = work / f"out-{batch}"
+    command, *options = BATCHES[batch]
+    args = [mutants, "-o", out, *options, "--json", "-j", "2", "--max-memory", "2000"]
+    proc = retime(command, *args)
     assert proc.returncode in (0, 1), proc.stderr[-2000:]
     doc = json.loads(proc.stdout)
     failed = [f for f in doc["files"] if not f["ok"]]
@@ -100,7 +113,7 @@ def test_every_mutant_is_done_or_refused_in_one_line(mutants: Path, command: str
     assert unexpected == []
     # nothing but the outputs was written, and every input is as it was
     after = digest(work)
-    assert {k: v for k, v in after.items() if not k.startswith(f"out-{command}")} == before
+    assert {k: v for k, v in after.items() if not k.startswith(f"out-{batch}/")} == before
     written = [Path(f["output"]) for f in doc["files"] if f["ok"]]
     assert all(out in p.parents for p in written)
     assert not [p for p in out.rglob("*") if ".retime-tmp" in p.name]
