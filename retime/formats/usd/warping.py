@@ -8,9 +8,10 @@ module does that at the Sdf and Usd level, beside the writer:
 - :func:`collect` reads, before anything is authored, every animated xform op of the prims a
   warp applies to (the prims of the changed tracks; every prim of the stage for a warp of
   ``scope="animation"``), except the ops that are tracks of the asset. A warp of the whole
-  stage also moves every animated array of each ``SkelAnimation`` (rotations, scales,
-  blend shape weights, and translations unless the writer bakes them from joint tracks):
-  its joints share one set of sample times, so only one warp for all of them can move them.
+  stage also moves the arrays of each ``SkelAnimation`` that follow it (rotations, scales,
+  blend shape weights: the writer leaves them out while its joint translations stay), and
+  its translations with them where they hold no joint track: its joints share one set of
+  sample times, so only one warp for all of them can move them.
   Composed values are read from the stage, so layer offsets, ``timeCodesPerSecond``
   rescaling and value clips are applied, and times are stage times.
 - Time samples move to ``W(s)``. Where the warp bends between two samples a sample is added
@@ -89,8 +90,13 @@ def collect(
         source = track.source
         names = getattr(source, "attrs", None) or (getattr(source, "attr", None),)
         tracked.setdefault(track.target, set()).update(n for n in names if n)
-    baked_arrays = joint_animations(changed)
-    still_arrays = joint_animations(tracks) - baked_arrays
+    # a SkelAnimation's arrays that follow the warp: the writer has settled which (none while
+    # its joint translations stay); translations that are no joint tracks move with them
+    following: dict[str, set[str]] = {}
+    for track in changed:
+        if track.follows:
+            following.setdefault(track.target, set()).add(track.label)
+    joints = joint_animations(tracks)
     stage = doc.stage
     prims = (
         stage.TraverseAll()
@@ -104,10 +110,8 @@ def collect(
         if prim.IsInstanceProxy():
             continue
         if everywhere is not None and prim.GetTypeName() == "SkelAnimation":
-            if path not in still_arrays:  # else its joints are not retimed: nothing moves
-                skip = {"joints", "translations"} if path in baked_arrays else {"joints"}
-                names = [a for a in ARRAYS if a not in skip]
-                found.extend(_moved_arrays(prim, names, warp, doc, limits))
+            names = following.get(path, set()) | (set() if path in joints else {"translations"})
+            found.extend(_moved_arrays(prim, [a for a in ARRAYS if a in names], warp, doc, limits))
             continue
         if not prim.IsA(UsdGeom.Xformable):
             continue
