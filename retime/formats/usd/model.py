@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from ...track import Track
+
 #: The three precisions of a translate op (UsdGeom: half3, float3, double3 and their scalar
 #: single-axis ops), with the numpy type that holds their values exactly.
 DTYPES: dict[str, type[np.floating]] = {
@@ -18,6 +20,22 @@ DTYPES: dict[str, type[np.floating]] = {
 
 AXES = "XYZ"
 INVERT = "!invert!"
+
+
+def left_alone(
+    target: str, label: str, reason: str, path: str = "translation", follows: bool = False
+) -> Track:
+    """An animated property that is not a curve retime can smooth: listed, with why, never
+    written as a track (one that ``follows`` is moved in time with its object's warp)."""
+    return Track(
+        target=target,
+        path=path,
+        times=np.empty(0),
+        values=np.empty((0, 3)),
+        label=label,
+        unsupported=reason,
+        follows=follows,
+    )
 
 
 def split_token(token: str) -> tuple[str, bool]:

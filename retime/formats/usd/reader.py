@@ -33,7 +33,15 @@ from ...track import LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from . import skeleton
 from .keys import MATRIX, OP_TYPES, STORED_AS, Array, KeyContext, Keys, ValueType, read_keys
-from .model import AXES, MatrixSource, OpSource, UsdDocument, axis_op_name, split_token
+from .model import (
+    AXES,
+    MatrixSource,
+    OpSource,
+    UsdDocument,
+    axis_op_name,
+    left_alone,
+    split_token,
+)
 from .stage import guarded, open_stage
 
 
@@ -206,7 +214,7 @@ def _other_attributes(prim: Usd.Prim, read: set[str]) -> Iterator[Track]:
         # (not ValueMightBeTimeVarying, which fails on a sample at a NaN time)
         if attr and (attr.GetNumTimeSamples() > 1 or attr.HasSpline()):
             reason = UNORDERED_OP if name.startswith("xformOp:") else OTHER_ATTRIBUTE
-            yield _left_alone(prim, name, reason, "property")
+            yield left_alone(str(prim.GetPath()), name, reason, "property")
 
 
 def _op_tracks(prim: Usd.Prim, ops: tuple[_Op, ...], context: _Context) -> Iterator[Track]:
@@ -238,7 +246,7 @@ def _matrix_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
         return
     keys = read_keys(attr, MATRIX, context)
     if isinstance(keys, str):
-        yield _left_alone(prim, name, keys)
+        yield left_alone(str(prim.GetPath()), name, keys)
         return
     if keys is None:
         return
@@ -283,7 +291,7 @@ def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
         reason = f"{path} op: kept as it is (retime changes translation)"
     else:
         reason = f"{op.kind} op: kept as it is (not a translation)"
-    yield _left_alone(prim, op.name, reason, path or "translation", follows=True)
+    yield left_alone(str(prim.GetPath()), op.name, reason, path or "translation", follows=True)
 
 
 def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
@@ -293,7 +301,7 @@ def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
         return
     keys = read_keys(attr, op_type, context)
     if isinstance(keys, str):
-        yield _left_alone(prim, name, keys)
+        yield left_alone(str(prim.GetPath()), name, keys)
     elif keys is not None:
         source = OpSource(
             prim=str(prim.GetPath()),
@@ -345,7 +353,7 @@ def _axis_tracks(
             continue
         keys = read_keys(attr, op_type, context)
         if isinstance(keys, str):
-            yield _left_alone(prim, op.name, keys)
+            yield left_alone(str(prim.GetPath()), op.name, keys)
         elif keys is not None:
             group = (*keys.kind(), op_type.precision, str(attr.GetTypeName()))
             groups.setdefault(group, []).append((op.axis, op.name, keys))
@@ -389,22 +397,6 @@ def axis_label(source: OpSource) -> str:
     if len(source.attrs) == 1:
         return source.attrs[0]
     return axis_op_name(source.attrs[0], "/".join(AXES[a] for a in source.axes or ()))
-
-
-def _left_alone(
-    prim: Usd.Prim, label: str, reason: str, path: str = "translation", follows: bool = False
-) -> Track:
-    """An animated property that is not a curve retime can smooth: listed, with why, never
-    written as a track (an op that ``follows`` is moved in time with its prim's warp)."""
-    return Track(
-        target=str(prim.GetPath()),
-        path=path,
-        times=np.empty(0),
-        values=np.empty((0, 3)),
-        label=label,
-        unsupported=reason,
-        follows=follows,
-    )
 
 
 def _track(source: OpSource, keys: Keys, label: str) -> Track:

@@ -24,7 +24,7 @@ from pxr import Usd
 from ...errors import RetimeError
 from ...track import Track
 from .keys import STORED_AS, KeyContext, Keys, ValueType, read_keys
-from .model import ArraySource, JointSource
+from .model import ArraySource, JointSource, left_alone
 
 #: The value types of ``translations`` that are read, by C++ type name.
 _ARRAY_TYPES = {
@@ -71,13 +71,13 @@ def animation_tracks(prim: Usd.Prim, context: KeyContext) -> Iterator[Track]:
     if value_type is not None:
         keys = read_keys(attr, value_type, context)
         if isinstance(keys, str):
-            yield _left_alone(path, "translations", "translation", keys)
+            yield left_alone(path, "translations", keys)
         elif keys is not None:
             yield from _joint_tracks(path, joints, keys, value_type, attr, context)
     for name, (channel, reason) in _KEPT.items():
         other = prim.GetAttribute(name)
         if other and other.ValueMightBeTimeVarying():
-            yield _left_alone(path, name, channel, reason, follows=True)
+            yield left_alone(path, name, reason, channel, follows=True)
 
 
 def _joint_tracks(
@@ -121,15 +121,3 @@ def _joint_tracks(
             label="translations",
             stored_as=STORED_AS[value_type.precision],
         )
-
-
-def _left_alone(path: str, label: str, channel: str, reason: str, follows: bool = False) -> Track:
-    return Track(
-        target=path,
-        path=channel,
-        times=np.empty(0),
-        values=np.empty((0, 3)),
-        label=label,
-        unsupported=reason,
-        follows=follows,
-    )
