@@ -67,6 +67,17 @@ def camera(path: Path) -> Path:
     return path
 
 
+def blocked_camera(path: Path) -> Path:
+    """/Cam on CAMERA_PATH with a rotateZ op whose samples hold a value block at 30."""
+    stage, cam = stage_with(path, CAMERA_FRAMES, CAMERA_PATH)
+    rotate = cam.AddRotateZOp()
+    rotate.Set(10.0, 0)
+    rotate.GetAttr().Set(Sdf.ValueBlock(), 30)
+    rotate.Set(40.0, 60)
+    stage.GetRootLayer().Save()
+    return path
+
+
 def linear3x3(stage: Usd.Stage, prim: str, times: np.ndarray) -> np.ndarray:
     """The rotation and scale part of the prim's local transform at each time."""
     xform = UsdGeom.Xformable(stage.GetPrimAtPath(prim))
@@ -204,12 +215,7 @@ def test_a_held_spline_moves_with_the_warp(tmp_path: Path) -> None:
 def test_an_op_with_a_value_block_stays_as_it_is(tmp_path: Path) -> None:
     """A rotate op whose samples hold a value block cannot be moved exactly: it is left as it
     is, and the rest of the stage is written."""
-    stage, cam = stage_with(tmp_path / "blocked.usda", CAMERA_FRAMES, CAMERA_PATH)
-    rotate = cam.AddRotateZOp()
-    rotate.Set(10.0, 0)
-    rotate.GetAttr().Set(Sdf.ValueBlock(), 30)
-    rotate.Set(40.0, 60)
-    stage.GetRootLayer().Save()
+    blocked_camera(tmp_path / "blocked.usda")
     out = tmp_path / "blocked_even.usda"
     result = retime.even_file(tmp_path / "blocked.usda", out)
     assert next(t for t in result.tracks if t.path == "translation").changed
@@ -226,12 +232,7 @@ def test_the_ops_that_follow_the_warp_are_reported_with_it(tmp_path: Path) -> No
     result = retime.even_file(src, tmp_path / "camera_even.usda")
     (rotate,) = [t for t in result.tracks if t.label == "xformOp:rotateXYZ"]
     assert rotate.changed and rotate.outcome == {"warped_by": "/Cam translation"}
-    stage, cam = stage_with(tmp_path / "blocked.usda", CAMERA_FRAMES, CAMERA_PATH)
-    blocked = cam.AddRotateZOp()
-    blocked.Set(10.0, 0)
-    blocked.GetAttr().Set(Sdf.ValueBlock(), 30)
-    blocked.Set(40.0, 60)
-    stage.GetRootLayer().Save()
+    blocked_camera(tmp_path / "blocked.usda")
     result = retime.even_file(tmp_path / "blocked.usda", tmp_path / "blocked_even.usda")
     (kept,) = [t for t in result.tracks if t.label == "xformOp:rotateZ"]
     assert not kept.changed and kept.reason.startswith("kept as it is: a value block")
