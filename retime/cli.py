@@ -22,8 +22,9 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from . import __version__, api
+from . import api
 from ._lazy import module
+from ._version import __version__
 from .errors import RetimeError, UsageError, name_options, one_line
 from .formats import FORMATS
 from .operations import reduce as reduce_op

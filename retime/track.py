@@ -8,6 +8,9 @@ from typing import TYPE_CHECKING, Any
 
 from ._lazy import module
 
+# The interpolation names, re-exported: readers, writers and operations name them from here.
+from .hermite.interpolation import CUBIC, LINEAR, STEP
+
 np = module("numpy")
 
 if TYPE_CHECKING:
@@ -45,9 +48,7 @@ class _Keys:
         track.__dict__.pop(self.made, None)
 
 
-STEP = "STEP"
-LINEAR = "LINEAR"
-CUBIC = "CUBICSPLINE"  # cubic Hermite with per-side slopes (glTF CUBICSPLINE, USD Ts Hermite)
+__all__ = ["CUBIC", "LINEAR", "STEP", "Track", "key_problem"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -38,7 +38,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from .._lazy import module
-from ..track import CUBIC, LINEAR, STEP
 from ._checks import as_keys
 from .curve import (
     CONTINUITY,
@@ -48,6 +47,7 @@ from .curve import (
     hermite_slopes,
 )
 from .ends import ENDS
+from .interpolation import CUBIC, LINEAR, STEP
 from .rules import RULES
 
 np = module("numpy")

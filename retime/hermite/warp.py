@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from .._lazy import module
 from .curve import evaluate
+from .interpolation import CUBIC, LINEAR, STEP
 
 np = module("numpy")
 
@@ -39,9 +40,6 @@ if TYPE_CHECKING:
 #: no key: the two would be the same time once stored (float32 times in glTF), and the
 #: motion between them too short to tell.
 SEPARATION = 1e-6
-
-#: Interpolations, as :mod:`retime.track` names them (this module does not import tracks).
-STEP, LINEAR, CUBIC = "STEP", "LINEAR", "CUBICSPLINE"
 
 
 @dataclass(frozen=True, eq=False)

@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
 from .._atomic import atomic_paths
 from .._lazy import module
+from .._version import __version__
 from ..track import Track
 from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
 from .drawing import (

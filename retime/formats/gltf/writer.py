@@ -27,9 +27,9 @@ from urllib.parse import quote, unquote
 
 import numpy as np
 
-from ... import __version__
 from ... import _cores as cores
 from ..._atomic import atomic_paths, commit, copy_into_place, folder_lock, temporary
+from ..._version import __version__
 from ...errors import RetimeError
 from ...track import CUBIC, Track
 from ..base import Asset
