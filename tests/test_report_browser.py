@@ -29,6 +29,9 @@ ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+#: How long a step of the page may take before the test gives up: long enough for a
+#: loaded machine (what is tested is that the page works, not how fast).
+LOAD_TIMEOUT_MS = 600_000
 
 
 def _missing(reason: str) -> None:
@@ -61,6 +64,9 @@ def page(report, tmp_path_factory):
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=ARGS)
         try:
             pg = browser.new_page(viewport={"width": 1400, "height": 1000})
+            # Playwright's 30 s default measures the machine's load, not the page: parsing the
+            # inlined plotly.js took longer than that on a 2-core machine running other work.
+            pg.set_default_timeout(LOAD_TIMEOUT_MS)
             pg.errors, pg.requests = [], []
             pg.on("console", lambda m: m.type == "error" and pg.errors.append(m.text))
             pg.on("pageerror", lambda e: pg.errors.append(f"pageerror: {e}"))
