@@ -50,8 +50,8 @@ from .options import Limits
 from .plan import Plan
 from .results import BatchResult, FileResult, TrackReport
 
-# The report's own metrics (numpy only, not the report extra), for inspect's tangent column.
-report_tangents = module("retime.report.tangents")
+# The tangent comparison of a track's report: inspect's tangent column.
+report_tangents = module("retime.measures.tangents")
 
 
 @dataclass(frozen=True)

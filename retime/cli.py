@@ -32,7 +32,7 @@ from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, specs
 
 # The report's modules compute with numpy and plot with plotly or matplotlib.
 report = module("retime.report")
-report_tangents = module("retime.report.tangents")
+report_tangents = module("retime.measures.tangents")
 
 PROG = "retime"
 

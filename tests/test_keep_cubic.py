@@ -81,8 +81,8 @@ def test_a_comparison_that_overflows_is_no_number() -> None:
     beyond float64: the comparison says so instead of reporting inf, which JSON cannot hold."""
     import numpy as np
 
+    from retime.measures.tangents import compare_tangents, describe
     from retime.options import SmoothOptions
-    from retime.report.tangents import compare_tangents, describe
     from retime.track import CUBIC, Track
 
     values = np.array([[0.0, 0, 0], [1, 2, 1e306], [2, 0, 0]])

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from retime.hermite import evaluate, hermite_slopes
+from retime.measures.curve import EVEN, FILE, REFERENCE, SMOOTH
 from retime.options import SmoothOptions
 from retime.report import PAPER_FRAMES, candidate_curves, evaluate_track, paper_experiment_tracks
-from retime.report.curves import EVEN, FILE, REFERENCE, SMOOTH
 from retime.track import CUBIC, LINEAR, STEP, Track
 
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from retime.report import metrics as m
-from retime.report.curves import Curve, hermite_coeffs
+from retime.measures import metrics as m
+from retime.measures.curve import Curve, hermite_coeffs
 from retime.report.model import measure
 
 

@@ -12,7 +12,7 @@ define a time warp (:class:`retime.hermite.warp.TimeWarp`) that moves every othe
 group (rotation, scale, weights, another translate op) so that at each new time it shows what
 it showed at the corresponding old time.
 
-Speed is measured as the report measures it (:data:`retime.report.metrics.SPEED_CV`), for the
+Speed is measured as the report measures it (:data:`retime.measures.metrics.SPEED_CV`), for the
 file as it plays now, for the same tangents at the old times (what tangents alone achieve) and
 after. Where the result is still uneven the outcome says why: a path that turns sharply at a
 key must slow down there, whatever its timing.
@@ -37,10 +37,9 @@ from ..plan import Plan, is_unchanged, unchanged
 from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
-# The report's own speed measure (numpy only, not the report extra), so that ``even`` and the
-# report agree on what "even" means.
-metrics = module("retime.report.metrics")
-report_model = module("retime.report.model")
+# The speed measure the report shows too, so that ``even`` and the report agree on what "even"
+# means.
+metrics = module("retime.measures.metrics")
 
 NAME = "even"
 VERB = "evened"
@@ -71,10 +70,10 @@ SAMPLE_BLOCK = 1 << 17
 
 def speed_cvs(times: Any, values: Any, in_slopes: Any, out_slopes: Any) -> Any:
     """The report's speed CV of each of many keyed Hermite tracks of one shape, ``(B,)``
-    (``nan`` for one that never moves): :func:`retime.report.metrics.speed_cv` of each track
+    (``nan`` for one that never moves): :func:`retime.measures.metrics.speed_cv` of each track
     sampled as the report samples it, the velocities of a block of tracks computed at once."""
     tracks, n = times.shape
-    u = np.linspace(0.0, 1.0, report_model.samples_per_segment(n - 1))
+    u = np.linspace(0.0, 1.0, metrics.samples_per_segment(n - 1))
     out = np.empty(tracks)
     rows = max(1, SAMPLE_BLOCK // ((n - 1) * u.size))
     for start in range(0, tracks, rows):

@@ -4,7 +4,7 @@ For every track that ``smooth`` would change, the report compares the motion as 
 plays it now with the curve of each tangent rule and with the paper's comparison curves (a
 natural cubic spline and PCHIP through the same keys over time), and measures each one:
 velocity uniformity, speed jumps at keys, direction uniformity, fairness and overshoot
-(:mod:`retime.report.metrics` states every formula and declares every column).
+(:mod:`retime.measures.metrics` states every formula and declares every column).
 
     >>> from retime.report import paper_experiment_tracks, report_tracks
     >>> report = report_tracks(paper_experiment_tracks(), source_name="paper")
@@ -17,9 +17,10 @@ and scipy are imported only when needed (``pip install retime[report]``).
 
 from __future__ import annotations
 
-from .curves import Curve, candidate_curves, evaluate_track
+from ..measures.curve import Curve
+from ..measures.metrics import METRICS, Metric
+from .curves import candidate_curves, evaluate_track
 from .html import write_html
-from .metrics import METRICS, Metric
 from .model import (
     PAPER_FRAMES,
     CurveReport,

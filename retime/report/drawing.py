@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .curves import Curve
+from ..measures.curve import Curve
 
 #: Only the first this many tracks get a figure (every track keeps its table).
 MAX_TRACKS_DRAWN = 60

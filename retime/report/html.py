@@ -29,8 +29,10 @@ import numpy as np
 from .._atomic import atomic_paths
 from .._lazy import module
 from .._version import __version__
+from ..measures.curve import FILE, SMOOTH, Curve
+from ..measures.metrics import METRICS
 from ..track import Track
-from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
+from .curves import PAPER_FIGURE
 from .drawing import (
     MAX_TRACKS_DRAWN,
     axis_names,
@@ -39,7 +41,6 @@ from .drawing import (
     plane_axes,
     thinned_keys,
 )
-from .metrics import METRICS
 from .model import FileReport, TrackMotion
 
 # The report extra's libraries, imported when first drawn with.

@@ -13,11 +13,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..formats import FORMATS, read
+from ..measures.curve import Curve
+from ..measures.metrics import METRICS, samples_per_segment
 from ..operations.smooth import plan
 from ..options import Limits, SmoothOptions
 from ..track import LINEAR, Track
-from .curves import PAPER_FIGURE, Curve, candidate_curves
-from .metrics import METRICS
+from .curves import PAPER_FIGURE, candidate_curves
 
 
 @dataclass(frozen=True)
@@ -44,12 +45,6 @@ class CurveReport:
     @property
     def role(self) -> str:
         return self.curve.role
-
-
-def samples_per_segment(segments: int, budget: int = 200_000) -> int:
-    """Odd sample count per segment for the metrics: 65, fewer for long tracks (>= 9)."""
-    per = max(9, min(65, budget // max(segments, 1)))
-    return per if per % 2 else per - 1
 
 
 def measure(curve: Curve) -> CurveReport:

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from .._lazy import module
-from .curves import FILE, PAPER_FIGURE, SMOOTH, Curve
+from ..measures.curve import FILE, SMOOTH, Curve
+from .curves import PAPER_FIGURE
 from .drawing import (
     MAX_TRACKS_DRAWN,
     axis_names,

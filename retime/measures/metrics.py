@@ -24,11 +24,14 @@ Criteria of L. Chen and L. Li (2016), Table 1: *velocity uniformity* → :func:`
 *fairness* → :func:`bending_energy`; plus :func:`overshoot`, which the paper shows but does
 not name.
 
-The report's columns are :data:`METRICS`, at the end of this module: each :class:`Metric` holds
-its key, table header, unit, format, criterion, definition and the function that computes it
-from a sampled curve. Adding a metric touches this file only: write its formula, then its
-:class:`Metric` entry; :func:`retime.report.model.measure`, the text and JSON views and the
-HTML page read every column from :data:`METRICS`.
+The report's columns are :data:`METRICS`, at the end of this module (``inspect`` compares
+authored tangents on two of them, :mod:`retime.measures.tangents`): each :class:`Metric`
+holds its key, table header, unit, format, criterion, definition and the function that
+computes it from a sampled curve. Adding a metric touches this file only: write its formula,
+then its :class:`Metric` entry; the report's measurement, its text and JSON views and its HTML
+page read every column from :data:`METRICS`. ``even`` measures its speed with
+:func:`speed_cv` on :func:`samples_per_segment` samples, so that it and the report agree on
+what an even speed is.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from .curves import Samples
+    from .curve import Samples
 
 Array = NDArray[np.float64]
 
@@ -60,6 +63,15 @@ def _check(times: Array, *arrays: Array) -> None:
     for a in arrays:
         if a.shape[:2] != times.shape or a.ndim != 3:
             raise ValueError(f"sampled arrays must have shape {times.shape} + (k,), got {a.shape}")
+
+
+def samples_per_segment(segments: int, budget: int = 200_000) -> int:
+    """Odd sample count per segment for the metrics: 65, fewer for long tracks (>= 9).
+
+    Odd for Simpson's rule; ``budget`` bounds the samples of a whole track.
+    """
+    per = max(9, min(65, budget // max(segments, 1)))
+    return per if per % 2 else per - 1
 
 
 def integrate(times: Array, f: Array) -> float:
@@ -206,7 +218,7 @@ def overshoot(position: Array, key_values: Array) -> float:
     return float(segment_overshoot(position, key_values).max(initial=0.0))
 
 
-# -- the report's columns -----------------------------------------------------------------
+# -- the report's columns --------------------------------------------------------------------------
 
 
 class Measured(NamedTuple):
@@ -229,7 +241,7 @@ class Metric:
         definition: the formula in words, shown under the tables and in the HTML page.
         fmt: the :func:`format` spec of a table cell.
         compute: ``compute(samples, key_values) -> Measured`` on a curve sampled segment by
-            segment (:class:`retime.report.curves.Samples`; ``key_values`` is ``(n, k)``).
+            segment (:class:`retime.measures.curve.Samples`; ``key_values`` is ``(n, k)``).
         per_key: the name of the per-key array in the JSON (``per_key``), "" if none.
         needs_velocity: undefined (``nan``) for a curve that jumps at its keys (STEP), whose
             velocity does not exist; False for metrics of the positions alone.

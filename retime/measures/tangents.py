@@ -1,7 +1,7 @@
 """Authored cubic tangents against the tangent rule's: what ``inspect`` shows per cubic track.
 
 A track that already has cubic tangents (glTF CUBICSPLINE, a USD Hermite spline) is compared
-on two of the report's metrics (:mod:`retime.report.metrics`): the largest speed jump at a
+on two of the report's metrics (:mod:`retime.measures.metrics`): the largest speed jump at a
 key and the largest overshoot, of the curve as the file plays it and of the curve ``smooth``
 would write under the given options. Both metrics need numpy only (no report extra), and
 neither depends on the time unit, so the file's own times serve.
@@ -15,9 +15,8 @@ from .._lazy import module
 from ..hermite import hermite_slopes
 from ..options import VECTOR_PATHS, SmoothOptions
 from ..track import CUBIC, Track
-from .curves import SMOOTH, Curve, file_curve, hermite_coeffs
-from .metrics import OVERSHOOT, SPEED_JUMP_MAX, Metric
-from .model import samples_per_segment
+from .curve import SMOOTH, Curve, file_curve, hermite_coeffs
+from .metrics import OVERSHOOT, SPEED_JUMP_MAX, Metric, samples_per_segment
 
 np = module("numpy")
 
