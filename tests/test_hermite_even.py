@@ -21,8 +21,8 @@ from hypothesis.extra import numpy as hnp
 from retime.hermite import evaluate, hermite_slopes
 from retime.hermite.even import (
     MIN_SHARE,
+    chord_turns,
     even_times,
-    key_turns,
     segment_lengths,
     snap_times,
 )
@@ -253,9 +253,9 @@ def test_snapped_times_are_frames(track, frame) -> None:
 def test_key_turns_bridge_pauses() -> None:
     square = np.array([[0, 0], [1, 0], [1, 1], [1, 1], [0, 1], [0, 1.0]])
     # keys 2 and 3 both sit at the pause: the turn across it; key 4 never moves on
-    assert np.degrees(key_turns(square)) == pytest.approx([90, 90, 90, 0], abs=1e-9)
+    assert np.degrees(chord_turns(square)) == pytest.approx([90, 90, 90, 0], abs=1e-9)
     back = np.array([[0, 0], [1, 0], [0, 0.0]])
-    assert np.degrees(key_turns(back)) == pytest.approx([180])
+    assert np.degrees(chord_turns(back)) == pytest.approx([180])
 
 
 # ---- the warp ----------------------------------------------------------------------------------

@@ -48,7 +48,7 @@ def test_straight_line_at_constant_speed_scores_zero_everywhere():
     assert m.speed_cv(t, v) == pytest.approx(0.0, abs=1e-12)
     assert m.bending_energy(t, acc) == 0.0
     assert m.total_turning(v) == pytest.approx(0.0, abs=1e-7)
-    np.testing.assert_allclose(m.key_turns(v), 0.0, atol=1e-7)
+    np.testing.assert_allclose(m.velocity_turns(v), 0.0, atol=1e-7)
     np.testing.assert_allclose(m.speed_jumps(v), 0.0, atol=1e-12)
     assert m.overshoot(p, a + b * keys_t[:, None]) == pytest.approx(0.0, abs=1e-12)
 
@@ -74,7 +74,7 @@ def test_full_circle_has_constant_speed_one_full_turn_and_known_bending():
     assert m.bending_energy(t, acc) == pytest.approx(math.pi**4, rel=1e-12)
     # The direction turns by ω T = 2π; no key has a corner.
     assert m.total_turning(v) == pytest.approx(2 * math.pi, rel=1e-9)
-    np.testing.assert_allclose(m.key_turns(v), 0.0, atol=1e-9)
+    np.testing.assert_allclose(m.velocity_turns(v), 0.0, atol=1e-9)
     np.testing.assert_allclose(m.speed_jumps(v), 0.0, atol=1e-12)
     # Each quarter arc stays inside the box of its two keys (e.g. [0, 2] x [0, 2]).
     keys = circle(np.array([0.0, 1, 2, 3, 4]))[0]
@@ -121,7 +121,7 @@ def test_overshoot_is_per_segment_box_not_the_whole_track():
 def test_right_angle_corner_of_a_linear_path():
     curve = linear_curve([0, 1, 2], [[0, 0], [1, 0], [1, 1]])
     smp = curve.sample(9)
-    np.testing.assert_allclose(np.degrees(m.key_turns(smp.velocity)), [90.0])
+    np.testing.assert_allclose(np.degrees(m.velocity_turns(smp.velocity)), [90.0])
     assert math.degrees(m.total_turning(smp.velocity)) == pytest.approx(90.0)
     np.testing.assert_allclose(m.speed_jumps(smp.velocity), [0.0])  # speed 1 on both sides
     assert m.bending_energy(smp.times, smp.acceleration) == 0.0
@@ -150,7 +150,7 @@ def test_stop_and_reverse_counts_half_a_turn():
     # 0 -> 1 -> 0 with zero tangents: the motion stops at the middle key and goes back.
     curve = hermite_curve([0, 1, 2], [[0.0], [1.0], [0.0]], np.zeros((3, 1)), np.zeros((3, 1)))
     smp = curve.sample(33)
-    np.testing.assert_allclose(np.degrees(m.key_turns(smp.velocity)), [180.0])
+    np.testing.assert_allclose(np.degrees(m.velocity_turns(smp.velocity)), [180.0])
     assert math.degrees(m.total_turning(smp.velocity)) == pytest.approx(180.0)
     np.testing.assert_allclose(m.speed_jumps(smp.velocity), [0.0])  # 0 on both sides
 

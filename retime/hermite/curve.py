@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 from .._lazy import module
 from ._checks import as_float_keys, as_keys, as_slopes, check_keys, keys_good
 from .ends import ENDS
+from .playback import hermite_segment
 from .registry import Registry
 from .rules import RULES, _share
 
@@ -369,19 +370,8 @@ def evaluate(
     p1 = np.take_along_axis(v, key + 1, axis=-2)
     m0 = np.take_along_axis(b, key, axis=-2) * dt
     m1 = np.take_along_axis(a, key + 1, axis=-2) * dt
-    u2, u3 = u * u, u * u * u
-    value = (
-        (2 * u3 - 3 * u2 + 1) * p0
-        + (u3 - 2 * u2 + u) * m0
-        + (-2 * u3 + 3 * u2) * p1
-        + (u3 - u2) * m1
-    )
-    deriv = (
-        (6 * u2 - 6 * u) * p0
-        + (3 * u2 - 4 * u + 1) * m0
-        + (-6 * u2 + 6 * u) * p1
-        + (3 * u2 - 2 * u) * m1
-    ) / dt
+    value, deriv = hermite_segment(u, p0, p1, m0, m1)
+    deriv = deriv / dt
     inside = ((x >= t[:, :1]) & (x <= t[:, -1:]))[..., None]
     deriv = np.where(inside, deriv, 0.0)
     return value.reshape(shape), deriv.reshape(shape)

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from .._lazy import module
 from ._checks import as_keys
 from .curve import DEFAULT_RULE, hermite_slopes
+from .playback import hermite_basis_derivative, vector_angle
 from .rules import chord_length
 
 np = module("numpy")
@@ -68,7 +69,7 @@ GAUSS_PIECES = 4
 BLOCK = 1 << 17
 
 #: Chords shorter than this share of a track's longest chord are "not moving" for the turn
-#: angles of :func:`key_turns` (float32 rounding of a repeated value is not a direction).
+#: angles of :func:`chord_turns` (float32 rounding of a repeated value is not a direction).
 STILL = 1e-9
 
 
@@ -110,7 +111,7 @@ def segment_derivatives(
 
     The velocity in time is ``dP/du / Δ_i``.
     """
-    basis = np.stack([6 * u - 6 * u**2, 3 * u**2 - 4 * u + 1, 3 * u**2 - 2 * u])  # (3, q)
+    basis = np.stack(hermite_basis_derivative(u)[1:])  # (3, q): g01, g10, g11
     dt = np.diff(times, axis=-1)[..., None]
     parts = np.stack(
         [
@@ -318,7 +319,7 @@ def snap_times(times: ArrayLike, held: ArrayLike | None, frame: float) -> Array 
     return out
 
 
-def key_turns(values: ArrayLike) -> Array:
+def chord_turns(values: ArrayLike) -> Array:
     """How far the path turns at each interior key, in radians, ``(..., n - 2)``.
 
     ``θ_i = ∠(d_{i-1}, d_i)``, the angle between the chords on either side of key ``i``: the
@@ -343,5 +344,5 @@ def key_turns(values: ArrayLike) -> Array:
     ok = (before >= 0) & (after < n - 1)
     a = np.take_along_axis(unit, np.clip(before, 0, n - 2)[..., None], axis=-2)
     b = np.take_along_axis(unit, np.clip(after, 0, n - 2)[..., None], axis=-2)
-    angle = 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    angle = vector_angle(a, b)
     return np.where(ok, angle, 0.0)

@@ -48,6 +48,15 @@ from .curve import (
 )
 from .ends import ENDS
 from .interpolation import CUBIC, LINEAR, STEP
+from .playback import (
+    as_stored,
+    hermite_basis,
+    hermite_rows,
+    norm,
+    rotation_angle_of_units,
+    slerp,
+    unit,
+)
 from .rules import RULES
 
 np = module("numpy")
@@ -168,9 +177,9 @@ def rotation_angle(a: ArrayLike, b: ArrayLike) -> Array:
     rotation). Unlike ``arccos`` of a dot product this is accurate near 0: two equal
     quaternions read exactly 0.
     """
-    p = _unit(np.asarray(a, dtype=np.float64))
-    q = _unit(np.asarray(b, dtype=np.float64))
-    return _angle_of_units(p, q)
+    p = unit(np.asarray(a, dtype=np.float64))
+    q = unit(np.asarray(b, dtype=np.float64))
+    return rotation_angle_of_units(p, q)
 
 
 # ------------------------------------------------------------------------------ the fitters
@@ -498,7 +507,7 @@ def player_error(
                 raise ValueError("`fit` is CUBICSPLINE but has no slopes")
             a = _round(fit.in_slopes, dtype, "fit.in_slopes")
             b = _round(fit.out_slopes, dtype, "fit.out_slopes")
-            played = _hermite(vk[j], vk[j + 1], b[j], a[j + 1], u, dt)
+            played = hermite_rows(vk[j], vk[j + 1], b[j], a[j + 1], u, dt)
         else:
             raise ValueError(f"`fit.interpolation` {fit.interpolation!r} is not known")
     return _error(played, _reference(v, metric), metric)
@@ -805,8 +814,7 @@ def _candidate_mask(candidates: ArrayLike | None, n: int) -> Mask:
 
 def _round(x: Array, dtype: np.dtype[Any], name: str) -> Array:
     """``x`` as the file stores it (``dtype``), back in float64."""
-    with np.errstate(over="ignore"):
-        r = np.asarray(x, dtype=np.float64).astype(dtype).astype(np.float64)
+    r = as_stored(x, dtype)
     if not np.isfinite(r).all():
         raise ToleranceError(f"`{name}` does not fit in {dtype.name}")
     return r
@@ -815,61 +823,22 @@ def _round(x: Array, dtype: np.dtype[Any], name: str) -> Array:
 # ----------------------------------------------------------------------------- evaluation
 
 
-def _unit(q: Array) -> Array:
-    return q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
-
-
-def _angle_of_units(p: Array, q: Array) -> Array:
-    minus = _norm(p - q)
-    plus = _norm(p + q)
-    return 4.0 * np.arctan2(np.minimum(minus, plus), np.maximum(minus, plus))
-
-
-def _norm(x: Array) -> Array:
-    return np.sqrt(np.einsum("...i,...i->...", x, x))
-
-
 def _reference(v: Array, metric: str) -> Array:
-    return _unit(v) if metric == "angle" else v
+    return unit(v) if metric == "angle" else v
 
 
 def _error(played: Array, ref: Array, metric: str) -> Array:
     """Per-sample error of ``played`` against ``ref`` (already unit for ``angle``)."""
     if metric == "angle":
-        return _angle_of_units(_unit(played), ref)
-    return _norm(played - ref)
-
-
-def _basis(u: Array) -> tuple[Array, Array, Array, Array]:
-    """Hermite basis ``h00, h01, h10, h11`` at ``u``."""
-    u2 = u * u
-    u3 = u2 * u
-    h01 = 3.0 * u2 - 2.0 * u3
-    return 1.0 - h01, h01, u3 - 2.0 * u2 + u, u3 - u2
-
-
-def _hermite(p0: Array, p1: Array, b0: Array, a1: Array, u: Array, dt: Array) -> Array:
-    h00, h01, h10, h11 = _basis(u)
-    return (
-        h00[:, None] * p0 + h01[:, None] * p1 + (h10 * dt)[:, None] * b0 + (h11 * dt)[:, None] * a1
-    )
+        return rotation_angle_of_units(unit(played), ref)
+    return norm(played - ref)
 
 
 def _interpolate_linear(q0: Array, q1: Array, u: Array, metric: str) -> Array:
     """Straight interpolation, or glTF slerp (shorter way) for ``angle``."""
     if metric != "angle":
         return q0 + u[:, None] * (q1 - q0)
-    p0, p1 = _unit(q0), _unit(q1)
-    sign = np.where(np.einsum("ij,ij->i", p0, p1) < 0, -1.0, 1.0)[:, None]
-    p1 = p1 * sign
-    phi = 2.0 * np.arctan2(_norm(p0 - p1), _norm(p0 + p1))
-    s = np.sin(phi)
-    # Below this the sines are their arguments to float64 precision: interpolate straight.
-    tiny = s < 1e-9
-    safe = np.where(tiny, 1.0, s)
-    w0 = np.where(tiny, 1.0 - u, np.sin((1.0 - u) * phi) / safe)
-    w1 = np.where(tiny, u, np.sin(u * phi) / safe)
-    return w0[:, None] * p0 + w1[:, None] * p1
+    return slerp(unit(q0), unit(q1), u)
 
 
 @dataclass
@@ -915,7 +884,7 @@ def _play(tr: _Tracks, keys: _Keys, in_s: Array | None, out_s: Array | None, lin
         # one component at a time on 1-D arrays: the same arithmetic as the (N, k) form
         # below, without its (N, k) gathers and temporaries
         if not linear:
-            basis = _basis(u)
+            basis = hermite_basis(u)
             c0, c1 = basis[2] * dt, basis[3] * dt
         total = np.zeros(u.shape)
         for c in range(tr.vrc.shape[0]):
@@ -938,7 +907,7 @@ def _play(tr: _Tracks, keys: _Keys, in_s: Array | None, out_s: Array | None, lin
     if linear:
         played = _interpolate_linear(vk[j], vk[j + 1], u, tr.metric)
     else:
-        played = _hermite(vk[j], vk[j + 1], b[j], a[j + 1], u, dt)
+        played = hermite_rows(vk[j], vk[j + 1], b[j], a[j + 1], u, dt)
     return _error(played, tr.ref, tr.metric)
 
 
@@ -973,7 +942,7 @@ def _cubic_window_error(tr: _Tracks, a: Index, b: Index) -> Array:
     dt = tr.t[b] - t0
     dtw = dt.take(w)
     u = (tr.t.take(s) - t0.take(w)) / dtw
-    _, h01, h10, h11 = _basis(u)
+    _, h01, h10, h11 = hermite_basis(u)
     c0, c1 = h10 * dtw, h11 * dtw
     s00 = np.add.reduceat(c0 * c0, start)
     s01 = np.add.reduceat(c0 * c1, start)
@@ -1295,7 +1264,7 @@ def _c1_slopes(tr: _Tracks, keys: _Keys) -> Array:
     ia, ib = keys.idx[j], keys.idx[j + 1]
     dt = tr.t[ib] - tr.t[ia]
     u = (tr.t[s] - tr.t[ia]) / dt
-    h00, h01, h10, h11 = _basis(u)
+    h00, h01, h10, h11 = hermite_basis(u)
     c0, c1 = h10 * dt, h11 * dt
     diag = np.bincount(j, c0 * c0, n_keys) + np.bincount(j + 1, c1 * c1, n_keys)
     off = np.bincount(j, c0 * c1, n_keys)[:-1]

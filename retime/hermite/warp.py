@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from .._lazy import module
 from .curve import evaluate
 from .interpolation import CUBIC, LINEAR, STEP
+from .playback import rotation_angle_of_units, slerp
 
 np = module("numpy")
 
@@ -117,24 +118,6 @@ class Keys(NamedTuple):
     out_slopes: Array | None = None
 
 
-def _slerp(a: Array, b: Array, u: Array) -> Array:
-    """Spherical interpolation of quaternions ``(m, 4)`` by ``u`` ``(m,)``, the short way
-    round (``b`` negated where ``a · b < 0``), linear and normalised where they nearly agree:
-    as three.js (``Quaternion.slerpFlat``) and the glTF spec interpolate LINEAR rotations."""
-    dot = np.einsum("ij,ij->i", a, b)
-    b = np.where(dot[:, None] < 0, -b, b)
-    dot = np.abs(dot)
-    u = u[:, None]
-    angle = np.arccos(np.clip(dot, -1.0, 1.0))[:, None]
-    sin = np.sin(angle)
-    near = (1.0 - dot)[:, None] < 1e-12
-    with np.errstate(invalid="ignore", divide="ignore"):
-        wa = np.where(near, 1.0 - u, np.sin((1.0 - u) * angle) / sin)
-        wb = np.where(near, u, np.sin(u * angle) / sin)
-    q = wa * a + wb * b
-    return np.where(near, q / np.linalg.norm(q, axis=1, keepdims=True), q)
-
-
 def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Keys:
     """Values (and slopes) of a track at times ``at`` inside its span, as a player has them."""
     t, v = keys.times, keys.values
@@ -148,7 +131,7 @@ def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Key
         return Keys(at, value, slope, slope.copy())
     u = (at - t[seg]) / (t[seg + 1] - t[seg])
     if rotation and interpolation == LINEAR:
-        return Keys(at, _slerp(v[seg], v[seg + 1], u))
+        return Keys(at, slerp(v[seg], v[seg + 1], u))
     if interpolation == LINEAR:
         return Keys(at, v[seg] + u[:, None] * (v[seg + 1] - v[seg]))
     return Keys(at, v[seg].copy())
@@ -208,8 +191,4 @@ def rotation_deviation(warp: TimeWarp, old: Keys, new: Keys, samples: int = 16) 
     with np.errstate(invalid="ignore", divide="ignore"):  # zero quaternions: nan, no angle
         a = played / np.linalg.norm(played, axis=1, keepdims=True)
         b = was / np.linalg.norm(was, axis=1, keepdims=True)
-    b = np.where(np.sum(a * b, axis=1, keepdims=True) < 0, -b, b)
-    # 4 atan2(|a - b|, |a + b|) is the rotation angle between unit quaternions a and b
-    return float(
-        np.max(4.0 * np.arctan2(np.linalg.norm(a - b, axis=1), np.linalg.norm(a + b, axis=1)))
-    )
+    return float(np.max(rotation_angle_of_units(a, b)))

@@ -29,7 +29,7 @@ from typing import Any, NamedTuple
 from .._lazy import module
 from ..errors import RetimeError, opt, quote
 from ..hermite import hermite_slopes
-from ..hermite.even import Evening, key_turns, segment_derivatives, snap_times
+from ..hermite.even import Evening, chord_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
 from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
 from ..options import EvenOptions
@@ -340,7 +340,7 @@ def _evened(
     options: EvenOptions,
 ) -> _Evened:
     """One lead's outcome and new track, or why it is left as it is."""
-    turns = np.degrees(key_turns(track.values))
+    turns = np.degrees(chord_turns(track.values))
     sharpest = int(np.argmax(turns)) if turns.size else None
     outcome: dict[str, Any] = {
         "speed_cv_before": measured["speed_cv_before"],

@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._lazy import module
 from ..hermite import RULES, hermite_slopes
 from ..hermite.even import EVEN_CONTINUITY, EVEN_ENDS, even_times
+from ..hermite.playback import power_coefficients
 from ..options import SmoothOptions
 from ..track import CUBIC, LINEAR, STEP, Track
 
@@ -138,16 +139,7 @@ def hermite_coeffs(times: Array, values: Array, in_slopes: Array, out_slopes: Ar
     """
     dt = np.diff(times)[:, None]
     d = np.diff(values, axis=0)
-    m0 = out_slopes[:-1] * dt
-    m1 = in_slopes[1:] * dt
-    return np.stack(
-        [
-            (-2.0 * d + m0 + m1) / dt**3,
-            (3.0 * d - 2.0 * m0 - m1) / dt**2,
-            out_slopes[:-1].copy(),
-            values[:-1].copy(),
-        ]
-    )
+    return power_coefficients(dt, d, out_slopes[:-1], in_slopes[1:], values[:-1])
 
 
 def file_coeffs(track: Track) -> Array:

@@ -20,7 +20,7 @@ bending energy of a piecewise cubic (whose ``|P''|²`` is quadratic on each segm
 ``O(h⁴)`` error for the speed integrals. Maxima over a segment are taken over its samples.
 
 Criteria of L. Chen and L. Li (2016), Table 1: *velocity uniformity* → :func:`speed_cv` and
-:func:`speed_jumps`; *direction uniformity* → :func:`total_turning` and :func:`key_turns`;
+:func:`speed_jumps`; *direction uniformity* → :func:`total_turning` and :func:`velocity_turns`;
 *fairness* → :func:`bending_energy`; plus :func:`overshoot`, which the paper shows but does
 not name.
 
@@ -101,7 +101,7 @@ def speed_jumps(velocity: Array) -> Array:
     where both speeds are 0 (below ``ε``, as a rounded zero tangent is). ``J_i ∈ [0, 1]``:
     0 is a speed-continuous key, 0.5 a key where the speed halves or doubles, 1 a key where
     the motion stops dead or starts from rest on one side only. Returns ``(s - 1,)``; the
-    direction change is :func:`key_turns`.
+    direction change is :func:`velocity_turns`.
     """
     speed = np.linalg.norm(velocity, axis=-1)
     still = DIRECTION_EPS * speed.max(initial=0.0)
@@ -143,7 +143,7 @@ def total_turning(velocity: Array) -> float:
     return float(np.sum(_angle(e[:-1], e[1:])))
 
 
-def key_turns(velocity: Array) -> Array:
+def velocity_turns(velocity: Array) -> Array:
     """Direction change at each interior key, in radians: ``θ_i = ∠(e(t_i⁻), e(t_i⁺))``.
 
     Each side's direction is the nearest defined direction on that side of the key (its limit
@@ -169,7 +169,7 @@ def bending_energy(times: Array, acceleration: Array) -> float:
     The integral is taken inside the segments. A jump of velocity at a key (a corner of a
     LINEAR path, the speed change of a shape-continuous Hermite key) would put a Dirac delta
     into ``P''`` and make ``∫|P''|²`` infinite; those jumps are measured by
-    :func:`speed_jumps` and :func:`key_turns` instead. Units: value² / time³ (the report
+    :func:`speed_jumps` and :func:`velocity_turns` instead. Units: value² / time³ (the report
     passes times in seconds: value² / s³). Lower is fairer;
     the natural cubic spline has the lowest ``E`` of all C² curves through the keys.
     """
@@ -297,7 +297,7 @@ TURNING_DEG = Metric(
 
 
 def _key_turn_max_deg(smp: Samples, key_values: Array) -> Measured:
-    turns = np.degrees(key_turns(smp.velocity))
+    turns = np.degrees(velocity_turns(smp.velocity))
     return Measured(float(turns.max(initial=0.0)), turns)
 
 
