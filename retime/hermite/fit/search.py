@@ -1,0 +1,349 @@
+"""The key search: greedy farthest reach over the candidates, then refinement.
+
+The greedy step picks keys by the one-segment fits of windows of samples; the refinement
+solves the slopes, checks at player precision and inserts a key in every failing segment
+until none fails. Each ``*_batch`` is one method of :func:`.batch.run`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from ..._lazy import module
+from ..curve import hermite_slopes
+from ..playback import hermite_basis
+from .checks import error_of, interpolate_linear, play
+from .lsq import c1_slopes
+from .model import Keys, ToleranceError, Tracks
+
+np = module("numpy")
+
+if TYPE_CHECKING:
+    from .model import Array, Index, Mask, Refined
+
+#: The greedy search of :func:`fit_hermite` asks each one-segment fit (both end slopes free)
+#: to stay within this share of the tolerance: the global fit with one slope per key is
+#: tighter than the independent segments, and the margin saves most of the keys that the
+#: refinement would otherwise insert (measured in ``benchmarks/reduce_core.py``).
+REACH_SHARE = 0.7
+
+
+def windows(a: Index, b: Index) -> tuple[Index, Index, Index]:
+    """Samples of the windows ``a[w]..b[w]`` (inclusive), concatenated.
+
+    Returns ``(sample, owner, start)``: the sample indices, the window of each, and where
+    each window starts in the concatenation (for ``reduceat``).
+    """
+    lengths = b - a + 1
+    start = np.cumsum(lengths) - lengths
+    owner = np.repeat(np.arange(a.size), lengths)
+    sample = np.arange(int(lengths.sum())) + np.repeat(a - start, lengths)
+    return sample, owner, start
+
+
+def cubic_window_error(tr: Tracks, a: Index, b: Index) -> Array:
+    """Worst error on ``a..b`` of the one cubic segment with both end slopes free (float64).
+
+    With the end values fixed, sample ``s`` is ``h00 v_a + h01 v_b + c0 x0 + c1 x1`` with
+    ``c0 = h10 Δ``, ``c1 = h11 Δ``: least squares gives the 2×2 normal equations
+    ``[Σc0² Σc0c1; Σc0c1 Σc1²] [x0; x1] = [Σc0 r; Σc1 r]``, ``r = v_s - h00 v_a - h01 v_b``
+    (one matrix for every component). A relative ridge of 1e-12 settles windows with fewer
+    than two interior samples (which any cubic fits). Computed one component at a time on
+    1-D arrays: gathers and reductions of rows are several times slower in numpy.
+    """
+    s, w, start = windows(a, b)
+    t0 = tr.t[a]
+    dt = tr.t[b] - t0
+    dtw = dt.take(w)
+    u = (tr.t.take(s) - t0.take(w)) / dtw
+    _, h01, h10, h11 = hermite_basis(u)
+    c0, c1 = h10 * dtw, h11 * dtw
+    s00 = np.add.reduceat(c0 * c0, start)
+    s01 = np.add.reduceat(c0 * c1, start)
+    s11 = np.add.reduceat(c1 * c1, start)
+    ridge = 1e-12 * (s00 + s11)
+    s00 += ridge
+    s11 += ridge
+    det = s00 * s11 - s01 * s01
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=det > 0)
+    angle = tr.metric == "angle"
+    total = np.zeros(s.shape)
+    played = []
+    for comp in tr.vc:
+        va = comp.take(a)
+        y = comp.take(s)
+        r = y - va.take(w) - h01 * (comp.take(b) - va).take(w)
+        q0 = np.add.reduceat(c0 * r, start)
+        q1 = np.add.reduceat(c1 * r, start)
+        x0 = (s11 * q0 - s01 * q1) * inv
+        x1 = (s00 * q1 - s01 * q0) * inv
+        r -= c0 * x0.take(w)
+        r -= c1 * x1.take(w)
+        if angle:
+            played.append(y - r)
+        else:
+            total += r * r
+    error = error_of(np.stack(played, axis=1), tr.ref[s], "angle") if angle else np.sqrt(total)
+    return np.maximum.reduceat(error, start)
+
+
+def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
+    """Worst player-precision error on ``a..b`` of the straight (or slerp) segment a-b."""
+    s, w, start = windows(a, b)
+    ta = tr.tr.take(a)
+    u = tr.t.take(s)
+    u -= ta.take(w)
+    u /= (tr.tr.take(b) - ta).take(w)
+    np.clip(u, 0.0, 1.0, out=u)
+    if tr.metric != "distance":
+        played = interpolate_linear(tr.vr[a][w], tr.vr[b][w], u, tr.metric)
+        return np.maximum.reduceat(error_of(played, tr.ref[s], tr.metric), start)
+    # the arithmetic of interpolate_linear and error_of, one component at a time in 1-D
+    total = np.zeros(u.shape)
+    for vrc, vc in zip(tr.vrc, tr.vc, strict=True):
+        va = vrc.take(a)
+        p = (vrc.take(b) - va).take(w)
+        p *= u
+        p += va.take(w)
+        p -= vc.take(s)
+        p *= p
+        total += p
+    return np.maximum.reduceat(np.sqrt(total, out=total), start)
+
+
+def greedy(
+    tr: Tracks,
+    window_error: Callable[[Tracks, Index, Index], Array],
+    tol: float,
+    free: int,
+) -> Mask:
+    """Keys by greedy farthest reach over the candidates, every track at once.
+
+    From the current key, the farthest candidate whose window ``window_error`` keeps within
+    ``tol`` is the next key: a search per track, in lock step (each round tests one window
+    per track). Windows of up to ``free`` candidate steps always pass (a cubic with both end
+    slopes free fits two interior samples exactly; a line fits none), so the search starts
+    there. Its first test is at the previous reach (motion keeps its character), then it
+    gallops up by doubling and bisects between the last window that passed and the first
+    that failed.
+
+    With ``free == 1`` (lines), windows of two steps are first tested for every candidate at
+    once: where one fails, the reach is one step (feasibility is taken as monotone), so runs
+    of them become keys without a search, which keeps noise-like motion fast.
+    """
+    cidx = np.flatnonzero(tr.cand)
+    m = cidx.size
+    cfirst = np.searchsorted(cidx, tr.first)
+    clast = np.searchsorted(cidx, tr.last)
+    pos = np.arange(m)
+    if free == 1:
+        end_of = clast[tr.track[cidx]]
+        pair = pos + 2 <= end_of
+        ok2 = np.zeros(m, dtype=bool)
+        ok2[pair] = window_error(tr, cidx[pos[pair]], cidx[pos[pair] + 2]) <= tol
+        # stop[c]: the first candidate at or after c from which a search is needed
+        settled = np.where(ok2 | (pos >= end_of - 1), pos, m)
+        stop = np.minimum.accumulate(settled[::-1])[::-1]
+        known = 2  # from a stop, two steps are known to pass
+    else:
+        stop = pos
+        known = free
+    runs_from: list[Index] = [cfirst, clast]
+    runs_to: list[Index] = [cfirst, clast]
+
+    def forward(c: Index) -> Index:
+        s = stop[c]
+        runs_from.append(c)
+        runs_to.append(s)
+        return s
+
+    cur = forward(cfirst.copy())
+    end = clast.copy()
+    live = cur < end
+    cur, end = cur[live], end[live]
+    guess = np.zeros(cur.shape, dtype=np.intp)
+    lo = np.minimum(cur + known, end)
+    hi = end + 1  # not known to fail yet
+    fresh = np.ones(cur.shape, dtype=bool)
+    while cur.size:
+        done = (lo >= end) | (hi - lo <= 1)
+        if done.any():
+            reach = lo[done]
+            guess[done] = reach - cur[done]
+            cur[done] = forward(reach)
+            lo[done] = np.minimum(cur[done] + known, end[done])
+            hi[done] = end[done] + 1
+            fresh[done] = True
+            live = cur < end
+            cur, end, guess, lo, hi, fresh = (x[live] for x in (cur, end, guess, lo, hi, fresh))
+            continue
+        span = np.where(fresh, guess, 2 * (lo - cur))
+        gallop = np.minimum(end, np.maximum(lo + 1, cur + span))
+        test = np.where(hi > end, gallop, (lo + hi) // 2)
+        passed = window_error(tr, cidx[cur], cidx[test]) <= tol
+        lo = np.where(passed, test, lo)
+        hi = np.where(passed, hi, test)
+        fresh[:] = False
+    starts = np.concatenate(runs_from)
+    stops = np.concatenate(runs_to)
+    depth = np.bincount(starts, minlength=m + 1) - np.bincount(stops + 1, minlength=m + 1)
+    is_key = np.zeros(tr.t.shape[0], dtype=bool)
+    is_key[cidx[np.cumsum(depth[:m]) > 0]] = True
+    return is_key
+
+
+def insert_worst(tr: Tracks, is_key: Mask, keys: Keys, error: Array) -> bool:
+    """Add a key to every segment with a sample beyond the tolerance; ``False`` if none.
+
+    The new key is the candidate nearest (in time) to the segment's worst sample, strictly
+    inside the segment. Raises :class:`ToleranceError` where that is impossible: a key sample
+    itself is off (its stored value), or a failing segment has no candidate inside.
+    """
+    bad = error > tr.tol
+    if not bad.any():
+        return False
+    on_key = np.flatnonzero(bad & is_key)
+    if on_key.size:
+        i = on_key[0]
+        raise ToleranceError(
+            f"`tolerance` {tr.tol:g} is below what {tr.dtype.name} keys can hold: sample "
+            f"{i - tr.first[tr.track[i]]} (t={tr.t[i]:g}) is {error[i]:g} off although it "
+            "is a key"
+        )
+    # the worst failing sample of each segment (the first of equal ones): the failing samples
+    # are in sample order, so a segment's are a run, reduced without sorting
+    s = np.flatnonzero(bad)
+    seg = keys.num[s]
+    head = np.ones(s.shape, dtype=bool)
+    head[1:] = seg[1:] != seg[:-1]
+    starts = np.flatnonzero(head)
+    es = error[s]
+    top = np.maximum.reduceat(es, starts)
+    at_top = es == np.repeat(top, np.diff(np.append(starts, s.size)))
+    p = np.flatnonzero(at_top)
+    first = np.ones(p.shape, dtype=bool)
+    first[1:] = seg[p[1:]] != seg[p[:-1]]
+    worst, seg = s[p[first]], seg[p[first]]
+    cidx = np.flatnonzero(tr.cand)
+    p = np.searchsorted(cidx, worst)  # cidx[p] >= worst; the track's ends are candidates
+    right, left = cidx[p], cidx[p - 1]
+    right_ok = right < keys.idx[seg + 1]
+    left_ok = left > keys.idx[seg]
+    nearer_right = (tr.t[right] - tr.t[worst]) <= (tr.t[worst] - tr.t[left])
+    pick = np.where(right_ok & (nearer_right | ~left_ok), right, left)
+    stuck = np.flatnonzero(~(right_ok | left_ok))
+    if stuck.size:
+        # No candidate inside: the slopes this segment shares with its neighbours must
+        # change, so the nearest candidate not yet a key of the same track is added.
+        free = cidx[~is_key[cidx]]
+        w = worst[stuck]
+        q = np.searchsorted(free, w)
+        after = free[np.minimum(q, free.size - 1)] if free.size else w
+        before = free[np.maximum(q - 1, 0)] if free.size else w
+        track = tr.track[w]
+        after_ok = (q < free.size) & (tr.track[after] == track)
+        before_ok = (q > 0) & (tr.track[before] == track)
+        if not (after_ok | before_ok).all():
+            i = w[np.flatnonzero(~(after_ok | before_ok))[0]]
+            raise ToleranceError(
+                f"`tolerance` {tr.tol:g} cannot be met with the given `candidates`: sample "
+                f"{i - tr.first[tr.track[i]]} (t={tr.t[i]:g}) is {error[i]:g} off with "
+                "every candidate a key"
+            )
+        nearer_after = (tr.t[after] - tr.t[w]) <= (tr.t[w] - tr.t[before])
+        pick[stuck] = np.where(after_ok & (nearer_after | ~before_ok), after, before)
+    is_key[pick] = True
+    return True
+
+
+def refine(
+    tr: Tracks,
+    is_key: Mask,
+    slopes: Callable[[Tracks, Keys], tuple[Array | None, Array | None]],
+    linear: bool = False,
+    budget: Index | None = None,
+) -> Refined:
+    """Slopes, player check, insertion; repeated until every sample is within tolerance.
+
+    Terminates: every round adds a key to a track (or raises), and with all candidates kept
+    a failing sample raises. Keys are only ever added, so a track with more keys than its
+    ``budget`` (before a round) cannot end with fewer: it is dropped from the batch, and from
+    the result (see :func:`run`), which saves the rounds that would have completed it.
+    """
+    ids = np.arange(tr.first.size)
+    while True:
+        if budget is not None:
+            count = np.cumsum(is_key)
+            over = count[tr.last] - count[tr.first] + 1 > budget[ids]
+            if over.any():
+                tr, is_key = subset(tr, ~over, is_key)
+                ids = ids[~over]
+                if ids.size == 0:
+                    empty = np.zeros((0, tr.v.shape[1]))
+                    return tr, ids, is_key, empty, empty, np.zeros(0)
+        keys = Keys.of(tr, is_key)
+        in_s, out_s = slopes(tr, keys)
+        error = play(tr, keys, in_s, out_s, linear)
+        if not insert_worst(tr, is_key, keys, error):
+            empty = np.zeros((0, tr.v.shape[1]))
+            a = in_s if in_s is not None else empty
+            b = out_s if out_s is not None else empty
+            return tr, ids, is_key, a, b, error
+
+
+def subset(tr: Tracks, keep: Mask, is_key: Mask) -> tuple[Tracks, Mask]:
+    """The tracks ``keep`` (per track) of ``tr`` as a batch of their own, with their keys."""
+    rows = np.flatnonzero(keep[tr.track])
+    lengths = (tr.last - tr.first + 1)[keep]
+    last = np.cumsum(lengths) - 1
+    sub = Tracks(
+        t=tr.t[rows],
+        v=tr.v[rows],
+        ref=tr.ref[rows],
+        tr=tr.tr[rows],
+        vr=tr.vr[rows],
+        vc=np.ascontiguousarray(tr.vc[:, rows]),
+        vrc=np.ascontiguousarray(tr.vrc[:, rows]),
+        first=last - lengths + 1,
+        last=last,
+        track=np.repeat(np.arange(lengths.size), lengths),
+        cand=tr.cand[rows],
+        tol=tr.tol,
+        metric=tr.metric,
+        dtype=tr.dtype,
+    )
+    return sub, is_key[rows]
+
+
+def hermite_batch(tr: Tracks, budget: Index | None) -> Refined:
+    is_key = greedy(tr, cubic_window_error, REACH_SHARE * tr.tol, free=3)
+
+    def slopes(tr: Tracks, keys: Keys) -> tuple[Array, Array]:
+        m = c1_slopes(tr, keys)
+        return m, m
+
+    return refine(tr, is_key, slopes, budget=budget)
+
+
+def linear_batch(tr: Tracks, budget: Index | None) -> Refined:
+    is_key = greedy(tr, linear_window_error, tr.tol, free=1)
+    return refine(tr, is_key, lambda tr, keys: (None, None), linear=True, budget=budget)
+
+
+def rule_batch(tr: Tracks, budget: Index | None, rule: str, ends: str, continuity: str) -> Refined:
+    is_key = np.zeros(tr.t.shape[0], dtype=bool)
+    is_key[tr.first] = is_key[tr.last] = True
+
+    def slopes(tr: Tracks, keys: Keys) -> tuple[Array, Array]:
+        # hermite_slopes takes tracks of equal length: one call per key count
+        tk, vk = tr.t[keys.idx], tr.v[keys.idx]
+        in_s, out_s = np.empty_like(vk), np.empty_like(vk)
+        count = keys.last - keys.first + 1
+        for n in np.unique(count):
+            rows = keys.first[count == n][:, None] + np.arange(n)
+            a, b = hermite_slopes(tk[rows], vk[rows], rule=rule, ends=ends, continuity=continuity)
+            in_s[rows], out_s[rows] = a, b
+        return in_s, out_s
+
+    return refine(tr, is_key, slopes, budget=budget)
