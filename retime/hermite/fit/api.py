@@ -16,15 +16,13 @@ from ..rules import RULES
 from .batch import every, one, run, with_error
 from .checks import player_error
 from .inputs import align_hemispheres, check_quaternions, choose, float_dtype, one_track
-from .model import METRICS, Fit, ToleranceError, Tracks
-from .search import hermite_batch, linear_batch, rule_batch
+from .model import METRICS, Fit, ToleranceError
+from .search import HERMITE, LINEAR_KEYS, Search, rule_search
 
 np = module("numpy")
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, DTypeLike
-
-    from .model import Index, Method, Refined
 
 
 def fit_hermite(
@@ -74,7 +72,7 @@ def fit_hermite_many(
     stored_as: DTypeLike = "float32",
 ) -> list[Fit]:
     """:func:`fit_hermite` of every ``(times, values)`` in ``tracks``, batched."""
-    return every(run(tracks, tolerance, metric, candidates, stored_as, hermite_batch, CUBIC))
+    return every(run(tracks, tolerance, metric, candidates, stored_as, HERMITE, CUBIC))
 
 
 def fit_rule(
@@ -127,10 +125,8 @@ def fit_rule_many(
     ENDS.choose(ends)
     CONTINUITY.choose(continuity)
 
-    def batch(tr: Tracks, budget: Index | None) -> Refined:
-        return rule_batch(tr, budget, rule, ends, continuity)
-
-    return every(run(tracks, tolerance, metric, candidates, stored_as, batch, CUBIC))
+    method = rule_search(rule, ends, continuity)
+    return every(run(tracks, tolerance, metric, candidates, stored_as, method, CUBIC))
 
 
 def fit_linear(
@@ -170,7 +166,7 @@ def fit_linear_many(
     stored_as: DTypeLike = "float32",
 ) -> list[Fit]:
     """:func:`fit_linear` of every ``(times, values)`` in ``tracks``, batched."""
-    return every(run(tracks, tolerance, metric, candidates, stored_as, linear_batch, LINEAR))
+    return every(run(tracks, tolerance, metric, candidates, stored_as, LINEAR_KEYS, LINEAR))
 
 
 def collapse_step(
@@ -279,13 +275,11 @@ def best_fit_many(
         linear, problem = None, error
     budget = None if linear is None else [cubic_budget(f) for f in linear]
     if tangents == "fit":
-        method: Method = hermite_batch
+        method: Search = HERMITE
     else:
         ENDS.choose(ends)
         CONTINUITY.choose(continuity)
-
-        def method(tr: Tracks, limit: Index | None) -> Refined:
-            return rule_batch(tr, limit, tangents, ends, continuity)
+        method = rule_search(tangents, ends, continuity)
 
     try:
         cubic: list[Fit | None] | None = run(

@@ -29,7 +29,8 @@ np = module("numpy")
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, DTypeLike
 
-    from .model import Array, Mask, Method
+    from .model import Array, Index, Mask
+    from .search import Search
 
 #: Samples per block of tracks fitted together (whole tracks; see :func:`run`). Large enough
 #: that the Python steps of a search round are shared by many tracks, small enough that a
@@ -44,17 +45,20 @@ def run(
     metric: str,
     candidates: Sequence[ArrayLike | None] | None,
     stored_as: DTypeLike,
-    method: Method,
+    method: Search,
     interpolation: str,
     budget: Sequence[int | None] | None = None,
 ) -> list[Fit | None]:
     """Validate, batch by component count and in blocks, fit with ``method``, split into Fits.
 
-    ``method(tr, budget)`` returns ``(tr', ids, is_key, in_slopes, out_slopes, error)``: the
-    fits of the tracks ``ids`` (of ``tr``) that it kept, on their batch ``tr'``
-    (:func:`refine`). ``budget`` is per track the most keys worth finding (``None``: no
-    limit); a track whose fit provably needs more is given ``None`` instead of a Fit (a
-    constant track is always fitted: one key is never more).
+    ``method`` is a :class:`.search.Search`: ``method.start`` gives the first keys, on every
+    block of the component count at once (its loop runs once per search step, however many
+    tracks share it), and ``method.finish(tr, is_key, budget)`` returns, per block,
+    ``(tr', ids, is_key, in_slopes, out_slopes, error)``: the fits of the tracks ``ids`` (of
+    ``tr``) that it kept, on their batch ``tr'`` (:func:`.search.refine`). ``budget`` is per
+    track the most keys worth finding (``None``: no limit); a track whose fit provably needs
+    more is given ``None`` instead of a Fit (a constant track is always fitted: one key is
+    never more).
 
     The tracks of a component count are fitted in blocks of about :data:`BLOCK_SAMPLES`
     samples. Tracks do not interact in any step, so the blocks give the same fits as one
@@ -95,6 +99,8 @@ def run(
         else:
             groups.setdefault(v.shape[1], []).append(i)
     for group in groups.values():
+        # the blocks' tracks that need a search (not constant), and their budgets
+        todo: list[tuple[Tracks, list[int], Index | None]] = []
         for members in blocks(group, [prepared[i][0].shape[0] for i in group]):
             tr = concatenate([prepared[i] for i in members], tol, metric, dtype)
             constant, constant_error = constant_tracks(tr, interpolation)
@@ -112,7 +118,22 @@ def run(
             if any(limits[i] is not None for i in rest):
                 big = np.iinfo(np.intp).max
                 limit = np.array([big if limits[i] is None else limits[i] for i in rest])
-            tr, ids, is_key, in_s, out_s, error = method(tr, limit)
+            todo.append((tr, rest, limit))
+        if not todo:
+            continue
+        # the first keys of every block at once (one search loop for the whole group), each
+        # block's share of them refined on its own
+        if len(todo) == 1:
+            first_keys = [method.start(todo[0][0])]
+        else:
+            whole = concatenate(
+                [prepared[i] for _, rest, _ in todo for i in rest], tol, metric, dtype
+            )
+            is_key_all = method.start(whole)
+            ends = np.cumsum([tr.t.shape[0] for tr, _, _ in todo])
+            first_keys = np.split(is_key_all, ends[:-1])
+        for (tr, rest, limit), start_keys in zip(todo, first_keys, strict=True):
+            tr, ids, is_key, in_s, out_s, error = method.finish(tr, start_keys, limit)
             kidx = np.flatnonzero(is_key)
             key_start = np.searchsorted(kidx, tr.first)
             key_stop = np.searchsorted(kidx, tr.last, side="right")

@@ -2,13 +2,13 @@
 
 The greedy step picks keys by the one-segment fits of windows of samples; the refinement
 solves the slopes, checks at player precision and inserts a key in every failing segment
-until none fails. Each ``*_batch`` is one method of :func:`.batch.run`.
+until none fails. Each :class:`Search` is one method of :func:`.batch.run`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from ..._lazy import module
 from ..curve import hermite_slopes
@@ -316,24 +316,60 @@ def subset(tr: Tracks, keep: Mask, is_key: Mask) -> tuple[Tracks, Mask]:
     return sub, is_key[rows]
 
 
-def hermite_batch(tr: Tracks, budget: Index | None) -> Refined:
-    is_key = greedy(tr, cubic_window_error, REACH_SHARE * tr.tol, free=3)
+class Search(NamedTuple):
+    """A key search in two steps, as :func:`.batch.run` uses it.
 
-    def slopes(tr: Tracks, keys: Keys) -> tuple[Array, Array]:
-        m = c1_slopes(tr, keys)
-        return m, m
+    ``start(tr)`` gives the first keys of every track (a mask over the samples). Tracks never
+    interact in it and its Python loop runs once per search step whatever the number of
+    tracks, so it runs on all the blocks of a batch at once: its steps are shared by every
+    track. ``finish(tr, is_key, budget)`` refines them to the fits (:func:`refine`), a block
+    at a time, whose float64 temporaries scale with the block.
+    """
 
-    return refine(tr, is_key, slopes, budget=budget)
+    start: Callable[[Tracks], Mask]
+    finish: Callable[[Tracks, Mask, Index | None], Refined]
 
 
-def linear_batch(tr: Tracks, budget: Index | None) -> Refined:
-    is_key = greedy(tr, linear_window_error, tr.tol, free=1)
-    return refine(tr, is_key, lambda tr, keys: (None, None), linear=True, budget=budget)
+def _c1_pair(tr: Tracks, keys: Keys) -> tuple[Array, Array]:
+    m = c1_slopes(tr, keys)
+    return m, m
 
 
-def rule_batch(tr: Tracks, budget: Index | None, rule: str, ends: str, continuity: str) -> Refined:
+def _no_slopes(tr: Tracks, keys: Keys) -> tuple[None, None]:
+    return None, None
+
+
+def _hermite_start(tr: Tracks) -> Mask:
+    return greedy(tr, cubic_window_error, REACH_SHARE * tr.tol, free=3)
+
+
+def _hermite_finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
+    return refine(tr, is_key, _c1_pair, budget=budget)
+
+
+def _linear_start(tr: Tracks) -> Mask:
+    return greedy(tr, linear_window_error, tr.tol, free=1)
+
+
+def _linear_finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
+    return refine(tr, is_key, _no_slopes, linear=True, budget=budget)
+
+
+def _ends_only(tr: Tracks) -> Mask:
     is_key = np.zeros(tr.t.shape[0], dtype=bool)
     is_key[tr.first] = is_key[tr.last] = True
+    return is_key
+
+
+#: C¹ cubic keys: greedy reach of one-segment fits, then least-squares slopes (fit_hermite).
+HERMITE = Search(_hermite_start, _hermite_finish)
+#: LINEAR keys: greedy reach of straight (slerp) segments checked at player precision.
+LINEAR_KEYS = Search(_linear_start, _linear_finish)
+
+
+def rule_search(rule: str, ends: str, continuity: str) -> Search:
+    """Cubic keys with a tangent rule's slopes: from the end keys, refinement only (a rule's
+    slopes depend on the neighbouring keys, so they are recomputed every round)."""
 
     def slopes(tr: Tracks, keys: Keys) -> tuple[Array, Array]:
         # hermite_slopes takes tracks of equal length: one call per key count
@@ -346,4 +382,7 @@ def rule_batch(tr: Tracks, budget: Index | None, rule: str, ends: str, continuit
             in_s[rows], out_s[rows] = a, b
         return in_s, out_s
 
-    return refine(tr, is_key, slopes, budget=budget)
+    def finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
+        return refine(tr, is_key, slopes, budget=budget)
+
+    return Search(_ends_only, finish)
