@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..hermite.playback import power_coefficients
 from ..track import CUBIC, LINEAR, STEP, Track
 
 Array = NDArray[np.float64]
@@ -116,16 +117,7 @@ def hermite_coeffs(times: Array, values: Array, in_slopes: Array, out_slopes: Ar
     """
     dt = np.diff(times)[:, None]
     d = np.diff(values, axis=0)
-    m0 = out_slopes[:-1] * dt
-    m1 = in_slopes[1:] * dt
-    return np.stack(
-        [
-            (-2.0 * d + m0 + m1) / dt**3,
-            (3.0 * d - 2.0 * m0 - m1) / dt**2,
-            out_slopes[:-1].copy(),
-            values[:-1].copy(),
-        ]
-    )
+    return power_coefficients(dt, d, out_slopes[:-1], in_slopes[1:], values[:-1])
 
 
 def file_coeffs(track: Track) -> Array:
