@@ -109,14 +109,14 @@ def _node_map(gltf: Any, vnode: Any, path: str) -> tuple[list[list[float]], list
     width = 4 if path == "rotation" else 3
     c = convert([0.0] * width)
     cols = [
-        [x - c0 for x, c0 in zip(convert([float(i == j) for i in range(width)]), c)]
+        [x - c0 for x, c0 in zip(convert([float(i == j) for i in range(width)]), c, strict=True)]
         for j in range(width)
     ]
     a = [[cols[j][i] for j in range(width)] for i in range(len(c))]
     return a, c, width
 
 
-class glTF2ImportUserExtension:  # noqa: N801 - the name glTF-Blender-IO looks for
+class glTF2ImportUserExtension:  # the class name glTF-Blender-IO looks for
     """The importer's hooks: record each channel while :func:`import_gltf` runs."""
 
     def __init__(self) -> None:
@@ -247,9 +247,9 @@ def _set_tangents(channel: Channel, sampler: Any) -> int:
         mine = [values[k][i] for i in range(len(curves))]
         theirs = [imported[i][k] for i in range(len(curves))]
         signs = (1.0, -1.0) if channel.rotation else (1.0,)
+        pairs = list(zip(mine, theirs, strict=True))
         if not any(
-            all(abs(s * m - t) <= SELF_CHECK * max(1.0, abs(t)) for m, t in zip(mine, theirs))
-            for s in signs
+            all(abs(s * m - t) <= SELF_CHECK * max(1.0, abs(t)) for m, t in pairs) for s in signs
         ):
             raise ValueError(
                 f"key {k}: the importer wrote {theirs}, the file's value maps to {mine} "
@@ -313,7 +313,7 @@ class IMPORT_SCENE_OT_gltf_retime(bpy.types.Operator, ImportHelper):
 
     bl_idname = "import_scene.gltf_retime"
     bl_label = "Import glTF 2.0 with tangents"
-    bl_options = {"REGISTER", "UNDO", "PRESET"}
+    bl_options = {"REGISTER", "UNDO", "PRESET"}  # noqa: RUF012 - Blender reads it as is
 
     filename_ext = ".glb"
     filter_glob: StringProperty(default="*.glb;*.gltf", options={"HIDDEN"})  # type: ignore[valid-type]

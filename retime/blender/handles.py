@@ -22,7 +22,10 @@ Matrix = Sequence[Sequence[float]]
 
 def affine(points: Sequence[Sequence[float]], a: Matrix, c: Sequence[float]) -> list[list[float]]:
     """``a @ p + c`` for every point ``p``."""
-    return [[sum(r[j] * p[j] for j in range(len(p))) + ci for r, ci in zip(a, c)] for p in points]
+    return [
+        [sum(r[j] * p[j] for j in range(len(p))) + ci for r, ci in zip(a, c, strict=True)]
+        for p in points
+    ]
 
 
 def linear(points: Sequence[Sequence[float]], a: Matrix) -> list[list[float]]:
@@ -47,7 +50,7 @@ def handles(
     segment's length (they only shape extrapolation).
     """
     n = len(frames)
-    left = [(float(f), float(v)) for f, v in zip(frames, values)]
+    left = [(float(f), float(v)) for f, v in zip(frames, values, strict=True)]
     right = list(left)
     for k in range(n - 1):
         df = (frames[k + 1] - frames[k]) / 3.0
