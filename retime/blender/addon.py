@@ -26,6 +26,11 @@ that converts differently is never silently mis-corrected.
 
 Quaternion keys are written without the importer's sign flips: the glTF curve (and
 three.js) interpolates the components as stored, and flipping one key changes the segment.
+
+LINEAR rotations are slerp in glTF; Blender blends the four F-curves linearly and normalises
+(nlerp), up to 0.015° off on a 23° segment (CesiumMan: 0.014°, 79 µm at the feet). With
+``slerp`` (the default) their keys get Bezier handles along the great arc
+(:func:`.handles.slerp_tangents`), from the importer's own key values.
 """
 
 from __future__ import annotations
@@ -35,12 +40,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import bpy
-from bpy.props import StringProperty
+from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 from mathutils import Quaternion, Vector
 
 from .gltf_samplers import cubic_samplers
-from .handles import affine, handles, linear
+from .handles import affine, handles, linear, slerp_tangents
 
 #: Largest difference allowed between the importer's key value and ``A v + c`` (relative
 #: to values of 1 and more): both are float32 computations of the same map.
@@ -61,6 +66,7 @@ class Channel:
     c: list[float]
     rotation: bool
     label: str
+    interpolation: str = "LINEAR"  #: the glTF sampler's
 
 
 @dataclass
@@ -149,6 +155,7 @@ class glTF2ImportUserExtension:  # the class name glTF-Blender-IO looks for
                     c=c,
                     rotation=path == "rotation",
                     label=f"{owner.name} {prop}",
+                    interpolation=animation.samplers[channel.sampler].interpolation or "LINEAR",
                 )
             )
         except Exception as exc:  # reported by the operator; the importer goes on
@@ -218,11 +225,8 @@ def _fcurves(channel: Channel) -> Any:
     return action.fcurves  # actions before slots (Blender 4.3 and older)
 
 
-def _set_tangents(channel: Channel, sampler: Any) -> int:
-    """Give the channel's F-curves the file's tangents; returns the keys changed.
-
-    Raises ValueError (nothing changed) when the F-curves are not the ones the importer is
-    expected to have made from this sampler."""
+def _curves(channel: Channel, keys: int | None) -> list[Any]:
+    """The channel's F-curves, one per Blender component (``keys`` each when given)."""
     fcurves = _fcurves(channel)
     if fcurves is None:
         raise ValueError("its F-curves were not found")
@@ -231,39 +235,30 @@ def _set_tangents(channel: Channel, sampler: Any) -> int:
         fc = fcurves.find(data_path, index=index)
         if fc is None:
             raise ValueError(f"no F-curve {data_path}[{index}]")
-        if len(fc.keyframe_points) != len(sampler.times):
+        if keys is not None and len(fc.keyframe_points) != keys:
             raise ValueError(
-                f"{data_path}[{index}] has {len(fc.keyframe_points)} keys, "
-                f"the file {len(sampler.times)}"
+                f"{data_path}[{index}] has {len(fc.keyframe_points)} keys, the file {keys}"
             )
         curves.append(fc)
-    values = affine(sampler.values, channel.a, channel.c)
-    a_in = linear(sampler.in_tangents, channel.a)
-    b_out = linear(sampler.out_tangents, channel.a)
-    n = len(sampler.times)
-    imported = [[kp.co[1] for kp in fc.keyframe_points] for fc in curves]
-    frames = [kp.co[0] for kp in curves[0].keyframe_points]
-    for k in range(n):
-        mine = [values[k][i] for i in range(len(curves))]
-        theirs = [imported[i][k] for i in range(len(curves))]
-        signs = (1.0, -1.0) if channel.rotation else (1.0,)
-        pairs = list(zip(mine, theirs, strict=True))
-        if not any(
-            all(abs(s * m - t) <= SELF_CHECK * max(1.0, abs(t)) for m, t in pairs) for s in signs
-        ):
-            raise ValueError(
-                f"key {k}: the importer wrote {theirs}, the file's value maps to {mine} "
-                "(the importer converts values differently than this add-on expects)"
-            )
+    return curves
+
+
+def _write(
+    curves: list[Any],
+    frames: list[float],
+    times: list[float],
+    values: list[list[float]],
+    a_in: list[list[float]],
+    b_out: list[list[float]],
+) -> int:
+    """Set every key of ``curves`` (component ``i`` of the rows) to BEZIER with FREE handles
+    from the tangents (:func:`.handles.handles`); returns the keys written."""
+    n = len(frames)
     free = bpy.types.Keyframe.bl_rna.properties["handle_left_type"].enum_items["FREE"].value
     bezier = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["BEZIER"].value
     for i, fc in enumerate(curves):
         left, right = handles(
-            frames,
-            sampler.times,
-            [v[i] for v in values],
-            [v[i] for v in a_in],
-            [v[i] for v in b_out],
+            frames, times, [v[i] for v in values], [v[i] for v in a_in], [v[i] for v in b_out]
         )
         points = fc.keyframe_points
         points.foreach_set("interpolation", [bezier] * n)
@@ -276,13 +271,55 @@ def _set_tangents(channel: Channel, sampler: Any) -> int:
     return n * len(curves)
 
 
-def import_gltf(filepath: str, **importer_options: Any) -> dict[str, Any]:
+def _set_tangents(channel: Channel, sampler: Any) -> int:
+    """Give the channel's F-curves the file's tangents; returns the keys changed.
+
+    Raises ValueError (nothing changed) when the F-curves are not the ones the importer is
+    expected to have made from this sampler."""
+    curves = _curves(channel, len(sampler.times))
+    values = affine(sampler.values, channel.a, channel.c)
+    a_in = linear(sampler.in_tangents, channel.a)
+    b_out = linear(sampler.out_tangents, channel.a)
+    imported = [[kp.co[1] for kp in fc.keyframe_points] for fc in curves]
+    frames = [kp.co[0] for kp in curves[0].keyframe_points]
+    signs = (1.0, -1.0) if channel.rotation else (1.0,)
+    for k in range(len(frames)):
+        mine = [values[k][i] for i in range(len(curves))]
+        theirs = [imported[i][k] for i in range(len(curves))]
+        pairs = list(zip(mine, theirs, strict=True))
+        if not any(
+            all(abs(s * m - t) <= SELF_CHECK * max(1.0, abs(t)) for m, t in pairs) for s in signs
+        ):
+            raise ValueError(
+                f"key {k}: the importer wrote {theirs}, the file's value maps to {mine} "
+                "(the importer converts values differently than this add-on expects)"
+            )
+    return _write(curves, frames, sampler.times, values, a_in, b_out)
+
+
+def _set_slerp(channel: Channel) -> int:
+    """Make a LINEAR quaternion channel's F-curves follow slerp (:func:`.slerp_tangents`),
+    from the importer's keys (already in one hemisphere); returns the keys changed."""
+    curves = _curves(channel, None)
+    n = len(curves[0].keyframe_points)
+    if any(len(fc.keyframe_points) != n for fc in curves) or n < 2:
+        return 0
+    frames = [kp.co[0] for kp in curves[0].keyframe_points]
+    quats = [[fc.keyframe_points[k].co[1] for fc in curves] for k in range(n)]
+    # per frame: handles() only scales the tangents by the same intervals
+    a_in, b_out = slerp_tangents(frames, quats)
+    return _write(curves, frames, frames, quats, a_in, b_out)
+
+
+def import_gltf(filepath: str, slerp: bool = True, **importer_options: Any) -> dict[str, Any]:
     """Import ``filepath`` with Blender's glTF importer, then give every CUBICSPLINE
-    channel's F-curves the file's tangents.
+    channel's F-curves the file's tangents and (``slerp``) make every LINEAR rotation
+    follow slerp, as glTF specifies, instead of Blender's normalised linear blend.
 
     ``importer_options`` go to ``bpy.ops.import_scene.gltf`` unchanged. Returns
-    ``{"channels": int, "keys": int, "skipped": [str, ...]}``: channels and F-curve keys set
-    from tangents, and why any CUBICSPLINE channel was left as the importer made it.
+    ``{"channels": int, "keys": int, "slerp": int, "skipped": [str, ...]}``: CUBICSPLINE
+    channels and F-curve keys set from tangents, LINEAR rotation channels made slerp, and
+    why any channel was left as the importer made it.
     """
     global _session
     filepath = os.path.abspath(filepath)
@@ -295,17 +332,19 @@ def import_gltf(filepath: str, **importer_options: Any) -> dict[str, Any]:
     if "FINISHED" not in result:
         raise RuntimeError(f"{filepath}: Blender's glTF importer did not finish ({result})")
     samplers = cubic_samplers(filepath)
-    done, keys, skipped = 0, 0, list(session.errors)
+    done, keys, slerped, skipped = 0, 0, 0, list(session.errors)
     for channel in session.channels:
         sampler = samplers.get((channel.animation, channel.sampler))
-        if sampler is None:
-            continue  # LINEAR or STEP: the importer's keys are the file's curve
         try:
-            keys += _set_tangents(channel, sampler)
-            done += 1
+            if sampler is not None:
+                keys += _set_tangents(channel, sampler)
+                done += 1
+            elif slerp and channel.rotation and channel.interpolation == "LINEAR":
+                slerped += _set_slerp(channel) > 0
+            # STEP, and LINEAR translation, scale and weights: Blender plays them as written
         except ValueError as exc:
             skipped.append(f"{channel.label}: {exc}")
-    return {"channels": done, "keys": keys, "skipped": skipped}
+    return {"channels": done, "keys": keys, "slerp": slerped, "skipped": skipped}
 
 
 class IMPORT_SCENE_OT_gltf_retime(bpy.types.Operator, ImportHelper):
@@ -317,10 +356,16 @@ class IMPORT_SCENE_OT_gltf_retime(bpy.types.Operator, ImportHelper):
 
     filename_ext = ".glb"
     filter_glob: StringProperty(default="*.glb;*.gltf", options={"HIDDEN"})  # type: ignore[valid-type]
+    slerp: BoolProperty(  # type: ignore[valid-type]
+        name="Slerp LINEAR rotations",
+        description="Give LINEAR rotation keys Bezier handles that follow slerp, as glTF "
+        "players do (Blender blends quaternions linearly)",
+        default=True,
+    )
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
-            summary = import_gltf(self.filepath)
+            summary = import_gltf(self.filepath, slerp=self.slerp)
         except Exception as exc:
             self.report({"ERROR"}, f"{os.path.basename(self.filepath)}: {exc}")
             return {"CANCELLED"}

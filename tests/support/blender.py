@@ -222,3 +222,95 @@ def assert_plays(
         )
         worst = max(worst, float(dist[i]))
     return worst
+
+
+# ---- several Blender releases, and the add-on -------------------------------------------------
+
+#: Interpreters of several Blender releases, separated by ``os.pathsep``: the tiers that run
+#: on every supported release (the add-on's) take each release from here.
+ENV_ALL = "RETIME_BLENDER_PYTHONS"
+#: The releases the add-on tier runs on, and where ``.ci/run`` installs each one's bpy.
+RELEASES = {
+    "4.5": ROOT / ".venv-bpy" / "bin" / "python",
+    "5.0": ROOT / ".venv-bpy5" / "bin" / "python",
+}
+ADDON_PLAY = Path(__file__).resolve().parent / "blender_addon_play.py"
+
+
+def enable(release: str) -> str:
+    """How to get Blender ``release`` for the tier (the skip reason when it is missing)."""
+    venv = RELEASES[release].parents[1].name
+    return (
+        f"set {ENV_ALL} (or {ENV}) to Pythons that have bpy {release}, or create {venv} in "
+        f'the repository: python3.11 -m venv {venv} && {venv}/bin/pip install "bpy=={release}.*"'
+    )
+
+
+_RELEASE_OF: dict[str, str] = {}
+
+
+def find_release(release: str) -> Blender | None:
+    """The interpreter of Blender ``release`` (a key of :data:`RELEASES`), or None.
+
+    Looked for among ``$RETIME_BLENDER_PYTHONS``, then ``$RETIME_BLENDER_PYTHON``, then the
+    release's conventional environment in the repository. One that is named but does not
+    import bpy raises :class:`BlenderUnusable` (the tests then fail, not pass unseen); one of
+    another release is simply not this release's.
+    """
+    named = [p for p in os.environ.get(ENV_ALL, "").split(os.pathsep) if p]
+    if os.environ.get(ENV):
+        named.append(os.environ[ENV])
+    candidates = named + ([str(RELEASES[release])] if RELEASES[release].exists() else [])
+    for python in dict.fromkeys(candidates):
+        if python not in _RELEASE_OF:
+            _RELEASE_OF[python] = _version(python)
+        version = _RELEASE_OF[python]
+        if version.startswith(release + "."):
+            return Blender(python, version)
+    return None
+
+
+@dataclass(frozen=True)
+class AddonRun:
+    """One Blender process that installed the add-on's zip and imported files with it
+    (or, ``without``, with Blender's importer alone): ``installed`` is what the script
+    reports of the installation, ``files`` one result per file (see blender_addon_play.py)."""
+
+    installed: dict[str, object]
+    files: dict[Path, dict[str, object]]
+
+
+def addon_play(
+    blender: Blender,
+    zip_path: Path,
+    files: Sequence[Path],
+    frames: Sequence[float],
+    user_dir: Path,
+    install: str = "extension",
+    without: bool = False,
+) -> AddonRun:
+    """Install the add-on from ``zip_path`` (Blender's ``extension`` or ``legacy`` install)
+    into user folders under ``user_dir`` and import ``files``, reading them at ``frames``."""
+    env = dict(os.environ)
+    for var, sub in (
+        ("BLENDER_USER_SCRIPTS", "scripts"),
+        ("BLENDER_USER_EXTENSIONS", "extensions"),
+        ("BLENDER_USER_CONFIG", "config"),
+    ):
+        (user_dir / sub).mkdir(parents=True, exist_ok=True)
+        env[var] = str(user_dir / sub)
+    args = [blender.python, str(ADDON_PLAY), "--zip", str(zip_path), "--install", install]
+    args += ["--frames", ",".join(repr(float(f)) for f in frames), *map(str, files)]
+    if without:
+        args.append("--without")
+    proc = subprocess.run(
+        args, capture_output=True, text=True, timeout=TIMEOUT, check=False, env=env
+    )
+    lines = proc.stdout.splitlines()
+    if proc.returncode != 0 or len(lines) != len(files) + 1:
+        raise BlenderUnusable(
+            f"blender_addon_play.py printed {len(lines)} lines for {len(files)} files "
+            f"(exit {proc.returncode}): {proc.stderr[-4000:]}"
+        )
+    docs = [json.loads(line) for line in lines]
+    return AddonRun(docs[0], {Path(f): d for f, d in zip(files, docs[1:], strict=True)})
