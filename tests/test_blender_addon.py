@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 import pytest
-from conftest import BLENDER_FIXTURES, CESIUM_GLB, ROOT
+from conftest import BLENDER_FIXTURES, CESIUM_GLB, MODELS, ROOT
 from support import blender as bl
 from support.node_tools import require_node_modules, three_sample
 
@@ -45,6 +45,7 @@ from retime.blender.handles import handles, slerp_tangents
 #: The issue's bar: float32 precision of three.js, in metres and degrees.
 METRES = 1e-5
 DEGREES = 0.01
+WEIGHTS = 1e-5  #: morph target weights (float32 steps near 1 are 6e-8)
 FPS = 24.0  # Blender's default scene rate, which the importer maps seconds to frames with
 #: Every quarter frame over the longest file (the objects' 1..61; CesiumMan's 0..49).
 FRAMES = np.arange(0.0, 61.0 + 1e-9, 0.25)
@@ -54,6 +55,7 @@ REDUCED = {
     "object_reduced": BLENDER_FIXTURES / "object_sampled.glb",
     "armature_reduced": BLENDER_FIXTURES / "armature_sampled.glb",
     "cesium_reduced": CESIUM_GLB,
+    "morph_reduced": MODELS / "AnimatedMorphCube" / "glTF-Binary" / "AnimatedMorphCube.glb",
 }
 #: LINEAR rotations only: Blender blends quaternions linearly, glTF (and three.js) slerps.
 LINEAR = {"cesium_linear": CESIUM_GLB}
@@ -234,6 +236,16 @@ def deviations(path: Path, played: dict) -> dict[str, tuple[float, float]]:
         metres = float(np.linalg.norm(where - pos, axis=-1).max())
         angle = float(degrees_between(turn, qmul(rot, np.broadcast_to(rest, rot.shape))).max())
         found[keys[0] if i in joints else name] = (metres, angle)
+    sample = three_sample(path, times=[float(f) / FPS for f in played["frames"]])
+    for clip in sample["clips"]:
+        for track in clip["tracks"]:
+            if track["path"] != "weights":
+                continue
+            name = gltf.nodes[track["node"]].name
+            want = np.asarray(track["values"], dtype=np.float64)
+            got = np.asarray(played["weights"][name])
+            assert got.shape == want.shape, (name, got.shape, want.shape)
+            found[f"{name} weights"] = (float(np.abs(got - want).max()), 0.0)
     assert found, f"{path.name}: no animated node to compare"
     return found
 
@@ -287,6 +299,9 @@ def test_addon_plays_the_files_tangents(blender, addon_zip, files, tmp_path_fact
     assert doc["summary"]["channels"] + doc["summary"]["slerp"] > 0
     assert doc["handles"]["other"] == 0, "a CUBICSPLINE key kept the importer's AUTO handles"
     for name, (metres, angle) in deviations(files[case], doc).items():
+        if name.endswith(" weights"):
+            assert metres <= WEIGHTS, f"{case} in {blender.version}: {name} {metres:.3g} off"
+            continue
         assert metres <= METRES, f"{case} in {blender.version}: {name} {metres:.3g} m off"
         assert angle <= DEGREES, f"{case} in {blender.version}: {name} {angle:.3g}° off"
 
@@ -297,9 +312,7 @@ def test_without_the_addon_blender_plays_its_own_curve(
 ):
     played = run(blender, addon_zip, files, tmp_path_factory.mktemp("u"), True).files
     found = deviations(files[case], played[files[case]])
-    metres = max(m for m, _ in found.values())
-    angle = max(a for _, a in found.values())
-    assert metres > METRES or angle > DEGREES, (case, found)
+    assert any(m > METRES or a > DEGREES for m, a in found.values()), (case, found)
 
 
 # ---- without Blender -----------------------------------------------------------------------------

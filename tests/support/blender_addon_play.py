@@ -14,6 +14,7 @@ Each file is imported into an empty scene through the add-on's ``import_gltf`` (
     {"file", "summary": {"channels", "keys", "skipped"} | null, "frames": [...],
      "objects": {"NAME": {"location": [[x, y, z], ...], "rotation": [[w, x, y, z], ...]}},
      "bones": {"ARMATURE/BONE": {"location": ..., "rotation": ...}},   # world head, rotation
+     "weights": {"OBJECT": [[w, ...], ...]},   # shape key values (after the basis)
      "handles": {"FREE": int, "other": int}}                          # of CUBICSPLINE keys
 
 The first line is ``{"installed": MODULE, "operator": bool, "menu": bool}``.
@@ -97,9 +98,13 @@ def play(path: str, module: Any, frames: list[float]) -> dict[str, Any]:
         if o.pose
         for b in o.pose.bones
     }
+    keyed = [o for o in objects if getattr(o.data, "shape_keys", None) is not None]
+    weights: dict[str, list[list[float]]] = {o.name: [] for o in keyed}
     for f in frames:
         whole = math.floor(f)
         scene.frame_set(whole, subframe=f - whole)
+        for o in keyed:  # the shape keys after the basis, in the glTF targets' order
+            weights[o.name].append([kb.value for kb in o.data.shape_keys.key_blocks[1:]])
         for o in objects:
             m = o.matrix_world
             out[o.name]["location"].append(list(m.translation))
@@ -116,6 +121,7 @@ def play(path: str, module: Any, frames: list[float]) -> dict[str, Any]:
         "frames": frames,
         "objects": out,
         "bones": bones,
+        "weights": weights,
         "handles": handle_types(),
     }
 
