@@ -285,10 +285,18 @@ def run(
 
 @pytest.mark.parametrize("install", ["extension", "legacy"])
 def test_zip_installs_in_blender(blender, addon_zip, tmp_path, install):
-    """Blender's own installers accept the zip and the import operator and menu entry exist."""
-    got = bl.addon_play(blender, addon_zip, [], [1.0], tmp_path, install=install)
+    """Blender's own installers accept the zip, the File > Import entry exists and its
+    operator imports a CUBICSPLINE file with the file's tangents."""
+    path = BLENDER_FIXTURES / "armature_sparse.glb"
+    got = bl.addon_play(
+        blender, addon_zip, [path], FRAMES[::8], tmp_path, install=install, operator=True
+    )
     module = f"bl_ext.user_default.{PACKAGE}" if install == "extension" else PACKAGE
     assert got.installed == {"installed": module, "operator": True, "menu": True}
+    doc = got.files[path]
+    assert doc["handles"] == {"FREE": 2 * 83, "other": 0}
+    for name, (metres, angle) in deviations(path, doc).items():
+        assert metres <= METRES and angle <= DEGREES, (name, metres, angle)
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -310,7 +318,11 @@ def test_addon_plays_the_files_tangents(blender, addon_zip, files, tmp_path_fact
 def test_without_the_addon_blender_plays_its_own_curve(
     blender, addon_zip, files, tmp_path_factory, case
 ):
+    """Blender's importer alone (the add-on installed and enabled: its hook leaves ordinary
+    glTF imports alone) plays the keys with AUTO handles, farther off than the bar."""
     played = run(blender, addon_zip, files, tmp_path_factory.mktemp("u"), True).files
+    if case not in LINEAR:
+        assert played[files[case]]["handles"]["FREE"] == 0
     found = deviations(files[case], played[files[case]])
     assert any(m > METRES or a > DEGREES for m, a in found.values()), (case, found)
 

@@ -288,9 +288,12 @@ def addon_play(
     user_dir: Path,
     install: str = "extension",
     without: bool = False,
+    operator: bool = False,
 ) -> AddonRun:
     """Install the add-on from ``zip_path`` (Blender's ``extension`` or ``legacy`` install)
-    into user folders under ``user_dir`` and import ``files``, reading them at ``frames``."""
+    into user folders under ``user_dir`` and import ``files`` (through the add-on's
+    ``import_gltf``, its operator with ``operator``, or Blender's importer alone with
+    ``without``), reading them at ``frames``."""
     env = dict(os.environ)
     for var, sub in (
         ("BLENDER_USER_SCRIPTS", "scripts"),
@@ -303,6 +306,8 @@ def addon_play(
     args += ["--frames", ",".join(repr(float(f)) for f in frames), *map(str, files)]
     if without:
         args.append("--without")
+    if operator:
+        args.append("--operator")
     proc = subprocess.run(
         args, capture_output=True, text=True, timeout=TIMEOUT, check=False, env=env
     )

@@ -2,13 +2,14 @@
 print what Blender plays (run by Blender's Python module, from ``tests/support/blender.py``).
 
     python blender_addon_play.py --zip retime_blender.zip --install extension|legacy \
-        [--without] [--frames 1,1.25,...] FILE [FILE ...]
+        [--without | --operator] [--frames 1,1.25,...] FILE [FILE ...]
 
 The add-on is installed the way a user does, through Blender's own operators
 (``extensions.package_install_files`` or ``preferences.addon_install`` +
 ``preferences.addon_enable``) into the user folders the caller points ``BLENDER_USER_*`` at.
 Each file is imported into an empty scene through the add-on's ``import_gltf`` (or, with
-``--without``, Blender's importer alone), every action stashed in NLA is made active as
+``--without``, Blender's importer alone; with ``--operator``, the add-on's File > Import
+operator, whose summary is then null), every action stashed in NLA is made active as
 ``import_check.py`` does, and one JSON line per file is printed::
 
     {"file", "summary": {"channels", "keys", "skipped"} | null, "frames": [...],
@@ -81,11 +82,15 @@ def handle_types() -> dict[str, int]:
     return counts
 
 
-def play(path: str, module: Any, frames: list[float]) -> dict[str, Any]:
+def play(path: str, module: Any, frames: list[float], operator: bool) -> dict[str, Any]:
     bpy.ops.wm.read_homefile(use_empty=True)
+    summary = None
     if module is None:
         bpy.ops.import_scene.gltf(filepath=path)
-        summary = None
+    elif operator:  # what File > Import runs
+        result = bpy.ops.import_scene.gltf_retime(filepath=path)
+        if "FINISHED" not in result:
+            raise RuntimeError(f"import_scene.gltf_retime: {result}")
     else:
         summary = module.import_gltf(path)
     stash_to_active()
@@ -132,6 +137,7 @@ def main() -> None:
     ap.add_argument("--zip", required=True)
     ap.add_argument("--install", choices=("extension", "legacy"), default="extension")
     ap.add_argument("--without", action="store_true", help="import with Blender's importer")
+    ap.add_argument("--operator", action="store_true", help="import with the add-on's operator")
     ap.add_argument("--frames", default="1")
     args = ap.parse_args()
     frames = [float(f) for f in args.frames.split(",")]
@@ -154,7 +160,8 @@ def main() -> None:
         out.write("\n")
         out.flush()
         for file in args.files:
-            result = play(os.path.abspath(file), None if args.without else module, frames)
+            path = os.path.abspath(file)
+            result = play(path, None if args.without else module, frames, args.operator)
             json.dump(result, out)
             out.write("\n")
             out.flush()
