@@ -39,7 +39,7 @@ from support.node_tools import require_node_modules, three_sample
 from retime import __version__
 from retime.blender import bl_info
 from retime.blender.build import MANIFEST, PACKAGE, build
-from retime.blender.gltf_samplers import GltfReadError, cubic_samplers
+from retime.blender.gltf_samplers import GltfReadError, Reader, cubic_samplers
 from retime.blender.handles import handles, slerp_tangents
 
 #: The issue's bar: float32 precision of three.js, in metres and degrees.
@@ -444,3 +444,49 @@ def test_slerp_tangents_follow_the_great_arc(degrees, bound):
     worst = degrees_between(played, slerp).max()
     assert worst <= bound
     assert degrees_between(nlerp, slerp).max() > 10 * worst
+
+
+def _view(doc: dict, folder: Path, index: int, offset: int, dtype: str, count: int) -> np.ndarray:
+    """``count`` items of ``dtype`` from buffer view ``index`` (tightly packed views)."""
+    view = doc["bufferViews"][index]
+    data = (folder / doc["buffers"][view["buffer"]]["uri"]).read_bytes()
+    return np.frombuffer(data, dtype, count, view.get("byteOffset", 0) + offset)
+
+
+def test_reader_decodes_normalized_and_sparse_accessors():
+    """Normalized bytes map to [0, 1] by /255 (spec 3.11), sparse values replace the base."""
+    quantized = MODELS / "AnimatedMorphCube" / "glTF-Quantized" / "AnimatedMorphCube.gltf"
+    doc = json.loads(quantized.read_text())
+    out = doc["animations"][0]["samplers"][0]["output"]
+    acc = doc["accessors"][out]
+    raw = _view(doc, quantized.parent, acc["bufferView"], acc["byteOffset"], "u1", acc["count"])
+    got = np.asarray(Reader(str(quantized)).accessor(out))[:, 0]
+    np.testing.assert_array_equal(got, raw / 255.0)
+
+    sparse = MODELS / "SimpleSparseAccessor" / "glTF" / "SimpleSparseAccessor.gltf"
+    doc = json.loads(sparse.read_text())
+    acc = doc["accessors"][1]
+    want = _view(
+        doc, sparse.parent, acc["bufferView"], acc.get("byteOffset", 0), "<f4", 3 * acc["count"]
+    )
+    want = want.reshape(-1, 3).copy()
+    sp = acc["sparse"]
+    kind = {5121: "u1", 5123: "<u2", 5125: "<u4"}[sp["indices"]["componentType"]]
+    where = _view(
+        doc,
+        sparse.parent,
+        sp["indices"]["bufferView"],
+        sp["indices"].get("byteOffset", 0),
+        kind,
+        sp["count"],
+    )
+    new = _view(
+        doc,
+        sparse.parent,
+        sp["values"]["bufferView"],
+        sp["values"].get("byteOffset", 0),
+        "<f4",
+        3 * sp["count"],
+    )
+    want[where.astype(int)] = new.reshape(-1, 3)
+    np.testing.assert_array_equal(np.asarray(Reader(str(sparse)).accessor(1)), want)
