@@ -16,7 +16,7 @@ but no import, anywhere, goes round in a circle. A name is a module or a package
     floor 7:  batch
     floor 8:  cluster
     floor 9:  api | report
-    floor 10: cli
+    floor 10: cli | blender
     floor 11: __init__ __main__
 
 Floor 1 is what everything may use: the version, lazy imports, the error type, and the
@@ -26,7 +26,8 @@ reads tracks. Formats read and write tracks; operations plan them, measuring wit
 measures; neither knows the other. Results hold what operations report; batches run a job
 through a format and an operation; the cluster is one more executor of batches. The API
 calls batches and the cluster; the report reads a file with its format, plans with ``smooth``
-and shows the measures; neither knows the other. The command line calls both.
+and shows the measures; neither knows the other. The command line calls both. The Blender
+add-on runs inside Blender, not in retime: it knows only the version, and nothing imports it.
 
 What counts as an arrow from a module to another (:func:`arrows`):
 
