@@ -10,6 +10,8 @@ byte for byte as it was.
 from __future__ import annotations
 
 import os
+import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -18,7 +20,7 @@ from pathlib import Path
 import pytest
 from conftest import FIXTURES
 from pxr import Sdf
-from support.cli import ERROR_PREFIX, retime, snapshot, temp_leftovers
+from support.cli import ERROR_PREFIX, RETIME, retime, snapshot, temp_leftovers
 
 from retime.formats.usd.stage import clean_message
 
@@ -433,3 +435,295 @@ def test_a_nan_time_on_another_attribute_is_refused_before_export(tmp_path, suff
     # text layers hold it fine
     proc = retime("smooth", "-q", src, "-o", tmp_path / "out" / "o.usda", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+
+
+# ---- 1: a stage reads files of its own folder tree only --------------------------------------
+
+#: The file outside the asset's folder that the hostile stages point at: its animation is what
+#: a read of it would copy into the output.
+SECRET = """#usda 1.0
+(
+    defaultPrim = "A"
+)
+def Xform "A"
+{
+    double3 xformOp:translate.timeSamples = {0: (0, 0, 0), 5: (1234.5, 1, 1), 9: (4, 0, 0)}
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"""
+
+#: A prim whose animation comes from value clips ``{clips}`` (a clip set's fields).
+CLIPS = """#usda 1.0
+def Xform "A" (
+    clips = {{
+        dictionary default = {{
+            double2[] active = [(0, 0)]
+            string primPath = "/A"
+{clips}
+        }}
+    }}
+)
+{{
+    double3 xformOp:translate
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+"""
+
+
+def _layer(body: str = "", metadata: str = "") -> str:
+    return f"#usda 1.0\n(\n{metadata}\n)\n{body}\n"
+
+
+def _outside_cases(top: Path) -> dict[str, tuple[dict[str, str], str]]:
+    """Per case: the files of ``top/in`` (name -> text) and what the refusal names.
+
+    ``top/outside/secret.usda`` (and a clip ``secret.1.usda``) is what they point at.
+    """
+    secret = top / "outside" / "secret.usda"
+    ref = 'def "A" (\n    {arc} = @{path}@\n)\n{{\n}}\n'
+    return {
+        "sublayer": (
+            {"scene.usda": _layer(metadata="subLayers = [@../outside/secret.usda@]")},
+            "sublayer",
+        ),
+        "absolute sublayer": (
+            {"scene.usda": _layer(metadata=f"subLayers = [@{secret}@]")},
+            "sublayer",
+        ),
+        "reference": (
+            {"scene.usda": _layer(ref.format(arc="references", path="../outside/secret.usda"))},
+            "reference @../outside/secret.usda@ of /A",
+        ),
+        "payload": (
+            {"scene.usda": _layer(ref.format(arc="payload", path="../outside/secret.usda"))},
+            "payload @../outside/secret.usda@ of /A",
+        ),
+        "reference in a variant": (
+            {
+                "scene.usda": _layer(
+                    'def "A" (\n    variants = {string v = "a"}\n    prepend variantSets = "v"\n)\n'
+                    '{\n    variantSet "v" = {\n'
+                    '        "a" (references = @../outside/secret.usda@) {\n'
+                    "        }\n    }\n}\n"
+                )
+            },
+            "reference @../outside/secret.usda@ of /A{v=a}",
+        ),
+        "sublayer of a sublayer": (
+            {
+                "scene.usda": _layer(metadata="subLayers = [@./sub/sub.usda@]"),
+                "sub/sub.usda": _layer(metadata="subLayers = [@../../outside/secret.usda@]"),
+            },
+            "sub.usda",
+        ),
+        "reference in a referenced layer": (
+            {
+                "scene.usda": _layer(ref.format(arc="references", path="./shot.usda")),
+                "shot.usda": _layer(ref.format(arc="references", path=str(secret))),
+            },
+            "shot.usda",
+        ),
+        "value clip": (
+            {"scene.usda": CLIPS.format(clips="asset[] assetPaths = [@../outside/secret.usda@]")},
+            "value clip @../outside/secret.usda@ of /A",
+        ),
+        "clip manifest": (
+            {
+                "scene.usda": CLIPS.format(
+                    clips="asset[] assetPaths = [@./clip.usda@]\n"
+                    "asset manifestAssetPath = @../outside/secret.usda@"
+                ),
+                "clip.usda": SECRET,
+            },
+            "value clip @../outside/secret.usda@",
+        ),
+        "clip template": (
+            {
+                "scene.usda": CLIPS.format(
+                    clips='string templateAssetPath = "../outside/secret.#.usda"\n'
+                    "double templateStartTime = 1\ndouble templateEndTime = 1\n"
+                    "double templateStride = 1"
+                )
+            },
+            "value clip template @../outside/secret.#.usda@",
+        ),
+        "variable expression": (
+            {
+                "scene.usda": _layer(
+                    metadata='expressionVariables = {string WHERE = "../outside"}\n'
+                    'subLayers = [@`"${WHERE}/secret.usda"`@]'
+                )
+            },
+            "sublayer",
+        ),
+        "symlinked file": (
+            {"scene.usda": _layer(metadata="subLayers = [@./link.usda@]")},
+            "link.usda",
+        ),
+        "symlinked folder": (
+            {"scene.usda": _layer(ref.format(arc="references", path="./dir/secret.usda"))},
+            "dir/secret.usda",
+        ),
+    }
+
+
+def _outside_stage(top: Path, case: str) -> tuple[Path, str]:
+    """``top/in/scene.usda`` of ``case`` (see :func:`_outside_cases`) and what it names."""
+    (top / "outside").mkdir(parents=True, exist_ok=True)
+    (top / "outside" / "secret.usda").write_text(SECRET)
+    (top / "outside" / "secret.1.usda").write_text(SECRET)
+    files, names = _outside_cases(top)[case]
+    for name, text in files.items():
+        (top / "in" / name).parent.mkdir(parents=True, exist_ok=True)
+        (top / "in" / name).write_text(text)
+    if case == "symlinked file":
+        os.symlink(top / "outside" / "secret.usda", top / "in" / "link.usda")
+    if case == "symlinked folder":
+        os.symlink(top / "outside", top / "in" / "dir")
+    return top / "in" / "scene.usda", names
+
+
+OUTSIDE_CASES = list(_outside_cases(Path("/")))
+
+
+@pytest.mark.parametrize("case", OUTSIDE_CASES)
+def test_a_stage_that_points_outside_its_folder_is_refused(tmp_path, case):
+    src, names = _outside_stage(tmp_path, case)
+    out = tmp_path / "out" / "scene.usda"
+    line = refused(src, out, says="points outside the folder of the USD file", cwd=tmp_path)
+    assert names in line, line
+    assert "--allow-outside-paths" in line
+
+
+@pytest.mark.parametrize("command", ["reduce", "even", "inspect", "report"])
+def test_every_command_refuses_them(tmp_path, command):
+    """Every case at once, one file per case (in a folder of its own): one line per file."""
+    sources = []
+    for i, case in enumerate(OUTSIDE_CASES):
+        src = _outside_stage(tmp_path / f"c{i}", case)[0]
+        sources.append(src.rename(src.with_name(f"scene{i}.usda")))  # one output name each
+    if command == "report":  # one file a run
+        runs = [retime("report", "-q", src, cwd=tmp_path) for src in sources]
+    else:
+        out = ["-o", tmp_path / "out"] if command != "inspect" else []
+        runs = [retime(command, "-q", *sources, *out, cwd=tmp_path)]
+    lines = [line for proc in runs for line in proc.stderr.splitlines()]
+    assert all(proc.returncode == 1 for proc in runs), lines
+    assert len(lines) == len(sources), lines
+    for src in sources:
+        (line,) = [line for line in lines if line.startswith(f"{ERROR_PREFIX}{src}: ")]
+        assert "points outside the folder of the USD file" in line, line
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.usd*"))
+
+
+@pytest.mark.parametrize("case", ["sublayer", "reference", "value clip", "symlinked folder"])
+def test_allow_outside_paths_reads_them(tmp_path, case):
+    src, _ = _outside_stage(tmp_path, case)
+    out = tmp_path / "out" / "scene.usda"
+    proc = retime("smooth", "-q", src, "-o", out, "--allow-outside-paths", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert "1234.5" in out.read_text()  # the outside file's animation, smoothed
+
+
+def test_a_bare_path_found_in_the_working_folder_is_refused(tmp_path):
+    """pxr looks a bare ``secret.usda`` that is not beside its layer up in the working folder:
+    that is outside the asset's folder too."""
+    src, _ = _outside_stage(tmp_path, "sublayer")
+    src.write_text(_layer(metadata="subLayers = [@secret.usda@]"))
+    line = refused(
+        src, tmp_path / "out" / "o.usda", says="points outside", cwd=tmp_path / "outside"
+    )
+    assert "sublayer @secret.usda@" in line
+
+
+def test_layers_inside_the_folder_are_read(tmp_path):
+    """Sublayers, references and clips inside the tree, through an inner symlink too."""
+    top = tmp_path / "in"
+    (top / "parts").mkdir(parents=True)
+    (top / "parts" / "anim.usda").write_text(SECRET)
+    os.symlink(top / "parts", top / "alias")
+    (top / "scene.usda").write_text(
+        _layer(
+            'def "B" (references = @./alias/anim.usda@</A>)\n{\n}\n',
+            "subLayers = [@parts/anim.usda@]",
+        )
+    )
+    proc = retime("inspect", "--json", top / "scene.usda", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("xformOp:translate") == 2
+
+
+def _zip_package(path: Path, entries: dict[str, str]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as archive:
+        for name, text in entries.items():
+            archive.writestr(name, text)
+    return path
+
+
+def test_a_package_that_points_outside_is_refused(tmp_path):
+    _outside_stage(tmp_path, "sublayer")
+    secret = tmp_path / "outside" / "secret.usda"
+    for target in (str(secret), "../outside/secret.usda"):
+        src = _zip_package(
+            tmp_path / "in" / "scene.usdz",
+            {"scene.usda": _layer(metadata=f"subLayers = [@{target}@]")},
+        )
+        line = refused(src, tmp_path / "out" / "o.usda", says="points outside", cwd=tmp_path)
+        assert f"sublayer @{target}@" in line
+
+
+def test_a_package_layer_stack_inside_the_package_is_read(tmp_path):
+    src = _zip_package(
+        tmp_path / "in" / "scene.usdz",
+        {
+            "scene.usda": _layer(metadata="subLayers = [@./anim/anim.usda@]"),
+            "anim/anim.usda": SECRET,
+        },
+    )
+    proc = retime("smooth", "-q", src, "-o", tmp_path / "out" / "o.usdz", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+
+
+STRACE = shutil.which("strace")
+
+
+def _touched(log: Path) -> list[str]:
+    """The path each traced system call was asked for (its first string argument)."""
+    paths = []
+    for line in log.read_text(errors="replace").splitlines():
+        match = re.search(r'"((?:[^"\\]|\\.)*)"', line)
+        if match:
+            paths.append(match.group(1))
+    return paths
+
+
+@pytest.mark.skipif(STRACE is None, reason="strace is not installed (apt-get install strace)")
+def test_no_file_outside_the_folder_is_touched(tmp_path):
+    """Evidence from the kernel's side: every system call that takes a file name (open, stat,
+    readlink, access...), traced in every process of an ``inspect`` of all the cases, names
+    no file of the outside folders. The same trace with ``--allow-outside-paths`` shows the
+    outside file opened, so the trace does see it."""
+    sources = []
+    for i, case in enumerate(OUTSIDE_CASES):
+        src = _outside_stage(tmp_path / f"c{i}", case)[0]
+        sources.append(src.rename(src.with_name(f"scene{i}.usda")))
+    log = tmp_path / "trace.log"
+
+    def traced(*flags: str) -> list[str]:
+        command = [STRACE, "-f", "-qq", "-e", "trace=%file", "-o", str(log), str(RETIME)]
+        proc = subprocess.run(
+            [*command, "inspect", "-q", *map(str, sources), *flags],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=False,
+        )
+        if not flags:
+            assert proc.returncode == 1, proc.stderr
+        return [p for p in _touched(log) if "/outside" in p or "secret" in p]
+
+    assert traced() == []
+    assert any(p.endswith("/outside/secret.usda") for p in traced("--allow-outside-paths"))

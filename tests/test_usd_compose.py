@@ -25,6 +25,7 @@ import retime
 from retime.formats.usd import read
 from retime.formats.usd.baking import bake_times
 from retime.hermite import evaluate
+from retime.options import Limits
 
 SHOT = USD_MADE / "referenced" / "shot.usda"
 HERO = "/Shot/Hero.xformOp:translate"
@@ -221,12 +222,13 @@ def test_crate_input_written_as_usd_stays_crate(tmp_path):
 def test_value_clip_animation_is_read_from_the_stage_and_smoothed(tmp_path):
     """clips.usda takes its motion from value clips (the real clip_moving_sphere.usda, with
     clip times 0->1, 5->4, 20->10): the keys are the stage's, and the smoothed samples in
-    the root layer are stronger than the clips."""
+    the root layer are stronger than the clips. The clip lies in a sibling folder of the
+    fixture's: reading it takes allow_outside_paths."""
     src = USD_MADE / "clips.usda"
-    (track,) = read(src).tracks
+    (track,) = read(src, Limits(allow_outside_paths=True)).tracks
     assert track.times.tolist() == [0.0, 5.0, 20.0]
     out = tmp_path / "clips.usda"
-    retime.smooth_file(src, out)
+    retime.smooth_file(src, out, allow_outside_paths=True)
     after = open_stage(out)
     check_smoothed(after, src, "/Sphere.xformOp:translate", 1e-6)
     before = open_stage(src)

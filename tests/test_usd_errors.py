@@ -83,13 +83,13 @@ def Xform "A"
 def test_a_value_clip_that_no_longer_resolves_is_an_error(tmp_path):
     """clips.usda copied without its clip file: the stage composes without an error, but its
     motion is gone, so reading refuses it as it refuses a missing sublayer (not "(no
-    animation)" and exit 0)."""
+    animation)" and exit 0). (The clip would lie outside the copy's folder: allowed here.)"""
     src = tmp_path / "clips.usda"
     src.write_text((USD_MADE / "clips.usda").read_text())
     with pytest.raises(retime.RetimeError, match=r"value clip asset @.*clip_moving_sphere\.usda@"):
-        retime.inspect_file(src)
+        retime.inspect_file(src, allow_outside_paths=True)
     run = subprocess.run(
-        [sys.executable, "-m", "retime", "inspect", str(src)],
+        [sys.executable, "-m", "retime", "inspect", str(src), "--allow-outside-paths"],
         cwd=ROOT,
         capture_output=True,
         text=True,

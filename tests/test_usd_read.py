@@ -14,7 +14,12 @@ from support.usd_support import open_stage
 import retime
 from retime.formats.usd import read
 from retime.formats.usd.reader import OTHER_ATTRIBUTE, UNORDERED_OP, translate_ops
+from retime.options import Limits
 from retime.track import CUBIC, LINEAR, STEP
+
+#: The real fixtures share files across their folders (usd-wg-assets' ``_common``): trusted
+#: input, read with outside paths allowed.
+TRUSTED = Limits(allow_outside_paths=True)
 
 #: What each real stage holds, as measured with pxr: (tracks, precision, keys per track).
 MANIFEST = {
@@ -57,7 +62,7 @@ def translate_tracks(asset):
 
 @pytest.mark.parametrize("name", sorted(USD_REAL_ANIMATED))
 def test_real_stage_tracks_are_the_composed_keys(name):
-    asset = read(usd_real(name))
+    asset = read(usd_real(name), TRUSTED)
     count, precisions, keys = MANIFEST[name]
     tracks = translate_tracks(asset)
     assert len(tracks) == count
@@ -72,13 +77,13 @@ def test_real_stage_tracks_are_the_composed_keys(name):
 
 
 def test_manifest_timings():
-    assert read(usd_real("tcps48")).tracks[0].times.tolist() == [0.0, 200.0]
+    assert read(usd_real("tcps48"), TRUSTED).tracks[0].times.tolist() == [0.0, 200.0]
     assert read(usd_real("motion_blur")).tracks[0].times.tolist() == [-1.0, 10.0]
     assert read(usd_real("box_usdz")).tracks[0].times.tolist() == [0.0, 30.0, 60.0, 89.0]
     (teapot,) = translate_tracks(read(usd_real("teapot")))
     assert teapot.label == "xformOp:translate:zoomedIn"
-    assert read(usd_real("fps48_tcps24")).document.frame == 0.5
-    assert read(usd_real("tcps48")).document.frame == 2.0
+    assert read(usd_real("fps48_tcps24"), TRUSTED).document.frame == 0.5
+    assert read(usd_real("tcps48"), TRUSTED).document.frame == 2.0
 
 
 def test_referenced_and_sublayered_keys_are_on_the_stage_timeline():

@@ -35,7 +35,11 @@ from retime.formats.usd.baking import bake_counts, bake_times, bake_times_stacke
 from retime.formats.usd.options import UsdOutput
 from retime.hermite import evaluate
 from retime.operations.smooth import plan
-from retime.options import SmoothOptions
+from retime.options import Limits, SmoothOptions
+
+#: The real fixtures share files across their folders (usd-wg-assets' ``_common``): trusted
+#: input, read with outside paths allowed.
+TRUSTED = Limits(allow_outside_paths=True)
 
 
 def op_path(track):
@@ -77,9 +81,10 @@ def test_real_stage_baked(name, tmp_path):
     src = usd_real(name)
     untouched = fingerprint([USD_FIXTURES])
     out = tmp_path / ("smoothed" + src.suffix)
-    result = retime.smooth_file(src, out)
-    frame = read(src).document.frame
-    animated = [(r, t) for r, t in zip(result.tracks, read(src).tracks, strict=True) if t.keys >= 2]
+    result = retime.smooth_file(src, out, allow_outside_paths=True)
+    frame = read(src, TRUSTED).document.frame
+    tracks = read(src, TRUSTED).tracks
+    animated = [(r, t) for r, t in zip(result.tracks, tracks, strict=True) if t.keys >= 2]
     assert animated
     for report, track in animated:
         # baked at one sample a frame, a track keyed on every frame is its keys again
@@ -119,10 +124,10 @@ def test_frames_follow_the_stage_timing(name, tmp_path):
     sublayer: keys at 0 and 200, a frame is 2 codes; fps 48 at tcps 24: 0.5 codes)."""
     src = usd_real(name)
     out = tmp_path / ("out" + src.suffix)
-    retime.smooth_file(src, out)
+    retime.smooth_file(src, out, allow_outside_paths=True)
     stage = open_stage(out)
     frame = stage.GetTimeCodesPerSecond() / stage.GetFramesPerSecond()
-    asset = read(src)
+    asset = read(src, TRUSTED)
     track = next(t for t in asset.tracks if t.keys >= 2)
     times, _ = composed_samples(stage, op_path(track))
     assert np.allclose(np.diff(times), frame)

@@ -55,8 +55,9 @@ def test_real_stage_spline(name, tmp_path):
     spline_out = tmp_path / ("spline" + src.suffix)
     baked_out = tmp_path / ("baked" + src.suffix)
     untouched = fingerprint([src.parent])
-    retime.smooth_file(src, spline_out, usd_output="spline")
-    retime.smooth_file(src, baked_out, samples_per_frame=4)
+    trusted = {"allow_outside_paths": True}  # usd-wg-assets' _common is a sibling folder
+    retime.smooth_file(src, spline_out, usd_output="spline", **trusted)
+    retime.smooth_file(src, baked_out, samples_per_frame=4, **trusted)
     assert fingerprint([src.parent]) == untouched
 
     tracks = smoothed_tracks(src)

@@ -30,9 +30,10 @@ def smoothed_tracks(path: Path) -> list[Any]:
     """The tracks ``smooth`` writes for ``path`` with default options (keys >= 2)."""
     from retime.formats.usd import read
     from retime.operations.smooth import smooth_tracks
-    from retime.options import SmoothOptions
+    from retime.options import Limits, SmoothOptions
 
-    return smooth_tracks([t for t in read(path).tracks if t.keys >= 2], SmoothOptions())
+    trusted = Limits(allow_outside_paths=True)  # the fixtures share files across folders
+    return smooth_tracks([t for t in read(path, trusted).tracks if t.keys >= 2], SmoothOptions())
 
 
 def composed_samples(stage: Usd.Stage, attr_path: str) -> tuple[np.ndarray, np.ndarray]:

@@ -102,7 +102,7 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
     """
     limits = limits or Limits()
     with guarded(path, "cannot read USD"):
-        stage = open_stage(path)
+        stage = open_stage(path, limits.allow_outside_paths)
         rates = _check_rates(stage, path)
         held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
         context = _Context(stage.GetRootLayer(), STEP if held else LINEAR, path, limits)

@@ -17,6 +17,7 @@ from typing import BinaryIO
 from pxr import Pcp, Sdf, Tf, Usd, UsdUtils
 
 from ...errors import RetimeError
+from .paths import check_layers
 from .text import QUOTE_LIMIT, one_line
 
 #: Composition errors that mean part of the scene is missing: the animation retime would read
@@ -204,16 +205,21 @@ def clean_message(text: str) -> str:
 PRIVATE_ARG = "retime_private"
 
 
-def open_stage(path: Path) -> Usd.Stage:
+def open_stage(path: Path, allow_outside_paths: bool = False) -> Usd.Stage:
     """Open ``path`` with every payload loaded, on a root layer of its own (:data:`PRIVATE_ARG`).
 
-    Raises :class:`RetimeError` for a layer that does not parse (``Usd.Stage.Open`` raises) and
-    for a sublayer, reference or payload that cannot be opened (the stage opens, and
-    ``GetCompositionErrors`` names it).
+    Before the stage is composed, every file it would open is checked to lie in the folder
+    of ``path`` or below (:func:`.paths.check_layers`), unless ``allow_outside_paths``.
+    Raises :class:`RetimeError` for a path that leads outside, for a layer that does not
+    parse (``Usd.Stage.Open`` raises) and for a sublayer, reference or payload that cannot
+    be opened (the stage opens, and ``GetCompositionErrors`` names it).
     """
     try:
         root = Sdf.Layer.FindOrOpen(str(path), args={PRIVATE_ARG: uuid.uuid4().hex})
+        # the layers the check opened stay open until the stage has them
+        checked = [] if root is None else check_layers(root, path, allow_outside_paths)
         stage = None if root is None else Usd.Stage.Open(root, Usd.Stage.LoadAll)
+        del checked
     except Tf.ErrorException as error:
         message = clean_message(error_text(error))
         raise RetimeError(f"cannot read USD: {message}", file=path) from None
