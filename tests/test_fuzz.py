@@ -2,9 +2,11 @@
 
 A few hundred mutants (bytes flipped, files cut short, bytes inserted, numbers in the text
 replaced by extreme ones) of real glTF and USD files go through one ``smooth`` and one
-``reduce`` batch. Each must end in exit 0 or 1 with one error line per failed file, name what
-is wrong (never an "unexpected" exception), write nothing outside the output folder, leave
-every input as it was, and every output it reports written must read back.
+``reduce`` batch, and so do real stages given a composition arc (reference, payload,
+variant, value clip) to a file outside their folder, which must be refused. Each must end
+in exit 0 or 1 with one error line per failed file, name what is wrong (never an
+"unexpected" exception), write nothing outside the output folder, leave every input as it
+was, and every output it reports written must read back.
 The seed is fixed, so a failure here reproduces; ``MUTANTS`` and ``SEED`` in the environment
 run a longer or another campaign by hand.
 """
@@ -37,6 +39,33 @@ SOURCES = [
     FIXTURES / "blender" / "armature.usda",  # SkelAnimation arrays
     FIXTURES / "blender" / "object_mat.usda",  # a matrix op
 ]
+#: USD text sources that the arc mutants point outside from.
+USD_TEXT = [src for src in SOURCES if src.suffix == ".usda"]
+#: The file outside every mutant's folder that the arc mutants point at, and its mark: no
+#: output may hold it.
+SECRET_MARK = "98765.4321"
+SECRET = f"""#usda 1.0
+(
+    defaultPrim = "A"
+)
+def Xform "A"
+{{
+    double3 xformOp:translate.timeSamples = {{0: (0, 0, 0), 5: ({SECRET_MARK}, 1, 1), 9: (4, 0, 0)}}
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+"""
+#: Prims appended to a USD text mutant, each reading ``{path}`` (the secret) by another arc.
+ARCS = [
+    'def Xform "Outside" (references = @{path}@) {{}}',
+    'def Xform "Outside" (payload = @{path}@) {{}}',
+    'def Xform "Outside" (\n    variants = {{string v = "a"}}\n    prepend variantSets = "v"\n)\n'
+    '{{\n    variantSet "v" = {{\n        "a" (references = @{path}@) {{}}\n    }}\n}}',
+    'def Xform "Outside" (\n    clips = {{\n        dictionary default = {{\n'
+    "            double2[] active = [(0, 0)]\n            asset[] assetPaths = [@{path}@]\n"
+    '            string primPath = "/A"\n        }}\n    }}\n)\n{{\n'
+    '    double3 xformOp:translate\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}}',
+]
+ARC_MUTANTS = int(os.environ.get("ARC_MUTANTS", "16"))
 EXTREMES = ["-1", "1e300", "nan", "inf", "99999999999", "0", "4294967295", "-0.0", "1e-39"]
 
 
@@ -81,6 +110,18 @@ def mutants(tmp_path_factory: pytest.TempPathFactory) -> Path:
         for companion in src.parent.iterdir():  # a .gltf's buffer and images
             if companion.suffix in (".bin", ".png", ".jpg"):
                 shutil.copy(companion, folder)
+    # composition arcs to a file outside the mutant's folder (relative and absolute), each
+    # appended to a real stage: every one must be refused (checked by the test)
+    secret = root.parent / "secret" / "secret.usda"
+    secret.parent.mkdir()
+    secret.write_text(SECRET)
+    for i in range(ARC_MUTANTS):
+        src = rng.choice(USD_TEXT)
+        path = rng.choice(["../../secret/secret.usda", str(secret)])
+        folder = root / f"arc{i:03d}"
+        folder.mkdir()
+        arc = rng.choice(ARCS).format(path=path)
+        (folder / src.name).write_text(src.read_text() + "\n" + arc + "\n")
     return root
 
 
@@ -111,11 +152,16 @@ def test_every_mutant_is_done_or_refused_in_one_line(mutants: Path, batch: str) 
     assert all(line.startswith(ERROR_PREFIX) for line in lines)
     unexpected = [f["error"] for f in failed if "unexpected" in f["error"]]
     assert unexpected == []
+    # every arc to the outside file is refused, and no output holds what it holds
+    arcs = [f for f in doc["files"] if Path(f["input"]).parent.name.startswith("arc")]
+    assert len(arcs) == ARC_MUTANTS
+    assert [f["input"] for f in arcs if f["ok"] or "points outside" not in f["error"]] == []
     # nothing but the outputs was written, and every input is as it was
     after = digest(work)
     assert {k: v for k, v in after.items() if not k.startswith(f"out-{batch}/")} == before
     written = [Path(f["output"]) for f in doc["files"] if f["ok"]]
     assert all(out in p.parents for p in written)
+    assert [p for p in written if SECRET_MARK.encode() in p.read_bytes()] == []
     assert not [p for p in out.rglob("*") if ".retime-tmp" in p.name]
     # what was written reads back
     if written:

@@ -727,3 +727,21 @@ def test_no_file_outside_the_folder_is_touched(tmp_path):
 
     assert traced() == []
     assert any(p.endswith("/outside/secret.usda") for p in traced("--allow-outside-paths"))
+
+
+# ---- a .usdz whose file names lead outside it is refused -----------------------------------
+
+
+@pytest.mark.parametrize("name", ["../../x.usda", "/abs.usda", "tex/../../x.png"])
+@pytest.mark.parametrize("suffix", [".usdz", ".usda"])
+def test_a_package_with_a_zip_slip_name_is_refused(tmp_path, name, suffix):
+    """Re-packaging would pass the name on verbatim; whoever unpacks it writes outside."""
+    src = _zip_package(tmp_path / "in" / "scene.usdz", {"scene.usda": SECRET, name: "x"})
+    out = tmp_path / "out" / f"o{suffix}"
+    line = refused(src, out, says="a path outside the package (a zip slip)", cwd=tmp_path)
+    assert repr(name) in line
+    # whatever else is allowed
+    proc = retime("smooth", "-q", src, "-o", out, "--allow-outside-paths", cwd=tmp_path)
+    if suffix == ".usdz":
+        assert proc.returncode == 1 and "zip slip" in proc.stderr, proc.stderr
+        assert not out.exists()

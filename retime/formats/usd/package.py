@@ -9,6 +9,7 @@ local header's extra field as ``Sdf.ZipFileWriter`` does.
 
 from __future__ import annotations
 
+import re
 import struct
 import zipfile
 from dataclasses import dataclass
@@ -45,7 +46,26 @@ def read_entries(path: Path) -> list[Entry]:
         raise RetimeError(f"corrupt .usdz package: {problem}", file=path) from None
     if not entries:
         raise RetimeError("corrupt .usdz package: it holds no files", file=path)
+    for entry in entries:
+        if unsafe_entry(entry.name):
+            raise RetimeError(unsafe_entry_problem(path, entry.name), file=path)
     return entries
+
+
+def unsafe_entry(name: str) -> bool:
+    """Whether a package file's name is absolute (``/x``, ``\\x``, ``C:x``) or has a ``..``
+    component: to whoever unpacks the package, such a name is a path outside it."""
+    if name.startswith(("/", "\\")) or re.match(r"^[A-Za-z]:", name):
+        return True
+    return ".." in re.split(r"[/\\]", name)
+
+
+def unsafe_entry_problem(package: Path, name: str) -> str:
+    """The refusal of a package holding a file named ``name`` (see :func:`unsafe_entry`)."""
+    return (
+        f"the .usdz package {one_line(package.name)} holds a file named {one_line(name)!r}, "
+        "a path outside the package (a zip slip)"
+    )
 
 
 def write_package(entries: list[Entry], path: Path) -> None:

@@ -43,6 +43,7 @@ from typing import Any
 from pxr import Ar, Sdf
 
 from ...errors import RetimeError, opt
+from .package import unsafe_entry, unsafe_entry_problem
 from .text import QUOTE_LIMIT, one_line
 
 #: The most symlinks followed for one path (Linux's own limit, ``MAXSYMLINKS``).
@@ -212,19 +213,15 @@ class _Policy:
         return any(_within(path, top) or _within(top, path) for top in self.tops)
 
     def check_package(self, package: Path, layer: Sdf.Layer) -> None:
-        """Refuse a ``.usdz`` holding a file whose name is absolute or climbs out (``..``):
-        such a name is a path outside the package to whoever unpacks it (a "zip slip")."""
+        """Refuse a ``.usdz`` holding a file whose name is absolute or climbs out (``..``,
+        :func:`.package.unsafe_entry`)."""
         key = str(package)
         if key in self.packages:
             return
         self.packages.add(key)
         for name in entry_names(package):
             if unsafe_entry(name):
-                raise RetimeError(
-                    f"the .usdz package {one_line(package.name, QUOTE_LIMIT)} holds a file "
-                    f"named {one_line(name, QUOTE_LIMIT)!r}, a path outside the package",
-                    file=self.file,
-                )
+                raise RetimeError(unsafe_entry_problem(package, name), file=self.file)
 
     def outside(
         self, layer: Sdf.Layer, asset: str, where: str | None, kind: str | None = None
@@ -250,13 +247,6 @@ def entry_names(package: Path) -> list[str]:
             return archive.namelist()
     except (OSError, zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError):
         return []
-
-
-def unsafe_entry(name: str) -> bool:
-    """Whether a package file's name is absolute (``/x``, ``\\x``, ``C:x``) or has a ``..``."""
-    if name.startswith(("/", "\\")) or re.match(r"^[A-Za-z]:", name):
-        return True
-    return ".." in re.split(r"[/\\]", name)
 
 
 def _is_package(layer: Sdf.Layer) -> bool:
