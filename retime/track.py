@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -146,8 +147,23 @@ class Track:
         return new
 
 
+#: The largest magnitude of a key time, a key value and a chord slope between neighbouring
+#: keys, and the reciprocal of the shortest interval between keys (:func:`key_problem`).
+#: Within it any product of two of these numbers (a slope times an interval, a squared speed,
+#: a value over an interval) stays below 1e300, finite in float64 with room for the sums the
+#: tangent rules and the Hermite basis take. float32 keys (glTF) always lie within it: their
+#: largest value is 3.4e38 and their smallest interval 1.4e-45.
+KEY_BOUND = 1e150
+
+
 def key_problem(times: NDArray[np.float64], values: NDArray[np.float64]) -> str | None:
-    """Why these keys cannot be a track, naming the first bad key; ``None`` if they can."""
+    """Why these keys cannot be a track, naming the first bad key; ``None`` if they can.
+
+    Keys must be finite, their times strictly increasing, and within :data:`KEY_BOUND`:
+    times and values of magnitude at most 1e150, neighbouring keys at least 1e-150 apart,
+    and no chord steeper than 1e150 (value change over time between neighbouring keys).
+    Beyond it the slopes and curves overflow to inf, which no operation can use.
+    """
     if times.shape[0] != values.shape[0]:
         return f"{times.shape[0]} key times but {values.shape[0]} values"
     # The usual case first, in as few passes as it takes: increasing times whose first and
@@ -159,7 +175,7 @@ def key_problem(times: NDArray[np.float64], values: NDArray[np.float64]) -> str 
         and (np.diff(times) > 0).all()
         and np.isfinite(values).all()
     ):
-        return None
+        return _bound_problem(times, values)
     bad = np.flatnonzero(~np.isfinite(times))
     if bad.size:
         return f"key time {bad[0]} is {times[bad[0]]}"
@@ -171,5 +187,48 @@ def key_problem(times: NDArray[np.float64], values: NDArray[np.float64]) -> str 
         i = bad[0] + 1
         return (
             f"key times are not strictly increasing at key {i} ({times[i - 1]:g} then {times[i]:g})"
+        )
+    return None
+
+
+def _bound_problem(times: NDArray[np.floating], values: NDArray[np.floating]) -> str | None:
+    """Which key of finite, increasing keys lies beyond :data:`KEY_BOUND`, if one does.
+
+    The chord slopes are computed only when the largest value change over the shortest
+    interval could exceed the bound (never for float32 keys): one scalar test otherwise.
+    """
+    bound = KEY_BOUND
+    flat = values.reshape(values.shape[0], -1)
+    largest = float(np.abs(flat).max()) if flat.size else 0.0
+    latest = max(abs(float(times[0])), abs(float(times[-1])))
+    gaps = np.diff(times.astype(np.float64))
+    shortest = float(gaps.min()) if gaps.size else math.inf
+    if (
+        latest <= bound
+        and largest <= bound
+        and shortest >= 1 / bound
+        and 2 * largest <= bound * shortest
+    ):
+        return None
+    if latest > bound:
+        i = int(np.flatnonzero(np.abs(times.astype(np.float64)) > bound)[0])
+        return f"key time {i} is {float(times[i]):g}: key times must lie within +-{bound:g}"
+    if largest > bound:
+        i = int(np.flatnonzero((np.abs(flat) > bound).any(axis=1))[0])
+        return f"key {i} (t={float(times[i]):g}) has a value beyond +-{bound:g}"
+    if shortest < 1 / bound:
+        i = int(np.flatnonzero(gaps < 1 / bound)[0]) + 1
+        return (
+            f"keys {i - 1} and {i} are {gaps[i - 1]:g} apart (t={float(times[i]):g}): "
+            f"keys must be at least {1 / bound:g} apart"
+        )
+    with np.errstate(over="ignore"):
+        slopes = np.abs(np.diff(flat.astype(np.float64), axis=0)) / gaps[:, None]
+    steep = np.flatnonzero((slopes > bound).any(axis=1))
+    if steep.size:
+        i = int(steep[0]) + 1
+        return (
+            f"keys {i - 1} and {i} (t={float(times[i - 1]):g} and {float(times[i]):g}) change "
+            f"by more than {bound:g} per time unit"
         )
     return None

@@ -17,12 +17,14 @@ import sys
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import FIXTURES
 from pxr import Sdf
 from support.cli import ERROR_PREFIX, RETIME, retime, snapshot, temp_leftovers
 
 from retime.formats.usd.stage import clean_message
+from retime.track import key_problem
 
 BLENDER = FIXTURES / "blender"
 
@@ -745,3 +747,83 @@ def test_a_package_with_a_zip_slip_name_is_refused(tmp_path, name, suffix):
     if suffix == ".usdz":
         assert proc.returncode == 1 and "zip slip" in proc.stderr, proc.stderr
         assert not out.exists()
+
+
+# ---- keys the Hermite maths would overflow on are refused, naming the track and key ---------
+
+#: samples -> what the refusal says
+OVERFLOWING = {
+    "huge values": ({"0": "(0, 0, 0)", "5": "(1e308, 1, 1)", "9": "(-1e308, 0, 0)"}, "key 1 (t=5)"),
+    "keys 1e-320 apart": (
+        {"0": "(0, 0, 0)", "1e-320": "(1, 1, 1)", "9": "(4, 0, 0)"},
+        "keys 0 and 1 are 9.99989e-321 apart",
+    ),
+    "steep chord": (
+        {"0": "(0, 0, 0)", "1e-60": "(1e100, 1, 1)", "9": "(4, 0, 0)"},
+        "keys 0 and 1 (t=0 and 1e-60) change by more than 1e+150",
+    ),
+    "huge times": ({"0": "(0, 0, 0)", "1e200": "(1, 1, 1)"}, "key time 1 is 1e+200"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(OVERFLOWING))
+@pytest.mark.parametrize("command", ["smooth", "reduce", "even"])
+def test_keys_beyond_the_bound_are_refused(tmp_path, case, command):
+    samples, says = OVERFLOWING[case]
+    src = write_stage(tmp_path / "in", samples=samples)
+    out = tmp_path / "out" / "o.usda"
+    proc = retime(command, "-q", src, "-o", out, cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    (line,) = proc.stderr.splitlines()
+    assert line.startswith(f"{ERROR_PREFIX}{src}: /A.xformOp:translate: "), line
+    assert says in line and "unexpected" not in line, line
+    assert not out.exists()
+
+
+def test_key_bound_is_the_shared_key_check():
+    """The bound is :func:`retime.track.key_problem`'s, which the glTF reader uses too (its
+    float32 keys always lie within it)."""
+    times = np.array([0.0, 1.0, 2.0])
+    ok = np.array([[0.0], [1e150], [-1e150]])
+    assert key_problem(times * 1e-140, ok / 1e146) is None  # chords of 2e144
+    assert (
+        key_problem(times, ok)
+        == "keys 1 and 2 (t=1 and 2) change by more than 1e+150 per time unit"
+    )
+    assert "beyond +-1e+150" in key_problem(times, ok * 2)
+    assert "are 1e-200 apart" in key_problem(times * 1e-200, ok * 0)
+    f32 = np.finfo(np.float32)
+    extreme = np.array([[f32.max], [-f32.max], [f32.max]], dtype=np.float32)
+    gaps = np.array([0, f32.smallest_subnormal, 2 * f32.smallest_subnormal], dtype=np.float32)
+    assert key_problem(gaps, extreme) is None
+
+
+# ---- corrupt crate values are refused in one line by every command ---------------------------
+
+HOSTILE = FIXTURES / "hostile"
+
+
+@pytest.mark.parametrize(
+    "name, says",
+    [
+        ("corrupt_asset_path.usdc", "Invalid asset path string"),
+        ("corrupt_value_type.usdc", "unsupported type enum value"),
+        ("non_utf8_type_name.usdc", "a name that is not UTF-8 text"),
+    ],
+)
+@pytest.mark.parametrize("command", ["smooth", "reduce", "even"])
+def test_a_corrupt_crate_value_is_refused_by_every_command(tmp_path, name, says, command):
+    """Written into another folder, where whether asset paths move is asked (and reading them
+    raised outside the guard when nothing changed)."""
+    src = tmp_path / "in" / name
+    src.parent.mkdir()
+    shutil.copy(HOSTILE / name, src)
+    for companion in ("sub.usda", "r.usda"):  # the layers non_utf8_type_name.usdc names
+        (src.parent / companion).write_text("#usda 1.0\n")
+    out = tmp_path / "out" / "o.usdc"
+    proc = retime(command, "-q", src, "-o", out, cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    (line,) = proc.stderr.splitlines()
+    assert line.startswith(ERROR_PREFIX) and says in line, line
+    assert "unexpected" not in line
+    assert not out.exists()

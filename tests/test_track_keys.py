@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from retime.track import key_problem
+from retime.track import KEY_BOUND, key_problem
 
 
 def _problem_by_definition(times: np.ndarray, values: np.ndarray) -> str | None:
@@ -24,10 +24,36 @@ def _problem_by_definition(times: np.ndarray, values: np.ndarray) -> str | None:
         return (
             f"key times are not strictly increasing at key {i} ({times[i - 1]:g} then {times[i]:g})"
         )
+    bound = KEY_BOUND
+    if times.size == 0:
+        return None
+    bad = np.flatnonzero(np.abs(times) > bound)
+    if bad.size:
+        return f"key time {bad[0]} is {times[bad[0]]:g}: key times must lie within +-{bound:g}"
+    flat = values.reshape(values.shape[0], -1)
+    bad = np.flatnonzero((np.abs(flat) > bound).any(axis=1))
+    if bad.size:
+        return f"key {bad[0]} (t={times[bad[0]]:g}) has a value beyond +-{bound:g}"
+    gaps = np.diff(times)
+    bad = np.flatnonzero(gaps < 1 / bound)
+    if bad.size:
+        i = bad[0] + 1
+        return (
+            f"keys {i - 1} and {i} are {gaps[i - 1]:g} apart (t={times[i]:g}): "
+            f"keys must be at least {1 / bound:g} apart"
+        )
+    with np.errstate(over="ignore"):
+        bad = np.flatnonzero((np.abs(np.diff(flat, axis=0)) / gaps[:, None] > bound).any(axis=1))
+    if bad.size:
+        i = bad[0] + 1
+        return (
+            f"keys {i - 1} and {i} (t={times[i - 1]:g} and {times[i]:g}) change "
+            f"by more than {bound:g} per time unit"
+        )
     return None
 
 
-SPOILERS = [np.nan, np.inf, -np.inf, 0.0, -1.0, 1e300]
+SPOILERS = [np.nan, np.inf, -np.inf, 0.0, -1.0, 1e300, 1e-160, 1e149]
 
 
 @pytest.mark.parametrize("seed", range(60))

@@ -29,7 +29,7 @@ from pxr import Sdf, Usd, UsdGeom, Vt
 from ..._gc import collection_paused
 from ...errors import RetimeError
 from ...options import Limits
-from ...track import LINEAR, STEP, Track, key_problem
+from ...track import KEY_BOUND, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from . import skeleton
 from .keys import MATRIX, OP_TYPES, STORED_AS, Array, KeyContext, Keys, ValueType, read_keys
@@ -142,19 +142,33 @@ def _check_rates(stage: Usd.Stage, path: Path) -> tuple[float, float]:
 
 
 def _check_keys(tracks: list[Track], file: Path) -> None:
-    """Refuse keys that cannot be a track (NaN, repeated times), naming the first bad track.
+    """Refuse keys that cannot be a track (NaN, repeated times, numbers beyond
+    :data:`KEY_BOUND`), naming the first bad track.
 
     All tracks are checked in a few whole-file numpy passes; :func:`key_problem` words the
     error for the track that fails (one call per track was a tenth of reading 10,000 ops).
+    The bound on chord slopes is checked as :func:`key_problem` does first: twice the largest
+    value over the shortest interval.
     """
     if not tracks:
         return
     times = np.concatenate([t.times for t in tracks])
-    values_ok = np.isfinite(np.concatenate([t.values.ravel() for t in tracks])).all()
+    values = np.abs(np.concatenate([t.values.ravel() for t in tracks]))
     starts = np.cumsum([t.keys for t in tracks])[:-1]
-    rising = np.diff(times) > 0
-    rising[starts - 1] = True  # the step from one track's last key to the next track's first
-    if values_ok and np.isfinite(times).all() and rising.all():
+    gaps = np.diff(times)
+    gaps[starts - 1] = np.inf  # the step from one track's last key to the next track's first
+    with np.errstate(invalid="ignore"):
+        largest = float(values.max()) if values.size else 0.0
+        shortest = float(gaps.min()) if gaps.size else np.inf
+        latest = float(np.abs(times).max())
+    if (
+        np.isfinite(largest)
+        and np.isfinite(latest)
+        and largest <= KEY_BOUND
+        and latest <= KEY_BOUND
+        and shortest >= 1 / KEY_BOUND
+        and 2 * largest <= KEY_BOUND * shortest
+    ):
         return
     for track in tracks:
         problem = key_problem(track.times, track.values)

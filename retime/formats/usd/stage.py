@@ -163,7 +163,9 @@ def describe_failure(exc: BaseException) -> str | None:
     anything else (a bug: let it surface as one).
 
     ``OSError`` is named by its errno (disk full, read-only folder, permission denied), a
-    broken zip archive as a corrupt package, a ``Tf.ErrorException`` by its first message.
+    broken zip archive as a corrupt package, a ``Tf.ErrorException`` by its first message,
+    a ``UnicodeDecodeError`` (a prim's type name or a token of corrupt bytes, which pxr
+    hands Python undecoded) as a name that is not text.
     """
     if isinstance(exc, OSError):
         problem = _OS_PROBLEMS.get(exc.errno or -1) or one_line(exc.strerror or str(exc))
@@ -179,6 +181,8 @@ def describe_failure(exc: BaseException) -> str | None:
         return message
     if isinstance(exc, MemoryError):
         return "out of memory"
+    if isinstance(exc, UnicodeDecodeError):  # pxr handing Python a name of the file's bytes
+        return "the file holds a name that is not UTF-8 text (a corrupt file)"
     return None
 
 

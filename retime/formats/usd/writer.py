@@ -192,10 +192,15 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
             "an override layer sublayers the input: choose another output than the input",
             file=dst,
         )
-    if not changed and _copyable(doc, dst, output):
-        with guarded(dst, "cannot write USD"):
-            copy_into_place(doc.path, dst)
-        return
+    if not changed:
+        # guarded: whether the paths move reads every asset path of the root layer, which in
+        # a corrupt crate can be the first value read at all
+        with guarded(doc.path, "cannot read USD"):
+            copyable = _copyable(doc, dst, output)
+        if copyable:
+            with guarded(dst, "cannot write USD"):
+                copy_into_place(doc.path, dst)
+            return
     suffix = dst.suffix.lower()
     repack = suffix == ".usdz" and doc.is_package and not output.override
     # guarded: a full disk, a read-only folder or a failing pxr call is one clear error
