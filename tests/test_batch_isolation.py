@@ -133,7 +133,8 @@ def test_a_segfault_in_pxr_fails_only_its_file(tmp_path: Path) -> None:
         (line,) = error_lines(proc.stderr)
         assert proc.stderr.count("\n") == 1
         assert "a_crash.usdc" in line and "USD library (pxr) crashed" in line
-        assert "SIGSEGV" in line
+        # SIGSEGV in Usd.Stage.Open, or SIGABRT in the path check's read of the layer before
+        assert "SIGSEGV" in line or "SIGABRT" in line
         assert [f["ok"] for f in json.loads(proc.stdout)["files"]] == [False, True]
         assert outputs(out) == ["b_ok.usda"]
 

@@ -258,7 +258,9 @@ def test_usd_spline_override_for_many_files(tmp_path: Path) -> None:
         (sub,) = layer.subLayerPaths  # a small layer over the input
         assert (out / sub).resolve() == src.resolve()
         assert ".spline" in (out / src.name).read_text()
-    doc = json.loads(retime("inspect", out / cubes.name, "--json").stdout)
+    # an override layer sublayers its input, here in another folder
+    inspected = retime("inspect", out / cubes.name, "--json", "--allow-outside-paths")
+    doc = json.loads(inspected.stdout)
     tracks = doc["files"][0]["tracks"]
     curves = [t for t in tracks if t["keys"]]
     assert [(t["target"], t["interpolation"]) for t in curves] == [

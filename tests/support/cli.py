@@ -251,9 +251,11 @@ class Mixed:
         self.inputs = build_mixed_inputs(base)
         self.before = snapshot(self.inputs)
         self.out = base / "out"
-        self.proc = retime("smooth", self.inputs, "-o", self.out, "--json", "-j", "2")
-        self.inspect_in = retime("inspect", self.inputs, "--json")
-        self.inspect_out = retime("inspect", self.out, "--json")
+        # 48_24.usda sublayers usd-wg-assets' _common, a sibling folder of its own
+        trusted = "--allow-outside-paths"
+        self.proc = retime("smooth", self.inputs, "-o", self.out, "--json", "-j", "2", trusted)
+        self.inspect_in = retime("inspect", self.inputs, "--json", trusted)
+        self.inspect_out = retime("inspect", self.out, "--json", trusted)
 
     def doc(self) -> dict[str, Any]:
         return json.loads(self.proc.stdout)
