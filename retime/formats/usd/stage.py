@@ -17,6 +17,7 @@ from typing import BinaryIO
 from pxr import Pcp, Sdf, Tf, Usd, UsdUtils
 
 from ...errors import RetimeError
+from .paths import check_layers
 from .text import QUOTE_LIMIT, one_line
 
 #: Composition errors that mean part of the scene is missing: the animation retime would read
@@ -162,7 +163,9 @@ def describe_failure(exc: BaseException) -> str | None:
     anything else (a bug: let it surface as one).
 
     ``OSError`` is named by its errno (disk full, read-only folder, permission denied), a
-    broken zip archive as a corrupt package, a ``Tf.ErrorException`` by its first message.
+    broken zip archive as a corrupt package, a ``Tf.ErrorException`` by its first message,
+    a ``UnicodeDecodeError`` (a prim's type name or a token of corrupt bytes, which pxr
+    hands Python undecoded) as a name that is not text.
     """
     if isinstance(exc, OSError):
         problem = _OS_PROBLEMS.get(exc.errno or -1) or one_line(exc.strerror or str(exc))
@@ -178,6 +181,8 @@ def describe_failure(exc: BaseException) -> str | None:
         return message
     if isinstance(exc, MemoryError):
         return "out of memory"
+    if isinstance(exc, UnicodeDecodeError):  # pxr handing Python a name of the file's bytes
+        return "the file holds a name that is not UTF-8 text (a corrupt file)"
     return None
 
 
@@ -204,16 +209,21 @@ def clean_message(text: str) -> str:
 PRIVATE_ARG = "retime_private"
 
 
-def open_stage(path: Path) -> Usd.Stage:
+def open_stage(path: Path, allow_outside_paths: bool = False) -> Usd.Stage:
     """Open ``path`` with every payload loaded, on a root layer of its own (:data:`PRIVATE_ARG`).
 
-    Raises :class:`RetimeError` for a layer that does not parse (``Usd.Stage.Open`` raises) and
-    for a sublayer, reference or payload that cannot be opened (the stage opens, and
-    ``GetCompositionErrors`` names it).
+    Before the stage is composed, every file it would open is checked to lie in the folder
+    of ``path`` or below (:func:`.paths.check_layers`), unless ``allow_outside_paths``.
+    Raises :class:`RetimeError` for a path that leads outside, for a layer that does not
+    parse (``Usd.Stage.Open`` raises) and for a sublayer, reference or payload that cannot
+    be opened (the stage opens, and ``GetCompositionErrors`` names it).
     """
     try:
         root = Sdf.Layer.FindOrOpen(str(path), args={PRIVATE_ARG: uuid.uuid4().hex})
+        # the layers the check opened stay open until the stage has them
+        checked = [] if root is None else check_layers(root, path, allow_outside_paths)
         stage = None if root is None else Usd.Stage.Open(root, Usd.Stage.LoadAll)
+        del checked
     except Tf.ErrorException as error:
         message = clean_message(error_text(error))
         raise RetimeError(f"cannot read USD: {message}", file=path) from None
