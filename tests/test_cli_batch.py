@@ -169,7 +169,7 @@ def test_json_tracks_match_inspect_and_the_written_files(mixed: Mixed) -> None:
 
 def test_j2_and_j1_give_identical_bytes_and_order(mixed: Mixed) -> None:
     out1 = mixed.base / "out_j1"
-    proc = retime("smooth", mixed.inputs, "-o", out1, "--json", "-j", "1")
+    proc = retime("smooth", mixed.inputs, "-o", out1, "--json", "-j", "1", "--allow-outside-paths")
     assert proc.returncode == 1
     assert files_under(out1) == files_under(mixed.out)
     for rel in sorted(files_under(out1)):

@@ -144,10 +144,16 @@ def test_tiny_time_codes_per_second_is_refused_before_baking(tmp_path):
 
 
 def test_huge_time_codes_are_refused(tmp_path):
+    # beyond what the maths can hold: refused as keys, whatever the command
     samples = {"-1e300": "(0, 0, 0)", "1e300": "(1, 1, 1)"}
     src = write_stage(tmp_path / "in", samples=samples)
-    line = refused(src, tmp_path / "out" / "o.usda", says="--max-samples", cwd=tmp_path)
-    assert "about 2e+300 samples" in line
+    line = refused(src, tmp_path / "out" / "o.usda", says="key times must lie within", cwd=tmp_path)
+    assert "/A.xformOp:translate" in line and "-1e+300" in line
+    # within it, but a bake at every frame would be endless: refused by the bake's bound
+    samples = {"-1e12": "(0, 0, 0)", "1e12": "(1, 1, 1)"}
+    src = write_stage(tmp_path / "in2", samples=samples)
+    line = refused(src, tmp_path / "out2" / "o.usda", says="--max-samples", cwd=tmp_path)
+    assert "about 2000000000003 samples" in line
 
 
 def test_max_samples_bounds_baking_and_reading(tmp_path):
