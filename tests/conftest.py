@@ -82,6 +82,20 @@ def usd_real(name: str) -> Path:
     return USD_FIXTURES / {**USD_REAL_ANIMATED, **USD_REAL_STILL}[name]
 
 
+# ---- the slow tiers -----------------------------------------------------------------------------
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Every test that uses Blender (the ``blender`` fixture, directly or through another
+    fixture) is in the ``blender`` tier, so that the quick default run leaves it out (the
+    markers and the default selection are in ``pyproject.toml``). Runs before pytest's own
+    ``-m`` selection, which then sees the marker."""
+    for item in items:
+        if "blender" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.blender)
+
+
 # ---- fixtures -----------------------------------------------------------------------------------
 
 

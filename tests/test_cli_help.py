@@ -104,9 +104,9 @@ def test_build_parser_imports_nothing_heavy() -> None:
 
 
 def test_readme_says_how_to_install_the_report_beside_its_commands() -> None:
-    """The quick start's first command stays as it is (it needs no extra); every README code
-    block that runs ``retime report`` or ``retime view`` is followed by how to install the
-    report extra, from a checkout and from the index."""
+    """The quick start's first command stays as it is (it needs no extra); every code block of
+    the README and of docs/ that runs ``retime report`` or ``retime view`` is followed by how
+    to install the report extra, from a checkout and from the index."""
     from conftest import ROOT
 
     text = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -115,9 +115,14 @@ def test_readme_says_how_to_install_the_report_beside_its_commands() -> None:
         quick
         == "pip install . && retime smooth fixtures/made/paper_uneven.gltf -o paper_smooth.gltf"
     )
-    blocks = text.split("```")
-    for i in range(1, len(blocks), 2):  # the code blocks, each with the prose after it
-        if re.search(r"^retime (report|view) ", blocks[i], re.M):
-            after = blocks[i + 1][:400]
-            assert 'pip install ".[report]"' in after, blocks[i]
-            assert 'pip install "retime[report]"' in after, blocks[i]
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    shown = 0  # code blocks that run report or view
+    for page in pages:
+        blocks = page.read_text(encoding="utf-8").split("```")
+        for i in range(1, len(blocks), 2):  # the code blocks, each with the prose after it
+            if re.search(r"^retime (report|view) ", blocks[i], re.M):
+                shown += 1
+                after = blocks[i + 1][:400]
+                assert 'pip install ".[report]"' in after, (page.name, blocks[i])
+                assert 'pip install "retime[report]"' in after, (page.name, blocks[i])
+    assert shown >= 2  # the README's example and docs/report.md's

@@ -43,6 +43,8 @@ from support.cli import (
 from retime.api import reduce_files, smooth_files
 from retime.errors import UsageError
 
+pytestmark = pytest.mark.cluster  # a tier of its own: python -m pytest -m cluster
+
 if TYPE_CHECKING:
     from support.dask_cluster import LoopbackCluster
 

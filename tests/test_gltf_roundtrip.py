@@ -483,18 +483,18 @@ def test_generator_is_kept_and_may_name_retime(corpus):
         assert after["version"] == "2.0"
 
 
-def test_a_generator_that_names_retime_gets_no_second_stamp_as_the_readme_says(tmp_path):
+def test_a_generator_that_names_retime_gets_no_second_stamp_as_the_docs_say(tmp_path):
     """The made fixtures' generator already names retime: smoothing keeps it as it was (no
-    "; retime VERSION" appended), and the README's glTF section says so."""
+    "; retime VERSION" appended), and docs/gltf.md says so."""
     src = MADE / "paper_uneven.gltf"
     before = dec.raw_json(src)["asset"]["generator"]
     assert "retime" in before
     out = tmp_path / "out.gltf"
     retime.smooth_file(src, out)
     assert dec.raw_json(out)["asset"]["generator"] == before
-    readme = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+    page = " ".join((ROOT / "docs" / "gltf.md").read_text(encoding="utf-8").split())
     assert "`asset.generator` gets `; retime VERSION` appended unless it already names retime" in (
-        readme
+        page
     )
 
 
@@ -546,7 +546,7 @@ def test_unknown_extension_survives_and_the_motion_is_right(tmp_path):
     reason="writer._prune keeps every orphaned accessor (and its bytes) when extensionsUsed names "
     "an extension outside PRUNE_SAFE_EXTENSIONS, because such an extension might hold accessor "
     "indices and renumbering would corrupt it. Kept on purpose (valid output, only larger), as "
-    "the README (glTF) says.",
+    "docs/gltf.md says.",
 )
 def test_unknown_extension_output_has_no_orphans(tmp_path):
     # (the same bytes as the output validated in the test above)

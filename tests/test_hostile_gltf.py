@@ -36,7 +36,7 @@ from support.gltf_builder import Builder
 import retime as api
 from retime.errors import RetimeError
 
-#: The deepest JSON retime reads (README, "Safety"; retime.formats.gltf.jsontree.MAX_DEPTH).
+#: The deepest JSON retime reads (docs/safety.md; retime.formats.gltf.jsontree.MAX_DEPTH).
 MAX_JSON_DEPTH = 10_000
 KEYS = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [3, 1, 0]]
 BUFFER_NAME = re.compile(r"(?P<stem>.+)\.[0-9a-f]{16}\.bin")

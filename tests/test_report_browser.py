@@ -19,6 +19,8 @@ from conftest import ROOT
 
 from retime.report import PAPER_FRAMES, paper_experiment_tracks, report_tracks, write_html
 
+pytestmark = pytest.mark.browser  # a tier of its own: python -m pytest -m browser
+
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = [
     "--no-sandbox",

@@ -12,7 +12,7 @@ frames 1..6 by eye (Table 1, with the text around it: "Good" > "Better" > "Mediu
 
 and claim that the frame-aware rule's velocity is more uniform than the centripetal one's.
 The tests below pin which of these orderings the numbers reproduce and which they do not;
-the README states the same, so a change here must change the README.
+docs/paper.md states the same, so a change here must change that page.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def test_agrees_pchip_has_the_least_uniform_velocity_with_one_sided_ends(even_on
     assert ranking(even_one_sided, "speed_cv")[-1] == "pchip"
 
 
-# -- disagreements (stated in the README) -------------------------------------------------
+# -- disagreements (stated in docs/paper.md) ----------------------------------------------
 
 
 def test_disagrees_with_zero_ends_pchip_speed_is_more_uniform_than_the_hermite_rules(even):
@@ -125,7 +125,7 @@ def test_uneven_frames_shape_continuity_trades_speed_jumps_for_fairness():
     assert max(t, key=lambda k: t[k]["overshoot"]) == "natural-spline"
 
 
-# -- the README's tables, as printed ------------------------------------------------------
+# -- docs/paper.md's tables, as printed ---------------------------------------------------
 
 README_ROWS = {
     (PAPER_FRAMES[0], "zero"): """
@@ -172,3 +172,24 @@ def test_readme_tables_are_what_the_report_prints(frames, ends):
         assert row.split() == next(
             line.split() for line in text.splitlines() if line.startswith(row[:32])
         ), row
+
+
+def test_the_paper_page_prints_the_tables_the_report_prints():
+    """Every row of the three tables in docs/paper.md's first section is a row of the report's
+    text for its case, number for number: the page cannot drift from the tables above."""
+    from conftest import ROOT
+
+    page = (ROOT / "docs" / "paper.md").read_text(encoding="utf-8")
+    section = page.split("\n## ", 2)[1]  # the six keys of section 3.3
+    tables = section.split("```")[1::2]
+    cases = [(PAPER_FRAMES[0], "zero"), (PAPER_FRAMES[0], "one-sided"), (PAPER_FRAMES[1], "zero")]
+    assert len(tables) == len(cases)
+    for table, (frames, ends) in zip(tables, cases, strict=True):
+        report = report_tracks(
+            paper_experiment_tracks(frames), source_name="paper", options=SmoothOptions(ends=ends)
+        )
+        printed = {line[:32].strip(): line.split() for line in report.to_text().splitlines()}
+        rows = [row for row in table.strip("\n").splitlines() if not row.startswith("  curve")]
+        assert len(rows) >= 6
+        for row in rows:
+            assert printed[row[:32].strip()] == row.split(), row

@@ -1,6 +1,6 @@
 """Which viewers play what retime writes: Blender 4.5 (its glTF and USD importers), three.js
-and usd-core, each checked against retime's own curve. README.md, "Which viewers play it",
-states what these tests measure.
+and usd-core, each checked against retime's own curve. docs/viewers.md states what these
+tests measure.
 
 Inputs are Blender's own exports (``fixtures/blender/``): ``object.usda`` (TRS ops),
 ``object_tos.usda`` (translate/orient/scale), ``camera.usda`` (two animated objects),
@@ -388,12 +388,12 @@ def test_usd_core_plays_samples(made, case):
         )
 
 
-def test_readme_table_names_these_tests():
-    """Every test the README's "Which viewers play it" section cites is one of this module."""
+def test_viewers_page_names_these_tests():
+    """Every test that docs/viewers.md ("Which viewers play it") cites is one of this module."""
     from conftest import ROOT
 
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = readme.split("## Which viewers play it", 1)[1].split("\n## ", 1)[0]
+    page = (ROOT / "docs" / "viewers.md").read_text(encoding="utf-8")
+    section = page.split("# Which viewers play it", 1)[1].split("\n## ", 1)[0]
     cited = set(re.findall(r"`(test_\w+)`", section))
     assert len(cited) >= 7
     assert cited <= {name for name in globals() if name.startswith("test_")}
