@@ -127,7 +127,7 @@ def test_uneven_frames_shape_continuity_trades_speed_jumps_for_fairness():
 
 # -- docs/paper.md's tables, as printed ---------------------------------------------------
 
-README_ROWS = {
+PAGE_ROWS = {
     (PAPER_FRAMES[0], "zero"): """
   as file (LINEAR)                 0.1741      0.2929    180.00      45.00        0          0
   frame-aware (smooth) [fig. 5]    0.2742      0.0000    258.44       0.00   19.255    0.06766
@@ -162,13 +162,13 @@ README_ROWS = {
 
 
 @pytest.mark.parametrize(
-    ("frames", "ends"), list(README_ROWS), ids=["frames 1..6", "frames 0..60", "one-sided ends"]
+    ("frames", "ends"), list(PAGE_ROWS), ids=["frames 1..6", "frames 0..60", "one-sided ends"]
 )
-def test_readme_tables_are_what_the_report_prints(frames, ends):
+def test_paper_page_tables_are_what_the_report_prints(frames, ends):
     options = SmoothOptions(ends=ends)
     report = report_tracks(paper_experiment_tracks(frames), source_name="paper", options=options)
     text = report.to_text()
-    for row in README_ROWS[frames, ends].strip("\n").splitlines():
+    for row in PAGE_ROWS[frames, ends].strip("\n").splitlines():
         assert row.split() == next(
             line.split() for line in text.splitlines() if line.startswith(row[:32])
         ), row
