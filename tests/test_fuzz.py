@@ -22,6 +22,8 @@ import pytest
 from conftest import BOX_EMBEDDED, BOX_GLB, BOX_GLTF, FIXTURES, MADE, USD_MADE
 from support.cli import ERROR_PREFIX, retime
 
+pytestmark = pytest.mark.slow  # minutes on a loaded machine: python -m pytest -m slow
+
 SEED = int(os.environ.get("SEED", "20161105"))
 MUTANTS = int(os.environ.get("MUTANTS", "400"))
 SOURCES = [

@@ -338,6 +338,7 @@ def _places(value: Any, path: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
     return found
 
 
+@pytest.mark.slow  # a smooth of the file for each of 11 wrong values of every key: minutes
 @pytest.mark.parametrize(
     "fixture", [MADE / "every_channel.gltf", BOX_GLTF], ids=["every_channel", "BoxAnimated"]
 )

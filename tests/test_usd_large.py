@@ -7,9 +7,12 @@ tests: the machines running them are shared and noisy.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from pxr import Gf, Sdf
 
 import retime
+
+pytestmark = pytest.mark.slow  # a large stage: python -m pytest -m slow
 
 PRIMS, SAMPLES = 2000, 100
 
