@@ -1,5 +1,6 @@
 """Every relative link and image in the README and the docs resolves: the file exists, and a
-``#fragment`` names a heading of the page it points to (GitHub's anchors)."""
+``#fragment`` names a heading of the page it points to (GitHub's anchors). And the README
+stays a front page."""
 
 from __future__ import annotations
 
@@ -73,3 +74,10 @@ def test_every_relative_link_resolves(page: Path) -> None:
         elif fragment and dest.suffix == ".md" and fragment not in anchors(dest):
             broken.append(f"{target}: no heading #{fragment} in {dest.name}")
     assert broken == []
+
+
+def test_the_readme_is_a_front_page() -> None:
+    """The README stays a front page (what retime is, which command, install, examples,
+    links); the long sections live in docs/."""
+    lines = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= 250
