@@ -489,12 +489,22 @@ def test_good_sparse_storage_still_reads(tmp_path: Path) -> None:
 #: A child that runs the retime CLI with ``os.replace`` wrapped: after publishing a ``.bin``
 #: it does what argv[1] says (``kill``: die at once; ``pause``: announce it and wait for a
 #: go-ahead file or 30 s); ``term`` announces the first rename and sleeps before it, waiting
-#: for SIGTERM.
+#: for SIGTERM. ``lock`` wraps ``fcntl.flock`` instead: before taking its first lock of a
+#: folder it announces it and waits for the go-ahead file.
 STAGED = r"""
-import os, sys, time
+import fcntl, os, stat, sys, time
 from pathlib import Path
 mode, flag = sys.argv[1], Path(sys.argv[2])
 real = os.replace
+real_flock = fcntl.flock
+def staged_flock(fd, op):
+    if mode == "lock" and stat.S_ISDIR(os.fstat(fd).st_mode) and not flag.exists():
+        flag.with_suffix(".ready").touch()
+        end = time.monotonic() + 30
+        while not flag.exists() and time.monotonic() < end:
+            time.sleep(0.02)
+    return real_flock(fd, op)
+fcntl.flock = staged_flock
 def staged(src, dst, *a, **k):
     if mode == "term":
         flag.with_suffix(".ready").touch()
@@ -589,6 +599,31 @@ def test_concurrent_writers_of_one_output_leave_a_matching_pair(tmp_path: Path) 
         assert proc.returncode == 0, err
     assert pair(out) in expected
     assert sorted(p.name for p in out.parent.iterdir()) == sorted(["scene.gltf", *pair(out)[1]])
+
+
+def test_a_buffer_found_before_the_lock_is_checked_again_under_it(tmp_path: Path) -> None:
+    """A finds the buffer it needs already in place (a rerun of the same output) and waits for
+    the folder lock while B replaces the output, removing that buffer: unfixed, A then
+    published a .gltf naming the removed buffer, and both exited 0."""
+    src = scene(tmp_path / "in")
+    out = tmp_path / "out" / "scene.gltf"
+    expected = [solo(tmp_path), solo(tmp_path, "--paths", "scale")]
+    first = retime("smooth", src, "-o", out)
+    assert first.returncode == 0, first.stderr
+    assert pair(out) == expected[0]
+    flag = tmp_path / "go"
+    a = staged("lock", flag, "smooth", src, "-o", out)
+    wait_for(flag.with_suffix(".ready"), a)  # A has made its bytes and waits for the lock
+    b = retime("smooth", src, "-o", out, "--paths", "scale")
+    assert b.returncode == 0, b.stderr
+    assert pair(out) == expected[1]  # B removed the buffer A found
+    flag.touch()
+    _, err = a.communicate(timeout=120)
+    assert a.returncode == 0, err
+    names = [buf["uri"] for buf in dec.raw_json(out)["buffers"]]
+    assert all((out.parent / name).is_file() for name in names), names
+    assert pair(out) == expected[0]
+    assert sorted(p.name for p in out.parent.iterdir()) == sorted(["scene.gltf", *names])
 
 
 def test_previous_content_named_buffer_is_removed_and_nothing_else(tmp_path: Path) -> None:

@@ -859,8 +859,10 @@ def _publish_gltf(doc: GltfDocument, dst: Path, text: bytes, binary: bytes | Non
     Order: the buffer is renamed into place first, then the ``.gltf`` (the commit point),
     then the previous output's own content-named buffer is removed. Under a kill at any
     step the ``.gltf`` at ``dst`` and the buffer it names stay a matching pair. The folder
-    lock makes the renames and the removal of concurrent writers of one folder take turns.
-    An existing file is never rewritten: a buffer file already holding the same bytes is
+    lock makes the renames and the removal of concurrent writers of one folder take turns,
+    and whether the buffer is already in place is decided under it: another writer may
+    remove a buffer found before the lock (its own previous one) while this one waits for
+    it. An existing file is never rewritten: a buffer file already holding the same bytes is
     used as it is, and one of the input's buffer files is never replaced.
     """
     bin_path = None if binary is None else dst.parent / buffer_name(dst.stem, binary)
@@ -869,16 +871,25 @@ def _publish_gltf(doc: GltfDocument, dst: Path, text: bytes, binary: bytes | Non
     with contextlib.ExitStack() as stack:
         tmp_gltf = stack.enter_context(temporary(dst))
         tmp_gltf.write_bytes(text)
-        tmp_bin = None
-        if bin_path is not None and binary is not None and not _holds(bin_path, binary):
+
+        def staged_buffer() -> Path | None:
+            """The temporary holding ``binary``, or ``None`` if its file holds it already."""
+            if bin_path is None or binary is None or _holds(bin_path, binary):
+                return None
             if bin_path.resolve() in inputs:
                 raise doc.error(
                     f"writing {bin_path} would overwrite a buffer of the input; "
                     "choose another output name"
                 )
-            tmp_bin = stack.enter_context(temporary(bin_path))
-            tmp_bin.write_bytes(binary)
+            tmp = stack.enter_context(temporary(bin_path))
+            tmp.write_bytes(binary)
+            return tmp
+
+        # Written before the lock, so the lock is held for renames only (mostly).
+        tmp_bin = staged_buffer()
         with folder_lock(dst.parent):
+            if tmp_bin is None:
+                tmp_bin = staged_buffer()  # the buffer found in place may have gone since
             if tmp_bin is not None and bin_path is not None:
                 commit(tmp_bin, bin_path)
             previous = _previous_buffers(dst)
