@@ -232,6 +232,41 @@ def test_in_place_leaves_a_shared_buffer_alone(tmp_path: Path) -> None:
     assert dec.interpolations(dec.raw_json(a)) == ["CUBICSPLINE"]
 
 
+def test_in_place_leaves_a_shared_buffer_named_like_retimes_alone(tmp_path: Path) -> None:
+    """a.gltf and b.gltf share a.0123456789abcdef.bin, named as retime names its buffers but
+    not holding bytes of that hash: unfixed, smoothing a in place removed it, and b then
+    failed to read."""
+    look_alike = "a.0123456789abcdef.bin"
+    a = scene(tmp_path, "a.gltf", uri=look_alike)
+    b = scene(tmp_path, "b.gltf", uri=look_alike)
+    shared = (tmp_path / look_alike).read_bytes()
+    assert not hashlib.sha256(shared).hexdigest().startswith("0123456789abcdef")
+    b_before = retime("inspect", b, "--json")
+    assert b_before.returncode == 0, b_before.stderr
+    proc = retime("smooth", a, "--in-place")
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / look_alike).read_bytes() == shared
+    b_after = retime("inspect", b, "--json")
+    assert b_after.returncode == 0, b_after.stderr
+    tracks = [json.loads(p.stdout)["files"][0]["tracks"] for p in (b_before, b_after)]
+    assert tracks[0] == tracks[1]
+    (uri,) = [buf["uri"] for buf in dec.raw_json(a)["buffers"]]
+    assert uri != look_alike and BUFFER_NAME.fullmatch(uri).group("stem") == "a"
+
+
+def test_in_place_again_removes_the_buffer_it_wrote_before(tmp_path: Path) -> None:
+    """A buffer whose name is the hash of its bytes is retime's own: smoothing in place again
+    replaces it; the input's plain buffer stays."""
+    a = scene(tmp_path, "a.gltf")
+    names = []
+    for options in (["--method", "catmull-rom"], ["--ends", "one-sided"]):
+        proc = retime("smooth", a, "--in-place", *options)
+        assert proc.returncode == 0, proc.stderr
+        names += list(pair(a)[1])
+    assert names[0] != names[1]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["a.gltf", "a.bin", names[1]])
+
+
 @pytest.mark.parametrize("how", ["same path", "symlink", "hard link"])
 @pytest.mark.parametrize("suffix", [".gltf", ".glb", ".usda"])
 def test_output_that_is_the_input_is_a_usage_error(tmp_path: Path, how: str, suffix: str) -> None:

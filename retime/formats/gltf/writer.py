@@ -829,12 +829,32 @@ def _holds(path: Path, data: bytes) -> bool:
         os.close(fd)
 
 
+def _named_by_its_hash(path: Path) -> bool:
+    """Whether ``path`` is a regular file (not a symlink) whose bytes hash to the name
+    :func:`buffer_name` gives them: a buffer retime wrote, not one that only looks alike."""
+    digest = path.name.rsplit(".", 2)[-2] if path.name.count(".") >= 2 else ""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError:
+        return False
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return False
+        with os.fdopen(os.dup(fd), "rb") as f:
+            return hashlib.file_digest(f, "sha256").hexdigest()[:HASH_DIGITS] == digest
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+
+
 def _previous_buffers(dst: Path) -> set[str]:
     """The content-named buffer files (:func:`buffer_name`) of the ``.gltf`` now at ``dst``.
 
     Only these may be removed when ``dst`` is replaced: named by retime's pattern for this
-    very output, beside it, and referenced by the file being replaced. Anything unreadable or
-    odd (a symlink, not JSON) names none, so nothing is removed.
+    very output, beside it, and referenced by the file being replaced (whether the bytes
+    are those of the name is for :func:`_named_by_its_hash`, under the folder lock).
+    Anything unreadable or odd (a symlink, not JSON) names none, so nothing is removed.
     """
     pattern = re.compile(re.escape(dst.stem) + rf"\.[0-9a-f]{{{HASH_DIGITS}}}\.bin")
     try:
@@ -857,7 +877,8 @@ def _publish_gltf(doc: GltfDocument, dst: Path, text: bytes, binary: bytes | Non
     """Write ``dst`` (a ``.gltf``) and, if ``binary`` is given, its content-named buffer.
 
     Order: the buffer is renamed into place first, then the ``.gltf`` (the commit point),
-    then the previous output's own content-named buffer is removed. Under a kill at any
+    then the previous output's own content-named buffer is removed (only if its bytes hash
+    to its name: a file that merely looks alike is not retime's). Under a kill at any
     step the ``.gltf`` at ``dst`` and the buffer it names stay a matching pair. The folder
     lock makes the renames and the removal of concurrent writers of one folder take turns,
     and whether the buffer is already in place is decided under it: another writer may
@@ -896,8 +917,12 @@ def _publish_gltf(doc: GltfDocument, dst: Path, text: bytes, binary: bytes | Non
             commit(tmp_gltf, dst)
             for name in sorted(previous - {None if bin_path is None else bin_path.name}):
                 old = dst.parent / name
-                # Not in place, a file the input reads is the input's, whatever its name.
+                # Not in place, a file the input reads is the input's, whatever its name;
+                # in place, too, unless its bytes are those of its name: a look-alike may
+                # be shared with other assets.
                 if not in_place and old.resolve() in inputs:
+                    continue
+                if not _named_by_its_hash(old):
                     continue
                 with contextlib.suppress(FileNotFoundError):
                     old.unlink()
