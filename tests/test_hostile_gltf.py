@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 from conftest import BOX_GLTF, MADE, USD_MADE
 from support import gltf_decode as dec
+from support import node_tools
 from support.cli import ERROR_PREFIX, assert_no_traceback, error_lines, retime
 from support.cli import temp_leftovers as temps
 from support.gltf_builder import Builder
@@ -456,6 +457,53 @@ def test_json_nested_beyond_the_limit_is_one_clear_error(tmp_path: Path) -> None
 
 
 # ---- 11: outputs are always finite and read back ------------------------------------------
+
+
+def with_number(path: Path, text: str) -> Path:
+    """``path`` with ``extras`` holding ``{"big": [0, {"x/y": NUMBER}]}``, NUMBER written as
+    ``text`` (json.dumps cannot write 1e400 or a literal as it is)."""
+    edit(path, lambda doc: doc.update(extras={"big": [0, {"x/y": 123456789}]}))
+    path.write_text(path.read_text().replace("123456789", text))
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".gltf", ".glb"])
+@pytest.mark.parametrize("text", ["1e400", "-1E+400", "1" * 400 + ".0", "NaN", "-Infinity"])
+def test_a_number_that_is_not_a_finite_double_is_refused(
+    tmp_path: Path, text: str, suffix: str
+) -> None:
+    """Unfixed, 1e400 (valid JSON, read as an infinity) was written back as ``Infinity``, an
+    INVALID_JSON output from a valid input, and NaN literals were accepted and written back."""
+    src = with_number(scene(tmp_path / "in"), text)
+    before = snapshot(tmp_path)
+    proc = retime("smooth", src, "-o", tmp_path / "in" / f"out{suffix}")
+    line = assert_refused(proc, src, tmp_path, before, "invalid glTF JSON")
+    assert f"{src}: /extras/big/1/x~1y: " in line
+    assert ("NaN" in line) == (text == "NaN")
+
+
+def test_an_integer_too_long_to_convert_is_refused(tmp_path: Path) -> None:
+    """Unfixed: ``unexpected ValueError: Exceeds the limit (4300 digits)``."""
+    src = with_number(scene(tmp_path / "in"), "9" * 5000)
+    before = snapshot(tmp_path)
+    proc = retime("smooth", src, "-o", tmp_path / "in" / "out.gltf")
+    assert_refused(proc, src, tmp_path, before, "invalid glTF JSON", "integer of more than")
+
+
+@pytest.mark.skipif(not node_tools.node_available(), reason="node is not installed")
+def test_numbers_near_the_ends_of_the_double_range_are_kept(tmp_path: Path) -> None:
+    """Numbers whose text looks like an overflow (a three-digit exponent, a long integer)
+    but that are finite doubles are read and written as valid JSON."""
+    text = "[1.7e308, -1e-400, 4.9e-324, " + "7" * 400 + "]"
+    src = with_number(scene(tmp_path / "in"), text)
+    outputs = [tmp_path / "out" / f"scene{suffix}" for suffix in (".gltf", ".glb")]
+    for out in outputs:
+        proc = retime("smooth", src, "-o", out)
+        assert proc.returncode == 0, proc.stderr
+        numbers = dec.raw_json(out)["extras"]["big"][1]["x/y"]
+        assert numbers == [1.7e308, -0.0, 5e-324, int("7" * 400)]
+    for report in node_tools.validate_many(outputs).values():
+        assert not node_tools.messages(report, node_tools.ERROR), report
 
 
 def test_keys_too_close_in_time_are_refused(tmp_path: Path) -> None:

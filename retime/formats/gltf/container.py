@@ -15,6 +15,7 @@ import os
 import re
 import stat
 import struct
+import sys
 from collections.abc import Sequence, Sized
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -115,6 +116,13 @@ def _parse_json(path: Path, text: bytes) -> dict[str, Any]:
         ) from None
     except jsontree.TooDeep as exc:
         raise RetimeError(f"invalid glTF JSON: {exc}", file=path) from None
+    except jsontree.NotFinite as exc:
+        raise RetimeError(f"invalid glTF JSON: {exc}", file=path, where=exc.pointer) from None
+    except ValueError:  # the one other ValueError: an integer too long to convert
+        raise RetimeError(
+            f"invalid glTF JSON: an integer of more than {sys.get_int_max_str_digits()} digits",
+            file=path,
+        ) from None
     if not isinstance(doc, dict):
         raise RetimeError("invalid glTF JSON: the top level is not an object", file=path)
     asset = doc.get("asset")

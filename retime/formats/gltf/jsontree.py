@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import sys
 import threading
 from collections.abc import Iterator
@@ -30,11 +31,82 @@ class TooDeep(ValueError):
     """The JSON nests deeper than :data:`MAX_DEPTH`."""
 
 
-def loads(text: bytes | str) -> Any:
-    """``json.loads(text)``, also for JSON nested up to :data:`MAX_DEPTH` deep.
+class NotFinite(ValueError):
+    """A number that is no finite double: ``NaN`` or ``Infinity`` (literals Python accepts,
+    which are not JSON), or a JSON number beyond the range of a double (``1e400``).
 
-    Raises :class:`TooDeep` beyond that, and what ``json.loads`` raises otherwise.
+    Such a number is refused rather than kept as its text. retime holds every JSON number
+    as a Python ``float`` (an IEEE double), and a number beyond that range cannot be held:
+    ``json`` makes it an infinity, and writing it back would give ``Infinity``, which is not
+    JSON (RFC 8259 section 6), so the output would be an invalid file made from a valid one.
+    Keeping the text instead would need a number type of its own through the reader, the
+    writer's edits and the encoder, for numbers that RFC 8259 section 6 already calls
+    beyond what implementations agree on. ``pointer`` is where the number is (RFC 6901).
     """
+
+    def __init__(self, pointer: str, value: float) -> None:
+        super().__init__(
+            "NaN is not a JSON number"
+            if math.isnan(value)
+            else "a number beyond ±1.8e308 (or an Infinity literal) is no finite double"
+        )
+        self.pointer = pointer
+
+
+#: Text a number that is no finite double needs: ``NaN``, ``Infinity``, an exponent of
+#: three digits or more, or 309 digits in a row (a double stops below 1.8e308). Only text
+#: holding one of these is searched for such numbers after parsing.
+_SUSPECT = re.compile(r"NaN|Infinity|[eE][+-]?[0-9]{3}|[0-9]{309}")
+_SUSPECT_BYTES = re.compile(_SUSPECT.pattern.encode("ascii"))
+
+
+def loads(text: bytes | str) -> Any:
+    """``json.loads(text)``, also for JSON nested up to :data:`MAX_DEPTH` deep, with every
+    number a finite double.
+
+    Raises :class:`TooDeep` beyond that depth, :class:`NotFinite` for the first number
+    that is not finite, and what ``json.loads`` raises otherwise.
+    """
+    value = _loads(text)
+    suspect = _SUSPECT_BYTES if isinstance(text, (bytes, bytearray)) else _SUSPECT
+    if suspect.search(text):  # type: ignore[arg-type]
+        _check_finite(value)
+    return value
+
+
+def _check_finite(value: Any) -> None:
+    """Raise :class:`NotFinite` for the first float of ``value`` (in document order) that
+    is not finite."""
+    # Each open container with the frame of its parent, so a pointer is made on a hit only.
+    stack: list[tuple[Any, str | int | None, Any]] = [(value, None, None)]
+    while stack:
+        frame = stack.pop()
+        node = frame[0]
+        if isinstance(node, float):
+            if not math.isfinite(node):
+                raise NotFinite(_pointer(frame), node)
+            continue
+        if isinstance(node, dict):
+            items: Any = node.items()
+        elif isinstance(node, list):
+            items = enumerate(node)
+        else:
+            continue
+        children = [(v, k, frame) for k, v in items if isinstance(v, (dict, list, float))]
+        stack.extend(reversed(children))
+
+
+def _pointer(frame: tuple[Any, str | int | None, Any]) -> str:
+    """The JSON pointer (RFC 6901) of a frame of :func:`_check_finite`."""
+    keys: list[str] = []
+    while frame[2] is not None:
+        keys.append(str(frame[1]).replace("~", "~0").replace("/", "~1"))
+        frame = frame[2]
+    return "".join("/" + key for key in reversed(keys)) or "/"
+
+
+def _loads(text: bytes | str) -> Any:
+    """``json.loads(text)``, also for JSON nested up to :data:`MAX_DEPTH` deep."""
     try:
         return json.loads(text)
     except RecursionError:
