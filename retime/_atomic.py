@@ -12,7 +12,9 @@ import contextlib
 import os
 import re
 import shutil
+import stat
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -39,13 +41,47 @@ def temporary(dst: Path) -> Iterator[Path]:
             tmp.unlink()
 
 
-def commit(tmp: Path, dst: Path) -> None:
-    """Rename the finished temporary ``tmp`` over ``dst``: ``dst`` appears whole, at once.
+def commit(tmp: Path, dst: Path, mode: int | None = None) -> None:
+    """Rename the finished temporary ``tmp`` over ``dst``: ``dst`` appears whole, at once,
+    with permission bits ``mode`` (default :func:`output_mode`).
 
     ``os.replace`` replaces a symlink at ``dst`` itself, never the file it points to.
     """
-    os.chmod(tmp, 0o644)
+    os.chmod(tmp, output_mode(dst) if mode is None else mode)
     os.replace(tmp, dst)
+
+
+def output_mode(dst: Path) -> int:
+    """The permission bits an output written to ``dst`` gets.
+
+    Those of the regular file it replaces (``--in-place``, or a rerun over an earlier
+    output: a ``chmod`` the user made holds, and a private file stays private); for a new
+    file (or one replacing a symlink) what any new file gets, ``0o666 & ~umask``. The
+    temporaries are made by ``mkstemp`` (0600 while they are written), so the bits are set
+    on commit.
+    """
+    with contextlib.suppress(OSError):
+        info = os.lstat(dst)
+        if stat.S_ISREG(info.st_mode):
+            return stat.S_IMODE(info.st_mode) & 0o777  # no setuid, setgid or sticky bit
+    return 0o666 & ~_umask()
+
+
+_umask_lock = threading.Lock()
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where the system shows it (Linux's
+    ``/proc/self/status``), else by setting and restoring it (``os.umask`` is the only
+    portable way to read it; a file another thread creates in that moment gets 0o022)."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    with _umask_lock:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
 
 
 @contextlib.contextmanager

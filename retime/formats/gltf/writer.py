@@ -28,7 +28,14 @@ from urllib.parse import quote, unquote
 import numpy as np
 
 from ... import _cores as cores
-from ..._atomic import atomic_paths, commit, copy_into_place, folder_lock, temporary
+from ..._atomic import (
+    atomic_paths,
+    commit,
+    copy_into_place,
+    folder_lock,
+    output_mode,
+    temporary,
+)
 from ..._version import __version__
 from ...errors import RetimeError
 from ...track import CUBIC, Track
@@ -911,10 +918,11 @@ def _publish_gltf(doc: GltfDocument, dst: Path, text: bytes, binary: bytes | Non
         with folder_lock(dst.parent):
             if tmp_bin is None:
                 tmp_bin = staged_buffer()  # the buffer found in place may have gone since
+            mode = output_mode(dst)  # the buffer's too: as private as the .gltf naming it
             if tmp_bin is not None and bin_path is not None:
-                commit(tmp_bin, bin_path)
+                commit(tmp_bin, bin_path, mode)
             previous = _previous_buffers(dst)
-            commit(tmp_gltf, dst)
+            commit(tmp_gltf, dst, mode)
             for name in sorted(previous - {None if bin_path is None else bin_path.name}):
                 old = dst.parent / name
                 # Not in place, a file the input reads is the input's, whatever its name;
