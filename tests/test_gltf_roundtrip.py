@@ -543,7 +543,7 @@ def test_unknown_extension_survives_and_the_motion_is_right(tmp_path):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="writer._prune keeps every orphaned accessor (and its bytes) when extensionsUsed names "
+    reason="prune.prune keeps every orphaned accessor (and its bytes) when extensionsUsed names "
     "an extension outside PRUNE_SAFE_EXTENSIONS, because such an extension might hold accessor "
     "indices and renumbering would corrupt it. Kept on purpose (valid output, only larger), as "
     "the README (glTF) says.",

@@ -22,7 +22,9 @@ from support.gltf_synthetic import SYNTHETIC
 
 from retime.errors import RetimeError
 from retime.formats import read
-from retime.formats.gltf import jsontree, writer
+from retime.formats.gltf import jsontree, stream
+from retime.formats.gltf.builder import Builder, Holder
+from retime.formats.gltf.reader import ChannelSource
 from retime.operations import operation
 from retime.options import ReduceOptions, SmoothOptions
 from retime.track import CUBIC, LINEAR, STEP, Track
@@ -104,13 +106,13 @@ def test_holders_are_those_a_walk_finds(seed: int) -> None:
     gltf["bufferViews"] = [{"bufferView": 1}]  # never a holder: the views themselves
     if seed % 3 == 0:
         gltf["bufferView"] = 7  # the top level holds one too
-    builder = writer._Builder(_Doc(gltf))  # type: ignore[arg-type]
+    builder = Builder(_Doc(gltf))  # type: ignore[arg-type]
     found = [id(_resolve(builder, h)) for h in builder.holders()]
     assert sorted(found) == sorted(_holders_by_walking(builder.gltf))
     assert json.dumps(builder.gltf) == json.dumps(gltf)  # copies, where they are, of the same
 
 
-def _resolve(builder: writer._Builder, holder: writer.Holder) -> Any:
+def _resolve(builder: Builder, holder: Holder) -> Any:
     return builder.lookup(holder) if isinstance(holder, tuple) else holder
 
 
@@ -122,7 +124,7 @@ def test_only_the_writer_s_own_objects_are_edited_in_place() -> None:
         "bufferViews": [],
     }
     original = json.dumps(gltf)
-    builder = writer._Builder(_Doc(gltf))  # type: ignore[arg-type]
+    builder = Builder(_Doc(gltf))  # type: ignore[arg-type]
     holders = builder.holders()
     objects = [h for h in holders if isinstance(h, dict)]
     paths = sorted(h for h in holders if isinstance(h, tuple))
@@ -141,7 +143,7 @@ def test_holders_deeper_than_python_recurses() -> None:
     for _ in range(3 * sys.getrecursionlimit()):
         deep = [deep]
     gltf = {"extras": deep, "bufferViews": []}
-    builder = writer._Builder(_Doc(gltf))  # type: ignore[arg-type]
+    builder = Builder(_Doc(gltf))  # type: ignore[arg-type]
     (holder,) = builder.holders()
     assert isinstance(holder, tuple) and len(holder) == 3 * sys.getrecursionlimit() + 1
     builder.writable(holder)["bufferView"] = 1
@@ -175,23 +177,23 @@ def _track(rng: np.random.Generator, i: int, keys: int, width: int, kind: str) -
         interpolation=kind,
         in_slopes=None if slopes is None else slopes[0],
         out_slopes=None if slopes is None else slopes[1],
-        source=writer.ChannelSource(0, i, i, 0, 1, i),
+        source=ChannelSource(0, i, i, 0, 1, i),
     )
 
 
-def _written(outputs: list[writer._Output]) -> bytes:
+def _written(outputs: list[stream.Output]) -> bytes:
     out = io.BytesIO()
-    writer._write_pieces(out, outputs)
+    stream.write_pieces(out, outputs)
     return out.getvalue()
 
 
-@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 7])
+@pytest.mark.parametrize("chunk", [stream.CHUNK_KEYS, 7])
 @pytest.mark.parametrize("seed", range(20))
 def test_outputs_are_the_float32_stack_of_each_track(
     monkeypatch: pytest.MonkeyPatch, seed: int, chunk: int
 ) -> None:
     """Whole tracks a chunk at a time, and long tracks' keys a chunk at a time."""
-    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
+    monkeypatch.setattr(stream, "CHUNK_KEYS", chunk)
     rng = np.random.default_rng(seed)
     shapes = [(int(rng.integers(1, 40)), int(rng.integers(1, 5))) for _ in range(4)]
     tracks = [
@@ -202,7 +204,7 @@ def test_outputs_are_the_float32_stack_of_each_track(
         for a in (t.values, t.in_slopes, t.out_slopes):
             if a is not None:
                 np.clip(a, -3e38, 3e38, out=a)
-    outputs = writer._outputs(_Doc({}), tracks)  # type: ignore[arg-type]
+    outputs = stream.make_outputs(_Doc({}), tracks)  # type: ignore[arg-type]
     for track, output in zip(tracks, outputs, strict=True):
         assert len(output) == len(_payload_by_stacking(track))
         assert _written([output]) == _payload_by_stacking(track)
@@ -211,11 +213,11 @@ def test_outputs_are_the_float32_stack_of_each_track(
     assert _written([outputs[i] for i in order]) == expected
 
 
-@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 4])
+@pytest.mark.parametrize("chunk", [stream.CHUNK_KEYS, 4])
 def test_outputs_refuse_the_first_track_not_finite_as_float32(
     monkeypatch: pytest.MonkeyPatch, chunk: int
 ) -> None:
-    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
+    monkeypatch.setattr(stream, "CHUNK_KEYS", chunk)
     rng = np.random.default_rng(0)
     tracks = [_track(rng, i, 6, 3, CUBIC) for i in range(5)]
     for t in tracks:
@@ -232,16 +234,16 @@ def test_outputs_refuse_the_first_track_not_finite_as_float32(
             return RetimeError(message, file=path, where=where)
 
     with pytest.raises(RetimeError) as caught:
-        writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
+        stream.make_outputs(Doc({}), tracks)  # type: ignore[arg-type]
     assert "n1 translation at key 2 (t=2)" in str(caught.value)
     assert "samplers[1]" in str(caught.value)
     tracks[1].in_slopes[2, 0] = 0.0
     tracks[1].values[5, 2] = np.inf  # a later key, in a later chunk if chunks are small
     with pytest.raises(RetimeError, match=r"n1 translation at key 5 \(t=5\)"):
-        writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
+        stream.make_outputs(Doc({}), tracks)  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 4])
+@pytest.mark.parametrize("chunk", [stream.CHUNK_KEYS, 4])
 @pytest.mark.parametrize("values_type", [np.float32, np.float64])
 def test_float32_outputs_are_checked_where_they_are(
     monkeypatch: pytest.MonkeyPatch, chunk: int, values_type: type
@@ -249,7 +251,7 @@ def test_float32_outputs_are_checked_where_they_are(
     """Tracks longer than a chunk whose parts are all float32 (smoothed glTF tracks: the
     file's keys, slopes at float32) are checked without the interleaving copy: the same
     bytes, and the same first key refused, as through the chunks."""
-    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
+    monkeypatch.setattr(stream, "CHUNK_KEYS", chunk)
     rng = np.random.default_rng(1)
     n = 2 * chunk + 3
     tracks = []
@@ -267,7 +269,7 @@ def test_float32_outputs_are_checked_where_they_are(
                 source=t.source,
             )
         )
-    outputs = writer._outputs(_Doc({}), tracks)  # type: ignore[arg-type]
+    outputs = stream.make_outputs(_Doc({}), tracks)  # type: ignore[arg-type]
     assert _written(outputs) == b"".join(map(_payload_by_stacking, tracks))
     path = Path("x.glb")
 
@@ -279,12 +281,12 @@ def test_float32_outputs_are_checked_where_they_are(
     tracks[1].in_slopes[n - 1, 0] = -np.inf  # the last key of a later chunk
     tracks[1].out_slopes[chunk + 1, 2] = np.nan  # an earlier key of that track
     with pytest.raises(RetimeError) as caught:
-        writer._outputs(Doc({}), tracks)  # type: ignore[arg-type]
+        stream.make_outputs(Doc({}), tracks)  # type: ignore[arg-type]
     assert f"n1 translation at key {chunk + 1} (t={chunk + 1})" in str(caught.value)
     assert "samplers[1]" in str(caught.value)
 
 
-def _long_outputs(chunk: int, tracks: int = 3) -> list[writer._Output]:
+def _long_outputs(chunk: int, tracks: int = 3) -> list[stream.Output]:
     rng = np.random.default_rng(2)
     made = []
     for i in range(tracks):
@@ -292,41 +294,41 @@ def _long_outputs(chunk: int, tracks: int = 3) -> list[writer._Output]:
         for a in (t.values, t.in_slopes, t.out_slopes):
             np.clip(a, -1.0, 1.0, out=a)
         made.append(t)
-    return writer._outputs(_Doc({}), made)  # type: ignore[arg-type]
+    return stream.make_outputs(_Doc({}), made)  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("chunk", [writer.CHUNK_KEYS, 3])
+@pytest.mark.parametrize("chunk", [stream.CHUNK_KEYS, 3])
 def test_written_behind_is_written_in_turn(monkeypatch: pytest.MonkeyPatch, chunk: int) -> None:
     """A thread writing while the next chunk is cast writes the very bytes of writing each
     piece in turn, in their order; one job thread, or too few bytes, start no thread."""
-    monkeypatch.setattr(writer, "CHUNK_KEYS", chunk)
-    monkeypatch.setattr(writer, "BEHIND_BYTES", 1)
+    monkeypatch.setattr(stream, "CHUNK_KEYS", chunk)
+    monkeypatch.setattr(stream, "BEHIND_BYTES", 1)
     outputs = _long_outputs(chunk)
     pieces = [b"head", outputs[2], memoryview(b"mid"), outputs[0], outputs[1], b"tail"]
     started: list[int] = []
-    real = writer._Behind
+    real = stream._Behind
 
     class Counted(real):  # type: ignore[misc, valid-type]
         def __init__(self, *args: Any) -> None:
             started.append(1)
             super().__init__(*args)
 
-    monkeypatch.setattr(writer, "_Behind", Counted)
+    monkeypatch.setattr(stream, "_Behind", Counted)
     in_turn, behind = io.BytesIO(), io.BytesIO()
-    writer._write_pieces(in_turn, pieces, threads=1)
+    stream.write_pieces(in_turn, pieces, threads=1)
     assert started == []
-    writer._write_pieces(behind, pieces, threads=2)
+    stream.write_pieces(behind, pieces, threads=2)
     assert started == [1]
     assert behind.getvalue() == in_turn.getvalue()
     assert in_turn.getvalue().startswith(b"head") and in_turn.getvalue().endswith(b"tail")
-    monkeypatch.setattr(writer, "BEHIND_BYTES", 1 << 40)
-    writer._write_pieces(io.BytesIO(), pieces, threads=2)
+    monkeypatch.setattr(stream, "BEHIND_BYTES", 1 << 40)
+    stream.write_pieces(io.BytesIO(), pieces, threads=2)
     assert started == [1]
 
 
 def test_an_error_writing_behind_is_raised(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(writer, "CHUNK_KEYS", 3)
-    monkeypatch.setattr(writer, "BEHIND_BYTES", 1)
+    monkeypatch.setattr(stream, "CHUNK_KEYS", 3)
+    monkeypatch.setattr(stream, "BEHIND_BYTES", 1)
     outputs = _long_outputs(3)
 
     class Full(io.BytesIO):
@@ -336,7 +338,7 @@ def test_an_error_writing_behind_is_raised(monkeypatch: pytest.MonkeyPatch) -> N
             return super().write(data)
 
     with pytest.raises(OSError, match="No space left"):
-        writer._write_pieces(Full(), [b"head", *outputs], threads=2)
+        stream.write_pieces(Full(), [b"head", *outputs], threads=2)
 
 
 # ---- encoding at any depth --------------------------------------------------------------

@@ -4,22 +4,10 @@ Reads every animation channel as a track, and writes smoothed tracks back as CUB
 samplers with the rest of the asset unchanged.
 """
 
-from collections.abc import Sequence
-from typing import Any
-
-from ...track import Track
-from ..base import Asset
 from .reader import read
-from .writer import write
+from .writer import leaves_alone, write
 
 NAME = "glTF"
 SUFFIXES = (".gltf", ".glb")
-
-
-def leaves_alone(asset: Asset, changed: Sequence[Track], output: Any = None) -> list[str | None]:
-    """Every changed track changes a glTF file: a sampler is rewritten only for new slopes or
-    keys (the operations themselves leave alone a track whose result equals it)."""
-    return [None] * len(changed)
-
 
 __all__ = ["NAME", "SUFFIXES", "leaves_alone", "read", "write"]
