@@ -100,6 +100,8 @@ def selection_reason(
     if track.unsupported:
         return track.unsupported
     if track.path not in paths:
+        if track.path == "pointer":  # glTF's KHR_animation_pointer: no --paths selects it
+            return "KHR_animation_pointer channels are kept as they are"
         return f"{track.path} not selected ({opt('paths')})"
     if track.interpolation == STEP and not include_step:
         return f"STEP interpolation ({opt('include_step')} to {verb} it)"

@@ -292,6 +292,7 @@ def read_document(path: Path, limits: Limits | None = None) -> GltfDocument:
         doc, bin_chunk = _parse_glb(path, data)
     else:
         doc, bin_chunk = _parse_json(path, data), None
+    _refuse_unsupported_compression(path, doc)
     buffers: list[Bytes] = []
     data_uris = 0
     for i, buf in enumerate(objects(path, doc, "buffers")):
@@ -330,6 +331,26 @@ def read_document(path: Path, limits: Limits | None = None) -> GltfDocument:
         buffers.append(content if len(content) == length else memoryview(content)[:length])
     embedded = bool(buffers) and data_uris == len(buffers)
     return GltfDocument(path, doc, buffers, binary=is_glb, embedded=embedded, limits=limits)
+
+
+#: Extensions whose buffer views hold compressed bytes that retime cannot decode, and the
+#: way to decompress a file first (``gltf-transform copy`` decodes EXT_meshopt_compression
+#: and writes plain buffer views, checked with @gltf-transform/cli 4.5.1).
+UNDECODED = {
+    "EXT_meshopt_compression": (
+        "gltf-transform copy IN OUT, from the npm package @gltf-transform/cli"
+    ),
+}
+
+
+def _refuse_unsupported_compression(path: Path, doc: dict[str, Any]) -> None:
+    """Refuse a file whose buffer views retime would read as the compressed bytes they
+    hold (keys read from them are garbage), before any buffer is read."""
+    used = doc.get("extensionsUsed")
+    names = {n for n in used if isinstance(n, str)} if isinstance(used, list) else set()
+    for name, how in UNDECODED.items():
+        if name in names:
+            raise RetimeError(f"{name} is not supported (decompress it first: {how})", file=path)
 
 
 def is_relative_uri(uri: Any) -> bool:

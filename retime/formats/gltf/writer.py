@@ -18,7 +18,6 @@ from urllib.parse import quote
 
 from ..._atomic import copy_into_place
 from ..._version import __version__
-from ...errors import RetimeError
 from ...track import Track
 from ..base import Asset
 from .builder import Builder
@@ -30,7 +29,7 @@ from .container import (
     is_relative_uri,
     reanchor_uris,
 )
-from .prune import pack, prune, strings
+from .prune import pack, prune
 from .publish import buffer_name, publish_glb, publish_gltf, write_error
 from .retarget import retarget
 from .stream import write_pieces
@@ -72,8 +71,6 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
         except OSError as exc:
             raise write_error(doc, dst, exc) from None
         return
-    if "EXT_meshopt_compression" in strings(_list(doc.json.get("extensionsUsed"))):
-        raise RetimeError("EXT_meshopt_compression buffers are not supported yet", file=doc.path)
     builder = Builder(doc)
     replaced = retarget(builder, changed, asset.tracks)
     prune(builder, replaced)
