@@ -45,7 +45,9 @@ def add_channels(doc: dict[str, Any], channels: list[dict[str, Any]], animation:
     anim = doc["animations"][animation]
     for ch in channels:
         times = np.asarray(ch["times"], dtype=np.float64).reshape(-1, 1)
-        t = b.add(times.astype("<f4"), bounds=True)
+        # No min/max for spoiled times: NaN or Infinity there is no JSON (refused as such).
+        stored = times.astype("<f4")
+        t = b.add(stored, bounds=bool(np.isfinite(stored).all()))
         values = np.asarray(ch["values"], dtype=np.float64)
         v = b.add(values.reshape(values.shape[0], -1).astype("<f4"))
         index = next((i for i, n in enumerate(nodes) if n.get("name") == ch["node"]), None)
