@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import sys
 import threading
 from collections.abc import Iterator
@@ -53,11 +52,21 @@ class NotFinite(ValueError):
         self.pointer = pointer
 
 
-#: Text a number that is no finite double needs: ``NaN``, ``Infinity``, an exponent of
-#: three digits or more, or 309 digits in a row (a double stops below 1.8e308). Only text
-#: holding one of these is searched for such numbers after parsing.
-_SUSPECT = re.compile(r"NaN|Infinity|[eE][+-]?[0-9]{3}|[0-9]{309}")
-_SUSPECT_BYTES = re.compile(_SUSPECT.pattern.encode("ascii"))
+#: Digits all made ``0``, ``E`` made ``e`` and ``-`` made ``+``, so that the text a number
+#: that is no finite double needs is a few plain substrings (:data:`_SUSPECTS`), found
+#: several times faster than by a regular expression.
+_FOLDED = bytes.maketrans(b"123456789E-", b"000000000e+")
+#: ``NaN``, ``Infinity``, an exponent of three digits or more, or 309 digits in a row (a
+#: double stops below 1.8e308), in folded text: only text holding one is searched for
+#: such numbers.
+_SUSPECTS = (b"NaN", b"Infinity", b"0" * 309, b"e000", b"e+000")
+
+
+def _suspect(text: bytes | bytearray | str) -> bool:
+    """Whether ``text`` may hold a number that is no finite double."""
+    data = text.encode("utf-8", "surrogatepass") if isinstance(text, str) else bytes(text)
+    folded = data.translate(_FOLDED)
+    return any(s in folded for s in _SUSPECTS)
 
 
 def loads(text: bytes | str) -> Any:
@@ -68,8 +77,7 @@ def loads(text: bytes | str) -> Any:
     that is not finite, and what ``json.loads`` raises otherwise.
     """
     value = _loads(text)
-    suspect = _SUSPECT_BYTES if isinstance(text, (bytes, bytearray)) else _SUSPECT
-    if suspect.search(text):  # type: ignore[arg-type]
+    if _suspect(text):
         _check_finite(value)
     return value
 
