@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 from conftest import BOX_GLTF, MADE, USD_MADE
 from support import gltf_decode as dec
+from support import node_tools
 from support.cli import ERROR_PREFIX, assert_no_traceback, error_lines, retime
 from support.cli import temp_leftovers as temps
 from support.gltf_builder import Builder
@@ -232,6 +233,41 @@ def test_in_place_leaves_a_shared_buffer_alone(tmp_path: Path) -> None:
     assert dec.interpolations(dec.raw_json(a)) == ["CUBICSPLINE"]
 
 
+def test_in_place_leaves_a_shared_buffer_named_like_retimes_alone(tmp_path: Path) -> None:
+    """a.gltf and b.gltf share a.0123456789abcdef.bin, named as retime names its buffers but
+    not holding bytes of that hash: unfixed, smoothing a in place removed it, and b then
+    failed to read."""
+    look_alike = "a.0123456789abcdef.bin"
+    a = scene(tmp_path, "a.gltf", uri=look_alike)
+    b = scene(tmp_path, "b.gltf", uri=look_alike)
+    shared = (tmp_path / look_alike).read_bytes()
+    assert not hashlib.sha256(shared).hexdigest().startswith("0123456789abcdef")
+    b_before = retime("inspect", b, "--json")
+    assert b_before.returncode == 0, b_before.stderr
+    proc = retime("smooth", a, "--in-place")
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / look_alike).read_bytes() == shared
+    b_after = retime("inspect", b, "--json")
+    assert b_after.returncode == 0, b_after.stderr
+    tracks = [json.loads(p.stdout)["files"][0]["tracks"] for p in (b_before, b_after)]
+    assert tracks[0] == tracks[1]
+    (uri,) = [buf["uri"] for buf in dec.raw_json(a)["buffers"]]
+    assert uri != look_alike and BUFFER_NAME.fullmatch(uri).group("stem") == "a"
+
+
+def test_in_place_again_removes_the_buffer_it_wrote_before(tmp_path: Path) -> None:
+    """A buffer whose name is the hash of its bytes is retime's own: smoothing in place again
+    replaces it; the input's plain buffer stays."""
+    a = scene(tmp_path, "a.gltf")
+    names = []
+    for options in (["--method", "catmull-rom"], ["--ends", "one-sided"]):
+        proc = retime("smooth", a, "--in-place", *options)
+        assert proc.returncode == 0, proc.stderr
+        names += list(pair(a)[1])
+    assert names[0] != names[1]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["a.gltf", "a.bin", names[1]])
+
+
 @pytest.mark.parametrize("how", ["same path", "symlink", "hard link"])
 @pytest.mark.parametrize("suffix", [".gltf", ".glb", ".usda"])
 def test_output_that_is_the_input_is_a_usage_error(tmp_path: Path, how: str, suffix: str) -> None:
@@ -424,6 +460,53 @@ def test_json_nested_beyond_the_limit_is_one_clear_error(tmp_path: Path) -> None
 # ---- 11: outputs are always finite and read back ------------------------------------------
 
 
+def with_number(path: Path, text: str) -> Path:
+    """``path`` with ``extras`` holding ``{"big": [0, {"x/y": NUMBER}]}``, NUMBER written as
+    ``text`` (json.dumps cannot write 1e400 or a literal as it is)."""
+    edit(path, lambda doc: doc.update(extras={"big": [0, {"x/y": 123456789}]}))
+    path.write_text(path.read_text().replace("123456789", text))
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".gltf", ".glb"])
+@pytest.mark.parametrize("text", ["1e400", "-1E+400", "1" * 400 + ".0", "NaN", "-Infinity"])
+def test_a_number_that_is_not_a_finite_double_is_refused(
+    tmp_path: Path, text: str, suffix: str
+) -> None:
+    """Unfixed, 1e400 (valid JSON, read as an infinity) was written back as ``Infinity``, an
+    INVALID_JSON output from a valid input, and NaN literals were accepted and written back."""
+    src = with_number(scene(tmp_path / "in"), text)
+    before = snapshot(tmp_path)
+    proc = retime("smooth", src, "-o", tmp_path / "in" / f"out{suffix}")
+    line = assert_refused(proc, src, tmp_path, before, "invalid glTF JSON")
+    assert f"{src}: /extras/big/1/x~1y: " in line
+    assert ("NaN" in line) == (text == "NaN")
+
+
+def test_an_integer_too_long_to_convert_is_refused(tmp_path: Path) -> None:
+    """Unfixed: ``unexpected ValueError: Exceeds the limit (4300 digits)``."""
+    src = with_number(scene(tmp_path / "in"), "9" * 5000)
+    before = snapshot(tmp_path)
+    proc = retime("smooth", src, "-o", tmp_path / "in" / "out.gltf")
+    assert_refused(proc, src, tmp_path, before, "invalid glTF JSON", "integer of more than")
+
+
+@pytest.mark.skipif(not node_tools.node_available(), reason="node is not installed")
+def test_numbers_near_the_ends_of_the_double_range_are_kept(tmp_path: Path) -> None:
+    """Numbers whose text looks like an overflow (a three-digit exponent, a long integer)
+    but that are finite doubles are read and written as valid JSON."""
+    text = "[1.7e308, -1e-400, 4.9e-324, " + "7" * 400 + "]"
+    src = with_number(scene(tmp_path / "in"), text)
+    outputs = [tmp_path / "out" / f"scene{suffix}" for suffix in (".gltf", ".glb")]
+    for out in outputs:
+        proc = retime("smooth", src, "-o", out)
+        assert proc.returncode == 0, proc.stderr
+        numbers = dec.raw_json(out)["extras"]["big"][1]["x/y"]
+        assert numbers == [1.7e308, -0.0, 5e-324, int("7" * 400)]
+    for report in node_tools.validate_many(outputs).values():
+        assert not node_tools.messages(report, node_tools.ERROR), report
+
+
 def test_keys_too_close_in_time_are_refused(tmp_path: Path) -> None:
     """Keys 1e-39 apart: unfixed, exit 0 and infinite tangents (float32 overflow)."""
     src = scene(tmp_path / "in", times=[0, 1e-39, 2e-39, 3e-39])
@@ -490,12 +573,22 @@ def test_good_sparse_storage_still_reads(tmp_path: Path) -> None:
 #: A child that runs the retime CLI with ``os.replace`` wrapped: after publishing a ``.bin``
 #: it does what argv[1] says (``kill``: die at once; ``pause``: announce it and wait for a
 #: go-ahead file or 30 s); ``term`` announces the first rename and sleeps before it, waiting
-#: for SIGTERM.
+#: for SIGTERM. ``lock`` wraps ``fcntl.flock`` instead: before taking its first lock of a
+#: folder it announces it and waits for the go-ahead file.
 STAGED = r"""
-import os, sys, time
+import fcntl, os, stat, sys, time
 from pathlib import Path
 mode, flag = sys.argv[1], Path(sys.argv[2])
 real = os.replace
+real_flock = fcntl.flock
+def staged_flock(fd, op):
+    if mode == "lock" and stat.S_ISDIR(os.fstat(fd).st_mode) and not flag.exists():
+        flag.with_suffix(".ready").touch()
+        end = time.monotonic() + 30
+        while not flag.exists() and time.monotonic() < end:
+            time.sleep(0.02)
+    return real_flock(fd, op)
+fcntl.flock = staged_flock
 def staged(src, dst, *a, **k):
     if mode == "term":
         flag.with_suffix(".ready").touch()
@@ -590,6 +683,31 @@ def test_concurrent_writers_of_one_output_leave_a_matching_pair(tmp_path: Path) 
         assert proc.returncode == 0, err
     assert pair(out) in expected
     assert sorted(p.name for p in out.parent.iterdir()) == sorted(["scene.gltf", *pair(out)[1]])
+
+
+def test_a_buffer_found_before_the_lock_is_checked_again_under_it(tmp_path: Path) -> None:
+    """A finds the buffer it needs already in place (a rerun of the same output) and waits for
+    the folder lock while B replaces the output, removing that buffer: unfixed, A then
+    published a .gltf naming the removed buffer, and both exited 0."""
+    src = scene(tmp_path / "in")
+    out = tmp_path / "out" / "scene.gltf"
+    expected = [solo(tmp_path), solo(tmp_path, "--paths", "scale")]
+    first = retime("smooth", src, "-o", out)
+    assert first.returncode == 0, first.stderr
+    assert pair(out) == expected[0]
+    flag = tmp_path / "go"
+    a = staged("lock", flag, "smooth", src, "-o", out)
+    wait_for(flag.with_suffix(".ready"), a)  # A has made its bytes and waits for the lock
+    b = retime("smooth", src, "-o", out, "--paths", "scale")
+    assert b.returncode == 0, b.stderr
+    assert pair(out) == expected[1]  # B removed the buffer A found
+    flag.touch()
+    _, err = a.communicate(timeout=120)
+    assert a.returncode == 0, err
+    names = [buf["uri"] for buf in dec.raw_json(out)["buffers"]]
+    assert all((out.parent / name).is_file() for name in names), names
+    assert pair(out) == expected[0]
+    assert sorted(p.name for p in out.parent.iterdir()) == sorted(["scene.gltf", *names])
 
 
 def test_previous_content_named_buffer_is_removed_and_nothing_else(tmp_path: Path) -> None:

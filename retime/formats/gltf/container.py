@@ -15,6 +15,7 @@ import os
 import re
 import stat
 import struct
+import sys
 from collections.abc import Sequence, Sized
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -115,6 +116,13 @@ def _parse_json(path: Path, text: bytes) -> dict[str, Any]:
         ) from None
     except jsontree.TooDeep as exc:
         raise RetimeError(f"invalid glTF JSON: {exc}", file=path) from None
+    except jsontree.NotFinite as exc:
+        raise RetimeError(f"invalid glTF JSON: {exc}", file=path, where=exc.pointer) from None
+    except ValueError:  # the one other ValueError: an integer too long to convert
+        raise RetimeError(
+            f"invalid glTF JSON: an integer of more than {sys.get_int_max_str_digits()} digits",
+            file=path,
+        ) from None
     if not isinstance(doc, dict):
         raise RetimeError("invalid glTF JSON: the top level is not an object", file=path)
     asset = doc.get("asset")
@@ -215,7 +223,7 @@ def _decode_data_uri(uri: str) -> bytes | None:
 def _read_buffer_file(path: Path, uri: str, length: int, limits: Limits, where: str) -> bytearray:
     """The first ``length`` bytes of the file a buffer ``uri`` names, under the path policy.
 
-    The policy (README, "Safety"): the uri is percent-decoded and resolved (symlinks
+    The policy (docs/safety.md): the uri is percent-decoded and resolved (symlinks
     followed) against the glTF's folder, and must land in that folder or below unless
     ``limits.allow_outside_paths``; it must be a regular file (never a device or FIFO, which
     could block or never end) at least ``length`` bytes long, and no more than ``length``
@@ -284,6 +292,7 @@ def read_document(path: Path, limits: Limits | None = None) -> GltfDocument:
         doc, bin_chunk = _parse_glb(path, data)
     else:
         doc, bin_chunk = _parse_json(path, data), None
+    _refuse_unsupported_compression(path, doc)
     buffers: list[Bytes] = []
     data_uris = 0
     for i, buf in enumerate(objects(path, doc, "buffers")):
@@ -322,6 +331,26 @@ def read_document(path: Path, limits: Limits | None = None) -> GltfDocument:
         buffers.append(content if len(content) == length else memoryview(content)[:length])
     embedded = bool(buffers) and data_uris == len(buffers)
     return GltfDocument(path, doc, buffers, binary=is_glb, embedded=embedded, limits=limits)
+
+
+#: Extensions whose buffer views hold compressed bytes that retime cannot decode, and the
+#: way to decompress a file first (``gltf-transform copy`` decodes EXT_meshopt_compression
+#: and writes plain buffer views, checked with @gltf-transform/cli 4.5.1).
+UNDECODED = {
+    "EXT_meshopt_compression": (
+        "gltf-transform copy IN OUT, from the npm package @gltf-transform/cli"
+    ),
+}
+
+
+def _refuse_unsupported_compression(path: Path, doc: dict[str, Any]) -> None:
+    """Refuse a file whose buffer views retime would read as the compressed bytes they
+    hold (keys read from them are garbage), before any buffer is read."""
+    used = doc.get("extensionsUsed")
+    names = {n for n in used if isinstance(n, str)} if isinstance(used, list) else set()
+    for name, how in UNDECODED.items():
+        if name in names:
+            raise RetimeError(f"{name} is not supported (decompress it first: {how})", file=path)
 
 
 def is_relative_uri(uri: Any) -> bool:
