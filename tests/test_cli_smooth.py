@@ -31,6 +31,10 @@ from support.cli import (
     temp_leftovers,
 )
 
+#: The mixed tree holds usd-wg-assets' 48_24.usda, which sublayers their _common folder
+#: beside its own: read only when allowed.
+TRUSTED = "--allow-outside-paths"
+
 # ---- dry run --------------------------------------------------------------------------------
 
 
@@ -38,7 +42,7 @@ def test_dry_run_writes_nothing_and_lists_tracks_with_reasons(tmp_path: Path) ->
     inputs = build_mixed_inputs(tmp_path)
     one_key = gltf_factory.one_key_file(inputs / "made" / "one_key.gltf")
     before = snapshot(tmp_path)
-    proc = retime("smooth", inputs, "-o", tmp_path / "out", "--dry-run", "-v", "-j", "2")
+    proc = retime("smooth", inputs, "-o", tmp_path / "out", "--dry-run", "-v", "-j", "2", TRUSTED)
     assert snapshot(tmp_path) == before
     assert not (tmp_path / "out").exists()
     assert proc.returncode == 1  # the corrupt files are still reported
@@ -93,7 +97,7 @@ def test_dry_run_prints_one_line_per_file_without_verbose(tmp_path: Path) -> Non
 def test_dry_run_json_reports_the_same_changes_and_writes_nothing(mixed: Mixed) -> None:
     out = mixed.base / "dry_out"
     before = snapshot(mixed.base)
-    proc = retime("smooth", mixed.inputs, "-o", out, "--dry-run", "--json", "-j", "2")
+    proc = retime("smooth", mixed.inputs, "-o", out, "--dry-run", "--json", "-j", "2", TRUSTED)
     assert snapshot(mixed.base) == before
     assert proc.returncode == 1
     doc = json.loads(proc.stdout)
@@ -115,8 +119,8 @@ def test_in_place_on_a_copy_changes_the_animation_atomically(mixed: Mixed, tmp_p
     shutil.copytree(mixed.inputs, tree)
     before_files = files_under(tree)
     before = snapshot(tree)
-    inspected = retime("inspect", tree, "--json")
-    proc = retime("smooth", tree, "--in-place", "--json", "-j", "2")
+    inspected = retime("inspect", tree, "--json", TRUSTED)
+    proc = retime("smooth", tree, "--in-place", "--json", "-j", "2", TRUSTED)
     assert proc.returncode == 1, proc.stderr  # the corrupt files
     assert len(error_lines(proc.stderr)) == len(CORRUPT)
     assert_no_traceback(proc)
@@ -132,7 +136,7 @@ def test_in_place_on_a_copy_changes_the_animation_atomically(mixed: Mixed, tmp_p
         assert after[rel] == before[rel]
     doc = json.loads(proc.stdout)
     old_tracks = relative_tracks(json.loads(inspected.stdout))
-    new = retime("inspect", tree, "--json")
+    new = retime("inspect", tree, "--json", TRUSTED)
     new_tracks = relative_tracks(json.loads(new.stdout))
     rewritten = set()
     for entry in doc["files"]:
@@ -156,7 +160,7 @@ def test_in_place_on_a_copy_changes_the_animation_atomically(mixed: Mixed, tmp_p
         if rel.endswith((".glb", ".usdc", ".usdz")):
             assert (tree / rel).read_bytes() == (mixed.out / rel).read_bytes(), rel
     # A second run finds nothing more to change in the glTF files (now cubic).
-    again = json.loads(retime("smooth", tree, "--in-place", "--json", "-j", "2").stdout)
+    again = json.loads(retime("smooth", tree, "--in-place", "--json", "-j", "2", TRUSTED).stdout)
     gltf = [f for f in again["files"] if f["ok"] and f["input"].endswith(GLTF_SUFFIXES)]
     assert gltf and all(f["changed"] == [] for f in gltf)
 
