@@ -13,7 +13,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 try:  # POSIX; elsewhere writers of one folder are not serialised (see folder_lock)
@@ -39,11 +39,22 @@ def temporary(dst: Path) -> Iterator[Path]:
             tmp.unlink()
 
 
+def _may_commit() -> None:
+    """Every commit's default check: none."""
+
+
+#: Called before every commit; raises to refuse it (a batch worker whose batch is gone:
+#: :func:`retime.batch._refuse_if_orphaned`).
+before_commit: Callable[[], None] = _may_commit
+
+
 def commit(tmp: Path, dst: Path) -> None:
     """Rename the finished temporary ``tmp`` over ``dst``: ``dst`` appears whole, at once.
 
     ``os.replace`` replaces a symlink at ``dst`` itself, never the file it points to.
+    :data:`before_commit` is asked first.
     """
+    before_commit()
     os.chmod(tmp, 0o644)
     os.replace(tmp, dst)
 

@@ -13,6 +13,7 @@ file never stops the batch, its :class:`~retime.results.FileResult` carries the 
 from __future__ import annotations
 
 import contextlib
+import functools
 import multiprocessing as mp
 import os
 import resource
@@ -29,6 +30,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any, Protocol
 
+from . import _atomic
 from . import _cores as cores
 from ._atomic import leftovers
 from ._gc import collection_paused
@@ -307,7 +309,14 @@ class Isolated:
             def start() -> None:
                 parent, child = context.Pipe()
                 threads = cores.share(min(self.workers, len(jobs)))
-                proc = context.Process(target=_serve, args=(child, scratch, threads), daemon=True)
+                # A forked worker holds a copy of every parent end open here (its own and
+                # the other workers'), and would never read the end of file of a batch
+                # that died while they are open: it closes them first.
+                forked = context.get_start_method() == "fork"
+                inherited = [parent, *running] if forked else []
+                batch = os.getpid() if forked else None
+                args = (child, scratch, threads, batch, inherited)
+                proc = context.Process(target=_serve, args=args, daemon=True)
                 proc.start()
                 child.close()
                 assign(parent, proc)
@@ -369,8 +378,19 @@ def _worker_context() -> Any:
     return context
 
 
-def _serve(conn: Any, scratch: str, threads: int = 1) -> None:
+def _serve(
+    conn: Any,
+    scratch: str,
+    threads: int = 1,
+    batch: int | None = None,
+    inherited: Sequence[Any] = (),
+) -> None:
     """A worker: run each job received, send its result back, until told to stop.
+
+    It does not outlive its batch (:func:`_die_with_parent`: ``batch`` is the process
+    that forked it, if it was forked), and never commits an output for a batch that is gone
+    (:func:`_refuse_if_orphaned`); ``inherited`` are the connections of the batch's own
+    process that a forked worker holds copies of, closed first.
 
     Its jobs may compute with up to ``threads`` threads (:mod:`retime._cores`): the
     worker's share of the cores, so that the workers of a batch never ask for more
@@ -383,6 +403,10 @@ def _serve(conn: Any, scratch: str, threads: int = 1) -> None:
     next job may raise it again): a file that makes a library allocate without bound then
     fails that library's allocation in this worker, instead of exhausting the machine.
     """
+    for other in inherited:
+        other.close()
+    _die_with_parent(batch)
+    _atomic.before_commit = functools.partial(_refuse_if_orphaned, conn)
     os.environ["TMPDIR"] = tempfile.tempdir = scratch  # scratch files die with the batch
     # Ctrl-C reaches the whole process group: the batch's own process stops the workers
     # and cleans up after them, so a worker neither stops on its own nor prints a traceback.
@@ -396,6 +420,42 @@ def _serve(conn: Any, scratch: str, threads: int = 1) -> None:
             kept = keep_freed_memory() or True  # once: it is the process's setting
         limit_memory(job.limits)
         conn.send(run_guarded(job, debug))
+
+
+#: prctl(2)'s option that names the signal a process gets when its parent dies (Linux).
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(batch: int | None) -> None:
+    """Have the kernel kill this worker (SIGKILL) as soon as the process that started it
+    dies, on Linux (``prctl(PR_SET_PDEATHSIG)``): a batch killed by SIGKILL cannot stop its
+    workers itself, and one left running would hold the batch's stdout and stderr (a
+    ``retime ... | tee log`` that never ends) and its memory. ``batch`` is the process
+    expected as the parent: if it already died before the signal was asked for, the worker
+    stops at once. Elsewhere :func:`_refuse_if_orphaned` and the closed connection stop it.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            prctl = ctypes.CDLL(None, use_errno=True).prctl
+            prctl(_PR_SET_PDEATHSIG, ctypes.c_ulong(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # not glibc or musl: no prctl to call
+            pass
+    if batch is not None and os.getppid() != batch:
+        os._exit(1)
+
+
+def _refuse_if_orphaned(conn: Any) -> None:
+    """Stop this worker, before it commits an output, if its batch is gone.
+
+    The batch sends nothing while a job runs, so a connection with something to read is
+    one whose other end was closed: the batch died (or was killed) after it handed out the
+    job. ``SystemExit`` passes the job's guard, so the writers' ``finally`` blocks remove
+    their temporaries on the way out and no output appears after the batch has ended.
+    """
+    if conn.poll():
+        raise SystemExit(1)
 
 
 def limit_memory(limits: Limits) -> tuple[int, int]:

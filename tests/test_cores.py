@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from retime import _cores, batch
+from retime import _atomic, _cores, batch
 from retime.options import SmoothOptions
 
 
@@ -23,7 +23,7 @@ def test_one_thread_outside_a_batch_worker() -> None:
     assert _cores.threads() == 1
 
 
-def _report_threads(conn, scratch: str, threads: int = 1) -> None:
+def _report_threads(conn, scratch: str, threads: int = 1, *inherited: object) -> None:
     """Stands for a worker: answers every job with the threads it was given."""
     while (message := conn.recv()) is not None:
         job, _ = message
@@ -56,6 +56,8 @@ def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
     monkeypatch.setattr(batch, "run_guarded", lambda job, debug: seen.append(_cores.threads()))
     monkeypatch.setattr(batch.signal, "signal", lambda *args: None)
     monkeypatch.setattr(batch, "limit_memory", lambda limits: None)
+    monkeypatch.setattr(batch, "_die_with_parent", lambda pid: None)
+    monkeypatch.setattr(_atomic, "before_commit", _atomic.before_commit)  # restored after
     monkeypatch.setattr(_cores, "_threads", 1)
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     monkeypatch.setattr(batch.tempfile, "tempdir", None)
