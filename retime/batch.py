@@ -99,8 +99,8 @@ class Job:
         fmt, asset = read(self.src, self.limits)
         output = self.outputs.get(fmt.NAME)
         plan = _planned(fmt, asset, self.operation, self.options, output)
-        if self.dst is not None and not self.dry_run:
-            fmt.write(asset, plan.changed, self.dst, output)
+        # The verdict first, the write last: whatever may fail (these reports allocate as
+        # the write does) fails before the output is committed, never after it.
         reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
         if self.forecast is not None:
             verdicts = _forecast(fmt, asset, *self.forecast, output)
@@ -113,6 +113,8 @@ class Job:
                 replace(r, tangents=report_tangents.compare_tangents(t, self.options))
                 for r, t in zip(reports, asset.tracks, strict=True)
             ]
+        if self.dst is not None and not self.dry_run:
+            fmt.write(asset, plan.changed, self.dst, output)
         output = None if self.dst is None else str(self.dst)
         return FileResult(
             str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run
@@ -399,9 +401,10 @@ def _serve(
     not for USD alone, whose allocations are pxr's (it cost a USD stage 2 to 4 %, in more
     page faults).
 
-    Each job runs under its own memory limit (``RLIMIT_AS``, the soft limit only, so the
-    next job may raise it again): a file that makes a library allocate without bound then
-    fails that library's allocation in this worker, instead of exhausting the machine.
+    Each job runs under its own memory limit (``RLIMIT_AS``, the soft limit only, so it
+    may be lifted again, as it is once the job is done and before its result is sent): a
+    file that makes a library allocate without bound then fails that library's allocation
+    in this worker, instead of exhausting the machine.
     """
     for other in inherited:
         other.close()
@@ -418,8 +421,11 @@ def _serve(
         job, debug = message
         if not kept and Path(job.src).suffix.lower() in FORMATS["glTF"].suffixes:
             kept = keep_freed_memory() or True  # once: it is the process's setting
-        limit_memory(job.limits)
-        conn.send(run_guarded(job, debug))
+        before = limit_memory(job.limits)
+        result = run_guarded(job, debug)
+        # Its output may be committed: sending its result must not fail on the job's limit.
+        resource.setrlimit(resource.RLIMIT_AS, before)
+        conn.send(result)
 
 
 #: prctl(2)'s option that names the signal a process gets when its parent dies (Linux).

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import resource
 import sys
 from pathlib import Path
 from types import SimpleNamespace
@@ -55,7 +56,9 @@ def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
     monkeypatch.setattr(batch, "keep_freed_memory", lambda: seen.append("memory"))
     monkeypatch.setattr(batch, "run_guarded", lambda job, debug: seen.append(_cores.threads()))
     monkeypatch.setattr(batch.signal, "signal", lambda *args: None)
-    monkeypatch.setattr(batch, "limit_memory", lambda limits: None)
+    monkeypatch.setattr(
+        batch, "limit_memory", lambda limits: resource.getrlimit(resource.RLIMIT_AS)
+    )
     monkeypatch.setattr(batch, "_die_with_parent", lambda pid: None)
     monkeypatch.setattr(_atomic, "before_commit", _atomic.before_commit)  # restored after
     monkeypatch.setattr(_cores, "_threads", 1)
