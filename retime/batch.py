@@ -483,6 +483,12 @@ def remove_leftovers(job: Job, pid: int) -> None:
                 leftover.unlink()
 
 
+#: The signals a process gets from its own fault (a bad memory access, an abort, an illegal
+#: instruction): a worker ended by one of them crashed in the library working on its file.
+#: Any other (SIGKILL, SIGTERM) came from outside, and says nothing about the file.
+CRASH_SIGNALS = frozenset({"SIGSEGV", "SIGBUS", "SIGABRT", "SIGILL", "SIGFPE", "SIGSYS", "SIGTRAP"})
+
+
 def ended(job: Job, code: int | None, late: bool) -> str:
     """What became of ``job`` when the process running it ended with exit code ``code``
     (negative: the signal that killed it), or was stopped at its time limit (``late``)."""
@@ -490,9 +496,13 @@ def ended(job: Job, code: int | None, late: bool) -> str:
         return f"stopped after {job.limits.max_seconds} s ({opt('max_seconds')}); nothing written"
     if code is not None and code < 0:
         try:
-            cause = f"signal {-code}, {signal.Signals(-code).name}"
+            name = signal.Signals(-code).name
         except ValueError:
-            cause = f"signal {-code}"
+            name = None
+        if name not in CRASH_SIGNALS:  # sent by another process or the system: say only that
+            known = f"signal {-code}" + ("" if name is None else f" ({name})")
+            return f"the worker was killed by {known}; nothing written"
+        cause = f"signal {-code}, {name}"
     else:
         cause = f"exit code {code}"
     library = "the USD library (pxr)" if format_name(job.src) == "USD" else "native code"

@@ -15,6 +15,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -22,6 +23,8 @@ import pytest
 from conftest import FIXTURES, MADE, USD_MADE
 from support import gltf_factory
 from support.cli import RETIME, error_lines, retime
+
+from retime import batch
 
 HOSTILE = FIXTURES / "hostile"
 
@@ -87,22 +90,52 @@ def test_a_worker_killed_mid_file_fails_that_file_and_the_batch_goes_on(
     ok = {Path(f["input"]).name: f["ok"] for f in doc["files"]}
     assert ok == {"a_big.gltf": False, "b_ok.gltf": True, "c_ok.gltf": True}
     (line,) = error_lines(stderr)
-    assert "a_big.gltf" in line and "SIGKILL" in line
+    # killed from outside, which says nothing of the file: not a crash of a library
+    assert "a_big.gltf" in line and "the worker was killed by signal 9 (SIGKILL)" in line
+    assert "crashed" not in line
     # embedded buffers stay embedded; nothing of the killed worker's is left
     assert outputs(tmp_path / "out") == ["b_ok.gltf", "c_ok.gltf"]
 
 
+#: The command line, with the reading of every glTF file named ``a_slow*`` held for ever
+#: (on a FIFO nobody writes to): a file unboundedly slow whatever the machine's speed.
+_SLOW = """
+import os, sys
+from pathlib import Path
+import retime.formats.gltf as gltf
+read = gltf.read
+def slow(path, *args, **kwargs):
+    if Path(path).name.startswith("a_slow"):
+        open(os.environ["NEVER"]).read()
+    return read(path, *args, **kwargs)
+gltf.read = slow
+from retime.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def test_a_file_over_its_time_limit_is_stopped(tmp_path: Path) -> None:
+    """The slow file never ends by itself; the healthy one, which runs in a fresh worker
+    with its own clock once the slow one is stopped, has more than enough time."""
     src = tmp_path / "in"
-    gltf_factory.big_file(src / "a_big.gltf", channels=400, keys=4000)
+    src.mkdir()
+    shutil.copy(MADE / "paper_uneven.gltf", src / "a_slow.gltf")
     shutil.copy(MADE / "paper_uneven.gltf", src / "b_ok.gltf")
-    start = time.monotonic()
-    proc = retime("reduce", src, "-o", tmp_path / "out", "--max-seconds", "1", "-j", "1")
-    assert time.monotonic() - start < 60
+    never = tmp_path / "never"
+    os.mkfifo(never)
+    command = ["reduce", str(src), "-o", str(tmp_path / "out"), "--max-seconds", "10", "-j", "1"]
+    proc = subprocess.run(
+        [sys.executable, "-c", _SLOW, *command],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, NEVER=str(never)),
+        timeout=120,
+        check=False,
+    )
     assert proc.returncode == 1
     (line,) = error_lines(proc.stderr)
-    assert "a_big.gltf" in line and "stopped after 1 s (--max-seconds)" in line
-    assert [p.name for p in (tmp_path / "out").iterdir() if p.suffix == ".gltf"] == ["b_ok.gltf"]
+    assert "a_slow.gltf" in line and "stopped after 10 s (--max-seconds)" in line
+    assert outputs(tmp_path / "out") == ["b_ok.gltf"]
 
 
 def test_an_error_line_cannot_be_forged_or_flood_the_terminal(tmp_path: Path) -> None:
@@ -153,3 +186,21 @@ def test_a_file_that_hangs_pxr_is_refused_within_the_limits(tmp_path: Path) -> N
     assert proc.stderr.count("\n") == 1
     assert "a_hang.usdc" in line
     assert "b_ok.usda" in proc.stdout
+
+
+def test_a_worker_killed_from_outside_is_not_called_a_crash(tmp_path: Path) -> None:
+    """SIGKILL (the kernel's out-of-memory killer, a user's kill) and SIGTERM come from
+    outside and say nothing of the file; SIGSEGV and SIGABRT in a USD file are pxr's."""
+    usd, gltf = tmp_path / "a.usda", tmp_path / "a.gltf"
+    for src in (usd, gltf):
+        job = batch.Job("smooth", src, tmp_path / "out" / src.name, None)
+        assert batch.ended(job, -9, False) == (
+            "the worker was killed by signal 9 (SIGKILL); nothing written"
+        )
+        assert batch.ended(job, -15, False).startswith("the worker was killed by signal 15 (")
+    job = batch.Job("smooth", usd, tmp_path / "out.usda", None)
+    for code, name in ((-11, "SIGSEGV"), (-6, "SIGABRT")):
+        text = batch.ended(job, code, False)
+        assert text.startswith(
+            f"the USD library (pxr) crashed while retime worked on it (signal {-code}, {name}; "
+        )
