@@ -44,7 +44,7 @@ def _may_commit() -> None:
 
 
 #: Called before every commit; raises to refuse it (a batch worker whose batch is gone:
-#: :func:`retime.batch._refuse_if_orphaned`).
+#: :func:`retime.batch.executors._refuse_if_orphaned`).
 before_commit: Callable[[], None] = _may_commit
 
 

@@ -19,6 +19,7 @@ from conftest import MADE
 
 from retime import _atomic, batch
 from retime.api import _jobs
+from retime.batch import executors
 from retime.options import Limits
 from retime.results import TrackReport
 
@@ -66,12 +67,12 @@ def test_a_worker_lifts_the_memory_limit_before_it_sends_the_result(
     job's memory limit: pickling it must not be what runs out of memory."""
     before = resource.getrlimit(resource.RLIMIT_AS)
     limits_at_send: list[tuple[int, int]] = []
-    monkeypatch.setattr(batch, "run_guarded", lambda job, debug: "result")
-    monkeypatch.setattr(batch, "_die_with_parent", lambda pid: None)
-    monkeypatch.setattr(batch.signal, "signal", lambda *args: None)
+    monkeypatch.setattr(executors, "run_guarded", lambda job, debug: "result")
+    monkeypatch.setattr(executors, "_die_with_parent", lambda pid: None)
+    monkeypatch.setattr(executors.signal, "signal", lambda *args: None)
     monkeypatch.setattr(_atomic, "before_commit", _atomic.before_commit)
     monkeypatch.setenv("TMPDIR", str(tmp_path))
-    monkeypatch.setattr(batch.tempfile, "tempdir", None)
+    monkeypatch.setattr(executors.tempfile, "tempdir", None)
 
     class Pipe:
         def __init__(self) -> None:
@@ -85,7 +86,7 @@ def test_a_worker_lifts_the_memory_limit_before_it_sends_the_result(
             limits_at_send.append(resource.getrlimit(resource.RLIMIT_AS))
 
     try:
-        batch._serve(Pipe(), str(tmp_path))
+        executors._serve(Pipe(), str(tmp_path))
     finally:
         resource.setrlimit(resource.RLIMIT_AS, before)
     assert limits_at_send == [before]

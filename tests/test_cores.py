@@ -11,6 +11,7 @@ from types import SimpleNamespace
 import pytest
 
 from retime import _atomic, _cores, batch
+from retime.batch import executors
 from retime.options import SmoothOptions
 
 
@@ -38,8 +39,8 @@ def test_each_worker_gets_its_share(
     """``-j N``: the workers running at once share the cores, so that between them they
     never compute in more threads than there are cores."""
     monkeypatch.setattr(_cores, "cores", lambda: 4)
-    monkeypatch.setattr(batch, "_worker_context", lambda: mp.get_context("fork"))
-    monkeypatch.setattr(batch, "_serve", _report_threads)
+    monkeypatch.setattr(executors, "_worker_context", lambda: mp.get_context("fork"))
+    monkeypatch.setattr(executors, "_serve", _report_threads)
     jobs = [
         batch.Job("smooth", tmp_path / f"{i}.glb", tmp_path / f"out{i}.glb", SmoothOptions())
         for i in range(files)
@@ -53,17 +54,17 @@ def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
     and has its allocator keep freed memory (:mod:`retime._memory`) from its first glTF
     job on, once; never for USD jobs alone."""
     seen: list[object] = []
-    monkeypatch.setattr(batch, "keep_freed_memory", lambda: seen.append("memory"))
-    monkeypatch.setattr(batch, "run_guarded", lambda job, debug: seen.append(_cores.threads()))
-    monkeypatch.setattr(batch.signal, "signal", lambda *args: None)
+    monkeypatch.setattr(executors, "keep_freed_memory", lambda: seen.append("memory"))
+    monkeypatch.setattr(executors, "run_guarded", lambda job, debug: seen.append(_cores.threads()))
+    monkeypatch.setattr(executors.signal, "signal", lambda *args: None)
     monkeypatch.setattr(
-        batch, "limit_memory", lambda limits: resource.getrlimit(resource.RLIMIT_AS)
+        executors, "limit_memory", lambda limits: resource.getrlimit(resource.RLIMIT_AS)
     )
-    monkeypatch.setattr(batch, "_die_with_parent", lambda pid: None)
+    monkeypatch.setattr(executors, "_die_with_parent", lambda pid: None)
     monkeypatch.setattr(_atomic, "before_commit", _atomic.before_commit)  # restored after
     monkeypatch.setattr(_cores, "_threads", 1)
     monkeypatch.setenv("TMPDIR", str(tmp_path))
-    monkeypatch.setattr(batch.tempfile, "tempdir", None)
+    monkeypatch.setattr(executors.tempfile, "tempdir", None)
 
     class Pipe:
         def __init__(self) -> None:
@@ -80,7 +81,7 @@ def test_a_worker_sets_its_threads(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
         def send(self, result: object) -> None:
             pass
 
-    batch._serve(Pipe(), str(tmp_path), 3)
+    executors._serve(Pipe(), str(tmp_path), 3)
     assert seen == [3, "memory", 3, 3]
 
 

@@ -1,0 +1,88 @@
+"""Batches: input discovery, one job per file, executors, results in input order.
+
+A :class:`Job` (:mod:`.job`) is everything one file needs (the operation, its options, the
+format write options, the limits, the input and output paths) and :meth:`Job.run` is the
+whole work on that file: read, plan, write. It is plain data, so any executor
+(:mod:`.executors`) can run it: in this process (:class:`InProcess`), in worker processes
+(:class:`Isolated`, the default of a batch, where a crash in native code fails only the file
+that caused it; :mod:`.limits` bounds them and words how one ended) or as tasks on a Dask
+cluster (:class:`retime.cluster.Cluster`). :mod:`.discovery` finds the inputs and pairs them
+with their outputs. :func:`run` hands the jobs to an executor and returns their results in
+input order whatever finishes first; a bad file never stops the batch, its
+:class:`~retime.results.FileResult` carries the error line.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+from ..results import BatchResult, FileResult
+from .discovery import find_files, find_inputs
+from .executors import Executor, InProcess, Isolated
+from .job import Job, failure, run_guarded
+from .limits import CRASH_SIGNALS, ended, limit_memory, remove_leftovers
+
+__all__ = [
+    "CRASH_SIGNALS",
+    "BatchResult",
+    "Executor",
+    "FileResult",
+    "InProcess",
+    "Isolated",
+    "Job",
+    "Progress",
+    "ended",
+    "executor_for",
+    "failure",
+    "find_files",
+    "find_inputs",
+    "limit_memory",
+    "remove_leftovers",
+    "run",
+    "run_guarded",
+]
+
+
+def executor_for(jobs: int | None, count: int) -> Executor:
+    """The executor for ``count`` files, ``jobs`` at once (default: the number of cores):
+    :class:`Isolated` workers, so that no file can take the batch down with it."""
+    return Isolated(max(1, min(jobs or os.cpu_count() or 1, count)))
+
+
+class Progress(Protocol):
+    """What a batch tells as it goes (the command line's progress bar)."""
+
+    def start(self, total: int) -> None: ...
+
+    def advance(self, result: FileResult) -> None: ...
+
+
+def run(
+    jobs: Sequence[Job],
+    *,
+    executor: Executor | None = None,
+    jobs_at_once: int | None = None,
+    progress: Progress | None = None,
+    on_result: Callable[[FileResult], None] | None = None,
+    debug: bool = False,
+) -> BatchResult:
+    """Run ``jobs`` and return their results in input order.
+
+    ``executor`` defaults to :func:`executor_for` ``jobs_at_once``. ``progress`` hears the
+    total, then each result as it finishes; so does ``on_result``.
+    """
+    start = time.perf_counter()
+    executor = executor or executor_for(jobs_at_once, len(jobs))
+    if progress is not None:
+        progress.start(len(jobs))
+    results: list[FileResult | None] = [None] * len(jobs)
+    for i, result in executor.map(jobs, debug):
+        results[i] = result
+        if progress is not None:
+            progress.advance(result)
+        if on_result is not None:
+            on_result(result)
+    return BatchResult(results, time.perf_counter() - start)  # type: ignore[arg-type]

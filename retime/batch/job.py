@@ -1,0 +1,152 @@
+"""One file's work: a :class:`Job` (plain data, so any executor can run it) and its guard.
+
+:meth:`Job.run` is the whole work on one file: read, plan, decide the verdict, write.
+:func:`run_guarded` runs it with any error made part of the result, as every executor does,
+and :func:`failure` is the result of a file that failed with one error line.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field, is_dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from .._gc import collection_paused
+from .._lazy import module
+from ..errors import RetimeError, one_line, opt
+from ..formats import Asset, Format, check_input, format_for, format_name, read
+from ..operations import operation
+from ..options import Limits
+from ..plan import Plan
+from ..results import FileResult, TrackReport
+
+# The report's own metrics (numpy only, not the report extra), for inspect's tangent column.
+report_tangents = module("retime.report.tangents")
+
+
+@dataclass(frozen=True)
+class Job:
+    """One file's work: ``operation`` on ``src`` under the given options, written to ``dst``.
+
+    ``dst`` is ``None`` to write nothing (``inspect``); ``dry_run`` plans without writing.
+    ``outputs`` maps a format's name (:data:`retime.formats.FORMATS`) to its write options.
+    ``forecast`` is another operation and its options, only planned, whose verdicts join
+    each track's report (``inspect`` shows what ``reduce`` would keep); ``even`` is the
+    options of a forecast of ``even`` alike (:attr:`TrackReport.even`). With
+    ``compare_tangents`` each cubic track's report also compares its authored tangents with
+    those of the options' rule (``inspect``).
+    """
+
+    operation: str
+    src: Path
+    dst: Path | None
+    options: Any
+    outputs: Mapping[str, Any] = field(default_factory=dict)
+    limits: Limits = field(default_factory=Limits)
+    dry_run: bool = False
+    forecast: tuple[str, Any] | None = None
+    even: Any = None
+    compare_tangents: bool = False
+
+    def run(self) -> FileResult:
+        """Read ``src``, plan the operation, write ``dst``; raises :class:`RetimeError`."""
+        with collection_paused():
+            return self._run()
+
+    def _run(self) -> FileResult:
+        start = time.perf_counter()
+        check_input(self.src)
+        family = format_name(self.src)
+        if self.dst is not None and format_name(self.dst) != family:
+            fmt = format_for(self.src)  # refused before any reading
+            raise RetimeError(
+                f"cannot write {fmt.NAME} as {self.dst.suffix}: choose one of "
+                + " ".join(fmt.SUFFIXES),
+                file=self.dst,
+            )
+        fmt, asset = read(self.src, self.limits)
+        output = self.outputs.get(fmt.NAME)
+        plan = _planned(fmt, asset, self.operation, self.options, output)
+        # The verdict first, the write last: whatever may fail (these reports allocate as
+        # the write does) fails before the output is committed, never after it.
+        reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
+        if self.forecast is not None:
+            verdicts = _forecast(fmt, asset, *self.forecast, output)
+            reports = [replace(r, forecast=v) for r, v in zip(reports, verdicts, strict=True)]
+        if self.even is not None:
+            verdicts = _forecast(fmt, asset, "even", self.even, output)
+            reports = [replace(r, even=v) for r, v in zip(reports, verdicts, strict=True)]
+        if self.compare_tangents:
+            reports = [
+                replace(r, tangents=report_tangents.compare_tangents(t, self.options))
+                for r, t in zip(reports, asset.tracks, strict=True)
+            ]
+        if self.dst is not None and not self.dry_run:
+            fmt.write(asset, plan.changed, self.dst, output)
+        output = None if self.dst is None else str(self.dst)
+        return FileResult(
+            str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run
+        )
+
+
+def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> Plan:
+    """The plan of operation ``name`` for ``asset`` (with the asset's units and frame length),
+    less what writing with ``output`` would not change (a track baked at its own keys is
+    unchanged) or cannot hold."""
+    plan = operation(name).plan(
+        asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame
+    )
+    return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
+
+
+def _forecast(
+    fmt: Format, asset: Asset, name: str, options: Any, output: Any
+) -> list[dict[str, Any]]:
+    """Per track, what operation ``name`` would do to it under another operation's write
+    options: whether it changes it, why not, and what the operation measured."""
+    other = _planned(fmt, asset, name, options, _fixed(name, output))
+    outcomes = other.outcomes or [None] * len(asset.tracks)
+    return [
+        {"operation": name, "changes": why is None, "reason": why, **(o or {})}
+        for why, o in zip(other.reasons, outcomes, strict=True)
+    ]
+
+
+def _fixed(name: str, output: Any) -> Any:
+    """``output`` with the write options that operation ``name`` always uses (``reduce``
+    writes USD splines), for a forecast of it under another operation's options."""
+    fixed = getattr(operation(name), "FIXED_OUTPUT", {})
+    if output is None or not is_dataclass(output):
+        return output
+    return replace(output, **{k: v for k, v in fixed.items() if hasattr(output, k)})
+
+
+def run_guarded(job: Job, debug: bool = False) -> FileResult:
+    """:meth:`Job.run`, with any error made part of the result instead of raised."""
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            # A batch reports each file in one line: library warnings (numpy's floating
+            # point notes, zipfile's) are not errors, and stay out of stderr unless debugging.
+            warnings.simplefilter("default" if debug else "ignore")
+            return job.run()
+    except Exception as exc:  # RetimeError, or a bug or an unforeseen file: keep going
+        if debug:
+            traceback.print_exc()
+        if isinstance(exc, RetimeError):
+            message = exc.in_file(job.src).render(opt)
+        elif isinstance(exc, MemoryError):
+            message = f"{job.src}: needs more memory than allowed ({opt('max_memory')})"
+        else:
+            message = one_line(f"{job.src}: unexpected {type(exc).__name__}: {exc}")
+    return failure(job, message, time.perf_counter() - start)
+
+
+def failure(job: Job, message: str, seconds: float = 0.0) -> FileResult:
+    """The result of ``job`` failing with the error line ``message``."""
+    output = None if job.dst is None else str(job.dst)
+    return FileResult(str(job.src), output, [], seconds, message, job.dry_run)
