@@ -662,10 +662,16 @@ def _track_json(track: Any) -> dict[str, Any]:
 
 
 def _build_report(args: argparse.Namespace) -> Any:
-    return report.report_file(
+    """The report model of ``args.input``, built in a worker process under the limits, as
+    the batch commands run a file: a crash or a limit is the file's one error line."""
+    from .batch import isolated
+
+    return isolated(
+        report.report_file,
         args.input,
+        Limits(**_values(args, Limits)),
+        debug=args.debug,
         options=SmoothOptions(**_values(args, SmoothOptions)),
-        limits=Limits(**_values(args, Limits)),
     )
 
 
@@ -683,13 +689,17 @@ def _check_html_output(output: str | None) -> None:
 
 
 def _run_report(args: argparse.Namespace) -> int:
+    import warnings
+
     _check_html_output(args.output)
     motion = _build_report(args)
     written = []
-    if args.output:
-        written.append(report.write_html(motion, args.output))
-    if args.png:
-        written.extend(report.write_png(motion, args.png))
+    with warnings.catch_warnings():  # the plotting libraries' notes are not errors
+        warnings.simplefilter("default" if args.debug else "ignore")
+        if args.output:
+            written.append(report.write_html(motion, args.output))
+        if args.png:
+            written.extend(report.write_png(motion, args.png))
     if args.json:
         _print_json(motion.to_json())
     elif not args.quiet:
@@ -721,8 +731,12 @@ def _view_page(src: str) -> Path:
 
 
 def _run_view(args: argparse.Namespace) -> int:
+    import warnings
+
     motion = _build_report(args)
-    page = report.write_html(motion, _view_page(args.input))
+    with warnings.catch_warnings():  # the plotting library's notes are not errors
+        warnings.simplefilter("default" if args.debug else "ignore")
+        page = report.write_html(motion, _view_page(args.input))
     if args.json:
         _print_json({"report": str(page)})
     elif not args.quiet:

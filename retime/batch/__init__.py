@@ -22,6 +22,7 @@ from typing import Protocol
 from ..results import BatchResult, FileResult
 from .discovery import find_files, find_inputs
 from .executors import Executor, InProcess, Isolated
+from .isolate import isolated
 from .job import Job, failure, run_guarded
 from .limits import CRASH_SIGNALS, ended, limit_memory, remove_leftovers
 
@@ -39,6 +40,7 @@ __all__ = [
     "failure",
     "find_files",
     "find_inputs",
+    "isolated",
     "limit_memory",
     "remove_leftovers",
     "run",
