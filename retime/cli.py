@@ -664,14 +664,16 @@ def _track_json(track: Any) -> dict[str, Any]:
 def _build_report(args: argparse.Namespace) -> Any:
     """The report model of ``args.input``, built in a worker process under the limits, as
     the batch commands run a file: a crash or a limit is the file's one error line."""
-    from .batch import isolated
+    from .batch.isolate import TrackBar, isolated
 
+    show_bar = not (args.quiet or args.json) and sys.stdout.isatty() and sys.stderr.isatty()
     return isolated(
         report.report_file,
         args.input,
         Limits(**_values(args, Limits)),
         debug=args.debug,
         options=SmoothOptions(**_values(args, SmoothOptions)),
+        progress=TrackBar() if show_bar else None,
     )
 
 

@@ -12,7 +12,7 @@ import re
 from pathlib import Path
 
 import pytest
-from conftest import MODELS
+from conftest import MADE, MODELS
 from support.cli import (
     BAR,
     SUFFIXES,
@@ -59,3 +59,19 @@ def test_no_progress_bar_with_quiet_or_json_on_a_terminal(tmp_path: Path, flag: 
         assert terminal.strip() == ""
     else:
         json.loads(terminal)
+
+
+# ---- report: a bar of the file's tracks ---------------------------------------------------
+
+
+def test_report_shows_a_bar_of_its_tracks_on_a_terminal(tmp_path: Path) -> None:
+    """The worker that measures the tracks draws it, on the terminal it shares."""
+    src = MADE / "every_channel.gltf"  # four tracks smooth would change
+    code, terminal, _ = run_in_pty(["report", str(src)], tmp_path)
+    assert code == 0, terminal
+    assert BAR.search(terminal), terminal
+    assert "4/4 [" in terminal and "track/s" in terminal
+    code, terminal, out = run_in_pty(["report", str(src)], tmp_path, stdout_is_tty=False)
+    assert code == 0
+    assert not BAR.search(terminal) and "%|" not in terminal, terminal
+    assert "track 4/4" in out

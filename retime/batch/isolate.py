@@ -11,6 +11,7 @@ the file, and the caller's process never loads pxr.
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,3 +58,24 @@ def isolated(
     if isinstance(result, FileResult) and result.failure is not None:
         raise RetimeError(result.failure)
     return result
+
+
+class TrackBar:
+    """A progress bar of one file's tracks (tqdm, on stderr), for a function run by
+    :func:`isolated` that reports ``(tracks done, tracks)``: it is drawn by the worker that
+    does the work, on the stderr it shares with the command line. One track draws none."""
+
+    def __init__(self) -> None:
+        self._bar: Any = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if total < 2:
+            return
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, unit="track", file=sys.stderr, dynamic_ncols=True)
+        self._bar.update(done - self._bar.n)
+        if done >= total:
+            self._bar.close()
+            sys.stderr.flush()  # a worker ends without flushing its streams

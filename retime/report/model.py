@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -243,20 +243,26 @@ def report_tracks(
     source_name: str,
     options: SmoothOptions | None = None,
     seconds_per_unit: float = 1.0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> FileReport:
     """The report of in-memory ``tracks`` (all of them that have at least 2 keys).
 
     Key times are in units of ``seconds_per_unit`` seconds; every metric is reported per
-    second (:func:`in_seconds`), and so are the reported tracks' times."""
+    second (:func:`in_seconds`), and so are the reported tracks' times. ``progress`` hears
+    ``(tracks done, tracks)`` after each track (a large rig takes a minute)."""
     opts = options or SmoothOptions()
     report = FileReport(source_name, opts)
-    for track in tracks:
+    for i, track in enumerate(tracks):
+        if progress is not None and i:
+            progress(i, len(tracks))
         if track.keys < 2:
             report.skipped.append(_skipped(track, "single key"))
             continue
         track = in_seconds(track, seconds_per_unit)
         curves = [measure(c) for c in candidate_curves(track, opts)]
         report.tracks.append(TrackMotion(track, curves))
+    if progress is not None and tracks:
+        progress(len(tracks), len(tracks))
     return report
 
 
@@ -265,9 +271,11 @@ def report_file(
     *,
     options: SmoothOptions | None = None,
     limits: Limits | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> FileReport:
     """Read ``src`` and report every track that ``smooth`` would change under ``options``,
-    with times in seconds whatever the file's time unit.
+    with times in seconds whatever the file's time unit (``progress``: see
+    :func:`report_tracks`).
 
     Raises :class:`retime.errors.RetimeError` if the file cannot be read.
     """
@@ -283,7 +291,11 @@ def report_file(
         else:
             skipped.append(_skipped(track, reason))
     report = report_tracks(
-        kept, source_name=str(path), options=opts, seconds_per_unit=asset.seconds_per_unit
+        kept,
+        source_name=str(path),
+        options=opts,
+        seconds_per_unit=asset.seconds_per_unit,
+        progress=progress,
     )
     report.skipped[:0] = skipped
     return report
