@@ -801,8 +801,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except _Terminated:
             _error("terminated")
             return 128 + signal.SIGTERM
-        except KeyboardInterrupt:
-            _error("interrupted")
+        except KeyboardInterrupt as exc:  # a batch's says how many files were done
+            _error("interrupted" + (f" ({exc})" if str(exc) else ""))
             return 130
         except BrokenPipeError:  # stdout closed early (retime ... | head): not an error of ours
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

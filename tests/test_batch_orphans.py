@@ -30,15 +30,18 @@ from conftest import MADE
 #: The command line, with every glTF write held at a gate (a FIFO) until the test opens it.
 _GATED = """
 import os, sys
+from pathlib import Path
 import retime.formats.gltf as gltf
 import retime.batch
 write = gltf.write
-def gated(*args, **kwargs):
+def gated(asset, changed, dst, *args, **kwargs):
+    if not Path(dst).name.startswith(os.environ.get("HOLD", "")):
+        return write(asset, changed, dst, *args, **kwargs)
     marker = os.path.join(os.environ["GATE_DIR"], f"reached-{os.getpid()}")
     open(marker, "w").close()
     with open(os.environ["GATE"]) as gate:  # blocks until the test opens it for writing
         gate.read()
-    return write(*args, **kwargs)
+    return write(asset, changed, dst, *args, **kwargs)
 gltf.write = gated
 if os.environ.get("NO_PDEATHSIG"):  # only the commit-time check is left
     for module in (retime.batch, sys.modules.get("retime.batch.executors")):
@@ -79,7 +82,7 @@ def _wait_until(condition: object, seconds: float) -> bool:
 class _Gated:
     """``retime smooth IN -o OUT -j 2`` over two glTF files, run by :data:`_GATED`."""
 
-    def __init__(self, tmp_path: Path, pdeathsig: bool) -> None:
+    def __init__(self, tmp_path: Path, pdeathsig: bool, jobs: str = "2", hold: str = "") -> None:
         self.src = tmp_path / "in"
         self.src.mkdir()
         shutil.copy(MADE / "paper_uneven.gltf", self.src / "a.gltf")
@@ -89,18 +92,18 @@ class _Gated:
         self.gates.mkdir()
         self.gate = tmp_path / "gate"
         os.mkfifo(self.gate)
-        env = dict(os.environ, GATE=str(self.gate), GATE_DIR=str(self.gates))
+        env = dict(os.environ, GATE=str(self.gate), GATE_DIR=str(self.gates), HOLD=hold)
         if not pdeathsig:
             env["NO_PDEATHSIG"] = "1"
         command = [sys.executable, "-c", _GATED, "smooth", str(self.src), "-o", str(self.out)]
         self.proc = subprocess.Popen(
-            [*command, "-j", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env
+            [*command, "-j", jobs], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env
         )
         self.workers: list[int] = []
 
-    def wait_for_workers(self) -> list[int]:
-        """The pids of both workers, once both wait at the gate."""
-        reached = lambda: len(list(self.gates.iterdir())) == 2  # noqa: E731
+    def wait_for_workers(self, count: int = 2) -> list[int]:
+        """The pids of ``count`` workers, once they wait at the gate."""
+        reached = lambda: len(list(self.gates.iterdir())) == count  # noqa: E731
         assert _wait_until(reached, 120), "the workers never reached the writer"
         self.workers = [int(p.name.split("-")[1]) for p in self.gates.iterdir()]
         return self.workers
@@ -127,7 +130,8 @@ class _Gated:
 
 @pytest.fixture
 def gated(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[_Gated]:
-    run = _Gated(tmp_path, pdeathsig=request.param)
+    param = request.param if isinstance(request.param, tuple) else (request.param,)
+    run = _Gated(tmp_path, *param)  # (pdeathsig, jobs, the names held at the gate)
     try:
         yield run
     finally:
@@ -160,3 +164,15 @@ def test_a_worker_that_outlives_its_batch_commits_nothing(gated: _Gated) -> None
     assert gone, f"workers {[p for p in workers if _alive(p)]} outlived their batch"
     gated.proc.communicate(timeout=GONE_WITHIN)  # the pipes reach their end
     assert _files(gated.out) == []  # no output, and no temporary left of it
+
+
+@pytest.mark.parametrize("gated", [(True, "1", "b")], indirect=True)
+def test_ctrl_c_says_how_many_files_were_done(gated: _Gated) -> None:
+    """One worker: ``a.gltf`` is written, ``b.gltf`` held at the gate when Ctrl-C comes
+    (the worker takes it only once the batch has ``a.gltf``'s result)."""
+    gated.wait_for_workers(1)
+    gated.proc.send_signal(signal.SIGINT)
+    _, stderr = gated.proc.communicate(timeout=GONE_WITHIN)
+    assert gated.proc.returncode == 130
+    assert stderr.decode() == "retime: error: interrupted (1 of 2 files done)\n"
+    assert sorted(p.name for p in _files(gated.out)) == ["a.gltf"]

@@ -32,6 +32,7 @@ __all__ = [
     "Executor",
     "FileResult",
     "InProcess",
+    "Interrupted",
     "Isolated",
     "Job",
     "Progress",
@@ -74,17 +75,37 @@ def run(
     """Run ``jobs`` and return their results in input order.
 
     ``executor`` defaults to :func:`executor_for` ``jobs_at_once``. ``progress`` hears the
-    total, then each result as it finishes; so does ``on_result``.
+    total, then each result as it finishes; so does ``on_result``. Interrupted (Ctrl-C),
+    it raises :class:`Interrupted`, which says how many files were done.
     """
     start = time.perf_counter()
     executor = executor or executor_for(jobs_at_once, len(jobs))
     if progress is not None:
         progress.start(len(jobs))
     results: list[FileResult | None] = [None] * len(jobs)
-    for i, result in executor.map(jobs, debug):
-        results[i] = result
-        if progress is not None:
-            progress.advance(result)
-        if on_result is not None:
-            on_result(result)
+    try:
+        for i, result in executor.map(jobs, debug):
+            results[i] = result
+            if progress is not None:
+                progress.advance(result)
+            if on_result is not None:
+                on_result(result)
+    except KeyboardInterrupt:
+        finished = [r for r in results if r is not None]
+        raise Interrupted(finished, len(jobs)) from None
     return BatchResult(results, time.perf_counter() - start)  # type: ignore[arg-type]
+
+
+class Interrupted(KeyboardInterrupt):
+    """A batch stopped by Ctrl-C: ``results`` are those of the files it had finished, in
+    input order, of ``total`` files (every output is written whole, or not at all)."""
+
+    def __init__(self, results: Sequence[FileResult], total: int) -> None:
+        super().__init__(results, total)
+        self.results = list(results)
+        self.total = total
+
+    def __str__(self) -> str:
+        failed = sum(r.failure is not None for r in self.results)
+        text = f"{len(self.results)} of {self.total} files done"
+        return text + (f", {failed} of them failed" if failed else "")
