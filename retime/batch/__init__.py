@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 from ..results import BatchResult, FileResult
-from .discovery import find_files, find_inputs
+from .discovery import find_files, find_inputs, up_to_date
 from .executors import Executor, InProcess, Isolated
 from .isolate import isolated
 from .job import Job, failure, run_guarded
@@ -46,6 +46,7 @@ __all__ = [
     "remove_leftovers",
     "run",
     "run_guarded",
+    "up_to_date",
 ]
 
 

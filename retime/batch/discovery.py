@@ -47,6 +47,7 @@ def find_inputs(
     output: str | os.PathLike[str] | None = None,
     *,
     in_place: bool = False,
+    skip_existing: bool = False,
 ) -> list[tuple[Path, Path]]:
     """Pair every input file with its output path.
 
@@ -55,10 +56,17 @@ def find_inputs(
     ``output`` is an existing folder), and several inputs go into the folder ``output``: a
     file as ``output/NAME``, a folder's files at their paths relative to that folder.
     Without ``in_place`` an output that is its input (by path, symlink or hard link) is a
-    :class:`UsageError`.
+    :class:`UsageError`. With ``skip_existing`` an input whose output is already there and
+    newer (:func:`up_to_date`) is left out, so that a batch stopped half-way resumes where
+    it was; every input still counts for the checks above.
     """
     if in_place == (output is not None):
         raise UsageError(f"give either {opt('output')} or {opt('in_place')}", option="in_place")
+    if in_place and skip_existing:
+        raise UsageError(
+            f"{opt('skip_existing')} needs {opt('output')}: in place, every output exists",
+            option="skip_existing",
+        )
     out = None if output is None else Path(output)
     pairs: list[tuple[Path, Path]] = []
     single = len(inputs) == 1 and not Path(inputs[0]).is_dir()
@@ -89,4 +97,16 @@ def find_inputs(
         if key in seen and seen[key] != src:
             raise UsageError(f"{seen[key]} and {src} would both be written to {dst}")
         seen[key] = src
+    if skip_existing:
+        return [(src, dst) for src, dst in pairs if not up_to_date(src, dst)]
     return pairs
+
+
+def up_to_date(src: Path, dst: Path) -> bool:
+    """Whether ``dst`` exists and was modified after ``src``: the output of an earlier run
+    on this input. Outputs appear whole (they are renamed into place), so an output that
+    exists is complete; an input changed since is worked on again."""
+    try:
+        return dst.stat().st_mtime_ns > src.stat().st_mtime_ns
+    except OSError:  # no output yet (or no input: the job will say so)
+        return False
