@@ -215,8 +215,11 @@ def test_ctrl_c_stops_a_local_n_batch_with_one_line(tmp_path: Path) -> None:
     os.killpg(proc.pid, signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130
-    assert stderr == "retime: error: interrupted\n"
-    assert 0 < len(files_under(out)) < 300
+    said = re.fullmatch(r"retime: error: interrupted \((\d+) of 300 files done\)\n", stderr)
+    assert said, stderr
+    # a file is done once its result is back: its output was written before that
+    assert int(said.group(1)) <= len(files_under(out)) < 300
+    assert len(files_under(out)) > 0
     assert not temp_leftovers(out)
 
 
