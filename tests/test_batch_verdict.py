@@ -90,3 +90,20 @@ def test_a_worker_lifts_the_memory_limit_before_it_sends_the_result(
     finally:
         resource.setrlimit(resource.RLIMIT_AS, before)
     assert limits_at_send == [before]
+
+
+def test_a_library_that_cannot_be_mapped_needs_more_memory(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """Under the memory limit the dynamic loader can fail to map a module's library: that
+    is the limit too, not an unexpected error."""
+    src = tmp_path / "walk.gltf"
+    shutil.copy(MADE / "paper_uneven.gltf", src)
+    message = "/usr/lib/x.so: failed to map segment from shared object"
+
+    def unmappable(*args: object, **kwargs: object) -> None:
+        raise ImportError(message)
+
+    monkeypatch.setattr("retime.formats.gltf.read", unmappable)
+    (job,) = _jobs("smooth", [(src, tmp_path / "out.gltf")], None, {})
+    assert batch.run_guarded(job).error == f"{src}: needs more memory than allowed (max_memory)"

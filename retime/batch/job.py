@@ -139,11 +139,18 @@ def run_guarded(job: Job, debug: bool = False) -> FileResult:
             traceback.print_exc()
         if isinstance(exc, RetimeError):
             message = exc.in_file(job.src).render(opt)
-        elif isinstance(exc, MemoryError):
+        elif isinstance(exc, MemoryError) or _unmapped(exc):
             message = f"{job.src}: needs more memory than allowed ({opt('max_memory')})"
         else:
             message = one_line(f"{job.src}: unexpected {type(exc).__name__}: {exc}")
     return failure(job, message, time.perf_counter() - start)
+
+
+def _unmapped(exc: Exception) -> bool:
+    """Whether ``exc`` is a module that could not be loaded for want of address space: the
+    dynamic loader's words when mapping a shared library fails (ENOMEM under the job's
+    memory limit), which Python raises as an ``ImportError``, not a ``MemoryError``."""
+    return isinstance(exc, ImportError) and "failed to map segment" in str(exc)
 
 
 def failure(job: Job, message: str, seconds: float = 0.0) -> FileResult:
