@@ -15,7 +15,7 @@ import shutil
 import stat
 import tempfile
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 try:  # POSIX; elsewhere writers of one folder are not serialised (see folder_lock)
@@ -41,12 +41,23 @@ def temporary(dst: Path) -> Iterator[Path]:
             tmp.unlink()
 
 
+def _may_commit() -> None:
+    """Every commit's default check: none."""
+
+
+#: Called before every commit; raises to refuse it (a batch worker whose batch is gone:
+#: :func:`retime.batch.executors._refuse_if_orphaned`).
+before_commit: Callable[[], None] = _may_commit
+
+
 def commit(tmp: Path, dst: Path, mode: int | None = None) -> None:
     """Rename the finished temporary ``tmp`` over ``dst``: ``dst`` appears whole, at once,
     with permission bits ``mode`` (default :func:`output_mode`).
 
     ``os.replace`` replaces a symlink at ``dst`` itself, never the file it points to.
+    :data:`before_commit` is asked first.
     """
+    before_commit()
     os.chmod(tmp, output_mode(dst) if mode is None else mode)
     os.replace(tmp, dst)
 
