@@ -62,6 +62,9 @@ OPTION_SETS: dict[str, tuple[str, str, str, dict[str, Any]]] = {
     "usd_reduce": ("USD", "reduce", "same", {}),
 }
 EXTRA_SETS = ("smooth", "reduce", "usd_samples", "usd_spline")
+#: What is compared of each track's report, beside its outcome.
+REPORTED = ("target", "path", "label", "interpolation", "keys", "start", "end")
+REPORTED += ("min_interval", "max_interval", "changed", "unchanged", "note")
 
 
 def _family(path: Path) -> str:
@@ -114,9 +117,13 @@ def child(out: Path, corpus: list[Path], extra: list[Path]) -> None:
         except retime.RetimeError as exc:
             errors[f"{set_name}/{dst.name}"] = str(exc).replace(str(src), "SRC")
             return
-        # each track's report as the JSON of --json would hold it (the verdict, spans)
+        # each track's report as the JSON of --json would hold it (the verdict, spans), from
+        # what every version's TrackReport offers (an outcome reads as a mapping)
         reports[f"{set_name}/{dst.name}"] = [
-            {k: v for k, v in vars(t).items() if k not in ("forecast", "tangents")}
+            {
+                **{k: getattr(t, k) for k in REPORTED},
+                "outcome": None if t.outcome is None else dict(t.outcome),
+            }
             for t in result.tracks
         ]
 

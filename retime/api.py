@@ -1,4 +1,6 @@
-"""The Python API: one function per operation and file, and its batch form.
+"""The Python API: every operation on one file (:func:`run_file`) and on many
+(:func:`run_files`), and a named pair of functions per operation for documentation and
+type hints (``smooth_file``, ``smooth_files``, ...).
 
 Each function builds :class:`retime.batch.Job` objects and runs them: the single-file
 functions raise :class:`retime.errors.RetimeError` on a bad file, the batch functions
@@ -22,8 +24,8 @@ from ._lazy import module
 from .batch import Job, find_inputs
 from .errors import RetimeError, UsageError, opt
 from .formats import FORMATS
+from .operations import INSPECTED, forecast, operation_options
 from .operations import operation as operation_module
-from .operations import operation_options
 from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, build, split
 from .results import BatchResult, FileResult, TrackReport
 
@@ -45,6 +47,8 @@ __all__ = [
     "inspect_files",
     "reduce_file",
     "reduce_files",
+    "run_file",
+    "run_files",
     "smooth_file",
     "smooth_files",
 ]
@@ -66,7 +70,7 @@ def _jobs(
     if options is not None and own:
         raise TypeError("pass either options= or keyword options, not both")
     opts = options if options is not None else build(cls, own)
-    fixed = getattr(operation_module(operation), "FIXED_OUTPUT", {})
+    fixed = operation_module(operation).FIXED_OUTPUT
     for given in per_format:
         for name, value in fixed.items():
             if given.setdefault(name, value) != value:
@@ -83,38 +87,79 @@ def _jobs(
 def inspect_file(
     src: str | os.PathLike[str], *, options: SmoothOptions | None = None, **kwargs: Any
 ) -> FileResult:
-    """Report every animated track of ``src``, whether ``smooth`` would change it, what
-    ``reduce`` (default tolerances) would keep of it (:attr:`TrackReport.forecast`), what
-    ``even`` (default options) would make of its speed (:attr:`TrackReport.even`), and how
-    each cubic track's authored tangents compare with the rule's (:attr:`TrackReport.tangents`)."""
-    job = _jobs("smooth", [(src, None)], options, kwargs)[0]
+    """Report every animated track of ``src``, whether ``smooth`` would change it, what each
+    other operation (with its default options) would do to it (:attr:`TrackReport.forecasts`
+    by operation: what ``reduce`` would keep of it, what ``even`` would make of its speed),
+    and how each cubic track's authored tangents compare with the rule's
+    (:attr:`TrackReport.tangents`)."""
+    job = _jobs(INSPECTED, [(src, None)], options, kwargs)[0]
     return _inspecting(job).run()
 
 
 def _inspecting(job: Job) -> Job:
-    """``job`` with what ``inspect`` adds to the verdicts of ``smooth``."""
-    return replace(
-        job, forecast=("reduce", ReduceOptions()), even=EvenOptions(), compare_tangents=True
-    )
+    """``job`` with what ``inspect`` adds to the verdicts of ``smooth``: the forecast of
+    every other operation (:func:`retime.operations.forecast`), with its default options."""
+    forecasts = tuple((name, operation_options(name)()) for name in forecast())
+    return replace(job, forecasts=forecasts, compare_tangents=True)
 
 
-def smooth_file(
+def run_file(
+    operation: str,
     src: str | os.PathLike[str],
     dst: str | os.PathLike[str],
     *,
-    options: SmoothOptions | None = None,
+    options: Any | None = None,
     dry_run: bool = False,
     **kwargs: Any,
 ) -> FileResult:
-    """Smooth the animation of ``src`` and write the result to ``dst``.
+    """Operation ``operation`` (a name of :data:`retime.operations.OPERATIONS`) on ``src``,
+    the result written to ``dst``.
 
-    Keyword options are the fields of :class:`SmoothOptions` (``method``, ``ends``,
-    ``continuity``, ``paths``, ...), of the formats' write options and of :class:`Limits`.
-    The output format follows ``dst``'s suffix within the input's family (glTF or USD).
-    ``dst`` may equal ``src``: it is replaced atomically. With ``dry_run`` nothing is
-    written. Raises :class:`RetimeError` on bad input.
+    Keyword options are the fields of the operation's options dataclass (or give
+    ``options``, one of them), of the formats' write options and of :class:`Limits`. The
+    output format follows ``dst``'s suffix within the input's family (glTF or USD). ``dst``
+    may equal ``src``: it is replaced atomically. With ``dry_run`` nothing is written.
+    Raises :class:`RetimeError` on bad input.
     """
-    return _jobs("smooth", [(src, dst)], options, kwargs, dry_run)[0].run()
+    return _jobs(operation, [(src, dst)], options, kwargs, dry_run)[0].run()
+
+
+def run_files(
+    operation: str,
+    inputs: Sequence[str | os.PathLike[str]],
+    output: str | os.PathLike[str] | None = None,
+    *,
+    in_place: bool = False,
+    jobs: int | None = None,
+    client: Client | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | os.PathLike[str] | None = None,
+    dry_run: bool = False,
+    options: Any | None = None,
+    progress: batch.Progress | None = None,
+    on_result: Callable[[FileResult], None] | None = None,
+    debug: bool = False,
+    **kwargs: Any,
+) -> BatchResult:
+    """Operation ``operation`` on many files or folders (see :func:`find_inputs`), ``jobs``
+    files at a time (:func:`run_file` for the options).
+
+    A bad file never stops the batch: its :class:`FileResult` carries the error line, and a
+    crash in native code fails only that file (each file runs in a worker process).
+    Results come back in input order whatever finishes first; ``progress`` and ``on_result``
+    hear of each file as it finishes. ``jobs`` defaults to the number of CPU cores. Finding
+    no file to work on is a :class:`RetimeError`.
+
+    On a Dask cluster instead (the ``cluster`` extra), each file is a task: ``client`` is a
+    ``distributed.Client`` of yours, ``scheduler`` a scheduler's address (or ``"local:N"``
+    for N worker processes started here) and ``scheduler_file`` the file a scheduler wrote
+    its address to (see :mod:`retime.cluster`). The workers must see the inputs and
+    outputs at the same paths; the results are those of a local batch.
+    """
+    pairs = find_inputs(inputs, output, in_place=in_place)
+    work = _jobs(operation, pairs, options, kwargs, dry_run)
+    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
+    return _run(inputs, work, where, progress, on_result, debug)
 
 
 def inspect_files(
@@ -127,8 +172,24 @@ def inspect_files(
     """:func:`inspect_file` for many files or folders, one at a time in a worker process (a
     crash fails only its file); a bad file is an error result."""
     pairs = [(f, None) for f in batch.find_files(inputs)]
-    jobs = [_inspecting(j) for j in _jobs("smooth", pairs, options, kwargs)]
+    jobs = [_inspecting(j) for j in _jobs(INSPECTED, pairs, options, kwargs)]
     return batch.run(jobs, jobs_at_once=1, debug=debug)
+
+
+def smooth_file(
+    src: str | os.PathLike[str],
+    dst: str | os.PathLike[str],
+    *,
+    options: SmoothOptions | None = None,
+    dry_run: bool = False,
+    **kwargs: Any,
+) -> FileResult:
+    """Smooth the animation of ``src`` and write the result to ``dst`` (:func:`run_file`).
+
+    Keyword options are the fields of :class:`SmoothOptions` (``method``, ``ends``,
+    ``continuity``, ``paths``, ...), of the formats' write options and of :class:`Limits`.
+    """
+    return run_file("smooth", src, dst, options=options, dry_run=dry_run, **kwargs)
 
 
 def smooth_files(
@@ -147,24 +208,24 @@ def smooth_files(
     debug: bool = False,
     **kwargs: Any,
 ) -> BatchResult:
-    """Smooth many files or folders (see :func:`find_inputs`), ``jobs`` files at a time.
-
-    A bad file never stops the batch: its :class:`FileResult` carries the error line, and a
-    crash in native code fails only that file (each file runs in a worker process).
-    Results come back in input order whatever finishes first; ``progress`` and ``on_result``
-    hear of each file as it finishes. ``jobs`` defaults to the number of CPU cores. Finding
-    no file to work on is a :class:`RetimeError`.
-
-    On a Dask cluster instead (the ``cluster`` extra), each file is a task: ``client`` is a
-    ``distributed.Client`` of yours, ``scheduler`` a scheduler's address (or ``"local:N"``
-    for N worker processes started here) and ``scheduler_file`` the file a scheduler wrote
-    its address to (see :mod:`retime.cluster`). The workers must see the inputs and
-    outputs at the same paths; the results are those of a local batch.
-    """
-    pairs = find_inputs(inputs, output, in_place=in_place)
-    work = _jobs("smooth", pairs, options, kwargs, dry_run)
-    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
-    return _run(inputs, work, where, progress, on_result, debug)
+    """Smooth many files or folders, ``jobs`` files at a time, here or on a Dask cluster
+    (:func:`run_files`)."""
+    return run_files(
+        "smooth",
+        inputs,
+        output,
+        in_place=in_place,
+        jobs=jobs,
+        client=client,
+        scheduler=scheduler,
+        scheduler_file=scheduler_file,
+        dry_run=dry_run,
+        options=options,
+        progress=progress,
+        on_result=on_result,
+        debug=debug,
+        **kwargs,
+    )
 
 
 def reduce_file(
@@ -175,15 +236,15 @@ def reduce_file(
     dry_run: bool = False,
     **kwargs: Any,
 ) -> FileResult:
-    """Thin out the keys of ``src`` within a tolerance and write the result to ``dst``.
+    """Thin out the keys of ``src`` within a tolerance and write the result to ``dst``
+    (:func:`run_file`).
 
     Keyword options are the fields of :class:`ReduceOptions` (``tolerance``,
     ``angle_tolerance``, ``tangents``, ``paths``, ...), ``override`` for USD and the fields of
     :class:`Limits`. USD translate ops are written as Hermite splines. Each track's
-    :attr:`TrackReport.outcome` says how many keys it kept and its worst deviation. Raises
-    :class:`RetimeError` on bad input.
+    :attr:`TrackReport.outcome` says how many keys it kept and its worst deviation.
     """
-    return _jobs("reduce", [(src, dst)], options, kwargs, dry_run)[0].run()
+    return run_file("reduce", src, dst, options=options, dry_run=dry_run, **kwargs)
 
 
 def reduce_files(
@@ -202,12 +263,24 @@ def reduce_files(
     debug: bool = False,
     **kwargs: Any,
 ) -> BatchResult:
-    """:func:`reduce_file` for many files or folders, as :func:`smooth_files` runs them
+    """:func:`reduce_file` for many files or folders, as :func:`run_files` runs them
     (here or on a Dask cluster)."""
-    pairs = find_inputs(inputs, output, in_place=in_place)
-    work = _jobs("reduce", pairs, options, kwargs, dry_run)
-    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
-    return _run(inputs, work, where, progress, on_result, debug)
+    return run_files(
+        "reduce",
+        inputs,
+        output,
+        in_place=in_place,
+        jobs=jobs,
+        client=client,
+        scheduler=scheduler,
+        scheduler_file=scheduler_file,
+        dry_run=dry_run,
+        options=options,
+        progress=progress,
+        on_result=on_result,
+        debug=debug,
+        **kwargs,
+    )
 
 
 def even_file(
@@ -218,16 +291,16 @@ def even_file(
     dry_run: bool = False,
     **kwargs: Any,
 ) -> FileResult:
-    """Retime the translation keys of ``src`` for an even speed and write the result to ``dst``.
+    """Retime the translation keys of ``src`` for an even speed and write the result to ``dst``
+    (:func:`run_file`).
 
     Every other channel of an evened node (USD: the other xform ops of its prim) is moved by
     the same time warp. Keyword options are the fields of :class:`EvenOptions` (``method``,
     ``warp``, ``lead``, ``hold``, ``snap_frames``, ...), of the formats' write options and of
     :class:`Limits`. Each evened track's :attr:`TrackReport.outcome` holds its speed CV
     before and after, its sharpest key turn and, where it cannot be even, why (``limit``).
-    Raises :class:`RetimeError` on bad input.
     """
-    return _jobs("even", [(src, dst)], options, kwargs, dry_run)[0].run()
+    return run_file("even", src, dst, options=options, dry_run=dry_run, **kwargs)
 
 
 def even_files(
@@ -246,12 +319,24 @@ def even_files(
     debug: bool = False,
     **kwargs: Any,
 ) -> BatchResult:
-    """:func:`even_file` for many files or folders, as :func:`smooth_files` runs them
+    """:func:`even_file` for many files or folders, as :func:`run_files` runs them
     (here or on a Dask cluster)."""
-    pairs = find_inputs(inputs, output, in_place=in_place)
-    work = _jobs("even", pairs, options, kwargs, dry_run)
-    where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
-    return _run(inputs, work, where, progress, on_result, debug)
+    return run_files(
+        "even",
+        inputs,
+        output,
+        in_place=in_place,
+        jobs=jobs,
+        client=client,
+        scheduler=scheduler,
+        scheduler_file=scheduler_file,
+        dry_run=dry_run,
+        options=options,
+        progress=progress,
+        on_result=on_result,
+        debug=debug,
+        **kwargs,
+    )
 
 
 def _run(

@@ -48,7 +48,7 @@ from .formats import (
 from .operations import operation
 from .options import Limits
 from .plan import Plan
-from .results import BatchResult, FileResult, TrackReport
+from .results import BatchResult, FileResult, Forecast, TrackReport
 
 # The report's own metrics (numpy only, not the report extra), for inspect's tangent column.
 report_tangents = module("retime.report.tangents")
@@ -60,11 +60,10 @@ class Job:
 
     ``dst`` is ``None`` to write nothing (``inspect``); ``dry_run`` plans without writing.
     ``outputs`` maps a format's name (:data:`retime.formats.FORMATS`) to its write options.
-    ``forecast`` is another operation and its options, only planned, whose verdicts join
-    each track's report (``inspect`` shows what ``reduce`` would keep); ``even`` is the
-    options of a forecast of ``even`` alike (:attr:`TrackReport.even`). With
-    ``compare_tangents`` each cubic track's report also compares its authored tangents with
-    those of the options' rule (``inspect``).
+    ``forecasts`` are other operations and their options, only planned, whose verdicts join
+    each track's report (:attr:`TrackReport.forecasts`: ``inspect`` shows what ``reduce``
+    would keep). With ``compare_tangents`` each cubic track's report also compares its
+    authored tangents with those of the options' rule (``inspect``).
     """
 
     operation: str
@@ -74,8 +73,7 @@ class Job:
     outputs: Mapping[str, Any] = field(default_factory=dict)
     limits: Limits = field(default_factory=Limits)
     dry_run: bool = False
-    forecast: tuple[str, Any] | None = None
-    even: Any = None
+    forecasts: tuple[tuple[str, Any], ...] = ()
     compare_tangents: bool = False
 
     def run(self) -> FileResult:
@@ -99,13 +97,13 @@ class Job:
         plan = _planned(fmt, asset, self.operation, self.options, output)
         if self.dst is not None and not self.dry_run:
             fmt.write(asset, plan.changed, self.dst, output)
-        reports = TrackReport.of_tracks(asset.tracks, plan.reasons, plan.outcomes)
-        if self.forecast is not None:
-            verdicts = _forecast(fmt, asset, *self.forecast, output)
-            reports = [replace(r, forecast=v) for r, v in zip(reports, verdicts, strict=True)]
-        if self.even is not None:
-            verdicts = _forecast(fmt, asset, "even", self.even, output)
-            reports = [replace(r, even=v) for r, v in zip(reports, verdicts, strict=True)]
+        reports = TrackReport.of_tracks(asset.tracks, plan.verdicts, plan.outcomes)
+        if self.forecasts:
+            found = [_forecast(fmt, asset, name, opts, output) for name, opts in self.forecasts]
+            reports = [
+                replace(r, forecasts={f.operation: f for f in fs})
+                for r, *fs in zip(reports, *found, strict=True)
+            ]
         if self.compare_tangents:
             reports = [
                 replace(r, tangents=report_tangents.compare_tangents(t, self.options))
@@ -127,23 +125,18 @@ def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) ->
     return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
 
 
-def _forecast(
-    fmt: Format, asset: Asset, name: str, options: Any, output: Any
-) -> list[dict[str, Any]]:
+def _forecast(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> list[Forecast]:
     """Per track, what operation ``name`` would do to it under another operation's write
-    options: whether it changes it, why not, and what the operation measured."""
+    options: its verdict, and what the operation measured."""
     other = _planned(fmt, asset, name, options, _fixed(name, output))
     outcomes = other.outcomes or [None] * len(asset.tracks)
-    return [
-        {"operation": name, "changes": why is None, "reason": why, **(o or {})}
-        for why, o in zip(other.reasons, outcomes, strict=True)
-    ]
+    return [Forecast(name, verdict, o) for verdict, o in zip(other.verdicts, outcomes, strict=True)]
 
 
 def _fixed(name: str, output: Any) -> Any:
     """``output`` with the write options that operation ``name`` always uses (``reduce``
     writes USD splines), for a forecast of it under another operation's options."""
-    fixed = getattr(operation(name), "FIXED_OUTPUT", {})
+    fixed = operation(name).FIXED_OUTPUT
     if output is None or not is_dataclass(output):
         return output
     return replace(output, **{k: v for k, v in fixed.items() if hasattr(output, k)})

@@ -25,58 +25,18 @@ from typing import Any
 from . import api
 from ._lazy import module
 from ._version import __version__
-from .errors import RetimeError, UsageError, name_options, one_line
+from .errors import RetimeError, UsageError, one_line
 from .formats import FORMATS
-from .operations import reduce as reduce_op
-from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, specs
+from .operations import INSPECTED, OPERATIONS, forecast, operation
+from .options import Limits, SmoothOptions, specs
+from .plan import Outcome
+from .results import Forecast
 
 # The report's modules compute with numpy and plot with plotly or matplotlib.
 report = module("retime.report")
 report_tangents = module("retime.report.tangents")
 
 PROG = "retime"
-
-SMOOTH_EXAMPLES = """\
-examples:
-  retime smooth walk.glb -o walk_smooth.glb
-  retime smooth shot.usda -o shot_smooth.usda --usd-output spline
-  retime smooth exports/ -o smoothed/ -j 4 --json > report.json
-  retime smooth /farm/exports -o /farm/smoothed --scheduler tcp://10.0.0.5:8786
-  retime smooth scene.gltf --in-place --paths translation,scale
-
-USD --usd-output spline writes OpenUSD Ts Hermite splines (xformOp:translateX/Y/Z); reading
-them needs an OpenUSD build with spline support (checked with usd-core 26.11). The default,
-samples, bakes the curve at every frame and is readable by every USD build.
-"""
-
-REDUCE_EXAMPLES = """\
-examples:
-  retime reduce walk_baked.glb -o walk.glb
-  retime reduce shot.usda -o shot_keys.usda --tolerance 0.001
-  retime reduce exports/ -o reduced/ -j 4 --json > report.json
-  retime reduce /farm/exports -o /farm/reduced --scheduler-file /farm/dask/scheduler.json
-  retime reduce rig.glb --in-place --angle-tolerance 0.1 --paths translation,rotation
-
-The guarantee: at every original key time, the reduced curve as a player evaluates it
-(float32 keys, glTF's cubic formula, normalised quaternions) is within the tolerance of the
-original value. USD translate ops are written as Hermite splines (xformOp:translateX/Y/Z),
-which need an OpenUSD build with spline support (checked with usd-core 26.11).
-"""
-
-EVEN_EXAMPLES = """\
-examples:
-  retime even flythrough.glb -o flythrough_even.glb
-  retime even shot.usda -o shot_even.usda --usd-output spline
-  retime even walk.glb -o walk_even.glb --hold 4,9 --snap-frames
-  retime even rig.glb -o rig_even.glb --warp animation --lead Root
-  retime even exports/ --dry-run -v
-
-Key values, their order and the first and last key time stay; the interior key times move so
-that each segment lasts in proportion to its arc length. Every other channel of an evened node
-(USD: the other xform ops of its prim) moves with it through the same time warp. A path that
-turns sharply at a key must slow down there: the output says so, with the speed CV before and
-after and the sharpest turn.
-"""
 
 INSPECT_EXAMPLES = """\
 examples:
@@ -231,47 +191,18 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     raw = argparse.RawDescriptionHelpFormatter
 
-    smooth = commands.add_parser(
-        "smooth",
-        help="recompute translation tangents and write the smoothed asset",
-        description="Recompute the tangents of translation keys with the frame-aware rule and "
-        "write the result. Key times and values stay exact; only tangents change; everything "
-        "else in the file survives.",
-        epilog=SMOOTH_EXAMPLES,
-        formatter_class=raw,
-    )
-    _add_batch_arguments(smooth)
-    _add_options(smooth, SmoothOptions, *_output_classes(), Limits)
-    _add_common(smooth)
-
-    reduce = commands.add_parser(
-        "reduce",
-        help="thin out keys baked at every frame to the few cubic keys within a tolerance",
-        description="Find, per track, the fewest keys whose curve stays within the tolerance of "
-        "the original motion at every original key (as a player evaluates it), and write "
-        "them: glTF as CUBICSPLINE, LINEAR or STEP samplers, whichever is smallest; USD "
-        "translate ops as Hermite splines. Everything else in the file survives.",
-        epilog=REDUCE_EXAMPLES,
-        formatter_class=raw,
-    )
-    _add_batch_arguments(reduce)
-    _add_options(reduce, ReduceOptions, *_output_classes(), Limits, fixed=reduce_op.FIXED_OUTPUT)
-    _add_common(reduce)
-
-    even = commands.add_parser(
-        "even",
-        help="move key times so that translation has an even speed, and the rest with it",
-        description="Retime the translation keys of each node (USD: prim) so that its speed is "
-        "even: arc length per segment proportional to duration, with the frame-aware tangents "
-        "written as cubic keys. Key values, their order and the first and last key time "
-        "stay. The same time warp moves the node's other channels (rotation, scale, weights; "
-        "USD: its other xform ops). Everything else in the file survives.",
-        epilog=EVEN_EXAMPLES,
-        formatter_class=raw,
-    )
-    _add_batch_arguments(even)
-    _add_options(even, EvenOptions, *_output_classes(), Limits)
-    _add_common(even)
+    for name in OPERATIONS:  # a command per operation, all of it from the operation's module
+        op = operation(name)
+        command = commands.add_parser(
+            name,
+            help=op.HELP,
+            description=op.DESCRIPTION,
+            epilog=op.EXAMPLES,
+            formatter_class=raw,
+        )
+        _add_batch_arguments(command)
+        _add_options(command, op.OPTIONS, *_output_classes(), Limits, fixed=op.FIXED_OUTPUT)
+        _add_common(command)
 
     inspect = commands.add_parser(
         "inspect",
@@ -284,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("inputs", nargs="+", metavar="FILE", help="files or folders")
     # the write options too: whether a track changes depends on them (baked at its own keys,
     # a USD track is unchanged)
-    _add_options(inspect, SmoothOptions, *_output_classes(), Limits)
+    _add_options(inspect, operation(INSPECTED).OPTIONS, *_output_classes(), Limits)
     _add_common(inspect)
 
     report = commands.add_parser(
@@ -336,9 +267,9 @@ def _file_json(result: Any) -> dict[str, Any]:
         "error": result.describe_error(flag),
         "dry_run": result.dry_run,
         "seconds": round(result.seconds, 6),
-        "changed": [_track_json(t) for t in result.tracks if t.changed],
-        "unchanged": [_track_json(t) for t in result.tracks if t.unchanged],
-        "skipped": [_track_json(t) for t in result.tracks if not t.changed and not t.unchanged],
+        "changed": [t.to_json(flag) for t in result.tracks if t.changed],
+        "unchanged": [t.to_json(flag) for t in result.tracks if t.unchanged],
+        "skipped": [t.to_json(flag) for t in result.tracks if not t.changed and not t.unchanged],
     }
 
 
@@ -357,44 +288,15 @@ def _print_json(doc: Any) -> None:
     print()
 
 
-def _describe(result: Any, verb: str) -> str:
-    if result.tracks and any(t.outcome and "speed_cv_after" in t.outcome for t in result.tracks):
-        return _describe_even(result, verb)
-    keys = ""
-    done = [t for t in result.tracks if t.changed and t.outcome]
-    if done:  # reduce: the keys of the changed tracks, before and after
-        before = sum(t.keys for t in done)
-        after = sum(t.outcome["keys_after"] for t in done)
-        keys = f" ({before} -> {after} keys)"
-    same = f", {result.unchanged} unchanged" if result.unchanged else ""
+def _describe(result: Any, verb: str, outcome: type[Outcome]) -> str:
+    """A file's one line: what the operation did to how many tracks (its own part:
+    :meth:`retime.plan.Outcome.summary`), how many are unchanged, how many left alone."""
+    summary = outcome.summary(result.tracks)
+    same = f", {result.unchanged} unchanged" if summary.unchanged and result.unchanged else ""
     return (
-        f"{result.input} -> {result.output}: {verb} {result.changed} track"
-        f"{'s' if result.changed != 1 else ''}{keys}{same}, left {result.skipped} alone "
-        f"({result.seconds:.2f} s)"
-    )
-
-
-def _describe_even(result: Any, verb: str) -> str:
-    """``even``'s line for a file: the tracks evened, with their speed CV before and after
-    (the median over several), the tracks warped with them, the tracks left alone."""
-    leads = [t for t in result.tracks if t.changed and t.outcome and "speed_cv_after" in t.outcome]
-    moved = sum(t.changed for t in result.tracks) - len(leads)
-    parts = []
-    cvs = [(t.outcome["speed_cv_before"], t.outcome["speed_cv_after"]) for t in leads]
-    cvs = [(a, b) for a, b in cvs if a is not None and b is not None]
-    if cvs:
-        before, after = (sorted(x)[(len(x) - 1) // 2] for x in zip(*cvs, strict=True))
-        median = " median" if len(cvs) > 1 else ""
-        parts.append(f"speed CV{median} {before:.2g} -> {after:.2g}")
-    uneven = sum(bool(t.outcome["limit"]) for t in leads)
-    if uneven:  # never pretend: say how many are still uneven, and where to read why
-        parts.append(f"{uneven} cannot be even (why: --dry-run -v)")
-    speed = f" ({'; '.join(parts)})" if parts else ""
-    warped = f", warped {moved} with {'them' if len(leads) > 1 else 'it'}" if moved else ""
-    return (
-        f"{result.input} -> {result.output}: {verb} {len(leads)} track"
-        f"{'s' if len(leads) != 1 else ''}{speed}{warped}, left {result.skipped} alone "
-        f"({result.seconds:.2f} s)"
+        f"{result.input} -> {result.output}: {verb} {summary.tracks} track"
+        f"{'s' if summary.tracks != 1 else ''}{summary.detail}{same}, left {result.skipped} "
+        f"alone ({result.seconds:.2f} s)"
     )
 
 
@@ -423,24 +325,14 @@ class _Progress:
             self.bar.close()
 
 
-def _run_smooth(args: argparse.Namespace) -> int:
-    return _run_batch(args, api.smooth_files, SmoothOptions, "smoothed")
-
-
-def _run_reduce(args: argparse.Namespace) -> int:
-    return _run_batch(args, api.reduce_files, ReduceOptions, "reduced")
-
-
-def _run_even(args: argparse.Namespace) -> int:
-    return _run_batch(args, api.even_files, EvenOptions, "evened")
-
-
-def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> int:
-    """A writing command: one batch call, then its errors, JSON or summary lines."""
+def _run_batch(args: argparse.Namespace) -> int:
+    """An operation's command: one batch call, then its errors, JSON or summary lines."""
+    op = operation(args.command)
     show_bar = not (args.quiet or args.json) and sys.stdout.isatty() and sys.stderr.isatty()
     progress = _Progress(show_bar)
     try:
-        batch = run(
+        batch = api.run_files(
+            args.command,
             args.inputs,
             args.output,
             in_place=args.in_place,
@@ -450,7 +342,7 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
             dry_run=args.dry_run,
             progress=progress,
             debug=args.debug,
-            **_values(args, options),
+            **_values(args, op.OPTIONS),
             **_written(args),
             **_values(args, Limits),
         )
@@ -469,11 +361,11 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
         }
         _print_json(doc)
     elif not args.quiet:
-        verb = f"would {args.command}" if args.dry_run else verb
+        verb = f"would {args.command}" if args.dry_run else op.VERB
         for result in batch.files:
             if result.error:
                 continue
-            print(_describe(result, verb))
+            print(_describe(result, verb, op.OUTCOME))
             if args.dry_run and args.verbose:
                 for t in result.tracks:
                     if t.changed:
@@ -487,62 +379,11 @@ def _run_batch(args: argparse.Namespace, run: Any, options: type, verb: str) -> 
 
 
 def _outcome(track: Any) -> str:
-    """What ``reduce`` measured of a track, for people: keys kept and worst deviation; for
-    ``even``, its speed (:func:`_evenness`)."""
-    o = track.outcome
-    if not o:
-        return ""
-    if "speed_cv_after" in o or "warped_by" in o:
-        return f" ({_evenness(o)})"
-    unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
-    return (
-        f" ({track.keys} -> {o['keys_after']} keys {o['interpolation_after']}, "
-        f"{o['bytes_before']} -> {o['bytes_after']} bytes, max error {o['max_error']:.3g}{unit})"
-    )
+    """What the operation measured of a track, for people (:meth:`retime.plan.Outcome.detail`)."""
+    return f" ({track.outcome.detail(track, flag)})" if track.outcome else ""
 
 
-def _evenness(o: dict[str, Any]) -> str:
-    """What ``even`` measured of a track: its speed CV before, with the rule's tangents at
-    the old times, and after; the sharpest key turn; why it cannot be even. For a track
-    warped with another: by which, and its keys."""
-    if "warped_by" in o:
-        if "keys_before" not in o:  # a kept op or array the writer moves: no keys of its own
-            return f"warped with {o['warped_by']}"
-        text = f"warped with {o['warped_by']}, {o['keys_before']} -> {o['keys_after']} keys"
-        if o["max_error_deg"]:
-            text += f", within {o['max_error_deg']:.2g}° of the original"
-        return text
-
-    def cv(x: float | None) -> str:
-        return "-" if x is None else f"{x:.2g}"
-
-    text = f"speed CV {cv(o['speed_cv_before'])} -> {cv(o['speed_cv_after'])}"
-    text += f"; tangents alone {cv(o['speed_cv_tangents'])}"
-    if o["speed_cv_unsnapped"] is not None:
-        text += f"; {cv(o['speed_cv_unsnapped'])} before rounding to frames"
-    if o["turn_key"] is not None:
-        text += f"; sharpest turn {o['turn_deg']:.0f}° at key {o['turn_key']}"
-    if o["limit"]:
-        text += f"; cannot be even: {name_options(o['limit'], flag)}"
-    return text
-
-
-def _even_cell(even: dict[str, Any] | None) -> str:
-    """What ``even`` would do to a track, for the inspect table."""
-    if not even:
-        return "-"
-    if "speed_cv_after" in even:
-        cvs = [even["speed_cv_before"], even["speed_cv_after"]]
-        text = " -> ".join("-" if x is None else f"{x:.2g}" for x in cvs)
-        if even["limit"]:
-            text += f" (cannot be even: {name_options(even['limit'], flag)})"
-        return text if even["changes"] else f"{text}: {name_options(even['reason'], flag)}"
-    if even["changes"]:
-        return "warped"
-    return f"no: {name_options(even['reason'], flag)}"
-
-
-def _inspect_rows(result: Any) -> list[list[str]]:
+def _inspect_rows(result: Any, forecasts: Sequence[str]) -> list[list[str]]:
     rows = []
     for t in result.tracks:
         gaps = "-" if t.min_interval is None else f"{t.min_interval:.4g}..{t.max_interval:.4g}"
@@ -556,8 +397,7 @@ def _inspect_rows(result: Any) -> list[list[str]]:
                 "-" if t.start is None else f"{t.start:.4g}..{t.end:.4g}",
                 gaps,
                 "yes" if t.changed else f"no: {t.describe(flag)}",
-                _forecast(t.forecast),
-                _even_cell(t.even),
+                *(_forecast(t, name) for name in forecasts),
                 _tangents(t.tangents),
             ]
         )
@@ -569,16 +409,12 @@ def _tangents(comparison: dict[str, dict[str, float]] | None) -> str:
     return report_tangents.describe(comparison) if comparison else "-"
 
 
-def _forecast(forecast: dict[str, Any] | None) -> str:
-    """What ``reduce`` would keep of a track, for the inspect table."""
-    if not forecast:
+def _forecast(track: Any, name: str) -> str:
+    """What operation ``name`` would do to a track, for the inspect table."""
+    found = track.forecasts.get(name)
+    if found is None:
         return "-"
-    if "keys_after" not in forecast:
-        return f"no: {name_options(forecast['reason'], flag)}" if forecast["reason"] else "-"
-    text = f"{forecast['keys_after']} {forecast['interpolation_after']}"
-    if forecast.get("every_frame"):
-        text += " (a key at every frame)"
-    return text if forecast["changes"] else f"{text}: already sparse"
+    return operation(name).OUTCOME.cell(found.verdict, found.outcome, flag)
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -591,10 +427,11 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 
 def _run_inspect(args: argparse.Namespace) -> int:
+    forecasts = forecast()
     batch = api.inspect_files(
         args.inputs,
         debug=args.debug,
-        **_values(args, SmoothOptions),
+        **_values(args, operation(INSPECTED).OPTIONS),
         **_written(args),
         **_values(args, Limits),
     )
@@ -611,9 +448,11 @@ def _run_inspect(args: argparse.Namespace) -> int:
                     "ok": r.error is None,
                     "error": r.describe_error(flag),
                     "seconds": round(r.seconds, 6),
-                    "tracks": [_track_json(t) for t in r.tracks],
-                    "reduce": [_forecast_json(t.forecast) for t in r.tracks],
-                    "even": [_forecast_json(t.even) for t in r.tracks],
+                    "tracks": [t.to_json(flag) for t in r.tracks],
+                    **{
+                        name: [_forecast_json(t.forecasts.get(name)) for t in r.tracks]
+                        for name in forecasts
+                    },
                     "tangents": [t.tangents for t in r.tracks],
                 }
                 for r in batch.files
@@ -630,35 +469,21 @@ def _run_inspect(args: argparse.Namespace) -> int:
             "keys",
             "time",
             "key interval",
-            "smooth changes it",
-            "reduce keeps",
-            "even: speed CV",
+            f"{INSPECTED} changes it",
+            *(operation(name).OUTCOME.COLUMN or name for name in forecasts),
             "cubic tangents",
         ]
         for r in batch.files:
             if r.error is None:
                 print(r.input)
-                print(_table(header, _inspect_rows(r)) if r.tracks else "  (no animation)")
+                rows = _inspect_rows(r, forecasts)
+                print(_table(header, rows) if r.tracks else "  (no animation)")
     return 1 if batch.failed else 0
 
 
-def _forecast_json(forecast: dict[str, Any] | None) -> dict[str, Any] | None:
-    """What ``reduce`` would do to a track, for inspect's JSON (one entry per track)."""
-    if not forecast:
-        return None
-    doc = {k: v for k, v in forecast.items() if k != "operation"}
-    if doc.get("reason"):
-        doc["reason"] = name_options(doc["reason"], flag)
-    return doc
-
-
-def _track_json(track: Any) -> dict[str, Any]:
-    from dataclasses import asdict
-
-    doc = asdict(track)
-    del doc["note"], doc["forecast"], doc["even"], doc["tangents"]
-    doc["reason"] = track.describe(flag)
-    return doc
+def _forecast_json(found: Forecast | None) -> dict[str, Any] | None:
+    """What another operation would do to a track, for inspect's JSON (one entry per track)."""
+    return None if found is None else found.to_json(flag)
 
 
 def _build_report(args: argparse.Namespace) -> Any:
@@ -732,9 +557,7 @@ def _run_view(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {
-    "smooth": _run_smooth,
-    "reduce": _run_reduce,
-    "even": _run_even,
+    **dict.fromkeys(OPERATIONS, _run_batch),
     "inspect": _run_inspect,
     "report": _run_report,
     "view": _run_view,

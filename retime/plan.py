@@ -1,68 +1,213 @@
 """Planning one asset: which tracks an operation changes, and why it leaves the others alone.
 
 An operation (:mod:`retime.operations`) turns the tracks a reader found into a :class:`Plan`:
-a reason per track it leaves alone (``None`` for a track it changes) and the new tracks the
-writer is to store. Planning is pure: no file is read or written here, so ``inspect``, the
-report and a dry run see exactly the verdicts that the real run acts on.
+a :class:`Verdict` per track (it changes, its result would equal it, or it is left alone,
+each but the first with its reason), what it measured of each track (an :class:`Outcome`
+of the operation's own kind) and the new tracks the writer is to store. Planning is pure: no
+file is read or written here, so ``inspect``, the report and a dry run see exactly the
+verdicts that the real run acts on.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any, NamedTuple, Protocol
+import dataclasses
+import enum
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, Protocol
 
-from .errors import opt
+from .errors import name_options, opt
 from .track import STEP, Track
 
-#: How the reason of a track left alone begins when the operation's result would be the track
-#: itself (its output equals its input): such a track is reported unchanged.
-UNCHANGED = "unchanged"
+if TYPE_CHECKING:
+    from .results import TrackReport
 
 
-def unchanged(why: str) -> str:
-    """The reason for a track whose result equals it: ``unchanged: why``."""
-    return f"{UNCHANGED}: {why}"
+class State(str, enum.Enum):
+    """What an operation does to a track. The values are the names of the lists of a
+    file's tracks in ``--json`` (a ``str``, so that a result stays plain data for JSON)."""
+
+    CHANGED = "changed"
+    #: the operation would change it, but its result equals it (counted apart)
+    UNCHANGED = "unchanged"
+    #: the operation leaves it alone for another reason
+    LEFT_ALONE = "skipped"
 
 
-def is_unchanged(reason: str | None) -> bool:
-    """Whether a reason (:func:`unchanged`) says the track's result equals it."""
-    return reason is not None and reason.startswith(f"{UNCHANGED}:")
+@dataclass(frozen=True)
+class Verdict:
+    """What an operation does to one track, and why (``why`` is ``None`` only for a track
+    it changes). Options in ``why`` are named ``{opt:NAME}`` (:func:`retime.errors.opt`)."""
+
+    state: State
+    why: str | None = None
+
+    @property
+    def changed(self) -> bool:
+        return self.state is State.CHANGED
+
+    @property
+    def unchanged(self) -> bool:
+        return self.state is State.UNCHANGED
+
+    @property
+    def text(self) -> str | None:
+        """The reason as people read it (``None``: the track changes): an unchanged track's
+        says so first, ``unchanged: why``."""
+        if self.state is State.UNCHANGED:
+            return f"{UNCHANGED_TEXT}: {self.why}"
+        return self.why
+
+
+#: How people read the reason of an unchanged track: it begins with this.
+UNCHANGED_TEXT = "unchanged"
+
+#: The verdict of a track the operation changes.
+CHANGES = Verdict(State.CHANGED)
+
+
+def unchanged(why: str) -> Verdict:
+    """The verdict of a track whose result would equal it: it is not counted as changed,
+    nor as skipped."""
+    return Verdict(State.UNCHANGED, why)
+
+
+def left_alone(why: str) -> Verdict:
+    """The verdict of a track the operation does not change, for reason ``why``."""
+    return Verdict(State.LEFT_ALONE, why)
+
+
+def is_unchanged(verdict: Verdict | str | None) -> bool:
+    """Whether ``verdict`` says the track's result equals it."""
+    return isinstance(verdict, Verdict) and verdict.unchanged
+
+
+def verdict(reason: Verdict | str | None) -> Verdict:
+    """The verdict of a reason as operations give it: ``None`` for a track that changes, a
+    :class:`Verdict`, or the text of why the track is left alone."""
+    if reason is None:
+        return CHANGES
+    if isinstance(reason, Verdict):
+        return reason
+    return left_alone(reason)
+
+
+def parse_reason(reason: str | None) -> Verdict:
+    """The verdict of a reason given as text by a format (:meth:`retime.formats.base.Format
+    .leaves_alone`), where a track whose result equals it says ``unchanged: why``."""
+    prefix = f"{UNCHANGED_TEXT}: "
+    if reason is not None and reason.startswith(prefix):
+        return unchanged(reason[len(prefix) :])
+    return verdict(reason)
+
+
+class Summary(NamedTuple):
+    """An operation's part of the one line a file's result gets: ``{verb} {tracks} track(s)
+    {detail}``, then how many tracks are unchanged if ``unchanged`` (and how many are left
+    alone)."""
+
+    tracks: int
+    detail: str = ""
+    unchanged: bool = True
+
+
+class Outcome(Mapping[str, Any]):
+    """What an operation measured of one track's result: a frozen dataclass of the
+    operation's own kind (:data:`Operation.OUTCOME`), which says itself how people and JSON
+    see it. It reads as the mapping of its JSON form too (``outcome["keys_after"]``).
+
+    The class methods speak for every track of the operation, outcome or not: its part of a
+    file's summary line and its cell in ``inspect``'s table, when it is forecast there."""
+
+    #: the heading of ``inspect``'s column for this operation's forecast (``None``: the
+    #: operation is not forecast there)
+    COLUMN: ClassVar[str | None] = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON form (numbers that are not finite are ``None``)."""
+        return dataclasses.asdict(self)  # type: ignore[call-overload, no-any-return]
+
+    def detail(self, track: TrackReport, name: Callable[[str], str] = str) -> str:
+        """One line for people (``--dry-run -v``), options called ``name(api_name)``."""
+        return ""
+
+    @classmethod
+    def summary(cls, tracks: Sequence[TrackReport]) -> Summary:
+        """The operation's part of the summary line of a file with these tracks."""
+        return Summary(sum(t.changed for t in tracks))
+
+    @classmethod
+    def cell(
+        cls, verdict: Verdict, outcome: Outcome | None, name: Callable[[str], str] = str
+    ) -> str:
+        """What the operation would do to a track, for ``inspect``'s table."""
+        return "-"
+
+    def __getitem__(self, key: str) -> Any:
+        return self.to_json()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.to_json())
+
+    def __len__(self) -> int:
+        return len(self.to_json())
+
+
+def reason_for(verdict: Verdict, name: Callable[[str], str] = str) -> str | None:
+    """``verdict``'s reason for people, each option called ``name(api_name)``."""
+    text = verdict.text
+    return None if text is None else name_options(text, name)
 
 
 class Plan(NamedTuple):
     """What an operation does to one asset.
 
     Attributes:
-        reasons: one per track of the asset, in its order: why the track is left alone, or
-            ``None`` if it changes. Options are named ``{opt:NAME}`` (:func:`retime.errors.opt`).
+        verdicts: one per track of the asset, in its order.
         changed: the new tracks, each with the ``source`` of the track it replaces.
         outcomes: per track, what the operation measured of its result (``reduce``: the
             keys kept, the worst deviation), or ``None``; empty if it measures nothing.
     """
 
-    reasons: list[str | None]
+    verdicts: Sequence[Verdict]
     changed: list[Track]
-    outcomes: Sequence[dict[str, Any] | None] = ()
+    outcomes: Sequence[Outcome | None] = ()
+
+    @classmethod
+    def of(
+        cls,
+        reasons: Sequence[Verdict | str | None],
+        changed: list[Track],
+        outcomes: Sequence[Outcome | None] = (),
+    ) -> Plan:
+        """The plan of reasons as operations collect them (:func:`verdict`)."""
+        return cls([verdict(r) for r in reasons], changed, outcomes)
+
+    @property
+    def reasons(self) -> list[str | None]:
+        """Each track's reason as people read it (``None``: it changes)."""
+        return [v.text for v in self.verdicts]
 
     def settled(self, written: Sequence[str | None]) -> Plan:
         """This plan with the changed tracks that the writer would not write left alone:
-        ``written[k]`` is why ``changed[k]`` is not written, or ``None`` to write it
+        ``written[k]`` is why ``changed[k]`` is not written (text, ``unchanged: why`` for
+        one whose output would equal it: :func:`parse_reason`), or ``None`` to write it
         (:meth:`retime.formats.base.Format.leaves_alone`). ``changed[k]`` replaces the
-        ``k``-th track whose reason is ``None``."""
+        ``k``-th track that changes."""
         if not any(written):
             return self
-        reasons = list(self.reasons)
+        verdicts = list(self.verdicts)
         outcomes = list(self.outcomes)
         kept = []
-        changing = [i for i, reason in enumerate(reasons) if reason is None]
+        changing = [i for i, v in enumerate(verdicts) if v.changed]
         for i, track, why in zip(changing, self.changed, written, strict=True):
             if why is None:
                 kept.append(track)
             else:
-                reasons[i] = why
+                verdicts[i] = parse_reason(why)
                 if outcomes:
                     outcomes[i] = None
-        return Plan(reasons, kept, outcomes)
+        return Plan(verdicts, kept, outcomes)
 
 
 class Operation(Protocol):
@@ -73,6 +218,14 @@ class Operation(Protocol):
     VERB: str
     #: the dataclass of its options (:mod:`retime.options`)
     OPTIONS: type
+    #: the class of what it measures of each track (:class:`Outcome`)
+    OUTCOME: type[Outcome]
+    #: the format write options it always writes with (``reduce``: USD splines), by name
+    FIXED_OUTPUT: Mapping[str, Any]
+    #: the command's one line in ``retime --help``, its description and its examples
+    HELP: str
+    DESCRIPTION: str
+    EXAMPLES: str
 
     def plan(
         self,

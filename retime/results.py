@@ -2,28 +2,53 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from ._lazy import module
 from .errors import name_options
-from .plan import is_unchanged
+from .plan import Outcome, State, Verdict, reason_for, verdict
 from .track import Track
 
 np = module("numpy")
 
 
 @dataclass(frozen=True)
+class Forecast(Mapping[str, Any]):
+    """What another operation would do to a track, only planned (``inspect``): its verdict
+    and what it measured. It reads as the mapping of its JSON form (``changes``, ``reason``
+    and the outcome's own entries)."""
+
+    operation: str
+    verdict: Verdict
+    outcome: Outcome | None = None
+
+    def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
+        """The JSON form, options in the reason called ``name(api_name)``."""
+        doc = {"changes": self.verdict.changed, "reason": reason_for(self.verdict, name)}
+        return {**doc, **(self.outcome.to_json() if self.outcome is not None else {})}
+
+    def __getitem__(self, key: str) -> Any:
+        return self.to_json()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.to_json())
+
+    def __len__(self) -> int:
+        return len(self.to_json())
+
+
+@dataclass(frozen=True)
 class TrackReport:
-    """One track of a file: what it is, and whether the operation changes it (if not, why).
+    """One track of a file: what it is, and what the operation does to it (if it does not
+    change it, why).
 
     ``outcome`` is what the operation measured of its result (``reduce``: keys kept, worst
-    deviation, bytes); ``forecast`` what another operation would do (``inspect``: ``reduce``),
-    which is not part of the track's verdict (nor of equality); ``even`` is the same for
-    ``even`` (``inspect``: its speed before and after). ``tangents`` compares a cubic
-    track's authored tangents with the rule's (``inspect``:
-    :func:`retime.report.tangents.compare_tangents`), also outside equality.
+    deviation, bytes); ``forecasts`` what other operations would do (``inspect``: ``reduce``
+    and ``even``), by operation, which are not part of the track's verdict (nor of
+    equality). ``tangents`` compares a cubic track's authored tangents with the rule's
+    (``inspect``: :func:`retime.report.tangents.compare_tangents`), also outside equality.
     """
 
     target: str
@@ -35,41 +60,62 @@ class TrackReport:
     end: float | None
     min_interval: float | None
     max_interval: float | None
-    changed: bool
-    note: str | None = field(default=None, repr=False)
-    outcome: dict[str, Any] | None = None
-    forecast: dict[str, Any] | None = field(default=None, compare=False)
-    even: dict[str, Any] | None = field(default=None, compare=False)
+    verdict: Verdict
+    outcome: Outcome | None = None
+    forecasts: Mapping[str, Forecast] = field(default_factory=dict, compare=False)
     tangents: dict[str, dict[str, float]] | None = field(default=None, compare=False)
+
+    @property
+    def state(self) -> State:
+        return self.verdict.state
+
+    @property
+    def changed(self) -> bool:
+        """Whether the operation changes the track."""
+        return self.verdict.changed
 
     @property
     def unchanged(self) -> bool:
         """Whether the operation's result is the track itself (:func:`retime.plan.unchanged`):
         it is not counted as changed, nor as skipped."""
-        return is_unchanged(self.note)
+        return self.verdict.unchanged
+
+    @property
+    def note(self) -> str | None:
+        """Why the operation leaves the track alone, options named ``{opt:NAME}``."""
+        return self.verdict.text
 
     @property
     def reason(self) -> str | None:
         """Why the operation leaves the track alone (``None``: it changes it)."""
-        return None if self.note is None else name_options(self.note)
+        return reason_for(self.verdict)
 
     def describe(self, name: Callable[[str], str] = str) -> str | None:
         """:attr:`reason` with each option called ``name(api_name)`` (the CLI: its flag)."""
-        return None if self.note is None else name_options(self.note, name)
+        return reason_for(self.verdict, name)
+
+    def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
+        """The JSON form of the track and its verdict (``--json``), options in the reason
+        called ``name(api_name)``; forecasts and tangents are ``inspect``'s own entries."""
+        doc: dict[str, Any] = {k: getattr(self, k) for k in _JSON_FIELDS}
+        doc["outcome"] = None if self.outcome is None else self.outcome.to_json()
+        doc["reason"] = self.describe(name)
+        return doc
 
     @classmethod
     def of_tracks(
         cls,
         tracks: Sequence[Track],
-        reasons: Sequence[str | None],
-        outcomes: Sequence[dict[str, Any] | None] = (),
+        reasons: Sequence[Verdict | str | None],
+        outcomes: Sequence[Outcome | None] = (),
     ) -> list[TrackReport]:
-        """The report of each track, with the reason the operation leaves it alone
-        (``None``: it changes it). Spans and intervals come from a few numpy passes over
-        many tracks at once (one pass per track took 0.1 s of a 10,000-track file), a block
-        of about :data:`_SPAN_KEYS` keys at a time (whole arrays of every key were the
-        largest memory of a run on long tracks; blocks of a few MB are memory a worker's
-        allocator reuses, :mod:`retime._memory`, where larger ones were fresh pages)."""
+        """The report of each track, with the operation's verdict (or the reason it leaves it
+        alone, ``None``: it changes it, :func:`retime.plan.verdict`). Spans and intervals
+        come from a few numpy passes over many tracks at once (one pass per track took 0.1 s
+        of a 10,000-track file), a block of about :data:`_SPAN_KEYS` keys at a time (whole
+        arrays of every key were the largest memory of a run on long tracks; blocks of a few
+        MB are memory a worker's allocator reuses, :mod:`retime._memory`, where larger ones
+        were fresh pages)."""
         if not tracks:
             return []
         first, final, min_gap, max_gap = [], [], [], []
@@ -98,8 +144,7 @@ class TrackReport:
                 end=number(b),
                 min_interval=number(lo),
                 max_interval=number(hi),
-                changed=reason is None,
-                note=reason,
+                verdict=verdict(reason),
                 outcome=outcome,
             )
             for track, reason, outcome, a, b, lo, hi in zip(
@@ -114,6 +159,20 @@ class TrackReport:
             )
         ]
 
+
+#: What :meth:`TrackReport.to_json` holds before the outcome and the reason.
+_JSON_FIELDS = (
+    "target",
+    "path",
+    "label",
+    "interpolation",
+    "keys",
+    "start",
+    "end",
+    "min_interval",
+    "max_interval",
+    "changed",
+)
 
 #: Keys of the tracks whose spans :meth:`TrackReport.of_tracks` measures together (2 MB
 #: of float64 times: below :data:`retime._memory.MMAP_BYTES`).
@@ -183,7 +242,7 @@ class FileResult:
     @property
     def skipped(self) -> int:
         """Tracks the operation leaves alone for another reason."""
-        return sum(not t.changed and not t.unchanged for t in self.tracks)
+        return sum(t.state is State.LEFT_ALONE for t in self.tracks)
 
 
 @dataclass

@@ -369,7 +369,9 @@ def test_inspect_forecasts_even(tmp_path: Path) -> None:
     assert "even: speed CV" in table and "warped" in table
     # even with the API, in one process, as the command line says
     result = api.inspect_file(src)
-    assert result.tracks[0].even["speed_cv_after"] == pytest.approx(lead["speed_cv_after"])
+    assert result.tracks[0].forecasts["even"]["speed_cv_after"] == pytest.approx(
+        lead["speed_cv_after"]
+    )
 
 
 @needs_node

@@ -1,10 +1,13 @@
 """The per-file operations: one module each, found by name.
 
-An operation module has ``NAME``, ``VERB``, ``OPTIONS`` (its options dataclass) and
-``plan(tracks, options) -> Plan`` (:class:`retime.plan.Operation`). It decides what changes;
-reading, writing, batches and the command line are shared (:mod:`retime.api`,
-:mod:`retime.batch`, :mod:`retime.cli`). To add one: a module here, a line in
-:data:`OPERATIONS`, its functions in :mod:`retime.api` and its command in :mod:`retime.cli`.
+An operation module is everything about its operation (:class:`retime.plan.Operation`):
+``NAME``, ``VERB``, ``OPTIONS`` (its options dataclass), ``OUTCOME`` (what it measures of a
+track, and how people and JSON see it), ``FIXED_OUTPUT`` (the write options it always
+uses), ``HELP``, ``DESCRIPTION`` and ``EXAMPLES`` (its command's help) and
+``plan(tracks, options) -> Plan``. It decides what changes; reading, writing, batches, the
+API's functions and the command line are shared, and made for every operation of
+:data:`OPERATIONS` (:mod:`retime.api`, :mod:`retime.batch`, :mod:`retime.cli`). To add one:
+a module here and its line in :data:`OPERATIONS`.
 """
 
 from __future__ import annotations
@@ -13,11 +16,16 @@ import importlib
 
 from ..plan import Operation
 
+#: Every operation by name, in the order the command line lists them.
 OPERATIONS = {
     "smooth": "retime.operations.smooth",
     "reduce": "retime.operations.reduce",
     "even": "retime.operations.even",
 }
+
+#: The operation whose verdicts ``inspect`` lists; the others whose outcome has a column
+#: (:attr:`retime.plan.Outcome.COLUMN`) are forecast beside it (:func:`forecast`).
+INSPECTED = "smooth"
 
 
 def operation(name: str) -> Operation:
@@ -31,4 +39,10 @@ def operation_options(name: str) -> type:
     return operation(name).OPTIONS
 
 
-__all__ = ["OPERATIONS", "Operation", "operation", "operation_options"]
+def forecast() -> list[str]:
+    """The operations ``inspect`` forecasts for every track (with their default options),
+    in registry order."""
+    return [n for n in OPERATIONS if n != INSPECTED and operation(n).OUTCOME.COLUMN]
+
+
+__all__ = ["INSPECTED", "OPERATIONS", "Operation", "forecast", "operation", "operation_options"]

@@ -22,19 +22,22 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Hashable, Sequence
-from dataclasses import replace
-from typing import Any, NamedTuple
+from collections.abc import Callable, Hashable, Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 from .._lazy import module
-from ..errors import RetimeError, opt, quote
+from ..errors import RetimeError, name_options, opt, quote
 from ..hermite import hermite_slopes
 from ..hermite.even import Evening, key_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
 from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
 from ..options import EvenOptions
-from ..plan import Plan, is_unchanged, unchanged
+from ..plan import Outcome, Plan, Summary, Verdict, is_unchanged, unchanged
 from ..track import CUBIC, STEP, Track
+
+if TYPE_CHECKING:
+    from ..results import TrackReport
 
 np = module("numpy")
 # The report's own speed measure (numpy only, not the report extra), so that ``even`` and the
@@ -45,6 +48,30 @@ report_model = module("retime.report.model")
 NAME = "even"
 VERB = "evened"
 OPTIONS = EvenOptions
+FIXED_OUTPUT: dict[str, object] = {}
+
+HELP = "move key times so that translation has an even speed, and the rest with it"
+DESCRIPTION = (
+    "Retime the translation keys of each node (USD: prim) so that its speed is even: arc "
+    "length per segment proportional to duration, with the frame-aware tangents written as "
+    "cubic keys. Key values, their order and the first and last key time stay. The same time "
+    "warp moves the node's other channels (rotation, scale, weights; USD: its other xform "
+    "ops). Everything else in the file survives."
+)
+EXAMPLES = """\
+examples:
+  retime even flythrough.glb -o flythrough_even.glb
+  retime even shot.usda -o shot_even.usda --usd-output spline
+  retime even walk.glb -o walk_even.glb --hold 4,9 --snap-frames
+  retime even rig.glb -o rig_even.glb --warp animation --lead Root
+  retime even exports/ --dry-run -v
+
+Key values, their order and the first and last key time stay; the interior key times move so
+that each segment lasts in proportion to its arc length. Every other channel of an evened node
+(USD: the other xform ops of its prim) moves with it through the same time warp. A path that
+turns sharply at a key must slow down there: the output says so, with the speed CV before and
+after and the sharpest turn.
+"""
 
 #: A speed CV at or below this is even; above it the outcome says why the track is not.
 EVEN_CV = 0.1
@@ -264,14 +291,122 @@ def _why_uneven(outcome: dict[str, Any], values: Any, options: EvenOptions) -> s
     return "; ".join(causes)
 
 
-class _Evened(NamedTuple):
+def _cv(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2g}"
+
+
+class EvenOutcome(Outcome):
+    """What ``even`` measured of a track: :class:`Evened` for a lead, :class:`Warped` for a
+    track moved with one."""
+
+    COLUMN: ClassVar[str | None] = "even: speed CV"
+
+    @classmethod
+    def summary(cls, tracks: Sequence[TrackReport]) -> Summary:
+        """The tracks evened, with their speed CV before and after (the median over
+        several), and the tracks warped with them."""
+        if not any(isinstance(t.outcome, Evened) for t in tracks):
+            return super().summary(tracks)
+        leads = [t.outcome for t in tracks if t.changed and isinstance(t.outcome, Evened)]
+        moved = sum(t.changed for t in tracks) - len(leads)
+        parts = []
+        cvs = [(o.speed_cv_before, o.speed_cv_after) for o in leads]
+        cvs = [(a, b) for a, b in cvs if a is not None and b is not None]
+        if cvs:
+            before, after = (sorted(x)[(len(x) - 1) // 2] for x in zip(*cvs, strict=True))
+            median = " median" if len(cvs) > 1 else ""
+            parts.append(f"speed CV{median} {before:.2g} -> {after:.2g}")
+        uneven = sum(bool(o.limit) for o in leads)
+        if uneven:  # never pretend: say how many are still uneven, and where to read why
+            parts.append(f"{uneven} cannot be even (why: --dry-run -v)")
+        speed = f" ({'; '.join(parts)})" if parts else ""
+        warped = f", warped {moved} with {'them' if len(leads) > 1 else 'it'}" if moved else ""
+        return Summary(len(leads), speed + warped, unchanged=False)
+
+    @classmethod
+    def cell(
+        cls, verdict: Verdict, outcome: Outcome | None, name: Callable[[str], str] = str
+    ) -> str:
+        """What ``even`` would do to a track: a lead's speed CV before and after."""
+        reason = name_options(verdict.text or "", name)
+        if isinstance(outcome, Evened):
+            text = f"{_cv(outcome.speed_cv_before)} -> {_cv(outcome.speed_cv_after)}"
+            if outcome.limit:
+                text += f" (cannot be even: {name_options(outcome.limit, name)})"
+            return text if verdict.changed else f"{text}: {reason}"
+        if verdict.changed:
+            return "warped"
+        return f"no: {reason}"
+
+
+@dataclass(frozen=True, eq=False)
+class Evened(EvenOutcome):
+    """A lead: its speed CV as the file plays it (``before``), with the rule's tangents at
+    the old times (``tangents``), after, and before rounding to frames (``unsnapped``); its
+    sharpest key turn; its new key times; how the solve went; and why it cannot be even
+    (``limit``, ``None`` if it is)."""
+
+    speed_cv_before: float | None
+    speed_cv_tangents: float | None
+    speed_cv_after: float | None
+    speed_cv_unsnapped: float | None
+    turn_deg: float
+    turn_key: int | None
+    turn_time: float | None
+    times_after: list[float]
+    iterations: int
+    converged: bool
+    last_change: float
+    limit: str | None
+
+    def detail(self, track: TrackReport, name: Callable[[str], str] = str) -> str:
+        text = f"speed CV {_cv(self.speed_cv_before)} -> {_cv(self.speed_cv_after)}"
+        text += f"; tangents alone {_cv(self.speed_cv_tangents)}"
+        if self.speed_cv_unsnapped is not None:
+            text += f"; {_cv(self.speed_cv_unsnapped)} before rounding to frames"
+        if self.turn_key is not None:
+            text += f"; sharpest turn {self.turn_deg:.0f}° at key {self.turn_key}"
+        if self.limit:
+            text += f"; cannot be even: {name_options(self.limit, name)}"
+        return text
+
+
+@dataclass(frozen=True, eq=False)
+class Warped(EvenOutcome):
+    """A track moved with a lead (``warped_by`` names it): its keys before and after and how
+    far it strays from the original in degrees (a cubic rotation with keys added), or none
+    of these for a track without keys of its own that the writer moves (a kept USD op or
+    array: ``keys_before`` is ``None``)."""
+
+    warped_by: str
+    keys_before: int | None = None
+    keys_after: int | None = None
+    max_error_deg: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        doc = super().to_json()
+        return doc if self.keys_before is not None else {"warped_by": self.warped_by}
+
+    def detail(self, track: TrackReport, name: Callable[[str], str] = str) -> str:
+        if self.keys_before is None:
+            return f"warped with {self.warped_by}"
+        text = f"warped with {self.warped_by}, {self.keys_before} -> {self.keys_after} keys"
+        if self.max_error_deg:
+            text += f", within {self.max_error_deg:.2g}° of the original"
+        return text
+
+
+OUTCOME = EvenOutcome
+
+
+class _Lead(NamedTuple):
     """One lead evened: its new track and warp, or the ``reason`` it is left alone (with the
     ``outcome`` where it was measured)."""
 
     track: Track | None
     warp: TimeWarp | None
-    outcome: dict[str, Any] | None
-    reason: str | None = None
+    outcome: Evened | None
+    reason: Verdict | str | None = None
 
 
 def _new_times(track: Track, solved: Evening | str, options: EvenOptions, frame: float) -> Any:
@@ -296,14 +431,14 @@ def _new_times(track: Track, solved: Evening | str, options: EvenOptions, frame:
 
 def _even_leads(
     leads: Sequence[Track], solved: Sequence[Evening | str], options: EvenOptions, frame: float
-) -> list[_Evened]:
+) -> list[_Lead]:
     """Leads of one shape evened: their new times, then the speed CVs of all of them at once
     (the file's, the tangents' at the old times, the evened and, when snapping, the unsnapped
     curve's), then each one's outcome and new track."""
     kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
     found = [_new_times(t, e, options, frame) for t, e in zip(leads, solved, strict=True)]
     results = {
-        i: _Evened(None, None, None, why) for i, why in enumerate(found) if isinstance(why, str)
+        i: _Lead(None, None, None, why) for i, why in enumerate(found) if isinstance(why, str)
     }
     timed = [i for i in range(len(leads)) if i not in results]
     if timed:
@@ -338,7 +473,7 @@ def _evened(
     solved: Evening,
     measured: dict[str, float | None],
     options: EvenOptions,
-) -> _Evened:
+) -> _Lead:
     """One lead's outcome and new track, or why it is left as it is."""
     turns = np.degrees(key_turns(track.values))
     sharpest = int(np.argmax(turns)) if turns.size else None
@@ -356,16 +491,17 @@ def _evened(
         "last_change": float(solved.change),
     }
     outcome["limit"] = _why_uneven(outcome, track.values, options)
+    evened_outcome = Evened(**outcome)
     if times is track.times and _same_slopes(track, *slopes):
-        return _Evened(None, None, outcome, unchanged("already even"))
+        return _Lead(None, None, evened_outcome, unchanged("already even"))
     before, after = outcome["speed_cv_before"], outcome["speed_cv_after"]
     if before is not None and after is not None and not after < before - NO_GAIN:
         # A LINEAR path that doubles back keeps its speed through the turn, with a jump in
         # velocity there; a curve must slow down, and no timing makes it as even.
-        return _Evened(
+        return _Lead(
             None,
             None,
-            outcome,
+            evened_outcome,
             f"evening would not make its speed more even (speed CV {before:.2g}, evened "
             f"{after:.2g})",
         )
@@ -375,7 +511,7 @@ def _evened(
     evened = replace(
         track, times=times, interpolation=CUBIC, in_slopes=in_s, out_slopes=out_s, warp=warp
     )
-    return _Evened(evened, warp, outcome)
+    return _Lead(evened, warp, evened_outcome)
 
 
 def _warped(track: Track, warp: TimeWarp) -> Track | str:
@@ -431,8 +567,8 @@ def plan(
     of length, so ``meters_per_unit`` does not matter. The leads of one shape are evened in
     one vectorised solve.
     """
-    reasons: list[str | None] = [None] * len(tracks)
-    outcomes: list[dict[str, Any] | None] = [None] * len(tracks)
+    reasons: list[Verdict | str | None] = [None] * len(tracks)
+    outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
     groups = _groups(tracks, options)
     shapes: dict[tuple[int, ...], list[int]] = defaultdict(list)
@@ -440,7 +576,7 @@ def plan(
         if group.lead is not None:
             shapes[tracks[group.lead].values.shape].append(group.lead)
     length = frame if frame is not None else 1.0 / options.fps
-    evened_leads: dict[int, _Evened] = {}
+    evened_leads: dict[int, _Lead] = {}
     for leads in shapes.values():
         group_tracks = [tracks[i] for i in leads]
         solved = _solve(group_tracks, options)
@@ -476,12 +612,12 @@ def plan(
                 continue
             changed[i] = warped
             if warped.follows:  # no keys here: the writer moves the op's own
-                outcomes[i] = {"warped_by": evened.warp.lead}
+                outcomes[i] = Warped(evened.warp.lead)
                 continue
-            outcomes[i] = {
-                "warped_by": evened.warp.lead,
-                "keys_before": tracks[i].keys,
-                "keys_after": warped.keys,
-                "max_error_deg": _number(_deviation(tracks[i], warped, evened.warp)),
-            }
-    return Plan(reasons, [changed[i] for i in sorted(changed)], outcomes)
+            outcomes[i] = Warped(
+                evened.warp.lead,
+                keys_before=tracks[i].keys,
+                keys_after=warped.keys,
+                max_error_deg=_number(_deviation(tracks[i], warped, evened.warp)),
+            )
+    return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)

@@ -19,13 +19,15 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from .._lazy import module
+from ..errors import name_options
 from ..hermite import evaluate
 from ..options import ReduceOptions
-from ..plan import Plan, selection_reason, unchanged
+from ..plan import Outcome, Plan, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
@@ -35,6 +37,7 @@ fitting = module("retime.hermite.fit")
 
 if TYPE_CHECKING:
     from ..hermite.fit import Fit
+    from ..results import TrackReport
 
 NAME = "reduce"
 VERB = "reduced"
@@ -42,6 +45,76 @@ OPTIONS = ReduceOptions
 
 #: Write options this operation fixes: reduced keys are curves, which USD holds as splines.
 FIXED_OUTPUT = {"usd_output": "spline", "samples_per_frame": 1}
+
+HELP = "thin out keys baked at every frame to the few cubic keys within a tolerance"
+DESCRIPTION = (
+    "Find, per track, the fewest keys whose curve stays within the tolerance of the original "
+    "motion at every original key (as a player evaluates it), and write them: glTF as "
+    "CUBICSPLINE, LINEAR or STEP samplers, whichever is smallest; USD translate ops as Hermite "
+    "splines. Everything else in the file survives."
+)
+EXAMPLES = """\
+examples:
+  retime reduce walk_baked.glb -o walk.glb
+  retime reduce shot.usda -o shot_keys.usda --tolerance 0.001
+  retime reduce exports/ -o reduced/ -j 4 --json > report.json
+  retime reduce /farm/exports -o /farm/reduced --scheduler-file /farm/dask/scheduler.json
+  retime reduce rig.glb --in-place --angle-tolerance 0.1 --paths translation,rotation
+
+The guarantee: at every original key time, the reduced curve as a player evaluates it
+(float32 keys, glTF's cubic formula, normalised quaternions) is within the tolerance of the
+original value. USD translate ops are written as Hermite splines (xformOp:translateX/Y/Z),
+which need an OpenUSD build with spline support (checked with usd-core 26.11).
+"""
+
+
+@dataclass(frozen=True, eq=False)
+class Reduced(Outcome):
+    """What ``reduce`` measured of a track it fitted: the keys and interpolation of the
+    smallest representation within the tolerance, its worst deviation (in the tolerance's
+    unit: degrees, metres, the property's own) and the glTF bytes before and after."""
+
+    COLUMN: ClassVar[str | None] = "reduce keeps"
+
+    every_frame: bool
+    keys_after: int
+    interpolation_after: str
+    max_error: float
+    bytes_before: int
+    bytes_after: int
+
+    def detail(self, track: TrackReport, name: Callable[[str], str] = str) -> str:
+        unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
+        return (
+            f"{track.keys} -> {self.keys_after} keys {self.interpolation_after}, "
+            f"{self.bytes_before} -> {self.bytes_after} bytes, max error "
+            f"{self.max_error:.3g}{unit}"
+        )
+
+    @classmethod
+    def summary(cls, tracks: Sequence[TrackReport]) -> Summary:
+        """The tracks reduced, with their keys before and after."""
+        done = [t for t in tracks if t.changed and isinstance(t.outcome, Reduced)]
+        keys = ""
+        if done:
+            after = sum(t.outcome.keys_after for t in done)  # type: ignore[union-attr]
+            keys = f" ({sum(t.keys for t in done)} -> {after} keys)"
+        return Summary(sum(t.changed for t in tracks), keys)
+
+    @classmethod
+    def cell(
+        cls, verdict: Verdict, outcome: Outcome | None, name: Callable[[str], str] = str
+    ) -> str:
+        """The keys ``reduce`` would keep, or why it leaves the track alone."""
+        if not isinstance(outcome, Reduced):
+            return f"no: {name_options(verdict.text, name)}" if verdict.text else "-"
+        text = f"{outcome.keys_after} {outcome.interpolation_after}"
+        if outcome.every_frame:
+            text += " (a key at every frame)"
+        return text if verdict.changed else f"{text}: already sparse"
+
+
+OUTCOME = Reduced
 
 #: The share of the tolerance a track that is not baked may move. Baked tracks (LINEAR or
 #: STEP keys, most of them one frame apart: an exporter's key at every frame) get the whole
@@ -117,7 +190,7 @@ def _bytes(track: Track) -> int:
 
 def _fit_group(
     tracks: Sequence[Track], metric: str, tolerance: float, options: ReduceOptions
-) -> list[Fit | str]:
+) -> list[Fit | Verdict | str]:
     """The best fit of each track of one kind, or why there is none."""
     kw: dict[str, Any] = {
         "metric": metric,
@@ -135,7 +208,7 @@ def _fit_group(
         )
     except ValueError:  # one track spoils the batch (ToleranceError too): fit each alone
         pass
-    fits: list[Fit | str] = []
+    fits: list[Fit | Verdict | str] = []
     for (times, values, mask), track in zip(motions, tracks, strict=True):
         try:
             fits.append(fitting.best_fit(times, values, tolerance, candidates=mask, **kw))
@@ -164,7 +237,7 @@ def plan(
     Tracks of the same property, interpolation and precision are fitted together; the frame
     rate does not matter (baked keys are told by their spacing, whatever it is).
     """
-    reasons: list[str | None] = [
+    reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
     ]
     groups: dict[tuple[str, str, str, bool], list[int]] = defaultdict(list)
@@ -172,7 +245,7 @@ def plan(
         if reasons[i] is None:
             baked = track.interpolation != CUBIC and _evenly_keyed(track)
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
-    outcomes: list[dict[str, Any] | None] = [None] * len(tracks)
+    outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
     for (*_, baked), members in groups.items():
         metric, tolerance = tolerance_of(tracks[members[0]], options, meters_per_unit)
@@ -181,17 +254,17 @@ def plan(
         fits = _fit_group([tracks[i] for i in members], metric, tolerance, options)
         for i, fit in zip(members, fits, strict=True):
             track = tracks[i]
-            if isinstance(fit, str):
+            if isinstance(fit, (str, Verdict)):
                 reasons[i] = fit
                 continue
-            outcomes[i] = {
-                "every_frame": _evenly_keyed(track),
-                "keys_after": fit.keys,
-                "interpolation_after": fit.interpolation,
-                "max_error": _in_units(track, fit.max_error, meters_per_unit),
-                "bytes_before": _bytes(track),
-                "bytes_after": fit.bytes,
-            }
+            outcomes[i] = Reduced(
+                every_frame=_evenly_keyed(track),
+                keys_after=fit.keys,
+                interpolation_after=fit.interpolation,
+                max_error=_in_units(track, fit.max_error, meters_per_unit),
+                bytes_before=_bytes(track),
+                bytes_after=fit.bytes,
+            )
             if fit.bytes >= _bytes(track):
                 reasons[i] = unchanged(
                     "already sparse: no smaller representation within the tolerance"
@@ -209,4 +282,4 @@ def plan(
                 label=track.label,
                 stored_as=track.stored_as,
             )
-    return Plan(reasons, [changed[i] for i in sorted(changed)], outcomes)
+    return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)

@@ -17,7 +17,7 @@ from ..errors import opt
 from ..hermite import hermite_slopes
 from ..hermite.curve import BLOCK_KEYS
 from ..options import SmoothOptions
-from ..plan import Plan, selection_reason, unchanged
+from ..plan import Outcome, Plan, Verdict, selection_reason, unchanged
 from ..track import CUBIC, Track
 
 np = module("numpy")
@@ -25,6 +25,28 @@ np = module("numpy")
 NAME = "smooth"
 VERB = "smoothed"
 OPTIONS = SmoothOptions
+#: smooth measures nothing of a track beyond its verdict
+OUTCOME = Outcome
+FIXED_OUTPUT: dict[str, object] = {}
+
+HELP = "recompute translation tangents and write the smoothed asset"
+DESCRIPTION = (
+    "Recompute the tangents of translation keys with the frame-aware rule and write the "
+    "result. Key times and values stay exact; only tangents change; everything else in the "
+    "file survives."
+)
+EXAMPLES = """\
+examples:
+  retime smooth walk.glb -o walk_smooth.glb
+  retime smooth shot.usda -o shot_smooth.usda --usd-output spline
+  retime smooth exports/ -o smoothed/ -j 4 --json > report.json
+  retime smooth /farm/exports -o /farm/smoothed --scheduler tcp://10.0.0.5:8786
+  retime smooth scene.gltf --in-place --paths translation,scale
+
+USD --usd-output spline writes OpenUSD Ts Hermite splines (xformOp:translateX/Y/Z); reading
+them needs an OpenUSD build with spline support (checked with usd-core 26.11). The default,
+samples, bakes the curve at every frame and is readable by every USD build.
+"""
 
 
 def skip_reason(track: Track, options: SmoothOptions) -> str | None:
@@ -100,7 +122,7 @@ def plan(
 
     Tangent rules are invariant to scale, so neither the scene's unit nor its frame rate
     matters here."""
-    reasons = [skip_reason(t, options) for t in tracks]
+    reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
     chosen = [i for i, r in enumerate(reasons) if r is None]
     smoothed = smooth_tracks(
         [tracks[i] for i in chosen], options, as_written=True, threads=cores.threads()
@@ -111,4 +133,4 @@ def plan(
             reasons[i] = unchanged("already has these tangents")
         else:
             changed.append(new)
-    return Plan(reasons, changed)
+    return Plan.of(reasons, changed)
