@@ -1,0 +1,104 @@
+"""The commands that run the API on files: one per operation, and ``inspect``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import api
+from .._version import __version__
+from ..operations import INSPECTED, forecast, operation
+from ..options import Limits
+from .parser import _values, _written, flag
+from .render import (
+    _describe,
+    _error,
+    _file_json,
+    _inspect_header,
+    _inspect_json,
+    _inspect_rows,
+    _print_json,
+    _Progress,
+    _summary_json,
+    _table,
+    _track_line,
+)
+
+
+def _run_batch(args: argparse.Namespace) -> int:
+    """An operation's command: one batch call, then its errors, JSON or summary lines."""
+    op = operation(args.command)
+    show_bar = not (args.quiet or args.json) and sys.stdout.isatty() and sys.stderr.isatty()
+    progress = _Progress(show_bar)
+    try:
+        batch = api.run_files(
+            args.command,
+            args.inputs,
+            args.output,
+            in_place=args.in_place,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            scheduler_file=args.scheduler_file,
+            dry_run=args.dry_run,
+            progress=progress,
+            debug=args.debug,
+            **_values(args, op.OPTIONS),
+            **_written(args),
+            **_values(args, Limits),
+        )
+    finally:
+        progress.close()
+    for result in batch.files:
+        if result.error:
+            _error(result.describe_error(flag))
+    if args.json:
+        doc = {
+            "retime": __version__,
+            "command": args.command,
+            "dry_run": args.dry_run,
+            "files": [_file_json(r) for r in batch.files],
+            "summary": _summary_json(batch),
+        }
+        _print_json(doc)
+    elif not args.quiet:
+        verb = f"would {args.command}" if args.dry_run else op.VERB
+        for result in batch.files:
+            if result.error:
+                continue
+            print(_describe(result, verb, op.OUTCOME))
+            if args.dry_run and args.verbose:
+                for t in result.tracks:
+                    print(_track_line(t, args.command))
+        if len(batch.files) > 1 or batch.failed:
+            print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
+    return 1 if batch.failed else 0
+
+
+def _run_inspect(args: argparse.Namespace) -> int:
+    forecasts = forecast()
+    batch = api.inspect_files(
+        args.inputs,
+        debug=args.debug,
+        **_values(args, operation(INSPECTED).OPTIONS),
+        **_written(args),
+        **_values(args, Limits),
+    )
+    for result in batch.files:
+        if result.error:
+            _error(result.describe_error(flag))
+    if args.json:
+        doc = {
+            "retime": __version__,
+            "command": "inspect",
+            "files": [_inspect_json(r, forecasts) for r in batch.files],
+            "summary": _summary_json(batch),
+        }
+        _print_json(doc)
+    elif not args.quiet:
+        header = _inspect_header(forecasts)
+        for r in batch.files:
+            if r.error is None:
+                print(r.input)
+                rows = _inspect_rows(r, forecasts)
+                print(_table(header, rows) if r.tracks else "  (no animation)")
+    return 1 if batch.failed else 0
