@@ -182,3 +182,18 @@ def test_tangents_rule_mode_within_tolerance(tmp_path):
     assert sum(len(f["changed"]) for f in doc["files"]) > 0
     for src in sorted(BLENDER.glob("*.glb")):
         assert rp.over_tolerance(rp.play(src, out / src.name)) == [], src.name
+
+
+def test_summary_key_totals_describe_the_output(tmp_path):
+    """The summary's key totals count every track of the output: the unchanged and skipped
+    tracks keep their keys there, so they are in both totals, not left out of them."""
+    src = FIXTURES / "made" / "every_channel.gltf"
+    out = tmp_path / "out.gltf"
+    doc = json.loads(retime("reduce", src, "-o", out, "--dry-run", "--json").stdout)
+    (file,) = doc["files"]
+    assert file["changed"] and file["unchanged"]  # both kinds, or the test shows nothing
+    kept = file["unchanged"] + file["skipped"]
+    before = sum(t["keys"] for t in file["changed"] + kept)
+    after = sum(t["outcome"]["keys_after"] for t in file["changed"]) + sum(t["keys"] for t in kept)
+    line = retime("reduce", src, "-o", out, "--dry-run").stdout
+    assert f"({before} -> {after} keys)" in line, line

@@ -93,12 +93,16 @@ class Reduced(Outcome):
 
     @classmethod
     def summary(cls, tracks: Sequence[TrackReport]) -> Summary:
-        """The tracks reduced, with their keys before and after."""
-        done = [t for t in tracks if t.changed and isinstance(t.outcome, Reduced)]
+        """The tracks reduced, with the keys of the file before and after: every track of
+        the output counts, the tracks it keeps as they are with their own keys."""
+        output = [
+            t.outcome.keys_after if t.changed and isinstance(t.outcome, Reduced) else None
+            for t in tracks
+        ]
         keys = ""
-        if done:
-            after = sum(t.outcome.keys_after for t in done)  # type: ignore[union-attr]
-            keys = f" ({sum(t.keys for t in done)} -> {after} keys)"
+        if any(n is not None for n in output):
+            after = sum(t.keys if n is None else n for t, n in zip(tracks, output, strict=True))
+            keys = f" ({sum(t.keys for t in tracks)} -> {after} keys)"
         return Summary(sum(t.changed for t in tracks), keys)
 
     @classmethod
