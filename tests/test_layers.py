@@ -316,7 +316,7 @@ def test_the_arrows_include_lazy_and_registry_names(found: list[Arrow]) -> None:
     assert ("retime.operations", "retime.operations.even", "string") in pairs
     assert ("retime.formats", "retime.formats.usd.options", "string") in pairs
     assert ("retime.operations.reduce", "retime.hermite.fit", "call") in pairs
-    assert ("retime.cli", "tqdm", "import") in pairs  # inside a function
+    assert ("retime.cli.render", "tqdm", "import") in pairs  # inside a function
 
 
 # -- the checker can fail -------------------------------------------------------------------
