@@ -85,7 +85,9 @@ class Document:
         start = (view.byteOffset or 0) + offset
         item = np.dtype(dtype).itemsize * width
         stride = view.byteStride or item
-        raw = np.frombuffer(data, dtype=np.uint8, count=max(0, (count - 1) * stride + item), offset=start)
+        raw = np.frombuffer(
+            data, dtype=np.uint8, count=max(0, (count - 1) * stride + item), offset=start
+        )
         if count == 0:
             return np.zeros((0, width), dtype=dtype)
         rows = np.lib.stride_tricks.as_strided(raw, shape=(count, item), strides=(stride, 1))
@@ -115,10 +117,8 @@ class Document:
             raw[idx.astype(np.int64)] = vals
         out = raw.astype(np.float64)
         if acc.normalized and dtype != np.float32:
-            if signed:
-                out = np.maximum(out / (2 ** (bits - 1) - 1), -1.0)
-            else:
-                out = out / (2**bits - 1)
+            scale = 2 ** (bits - 1) - 1 if signed else 2**bits - 1
+            out = np.maximum(out / scale, -1.0)
         self._accessors[index] = out
         return out
 
@@ -221,7 +221,12 @@ def sample(channel: Channel, t: np.ndarray) -> np.ndarray:
     h10 = (s3 - 2 * s2 + s) * td
     h01 = -2 * s3 + 3 * s2
     h11 = (s3 - s2) * td
-    p = h00[:, None] * vals[k] + h10[:, None] * b_k + h01[:, None] * vals[k + 1] + h11[:, None] * a_next
+    p = (
+        h00[:, None] * vals[k]
+        + h10[:, None] * b_k
+        + h01[:, None] * vals[k + 1]
+        + h11[:, None] * a_next
+    )
     if channel.path == "rotation":
         p = p / np.linalg.norm(p, axis=-1, keepdims=True)
     return p

@@ -10,7 +10,8 @@ Measures, per animation, at every input key time ("keys") and at the midpoint of
 consecutive key times ("mids"):
 
 * skinned-vertex error: ``|v_in - v_out|`` of every vertex of every skinned primitive;
-* joint error: distance between the world positions of each skin joint;
+* joint error: distance between the world positions of each skin joint (of each animated
+  node in a file without a skin);
 * shell error at distance ``d``: for each joint, the six points at ``d`` along the +-x, +-y,
   +-z axes of the joint's input world frame (normalised, so ``d`` is a true distance in
   scene units); the input puts them there, the output carries the same joint-local points
@@ -59,7 +60,9 @@ def sample_times(anim: ge.Animation) -> tuple[np.ndarray, np.ndarray]:
     return keys, 0.5 * (keys[:-1] + keys[1:])
 
 
-def gltf_joint_worlds(doc: ge.Document, anim_index: int | None, t: np.ndarray) -> dict[str, np.ndarray]:
+def gltf_joint_worlds(
+    doc: ge.Document, anim_index: int | None, t: np.ndarray
+) -> dict[str, np.ndarray]:
     """World matrices ``(T, 4, 4)`` of every named node, keyed by name."""
     anims = ge.animations(doc)
     anim = anims[anim_index] if anim_index is not None and anim_index < len(anims) else None
@@ -123,35 +126,43 @@ def _percentile99(x: np.ndarray) -> float:
 
 def errors(
     src: ge.Document,
-    anim_index: int,
-    t: np.ndarray,
+    in_worlds: dict[str, np.ndarray],
     out_worlds: dict[str, np.ndarray],
     *,
     parent_fix: bool = False,
 ) -> dict[str, np.ndarray]:
-    """Error samples of one animation at times ``t``: arrays for skinned, joint and shells.
+    """Error samples of one animation: arrays for skinned, joint and shell errors.
 
+    ``in_worlds`` and ``out_worlds`` map node names to world matrices ``(T, 4, 4)`` at the
+    same times: the reference (the input, or a file of the curves the input was sampled
+    from) and the tool's. ``src`` gives the mesh, skin and hierarchy.
     ``parent_fix``: the output matrices are relative to the skeleton's roots (ozz's model
     space); premultiply each root by the input's world matrix of its parent at rest.
     """
-    anims = ge.animations(src)
-    in_world = ge.world_matrices(src, ge.local_matrices(src, anims[anim_index], t))
-    rest_world = ge.world_matrices(src, ge.local_matrices(src, None, t[:1]))
     g = src.gltf
+    anims = ge.animations(src)
+    rest_world = ge.world_matrices(src, ge.local_matrices(src, None, np.zeros(1)))
     meshes = ge.skinned_meshes(src)
-    joints = sorted({j for m in meshes for j in m.joints})
+    # Without a skin, the "joints" are the animated nodes (a camera, a cube).
+    joints = sorted({j for m in meshes for j in m.joints}) or sorted(
+        {c.node for a in anims for c in a.channels}
+    )
+    in_world: dict[int, np.ndarray] = {}
     out_by_node: dict[int, np.ndarray] = {}
     for j in joints:
         name = g.nodes[j].name
-        if name not in out_worlds:
-            raise ValueError(f"output has no node named {name!r} (joint {j})")
+        for worlds, what in ((in_worlds, "reference"), (out_worlds, "output")):
+            if name not in worlds:
+                raise ValueError(f"{what} has no node named {name!r} (joint {j})")
+        in_world[j] = in_worlds[name]
         m = out_worlds[name]
         if parent_fix:
             p = src.parents[j]
-            while p >= 0 and g.nodes[p].name in out_worlds:
-                p = -2
-            if p >= 0:
-                m = rest_world[p, 0] @ m
+            while p >= 0 and g.nodes[p].name not in out_worlds:
+                p = src.parents[p]
+            if p < 0 and src.parents[j] >= 0:
+                # The joint is a root of ozz's skeleton: add its parent's rest transform.
+                m = rest_world[src.parents[j], 0] @ m
         out_by_node[j] = m
     skinned = []
     for mesh in meshes:
@@ -190,10 +201,17 @@ def summarise(samples: dict[str, list[np.ndarray]]) -> dict[str, float]:
     return out
 
 
-def measure_gltf(src_path: str | Path, out_path: str | Path) -> dict[str, object]:
-    """Bytes, keys and errors (at key times and at midpoints) of a tool's glTF output."""
+def measure_gltf(
+    src_path: str | Path, out_path: str | Path, reference: str | Path | None = None
+) -> dict[str, object]:
+    """Bytes, keys and errors (at key times and at midpoints) of a tool's glTF output.
+
+    Errors are against ``src`` itself, or against ``reference`` (matched by animation and
+    node name) evaluated at ``src``'s times.
+    """
     src = ge.Document(src_path)
     out = ge.Document(out_path)
+    ref = ge.Document(reference) if reference else src
     at_keys: dict[str, list[np.ndarray]] = {}
     at_mids: dict[str, list[np.ndarray]] = {}
     for i, anim in enumerate(ge.animations(src)):
@@ -202,8 +220,9 @@ def measure_gltf(src_path: str | Path, out_path: str | Path) -> dict[str, object
         for t, acc in ((keys, at_keys), (mids, at_mids)):
             if not len(t):
                 continue
+            ref_worlds = gltf_joint_worlds(ref, match_animation(ref, anim.name, i), t)
             worlds = gltf_joint_worlds(out, j, t)
-            for kind, x in errors(src, i, t, worlds).items():
+            for kind, x in errors(src, ref_worlds, worlds).items():
                 acc.setdefault(kind, []).append(x)
     return {
         "bytes": animation_bytes(out),
@@ -216,13 +235,16 @@ def measure_gltf(src_path: str | Path, out_path: str | Path) -> dict[str, object
 def measure_ozz(src_path: str | Path, dumps: list[tuple[str, Path, Path]]) -> dict[str, object]:
     """As :func:`measure_gltf` for ozz: ``dumps`` is ``(animation name, keys dump, mids dump)``.
 
-    Bytes are the sum of ozz's in-memory animation sizes reported in the dumps.
+    Bytes are the sum of the sizes of ozz's animation files (``.ozz`` beside each keys dump,
+    same stem: ``animI.keys.dump`` -> ``animI.ozz``), as they are stored and shipped;
+    ``bytes_in_memory`` sums ozz's ``Animation::size()`` reported in the dumps.
     """
     src = ge.Document(src_path)
     anims = ge.animations(src)
     at_keys: dict[str, list[np.ndarray]] = {}
     at_mids: dict[str, list[np.ndarray]] = {}
     total = 0
+    in_memory = 0
     for name, keys_dump, mids_dump in dumps:
         i = next(k for k, a in enumerate(anims) if a.name == name)
         keys, mids = sample_times(anims[i])
@@ -232,11 +254,14 @@ def measure_ozz(src_path: str | Path, dumps: list[tuple[str, Path, Path]]) -> di
             dump = read_ozz_dump(path)
             if len(dump.times) != len(t) or not np.allclose(dump.times, t, atol=1e-6):
                 raise ValueError(f"{path}: its times are not the input's")
-            for kind, x in errors(src, i, t, dump.joints, parent_fix=True).items():
+            ref_worlds = gltf_joint_worlds(src, i, t)
+            for kind, x in errors(src, ref_worlds, dump.joints, parent_fix=True).items():
                 acc.setdefault(kind, []).append(x)
-        total += read_ozz_dump(keys_dump).bytes or 0
+        in_memory += read_ozz_dump(keys_dump).bytes or 0
+        total += keys_dump.with_name(keys_dump.name.split(".")[0] + ".ozz").stat().st_size
     return {
         "bytes": total,
+        "bytes_in_memory": in_memory,
         "keys": None,
         "at_keys": summarise(at_keys),
         "at_mids": summarise(at_mids),
