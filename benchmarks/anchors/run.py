@@ -4,9 +4,10 @@ Usage (from the repository root, ``npm ci --prefix benchmarks`` done)::
 
     python benchmarks/anchors/run.py --asset CesiumMan=PATH/CesiumMan.glb \\
         --asset Fox=PATH/Fox.glb --asset armature=fixtures/blender/armature_sampled.glb \\
-        [--reference NAME=PATH] [--ozz DIR] [--write-times DIR] [--work DIR] [--out benchmarks/anchors/results.json]
+        [--reference NAME=PATH] [--ozz DIR] [--write-times DIR] [--work DIR] [--out FILE]
 
-For each asset it runs every tool of :data:`TOOLS` into ``--work``, measures the output
+For each asset it runs every tool (:data:`RETIME_RUNS`, gltf-transform resample,
+:data:`GLTFPACK_RUNS`) into ``--work``, measures the output
 against the input (:func:`measure.measure_gltf`), and prints one Markdown table per asset.
 
 ozz-animation is not run from here (its code is not part of this repository): ``--write-times
