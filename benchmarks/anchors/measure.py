@@ -90,16 +90,17 @@ class OzzDump:
     times: np.ndarray
     joints: dict[str, np.ndarray]
     bytes: int | None
+    keys: int | None
 
 
 def read_ozz_dump(path: str | Path) -> OzzDump:
     """Read a dump written by the ozz sampling program described in ANCHORS.md.
 
-    Format: ``#`` header lines ``# joint INDEX NAME`` and ``# bytes N`` (ozz's in-memory
-    animation size), then one row per (time, joint): ``t joint m00 m01 ... m33`` (row-major).
+    Format: ``#`` header lines ``# joint INDEX NAME``, ``# bytes N`` (ozz's in-memory
+    animation size) and ``# keys K`` (translation, rotation and scale keys ozz stores), then one row per (time, joint): ``t joint m00 m01 ... m33`` (row-major).
     """
     names: dict[int, str] = {}
-    size = None
+    size = keys = None
     rows = []
     for line in Path(path).read_text().splitlines():
         if line.startswith("# joint "):
@@ -107,6 +108,8 @@ def read_ozz_dump(path: str | Path) -> OzzDump:
             names[int(idx)] = name
         elif line.startswith("# bytes "):
             size = int(line.split()[2])
+        elif line.startswith("# keys "):
+            keys = int(line.split()[2])
         elif line and not line.startswith("#"):
             rows.append([float(x) for x in line.split()])
     data = np.array(rows)
@@ -117,7 +120,7 @@ def read_ozz_dump(path: str | Path) -> OzzDump:
         joints[name] = sel[:, 2:].reshape(-1, 4, 4)
     if any(len(m) != len(times) for m in joints.values()):
         raise ValueError(f"{path}: not every joint has a row at every time")
-    return OzzDump(times, joints, size)
+    return OzzDump(times, joints, size, keys)
 
 
 def _percentile99(x: np.ndarray) -> float:
@@ -157,12 +160,13 @@ def errors(
         in_world[j] = in_worlds[name]
         m = out_worlds[name]
         if parent_fix:
-            p = src.parents[j]
-            while p >= 0 and g.nodes[p].name not in out_worlds:
-                p = src.parents[p]
-            if p < 0 and src.parents[j] >= 0:
-                # The joint is a root of ozz's skeleton: add its parent's rest transform.
-                m = rest_world[src.parents[j], 0] @ m
+            # ozz's model space is that of its skeleton's root r (the topmost ancestor of j
+            # that is one of its joints): add the rest transform of r's parent.
+            r = j
+            while src.parents[r] >= 0 and g.nodes[src.parents[r]].name in out_worlds:
+                r = src.parents[r]
+            if src.parents[r] >= 0:
+                m = rest_world[src.parents[r], 0] @ m
         out_by_node[j] = m
     skinned = []
     for mesh in meshes:
@@ -245,6 +249,7 @@ def measure_ozz(src_path: str | Path, dumps: list[tuple[str, Path, Path]]) -> di
     at_mids: dict[str, list[np.ndarray]] = {}
     total = 0
     in_memory = 0
+    keys_total = 0
     for name, keys_dump, mids_dump in dumps:
         i = next(k for k, a in enumerate(anims) if a.name == name)
         keys, mids = sample_times(anims[i])
@@ -257,12 +262,14 @@ def measure_ozz(src_path: str | Path, dumps: list[tuple[str, Path, Path]]) -> di
             ref_worlds = gltf_joint_worlds(src, i, t)
             for kind, x in errors(src, ref_worlds, dump.joints, parent_fix=True).items():
                 acc.setdefault(kind, []).append(x)
-        in_memory += read_ozz_dump(keys_dump).bytes or 0
+        head = read_ozz_dump(keys_dump)
+        in_memory += head.bytes or 0
+        keys_total += head.keys or 0
         total += keys_dump.with_name(keys_dump.name.split(".")[0] + ".ozz").stat().st_size
     return {
         "bytes": total,
         "bytes_in_memory": in_memory,
-        "keys": None,
+        "keys": keys_total,
         "at_keys": summarise(at_keys),
         "at_mids": summarise(at_mids),
     }
