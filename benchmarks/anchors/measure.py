@@ -97,7 +97,8 @@ def read_ozz_dump(path: str | Path) -> OzzDump:
     """Read a dump written by the ozz sampling program described in ANCHORS.md.
 
     Format: ``#`` header lines ``# joint INDEX NAME``, ``# bytes N`` (ozz's in-memory
-    animation size) and ``# keys K`` (translation, rotation and scale keys ozz stores), then one row per (time, joint): ``t joint m00 m01 ... m33`` (row-major).
+    animation size) and ``# keys K`` (translation, rotation and scale keys ozz stores), then one
+    row per (time, joint): ``t joint m00 m01 ... m33`` (row-major).
     """
     names: dict[int, str] = {}
     size = keys = None
