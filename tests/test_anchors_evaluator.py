@@ -18,8 +18,8 @@ from conftest import BENCHMARKS, BLENDER_FIXTURES, MODELS
 from support import node_tools
 
 sys.path.insert(0, str(BENCHMARKS / "anchors"))
-import gltf_eval as ge  # noqa: E402
-import measure  # noqa: E402
+import gltf_eval as ge
+import measure
 
 SKINNED = [
     MODELS / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb",
@@ -38,7 +38,8 @@ def test_sampler_values_agree_with_three(path):
     for clip in sample["clips"]:
         anim = anims[clip["index"]]
         for track in clip["tracks"]:
-            ch = next(c for c in anim.channels if (c.node, c.path) == (track["node"], track["path"]))
+            key = (track["node"], track["path"])
+            ch = next(c for c in anim.channels if (c.node, c.path) == key)
             ours = ge.sample(ch, np.array(track["times"]))
             theirs = np.array(track["values"])
             if ch.path == "rotation":
@@ -66,9 +67,10 @@ def test_skinning_at_the_bind_pose_gives_the_mesh(path):
         np.testing.assert_allclose(skinned[0], mesh.positions, atol=1e-5)
         # Moving every joint rigidly by the same matrix moves the mesh by it.
         shift = np.eye(4)
-        shift[:3, 3] = (0.5, -1.0, 2.0)
+        offset = np.array([0.5, -1.0, 2.0])
+        shift[:3, 3] = offset
         moved = ge.skin_vertices(mesh, shift @ bind_world)
-        np.testing.assert_allclose(moved[0], mesh.positions + (0.5, -1.0, 2.0), atol=1e-5)
+        np.testing.assert_allclose(moved[0], mesh.positions + offset, atol=1e-5)
 
 
 def test_a_file_against_itself_has_no_error():
