@@ -174,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
         work.mkdir(parents=True)
         has_skin = bool(ge.skinned_meshes(ge.Document(src)))
         rows: dict[str, dict[str, object]] = {"input": measure.measure_gltf(src, src)}
+        if name in references:
+            vs = measure.measure_gltf(src, src, references[name])
+            rows["input"]["vs_reference"] = {"at_keys": vs["at_keys"], "at_mids": vs["at_mids"]}
         for tool, (cmd, out) in commands(args.retime, src, work).items():
             proc = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy())
             if proc.returncode != 0 or not out.is_file():
