@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("inputs", nargs="*", help="files for the monotonicity sweep")
     ap.add_argument("--retime", default="retime")
-    ap.add_argument("--work", default=str(HERE / "work" / "defects"))
+    ap.add_argument("--work", default=str(HERE.parent / "work" / "anchors-defects"))
     ap.add_argument("--out", default=str(HERE / "defects.json"))
     args = ap.parse_args(argv)
     work = Path(args.work)

@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--asset", action="append", required=True, help="NAME=PATH (repeatable)")
     ap.add_argument("--retime", default="retime", help="the retime executable (default: retime)")
-    ap.add_argument("--work", default=str(BENCH / "anchors" / "work"), help="outputs folder")
+    ap.add_argument("--work", default=str(BENCH / "work" / "anchors"), help="outputs folder")
     ap.add_argument("--out", default=str(HERE / "results.json"), help="results JSON")
     ap.add_argument(
         "--reference",
