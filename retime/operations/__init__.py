@@ -21,6 +21,7 @@ OPERATIONS = {
     "smooth": "retime.operations.smooth",
     "reduce": "retime.operations.reduce",
     "even": "retime.operations.even",
+    "bake": "retime.operations.bake",
 }
 
 #: The operation whose verdicts ``inspect`` lists; the others whose outcome has a column

@@ -1,0 +1,296 @@
+"""``bake``: the file's own curves, as LINEAR keys that every player plays the same.
+
+Blender's glTF importer keeps CUBICSPLINE key values but drops their tangents, and Blender
+4.5's USD importer drops USD splines: a cubic curve plays as authored only where a player
+implements it. LINEAR keys (glTF LINEAR samplers, USD time samples) play the same in every
+player. ``bake`` plays each chosen cubic track as the file does (the glTF CUBICSPLINE formula,
+USD Hermite splines; rotations normalised) and writes the fewest LINEAR keys (slerp for
+rotations, as players interpolate them) that stay within the tolerance of that curve
+everywhere, not only where they are checked. A track that is already LINEAR or STEP plays
+the same everywhere already: it is unchanged.
+
+The guarantee, and why it holds between the times that are checked. On each segment of the
+original curve ``c`` (a cubic between two keys) the samples are ``m`` equal steps ``h`` apart,
+the segment's keys among them, and the fitted LINEAR curve ``L`` has its keys at samples. So
+between two neighbouring samples ``L`` is a straight line and ``e = L - c`` a cubic with
+``e'' = -c''``; linear interpolation's error bound gives, on that step,
+
+    |e(t)| <= max(|e(s_j)|, |e(s_j+1)|) + h² / 8 · max |c''|.
+
+``c''`` is linear on a segment, so its largest value is at one end: ``|2 c2|`` or
+``|6 c3 Δ + 2 c2|`` in the power form ``c = c3 s³ + c2 s² + c1 s + c0``. ``m`` is chosen per
+segment so that the second term is at most :data:`BETWEEN_SHARE` of the tolerance, and the
+fitter holds the samples within the rest. For rotations the bound is applied to the
+quaternion curve before it is normalised (its length stays near 1 on a player's curve), with
+the rotation angle at most ``π`` times the distance of two unit quaternions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from .._lazy import module
+from ..hermite import evaluate
+from ..hermite.playback import power_coefficients
+from ..options import check, option
+from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
+from ..track import CUBIC, Track
+
+np = module("numpy")
+# The fitting module is the largest of the Hermite package: loaded when ``bake`` first fits.
+fitting = module("retime.hermite.fit")
+
+NAME = "bake"
+VERB = "baked"
+
+#: The properties ``bake`` plays and writes.
+BAKE_PATHS = ("translation", "rotation", "scale", "weights")
+
+#: The share of the tolerance the motion between two neighbouring samples may add to the
+#: error at the samples (module docstring); the fitter holds the samples within the rest.
+BETWEEN_SHARE = 0.25
+
+#: The most samples one segment of the original curve is checked at: a segment that would
+#: need more (a curve bending hard within a tolerance far below it) is left alone, saying so.
+MAX_SAMPLES_PER_SEGMENT = 4096
+
+#: Write options this operation fixes: LINEAR keys are what USD time samples hold.
+FIXED_OUTPUT = {"usd_output": "samples"}
+
+HELP = "play cubic curves as the file does and write them as LINEAR keys every player plays"
+DESCRIPTION = (
+    "Play each cubic track (glTF CUBICSPLINE, USD splines) as the file does and write the "
+    "fewest LINEAR keys (slerp for rotations) that stay within the tolerance of that curve at "
+    "every moment: glTF LINEAR samplers, USD time samples. Blender's glTF importer drops "
+    "CUBICSPLINE tangents and Blender 4.5 drops USD splines; LINEAR keys play the same "
+    "everywhere. Tracks that are LINEAR or STEP already are unchanged."
+)
+EXAMPLES = """\
+examples:
+  retime bake walk_reduced.glb -o walk_linear.glb
+  retime bake shot_splines.usda -o shot_samples.usda --samples-per-frame 2
+  retime bake exports/ -o baked/ -j 4 --tolerance 0.0005
+
+The guarantee: at every moment between the first and last key, the baked LINEAR keys as a
+player interpolates them (float32 keys, slerp for rotations) are within the tolerance of the
+file's own curve, not only at the times that are checked.
+"""
+
+
+@dataclass(frozen=True)
+class BakeOptions:
+    """How closely ``bake``'s LINEAR keys follow the file's curves.
+
+    Attributes:
+        tolerance: the largest distance between the file's translation curve and the baked
+            keys, in metres (a USD stage's units are converted with its ``metersPerUnit``).
+        angle_tolerance: the largest rotation between them, in degrees.
+        scale_tolerance: the largest change of a scale factor (a vector distance).
+        weight_tolerance: the largest change of the morph target weights.
+        paths: which animated properties to bake.
+    """
+
+    GROUP: ClassVar[str] = "tolerances"
+
+    tolerance: float = option(
+        1e-4,
+        "largest translation error, in metres (default: %(default)s = 0.1 mm)",
+        metavar="D",
+        minimum_value=0.0,
+    )
+    angle_tolerance: float = option(
+        0.05,
+        "largest rotation error, in degrees (default: %(default)s)",
+        metavar="DEG",
+        minimum_value=0.0,
+    )
+    scale_tolerance: float = option(
+        1e-4, "largest scale error (default: %(default)s)", metavar="S", minimum_value=0.0
+    )
+    weight_tolerance: float = option(
+        1e-3,
+        "largest morph weight error (default: %(default)s)",
+        metavar="W",
+        minimum_value=0.0,
+    )
+    paths: tuple[str, ...] = option(
+        BAKE_PATHS,
+        "comma-separated animated properties to bake, from {choices} (default: all)",
+        choices=BAKE_PATHS,
+        metavar="LIST",
+        group="what to bake",
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
+
+
+OPTIONS = BakeOptions
+
+
+@dataclass(frozen=True, eq=False)
+class Baked(Outcome):
+    """What ``bake`` measured of a track it baked: its LINEAR keys, how many samples of the
+    file's curve they were checked at, and their worst deviation there (in the tolerance's
+    unit: degrees, metres, the property's own)."""
+
+    keys_after: int
+    samples_checked: int
+    max_error: float
+
+    def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
+        unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
+        return (
+            f"{track.keys} cubic -> {self.keys_after} LINEAR keys, max error "
+            f"{self.max_error:.3g}{unit} at {self.samples_checked} samples of the curve"
+        )
+
+    @classmethod
+    def summary(cls, tracks: Sequence[Reported]) -> Summary:
+        """The tracks baked, with their keys before and after."""
+        done = [t for t in tracks if t.changed and isinstance(t.outcome, Baked)]
+        keys = ""
+        if done:
+            after = sum(t.outcome.keys_after for t in done)  # type: ignore[union-attr]
+            keys = f" ({sum(t.keys for t in done)} cubic -> {after} LINEAR keys)"
+        return Summary(len(done), keys)
+
+
+OUTCOME = Baked
+
+
+def tolerance_of(track: Track, options: BakeOptions, meters_per_unit: float) -> tuple[str, float]:
+    """The error metric of ``track``'s property and its tolerance in the track's units."""
+    if track.path == "rotation":
+        return "angle", math.radians(options.angle_tolerance)
+    if track.path == "scale":
+        return "distance", options.scale_tolerance
+    if track.path == "weights":
+        return "distance", options.weight_tolerance
+    return "distance", options.tolerance / meters_per_unit
+
+
+def samples_per_segment(track: Track, metric: str, tolerance: float) -> Any:
+    """Per segment of a cubic track, how many equal steps its samples need so that the
+    motion between two neighbouring samples adds at most :data:`BETWEEN_SHARE` of the
+    tolerance (module docstring): the least ``m >= 1`` with
+    ``(Δ / m)² / 8 · max |c''| · k <= share · tolerance``, where ``k`` is 1 for distances and
+    ``π`` for rotation angles."""
+    t = track.times
+    dt = np.diff(t)[:, None]
+    coeffs = power_coefficients(
+        dt,
+        np.diff(track.values, axis=0),
+        track.out_slopes[:-1],
+        track.in_slopes[1:],
+        track.values[:-1],
+    )
+    c3, c2 = coeffs[0], coeffs[1]
+    bend = np.maximum(
+        np.linalg.norm(2.0 * c2, axis=1), np.linalg.norm(6.0 * c3 * dt + 2.0 * c2, axis=1)
+    )
+    scale = math.pi if metric == "angle" else 1.0
+    budget = BETWEEN_SHARE * tolerance
+    with np.errstate(divide="ignore", invalid="ignore"):
+        steps = np.diff(t) * np.sqrt(bend * scale / (8.0 * budget))
+    return np.maximum(np.ceil(np.nan_to_num(steps, nan=1.0, posinf=np.inf)), 1.0)
+
+
+def samples(track: Track, steps: Any) -> tuple[Any, Any]:
+    """The file's curve of a cubic track at ``steps[i]`` equal steps on segment ``i`` (its
+    keys among them), as a player shows it: rotations normalised."""
+    t = track.times
+    counts = steps.astype(np.int64)
+    seg = np.repeat(np.arange(t.size - 1), counts)
+    first = np.cumsum(counts) - counts
+    u = (np.arange(seg.size) - first[seg]) / counts[seg]
+    at = np.append(t[seg] + np.diff(t)[seg] * u, t[-1])
+    values, _ = evaluate(t, track.values, track.in_slopes, track.out_slopes, at)
+    keys = np.append(first, seg.size)
+    values[keys] = track.values  # exactly the keys, not the curve's rounding of them
+    if track.path == "rotation":
+        values = values / np.linalg.norm(values, axis=1, keepdims=True)
+    return at, values
+
+
+def _in_units(track: Track, error: float, meters_per_unit: float) -> float:
+    """A deviation in the tolerance's unit: degrees, metres, or the property's own."""
+    if track.path == "rotation":
+        return math.degrees(error)
+    return error * meters_per_unit if track.path == "translation" else error
+
+
+def skip_reason(track: Track, options: BakeOptions) -> Verdict | str | None:
+    """Why ``bake`` leaves ``track`` alone, or ``None`` if it bakes it."""
+    reason = selection_reason(track, options.paths, include_step=True, verb=NAME)
+    if reason is not None:
+        return reason
+    if track.interpolation != CUBIC:
+        return unchanged(f"{track.interpolation} keys play the same in every player")
+    return None
+
+
+def plan(
+    tracks: Sequence[Track],
+    options: BakeOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
+    """Decide what ``bake`` does: per cubic track, the fewest LINEAR keys within tolerance
+    of its curve. Tracks of one property and precision are fitted together; the frame rate
+    does not matter (the samples follow the curve's bending, not the frames)."""
+    reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
+    groups: dict[tuple[str, str], list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        if reasons[i] is None:
+            groups[track.path, track.stored_as].append(i)
+    outcomes: list[Outcome | None] = [None] * len(tracks)
+    changed: dict[int, Track] = {}
+    for (path, stored_as), members in groups.items():
+        metric, tolerance = tolerance_of(tracks[members[0]], options, meters_per_unit)
+        if tolerance <= 0.0:
+            for i in members:
+                reasons[i] = f"a {path} tolerance of 0 leaves no LINEAR keys to choose"
+            continue
+        motions, kept = [], []
+        for i in members:
+            steps = samples_per_segment(tracks[i], metric, tolerance)
+            if not np.isfinite(steps).all() or steps.max() > MAX_SAMPLES_PER_SEGMENT:
+                reasons[i] = (
+                    f"its curve bends too sharply for the tolerance: a segment would need more "
+                    f"than {MAX_SAMPLES_PER_SEGMENT} samples"
+                )
+                continue
+            motions.append(samples(tracks[i], steps))
+            kept.append(i)
+        if not kept:
+            continue
+        fits = fitting.fit_linear_many(
+            motions, (1.0 - BETWEEN_SHARE) * tolerance, metric=metric, stored_as=stored_as
+        )
+        for i, (at, _), fit in zip(kept, motions, fits, strict=True):
+            track = tracks[i]
+            outcomes[i] = Baked(
+                keys_after=fit.keys,
+                samples_checked=int(at.size),
+                max_error=_in_units(track, fit.max_error, meters_per_unit),
+            )
+            changed[i] = Track(
+                target=track.target,
+                path=track.path,
+                times=fit.times,
+                values=fit.values,
+                interpolation=fit.interpolation,
+                source=track.source,
+                label=track.label,
+                stored_as=track.stored_as,
+            )
+    return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+
+
+__all__ = ["BAKE_PATHS", "BakeOptions", "Baked", "plan"]
