@@ -289,10 +289,11 @@ def test_a_file_that_crashes_every_worker_fails_alone(
     assert_no_traceback(proc)
     (line,) = error_lines(proc.stderr)
     assert proc.stderr.count("\n") == 1
-    # Dask's tries (distributed.scheduler.allowed-failures, 3, and one), then one alone
+    # Dask's tries (distributed.scheduler.allowed-failures, 3, and one), then one alone: pxr
+    # crashes in Usd.Stage.Open (SIGSEGV) or in the path check's read of the layer (SIGABRT)
     assert re.search(
         r"a_crash\.usdc: 4 Dask workers died running it; in a process of its own, the USD "
-        r"library \(pxr\) crashed while retime worked on it \(signal 11, SIGSEGV; ",
+        r"library \(pxr\) crashed while retime worked on it \(signal (11, SIGSEGV|6, SIGABRT); ",
         line,
     ), line
     files = json.loads(proc.stdout)["files"]
