@@ -3,13 +3,15 @@
 Key times and values stay exactly as they were; every chosen track becomes a cubic Hermite
 track whose slopes come from :func:`retime.hermite.hermite_slopes`. A track that already has
 exactly those slopes (at the file's precision) is reported unchanged, so smoothing an output
-again changes nothing.
+again changes nothing. So is a track no tangent rule can change: a constant one (every rule
+gives it zero slopes, and its curve stays that one value).
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 from .. import _cores as cores
 from .._lazy import module
@@ -17,16 +19,15 @@ from ..errors import opt
 from ..hermite import hermite_slopes
 from ..hermite.curve import BLOCK_KEYS
 from ..options import SmoothOptions
-from ..plan import Outcome, Plan, Verdict, selection_reason, unchanged
+from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, Track
 
 np = module("numpy")
+tangents = module("retime.measures.tangents")
 
 NAME = "smooth"
 VERB = "smoothed"
 OPTIONS = SmoothOptions
-#: smooth measures nothing of a track beyond its verdict
-OUTCOME = Outcome
 FIXED_OUTPUT: dict[str, object] = {}
 
 HELP = "recompute translation tangents and write the smoothed asset"
@@ -47,6 +48,75 @@ USD --usd-output spline writes OpenUSD Ts Hermite splines (xformOp:translateX/Y/
 them needs an OpenUSD build with spline support (checked with usd-core 26.11). The default,
 samples, bakes the curve at every frame and is readable by every USD build.
 """
+
+
+#: Why a track whose keys all hold one value is unchanged: every rule gives it zero slopes,
+#: and its curve stays that one value.
+CONSTANT = "constant: every key holds the same value"
+
+#: A curve's speed is continuous (C¹) when its largest relative speed jump at a key
+#: (:data:`retime.measures.metrics.SPEED_JUMP_MAX`) is at most this: float32 tangents
+#: written to be continuous jump by about 1e-6.
+C1_SPEED_JUMP = 1e-3
+
+
+@dataclass(frozen=True)
+class Smoothed(Outcome):
+    """A cubic track whose authored tangents kept the speed continuous (C¹) and whose new
+    ones do not: the largest relative speed jump at a key before and after
+    (:func:`retime.measures.tangents.compare_tangents`). Other tracks have no outcome."""
+
+    speed_jump_before: float
+    speed_jump_after: float
+
+    def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
+        return (
+            f"speed jump at keys {self.speed_jump_before:.2f} -> {self.speed_jump_after:.2f}, "
+            f"the authored tangents were speed-continuous: {name('keep_cubic')} keeps them, "
+            f"{name('continuity')} velocity keeps the speed continuous"
+        )
+
+    @classmethod
+    def summary(cls, tracks: Sequence[Reported]) -> Summary:
+        changed = sum(t.changed for t in tracks)
+        broken = sum(t.changed and isinstance(t.outcome, Smoothed) for t in tracks)
+        if not broken:
+            return Summary(changed)
+        return Summary(
+            changed,
+            f" ({broken} of them had speed-continuous authored tangents, now with speed jumps: "
+            "{opt:keep_cubic} keeps them, {opt:continuity} velocity keeps the speed continuous)",
+        )
+
+
+def _c1_broken(old: Track, options: SmoothOptions) -> Smoothed | None:
+    """The outcome of smoothing ``old`` if its authored cubic curve is C¹ and the rule's is
+    not (:data:`C1_SPEED_JUMP`), else ``None``."""
+    if old.interpolation != CUBIC:
+        return None
+    comparison = tangents.compare_tangents(old, options)
+    if comparison is None:
+        return None
+    before = comparison["authored"]["speed_jump"]
+    after = comparison["rule"]["speed_jump"]
+    if before is None or after is None or before > C1_SPEED_JUMP or after <= C1_SPEED_JUMP:
+        return None
+    return Smoothed(before, after)
+
+
+def _constant(track: Track) -> bool:
+    """Whether ``track``'s curve is one value: equal keys and, if cubic, zero slopes."""
+    values = track.key_values
+    if not bool(np.all(values == values[:1])):
+        return False
+    if track.interpolation != CUBIC:
+        return True
+    return not (np.any(track.in_slopes) or np.any(track.out_slopes))
+
+
+def cannot_change(track: Track) -> Verdict | None:
+    """Why no tangent rule can change ``track`` (:data:`CONSTANT`), or ``None``."""
+    return unchanged(CONSTANT) if _constant(track) else None
 
 
 def skip_reason(track: Track, options: SmoothOptions) -> str | None:
@@ -123,14 +193,23 @@ def plan(
     Tangent rules are invariant to scale, so neither the scene's unit nor its frame rate
     matters here."""
     reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
+    for i, track in enumerate(tracks):
+        if reasons[i] is None:
+            reasons[i] = cannot_change(track)
     chosen = [i for i, r in enumerate(reasons) if r is None]
     smoothed = smooth_tracks(
         [tracks[i] for i in chosen], options, as_written=True, threads=cores.threads()
     )
     changed = []
+    outcomes: list[Outcome | None] = [None] * len(tracks)
     for i, new in zip(chosen, smoothed, strict=True):
         if _same_slopes(tracks[i], new):
             reasons[i] = unchanged("already has these tangents")
         else:
             changed.append(new)
-    return Plan.of(reasons, changed)
+            outcomes[i] = _c1_broken(tracks[i], options)
+    return Plan.of(reasons, changed, outcomes if any(outcomes) else ())
+
+
+#: what smooth measures of a track: whether it lost speed continuity
+OUTCOME = Smoothed
