@@ -93,3 +93,25 @@ def test_a_comparison_that_overflows_is_no_number() -> None:
     assert comparison["authored"]["overshoot"] is None
     json.dumps(comparison, allow_nan=False)
     assert "overshoot beyond float64" in describe(comparison)
+
+
+def test_summary_says_when_smooth_breaks_speed_continuous_tangents(tmp_path) -> None:
+    proc = run_cli("smooth", str(SPARSE), "-o", str(tmp_path / "out.glb"))
+    assert proc.returncode == 0, proc.stderr
+    (line,) = proc.stdout.splitlines()
+    assert "speed-continuous authored tangents" in line
+    assert "--keep-cubic" in line and "--continuity velocity" in line
+
+
+def test_summary_is_quiet_when_the_rule_keeps_the_speed_continuous(tmp_path) -> None:
+    result = retime.smooth_file(SPARSE, tmp_path / "out.glb", continuity="velocity")
+    assert _translation(result).changed and _translation(result).outcome is None
+    proc = run_cli("smooth", str(SPARSE), "-o", str(tmp_path / "v.glb"), "--continuity", "velocity")
+    assert proc.returncode == 0, proc.stderr
+    assert "speed-continuous" not in proc.stdout
+
+
+def test_broken_continuity_is_measured_per_track(tmp_path) -> None:
+    outcome = _translation(retime.smooth_file(SPARSE, tmp_path / "out.glb")).outcome
+    assert outcome is not None
+    assert outcome["speed_jump_before"] < 1e-3 < outcome["speed_jump_after"]

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from .._lazy import module
-from ..errors import one_line
+from ..errors import name_options, one_line
 from ..operations import INSPECTED, operation
 from ..plan import Outcome
 from ..results import Forecast
@@ -66,9 +66,10 @@ def _describe(result: Any, verb: str, outcome: type[Outcome]) -> str:
     :meth:`retime.plan.Outcome.summary`), how many are unchanged, how many left alone."""
     summary = outcome.summary(result.tracks)
     same = f", {result.unchanged} unchanged" if summary.unchanged and result.unchanged else ""
+    detail = name_options(summary.detail, flag)
     return (
         f"{result.input} -> {result.output}: {verb} {summary.tracks} track"
-        f"{'s' if summary.tracks != 1 else ''}{summary.detail}{same}, left {result.skipped} "
+        f"{'s' if summary.tracks != 1 else ''}{detail}{same}, left {result.skipped} "
         f"alone ({result.seconds:.2f} s)"
     )
 
