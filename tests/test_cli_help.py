@@ -126,3 +126,13 @@ def test_readme_says_how_to_install_the_report_beside_its_commands() -> None:
                 assert 'pip install ".[report]"' in after, (page.name, blocks[i])
                 assert 'pip install "retime[report]"' in after, (page.name, blocks[i])
     assert shown >= 2  # the README's example and docs/report.md's
+
+
+def test_inspect_offers_only_the_write_options_that_change_a_verdict() -> None:
+    # inspect writes nothing: where an output would go (--override) is no option of it, while
+    # how USD is baked decides whether a track is unchanged
+    text = retime("inspect", "--help").stdout
+    assert "--override" not in text
+    assert "--samples-per-frame" in text and "--usd-output" in text
+    proc = retime("inspect", "x.usda", "--override")
+    assert proc.returncode == 2 and "unrecognized arguments: --override" in proc.stderr

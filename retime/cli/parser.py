@@ -38,6 +38,10 @@ checkout of retime: pip install ".[report]".
 """
 
 
+#: The write options that change no verdict, only what a written file holds: not on inspect.
+INSPECT_IGNORES: Mapping[str, object] = {"override": False}
+
+
 def _positive(text: str) -> int:
     try:
         value = int(text)
@@ -195,9 +199,11 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=raw,
     )
     inspect.add_argument("inputs", nargs="+", metavar="FILE", help="files or folders")
-    # the write options too: whether a track changes depends on them (baked at its own keys,
-    # a USD track is unchanged)
-    _add_options(inspect, operation(INSPECTED).OPTIONS, *_output_classes(), Limits)
+    # the write options that decide a verdict too (baked at its own keys, a USD track is
+    # unchanged), but not where the output goes: inspect writes nothing
+    _add_options(
+        inspect, operation(INSPECTED).OPTIONS, *_output_classes(), Limits, fixed=INSPECT_IGNORES
+    )
     _add_common(inspect)
 
     report = commands.add_parser(
