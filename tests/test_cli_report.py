@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from pathlib import Path
 
 from conftest import MADE
@@ -68,3 +69,19 @@ def test_view_reuses_one_page_per_input(tmp_path: Path) -> None:
     assert temp in pages[0].parents
     written = sorted(p for p in temp.rglob("*") if p.is_file())
     assert written == sorted({pages[0], pages[2]})
+
+
+def test_view_without_a_browser_says_where_the_page_is(tmp_path: Path, monkeypatch, capsys) -> None:
+    """No browser could take the page (webbrowser.open is false): the page is still written,
+    and stderr says where it is and that nothing opened it."""
+    import webbrowser
+
+    from retime.cli import main
+
+    monkeypatch.setattr(webbrowser, "open", lambda *a, **k: False)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    assert main(["view", str(MADE / "paper_uneven.gltf"), "--json"]) == 0
+    out, err = capsys.readouterr()
+    page = Path(json.loads(out)["report"])
+    assert page.is_file()
+    assert f"no web browser could be opened; the report is at {page}" in err

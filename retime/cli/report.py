@@ -15,7 +15,7 @@ from typing import Any
 from .._lazy import module
 from ..errors import UsageError
 from ..options import Limits, SmoothOptions
-from .parser import _values, flag
+from .parser import PROG, _values, flag
 from .render import _print_json
 
 # The report's modules compute with numpy and plot with plotly or matplotlib.
@@ -100,5 +100,16 @@ def _run_view(args: argparse.Namespace) -> int:
         _print_json({"report": str(page)})
     elif not args.quiet:
         print(f"wrote {page}")
-    webbrowser.open(page.as_uri())
+    if not _opened(page):
+        # the page is written all the same: say where, since nothing shows it
+        print(f"{PROG}: no web browser could be opened; the report is at {page}", file=sys.stderr)
     return 0
+
+
+def _opened(page: Path) -> bool:
+    """Whether a web browser took ``page``: :func:`webbrowser.open` is false when no browser
+    is registered or each one failed, and raises :class:`webbrowser.Error` for some."""
+    try:
+        return bool(webbrowser.open(page.as_uri()))
+    except webbrowser.Error:
+        return False
