@@ -43,7 +43,7 @@ EXPECTED_SMOOTHED = {
     "fox_gltf": 3,
     "rigged_simple": 1,
     "rigged_simple_glb": 1,
-    "rigged_figure": 19,
+    "rigged_figure": 3,  # 16 of its 19 translation channels are constant: unchanged
     "morph_weights": 1,
     "morph_quantized": 1,
     "morph_default": 0,

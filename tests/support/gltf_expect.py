@@ -42,13 +42,26 @@ from support.gltf_decode import (
 
 def smoothed_by_rule(ch: Channel, paths=("translation",), include_step: bool = False) -> bool:
     """Which channels ``smooth`` rewrites as CUBICSPLINE: those of the chosen ``paths``
-    (never rotation), not STEP unless ``include_step``, with at least two keys."""
+    (never rotation), not STEP unless ``include_step``, with at least two keys, and not
+    constant (every key the same value and, if cubic, every tangent zero: no tangent rule
+    changes such a channel)."""
     return (
         ch.path in paths
         and ch.path != "rotation"
         and (ch.interpolation != STEP or include_step)
         and ch.keys >= 2
+        and not constant(ch)
     )
+
+
+def constant(ch: Channel) -> bool:
+    """Whether every key of ``ch`` holds its first value (and a cubic one has no slope)."""
+    values = ch.values.reshape(ch.keys, -1)
+    if not (values == values[:1]).all():
+        return False
+    if ch.interpolation == CUBIC:
+        return not (ch.in_tangents.any() or ch.out_tangents.any())
+    return True
 
 
 def expected_slopes(ch: Channel, **rule: Any) -> tuple[np.ndarray, np.ndarray]:
