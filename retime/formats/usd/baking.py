@@ -12,7 +12,15 @@ Array = NDArray[np.float64]
 
 #: Frame-grid times closer to a key than this fraction of a sample step are the key itself:
 #: the key keeps its exact time and value instead of gaining a near-duplicate sample.
-_SNAP = 1e-6
+#:
+#: Exporters write frame times with float noise: a float32 time code is off by up to about
+#: 6e-8 of its value (half an ulp), so frame 3023 is read as 3023.00016, and a float32
+#: second times 24 drifts alike. A hundredth of a step covers that noise up to about 170,000
+#: frames (two hours at 24 fps) while staying far below anything a frame shows: a renderer
+#: asking for the frame gets the key a hundredth of a step away, through the linear
+#: interpolation USD does anyway. A tighter bound (a millionth) let the noise of any take
+#: longer than a few dozen frames add a grid sample beside every key, doubling the samples.
+SNAP = 1e-2
 
 
 def bake_times(
@@ -22,21 +30,23 @@ def bake_times(
 
     The samples are the frames ``k * frame`` (time codes per frame: ``timeCodesPerSecond /
     framesPerSecond``) from the first key to the last, ``samples_per_frame`` per frame, plus
-    every key time. USD interpolates time samples linearly, so these samples are what a
-    renderer sees of the curve at frames (and at sub-frames, for motion blur).
+    every key time; a grid time within :data:`SNAP` of a step of a key is that key (keys just
+    off whole frames keep their own times, and a track keyed at every frame bakes to its own
+    keys). USD interpolates time samples linearly, so these samples are what a renderer sees
+    of the curve at frames (and at sub-frames, for motion blur).
 
     Returns ``(times, key_index)`` with ``times[key_index] == keys``. This is the definition,
     one track at a time; the writer uses :func:`bake_times_stacked`.
     """
     keys = np.asarray(keys, dtype=np.float64)
     step = frame / samples_per_frame
-    first = math.ceil(keys[0] / step - _SNAP)
-    last = math.floor(keys[-1] / step + _SNAP)
+    first = math.ceil(keys[0] / step - SNAP)
+    last = math.floor(keys[-1] / step + SNAP)
     grid = np.arange(first, last + 1, dtype=np.float64) * step
     grid = grid[(grid > keys[0]) & (grid < keys[-1])]
     nearest = np.clip(np.searchsorted(keys, grid), 1, keys.size - 1)
     gap = np.minimum(grid - keys[nearest - 1], keys[nearest] - grid)
-    times = np.union1d(keys, grid[gap > _SNAP * step])
+    times = np.union1d(keys, grid[gap > SNAP * step])
     return times, np.searchsorted(times, keys)
 
 
