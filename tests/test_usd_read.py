@@ -202,14 +202,15 @@ def Xform "A"
     track, unused = read(path).tracks  # the op not in xformOpOrder is listed, never a curve
     assert (track.target, track.label) == ("/A", "xformOp:translate")
     assert track.unsupported == "time samples include a value block"
-    assert track.keys == 0
-    assert (unused.label, unused.keys) == ("xformOp:translate:unused", 0)
+    # their key times are known (inspect shows them), their values are never read
+    assert track.times.tolist() == [0, 5, 9] and track.values.shape == (3, 0)
+    assert (unused.label, unused.times.tolist()) == ("xformOp:translate:unused", [0, 9])
     assert unused.unsupported == UNORDERED_OP
     # inspect says why; smooth leaves the samples exactly as they were.
     report = retime.inspect_file(path)
-    assert [(t.changed, t.reason, t.start) for t in report.tracks] == [
-        (False, "time samples include a value block", None),
-        (False, UNORDERED_OP, None),
+    assert [(t.changed, t.reason, t.keys, t.start, t.end) for t in report.tracks] == [
+        (False, "time samples include a value block", 3, 0, 9),
+        (False, UNORDERED_OP, 2, 0, 9),
     ]
     out = tmp_path / "out.usda"
     result = retime.smooth_file(path, out)

@@ -84,7 +84,11 @@ def test_real_stage_baked(name, tmp_path):
     result = retime.smooth_file(src, out, allow_outside_paths=True)
     frame = read(src, TRUSTED).document.frame
     tracks = read(src, TRUSTED).tracks
-    animated = [(r, t) for r, t in zip(result.tracks, tracks, strict=True) if t.keys >= 2]
+    animated = [
+        (r, t)
+        for r, t in zip(result.tracks, tracks, strict=True)
+        if t.keys >= 2 and t.unsupported is None
+    ]
     assert animated
     for report, track in animated:
         # baked at one sample a frame, a track keyed on every frame is its keys again
@@ -103,7 +107,7 @@ def test_stage_without_translate_animation_is_unchanged(name, tmp_path):
     result = retime.smooth_file(src, out)
     # other animated attributes are listed with why they are kept, never changed
     assert result.changed == 0
-    assert all(t.reason and not t.keys for t in result.tracks), result.tracks
+    assert all(t.reason and not t.changed for t in result.tracks), result.tracks
     assert diff(snapshot(open_stage(src)), snapshot(open_stage(out))) == []
 
 

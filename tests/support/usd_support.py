@@ -27,13 +27,15 @@ def open_stage(path: Path) -> Usd.Stage:
 
 
 def smoothed_tracks(path: Path) -> list[Any]:
-    """The tracks ``smooth`` writes for ``path`` with default options (keys >= 2)."""
+    """The tracks ``smooth`` writes for ``path`` with default options (curves of 2 or more
+    keys: a track left alone has key times but no values)."""
     from retime.formats.usd import read
     from retime.operations.smooth import smooth_tracks
     from retime.options import Limits, SmoothOptions
 
     trusted = Limits(allow_outside_paths=True)  # the fixtures share files across folders
-    return smooth_tracks([t for t in read(path, trusted).tracks if t.keys >= 2], SmoothOptions())
+    tracks = read(path, trusted).tracks
+    return smooth_tracks([t for t in tracks if t.keys >= 2 and not t.unsupported], SmoothOptions())
 
 
 def composed_samples(stage: Usd.Stage, attr_path: str) -> tuple[np.ndarray, np.ndarray]:

@@ -161,6 +161,30 @@ def read_keys(attr: Usd.Attribute, op_type: ValueType, context: KeyContext) -> K
     )
 
 
+def key_times(attr: Usd.Attribute, context: KeyContext) -> Array:
+    """The composed times of an attribute's keys, without their values: for an animated
+    property retime lists but leaves alone (a rotation op, joint rotations, a camera's focal
+    length), so that ``inspect`` can say how many keys it has and when.
+
+    A spline's knot times (``GetSpline`` applies the offsets), else the stage's time
+    samples (offsets, scales, rescaling and value clips applied). Empty when there are none,
+    when a time is not finite (a hand-edited file: no span to show), and when there are more
+    than :attr:`Limits.max_samples`: the property is kept as it is whatever its count, so
+    its times are not worth the memory, and a file is not refused for what it keeps.
+    """
+    limit = context.limits.max_samples
+    if attr.HasSpline():
+        knots = attr.GetSpline().GetKnots()
+        if len(knots) > limit:
+            return np.empty(0)
+        times = np.array([k.GetTime() for k in knots.values()], dtype=np.float64)
+    else:
+        if attr.GetNumTimeSamples() > limit:
+            return np.empty(0)
+        times = np.asarray(attr.GetTimeSamples(), dtype=np.float64)
+    return times if np.isfinite(times).all() else np.empty(0)
+
+
 def _layer_samples(
     found: tuple[Sdf.AttributeSpec, Sdf.LayerOffset] | None,
     op_type: ValueType,

@@ -23,15 +23,26 @@ INVERT = "!invert!"
 
 
 def left_alone(
-    target: str, label: str, reason: str, path: str = "translation", follows: bool = False
+    target: str,
+    label: str,
+    reason: str,
+    path: str = "translation",
+    follows: bool = False,
+    times: np.ndarray | None = None,
 ) -> Track:
     """An animated property that is not a curve retime can smooth: listed, with why, never
-    written as a track (one that ``follows`` is moved in time with its object's warp)."""
+    written as a track (one that ``follows`` is moved in time with its object's warp).
+
+    ``times`` are its key times where the reader knows them (``inspect`` shows their count,
+    span and intervals); its values are never read, so they are ``(n, 0)``: no operation
+    has numbers of it to change, and every one reads ``unsupported`` first.
+    """
+    times = np.empty(0) if times is None else times
     return Track(
         target=target,
         path=path,
-        times=np.empty(0),
-        values=np.empty((0, 3)),
+        times=times,
+        values=np.empty((times.size, 0)),
         label=label,
         unsupported=reason,
         follows=follows,

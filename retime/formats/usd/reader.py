@@ -12,8 +12,9 @@ instance proxies are not editable and are left alone). Tracks are made of:
   (:mod:`.skeleton`), found once however many skeletons bind it.
 
 Other animated ops (rotations, orients, scales, an inverted matrix) and the joint rotations,
-scales and blend shape weights are listed as tracks left alone, with the reason, so that
-nothing animated goes unmentioned. Keys are read by :mod:`.keys`.
+scales and blend shape weights are listed as tracks left alone, with the reason and their key
+times (not their values), so that nothing animated goes unmentioned and ``inspect`` shows how
+many keys each has. Keys are read by :mod:`.keys`.
 """
 
 from __future__ import annotations
@@ -32,7 +33,17 @@ from ...options import Limits
 from ...track import KEY_BOUND, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from . import skeleton
-from .keys import MATRIX, OP_TYPES, STORED_AS, Array, KeyContext, Keys, ValueType, read_keys
+from .keys import (
+    MATRIX,
+    OP_TYPES,
+    STORED_AS,
+    Array,
+    KeyContext,
+    Keys,
+    ValueType,
+    key_times,
+    read_keys,
+)
 from .model import (
     AXES,
     MatrixSource,
@@ -208,7 +219,7 @@ def _prim_tracks(prim: Usd.Prim, context: _Context) -> Iterator[Track]:
         ops = context.ops(order, prim)
         read.update(op.name for op in ops)
         yield from _op_tracks(prim, ops, context)
-    yield from _other_attributes(prim, read)
+    yield from _other_attributes(prim, read, context)
 
 
 #: Why an animated attribute that is no xform op is not a track.
@@ -217,7 +228,7 @@ OTHER_ATTRIBUTE = "animated, not a transform op: kept as it is, at its own times
 UNORDERED_OP = "an xform op not in xformOpOrder (no part of the transform): kept as it is"
 
 
-def _other_attributes(prim: Usd.Prim, read: set[str]) -> Iterator[Track]:
+def _other_attributes(prim: Usd.Prim, read: set[str], context: _Context) -> Iterator[Track]:
     """The prim's animated attributes that are none of the ``read`` ones (a camera's focal
     length, a mesh's points, visibility...), each listed with why retime keeps it: retime
     changes translation, and says what it leaves, never drops it unmentioned."""
@@ -228,7 +239,8 @@ def _other_attributes(prim: Usd.Prim, read: set[str]) -> Iterator[Track]:
         # (not ValueMightBeTimeVarying, which fails on a sample at a NaN time)
         if attr and (attr.GetNumTimeSamples() > 1 or attr.HasSpline()):
             reason = UNORDERED_OP if name.startswith("xformOp:") else OTHER_ATTRIBUTE
-            yield left_alone(str(prim.GetPath()), name, reason, "property")
+            times = key_times(attr, context)
+            yield left_alone(str(prim.GetPath()), name, reason, "property", times=times)
 
 
 def _op_tracks(prim: Usd.Prim, ops: tuple[_Op, ...], context: _Context) -> Iterator[Track]:
@@ -260,7 +272,7 @@ def _matrix_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
         return
     keys = read_keys(attr, MATRIX, context)
     if isinstance(keys, str):
-        yield left_alone(str(prim.GetPath()), name, keys)
+        yield left_alone(str(prim.GetPath()), name, keys, times=key_times(attr, context))
         return
     if keys is None:
         return
@@ -305,7 +317,10 @@ def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
         reason = f"{path} op: kept as it is (retime changes translation)"
     else:
         reason = f"{op.kind} op: kept as it is (not a translation)"
-    yield left_alone(str(prim.GetPath()), op.name, reason, path or "translation", follows=True)
+    times = key_times(attr, context)
+    yield left_alone(
+        str(prim.GetPath()), op.name, reason, path or "translation", follows=True, times=times
+    )
 
 
 def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
@@ -315,7 +330,7 @@ def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
         return
     keys = read_keys(attr, op_type, context)
     if isinstance(keys, str):
-        yield left_alone(str(prim.GetPath()), name, keys)
+        yield left_alone(str(prim.GetPath()), name, keys, times=key_times(attr, context))
     elif keys is not None:
         source = OpSource(
             prim=str(prim.GetPath()),
@@ -367,7 +382,7 @@ def _axis_tracks(
             continue
         keys = read_keys(attr, op_type, context)
         if isinstance(keys, str):
-            yield left_alone(str(prim.GetPath()), op.name, keys)
+            yield left_alone(str(prim.GetPath()), op.name, keys, times=key_times(attr, context))
         elif keys is not None:
             group = (*keys.kind(), op_type.precision, str(attr.GetTypeName()))
             groups.setdefault(group, []).append((op.axis, op.name, keys))

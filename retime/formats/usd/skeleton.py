@@ -23,7 +23,7 @@ from pxr import Usd
 
 from ...errors import RetimeError
 from ...track import Track
-from .keys import STORED_AS, KeyContext, Keys, ValueType, read_keys
+from .keys import STORED_AS, KeyContext, Keys, ValueType, key_times, read_keys
 from .model import ArraySource, JointSource, left_alone
 
 #: The value types of ``translations`` that are read, by C++ type name.
@@ -71,13 +71,14 @@ def animation_tracks(prim: Usd.Prim, context: KeyContext) -> Iterator[Track]:
     if value_type is not None:
         keys = read_keys(attr, value_type, context)
         if isinstance(keys, str):
-            yield left_alone(path, "translations", keys)
+            yield left_alone(path, "translations", keys, times=key_times(attr, context))
         elif keys is not None:
             yield from _joint_tracks(path, joints, keys, value_type, attr, context)
     for name, (channel, reason) in _KEPT.items():
         other = prim.GetAttribute(name)
         if other and other.ValueMightBeTimeVarying():
-            yield left_alone(path, name, reason, channel, follows=True)
+            times = key_times(other, context)
+            yield left_alone(path, name, reason, channel, follows=True, times=times)
 
 
 def _joint_tracks(
