@@ -75,7 +75,8 @@ class Track:
             ``float16``/``float32``/``float64`` for USD half/float/double), so that results
             can be compared at the precision the file can hold.
         unsupported: why the reader could not make this animated property a curve retime
-            can smooth (the track then has no keys and is never written), or ``None``.
+            can smooth (the track then has no values, at most its key times for listings,
+            and is never written), or ``None``.
         owner: ``(clip, object)``, hashable keys saying which object the track animates in
             which animation, where ``target`` alone cannot (glTF: the animation and node
             indices; node names need not be unique). ``None``: the asset is one animation

@@ -218,7 +218,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
             else:
                 layer = root_in_place(doc, None if repack else folder)
             author = _Author(doc, layer, into_root=not output.override, limits=asset.limits)
-            # a track that only follows a warp has no keys: warping moves its op's own
+            # a track that only follows a warp has no values: warping moves its op's own
             curves = [t for t in changed if not t.follows]
             if output.usd_output == "spline":
                 author.splines(curves)
