@@ -262,15 +262,16 @@ def test_usd_spline_override_for_many_files(tmp_path: Path) -> None:
     inspected = retime("inspect", out / cubes.name, "--json", "--allow-outside-paths")
     doc = json.loads(inspected.stdout)
     tracks = doc["files"][0]["tracks"]
-    curves = [t for t in tracks if t["keys"]]
+    # (a property kept as it is lists its keys too: the reason tells it from a curve)
+    listed = [t for t in tracks if "not in xformOpOrder" in (t["reason"] or "")]
+    curves = [t for t in tracks if t not in listed]
     assert [(t["target"], t["interpolation"]) for t in curves] == [
         ("/MyCube1", "CUBICSPLINE"),
         ("/MyCube2", "CUBICSPLINE"),
     ]
     # an override cannot remove the vector op the splines replace: it stays, out of the order
-    assert sorted((t["target"], t["label"]) for t in tracks if not t["keys"]) == [
+    assert sorted((t["target"], t["label"]) for t in listed) == [
         ("/MyCube1", "xformOp:translate"),
         ("/MyCube2", "xformOp:translate"),
     ]
-    assert all("not in xformOpOrder" in t["reason"] for t in tracks if not t["keys"])
     assert not any(t["changed"] for t in tracks)
