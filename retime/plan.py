@@ -137,8 +137,9 @@ class Outcome(Mapping[str, Any]):
     #: operation is not forecast there)
     COLUMN: ClassVar[str | None] = None
 
-    def to_json(self) -> dict[str, Any]:
-        """The JSON form (numbers that are not finite are ``None``)."""
+    def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
+        """The JSON form (numbers that are not finite are ``None``), options in its text
+        called ``name(api_name)``."""
         return dataclasses.asdict(self)  # type: ignore[call-overload, no-any-return]
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:

@@ -27,7 +27,7 @@ class Forecast(Mapping[str, Any]):
     def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
         """The JSON form, options in the reason called ``name(api_name)``."""
         doc = {"changes": self.verdict.changed, "reason": reason_for(self.verdict, name)}
-        return {**doc, **(self.outcome.to_json() if self.outcome is not None else {})}
+        return {**doc, **(self.outcome.to_json(name) if self.outcome is not None else {})}
 
     def __getitem__(self, key: str) -> Any:
         return self.to_json()[key]
@@ -98,7 +98,7 @@ class TrackReport:
         """The JSON form of the track and its verdict (``--json``), options in the reason
         called ``name(api_name)``; forecasts and tangents are ``inspect``'s own entries."""
         doc: dict[str, Any] = {k: getattr(self, k) for k in _JSON_FIELDS}
-        doc["outcome"] = None if self.outcome is None else self.outcome.to_json()
+        doc["outcome"] = None if self.outcome is None else self.outcome.to_json(name)
         doc["reason"] = self.describe(name)
         return doc
 
@@ -220,6 +220,8 @@ class FileResult:
     seconds: float = 0.0
     failure: str | None = field(default=None, repr=False)
     dry_run: bool = False
+    #: the failure is an option this file cannot honour (the command line exits 2)
+    usage_error: bool = field(default=False, repr=False)
 
     @property
     def error(self) -> str | None:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import CESIUM_GLB, MADE
+from conftest import BLENDER_FIXTURES, CESIUM_GLB, MADE
 from support import gltf_decode as dec
 from support import node_tools
 from support.cli import ERROR_PREFIX, assert_no_traceback, error_lines, retime
@@ -32,6 +32,7 @@ from support.gltf_builder import Builder, glb_bytes
 from support.reduce_play import hermite_bake, quaternion_about, rotation_angle_deg
 
 import retime as api
+from retime.errors import UsageError
 from retime.report.curves import Curve, hermite_coeffs
 from retime.report.model import measure
 
@@ -318,14 +319,69 @@ def test_bad_options_are_one_error_line(tmp_path: Path) -> None:
         assert proc.returncode == 2, proc.stderr
         (line,) = error_lines(proc.stderr)
         assert line.startswith(ERROR_PREFIX) and flag in line
-    proc = retime("even", PAPER_UNEVEN, "-o", tmp_path / "x.gltf", "--hold", "9")
-    assert proc.returncode == 0
-    assert (
-        "--hold names key 9"
-        in retime(
-            "even", PAPER_UNEVEN, "-o", tmp_path / "y.gltf", "--hold", "9", "--dry-run", "-v"
-        ).stdout
+
+
+def test_a_held_key_beyond_every_key_is_a_usage_error(tmp_path: Path) -> None:
+    """``--hold 99`` on a file of 6 keys: exit 2, one line naming the option and the range,
+    nothing written; the API raises the same :class:`retime.UsageError`, naming ``hold``."""
+    out = tmp_path / "x.gltf"
+    proc = retime("even", PAPER_UNEVEN, "-o", out, "--hold", "99")
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert_no_traceback(proc)
+    (line,) = error_lines(proc.stderr)
+    assert line.startswith(ERROR_PREFIX)
+    assert "--hold takes key numbers 0..5" in line and "got 99" in line
+    assert "paper_uneven.gltf" in line and not out.exists()
+    with pytest.raises(UsageError, match=r"^hold takes key numbers 0\.\.5 .*got 99$"):
+        api.even_file(PAPER_UNEVEN, out, hold=[99])
+    assert not out.exists()
+
+
+def test_a_held_key_beyond_a_shorter_track_leaves_that_one_alone(tmp_path: Path) -> None:
+    """Where one translation has the key and another has not, the short one is left alone
+    with the reason, and the run succeeds."""
+    points = only(PAPER_UNEVEN).values.tolist()
+    src = write_glb(
+        tmp_path / "two.glb",
+        ["Long", "Short"],
+        [
+            (0, "translation", "LINEAR", [0, 10, 15, 40, 45, 60], points),
+            (1, "translation", "LINEAR", [0, 10, 15, 40], points[:4]),
+        ],
     )
+    proc = retime("even", src, "-o", tmp_path / "out.glb", "--hold", "4", "--dry-run", "-v")
+    assert proc.returncode == 0, proc.stderr
+    assert "--hold names key 4, but the track has keys 0..3" in proc.stdout
+
+
+def test_the_limit_names_options_as_each_front_end_does(tmp_path: Path) -> None:
+    """A held key that keeps the speed uneven: the outcome's ``limit`` says ``hold`` in the
+    API (attribute, mapping and JSON form) and ``--hold`` in the command line's JSON, never
+    the placeholder."""
+    out = tmp_path / "held.gltf"
+    (track,) = api.even_file(PAPER_UNEVEN, out, hold=[4]).tracks
+    texts = [track.outcome.limit, track.outcome["limit"], track.to_json()["outcome"]["limit"]]
+    for text in texts:
+        assert "held keys keep their times (hold)" in text and "{opt:" not in text
+    proc = retime("even", PAPER_UNEVEN, "-o", tmp_path / "cli.gltf", "--hold", "4", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert "{opt:" not in proc.stdout
+    (changed,) = json.loads(proc.stdout)["files"][0]["changed"]
+    assert "held keys keep their times (--hold)" in changed["outcome"]["limit"]
+
+
+@pytest.mark.parametrize("name", ["object_sparse.glb", "object_sampled.glb", "camera_sampled.glb"])
+def test_a_second_run_counts_its_unchanged_tracks(tmp_path: Path, name: str) -> None:
+    """Evening an evened file again changes nothing, and its line says how many tracks are
+    unchanged (as smooth and reduce say it): none is left alone for it. A dense export read
+    back has times rounded to float32: it is already even too, not "no gain"."""
+    once = tmp_path / "once.glb"
+    assert retime("even", BLENDER_FIXTURES / name, "-o", once).returncode == 0
+    again = api.even_file(once, tmp_path / "twice.glb", dry_run=True)
+    assert again.changed == 0 and again.skipped == 0 and again.unchanged == len(again.tracks)
+    proc = retime("even", once, "-o", tmp_path / "twice.glb", "--dry-run")
+    (line,) = proc.stdout.splitlines()
+    assert f"would even 0 tracks, {len(again.tracks)} unchanged, left 0 alone" in line
 
 
 def test_a_skinned_character_moves_every_joint_with_its_own_warp(tmp_path: Path) -> None:
@@ -417,3 +473,88 @@ def hermite_slopes_of(times: np.ndarray, values: np.ndarray) -> tuple[np.ndarray
     ins[1:] = tangent[1:] / dt
     outs[:-1] = tangent[:-1] / dt
     return ins, outs
+
+
+# ---- key spacing -------------------------------------------------------------------------------
+
+
+def dense_with_a_pause(path: Path) -> Path:
+    """A cube keyed at every frame of 24 fps for 61 frames that rests for 7 frames (the same
+    value at frames 25..32), with an uneven speed elsewhere: evened, the pause shrinks to a
+    trace, which left its keys 0.01 frame apart (Blender's importer merged them: 61 -> 58)."""
+    frames = np.arange(61.0)
+    u = np.where(frames < 25, frames / 25 * 0.4, 0.4 + np.maximum(frames - 32, 0) / 28 * 0.6)
+    u = u**1.5
+    points = np.stack([2 * np.cos(3 * u), 1.5 * u, 2 * np.sin(3 * u)], axis=1)
+    return write_glb(path, ["Cube"], [(0, "translation", "LINEAR", frames / 24, points)])
+
+
+#: The documented minimum key spacing (docs/even.md), in frames:
+#: :data:`retime.track.MIN_KEY_SPACING`, written out so that the tests run on code without it.
+MIN_KEY_SPACING = 0.1
+
+
+def closest(times: np.ndarray) -> float:
+    return float(np.diff(np.asarray(times, dtype=np.float64)).min())
+
+
+@pytest.mark.parametrize(
+    "name", ["object_sampled.glb", "camera_sampled.glb", "armature_sampled.glb", "pause"]
+)
+def test_no_two_gltf_keys_are_closer_than_a_tenth_of_a_frame(tmp_path: Path, name: str) -> None:
+    """Blender's exports sampled at every frame (24 fps), and one with a pause: every channel
+    of the output (the evened translation and what moved with it) keeps its keys at least
+    :data:`retime.track.MIN_KEY_SPACING` of a frame apart, a frame being the lead's mean key
+    interval (glTF has no frame rate). The float32 times may round the spacing by an ulp."""
+    src = dense_with_a_pause(tmp_path / "pause.glb") if name == "pause" else BLENDER_FIXTURES / name
+    out = tmp_path / "even.glb"
+    result = api.even_file(src, out)
+    assert result.changed
+    checked = 0
+    for ch in dec.channels(dec.load(out)).values():
+        if ch.times.size < 2:
+            continue
+        ulp = 2 * float(np.spacing(ch.times.max()))
+        assert closest(ch.times) >= MIN_KEY_SPACING / 24 - ulp, (ch.node, ch.path)
+        checked += 1
+    assert checked >= 2 if name != "pause" else checked == 1
+
+
+def test_an_evened_pause_keeps_its_keys_apart_and_says_it_stops(tmp_path: Path) -> None:
+    """The pause lasts a tenth of a frame per segment at least: the curve rests there, so the
+    speed cannot be even, and the outcome says why. Its keys and values all stay."""
+    src = dense_with_a_pause(tmp_path / "pause.glb")
+    (track,) = api.even_file(src, tmp_path / "even.glb").tracks
+    times = np.asarray(track.outcome["times_after"])
+    assert closest(times) == pytest.approx(MIN_KEY_SPACING / 24, rel=1e-6)
+    assert track.outcome["speed_cv_after"] < 0.25 * track.outcome["speed_cv_before"]
+    assert "it stops between keys 25 and 26" in track.outcome["limit"]
+    assert np.array_equal(only(tmp_path / "even.glb").values, only(src).values)
+
+
+@pytest.mark.parametrize("usd_output", ["samples", "spline"])
+@pytest.mark.parametrize("name", ["object.usda", "camera.usda"])
+def test_no_two_usd_samples_are_closer_than_a_tenth_of_a_frame(
+    tmp_path: Path, name: str, usd_output: str
+) -> None:
+    """Blender's USD exports, sampled at every frame: every time sample (baked: the frames and
+    the new key times, where a frame sample next to a key is left out; a spline: its knots)
+    of every animated attribute of the output, read with pxr, is at least a tenth of the
+    stage's frame from the next."""
+    pxr = pytest.importorskip("pxr")
+    out = tmp_path / name
+    assert api.even_file(BLENDER_FIXTURES / name, out, usd_output=usd_output).changed
+    stage = pxr.Usd.Stage.Open(str(out))
+    frame = stage.GetTimeCodesPerSecond() / stage.GetFramesPerSecond()
+    checked = 0
+    for prim in stage.Traverse():
+        for attr in prim.GetAttributes():
+            times = attr.GetTimeSamples()
+            if attr.HasSpline():
+                times = [k.GetTime() for k in attr.GetSpline().GetKnots().values()]
+            if len(times) > 1:
+                assert closest(np.asarray(times)) >= MIN_KEY_SPACING * frame * (1 - 1e-9), (
+                    attr.GetPath()
+                )
+                checked += 1
+    assert checked >= 2

@@ -17,7 +17,7 @@ from typing import Any
 
 from .._gc import collection_paused
 from .._lazy import module
-from ..errors import RetimeError, one_line, opt
+from ..errors import RetimeError, UsageError, one_line, opt
 from ..formats import Asset, Format, check_input, format_for, format_name, read
 from ..operations import operation
 from ..options import Limits
@@ -130,13 +130,16 @@ def run_guarded(job: Job, debug: bool = False) -> FileResult:
     except Exception as exc:  # RetimeError, or a bug or an unforeseen file: keep going
         if debug:
             traceback.print_exc()
+        usage = isinstance(exc, UsageError)
         if isinstance(exc, RetimeError):
             message = exc.in_file(job.src).render(opt)
         elif isinstance(exc, MemoryError) or _unmapped(exc):
             message = f"{job.src}: needs more memory than allowed ({opt('max_memory')})"
         else:
             message = one_line(f"{job.src}: unexpected {type(exc).__name__}: {exc}")
-    return failure(job, message, time.perf_counter() - start)
+    result = failure(job, message, time.perf_counter() - start)
+    result.usage_error = usage
+    return result
 
 
 def _unmapped(exc: Exception) -> bool:

@@ -71,6 +71,8 @@ def _run_batch(args: argparse.Namespace) -> int:
                     print(_track_line(t, args.command))
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
+    if any(r.usage_error for r in batch.files):
+        return 2  # an option a file cannot honour (even --hold beyond its keys) is usage
     return 1 if batch.failed else 0
 
 

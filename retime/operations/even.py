@@ -20,6 +20,7 @@ key must slow down there, whatever its timing.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import defaultdict
 from collections.abc import Callable, Hashable, Sequence
@@ -27,14 +28,14 @@ from dataclasses import dataclass, replace
 from typing import Any, ClassVar, NamedTuple
 
 from .._lazy import module
-from ..errors import RetimeError, name_options, opt, quote
+from ..errors import RetimeError, UsageError, name_options, opt, quote
 from ..hermite import hermite_slopes
 from ..hermite.even import Evening, chord_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
 from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
 from ..options import EvenOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, is_unchanged, unchanged
-from ..track import CUBIC, STEP, Track
+from ..track import CUBIC, MIN_KEY_SPACING, STEP, Track
 
 np = module("numpy")
 # The speed measure the report shows too, so that ``even`` and the report agree on what "even"
@@ -169,6 +170,28 @@ def _groups(tracks: Sequence[Track], options: EvenOptions) -> list[_Group]:
     if tracks and not any(_is_lead(t, options) for t in tracks):
         raise RetimeError(f"no animated translation of {quote(options.lead)} ({opt('lead')})")
     return [_animation_group(tracks, members, options) for members in found.values()]
+
+
+def _check_hold(tracks: Sequence[Track], options: EvenOptions) -> None:
+    """Refuse ``hold`` key numbers beyond the last key of every translation that could lead
+    (a :class:`UsageError`: no track could honour them, and evening the rest would quietly
+    do nothing). Where some translations are long enough, a shorter one is left alone with
+    the reason instead (:func:`_lead_reason`)."""
+    if not options.hold:
+        return
+    chosen = (
+        (t for t in tracks if t.path == "translation")
+        if options.warp == "node"
+        else (t for t in tracks if _is_lead(t, options))
+    )
+    keys = [t.keys for t in chosen if not t.unsupported and t.keys >= 2 and t.interpolation != STEP]
+    if keys and options.hold[-1] >= max(keys):
+        whose = "its translation has" if len(keys) == 1 else "its longest translation has"
+        raise UsageError(
+            f"{opt('hold')} takes key numbers 0..{max(keys) - 1} here ({whose} {max(keys)} "
+            f"keys), got {options.hold[-1]}",
+            option="hold",
+        )
 
 
 def _is_lead(track: Track, options: EvenOptions) -> bool:
@@ -312,12 +335,12 @@ class EvenOutcome(Outcome):
             before, after = (sorted(x)[(len(x) - 1) // 2] for x in zip(*cvs, strict=True))
             median = " median" if len(cvs) > 1 else ""
             parts.append(f"speed CV{median} {before:.2g} -> {after:.2g}")
-        uneven = sum(bool(o.limit) for o in leads)
+        uneven = sum(bool(o.limit_note) for o in leads)
         if uneven:  # never pretend: say how many are still uneven, and where to read why
             parts.append(f"{uneven} cannot be even (why: --dry-run -v)")
         speed = f" ({'; '.join(parts)})" if parts else ""
         warped = f", warped {moved} with {'them' if len(leads) > 1 else 'it'}" if moved else ""
-        return Summary(len(leads), speed + warped, unchanged=False)
+        return Summary(len(leads), speed + warped)
 
     @classmethod
     def cell(
@@ -327,8 +350,8 @@ class EvenOutcome(Outcome):
         reason = name_options(verdict.text or "", name)
         if isinstance(outcome, Evened):
             text = f"{_cv(outcome.speed_cv_before)} -> {_cv(outcome.speed_cv_after)}"
-            if outcome.limit:
-                text += f" (cannot be even: {name_options(outcome.limit, name)})"
+            if outcome.limit_note:
+                text += f" (cannot be even: {outcome.describe_limit(name)})"
             return text if verdict.changed else f"{text}: {reason}"
         if verdict.changed:
             return "warped"
@@ -340,7 +363,8 @@ class Evened(EvenOutcome):
     """A lead: its speed CV as the file plays it (``before``), with the rule's tangents at
     the old times (``tangents``), after, and before rounding to frames (``unsnapped``); its
     sharpest key turn; its new key times; how the solve went; and why it cannot be even
-    (``limit``, ``None`` if it is)."""
+    (``limit_note``, options named ``{opt:NAME}``; ``None`` if it is even: :attr:`limit`
+    is the same for people, and JSON has it as ``limit``)."""
 
     speed_cv_before: float | None
     speed_cv_tangents: float | None
@@ -353,7 +377,22 @@ class Evened(EvenOutcome):
     iterations: int
     converged: bool
     last_change: float
-    limit: str | None
+    limit_note: str | None
+
+    @property
+    def limit(self) -> str | None:
+        """Why the track cannot be even, options called by their API names (``hold``)."""
+        return self.describe_limit()
+
+    def describe_limit(self, name: Callable[[str], str] = str) -> str | None:
+        """:attr:`limit` with each option called ``name(api_name)`` (the CLI: its flag)."""
+        return None if self.limit_note is None else name_options(self.limit_note, name)
+
+    def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
+        doc = super().to_json(name)
+        doc["limit"] = self.describe_limit(name)
+        del doc["limit_note"]
+        return doc
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
         text = f"speed CV {_cv(self.speed_cv_before)} -> {_cv(self.speed_cv_after)}"
@@ -362,8 +401,8 @@ class Evened(EvenOutcome):
             text += f"; {_cv(self.speed_cv_unsnapped)} before rounding to frames"
         if self.turn_key is not None:
             text += f"; sharpest turn {self.turn_deg:.0f}° at key {self.turn_key}"
-        if self.limit:
-            text += f"; cannot be even: {name_options(self.limit, name)}"
+        if self.limit_note:
+            text += f"; cannot be even: {self.describe_limit(name)}"
         return text
 
 
@@ -379,8 +418,8 @@ class Warped(EvenOutcome):
     keys_after: int | None = None
     max_error_deg: float | None = None
 
-    def to_json(self) -> dict[str, Any]:
-        doc = super().to_json()
+    def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
+        doc = super().to_json(name)
         return doc if self.keys_before is not None else {"warped_by": self.warped_by}
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
@@ -405,12 +444,59 @@ class _Lead(NamedTuple):
     reason: Verdict | str | None = None
 
 
-def _new_times(track: Track, solved: Evening | str, options: EvenOptions, frame: float) -> Any:
-    """The lead's new key times (snapped to frames if asked; its own where they are the
-    same), or why it has none."""
+def min_spacing(track: Track, frame: float | None) -> float:
+    """The closest two new key times of ``track`` may be: :data:`retime.track.MIN_KEY_SPACING`
+    of a ``frame``, where that is ``None`` (glTF: no frame rate) of the track's mean key
+    interval, ``(t_last - t_first) / (keys - 1)``: the frame of an export sampled at every
+    frame, and a length that evening keeps (the first and last key stay), so that a second
+    run finds the same spacing (a median would move with the new times). An evened pause
+    (1 % of its stretch's mean interval) would otherwise land within Blender's 0.01 frame on
+    such a file. With ``snap_frames`` the keys are whole frames apart instead."""
+    if frame is None:
+        frame = float(track.times[-1] - track.times[0]) / (track.keys - 1)
+    return MIN_KEY_SPACING * frame
+
+
+def spaced(times: Any, held: Any, gap: float) -> Any:
+    """``times`` with every interval at least ``gap`` long (where a stretch between held
+    keys has room for it: else its intervals all become equal), the first and last and the
+    held keys where they are.
+
+    In each stretch the intervals shorter than ``gap`` are set to ``gap`` and the others
+    scaled by one factor to keep the stretch's duration, repeated until none is short: the
+    least change of the evened durations, in proportion, that keeps them apart."""
+    t = np.asarray(times, dtype=np.float64)
+    durations = np.diff(t)
+    if durations.min() >= gap:
+        return t
+    out = t.copy()
+    anchors = np.flatnonzero(held | (np.arange(t.size) == 0) | (np.arange(t.size) == t.size - 1))
+    for a, b in itertools.pairwise(anchors):
+        d = durations[a:b]
+        total = t[b] - t[a]
+        floor = min(gap, total / d.size)
+        short = d < floor
+        while short.any():
+            free = total - floor * short.sum()
+            d = np.where(short, floor, d * (free / d[~short].sum()) if (~short).any() else d)
+            grown = short | (d < floor)
+            if grown.sum() == short.sum():
+                break
+            short = grown
+        out[a + 1 : b] = t[a] + np.cumsum(d)[:-1]
+    return out
+
+
+def _new_times(
+    track: Track, solved: Evening | str, options: EvenOptions, frame: float, gap: float
+) -> Any:
+    """The lead's new key times (snapped to frames if asked, else at least ``gap`` apart:
+    :func:`spaced`; its own where they are the same), or why it has none."""
     if isinstance(solved, str):
         return solved
     times = solved.times
+    if not options.snap_frames:
+        times = spaced(times, _held(options, track.keys), gap)
     if options.snap_frames:
         times = snap_times(times, _held(options, track.keys), frame)
         if times is None:
@@ -426,13 +512,20 @@ def _new_times(track: Track, solved: Evening | str, options: EvenOptions, frame:
 
 
 def _even_leads(
-    leads: Sequence[Track], solved: Sequence[Evening | str], options: EvenOptions, frame: float
+    leads: Sequence[Track],
+    solved: Sequence[Evening | str],
+    options: EvenOptions,
+    frame: float,
+    file_frame: float | None,
 ) -> list[_Lead]:
     """Leads of one shape evened: their new times, then the speed CVs of all of them at once
     (the file's, the tangents' at the old times, the evened and, when snapping, the unsnapped
     curve's), then each one's outcome and new track."""
     kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
-    found = [_new_times(t, e, options, frame) for t, e in zip(leads, solved, strict=True)]
+    found = [
+        _new_times(t, e, options, frame, min_spacing(t, file_frame))
+        for t, e in zip(leads, solved, strict=True)
+    ]
     results = {
         i: _Lead(None, None, None, why) for i, why in enumerate(found) if isinstance(why, str)
     }
@@ -486,12 +579,16 @@ def _evened(
         "converged": bool(solved.converged),
         "last_change": float(solved.change),
     }
-    outcome["limit"] = _why_uneven(outcome, track.values, options)
+    outcome["limit_note"] = _why_uneven(outcome, track.values, options)
     evened_outcome = Evened(**outcome)
     if times is track.times and _same_slopes(track, *slopes):
         return _Lead(None, None, evened_outcome, unchanged("already even"))
     before, after = outcome["speed_cv_before"], outcome["speed_cv_after"]
     if before is not None and after is not None and not after < before - NO_GAIN:
+        if before <= EVEN_CV:  # an evened file read back: its times differ by rounding only
+            return _Lead(
+                None, None, evened_outcome, unchanged(f"already even (speed CV {before:.2g})")
+            )
         # A LINEAR path that doubles back keeps its speed through the turn, with a jump in
         # velocity there; a curve must slow down, and no timing makes it as even.
         return _Lead(
@@ -566,6 +663,7 @@ def plan(
     reasons: list[Verdict | str | None] = [None] * len(tracks)
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
+    _check_hold(tracks, options)
     groups = _groups(tracks, options)
     shapes: dict[tuple[int, ...], list[int]] = defaultdict(list)
     for group in groups:
@@ -577,7 +675,7 @@ def plan(
         group_tracks = [tracks[i] for i in leads]
         solved = _solve(group_tracks, options)
         evened_leads.update(
-            zip(leads, _even_leads(group_tracks, solved, options, length), strict=True)
+            zip(leads, _even_leads(group_tracks, solved, options, length, frame), strict=True)
         )
     for group in groups:
         if group.lead is None:
