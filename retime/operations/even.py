@@ -444,16 +444,17 @@ class _Lead(NamedTuple):
     reason: Verdict | str | None = None
 
 
-def min_spacing(track: Track, frame: float | None) -> float:
+def min_spacing(track: Track, frame: float | None, fps: float) -> float:
     """The closest two new key times of ``track`` may be: :data:`retime.track.MIN_KEY_SPACING`
-    of a ``frame``, where that is ``None`` (glTF: no frame rate) of the track's mean key
-    interval, ``(t_last - t_first) / (keys - 1)``: the frame of an export sampled at every
-    frame, and a length that evening keeps (the first and last key stay), so that a second
-    run finds the same spacing (a median would move with the new times). An evened pause
-    (1 % of its stretch's mean interval) would otherwise land within Blender's 0.01 frame on
-    such a file. With ``snap_frames`` the keys are whole frames apart instead."""
+    of a ``frame``. Where that is ``None`` (glTF: no frame rate) a frame is ``1 / fps`` or
+    the track's mean key interval, ``(t_last - t_first) / (keys - 1)``, whichever is
+    shorter: the mean is the frame of an export sampled at every frame (at a rate above
+    ``fps`` too), and a length that evening keeps (the first and last key stay), so that a
+    second run finds the same spacing; a median would move with the new times. An evened
+    pause (1 % of its stretch's mean interval) would otherwise land within Blender's 0.01
+    frame on such a file. With ``snap_frames`` the keys are whole frames apart instead."""
     if frame is None:
-        frame = float(track.times[-1] - track.times[0]) / (track.keys - 1)
+        frame = min(1.0 / fps, float(track.times[-1] - track.times[0]) / (track.keys - 1))
     return MIN_KEY_SPACING * frame
 
 
@@ -495,15 +496,15 @@ def _new_times(
     if isinstance(solved, str):
         return solved
     times = solved.times
-    if not options.snap_frames:
-        times = spaced(times, _held(options, track.keys), gap)
-    if options.snap_frames:
+    if options.snap_frames:  # whole frames apart
         times = snap_times(times, _held(options, track.keys), frame)
         if times is None:
             return (
                 f"{opt('snap_frames')}: its keys do not fit on distinct frames ({frame:g} "
                 "long) between the keys that keep their times"
             )
+    else:
+        times = spaced(times, _held(options, track.keys), gap)
     if _same_times(track.times, times, track.stored_as):
         return track.times  # exactly: an even track stays as it is
     if not _stored_apart(times, track.stored_as):
@@ -523,7 +524,7 @@ def _even_leads(
     curve's), then each one's outcome and new track."""
     kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
     found = [
-        _new_times(t, e, options, frame, min_spacing(t, file_frame))
+        _new_times(t, e, options, frame, min_spacing(t, file_frame, options.fps))
         for t, e in zip(leads, solved, strict=True)
     ]
     results = {
