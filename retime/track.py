@@ -14,13 +14,6 @@ from .hermite.interpolation import CUBIC, LINEAR, STEP
 
 np = module("numpy")
 
-#: The closest two keys or samples retime writes may be, as a share of a frame (or of a
-#: baked sample step): a tenth. Blender takes keys within 0.01 frame of each other for one
-#: and merges them on import; a tenth leaves a margin of ten, and no frame is drawn inside an
-#: interval that short. ``even`` spaces its new key times so (and a USD bake leaves out a
-#: frame sample that close to a key, which is there instead).
-MIN_KEY_SPACING = 0.1
-
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 

@@ -489,8 +489,8 @@ def dense_with_a_pause(path: Path) -> Path:
     return write_glb(path, ["Cube"], [(0, "translation", "LINEAR", frames / 24, points)])
 
 
-#: The documented minimum key spacing (docs/even.md), in frames:
-#: :data:`retime.track.MIN_KEY_SPACING`, written out so that the tests run on code without it.
+#: The documented minimum key spacing (docs/even.md), in frames: written out, so that the
+#: tests run on code without :data:`retime.operations.even.MIN_KEY_SPACING`.
 MIN_KEY_SPACING = 0.1
 
 
@@ -504,8 +504,8 @@ def closest(times: np.ndarray) -> float:
 def test_no_two_gltf_keys_are_closer_than_a_tenth_of_a_frame(tmp_path: Path, name: str) -> None:
     """Blender's exports sampled at every frame (24 fps), and one with a pause: every channel
     of the output (the evened translation and what moved with it) keeps its keys at least
-    :data:`retime.track.MIN_KEY_SPACING` of a frame apart, a frame being the lead's mean key
-    interval (glTF has no frame rate). The float32 times may round the spacing by an ulp."""
+    :data:`MIN_KEY_SPACING` of a frame apart, a frame being the lead's mean key interval
+    (glTF has no frame rate). The float32 times may round the spacing by an ulp."""
     src = dense_with_a_pause(tmp_path / "pause.glb") if name == "pause" else BLENDER_FIXTURES / name
     out = tmp_path / "even.glb"
     result = api.even_file(src, out)
@@ -532,29 +532,62 @@ def test_an_evened_pause_keeps_its_keys_apart_and_says_it_stops(tmp_path: Path) 
     assert np.array_equal(only(tmp_path / "even.glb").values, only(src).values)
 
 
-@pytest.mark.parametrize("usd_output", ["samples", "spline"])
-@pytest.mark.parametrize("name", ["object.usda", "camera.usda"])
-def test_no_two_usd_samples_are_closer_than_a_tenth_of_a_frame(
-    tmp_path: Path, name: str, usd_output: str
-) -> None:
-    """Blender's USD exports, sampled at every frame: every time sample (baked: the frames and
-    the new key times, where a frame sample next to a key is left out; a spline: its knots)
-    of every animated attribute of the output, read with pxr, is at least a tenth of the
-    stage's frame from the next."""
+def usd_with_a_pause(path: Path) -> Path:
+    """:func:`dense_with_a_pause` as a USD stage: a translate op sampled at every time code
+    (24 per second, one per frame), frames 0..60."""
     pxr = pytest.importorskip("pxr")
-    out = tmp_path / name
-    assert api.even_file(BLENDER_FIXTURES / name, out, usd_output=usd_output).changed
-    stage = pxr.Usd.Stage.Open(str(out))
+    stage = pxr.Usd.Stage.CreateNew(str(path))
+    stage.SetTimeCodesPerSecond(24)
+    stage.SetFramesPerSecond(24)
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(60)
+    op = pxr.UsdGeom.Xform.Define(stage, "/Cube").AddTranslateOp()
+    frames = np.arange(61.0)
+    u = np.where(frames < 25, frames / 25 * 0.4, 0.4 + np.maximum(frames - 32, 0) / 28 * 0.6)
+    u = u**1.5
+    points = np.stack([2 * np.cos(3 * u), 1.5 * u, 2 * np.sin(3 * u)], axis=1)
+    for f, x in zip(frames, points, strict=True):
+        op.Set(pxr.Gf.Vec3d(*x), float(f))
+    stage.Save()
+    return path
+
+
+def usd_keys(path: Path) -> dict[str, np.ndarray]:
+    """Every animated attribute's key times, read with pxr: a spline's knots; of time samples,
+    those off the frame grid (the new key times a bake adds to its samples at every frame)
+    with the first and last."""
+    pxr = pytest.importorskip("pxr")
+    stage = pxr.Usd.Stage.Open(str(path))
     frame = stage.GetTimeCodesPerSecond() / stage.GetFramesPerSecond()
-    checked = 0
+    found = {}
     for prim in stage.Traverse():
         for attr in prim.GetAttributes():
-            times = attr.GetTimeSamples()
             if attr.HasSpline():
-                times = [k.GetTime() for k in attr.GetSpline().GetKnots().values()]
-            if len(times) > 1:
-                assert closest(np.asarray(times)) >= MIN_KEY_SPACING * frame * (1 - 1e-9), (
-                    attr.GetPath()
-                )
-                checked += 1
-    assert checked >= 2
+                knots = attr.GetSpline().GetKnots().values()
+                times = np.array([k.GetTime() for k in knots]) / frame
+            else:
+                times = np.asarray(attr.GetTimeSamples(), dtype=np.float64) / frame
+                off = np.abs(times - np.round(times)) > 1e-9
+                off[[0, -1] if times.size else []] = True
+                times = times[off]
+            if times.size > 1:
+                found[str(attr.GetPath())] = times
+    return found
+
+
+@pytest.mark.parametrize("usd_output", ["samples", "spline"])
+@pytest.mark.parametrize("name", ["object.usda", "camera.usda", "pause"])
+def test_no_two_usd_keys_are_closer_than_a_tenth_of_a_frame(
+    tmp_path: Path, name: str, usd_output: str
+) -> None:
+    """Blender's USD exports sampled at every frame, and a stage with a pause: the keys of
+    every animated attribute of the output (:func:`usd_keys`, in frames) are a tenth of the
+    stage's frame apart at least. A bake also keeps its sample at every frame, exact there,
+    which may lie closer to a key: a USD reader plays samples as they are."""
+    src = usd_with_a_pause(tmp_path / "pause.usda") if name == "pause" else BLENDER_FIXTURES / name
+    out = tmp_path / "even.usda"
+    assert api.even_file(src, out, usd_output=usd_output).changed
+    keys = usd_keys(out)
+    assert keys
+    for attr, times in keys.items():
+        assert closest(times) >= MIN_KEY_SPACING * (1 - 1e-9), attr

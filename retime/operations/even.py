@@ -35,7 +35,7 @@ from ..hermite.even import even_times as solve
 from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
 from ..options import EvenOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, is_unchanged, unchanged
-from ..track import CUBIC, MIN_KEY_SPACING, STEP, Track
+from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
 # The speed measure the report shows too, so that ``even`` and the report agree on what "even"
@@ -88,6 +88,12 @@ NO_GAIN = 1e-6
 #: largest slope) are the slopes it has: times read back from a file are rounded, and so are
 #: the slopes computed from them.
 SAME_SLOPES_ULPS = 8
+
+#: The closest two new key times may be, as a share of a frame (:func:`min_spacing`): a
+#: tenth. Blender takes keys within 0.01 frame of each other for one and merges them on
+#: import; a tenth leaves a margin of ten, and no frame is drawn inside an interval that
+#: short.
+MIN_KEY_SPACING = 0.1
 
 #: Samples per block of tracks in :func:`speed_cvs` (bounds the temporaries).
 SAMPLE_BLOCK = 1 << 17
@@ -445,8 +451,8 @@ class _Lead(NamedTuple):
 
 
 def min_spacing(track: Track, frame: float | None, fps: float) -> float:
-    """The closest two new key times of ``track`` may be: :data:`retime.track.MIN_KEY_SPACING`
-    of a ``frame``. Where that is ``None`` (glTF: no frame rate) a frame is ``1 / fps`` or
+    """The closest two new key times of ``track`` may be: :data:`MIN_KEY_SPACING` of a
+    ``frame``. Where that is ``None`` (glTF: no frame rate) a frame is ``1 / fps`` or
     the track's mean key interval, ``(t_last - t_first) / (keys - 1)``, whichever is
     shorter: the mean is the frame of an export sampled at every frame (at a rate above
     ``fps`` too), and a length that evening keeps (the first and last key stay), so that a

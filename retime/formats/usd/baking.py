@@ -8,13 +8,11 @@ from collections.abc import Iterator, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from ...track import MIN_KEY_SPACING
-
 Array = NDArray[np.float64]
 
 #: Frame-grid times closer to a key than this fraction of a sample step are the key itself:
-#: the key keeps its exact time and value instead of gaining a sample too close to it.
-_SNAP = MIN_KEY_SPACING
+#: the key keeps its exact time and value instead of gaining a near-duplicate sample.
+_SNAP = 1e-6
 
 
 def bake_times(
@@ -24,10 +22,8 @@ def bake_times(
 
     The samples are the frames ``k * frame`` (time codes per frame: ``timeCodesPerSecond /
     framesPerSecond``) from the first key to the last, ``samples_per_frame`` per frame, plus
-    every key time; a frame sample within :data:`retime.track.MIN_KEY_SPACING` of a step of
-    a key is left out (the key is there; an importer would merge the two). USD interpolates
-    time samples linearly, so these samples are what a renderer sees of the curve at frames
-    (and at sub-frames, for motion blur).
+    every key time. USD interpolates time samples linearly, so these samples are what a
+    renderer sees of the curve at frames (and at sub-frames, for motion blur).
 
     Returns ``(times, key_index)`` with ``times[key_index] == keys``. This is the definition,
     one track at a time; the writer uses :func:`bake_times_stacked`.
