@@ -1,14 +1,16 @@
 """A seeded fuzz run over mutants of real fixtures: whatever a file holds, the batch holds up.
 
 A few hundred mutants (bytes flipped, files cut short, bytes inserted, numbers in the text
-replaced by extreme ones) of real glTF and USD files go through one ``smooth`` and one
-``reduce`` batch, and so do real stages given a composition arc (reference, payload,
-variant, value clip) to a file outside their folder, which must be refused. Each must end
-in exit 0 or 1 with one error line per failed file, name what is wrong (never an
-"unexpected" exception), write nothing outside the output folder, leave every input as it
-was, and every output it reports written must read back.
-The seed is fixed, so a failure here reproduces; ``MUTANTS`` and ``SEED`` in the environment
-run a longer or another campaign by hand.
+replaced by extreme ones) of real glTF and USD files go through a ``smooth``, a ``reduce``,
+an ``even`` and an ``even --warp animation`` batch, and so do real stages given a
+composition arc (reference, payload, variant, value clip) to a file outside their folder,
+which must be refused. Each must end in exit 0 or 1 with one error line per failed file,
+name what is wrong (never an "unexpected" exception), write nothing outside the output
+folder, leave every input as it was, and every output it reports written must read back.
+``report`` takes one file a run, so a seeded sample of the mutants and every arc mutant go
+through it one by one, under the same promises.
+The seed is fixed, so a failure here reproduces; ``MUTANTS``, ``REPORT_MUTANTS`` and
+``SEED`` in the environment run a longer or another campaign by hand.
 """
 
 from __future__ import annotations
@@ -18,13 +20,18 @@ import json
 import os
 import random
 import shutil
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 from conftest import BOX_EMBEDDED, BOX_GLB, BOX_GLTF, FIXTURES, MADE, USD_MADE
 from support.cli import ERROR_PREFIX, retime
 
-pytestmark = pytest.mark.slow  # minutes on a loaded machine: python -m pytest -m slow
+#: The campaign's tests take minutes on a loaded machine: python -m pytest -m slow. The
+#: stderr tests at the end are quick and run in the quick suite.
+slow = pytest.mark.slow
 
 SEED = int(os.environ.get("SEED", "20161105"))
 MUTANTS = int(os.environ.get("MUTANTS", "400"))
@@ -68,6 +75,8 @@ ARCS = [
     '    double3 xformOp:translate\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}}',
 ]
 ARC_MUTANTS = int(os.environ.get("ARC_MUTANTS", "16"))
+#: How many of the byte mutants ``report`` reads, one run each (the arc mutants all go too).
+REPORT_MUTANTS = int(os.environ.get("REPORT_MUTANTS", "24"))
 EXTREMES = ["-1", "1e300", "nan", "inf", "99999999999", "0", "4294967295", "-0.0", "1e-39"]
 
 
@@ -138,6 +147,7 @@ BATCHES = {
 }
 
 
+@slow
 @pytest.mark.parametrize("batch", BATCHES)
 def test_every_mutant_is_done_or_refused_in_one_line(mutants: Path, batch: str) -> None:
     work = mutants.parent
@@ -169,3 +179,99 @@ def test_every_mutant_is_done_or_refused_in_one_line(mutants: Path, batch: str) 
     if written:
         again = retime("inspect", *written, "--json")
         assert again.returncode == 0, again.stderr[-2000:]
+
+
+@slow
+def test_report_of_every_mutant_is_done_or_refused_in_one_line(mutants: Path) -> None:
+    """``report`` runs a file in a worker as the batch commands do: a mutant is reported
+    (one JSON document, nothing on stderr) or refused in one error line naming it, never an
+    "unexpected" error or a crash outside the worker, and an arc outside is refused."""
+    work = mutants.parent
+    before = digest(work)
+    byte_mutants = sorted(p for p in mutants.glob("m*/*") if p.suffix in (".gltf", ".glb", ".usda"))
+    arcs = sorted(mutants.glob("arc*/*.usda"))
+    sample = random.Random(SEED).sample(byte_mutants, min(REPORT_MUTANTS, len(byte_mutants)))
+    files = sample + arcs
+
+    def report(path: Path) -> tuple[Path, object]:
+        return path, retime("report", path, "--json", "--max-memory", "2000")
+
+    with ThreadPoolExecutor(2) as pool:  # two at once, as the batches' -j 2
+        runs = list(pool.map(report, files))
+    outcomes = {}
+    for path, proc in runs:
+        assert proc.returncode in (0, 1), (path, proc.returncode, proc.stderr[-2000:])
+        if proc.returncode == 0:
+            assert proc.stderr == "", (path, proc.stderr[-2000:])
+            doc = json.loads(proc.stdout)
+            assert SECRET_MARK not in proc.stdout
+            outcomes[path] = doc
+        else:
+            lines = proc.stderr.splitlines()
+            assert len(lines) == 1 and lines[0].startswith(f"{ERROR_PREFIX}{path}: "), (path, lines)
+            assert "unexpected" not in lines[0], lines[0]
+            assert proc.stdout == ""
+            outcomes[path] = lines[0]
+    assert [p for p in arcs if "points outside" not in str(outcomes[p])] == []
+    assert any(isinstance(o, dict) for o in outcomes.values())  # the sample holds reports
+    assert digest(work) == before  # report writes nothing and leaves every input as it was
+
+
+#: Stages whose sublayers form a cycle (a layer that names itself; two that name each
+#: other): pxr opens them, printing "Sublayer hierarchy ... has cycles" on stderr.
+CYCLES = {
+    "self.usda": ("./self.usda", True),
+    "cycle_a.usda": ("./cycle_b.usda", True),
+    "cycle_b.usda": ("./cycle_a.usda", False),
+}
+
+
+def _cyclic_stages(folder: Path) -> list[Path]:
+    """The stages of :data:`CYCLES` in ``folder``, each with an animated Xform ``/A`` if its
+    flag says so; returns the animated ones (the inputs)."""
+    folder.mkdir(parents=True)
+    animated = []
+    for name, (sub, moves) in CYCLES.items():
+        body = SECRET.replace('defaultPrim = "A"', f"subLayers = [@{sub}@]").split(")\n", 1)
+        (folder / name).write_text(body[0] + ")\n" + (body[1] if moves else ""))
+        if moves:
+            animated.append(folder / name)
+    return animated
+
+
+@pytest.mark.parametrize("command", ["reduce", "even"])
+def test_a_cyclic_sublayer_warning_stays_off_stderr(tmp_path: Path, command: str) -> None:
+    """A successful ``reduce`` or ``even`` over stages with sublayer cycles prints nothing
+    on stderr, with the output in another folder and in place."""
+    inputs = _cyclic_stages(tmp_path / "in")
+    opener = "import sys; from pxr import Usd; Usd.Stage.Open(sys.argv[1])"
+    check = subprocess.run(
+        [sys.executable, "-c", opener, str(inputs[0])],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert "has cycles" in check.stderr  # what pxr does with them, without retime
+    runs = [
+        [*inputs, "-o", tmp_path / "out", "--json", "-j", "2"],
+        [*inputs, "--in-place", "-j", "1"],
+    ]
+    for args in runs:
+        proc = retime(command, *args, cwd=tmp_path)
+        assert (proc.returncode, proc.stderr) == (0, ""), args
+        assert "Sublayer" not in proc.stdout
+
+
+@pytest.mark.parametrize("command", ["reduce", "even"])
+def test_a_hostile_crate_is_one_error_line(tmp_path: Path, command: str) -> None:
+    """Each hostile crate of ``fixtures/hostile`` (crashes, hangs, unbounded allocations and
+    corrupt values inside pxr) is its own one error line and nothing else on stderr: no
+    pxr crash banner, warning or ``posix_madvise`` line, in ``reduce`` and ``even`` as in
+    ``smooth`` (``tests/test_batch_isolation.py``)."""
+    crates = sorted((FIXTURES / "hostile").glob("*.usdc"))
+    limits = ["--max-memory", "2000", "--max-seconds", "60"]
+    proc = retime(command, *crates, "-o", tmp_path / "out", "-j", "2", *limits, cwd=tmp_path)
+    assert proc.returncode == 1
+    lines = proc.stderr.splitlines()
+    assert len(lines) == len(crates) and all(line.startswith(ERROR_PREFIX) for line in lines), lines
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*"))
