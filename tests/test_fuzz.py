@@ -15,6 +15,7 @@ The seed is fixed, so a failure here reproduces; ``MUTANTS``, ``REPORT_MUTANTS``
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
 import os
@@ -275,3 +276,28 @@ def test_a_hostile_crate_is_one_error_line(tmp_path: Path, command: str) -> None
     lines = proc.stderr.splitlines()
     assert len(lines) == len(crates) and all(line.startswith(ERROR_PREFIX) for line in lines), lines
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*"))
+
+
+def test_a_base64_payload_of_a_length_not_a_multiple_of_four_is_refused(tmp_path: Path) -> None:
+    """Base64 is written in groups of four characters, padded with ``=`` (RFC 4648 section
+    4); a payload of another length before its padding (two characters more, from a
+    campaign mutant) is what the Khronos validator calls INVALID_URI and a browser's
+    ``atob`` refuses. Python's decoder reads it anyway, so it must be refused, not read and
+    written back as a valid URI holding shifted bytes."""
+    doc = json.loads(BOX_EMBEDDED.read_text())
+    uri = doc["buffers"][0]["uri"]
+    header, _, payload = uri.partition(",")
+    data = base64.b64decode(payload)
+    data += b"\0" * ((1 - len(data)) % 3)  # a length that encodes with "==" padding
+    encoded = base64.b64encode(data).decode("ascii")
+    assert encoded.endswith("==")
+    doc["buffers"][0]["uri"] = f"{header},{encoded[:-2]}AA=="
+    src = tmp_path / "in" / "box.gltf"
+    src.parent.mkdir()
+    src.write_text(json.dumps(doc))
+    out = tmp_path / "out" / "box.gltf"
+    proc = retime("smooth", src, "-o", out)
+    assert proc.returncode == 1
+    (line,) = proc.stderr.splitlines()
+    assert line.startswith(f"{ERROR_PREFIX}{src}: ") and "not valid base64" in line, line
+    assert not out.exists()

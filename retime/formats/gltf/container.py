@@ -211,12 +211,18 @@ def objects(path: Path, parent: dict[str, Any], key: str, where: str | None = No
 
 
 def _decode_data_uri(uri: str) -> bytes | None:
-    """The bytes of a ``data:`` URI, or ``None`` if ``uri`` is not one."""
+    """The bytes of a ``data:`` URI, or ``None`` if ``uri`` is not one.
+
+    Base64 comes in groups of four characters, the last padded with ``=`` (RFC 4648
+    section 4): Python's decoder also reads a payload of another length ending in padding,
+    which the Khronos validator (INVALID_URI) and browsers refuse, so that is refused too."""
     if not uri.startswith("data:"):
         return None
     header, _, payload = uri.partition(",")
     if not header.endswith(";base64"):
         return unquote(payload).encode("latin-1")
+    if len(payload) % 4:
+        raise ValueError("base64 payload length is not a multiple of 4")
     return base64.b64decode(payload, validate=True)
 
 
