@@ -11,6 +11,10 @@ folder, leave every input as it was, and every output it reports written must re
 through it one by one, under the same promises.
 The seed is fixed, so a failure here reproduces; ``MUTANTS``, ``REPORT_MUTANTS`` and
 ``SEED`` in the environment run a longer or another campaign by hand.
+
+The quick tests at the end hold what longer campaigns checked once: nothing of pxr's own
+printing reaches stderr in ``reduce`` and ``even`` (sublayer cycles, the hostile crates),
+and a mis-padded base64 buffer one of them made is refused.
 """
 
 from __future__ import annotations
