@@ -75,9 +75,7 @@ def make(path: Path, keys: int, nodes: int = NODES, seed: int = SEED) -> Path:
     samplers, channels = [], []
     node_list: list[dict[str, Any]] = [{"name": "root", "children": list(range(1, nodes + 1))}]
     for i in range(nodes):
-        node_list.append(
-            {"name": f"node_{i:04d}", "translation": [float(x) for x in values[i, 0]]}
-        )
+        node_list.append({"name": f"node_{i:04d}", "translation": [float(x) for x in values[i, 0]]})
         t = builder.add(times[i][:, None], "SCALAR", bounds=True)
         out = builder.add(values[i], "VEC3")
         channels.append({"sampler": i, "target": {"node": i + 1, "path": "translation"}})

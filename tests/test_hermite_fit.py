@@ -22,9 +22,11 @@ from retime.hermite.fit import (
     fit_hermite,
     fit_hermite_many,
     fit_linear,
+    fit_linear_many,
     fit_rule,
     player_error,
     rotation_angle,
+    search,
     solve_tridiagonal,
 )
 from retime.track import CUBIC, LINEAR, STEP
@@ -219,6 +221,37 @@ def test_hermite_batched_equals_one_by_one():
         one = fit_hermite(t, v, 1e-3)
         np.testing.assert_array_equal(fit.indices, one.indices)
         assert distance_error(t, v, fit).max() <= 1e-3
+
+
+@pytest.mark.parametrize("metric", ["distance", "angle"])
+@pytest.mark.parametrize("fit_many", [fit_hermite_many, fit_linear_many])
+def test_search_in_lanes_finds_the_keys_of_one_search(monkeypatch, metric, fit_many):
+    """The greedy search walks long tracks in lanes from many starts and joins them where
+    they meet: the keys are those of one walk from the track's start, whatever the lanes."""
+    rng = np.random.default_rng(12)
+    tracks, candidates = [], []
+    for n in (700, 40, 1500):
+        t = frame_times(n)
+        # smooth motion with bends of every size: reaches vary, so lanes meet late or early
+        steps = rng.normal(0, 1, (n, 4)) * rng.choice([0.002, 0.02], (n, 1))
+        values = np.cumsum(np.cumsum(steps, axis=0), axis=0) * 0.01
+        if metric == "angle":
+            values[:, 3] += 1.0
+            values /= np.linalg.norm(values, axis=1, keepdims=True)
+        else:
+            values = values[:, :3]
+        tracks.append((t, values))
+        candidates.append(rng.random(n) < 0.8)
+    tol = 2e-3
+    kw = {"metric": metric, "candidates": candidates}
+    monkeypatch.setattr(search, "LANE_CANDIDATES", 1 << 30)
+    one_walk = fit_many(tracks, tol, **kw)
+    for lane in (3, 17, 64):
+        monkeypatch.setattr(search, "LANE_CANDIDATES", lane)
+        for a, b in zip(one_walk, fit_many(tracks, tol, **kw), strict=True):
+            np.testing.assert_array_equal(a.indices, b.indices)
+            assert a.max_error == b.max_error
+    assert sum(f.keys for f in one_walk) < sum(t.size for t, _ in tracks) // 2
 
 
 def test_tolerance_below_float32_is_an_error():

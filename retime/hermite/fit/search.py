@@ -28,6 +28,11 @@ if TYPE_CHECKING:
 #: refinement would otherwise insert (measured in ``benchmarks/reduce_core.py``).
 REACH_SHARE = 0.7
 
+#: The greedy search walks every track in lanes of this many candidates at once, each from
+#: its own start, and joins them where they meet (:func:`greedy`): the Python steps of a
+#: search then grow with the lane, not with the track.
+LANE_CANDIDATES = 256
+
 
 def windows(a: Index, b: Index) -> tuple[Index, Index, Index]:
     """Samples of the windows ``a[w]..b[w]`` (inclusive), concatenated.
@@ -121,12 +126,23 @@ def greedy(
     """Keys by greedy farthest reach over the candidates, every track at once.
 
     From the current key, the farthest candidate whose window ``window_error`` keeps within
-    ``tol`` is the next key: a search per track, in lock step (each round tests one window
-    per track). Windows of up to ``free`` candidate steps always pass (a cubic with both end
-    slopes free fits two interior samples exactly; a line fits none), so the search starts
-    there. Its first test is at the previous reach (motion keeps its character), then it
-    gallops up by doubling and bisects between the last window that passed and the first
-    that failed.
+    ``tol`` is the next key. Windows of up to ``free`` candidate steps always pass (a cubic
+    with both end slopes free fits two interior samples exactly; a line fits none), so the
+    search starts there. Its first test is at the previous reach (motion keeps its
+    character); from a pass it gallops up by 1, 2, 4, ... candidates, from a failure it
+    tests one step back, and then it bisects between the last window that passed and the
+    first that failed.
+
+    The search is a walk over states ``(key, previous reach)``, each of which decides all
+    that follows; one walk per track would take a Python step per key of the longest
+    track. So every track's candidates are cut into lanes of :data:`LANE_CANDIDATES`, and
+    all lanes of all tracks walk in lock step (one window per lane a round): first each from
+    its own start over its own candidates, marking the states it passes; then each on from
+    its first state beyond them until it reaches a state the lane of those candidates
+    marked, from which the two walks are the same. The track's keys are those of its first
+    lane's walk up to where it meets the next lane it reaches, then that lane's, and so
+    on: exactly the keys of the one walk from the track's start, in Python steps that grow
+    with the lane, not the track (the walks of smooth motion meet within a few keys).
 
     With ``free == 1`` (lines), windows of two steps are first tested for every candidate at
     once: where one fails, the reach is one step (feasibility is taken as monotone), so runs
@@ -149,48 +165,154 @@ def greedy(
     else:
         stop = pos
         known = free
-    runs_from: list[Index] = [cfirst, clast]
-    runs_to: list[Index] = [cfirst, clast]
-
-    def forward(c: Index) -> Index:
-        s = stop[c]
-        runs_from.append(c)
-        runs_to.append(s)
-        return s
-
-    cur = forward(cfirst.copy())
-    end = clast.copy()
-    live = cur < end
-    cur, end = cur[live], end[live]
-    guess = np.zeros(cur.shape, dtype=np.intp)
-    lo = np.minimum(cur + known, end)
-    hi = end + 1  # not known to fail yet
-    fresh = np.ones(cur.shape, dtype=bool)
-    while cur.size:
-        done = (lo >= end) | (hi - lo <= 1)
-        if done.any():
-            reach = lo[done]
-            guess[done] = reach - cur[done]
-            cur[done] = forward(reach)
-            lo[done] = np.minimum(cur[done] + known, end[done])
-            hi[done] = end[done] + 1
-            fresh[done] = True
-            live = cur < end
-            cur, end, guess, lo, hi, fresh = (x[live] for x in (cur, end, guess, lo, hi, fresh))
-            continue
-        span = np.where(fresh, guess, 2 * (lo - cur))
-        gallop = np.minimum(end, np.maximum(lo + 1, cur + span))
-        test = np.where(hi > end, gallop, (lo + hi) // 2)
-        passed = window_error(tr, cidx[cur], cidx[test]) <= tol
-        lo = np.where(passed, test, lo)
-        hi = np.where(passed, hi, test)
-        fresh[:] = False
-    starts = np.concatenate(runs_from)
-    stops = np.concatenate(runs_to)
+    # lanes: every track's candidates cut into runs of LANE_CANDIDATES, each searched from
+    # its own start at the same time (see the docstring)
+    length = clast - cfirst + 1
+    per_track = np.maximum(1, length // LANE_CANDIDATES)
+    lane_track = np.repeat(np.arange(cfirst.size), per_track)
+    lane_start = cfirst[lane_track] + LANE_CANDIDATES * (
+        np.arange(lane_track.size) - np.repeat(np.cumsum(per_track) - per_track, per_track)
+    )
+    lane_limit = np.append(lane_start[1:], 0)
+    last_lane = np.append(lane_track[1:] != lane_track[:-1], True)
+    lane_limit[last_lane] = clast[lane_track[last_lane]] + 1
+    lane_of = np.repeat(np.arange(lane_track.size), lane_limit - lane_start)
+    lane_end = clast[lane_track]
+    mark = np.full(m, -1, dtype=np.intp)  # per candidate: the guess its lane's state had there
+    steps = _Steps(tr, window_error, tol, cidx, stop, known, mark)
+    # phase 1: each lane over its own candidates, marking its states
+    lanes = np.arange(lane_track.size)
+    steps.parts.append((lanes, stop[lane_start], lane_start, stop[lane_start]))
+    cur, guess = steps.walk(
+        lanes, stop[lane_start], np.zeros(lanes.size, np.intp), lane_end, lane_limit, None
+    )
+    # phase 2: from the first state past its own candidates, each lane walks on until it
+    # meets a state that the lane of those candidates had (from there on, it walks that
+    # lane's path) or the track ends
+    steps.walk(lanes, cur, guess, lane_end, None, lane_of)
+    # the one path of each track: from lane 0, each lane's states after the one it was
+    # entered at, up to the one at which it met another lane
+    entry = np.full(lanes.size, m, dtype=np.intp)  # not on the path
+    exit_at = steps.exit_at
+    first_lane = np.flatnonzero(np.append(True, lane_track[1:] != lane_track[:-1]))
+    entry[first_lane] = -1
+    for lane in range(lanes.size):
+        x = exit_at[lane]
+        if entry[lane] < m and x >= 0:
+            entry[lane_of[x]] = x
+    lane, after, runs_from, runs_to = steps.records()
+    keep = after > entry[lane]
+    starts = np.concatenate([cfirst, clast, runs_from[keep]])
+    stops = np.concatenate([cfirst, clast, runs_to[keep]])
     depth = np.bincount(starts, minlength=m + 1) - np.bincount(stops + 1, minlength=m + 1)
     is_key = np.zeros(tr.t.shape[0], dtype=bool)
     is_key[cidx[np.cumsum(depth[:m]) > 0]] = True
     return is_key
+
+
+class _Steps:
+    """The greedy search's steps for lanes in lock step, and what they record.
+
+    A lane's state is ``(cur, guess)``: the candidate the search stands on and the reach of
+    the step that led there (its first test), which decide all that follows.
+    """
+
+    def __init__(
+        self,
+        tr: Tracks,
+        window_error: Callable[[Tracks, Index, Index], Array],
+        tol: float,
+        cidx: Index,
+        stop: Index,
+        known: int,
+        mark: Index,
+    ) -> None:
+        self.tr, self.window_error, self.tol = tr, window_error, tol
+        self.cidx, self.stop, self.known, self.mark = cidx, stop, known, mark
+        self.exit_at = np.full(0, -1, dtype=np.intp)
+        self.parts: list[tuple[Index, Index, Index, Index]] = []
+
+    def records(self) -> tuple[Index, Index, Index, Index]:
+        """Per recorded step: its lane, the state it led to, and the run of keys it made."""
+        return tuple(np.concatenate(x) for x in zip(*self.parts, strict=True))  # type: ignore[return-value]
+
+    def walk(
+        self,
+        lane: Index,
+        cur: Index,
+        guess: Index,
+        end: Index,
+        limit: Index | None,
+        lane_of: Index | None,
+    ) -> tuple[Index, Index]:
+        """Walk the lanes from ``(cur, guess)``, recording every step.
+
+        With ``limit`` (phase 1): a lane's states before ``limit`` are marked, and it stops at
+        the first state at or past it (returned, per lane, as ``(cur, guess)``; ``end`` for
+        lanes that reached the track's end). With ``lane_of`` (phase 2): a lane stops at the
+        first state that is marked with its guess (``exit_at``) or at the track's end.
+        """
+        out_cur, out_guess = cur.copy(), guess.copy()
+        if lane_of is not None:
+            self.exit_at = np.full(lane.size, -1, dtype=np.intp)
+        ids = np.arange(lane.size)
+
+        def arrive(k: Index, c: Index, g: Index) -> Mask:
+            # the lanes ``k`` (positions in ``ids``) are at states (c, g): which walk on
+            if limit is not None:
+                inside = c < limit[k]
+                self.mark[c[inside]] = g[inside]
+                out_cur[k], out_guess[k] = c, g
+                return inside & (c < end[k])
+            met = (c < end[k]) & (self.mark[np.minimum(c, self.mark.size - 1)] == g)
+            self.exit_at[k[met]] = c[met]
+            return ~met & (c < end[k])
+
+        on = arrive(ids, cur, guess)
+        k, cur, guess = ids[on], cur[on], guess[on]
+        cidx, known = self.cidx, self.known
+        e = end[k]
+        lo = np.minimum(cur + known, e)
+        hi = e + 1  # not known to fail yet
+        step = np.ones(cur.shape, dtype=np.intp)  # the next gallop's step beyond lo
+        fresh = np.ones(cur.shape, dtype=bool)
+        back = np.zeros(cur.shape, dtype=bool)  # the first test failed: one step back next
+        while cur.size:
+            done = (lo >= e) | (hi - lo <= 1)
+            if done.any():
+                reach = lo[done]
+                g = reach - cur[done]
+                c = self.stop[reach]
+                self.parts.append((lane[k[done]], c, reach, c))
+                on = np.ones(cur.shape, dtype=bool)
+                on[done] = arrive(k[done], c, g)
+                guess[done] = g
+                cur[done] = c
+                lo[done] = np.minimum(c + known, e[done])
+                hi[done] = e[done] + 1
+                step[done] = 1
+                fresh[done] = True
+                back[done] = False
+                k, cur, e, guess, lo, hi, step, fresh, back = (
+                    x[on] for x in (k, cur, e, guess, lo, hi, step, fresh, back)
+                )
+                continue
+            test = np.where(
+                fresh,
+                np.minimum(e, np.maximum(lo + 1, cur + guess)),
+                np.where(
+                    hi > e,
+                    np.minimum(e, lo + step),
+                    np.where(back, hi - 1, (lo + hi) // 2),
+                ),
+            )
+            passed = self.window_error(self.tr, cidx[cur], cidx[test]) <= self.tol
+            step = np.where(passed & ~fresh, 2 * step, step)
+            back = fresh & ~passed
+            lo = np.where(passed, test, lo)
+            hi = np.where(passed, hi, test)
+            fresh[:] = False
+        return out_cur, out_guess
 
 
 def insert_worst(tr: Tracks, is_key: Mask, keys: Keys, error: Array) -> bool:
