@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from ..._lazy import module
 from ..curve import hermite_slopes
-from ..playback import hermite_basis
-from .checks import error_of, interpolate_linear, play
+from ..playback import SLERP_STRAIGHT, half_angle, hermite_basis, unit
+from .checks import error_of, play
 from .lsq import c1_slopes
 from .model import Keys, ToleranceError, Tracks
 
@@ -102,7 +102,7 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     u /= (tr.tr.take(b) - ta).take(w)
     np.clip(u, 0.0, 1.0, out=u)
     if tr.metric != "distance":
-        played = interpolate_linear(tr.vr[a][w], tr.vr[b][w], u, tr.metric)
+        played = _slerp_windows(unit(tr.vr[a]), unit(tr.vr[b]), w, u)
         return np.maximum.reduceat(error_of(played, tr.ref[s], tr.metric), start)
     # the arithmetic of interpolate_linear and error_of, one component at a time in 1-D
     total = np.zeros(u.shape)
@@ -117,6 +117,22 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     return np.maximum.reduceat(np.sqrt(total, out=total), start)
 
 
+def _slerp_windows(p0: Array, p1: Array, w: Index, u: Array) -> Array:
+    """:func:`..playback.slerp` of the window ends ``p0[w]``, ``p1[w]`` at ``u``: the same
+    arithmetic, with the terms of a window's ends (the sign, the angle ``φ``, ``sin φ``)
+    computed once per window instead of once per sample."""
+    sign = np.where(np.einsum("ij,ij->i", p0, p1) < 0, -1.0, 1.0)[:, None]
+    p1 = p1 * sign
+    phi = 2.0 * half_angle(p0, p1)
+    s = np.sin(phi)
+    straight = s < SLERP_STRAIGHT
+    safe = np.where(straight, 1.0, s)
+    phi, safe, straight = phi.take(w), safe.take(w), straight.take(w)
+    w0 = np.where(straight, 1.0 - u, np.sin((1.0 - u) * phi) / safe)
+    w1 = np.where(straight, u, np.sin(u * phi) / safe)
+    return w0[:, None] * p0[w] + w1[:, None] * p1[w]
+
+
 def greedy(
     tr: Tracks,
     window_error: Callable[[Tracks, Index, Index], Array],
@@ -129,9 +145,11 @@ def greedy(
     ``tol`` is the next key. Windows of up to ``free`` candidate steps always pass (a cubic
     with both end slopes free fits two interior samples exactly; a line fits none), so the
     search starts there. Its first test is at the previous reach (motion keeps its
-    character); from a pass it gallops up by 1, 2, 4, ... candidates, from a failure it
-    tests one step back, and then it bisects between the last window that passed and the
-    first that failed.
+    character), then it gallops up by doubling and bisects between the last window that
+    passed and the first that failed. (Feasibility is not always monotone in the reach:
+    rotations of the sampled fixtures have windows that fail between two that pass. Probing
+    far first finds the farther reach there; stepping up from the previous reach by 1, 2, 4
+    candidates instead took fewer window samples but a key more on three of them.)
 
     The search is a walk over states ``(key, previous reach)``, each of which decides all
     that follows; one walk per track would take a Python step per key of the longest
@@ -274,9 +292,7 @@ class _Steps:
         e = end[k]
         lo = np.minimum(cur + known, e)
         hi = e + 1  # not known to fail yet
-        step = np.ones(cur.shape, dtype=np.intp)  # the next gallop's step beyond lo
         fresh = np.ones(cur.shape, dtype=bool)
-        back = np.zeros(cur.shape, dtype=bool)  # the first test failed: one step back next
         while cur.size:
             done = (lo >= e) | (hi - lo <= 1)
             if done.any():
@@ -290,25 +306,13 @@ class _Steps:
                 cur[done] = c
                 lo[done] = np.minimum(c + known, e[done])
                 hi[done] = e[done] + 1
-                step[done] = 1
                 fresh[done] = True
-                back[done] = False
-                k, cur, e, guess, lo, hi, step, fresh, back = (
-                    x[on] for x in (k, cur, e, guess, lo, hi, step, fresh, back)
-                )
+                k, cur, e, guess, lo, hi, fresh = (x[on] for x in (k, cur, e, guess, lo, hi, fresh))
                 continue
-            test = np.where(
-                fresh,
-                np.minimum(e, np.maximum(lo + 1, cur + guess)),
-                np.where(
-                    hi > e,
-                    np.minimum(e, lo + step),
-                    np.where(back, hi - 1, (lo + hi) // 2),
-                ),
-            )
+            span = np.where(fresh, guess, 2 * (lo - cur))
+            gallop = np.minimum(e, np.maximum(lo + 1, cur + span))
+            test = np.where(hi > e, gallop, (lo + hi) // 2)
             passed = self.window_error(self.tr, cidx[cur], cidx[test]) <= self.tol
-            step = np.where(passed & ~fresh, 2 * step, step)
-            back = fresh & ~passed
             lo = np.where(passed, test, lo)
             hi = np.where(passed, hi, test)
             fresh[:] = False
