@@ -101,6 +101,8 @@ class Tracks:
     tol: float
     metric: str
     dtype: np.dtype[Any]
+    #: per sample, its error as a LINEAR window's end (``search.key_error``), once known
+    key_error: Array | None = None
 
     def rounded(self, x: Array, name: str) -> Array:
         return stored(x, self.dtype, name)

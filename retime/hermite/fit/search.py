@@ -38,7 +38,8 @@ def windows(a: Index, b: Index) -> tuple[Index, Index, Index]:
     """Samples of the windows ``a[w]..b[w]`` (inclusive), concatenated.
 
     Returns ``(sample, owner, start)``: the sample indices, the window of each, and where
-    each window starts in the concatenation (for ``reduceat``).
+    each window starts in the concatenation (for ``reduceat``). Every window must hold at
+    least one sample (``a <= b``).
     """
     lengths = b - a + 1
     start = np.cumsum(lengths) - lengths
@@ -56,8 +57,12 @@ def cubic_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     (one matrix for every component). A relative ridge of 1e-12 settles windows with fewer
     than two interior samples (which any cubic fits). Computed one component at a time on
     1-D arrays: gathers and reductions of rows are several times slower in numpy.
+
+    Only the interior samples ``a+1..b-1`` are evaluated (``b - a >= 2``): at the ends ``u``
+    is exactly 0 and 1 (``Δ / Δ``), where ``h10``, ``h11`` and the residual are exactly 0,
+    so they would add exact zeros to every sum and an error of 0.
     """
-    s, w, start = windows(a, b)
+    s, w, start = windows(a + 1, b - 1)
     t0 = tr.t[a]
     dt = tr.t[b] - t0
     dtw = dt.take(w)
@@ -93,17 +98,54 @@ def cubic_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     return np.maximum.reduceat(error, start)
 
 
+def key_error(tr: Tracks) -> Array | None:
+    """Per sample, its error as an end of a LINEAR window (its own key), or ``None`` where
+    that depends on the window.
+
+    A window's end is played at ``u = (t - t'_a) / (t'_b - t'_a)`` with ``t'`` the stored
+    times: exactly 0 at ``a`` and 1 at ``b`` when the samples' times are stored exactly (as
+    read from the file), and there :func:`linear_window_error` plays the stored end key
+    itself (slerp's weights are ``sin φ / sin φ = 1`` and ``sin 0 = 0``; the straight form
+    adds ``0 (v_b - v_a)``). For ``distance`` only the ``a`` end is exact: ``(v_b - v_a) + v_a``
+    need not round to ``v_b``. Computed once per batch.
+    """
+    if tr.key_error is None:
+        ends = tr.cand
+        if not (tr.t[ends] == tr.tr[ends]).all():
+            tr.key_error = np.zeros(0)
+        elif tr.metric != "distance":
+            tr.key_error = error_of(unit(tr.vr), tr.ref, tr.metric)
+        else:
+            total = np.zeros(tr.t.shape)
+            for vrc, vc in zip(tr.vrc, tr.vc, strict=True):
+                p = vrc - vc
+                p *= p
+                total += p
+            tr.key_error = np.sqrt(total, out=total)
+    return tr.key_error if tr.key_error.size else None
+
+
 def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
-    """Worst player-precision error on ``a..b`` of the straight (or slerp) segment a-b."""
-    s, w, start = windows(a, b)
+    """Worst player-precision error on ``a..b`` of the straight (or slerp) segment a-b.
+
+    The ends whose error :func:`key_error` knows are taken from it instead of played again
+    (``b - a >= 2``).
+    """
+    ends = key_error(tr)
+    angle = tr.metric != "distance"
+    first = a if ends is None else a + 1
+    s, w, start = windows(first, b if ends is None or not angle else b - 1)
     ta = tr.tr.take(a)
     u = tr.t.take(s)
     u -= ta.take(w)
     u /= (tr.tr.take(b) - ta).take(w)
     np.clip(u, 0.0, 1.0, out=u)
-    if tr.metric != "distance":
+    if angle:
         played = _slerp_windows(unit(tr.vr[a]), unit(tr.vr[b]), w, u)
-        return np.maximum.reduceat(error_of(played, tr.ref[s], tr.metric), start)
+        worst = np.maximum.reduceat(error_of(played, tr.ref[s], tr.metric), start)
+        if ends is not None:
+            worst = np.maximum(worst, np.maximum(ends.take(a), ends.take(b)))
+        return worst
     # the arithmetic of interpolate_linear and error_of, one component at a time in 1-D
     total = np.zeros(u.shape)
     for vrc, vc in zip(tr.vrc, tr.vc, strict=True):
@@ -114,7 +156,8 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
         p -= vc.take(s)
         p *= p
         total += p
-    return np.maximum.reduceat(np.sqrt(total, out=total), start)
+    worst = np.maximum.reduceat(np.sqrt(total, out=total), start)
+    return worst if ends is None else np.maximum(worst, ends.take(a))
 
 
 def _slerp_windows(p0: Array, p1: Array, w: Index, u: Array) -> Array:
