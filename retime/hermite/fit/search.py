@@ -31,7 +31,7 @@ REACH_SHARE = 0.7
 #: The greedy search walks every track in lanes of this many candidates at once, each from
 #: its own start, and joins them where they meet (:func:`greedy`): the Python steps of a
 #: search then grow with the lane, not with the track.
-LANE_CANDIDATES = 256
+LANE_CANDIDATES = 2048
 
 
 def windows(a: Index, b: Index) -> tuple[Index, Index, Index]:
