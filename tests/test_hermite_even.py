@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from retime.hermite import evaluate, hermite_slopes
+from retime.hermite import evaluate, even, hermite_slopes
 from retime.hermite.even import (
     MIN_SHARE,
     chord_turns,
@@ -84,6 +84,21 @@ def test_quadrature_matches_a_dense_polyline() -> None:
     assert segment_lengths(t, v, in_s, out_s) == pytest.approx(
         polyline_lengths(t, v, ends="zero", continuity="shape"), rel=1e-7
     )
+
+
+def test_a_long_track_is_measured_a_block_at_a_time_to_the_same_numbers(monkeypatch) -> None:
+    """A track with more segments than a block holds is measured a block of segments at a
+    time: the same lengths, bit for bit, as one block holding the whole track."""
+    rng = np.random.default_rng(5)
+    n = 3 * (even.BLOCK // 32) + 77  # three blocks of segments and a part of one
+    t = np.cumsum(rng.uniform(0.5, 1.5, (2, n)), axis=1)
+    v = np.cumsum(rng.normal(0, 1, (2, n, 3)), axis=1)
+    in_s, out_s = hermite_slopes(t, v, **EVEN_TANGENTS)
+    blocks = segment_lengths(t, v, in_s, out_s)
+    monkeypatch.setattr(even, "BLOCK", 1 << 40)
+    whole = segment_lengths(t, v, in_s, out_s)
+    np.testing.assert_array_equal(blocks, whole)
+    assert (blocks > 0).all()
 
 
 def test_zero_end_tangents_cannot_be_evened_away() -> None:

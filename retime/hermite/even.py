@@ -65,7 +65,8 @@ MIN_SHARE = 0.01
 GAUSS_POINTS = 8
 GAUSS_PIECES = 4
 
-#: Segment evaluations per block of tracks in :func:`segment_lengths` (bounds temporaries).
+#: Segment evaluations (segments x quadrature nodes) per block in :func:`segment_lengths`:
+#: whole tracks, or a long track's segments a block at a time (bounds the temporaries).
 BLOCK = 1 << 17
 
 #: Chords shorter than this share of a track's longest chord are "not moving" for the turn
@@ -135,12 +136,25 @@ def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: A
     t2, v2 = times.reshape(-1, n), values.reshape(-1, n, k)
     a2, b2 = in_slopes.reshape(-1, n, k), out_slopes.reshape(-1, n, k)
     out = np.empty((t2.shape[0], n - 1))
-    rows = max(1, BLOCK // (max(n - 1, 1) * u.size))
-    for start in range(0, t2.shape[0], rows):
-        block = slice(start, start + rows)
-        du = segment_derivatives(t2[block], v2[block], a2[block], b2[block], u)
-        # |dP/du| without under- or overflow: squares of a path of 1e-164 are zero
-        out[block] = chord_length(du) @ w
+    rows = BLOCK // (max(n - 1, 1) * u.size)
+    if rows >= 1:
+        for start in range(0, t2.shape[0], rows):
+            block = slice(start, start + rows)
+            du = segment_derivatives(t2[block], v2[block], a2[block], b2[block], u)
+            # |dP/du| without under- or overflow: squares of a path of 1e-164 are zero
+            out[block] = chord_length(du) @ w
+        return out.reshape((*times.shape[:-1], n - 1))
+    # A track longer than a block: its segments a block at a time, so the temporaries stay
+    # the size of a block (in cache) however long the track. Each block starts a whole
+    # number of blocks (a power of two segments) from the track's start, so the matrix
+    # products group the rows as one product over the whole track does: the same numbers.
+    segments = BLOCK // u.size
+    for row in range(t2.shape[0]):
+        one = slice(row, row + 1)
+        for start in range(0, n - 1, segments):
+            keys = slice(start, min(n - 1, start + segments) + 1)
+            du = segment_derivatives(t2[one, keys], v2[one, keys], a2[one, keys], b2[one, keys], u)
+            out[row, start : start + segments] = (chord_length(du) @ w)[0]
     return out.reshape((*times.shape[:-1], n - 1))
 
 
