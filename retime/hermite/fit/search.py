@@ -28,9 +28,13 @@ if TYPE_CHECKING:
 #: refinement would otherwise insert (measured in ``benchmarks/reduce_core.py``).
 REACH_SHARE = 0.7
 
-#: The greedy search walks every track in lanes of this many candidates at once, each from
-#: its own start, and joins them where they meet (:func:`greedy`): the Python steps of a
-#: search then grow with the lane, not with the track.
+#: The greedy search walks every track in lanes of this many candidates at once (a track of
+#: fewer than two lanes is one), each from its own start, and joins them where they meet
+#: (:func:`greedy`): the Python steps of a search then grow with the lane, not with the
+#: track. Two walks meet a few hundred candidates after the later one starts (smooth motion
+#: has a steady reach, so their keys stay out of step for a while), which is work done twice:
+#: at 256 candidates it doubled the window tests of ``reduce_20x3x32000``, at 2,048 it adds
+#: about a fifth (measured with ``benchmarks/reduce_fit.py``).
 LANE_CANDIDATES = 2048
 
 
