@@ -14,6 +14,7 @@ module holds the tangent options and the safety limits that every command shares
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
@@ -279,23 +280,16 @@ REDUCE_PATHS = ("translation", "rotation", "scale", "weights")
 
 
 @dataclass(frozen=True)
-class ReduceOptions:
-    """How ``reduce`` thins out densely keyed tracks, and how far it may stray.
-
-    The guarantee: at every original key time, the reduced track as a player evaluates it
-    (glTF: float32 keys, the CUBICSPLINE formula, normalised quaternions) is within the
-    tolerance of the original value.
+class Tolerances:
+    """How far keys written in place of a motion may stray from it, per property: the
+    tolerances of ``reduce`` and ``bake``.
 
     Attributes:
-        tolerance: the largest distance between original and reduced translation, in
+        tolerance: the largest distance between the original and the new translation, in
             metres (a USD stage's units are converted with its ``metersPerUnit``).
-        angle_tolerance: the largest rotation between original and reduced, in degrees.
+        angle_tolerance: the largest rotation between them, in degrees.
         scale_tolerance: the largest change of a scale factor (a vector distance).
         weight_tolerance: the largest change of the morph target weights.
-        tangents: ``fit`` (one slope per kept key, the least-squares best over every
-            original key: C¹, no speed jumps) or a tangent rule's tangents on the kept keys.
-        ends, continuity: for a tangent rule, as in ``smooth``.
-        paths: which animated properties to reduce.
     """
 
     GROUP: ClassVar[str] = "tolerances"
@@ -321,6 +315,47 @@ class ReduceOptions:
         metavar="W",
         minimum_value=0.0,
     )
+
+    def __post_init__(self) -> None:
+        check(self)
+
+    def of(self, path: str, meters_per_unit: float = 1.0) -> tuple[str, float]:
+        """The error metric of property ``path`` and its tolerance in the track's own
+        units: ``angle`` in radians for rotations, else ``distance`` (translation in the
+        scene's units: metres divided by ``meters_per_unit``)."""
+        if path == "rotation":
+            return "angle", math.radians(self.angle_tolerance)
+        if path == "scale":
+            return "distance", self.scale_tolerance
+        if path == "weights":
+            return "distance", self.weight_tolerance
+        return "distance", self.tolerance / meters_per_unit
+
+    @staticmethod
+    def in_units(path: str, error: float, meters_per_unit: float = 1.0) -> float:
+        """A deviation measured in the track's units (:meth:`of`), in the tolerance's:
+        degrees, metres, or the property's own."""
+        if path == "rotation":
+            return math.degrees(error)
+        return error * meters_per_unit if path == "translation" else error
+
+
+@dataclass(frozen=True)
+class ReduceOptions(Tolerances):
+    """How ``reduce`` thins out densely keyed tracks, and how far it may stray
+    (:class:`Tolerances`).
+
+    The guarantee: at every original key time, the reduced track as a player evaluates it
+    (glTF: float32 keys, the CUBICSPLINE formula, normalised quaternions) is within the
+    tolerance of the original value.
+
+    Attributes:
+        tangents: ``fit`` (one slope per kept key, the least-squares best over every
+            original key: C¹, no speed jumps) or a tangent rule's tangents on the kept keys.
+        ends, continuity: for a tangent rule, as in ``smooth``.
+        paths: which animated properties to reduce.
+    """
+
     tangents: str = option(
         "fit",
         "{choices} (default: %(default)s)",

@@ -31,12 +31,12 @@ import math
 from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any
 
 from .._lazy import module
 from ..hermite import evaluate
 from ..hermite.playback import power_coefficients
-from ..options import check, option
+from ..options import Tolerances, option
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, Track
 
@@ -82,41 +82,10 @@ file's own curve, not only at the times that are checked.
 
 
 @dataclass(frozen=True)
-class BakeOptions:
-    """How closely ``bake``'s LINEAR keys follow the file's curves.
+class BakeOptions(Tolerances):
+    """How closely ``bake``'s LINEAR keys follow the file's curves (:class:`Tolerances`),
+    and which properties it bakes (``paths``)."""
 
-    Attributes:
-        tolerance: the largest distance between the file's translation curve and the baked
-            keys, in metres (a USD stage's units are converted with its ``metersPerUnit``).
-        angle_tolerance: the largest rotation between them, in degrees.
-        scale_tolerance: the largest change of a scale factor (a vector distance).
-        weight_tolerance: the largest change of the morph target weights.
-        paths: which animated properties to bake.
-    """
-
-    GROUP: ClassVar[str] = "tolerances"
-
-    tolerance: float = option(
-        1e-4,
-        "largest translation error, in metres (default: %(default)s = 0.1 mm)",
-        metavar="D",
-        minimum_value=0.0,
-    )
-    angle_tolerance: float = option(
-        0.05,
-        "largest rotation error, in degrees (default: %(default)s)",
-        metavar="DEG",
-        minimum_value=0.0,
-    )
-    scale_tolerance: float = option(
-        1e-4, "largest scale error (default: %(default)s)", metavar="S", minimum_value=0.0
-    )
-    weight_tolerance: float = option(
-        1e-3,
-        "largest morph weight error (default: %(default)s)",
-        metavar="W",
-        minimum_value=0.0,
-    )
     paths: tuple[str, ...] = option(
         BAKE_PATHS,
         "comma-separated animated properties to bake, from {choices} (default: all)",
@@ -124,9 +93,6 @@ class BakeOptions:
         metavar="LIST",
         group="what to bake",
     )
-
-    def __post_init__(self) -> None:
-        check(self)
 
 
 OPTIONS = BakeOptions
@@ -161,17 +127,6 @@ class Baked(Outcome):
 
 
 OUTCOME = Baked
-
-
-def tolerance_of(track: Track, options: BakeOptions, meters_per_unit: float) -> tuple[str, float]:
-    """The error metric of ``track``'s property and its tolerance in the track's units."""
-    if track.path == "rotation":
-        return "angle", math.radians(options.angle_tolerance)
-    if track.path == "scale":
-        return "distance", options.scale_tolerance
-    if track.path == "weights":
-        return "distance", options.weight_tolerance
-    return "distance", options.tolerance / meters_per_unit
 
 
 def samples_per_segment(track: Track, metric: str, tolerance: float) -> Any:
@@ -217,13 +172,6 @@ def samples(track: Track, steps: Any) -> tuple[Any, Any]:
     return at, values
 
 
-def _in_units(track: Track, error: float, meters_per_unit: float) -> float:
-    """A deviation in the tolerance's unit: degrees, metres, or the property's own."""
-    if track.path == "rotation":
-        return math.degrees(error)
-    return error * meters_per_unit if track.path == "translation" else error
-
-
 def skip_reason(track: Track, options: BakeOptions) -> Verdict | str | None:
     """Why ``bake`` leaves ``track`` alone, or ``None`` if it bakes it."""
     reason = selection_reason(track, options.paths, include_step=True, verb=NAME)
@@ -252,7 +200,7 @@ def plan(
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
     for (path, stored_as), members in groups.items():
-        metric, tolerance = tolerance_of(tracks[members[0]], options, meters_per_unit)
+        metric, tolerance = options.of(path, meters_per_unit)
         if tolerance <= 0.0:
             for i in members:
                 reasons[i] = f"a {path} tolerance of 0 leaves no LINEAR keys to choose"
@@ -278,7 +226,7 @@ def plan(
             outcomes[i] = Baked(
                 keys_after=fit.keys,
                 samples_checked=int(at.size),
-                max_error=_in_units(track, fit.max_error, meters_per_unit),
+                max_error=options.in_units(track.path, fit.max_error, meters_per_unit),
             )
             changed[i] = Track(
                 target=track.target,

@@ -17,7 +17,6 @@ cubic, the original motion is sampled between its keys too, so that a reduced tr
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -135,17 +134,6 @@ BAKED_SHARE = 0.8
 INTERIOR_SAMPLES = 7
 
 
-def tolerance_of(track: Track, options: ReduceOptions, meters_per_unit: float) -> tuple[str, float]:
-    """The error metric of ``track``'s property and its tolerance in the track's units."""
-    if track.path == "rotation":
-        return "angle", math.radians(options.angle_tolerance)
-    if track.path == "scale":
-        return "distance", options.scale_tolerance
-    if track.path == "weights":
-        return "distance", options.weight_tolerance
-    return "distance", options.tolerance / meters_per_unit
-
-
 def motion(track: Track) -> tuple[Any, Any, Any]:
     """The original motion to match: ``(times, values, candidates)``.
 
@@ -165,13 +153,6 @@ def motion(track: Track) -> tuple[Any, Any, Any]:
     if track.path == "rotation":
         values = values / np.linalg.norm(values, axis=1, keepdims=True)
     return times, values, is_key
-
-
-def _in_units(track: Track, error: float, meters_per_unit: float) -> float:
-    """A deviation in the tolerance's unit: degrees, metres, or the property's own."""
-    if track.path == "rotation":
-        return math.degrees(error)
-    return error * meters_per_unit if track.path == "translation" else error
 
 
 def _evenly_keyed(track: Track) -> bool:
@@ -251,7 +232,7 @@ def plan(
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
     for (*_, baked), members in groups.items():
-        metric, tolerance = tolerance_of(tracks[members[0]], options, meters_per_unit)
+        metric, tolerance = options.of(tracks[members[0]].path, meters_per_unit)
         if not baked:
             tolerance *= SPARSE_TOLERANCE_SHARE
         fits = _fit_group([tracks[i] for i in members], metric, tolerance, options)
@@ -264,7 +245,7 @@ def plan(
                 every_frame=_evenly_keyed(track),
                 keys_after=fit.keys,
                 interpolation_after=fit.interpolation,
-                max_error=_in_units(track, fit.max_error, meters_per_unit),
+                max_error=options.in_units(track.path, fit.max_error, meters_per_unit),
                 bytes_before=_bytes(track),
                 bytes_after=fit.bytes,
             )
