@@ -18,7 +18,7 @@ import pytest
 from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 from support.cli import assert_no_traceback, retime
 
-from retime.formats.usd.baking import SNAP, bake_times
+from retime.formats.usd.baking import bake_times, snap_distance
 
 #: Samples of the stages built here (frames 1 ... N, each just off its frame).
 N = 300
@@ -93,10 +93,21 @@ def test_sparse_keys_just_off_frames_get_the_frames_between():
 
 
 def test_a_key_farther_off_than_the_tolerance_keeps_its_frame():
-    """Off by more than :data:`SNAP` of a frame, a key is a sub-frame key: the frame stays."""
-    keys = np.array([0.0, 5.0 + 2 * SNAP, 10.0])
+    """Off by more than its time's float noise (:func:`snap_distance`), a key is a sub-frame
+    key: the frame stays."""
+    off = 2 * float(snap_distance(np.array([5.0]), 1.0)[0])
+    keys = np.array([0.0, 5.0 + off, 10.0])
     times, _ = bake_times(keys, 1.0)
     assert 5.0 in times and keys[1] in times
+
+
+def test_a_key_near_a_sub_frame_does_not_take_its_place():
+    """A key 0.002 frames after a quarter frame (where ``even`` may put one) leaves the
+    quarter frame's sample on the curve: a hundredth of a step is far more than float noise."""
+    keys = np.array([40.0, 44.752, 50.0])
+    times, _ = bake_times(keys, 1.0, samples_per_frame=4)
+    assert 44.75 in times and 44.752 in times
+    assert snap_distance(np.array([44.75]), 0.25)[0] < 0.002 / 10
 
 
 # ------------------------------------------------------------------- smooth, end to end

@@ -10,17 +10,26 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-#: Frame-grid times closer to a key than this fraction of a sample step are the key itself:
-#: the key keeps its exact time and value instead of gaining a near-duplicate sample.
+#: Frame-grid times this close to a key are the key itself: the key keeps its exact time and
+#: value instead of gaining a near-duplicate sample (:func:`snap_distance`).
 #:
 #: Exporters write frame times with float noise: a float32 time code is off by up to about
 #: 6e-8 of its value (half an ulp), so frame 3023 is read as 3023.00016, and a float32
-#: second times 24 drifts alike. A hundredth of a step covers that noise up to about 170,000
-#: frames (two hours at 24 fps) while staying far below anything a frame shows: a renderer
-#: asking for the frame gets the key a hundredth of a step away, through the linear
-#: interpolation USD does anyway. A tighter bound (a millionth) let the noise of any take
-#: longer than a few dozen frames add a grid sample beside every key, doubling the samples.
+#: second times 24 drifts alike. The noise grows with the time, so the bound does too:
+#: :data:`NOISE` of the time (about sixteen float32 ulps), at least :data:`SNAP_MIN` and at
+#: most :data:`SNAP` of a sample step. A bound that grows only with the step (a hundredth of
+#: it) would also swallow a sample that belongs on the curve: a key ``even`` put 0.002
+#: frames after a quarter frame took that quarter frame's place, and the renderer asking for
+#: the quarter frame got the curve 0.002 frames later (15 µm off on a rig's root).
+NOISE = 1e-6
+SNAP_MIN = 1e-6
 SNAP = 1e-2
+
+
+def snap_distance(times: Array, step: float) -> Array:
+    """How far from a key each grid time of ``times`` may be and still be that key:
+    ``clip(NOISE * |t|, SNAP_MIN * step, SNAP * step)``."""
+    return np.clip(NOISE * np.abs(times), SNAP_MIN * step, SNAP * step)
 
 
 def bake_times(
@@ -30,7 +39,7 @@ def bake_times(
 
     The samples are the frames ``k * frame`` (time codes per frame: ``timeCodesPerSecond /
     framesPerSecond``) from the first key to the last, ``samples_per_frame`` per frame, plus
-    every key time; a grid time within :data:`SNAP` of a step of a key is that key (keys just
+    every key time; a grid time within :func:`snap_distance` of a key is that key (keys just
     off whole frames keep their own times, and a track keyed at every frame bakes to its own
     keys). USD interpolates time samples linearly, so these samples are what a renderer sees
     of the curve at frames (and at sub-frames, for motion blur).
@@ -46,7 +55,7 @@ def bake_times(
     grid = grid[(grid > keys[0]) & (grid < keys[-1])]
     nearest = np.clip(np.searchsorted(keys, grid), 1, keys.size - 1)
     gap = np.minimum(grid - keys[nearest - 1], keys[nearest] - grid)
-    times = np.union1d(keys, grid[gap > SNAP * step])
+    times = np.union1d(keys, grid[gap > snap_distance(grid, step)])
     return times, np.searchsorted(times, keys)
 
 
