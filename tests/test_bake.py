@@ -146,3 +146,21 @@ def test_usd_splines_become_samples_that_pxr_plays_within_tolerance(tmp_path: Pa
     for axis in "XYZ":
         attr = out.GetPrimAtPath("/root/Cube").GetAttribute(f"xformOp:translate{axis}")
         assert attr.GetNumTimeSamples() > 0 and not attr.HasSpline(), axis
+
+
+def test_a_tolerance_too_fine_for_the_curve_is_refused_before_sampling(tmp_path: Path) -> None:
+    """A curve that would need more samples than a bake may hold is left alone, saying so,
+    before anything of that size is made."""
+    import retime
+
+    result = retime.run_file(
+        "bake",
+        BLENDER_FIXTURES / "object_sparse.glb",
+        tmp_path / "out.glb",
+        tolerance=1e-14,
+        paths=("translation",),
+        dry_run=True,
+    )
+    (track,) = [t for t in result.tracks if t.path == "translation"]
+    assert not track.changed
+    assert "bends too sharply for the tolerance" in track.reason

@@ -58,6 +58,10 @@ BETWEEN_SHARE = 0.25
 #: need more (a curve bending hard within a tolerance far below it) is left alone, saying so.
 MAX_SAMPLES_PER_SEGMENT = 4096
 
+#: The most samples of one track's curve: what a bake may hold of a track, bounded before
+#: anything is allocated (the default ``--max-samples``).
+MAX_SAMPLES_PER_TRACK = 10_000_000
+
 #: Write options this operation fixes: LINEAR keys are what USD time samples hold.
 FIXED_OUTPUT = {"usd_output": "samples"}
 
@@ -212,6 +216,12 @@ def plan(
                 reasons[i] = (
                     f"its curve bends too sharply for the tolerance: a segment would need more "
                     f"than {MAX_SAMPLES_PER_SEGMENT} samples"
+                )
+                continue
+            if steps.sum() >= MAX_SAMPLES_PER_TRACK:
+                reasons[i] = (
+                    f"its curve would need {steps.sum() + 1:.0f} samples for the tolerance, "
+                    f"more than {MAX_SAMPLES_PER_TRACK}"
                 )
                 continue
             motions.append(samples(tracks[i], steps))
