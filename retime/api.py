@@ -130,6 +130,7 @@ def run_files(
     output: str | os.PathLike[str] | None = None,
     *,
     in_place: bool = False,
+    skip_existing: bool = False,
     jobs: int | None = None,
     client: Client | None = None,
     scheduler: str | None = None,
@@ -144,6 +145,10 @@ def run_files(
     """Operation ``operation`` on many files or folders (see :func:`find_inputs`), ``jobs``
     files at a time (:func:`run_file` for the options).
 
+    With ``skip_existing`` an input whose output exists and is newer than it is left out
+    (:attr:`BatchResult.up_to_date` counts them), so that a stopped batch resumes where it
+    was; a batch with every output up to date does nothing and is no error.
+
     A bad file never stops the batch: its :class:`FileResult` carries the error line, and a
     crash in native code fails only that file (each file runs in a worker process).
     Results come back in input order whatever finishes first; ``progress`` and ``on_result``
@@ -157,9 +162,17 @@ def run_files(
     outputs at the same paths; the results are those of a local batch.
     """
     pairs = find_inputs(inputs, output, in_place=in_place)
-    work = _jobs(operation, pairs, options, kwargs, dry_run)
+    todo = (
+        find_inputs(inputs, output, in_place=in_place, skip_existing=True)
+        if skip_existing
+        else pairs
+    )
+    if skip_existing and pairs and not todo:
+        return BatchResult([], up_to_date=len(pairs))
+    work = _jobs(operation, todo, options, kwargs, dry_run)
     where = dict(jobs=jobs, client=client, scheduler=scheduler, scheduler_file=scheduler_file)
-    return _run(inputs, work, where, progress, on_result, debug)
+    done = _run(inputs, work, where, progress, on_result, debug)
+    return replace(done, up_to_date=len(pairs) - len(todo))
 
 
 def inspect_files(

@@ -253,6 +253,8 @@ class BatchResult:
 
     files: list[FileResult]
     seconds: float = 0.0
+    #: inputs left out because their output was newer (``skip_existing``)
+    up_to_date: int = 0
 
     @property
     def failed(self) -> int:

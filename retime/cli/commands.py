@@ -36,6 +36,7 @@ def _run_batch(args: argparse.Namespace) -> int:
             args.inputs,
             args.output,
             in_place=args.in_place,
+            skip_existing=args.skip_existing,
             jobs=args.jobs,
             scheduler=args.scheduler,
             scheduler_file=args.scheduler_file,
@@ -71,6 +72,10 @@ def _run_batch(args: argparse.Namespace) -> int:
                     print(_track_line(t, args.command))
         if len(batch.files) > 1 or batch.failed:
             print(f"{batch.succeeded} file(s) done, {batch.failed} failed in {batch.seconds:.2f} s")
+        if batch.up_to_date and not batch.files:
+            print("nothing to do: every output is newer than its input (--skip-existing)")
+        elif batch.up_to_date:
+            print(f"{batch.up_to_date} file(s) skipped: their output is newer (--skip-existing)")
     if any(r.usage_error for r in batch.files):
         return 2  # an option a file cannot honour (even --hold beyond its keys) is usage
     return 1 if batch.failed else 0

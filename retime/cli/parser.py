@@ -124,6 +124,11 @@ def _add_batch_arguments(parser: argparse.ArgumentParser) -> None:
     )
     where.add_argument("--in-place", action="store_true", help="replace each input atomically")
     parser.add_argument(
+        "--skip-existing",
+        action="store_true",
+        help="skip inputs whose output exists and is newer than the input (resume a batch)",
+    )
+    parser.add_argument(
         "--dry-run",
         action="store_true",
         help="say what would change and write nothing (one line per file; -v: per track)",

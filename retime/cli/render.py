@@ -51,6 +51,7 @@ def _summary_json(batch: Any) -> dict[str, Any]:
         "files": len(batch.files),
         "succeeded": batch.succeeded,
         "failed": batch.failed,
+        "up_to_date": batch.up_to_date,
         "seconds": round(batch.seconds, 6),
     }
 
