@@ -147,6 +147,30 @@ class Track:
         )
         return new
 
+    def with_keys(
+        self,
+        times: NDArray[Any],
+        values: NDArray[Any],
+        interpolation: str,
+        in_slopes: NDArray[Any] | None = None,
+        out_slopes: NDArray[Any] | None = None,
+    ) -> Track:
+        """A track of new keys in place of this one (``reduce``'s and ``bake``'s fits): the
+        same property, with what the file's writer needs to put it where this one was (its
+        ``source``, ``label`` and stored type)."""
+        return Track(
+            target=self.target,
+            path=self.path,
+            times=times,
+            values=values,
+            interpolation=interpolation,
+            in_slopes=in_slopes,
+            out_slopes=out_slopes,
+            source=self.source,
+            label=self.label,
+            stored_as=self.stored_as,
+        )
+
 
 #: The largest magnitude of a key time, a key value and a chord slope between neighbouring
 #: keys, and the reciprocal of the shortest interval between keys (:func:`key_problem`).

@@ -238,16 +238,7 @@ def plan(
                 samples_checked=int(at.size),
                 max_error=options.in_units(track.path, fit.max_error, meters_per_unit),
             )
-            changed[i] = Track(
-                target=track.target,
-                path=track.path,
-                times=fit.times,
-                values=fit.values,
-                interpolation=fit.interpolation,
-                source=track.source,
-                label=track.label,
-                stored_as=track.stored_as,
-            )
+            changed[i] = track.with_keys(fit.times, fit.values, fit.interpolation)
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
 
 

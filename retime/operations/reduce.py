@@ -254,16 +254,7 @@ def plan(
                     "already sparse: no smaller representation within the tolerance"
                 )
                 continue
-            changed[i] = Track(
-                target=track.target,
-                path=track.path,
-                times=fit.times,
-                values=fit.values,
-                interpolation=fit.interpolation,
-                in_slopes=fit.in_slopes,
-                out_slopes=fit.out_slopes,
-                source=track.source,
-                label=track.label,
-                stored_as=track.stored_as,
+            changed[i] = track.with_keys(
+                fit.times, fit.values, fit.interpolation, fit.in_slopes, fit.out_slopes
             )
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
