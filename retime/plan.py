@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple, Protocol
 
 from .errors import name_options, opt
+from .hermite.warp import TimeWarp
 from .track import STEP, Track
 
 
@@ -174,19 +175,55 @@ def reason_for(verdict: Verdict, name: Callable[[str], str] = str) -> str | None
     return None if text is None else name_options(text, name)
 
 
+class Scope(str, enum.Enum):
+    """What a time warp moves besides the tracks it lists (:class:`Warp`)."""
+
+    #: the other animated properties of the lead's object
+    OBJECT = "object"
+    #: every animated property of the lead's clip (glTF: its animation; USD: the stage)
+    CLIP = "clip"
+
+
+@dataclass(frozen=True)
+class Warp:
+    """A time warp a plan applies to the asset: the clock ``W`` (old time to new time) that
+    retimed the tracks ``moved``, and through which a format's writer moves, within
+    ``scope``, what is animated but no track of the asset (USD's other xform ops), so that
+    nothing animated falls out of step.
+
+    Attributes:
+        clock: ``W``, piecewise linear through the lead's old and new key times.
+        moved: the indices, among the asset's tracks, of the tracks it retimed, the lead's
+            among them; a track the reader could not make a curve of but whose keys its
+            format can move in time (:attr:`retime.track.Track.follows`) is moved by the
+            writer, with its object.
+        scope: what else it moves (:class:`Scope`).
+        lead: the track whose retiming made it, for people (``Mover translation``).
+    """
+
+    clock: TimeWarp
+    moved: tuple[int, ...]
+    scope: Scope = Scope.OBJECT
+    lead: str = ""
+
+
 class Plan(NamedTuple):
     """What an operation does to one asset.
 
     Attributes:
         verdicts: one per track of the asset, in its order.
-        changed: the new tracks, each with the ``source`` of the track it replaces.
+        changed: the new tracks, each with the ``source`` of the track it replaces, in the
+            order of the tracks they replace.
         outcomes: per track, what the operation measured of its result (``reduce``: the
             keys kept, the worst deviation), or ``None``; empty if it measures nothing.
+        warps: the time warps that retimed tracks (``even``), each naming the tracks it
+            moved (:class:`Warp`); empty for an operation that keeps the key times.
     """
 
     verdicts: Sequence[Verdict]
     changed: list[Track]
     outcomes: Sequence[Outcome | None] = ()
+    warps: Sequence[Warp] = ()
 
     @classmethod
     def of(
@@ -194,14 +231,22 @@ class Plan(NamedTuple):
         reasons: Sequence[Verdict | str | None],
         changed: list[Track],
         outcomes: Sequence[Outcome | None] = (),
+        warps: Sequence[Warp] = (),
     ) -> Plan:
         """The plan of reasons as operations collect them (:func:`verdict`)."""
-        return cls([verdict(r) for r in reasons], changed, outcomes)
+        return cls([verdict(r) for r in reasons], changed, outcomes, warps)
 
     @property
     def reasons(self) -> list[str | None]:
         """Each track's reason as people read it (``None``: it changes)."""
         return [v.text for v in self.verdicts]
+
+    def changed_warps(self) -> list[Warp | None]:
+        """Per track of :attr:`changed`, the warp that moved it, or ``None``."""
+        if not self.warps:
+            return [None] * len(self.changed)
+        of = {i: warp for warp in self.warps for i in warp.moved}
+        return [of.get(i) for i, v in enumerate(self.verdicts) if v.changed]
 
     def settled(self, written: Sequence[str | None]) -> Plan:
         """This plan with the changed tracks that the writer would not write left alone:
@@ -222,7 +267,7 @@ class Plan(NamedTuple):
                 verdicts[i] = parse_reason(why)
                 if outcomes:
                     outcomes[i] = None
-        return Plan(verdicts, kept, outcomes)
+        return Plan(verdicts, kept, outcomes, self.warps)
 
 
 class Operation(Protocol):

@@ -17,8 +17,6 @@ np = module("numpy")
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
-    from .hermite.warp import TimeWarp
-
 
 class _Keys:
     """A key field of :class:`Track` (``times``, ``values``): float64 to whoever reads it.
@@ -81,13 +79,10 @@ class Track:
             which animation, where ``target`` alone cannot (glTF: the animation and node
             indices; node names need not be unique). ``None``: the asset is one animation
             and ``target`` names the object (USD prim paths).
-        warp: for a track whose key times an operation moved (``even``), the time warp that
-            moved them (:class:`retime.hermite.warp.TimeWarp`); writers of formats whose
-            other animated properties are not tracks (USD's other xform ops) move those
-            through it too. ``None`` otherwise.
-        follows: for an ``unsupported`` track, that its format's writer moves its keys in
-            time with its object's warp although no operation reads them (a USD rotation op
-            kept as it is): ``even`` then reports it changed with the object.
+        follows: for an ``unsupported`` track, that its format's writer can move its keys in
+            time with its object although no operation reads them (a USD rotation op kept as
+            it is): an operation that retimes the object (``even``) lists it as moved by its
+            warp (:attr:`retime.plan.Warp.moved`).
         slopes_written_as: the numpy type its format's writer casts the slopes of a new
             track of this one to, whatever the write options (glTF: ``float32``), or
             ``None`` if it may keep them as they are (USD splines hold doubles). An
@@ -107,7 +102,6 @@ class Track:
     stored_as: str = "float64"
     unsupported: str | None = None
     owner: tuple[Hashable, Hashable] | None = None
-    warp: TimeWarp | None = field(default=None, repr=False)
     follows: bool = False
     slopes_written_as: str | None = None
 

@@ -58,7 +58,7 @@ def test_a_write_leaves_the_input_json_as_it_was(tmp_path: Path, op: str) -> Non
         written = []
         for i, suffix in enumerate((".glb", ".gltf", ".glb")):
             dst = tmp_path / op / f"{src.stem}_{i}{suffix}"
-            fmt.write(asset, plan.changed, dst, None)
+            fmt.write(asset, plan, dst, None)
             assert json.dumps(asset.document.json) == before, (src, suffix)
             written.append(dst.read_bytes())
         assert written[0] == written[2], src  # a second write of the same asset: the same

@@ -261,7 +261,7 @@ def test_an_asset_is_written_once(tmp_path):
     """The stage of a read asset carries the first write's edits: a second write refuses."""
     asset = read(usd_real("cube"))
     options = SmoothOptions()
-    smoothed = plan(asset.tracks, options).changed
+    smoothed = plan(asset.tracks, options)
     usd_format.write(asset, smoothed, tmp_path / "one.usda", UsdOutput())
     with pytest.raises(RuntimeError, match="already written"):
         usd_format.write(asset, smoothed, tmp_path / "two.usda", UsdOutput())

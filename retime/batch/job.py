@@ -84,7 +84,7 @@ class Job:
                 for r, t in zip(reports, asset.tracks, strict=True)
             ]
         if self.dst is not None and not self.dry_run:
-            fmt.write(asset, plan.changed, self.dst, output)
+            fmt.write(asset, plan, self.dst, output)
         output = None if self.dst is None else str(self.dst)
         return FileResult(
             str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run
@@ -98,7 +98,7 @@ def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) ->
     plan = operation(name).plan(
         asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame
     )
-    return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
+    return plan.settled(fmt.leaves_alone(asset, plan, output))
 
 
 def _forecast(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> list[Forecast]:

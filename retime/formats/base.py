@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 from ..options import Limits
+from ..plan import Plan
 from ..track import Track
 
 
@@ -53,20 +53,24 @@ class Format(Protocol):
         """
         ...
 
-    def leaves_alone(self, asset: Asset, changed: Sequence[Track], output: Any) -> list[str | None]:
-        """Per track of ``changed``, why writing it with ``output`` would leave the file's
+    def leaves_alone(self, asset: Asset, plan: Plan, output: Any) -> list[str | None]:
+        """Per track of ``plan.changed``, why writing it with ``output`` would leave the file's
         animation as it is (starting ``unchanged:``, :func:`retime.plan.unchanged`) or cannot
-        be done, or ``None`` to write it. Such tracks are reported left alone and not written.
+        be done, or ``None`` to write it. Such tracks are reported left alone and not written
+        (:meth:`retime.plan.Plan.settled`).
         """
         ...
 
-    def write(self, asset: Asset, changed: Sequence[Track], dst: Path, output: Any) -> None:
-        """Write ``asset`` to ``dst`` with the ``changed`` tracks replacing the originals.
+    def write(self, asset: Asset, plan: Plan, dst: Path, output: Any) -> None:
+        """Write ``asset`` to ``dst`` with the changed tracks of ``plan`` replacing the
+        originals, and what its time warps move (:attr:`retime.plan.Plan.warps`) moved with
+        them.
 
         Each changed track is an original track of ``asset`` (same ``source``) with new
         slopes, or new keys; with none, a format may copy the input's bytes. ``output`` is
         an instance of the format's write options (``None`` for a format without any); the
-        limits are the asset's own (:attr:`Asset.limits`). Writing is atomic: on error
-        nothing is left at ``dst``. The input file is never modified.
+        limits are the asset's own (:attr:`Asset.limits`). No writer reads an operation's
+        options: what it must know of the operation's intent is in the plan. Writing is
+        atomic: on error nothing is left at ``dst``. The input file is never modified.
         """
         ...

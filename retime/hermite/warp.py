@@ -49,16 +49,10 @@ class TimeWarp:
 
     Attributes:
         old, new: ``(m,)`` strictly increasing times, ``W(old[j]) = new[j]``.
-        lead: the track whose retiming made the warp, for people (``Mover translation``).
-        scope: ``object``: it moves the other properties of the object the lead animates;
-            ``animation``: every property of the animation (glTF: the lead's animation;
-            USD: the stage).
     """
 
     old: Array
     new: Array
-    lead: str = ""
-    scope: str = "object"
 
     def __call__(self, s: ArrayLike) -> Array:
         """``W(s)``, any shape."""

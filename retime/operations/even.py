@@ -34,7 +34,17 @@ from ..hermite.even import Evening, chord_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
 from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
 from ..options import EvenOptions
-from ..plan import Outcome, Plan, Reported, Summary, Verdict, is_unchanged, unchanged
+from ..plan import (
+    Outcome,
+    Plan,
+    Reported,
+    Scope,
+    Summary,
+    Verdict,
+    Warp,
+    is_unchanged,
+    unchanged,
+)
 from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
@@ -605,20 +615,17 @@ def _evened(
             f"evening would not make its speed more even (speed CV {before:.2g}, evened "
             f"{after:.2g})",
         )
-    scope = "object" if options.warp == "node" else "animation"
-    warp = TimeWarp(track.times, times, f"{track.target} {track.path}", scope)
     in_s, out_s = slopes
-    evened = replace(
-        track, times=times, interpolation=CUBIC, in_slopes=in_s, out_slopes=out_s, warp=warp
-    )
-    return _Lead(evened, warp, evened_outcome)
+    evened = replace(track, times=times, interpolation=CUBIC, in_slopes=in_s, out_slopes=out_s)
+    return _Lead(evened, TimeWarp(track.times, times), evened_outcome)
 
 
 def _warped(track: Track, warp: TimeWarp) -> Track | str:
     """``track`` moved through ``warp``, or why it is left as it is. A track that only
-    ``follows`` (a USD op kept as it is) is moved by its format's writer: it gets the warp."""
+    ``follows`` (a USD op kept as it is) is moved by its format's writer: it stays as read,
+    and the plan's warp lists it (:attr:`retime.plan.Warp.moved`)."""
     if track.unsupported:
-        return replace(track, warp=warp) if track.follows else track.unsupported
+        return track if track.follows else track.unsupported
     if track.keys < 2:
         return "single key"
     keys = warp_keys(
@@ -637,7 +644,6 @@ def _warped(track: Track, warp: TimeWarp) -> Track | str:
         values=keys.values,
         in_slopes=keys.in_slopes,
         out_slopes=keys.out_slopes,
-        warp=warp,
     )
 
 
@@ -670,6 +676,8 @@ def plan(
     reasons: list[Verdict | str | None] = [None] * len(tracks)
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
+    warps: list[Warp] = []
+    scope = Scope.OBJECT if options.warp == "node" else Scope.CLIP
     _check_hold(tracks, options)
     groups = _groups(tracks, options)
     shapes: dict[tuple[int, ...], list[int]] = defaultdict(list)
@@ -704,6 +712,8 @@ def plan(
                     )
             continue
         changed[group.lead] = evened.track
+        label = f"{lead.target} {lead.path}"
+        moved = [group.lead]
         for i in group.members:
             if i == group.lead:
                 continue
@@ -712,13 +722,15 @@ def plan(
                 reasons[i] = warped
                 continue
             changed[i] = warped
+            moved.append(i)
             if warped.follows:  # no keys here: the writer moves the op's own
-                outcomes[i] = Warped(evened.warp.lead)
+                outcomes[i] = Warped(label)
                 continue
             outcomes[i] = Warped(
-                evened.warp.lead,
+                label,
                 keys_before=tracks[i].keys,
                 keys_after=warped.keys,
                 max_error_deg=_number(_deviation(tracks[i], warped, evened.warp)),
             )
-    return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+        warps.append(Warp(evened.warp, tuple(sorted(moved)), scope, label))
+    return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes, warps)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Sequence
+from collections.abc import Set as AbstractSet
 from typing import Any
 
 import numpy as np
@@ -25,9 +26,15 @@ from .reader import ChannelSource
 from .stream import make_outputs
 
 
-def retarget(builder: Builder, changed: Sequence[Track], originals: Sequence[Track]) -> set[int]:
+def retarget(
+    builder: Builder,
+    changed: Sequence[Track],
+    originals: Sequence[Track],
+    warped: AbstractSet[int] = frozenset(),
+) -> set[int]:
     """Point every changed channel at new data in the track's interpolation (and at new key
-    times where they changed); return the accessors replaced."""
+    times where they changed); return the accessors replaced. ``warped`` holds the ``id`` of
+    each changed track that a time warp moved (:attr:`retime.plan.Plan.warps`)."""
     gltf = builder.gltf
     keys_of = {(t.source.animation, t.source.channel): t.key_times for t in originals}
     new_outputs: dict[tuple[int, int, bool, str, str, int | None], tuple[int, int]] = {}
@@ -43,7 +50,7 @@ def retarget(builder: Builder, changed: Sequence[Track], originals: Sequence[Tra
         # (``even``: the lead evened, the others moved), so it shares with no other sampler.
         sampler = gltf["animations"][a]["samplers"][s]
         cubic = sampler.get("interpolation", "LINEAR") == "CUBICSPLINE"
-        own = None if track.warp is None else id(track)
+        own = id(track) if id(track) in warped else None
         return (sampler["input"], sampler["output"], cubic, track.interpolation, track.path, own)
 
     # The first track of each new output accessor gives its data, all made at once.

@@ -11,14 +11,13 @@ place atomically, a ``.gltf``'s buffer named by its content).
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
 from ..._atomic import copy_into_place
 from ..._version import __version__
-from ...track import Track
+from ...plan import Plan
 from ..base import Asset
 from .builder import Builder
 from .container import (
@@ -35,10 +34,10 @@ from .retarget import retarget
 from .stream import write_pieces
 
 
-def leaves_alone(asset: Asset, changed: Sequence[Track], output: Any = None) -> list[str | None]:
+def leaves_alone(asset: Asset, plan: Plan, output: Any = None) -> list[str | None]:
     """Every changed track changes a glTF file: a sampler is rewritten only for new slopes or
     keys (the operations themselves leave alone a track whose result equals it)."""
-    return [None] * len(changed)
+    return [None] * len(plan.changed)
 
 
 def _stamp_generator(gltf: dict[str, Any]) -> None:
@@ -54,8 +53,8 @@ def _stamp_generator(gltf: dict[str, Any]) -> None:
         )
 
 
-def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None) -> None:
-    """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with the ``changed`` tracks.
+def write(asset: Asset, plan: Plan, dst: Path, output: None = None) -> None:
+    """Write ``asset`` to ``dst`` (``.glb`` or ``.gltf``) with the changed tracks of ``plan``.
 
     glTF has no write options: the container follows ``dst``'s suffix. A ``.gltf`` whose
     input had external buffers gets one buffer file of its own, ``STEM.<hash>.bin``
@@ -65,6 +64,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
     written over the input itself) whenever the copy is the same asset: see :func:`_copyable`.
     """
     doc: GltfDocument = asset.document
+    changed = plan.changed
     if not changed and _copyable(doc, dst):
         try:
             copy_into_place(doc.path, dst)
@@ -72,7 +72,9 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: None = None
             raise write_error(doc, dst, exc) from None
         return
     builder = Builder(doc)
-    replaced = retarget(builder, changed, asset.tracks)
+    # a track a warp moved (``even``) gets samplers of its own (see retarget)
+    warped = {id(t) for t, w in zip(changed, plan.changed_warps(), strict=True) if w}
+    replaced = retarget(builder, changed, asset.tracks, warped)
     prune(builder, replaced)
     pieces, size = pack(builder)
     gltf = builder.gltf

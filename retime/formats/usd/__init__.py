@@ -7,7 +7,6 @@ a USD file is read or written.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -16,7 +15,7 @@ from .options import UsdOutput
 
 if TYPE_CHECKING:
     from ...options import Limits
-    from ...track import Track
+    from ...plan import Plan
     from ..base import Asset
 
 NAME = "USD"
@@ -28,16 +27,15 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
     return _reader.read(Path(path), limits)
 
 
-def leaves_alone(
-    asset: Asset, changed: Sequence[Track], output: UsdOutput | None
-) -> list[str | None]:
-    """Per changed track, why writing it would not change the stage (see :mod:`.writer`)."""
-    return _writer.leaves_alone(asset, changed, output or UsdOutput())
+def leaves_alone(asset: Asset, plan: Plan, output: UsdOutput | None) -> list[str | None]:
+    """Per changed track of ``plan``, why writing it would not change the stage (see
+    :mod:`.writer`)."""
+    return _writer.leaves_alone(asset, plan, output or UsdOutput())
 
 
-def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput | None) -> None:
-    """Write ``asset`` with the ``changed`` tracks to ``dst`` (see :mod:`.writer`)."""
-    _writer.write(asset, changed, Path(dst), output or UsdOutput())
+def write(asset: Asset, plan: Plan, dst: Path, output: UsdOutput | None) -> None:
+    """Write ``asset`` with the changed tracks of ``plan`` to ``dst`` (see :mod:`.writer`)."""
+    _writer.write(asset, plan, Path(dst), output or UsdOutput())
 
 
 # pxr is loaded with these, when a USD file is first read or written.

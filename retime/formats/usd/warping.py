@@ -7,11 +7,12 @@ module does that at the Sdf and Usd level, beside the writer:
 
 - :func:`collect` reads, before anything is authored, every animated xform op of the prims a
   warp applies to (the prims of the changed tracks; every prim of the stage for a warp of
-  ``scope="animation"``), except the ops that are tracks of the asset. A warp of the whole
-  stage also moves the arrays of each ``SkelAnimation`` that follow it (rotations, scales,
-  blend shape weights: the writer leaves them out while its joint translations stay), and
-  its translations with them where they hold no joint track: its joints share one set of
-  sample times, so only one warp for all of them can move them.
+  the clip, :attr:`retime.plan.Scope.CLIP`: a stage is one clip), except the ops that are
+  tracks of the asset. A warp of the whole stage also moves the arrays of each
+  ``SkelAnimation`` that follow it (rotations, scales, blend shape weights: the writer leaves
+  them out while its joint translations stay), and its translations with them where they hold
+  no joint track: its joints share one set of sample times, so only one warp for all of them
+  can move them.
   Composed values are read from the stage, so layer offsets, ``timeCodesPerSecond``
   rescaling and value clips are applied, and times are stage times.
 - Time samples move to ``W(s)``. Where the warp bends between two samples a sample is added
@@ -39,6 +40,7 @@ from pxr import Sdf, Ts, Usd, UsdGeom
 
 from ...hermite.warp import TimeWarp
 from ...options import Limits
+from ...plan import Scope, Warp
 from ...track import LINEAR, Track
 from . import authoring
 from .keys import KeyContext
@@ -61,28 +63,36 @@ class Warped:
     spline: Ts.Spline | None = None
 
 
-def _warps(tracks: Sequence[Track]) -> tuple[dict[str, TimeWarp], TimeWarp | None]:
-    """The warp of each prim, and the one for the whole stage if there is one."""
+def _warps(
+    changed: Sequence[Track], warps: Sequence[Warp | None]
+) -> tuple[dict[str, TimeWarp], TimeWarp | None]:
+    """The warp of each prim, and the one for the whole stage if there is one, from the
+    warps of the ``changed`` tracks (``None`` for a track no warp moved)."""
     per_prim: dict[str, TimeWarp] = {}
-    for track in tracks:
-        if track.warp is not None:
-            if track.warp.scope == "animation":
-                return {}, track.warp
-            per_prim[track.target] = track.warp
+    for track, warp in zip(changed, warps, strict=True):
+        if warp is not None:
+            if warp.scope is Scope.CLIP:
+                return {}, warp.clock
+            per_prim[track.target] = warp.clock
     return per_prim, None
 
 
 def collect(
-    doc: UsdDocument, tracks: Sequence[Track], changed: Sequence[Track], limits: Limits
+    doc: UsdDocument,
+    tracks: Sequence[Track],
+    changed: Sequence[Track],
+    warps: Sequence[Warp | None],
+    limits: Limits,
 ) -> list[Warped]:
     """Every other animated xform op of the warped prims, moved through its prim's warp.
 
     ``tracks`` are all the tracks of the asset: the ops whose keys are tracks are moved by the
     operation itself and are left out here; the ops the reader only lists (a rotation kept as
-    it is) are moved here. Reads only: call it before anything is authored. An op that cannot
-    be moved exactly (a value block among its samples, a spline that loops) stays as it is.
+    it is) are moved here. ``warps[k]`` is the warp that moved ``changed[k]``, or ``None``.
+    Reads only: call it before anything is authored. An op that cannot be moved exactly (a
+    value block among its samples, a spline that loops) stays as it is.
     """
-    per_prim, everywhere = _warps(changed)
+    per_prim, everywhere = _warps(changed, warps)
     if everywhere is None and not per_prim:
         return []
     tracked: dict[str, set[str]] = {}
@@ -148,11 +158,11 @@ UNMOVED = (
 )
 
 
-def why_unmoved(doc: UsdDocument, track: Track, limits: Limits) -> str | None:
-    """Why the op of a track that ``follows`` its prim's warp cannot be moved through it
+def why_unmoved(doc: UsdDocument, track: Track, warp: Warp | None, limits: Limits) -> str | None:
+    """Why the op of a track that ``follows`` its prim's ``warp`` cannot be moved through it
     (:data:`UNMOVED`), or ``None`` if :func:`collect` moves it."""
     attr = doc.stage.GetPrimAtPath(track.target).GetAttribute(track.label)
-    if track.warp is None or not attr or _moved(attr, track.warp, doc, limits) is None:
+    if warp is None or not attr or _moved(attr, warp.clock, doc, limits) is None:
         return UNMOVED
     return None
 

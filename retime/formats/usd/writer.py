@@ -41,7 +41,9 @@ from pxr import Ar, Sdf, Usd, UsdUtils, Vt
 from ..._atomic import atomic_paths, copy_into_place
 from ...errors import RetimeError, opt
 from ...hermite import evaluate
+from ...hermite.warp import TimeWarp
 from ...options import Limits
+from ...plan import Plan, Scope
 from ...track import CUBIC, STEP, Track
 from ..base import Asset
 from . import authoring, warping
@@ -85,12 +87,13 @@ SCALAR_SPLINES = (
 )
 
 
-#: Why ``even`` does not retime a SkelAnimation's joints each by its own warp: they share one
-#: array's sample times, and the joint rotations, which are no tracks, would need the same
-#: warp. One warp of the whole stage (``--warp animation``) moves them all.
+#: Why a SkelAnimation's joints are not retimed each by a warp of its own (``even`` per
+#: object): they share one array's sample times, and the joint rotations, which are no
+#: tracks, would need the same warp. One warp of the whole stage (a clip's,
+#: :attr:`retime.plan.Scope.CLIP`) moves them all.
 RETIMED_JOINTS = (
     "a skeleton joint: its SkelAnimation's joints share their times, so only one warp for the "
-    "whole stage moves them ({opt:warp} animation)"
+    "whole stage moves them"
 )
 #: Why a SkelAnimation's other arrays do not follow the warp: they share their sample times
 #: with its joint translations, which are not written.
@@ -100,9 +103,9 @@ STILL_ARRAYS = (
 )
 
 
-def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> list[str | None]:
-    """Per changed track, why writing it would leave the stage's animation as it is, or why it
-    cannot be written as asked; ``None`` for a track to write.
+def leaves_alone(asset: Asset, plan: Plan, output: UsdOutput) -> list[str | None]:
+    """Per changed track of ``plan``, why writing it would leave the stage's animation as it
+    is, or why it cannot be written as asked; ``None`` for a track to write.
 
     Baked at the keys' own times (every key on the sample grid, nothing between them) a
     curve is its keys again: such a track is :data:`UNCHANGED`. USD has splines only for
@@ -110,15 +113,16 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
     (:data:`SCALAR_SPLINES`).
     """
     doc: UsdDocument = asset.document
+    changed = plan.changed
     original = {id(t.source): t for t in asset.tracks}
     reasons: list[str | None] = [None] * len(changed)
     with guarded(doc.path, "cannot read USD"):  # what pxr prints stays off the terminal
-        for i, track in enumerate(changed):
+        for i, (track, warp) in enumerate(zip(changed, plan.changed_warps(), strict=True)):
             if track.follows:  # an op moved with its prim's warp (warping), if it can be
-                reasons[i] = warping.why_unmoved(doc, track, asset.limits)
+                reasons[i] = warping.why_unmoved(doc, track, warp, asset.limits)
             elif (
-                track.warp is not None
-                and track.warp.scope != "animation"
+                warp is not None
+                and warp.scope is not Scope.CLIP
                 and isinstance(track.source, JointSource)
             ):
                 reasons[i] = RETIMED_JOINTS
@@ -179,14 +183,16 @@ def _same_keys(old: Track, new: Track) -> bool:
     )
 
 
-def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) -> None:
-    """Write the stage of ``asset`` with ``changed`` tracks to ``dst`` (see module doc).
+def write(asset: Asset, plan: Plan, dst: Path, output: UsdOutput) -> None:
+    """Write the stage of ``asset`` with the changed tracks of ``plan`` to ``dst`` (see
+    module doc).
 
     With nothing changed, the output is the input's own bytes, copied (nothing at all is
     written over the input itself) whenever that is the same stage: same encoding, no
     override layer asked for, and asset paths that resolve alike from ``dst``'s folder.
     """
     doc: UsdDocument = asset.document
+    changed = plan.changed
     if output.override and _same_file(dst, doc.path):
         raise RetimeError(
             "an override layer sublayers the input: choose another output than the input",
@@ -206,7 +212,8 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
     # guarded: a full disk, a read-only folder or a failing pxr call is one clear error
     with guarded(dst, "cannot write USD"), atomic_paths(dst) as (tmp,), _scratch() as scratch:
         # Retimed prims' other xform ops (``even``), read before anything is authored.
-        others = warping.collect(doc, asset.tracks, changed, asset.limits)
+        warps = plan.changed_warps()
+        others = warping.collect(doc, asset.tracks, changed, warps, asset.limits)
         # The folder of the file the layer is saved as: its relative paths resolve from there.
         folder = scratch if suffix == ".usdz" else dst.parent
         with Sdf.ChangeBlock():  # the stage hears of the edits once, at the end
@@ -217,7 +224,8 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
                 layer = root_copy(doc, None if repack else folder)
             else:
                 layer = root_in_place(doc, None if repack else folder)
-            author = _Author(doc, layer, into_root=not output.override, limits=asset.limits)
+            clocks = {id(t): w.clock for t, w in zip(changed, warps, strict=True) if w}
+            author = _Author(doc, layer, not output.override, clocks, asset.limits)
             # a track that only follows a warp has no values: warping moves its op's own
             curves = [t for t in changed if not t.follows]
             if output.usd_output == "spline":
@@ -238,13 +246,20 @@ class _Author:
     """Authors the smoothed opinions of one stage into one layer."""
 
     def __init__(
-        self, doc: UsdDocument, layer: Sdf.Layer, into_root: bool, limits: Limits | None = None
+        self,
+        doc: UsdDocument,
+        layer: Sdf.Layer,
+        into_root: bool,
+        clocks: dict[int, TimeWarp] | None = None,
+        limits: Limits | None = None,
     ) -> None:
         """``layer`` is the root layer or a copy of it (edit its opinions in place) or an override
-        layer that sublayers it (add stronger opinions)."""
+        layer that sublayers it (add stronger opinions). ``clocks`` gives, by the ``id`` of a
+        track to author, the time warp that moved its keys (``even``)."""
         self.doc = doc
         self.layer = layer
         self.into_root = into_root
+        self.clocks = clocks or {}
         self.limits = limits or Limits()
         self.order_edits: dict[str, dict[str, list[str]]] = {}
         # per joint array, its baked joints: (index, track, times, between, between_values)
@@ -348,7 +363,7 @@ class _Author:
     def _adds_only(self, track: Track, keys_in_root: bool) -> bool:
         """Whether the keys already are the samples of the specs authored into (not if an
         operation moved them: ``even``)."""
-        return self.into_root and keys_in_root and track.warp is None
+        return self.into_root and keys_in_root and id(track) not in self.clocks
 
     def _samples(
         self, track: Track, times: np.ndarray, between: np.ndarray, between_values: np.ndarray
@@ -403,7 +418,8 @@ class _Author:
         """Samples of a matrix op: the matrices as USD interpolates them at ``times``, with
         the curve as their translation row, so rotation, scale and shear play as before."""
         # the other rows at the times they had (``even`` moved the keys through a warp)
-        at = times if track.warp is None else track.warp.inverse(times)
+        clock = self.clocks.get(id(track))
+        at = times if clock is None else clock.inverse(times)
         matrices = as_interpolated(source.times, source.matrices, at, track.interpolation)
         matrices[:, 3, :3] = values
         _check_finite(track, "baked values", matrices, self.doc.path)
@@ -419,7 +435,8 @@ class _Author:
             adds_only = self._adds_only(first, array.keys_in_root)
             at = times[between] if adds_only else times
             # the other joints at the times they had (a warp of the whole stage moved them all)
-            was = at if first.warp is None else first.warp.inverse(at)
+            clock = self.clocks.get(id(first))
+            was = at if clock is None else clock.inverse(at)
             samples = as_interpolated(array.times, array.samples, was, first.interpolation)
             for index, track, own_times, own_between, between_values in joints:
                 # the joints of one array share their keys, so they share their sample times
