@@ -7,10 +7,10 @@ Runs, in one child process per checkout (``PYTHONPATH=ROOT``):
 * every glTF and GLB under ``fixtures/`` and the tests' synthetic files (strided views,
   shared samplers, sparse and quantised accessors) through a few option sets (``smooth`` by
   default, into the other container, with other tangent options and every path,
-  ``reduce``), and ``smooth`` again on the first set's outputs;
+  ``reduce``, ``even``, ``bake``), and ``smooth`` again on the first set's outputs;
 * every USD layer under ``fixtures/`` (but ``hostile/``, made to crash pxr) through
   ``smooth`` baked, as splines (in its own format and as ``.usdc``), as an override layer,
-  and ``reduce``;
+  ``reduce``, ``even`` and ``bake``;
 * any ``--extra`` files (the benchmark inputs) through ``smooth`` and ``reduce`` (USD:
   ``smooth`` baked and as splines).
 
@@ -60,6 +60,10 @@ OPTION_SETS: dict[str, tuple[str, str, str, dict[str, Any]]] = {
     "usd_spline_usdc": ("USD", "smooth", ".usdc", {"usd_output": "spline"}),
     "usd_override": ("USD", "smooth", ".usda", {"override": True}),
     "usd_reduce": ("USD", "reduce", "same", {}),
+    "even": ("glTF", "even", "same", {}),
+    "usd_even": ("USD", "even", "same", {}),
+    "bake": ("glTF", "bake", "same", {}),
+    "usd_bake": ("USD", "bake", "same", {}),
 }
 EXTRA_SETS = ("smooth", "reduce", "usd_samples", "usd_spline")
 #: What is compared of each track's report, beside its outcome.
@@ -104,13 +108,16 @@ def child(out: Path, corpus: list[Path], extra: list[Path]) -> None:
     """Run every option set on every input with the retime this process imports."""
     import retime
 
-    ops = {"smooth": retime.smooth_file, "reduce": retime.reduce_file}
+    # every operation either checkout has (an older one may lack the newer operations)
+    ops = {op: getattr(retime, f"{op}_file", None) for op in ("smooth", "reduce", "even", "bake")}
     errors: dict[str, str] = {}
     reports: dict[str, list[dict[str, Any]]] = {}
     runs = 0
 
     def one(set_name: str, src: Path, dst: Path, op: str, kwargs: dict[str, Any]) -> None:
         nonlocal runs
+        if ops[op] is None:
+            return
         runs += 1
         try:
             result = ops[op](src, dst, **kwargs)

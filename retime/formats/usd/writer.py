@@ -224,7 +224,7 @@ def write(asset: Asset, plan: Plan, dst: Path, output: UsdOutput) -> None:
                 layer = root_copy(doc, None if repack else folder)
             else:
                 layer = root_in_place(doc, None if repack else folder)
-            clocks = {id(t): w.clock for t, w in zip(changed, warps, strict=True) if w}
+            clocks = {id(t.source): w.clock for t, w in zip(changed, warps, strict=True) if w}
             author = _Author(doc, layer, not output.override, clocks, asset.limits)
             # a track that only follows a warp has no values: warping moves its op's own
             curves = [t for t in changed if not t.follows]
@@ -254,8 +254,9 @@ class _Author:
         limits: Limits | None = None,
     ) -> None:
         """``layer`` is the root layer or a copy of it (edit its opinions in place) or an override
-        layer that sublayers it (add stronger opinions). ``clocks`` gives, by the ``id`` of a
-        track to author, the time warp that moved its keys (``even``)."""
+        layer that sublayers it (add stronger opinions). ``clocks`` gives, by the ``id`` of the
+        ``source`` of a track to author (the tracks authored may be copies, :meth:`_as_cubic`),
+        the time warp that moved its keys (``even``)."""
         self.doc = doc
         self.layer = layer
         self.into_root = into_root
@@ -363,7 +364,7 @@ class _Author:
     def _adds_only(self, track: Track, keys_in_root: bool) -> bool:
         """Whether the keys already are the samples of the specs authored into (not if an
         operation moved them: ``even``)."""
-        return self.into_root and keys_in_root and id(track) not in self.clocks
+        return self.into_root and keys_in_root and id(track.source) not in self.clocks
 
     def _samples(
         self, track: Track, times: np.ndarray, between: np.ndarray, between_values: np.ndarray
@@ -418,7 +419,7 @@ class _Author:
         """Samples of a matrix op: the matrices as USD interpolates them at ``times``, with
         the curve as their translation row, so rotation, scale and shear play as before."""
         # the other rows at the times they had (``even`` moved the keys through a warp)
-        clock = self.clocks.get(id(track))
+        clock = self.clocks.get(id(track.source))
         at = times if clock is None else clock.inverse(times)
         matrices = as_interpolated(source.times, source.matrices, at, track.interpolation)
         matrices[:, 3, :3] = values
@@ -435,7 +436,7 @@ class _Author:
             adds_only = self._adds_only(first, array.keys_in_root)
             at = times[between] if adds_only else times
             # the other joints at the times they had (a warp of the whole stage moved them all)
-            clock = self.clocks.get(id(first))
+            clock = self.clocks.get(id(first.source))
             was = at if clock is None else clock.inverse(at)
             samples = as_interpolated(array.times, array.samples, was, first.interpolation)
             for index, track, own_times, own_between, between_values in joints:
