@@ -390,7 +390,10 @@ class ReduceOptions(Tolerances):
 
 
 #: How ``even`` shares its time warps: one per object, or one for a whole animation.
-WARP_SCOPES = ("node", "animation")
+#: What one time warp of ``even`` moves: see :attr:`EvenOptions.warp`.
+WARP_SCOPES = ("node", "joint", "animation", "scene")
+#: The scopes whose warp is led by :attr:`EvenOptions.lead`.
+LED_SCOPES = ("animation", "scene")
 
 
 def _key_numbers(keys: tuple[Any, ...]) -> str | None:
@@ -410,11 +413,17 @@ class EvenOptions:
             as in ``smooth``; by default one slope per key (speed continuous at keys) and the
             end chords' speed at the ends.
         warp: ``node``: each node (USD: prim) with animated translation is evened, and its
-            other channels (USD: its other xform ops) follow its warp; ``animation``: the
-            translation of :attr:`lead` is evened and one warp moves the whole animation
-            (USD: the stage), for rigs whose parts must stay in step.
-        lead: with ``warp="animation"``, the node (glTF: its name; USD: the prim path)
-            whose translation is evened.
+            other channels (USD: its other animated properties) follow its warp, but the
+            joints of one rig (glTF: a skin; USD: a SkelAnimation) are one body: one warp,
+            led by the rig's topmost joint whose translation can be evened, moves them all;
+            ``joint``: the same, but every joint on its own clock as well (USD cannot
+            store that: its joints share their times); ``animation``: the translation of
+            :attr:`lead` is evened and one warp moves the whole animation (USD: the
+            stage), for parts that must stay in step; ``scene``: the same for every
+            animation of the file at once (glTF exporters such as Blender's write one
+            animation per object; a USD stage is one animation).
+        lead: with ``warp="animation"`` or ``"scene"``, the node (glTF: its name; USD: the
+            prim path) whose translation is evened.
         hold: key numbers (0 is the first) that keep their times: contacts, cuts. Each
             stretch between held keys is evened on its own; the first and last key always
             keep theirs.
@@ -448,15 +457,17 @@ class EvenOptions:
     )
     warp: str = option(
         "node",
-        "node: even each node's (USD: prim's) translation and move its other channels (USD: "
-        "xform ops) with it; animation: one warp from --lead for the whole animation (USD: "
-        "the stage) (default: %(default)s)",
+        "node: even each node's (USD: prim's) translation and move its other channels with "
+        "it, a skinned rig's joints all with its top joint; joint: every joint on its own "
+        "clock too; animation: one warp from --lead for the whole animation (USD: the "
+        "stage); scene: one warp from --lead for every animation of the file (glTF "
+        "exporters write one per object) (default: %(default)s)",
         choices=WARP_SCOPES,
     )
     lead: str = option(
         "",
-        "with --warp animation, the node whose translation is evened (glTF: its name; USD: "
-        "the prim path)",
+        "with --warp animation or scene, the node whose translation is evened (glTF: its "
+        "name; USD: the prim path)",
         metavar="NODE",
     )
     hold: tuple[int, ...] = option(
@@ -480,15 +491,15 @@ class EvenOptions:
     def __post_init__(self) -> None:
         check(self)
         object.__setattr__(self, "hold", tuple(sorted({int(k) for k in self.hold})))
-        if self.warp == "animation" and not self.lead:
+        if self.warp in LED_SCOPES and not self.lead:
             raise UsageError(
-                f"{opt('warp')} animation needs {opt('lead')}: the node whose translation "
+                f"{opt('warp')} {self.warp} needs {opt('lead')}: the node whose translation "
                 "leads the warp",
                 option="lead",
             )
-        if self.lead and self.warp != "animation":
+        if self.lead and self.warp not in LED_SCOPES:
             raise UsageError(
-                f"{opt('lead')} applies only to {opt('warp')} animation", option="lead"
+                f"{opt('lead')} applies only to {opt('warp')} animation or scene", option="lead"
             )
 
     @classmethod

@@ -180,8 +180,12 @@ class Scope(str, enum.Enum):
 
     #: the other animated properties of the lead's object
     OBJECT = "object"
+    #: every animated property of the lead's rig (a glTF skin's joints, a USD SkelAnimation)
+    RIG = "rig"
     #: every animated property of the lead's clip (glTF: its animation; USD: the stage)
     CLIP = "clip"
+    #: every animated property of the asset, in all its clips (USD: the stage, one clip)
+    ASSET = "asset"
 
 
 @dataclass(frozen=True)

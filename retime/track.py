@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Hashable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ._lazy import module
 
@@ -16,6 +16,16 @@ np = module("numpy")
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
+
+
+class Rig(NamedTuple):
+    """A rig a track's object is a part of: ``name``, hashable and the same for every part
+    of one rig (glTF: the skin's index; USD: the SkelAnimation's path), and ``depth``, how
+    many of the rig's joints are above the object (0: a top joint; ``None``: a part that is
+    no joint, such as a USD SkelAnimation's rotations array)."""
+
+    name: Hashable
+    depth: int | None = None
 
 
 class _Keys:
@@ -79,6 +89,10 @@ class Track:
             which animation, where ``target`` alone cannot (glTF: the animation and node
             indices; node names need not be unique). ``None``: the asset is one animation
             and ``target`` names the object (USD prim paths).
+        rig: the rig the object is a part of, if it is one (:class:`Rig`: glTF: the first
+            skin whose joints include the node; USD: the SkelAnimation of a joint, or of an
+            array kept as it is), else ``None``. The parts of one rig are one body: what
+            retimes one retimes them all.
         follows: for an ``unsupported`` track, that its format's writer can move its keys in
             time with its object although no operation reads them (a USD rotation op kept as
             it is): an operation that retimes the object (``even``) lists it as moved by its
@@ -102,6 +116,7 @@ class Track:
     stored_as: str = "float64"
     unsupported: str | None = None
     owner: tuple[Hashable, Hashable] | None = None
+    rig: Rig | None = None
     follows: bool = False
     slopes_written_as: str | None = None
 

@@ -220,8 +220,9 @@ def quaternions(attr, times):
 def test_one_warp_for_the_stage_moves_the_whole_skeleton_animation(tmp_path):
     """``even --warp animation`` with a joint as the lead: the joint's keys move to their new
     times, the joints that are no tracks stay as they were, and the rotations (no track) are
-    at each new time W(s) what they were at s, through the reference's offset and scale. Each
-    joint by its own warp (the default) is left alone, with the reason."""
+    at each new time W(s) what they were at s, through the reference's offset and scale. The
+    default (the rig as one body, led by its top joint) moves it alike; each joint by its own
+    warp (``--warp joint``) is left alone, with the reason."""
     src = build_skeleton_stages(tmp_path)
     out = tmp_path / "out" / "scene.usda"
     result = api.even_file(src, out, warp="animation", lead="/Rig/Anim[Hip]")
@@ -244,10 +245,24 @@ def test_one_warp_for_the_stage_moves_the_whole_skeleton_animation(tmp_path):
     np.testing.assert_allclose(moved, original, rtol=0, atol=2e-6)
     assert np.abs(quaternions(after.GetAttribute("rotations"), s) - original).max() > 0.05
     assert validation_errors(stage) <= validation_errors(source)
+    # the default: the SkelAnimation is one rig, on one clock led by its top joint (Hip, the
+    # only joint that moves), so the file is the one the stage's warp gives
+    result = api.even_file(src, tmp_path / "rig.usda")
+    by = {(t.target, t.label): t for t in result.tracks}
+    assert by["/Rig/Anim[Hip]", "translations"].changed
+    assert by["/Rig/Anim", "rotations"].outcome == {"warped_by": "/Rig/Anim[Hip] translation"}
+    rig_stage = open_stage(tmp_path / "rig.usda")
+    rig = rig_stage.GetPrimAtPath("/Rig/Anim")
+    for name in ("translations", "rotations"):
+        assert rig.GetAttribute(name).GetTimeSamples() == after.GetAttribute(name).GetTimeSamples()
+    np.testing.assert_array_equal(
+        quaternions(rig.GetAttribute("rotations"), s),
+        quaternions(after.GetAttribute("rotations"), s),
+    )
     # a warp per joint: the joints share their times, so none is retimed
-    result = api.even_file(src, tmp_path / "per_joint.usda")
+    result = api.even_file(src, tmp_path / "per_joint.usda", warp="joint")
     (hip,) = [t for t in result.tracks if t.target == "/Rig/Anim[Hip]"]
-    assert not hip.changed and "only one warp for the whole stage moves them" in hip.reason
+    assert not hip.changed and "only one warp for all of them" in hip.reason
     kept = open_stage(tmp_path / "per_joint.usda")
     assert kept.GetPrimAtPath("/Rig/Anim").GetAttribute("rotations").GetTimeSamples() == list(old)
     # as splines the joints stay (USD has no array splines), and so do the rotations with them

@@ -1,9 +1,12 @@
 """``even``: move key times so that translation has an even speed, and move the rest alike.
 
-Tracks are grouped by what shares one time warp: the tracks of one object in one animation
-(a glTF node in one animation, a USD prim), or with ``warp="animation"`` all the tracks of one
-animation (a USD stage is one). Each group has a *lead*, a translation track: the object's
-first translation that can be evened, or the translation of the object named ``lead``. Its
+Tracks are grouped by what shares one time warp (:attr:`retime.options.EvenOptions.warp`):
+the tracks of one object in one animation (a glTF node in one animation, a USD prim), where
+the objects of one rig (a glTF skin's joints, a USD SkelAnimation) are one object; with
+``warp="joint"`` every joint on its own; with ``warp="animation"`` all the tracks of one
+animation (a USD stage is one); with ``warp="scene"`` all the tracks of the file. Each group
+has a *lead*, a translation track: the object's first translation that can be evened (a
+rig's topmost), or the translation of the object named ``lead``. Its
 key values and their order, and its first and last key time, stay; its interior key times
 become those at which the curve through the keys (the options' tangents, by default
 frame-aware with one slope per key) has an even speed (:func:`retime.hermite.even.even_times`),
@@ -33,7 +36,7 @@ from ..hermite import hermite_slopes
 from ..hermite.even import Evening, chord_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
 from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
-from ..options import EvenOptions
+from ..options import LED_SCOPES, EvenOptions
 from ..plan import (
     Outcome,
     Plan,
@@ -156,6 +159,9 @@ def _lead_reason(track: Track, options: EvenOptions) -> str | None:
         return "single key"
     if track.interpolation == STEP:
         return "STEP keys jump between held values: there is no speed to even"
+    values = track.key_values
+    if (values == values[:1]).all():
+        return "it does not move: there is no speed to even"
     beyond = [k for k in options.hold if k >= track.keys]
     if beyond:
         return f"{opt('hold')} names key {beyond[0]}, but the track has keys 0..{track.keys - 1}"
@@ -173,6 +179,7 @@ class _Group(NamedTuple):
     lead: int | None
     members: list[int]
     reason: str | None = None
+    scope: Scope = Scope.OBJECT
 
 
 def _groups(tracks: Sequence[Track], options: EvenOptions) -> list[_Group]:
@@ -180,12 +187,25 @@ def _groups(tracks: Sequence[Track], options: EvenOptions) -> list[_Group]:
     found: dict[Hashable, list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
         clip, obj = _owner(track)
-        found[(clip, obj) if options.warp == "node" else clip].append(i)
-    if options.warp == "node":
+        if options.warp == "scene":
+            found[None].append(i)
+        elif options.warp == "animation":
+            found[clip].append(i)
+        elif options.warp == "node" and track.rig is not None:
+            found[clip, _Body(track.rig.name)].append(i)
+        else:
+            found[clip, obj].append(i)
+    if options.warp not in LED_SCOPES:
         return [_object_group(tracks, members, options) for members in found.values()]
     if tracks and not any(_is_lead(t, options) for t in tracks):
         raise RetimeError(f"no animated translation of {quote(options.lead)} ({opt('lead')})")
     return [_animation_group(tracks, members, options) for members in found.values()]
+
+
+class _Body(NamedTuple):
+    """The object a rig's parts are grouped as (never equal to an object of a track)."""
+
+    rig: Hashable
 
 
 def _check_hold(tracks: Sequence[Track], options: EvenOptions) -> None:
@@ -196,9 +216,9 @@ def _check_hold(tracks: Sequence[Track], options: EvenOptions) -> None:
     if not options.hold:
         return
     chosen = (
-        (t for t in tracks if t.path == "translation")
-        if options.warp == "node"
-        else (t for t in tracks if _is_lead(t, options))
+        (t for t in tracks if _is_lead(t, options))
+        if options.warp in LED_SCOPES
+        else (t for t in tracks if t.path == "translation")
     )
     keys = [t.keys for t in chosen if not t.unsupported and t.keys >= 2 and t.interpolation != STEP]
     if keys and options.hold[-1] >= max(keys):
@@ -216,29 +236,57 @@ def _is_lead(track: Track, options: EvenOptions) -> bool:
 
 
 def _object_group(tracks: Sequence[Track], members: list[int], options: EvenOptions) -> _Group:
+    """The group of one object's tracks, or of one rig's (led by its topmost joint whose
+    translation can be evened: the rig's parts are one body, on one clock)."""
     moves = [i for i in members if tracks[i].path == "translation"]
+    rig = options.warp == "node" and tracks[members[0]].rig is not None
+    if rig:
+        moves.sort(key=lambda i: _depth(tracks[i]))
+    scope = Scope.RIG if rig else Scope.OBJECT
+    whose = "its rig" if rig else "its object"
     for i in moves:
         if _lead_reason(tracks[i], options) is None:
-            return _Group(i, members)
+            return _Group(i, members, scope=scope)
     if not moves:
-        return _Group(None, members, "no animated translation of its object to even")
-    return _Group(None, members, "its object's translation is not evened")
+        return _Group(None, members, f"no animated translation of {whose} to even", scope)
+    if rig:
+        return _Group(None, members, "no translation of its rig can be evened", scope)
+    return _Group(None, members, "its object's translation is not evened", scope)
+
+
+def _depth(track: Track) -> float:
+    """How deep in its rig a track's object is (a part that is no joint: last)."""
+    depth = None if track.rig is None else track.rig.depth
+    return math.inf if depth is None else depth
 
 
 def _animation_group(tracks: Sequence[Track], members: list[int], options: EvenOptions) -> _Group:
     leads = [i for i in members if _is_lead(tracks[i], options)]
-    if len({_owner(tracks[i]) for i in leads}) > 1:
+    owners = {_owner(tracks[i]) for i in leads}
+    if len({obj for _, obj in owners}) > 1:
         raise RetimeError(
             f"several animated objects are named {quote(options.lead)} ({opt('lead')})"
         )
+    if len(owners) > 1:  # one object, animated in several animations of a scene warp
+        raise RetimeError(
+            f"{quote(options.lead)} ({opt('lead')}) is animated in {len(owners)} animations: "
+            f"one clock for the scene needs one translation to lead it (use {opt('warp')} "
+            "animation to even each animation on its own)"
+        )
+    scope = Scope.ASSET if options.warp == "scene" else Scope.CLIP
     if not leads:
         return _Group(
-            None, members, f"no translation of {opt('lead')} {quote(options.lead)} in its animation"
+            None,
+            members,
+            f"no translation of {opt('lead')} {quote(options.lead)} in its animation",
+            scope,
         )
     why = _lead_reason(tracks[leads[0]], options)
     if why is not None:
-        return _Group(None, members, f"the translation of {opt('lead')} is not evened: {why}")
-    return _Group(leads[0], members)
+        return _Group(
+            None, members, f"the translation of {opt('lead')} is not evened: {why}", scope
+        )
+    return _Group(leads[0], members, scope=scope)
 
 
 def _held(options: EvenOptions, keys: int) -> Any:
@@ -677,7 +725,6 @@ def plan(
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
     warps: list[Warp] = []
-    scope = Scope.OBJECT if options.warp == "node" else Scope.CLIP
     _check_hold(tracks, options)
     groups = _groups(tracks, options)
     shapes: dict[tuple[int, ...], list[int]] = defaultdict(list)
@@ -695,7 +742,7 @@ def plan(
     for group in groups:
         if group.lead is None:
             for i in group.members:
-                own = options.warp == "node" and tracks[i].path == "translation"
+                own = options.warp not in LED_SCOPES and tracks[i].path == "translation"
                 reasons[i] = (_lead_reason(tracks[i], options) if own else None) or group.reason
             continue
         lead = tracks[group.lead]
@@ -732,5 +779,5 @@ def plan(
                 keys_after=warped.keys,
                 max_error_deg=_number(_deviation(tracks[i], warped, evened.warp)),
             )
-        warps.append(Warp(evened.warp, tuple(sorted(moved)), scope, label))
+        warps.append(Warp(evened.warp, tuple(sorted(moved)), group.scope, label))
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes, warps)

@@ -11,7 +11,7 @@ import numpy as np
 
 from ...errors import opt
 from ...options import Limits
-from ...track import CUBIC, LINEAR, STEP, Track, key_problem
+from ...track import CUBIC, LINEAR, STEP, Rig, Track, key_problem
 from ..base import Asset
 from .accessors import check_layout, read_accessor
 from .container import GltfDocument, kind, objects, read_document, show
@@ -39,7 +39,52 @@ def _node_name(doc: GltfDocument, node: int | None) -> str:
     return name if isinstance(name, str) and name else f"node {node}"
 
 
-def _read_channel(doc: GltfDocument, a: int, c: int, samplers: list[dict[str, Any]]) -> Track:
+def _rigs(doc: GltfDocument) -> dict[int, Rig]:
+    """The rig of each node that is a joint of a skin: the first skin listing it, and how
+    many of that skin's joints are its ancestors. Skins and children that are not what the
+    spec says (not lists, indices out of range, a cycle) are not followed: a rig is an
+    extra, never a reason to refuse a file."""
+    nodes = doc.json.get("nodes")
+    skins = doc.json.get("skins")
+    if not isinstance(nodes, list) or not isinstance(skins, list):
+        return {}
+    count = len(nodes)
+    parent: dict[int, int] = {}
+    for index, node in enumerate(nodes):
+        children = node.get("children") if isinstance(node, dict) else None
+        for child in children if isinstance(children, list) else ():
+            if _is_index(child, count) and child not in parent:
+                parent[child] = index
+    rigs: dict[int, Rig] = {}
+    for s, skin in enumerate(skins):
+        joints = skin.get("joints") if isinstance(skin, dict) else None
+        members = {j for j in joints if _is_index(j, count)} if isinstance(joints, list) else set()
+        above: dict[int, int] = {}  # per node walked: how many members are its ancestors
+        for joint in sorted(members - rigs.keys()):
+            # walk up to a node already counted, the root, or (a hostile file) a cycle, then
+            # count down the walk: each node is walked once a skin, so the cost is linear
+            walk: list[int] = []
+            on_walk: set[int] = set()
+            node: int | None = joint
+            while node is not None and node not in above and node not in on_walk:
+                walk.append(node)
+                on_walk.add(node)
+                node = parent.get(node)
+            depth = above[node] + (node in members) if node is not None and node in above else 0
+            for walked in reversed(walk):
+                above[walked] = depth
+                depth += walked in members
+            rigs[joint] = Rig(s, above[joint])
+    return rigs
+
+
+def _is_index(value: Any, count: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < count
+
+
+def _read_channel(
+    doc: GltfDocument, a: int, c: int, samplers: list[dict[str, Any]], rigs: dict[int, Rig]
+) -> Track:
     anim = doc.json["animations"][a]
     channel = anim["channels"][c]
     where = f"animations[{a}].channels[{c}]"
@@ -111,6 +156,7 @@ def _read_channel(doc: GltfDocument, a: int, c: int, samplers: list[dict[str, An
         stored_as="float32",  # what the writer stores slopes in (spec: float outputs)
         slopes_written_as="float32",  # whatever the options: glTF has none
         owner=(a, node),
+        rig=None if node is None else rigs.get(node),
     )
 
 
@@ -131,6 +177,7 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
     objects(path, doc.json, "nodes")  # target nodes are looked up by index
     check_layout(doc)
     tracks: list[Track] = []
+    rigs = _rigs(doc)
     try:
         for a, anim in enumerate(objects(path, doc.json, "animations")):
             channels = objects(path, anim, "channels", f"animations[{a}]")
@@ -138,7 +185,7 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
             samplers = objects(path, anim, "samplers", f"animations[{a}]") if channels else []
             for c, _ in enumerate(channels):
                 try:
-                    tracks.append(_read_channel(doc, a, c, samplers))
+                    tracks.append(_read_channel(doc, a, c, samplers, rigs))
                 except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
                     # JSON of an unexpected shape (a string where an object belongs, ...).
                     raise doc.error(

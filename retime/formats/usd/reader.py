@@ -240,7 +240,9 @@ def _other_attributes(prim: Usd.Prim, read: set[str], context: _Context) -> Iter
         if attr and (attr.GetNumTimeSamples() > 1 or attr.HasSpline()):
             reason = UNORDERED_OP if name.startswith("xformOp:") else OTHER_ATTRIBUTE
             times = key_times(attr, context)
-            yield left_alone(str(prim.GetPath()), name, reason, "property", times=times)
+            yield left_alone(
+                str(prim.GetPath()), name, reason, "property", follows=True, times=times
+            )
 
 
 def _op_tracks(prim: Usd.Prim, ops: tuple[_Op, ...], context: _Context) -> Iterator[Track]:

@@ -17,12 +17,13 @@ animation alike (the writer's :mod:`.warping`).
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import replace
 
 import numpy as np
 from pxr import Usd
 
 from ...errors import RetimeError
-from ...track import Track
+from ...track import Rig, Track
 from .keys import STORED_AS, KeyContext, Keys, ValueType, key_times, read_keys
 from .model import ArraySource, JointSource, left_alone
 
@@ -78,7 +79,8 @@ def animation_tracks(prim: Usd.Prim, context: KeyContext) -> Iterator[Track]:
         other = prim.GetAttribute(name)
         if other and other.ValueMightBeTimeVarying():
             times = key_times(other, context)
-            yield left_alone(path, name, reason, channel, follows=True, times=times)
+            kept = left_alone(path, name, reason, channel, follows=True, times=times)
+            yield replace(kept, rig=Rig(path))
 
 
 def _joint_tracks(
@@ -121,4 +123,6 @@ def _joint_tracks(
             source=JointSource(array, index, joints[index]),
             label="translations",
             stored_as=STORED_AS[value_type.precision],
+            # a joint path names its ancestors: ``Hips/Spine`` is one below ``Hips``
+            rig=Rig(path, joints[index].count("/")),
         )

@@ -1,4 +1,4 @@
-"""Moving a retimed prim's other animated xform ops through its time warp (``even``).
+"""Moving a retimed prim's other animated properties through its time warp (``even``).
 
 The reader makes tracks of translate ops only, and ``even`` moves those itself. A prim whose
 translation is retimed has other ops (rotate, orient, scale, transform) that must follow the
@@ -71,9 +71,10 @@ def _warps(
     per_prim: dict[str, TimeWarp] = {}
     for track, warp in zip(changed, warps, strict=True):
         if warp is not None:
-            if warp.scope is Scope.CLIP:
+            if warp.scope in (Scope.CLIP, Scope.ASSET):
                 return {}, warp.clock
-            per_prim[track.target] = warp.clock
+            # a joint's track is named after its joint: the prim is its SkelAnimation
+            per_prim[animation_of(track) or track.target] = warp.clock
     return per_prim, None
 
 
@@ -106,6 +107,12 @@ def collect(
     for track in changed:
         if track.follows:
             following.setdefault(track.target, set()).add(track.label)
+    # the animated attributes that are no xform ops (a camera's focal length), which the
+    # reader lists as following their prim
+    others: dict[str, list[str]] = {}
+    for track in tracks:
+        if track.follows and not track.label.startswith("xformOp:"):
+            others.setdefault(track.target, []).append(track.label)
     joints = joint_animations(tracks)
     stage = doc.stage
     prims = (
@@ -119,15 +126,15 @@ def collect(
         warp = everywhere or per_prim[path]
         if prim.IsInstanceProxy():
             continue
-        if everywhere is not None and prim.GetTypeName() == "SkelAnimation":
+        if prim.GetTypeName() == "SkelAnimation":
             names = following.get(path, set()) | (set() if path in joints else {"translations"})
             found.extend(_moved_arrays(prim, [a for a in ARRAYS if a in names], warp, doc, limits))
             continue
-        if not prim.IsA(UsdGeom.Xformable):
-            continue
         seen = set(tracked.get(path, ()))
-        for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
-            attr = op.GetAttr()
+        ops = UsdGeom.Xformable(prim).GetOrderedXformOps() if prim.IsA(UsdGeom.Xformable) else []
+        attrs = [op.GetAttr() for op in ops]
+        attrs += [prim.GetAttribute(name) for name in others.get(path, ())]
+        for attr in attrs:
             if attr.GetName() in seen:
                 continue
             seen.add(attr.GetName())

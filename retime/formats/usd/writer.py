@@ -88,12 +88,12 @@ SCALAR_SPLINES = (
 
 
 #: Why a SkelAnimation's joints are not retimed each by a warp of its own (``even`` per
-#: object): they share one array's sample times, and the joint rotations, which are no
-#: tracks, would need the same warp. One warp of the whole stage (a clip's,
-#: :attr:`retime.plan.Scope.CLIP`) moves them all.
+#: joint): they share one array's sample times, and the joint rotations, which are no
+#: tracks, would need the same warp. One warp of the rig or of the whole stage
+#: (:attr:`retime.plan.Scope.RIG`, ``CLIP``) moves them all.
 RETIMED_JOINTS = (
-    "a skeleton joint: its SkelAnimation's joints share their times, so only one warp for the "
-    "whole stage moves them"
+    "a skeleton joint: its SkelAnimation's joints share their times, so only one warp for "
+    "all of them (its rig's, or the whole stage's) moves them"
 )
 #: Why a SkelAnimation's other arrays do not follow the warp: they share their sample times
 #: with its joint translations, which are not written.
@@ -122,7 +122,7 @@ def leaves_alone(asset: Asset, plan: Plan, output: UsdOutput) -> list[str | None
                 reasons[i] = warping.why_unmoved(doc, track, warp, asset.limits)
             elif (
                 warp is not None
-                and warp.scope is not Scope.CLIP
+                and warp.scope is Scope.OBJECT
                 and isinstance(track.source, JointSource)
             ):
                 reasons[i] = RETIMED_JOINTS
