@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 from . import batch
 from ._lazy import module
 from .batch import Job, find_inputs
+from .batch.discovery import check_resumable, up_to_date
 from .errors import RetimeError, UsageError, opt
 from .formats import FORMATS
 from .operations import INSPECTED, forecast, operation_options
@@ -161,12 +162,10 @@ def run_files(
     its address to (see :mod:`retime.cluster`). The workers must see the inputs and
     outputs at the same paths; the results are those of a local batch.
     """
+    check_resumable(in_place, skip_existing)
     pairs = find_inputs(inputs, output, in_place=in_place)
-    todo = (
-        find_inputs(inputs, output, in_place=in_place, skip_existing=True)
-        if skip_existing
-        else pairs
-    )
+    # the folders are walked once: what is up to date is left out of what was found
+    todo = [p for p in pairs if not up_to_date(*p)] if skip_existing else pairs
     if skip_existing and pairs and not todo:
         return BatchResult([], up_to_date=len(pairs))
     work = _jobs(operation, todo, options, kwargs, dry_run)

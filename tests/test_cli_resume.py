@@ -49,3 +49,18 @@ def test_skip_existing_in_place_is_a_usage_error(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert_no_traceback(proc)
     assert "--skip-existing needs --output" in proc.stderr
+
+
+def test_a_resumed_batch_walks_its_folders_once(tmp_path: Path, monkeypatch) -> None:
+    """Resuming walks each input folder once (a batch over a big share pays for every walk),
+    and still counts the inputs that are up to date."""
+    from retime import api
+    from retime.batch import discovery
+
+    src, out = _tree(tmp_path), tmp_path / "out"
+    assert api.smooth_files([src], out).files
+    walks = []
+    walk = discovery._files_in
+    monkeypatch.setattr(discovery, "_files_in", lambda *a, **k: walks.append(a) or walk(*a, **k))
+    result = api.smooth_files([src], out, skip_existing=True)
+    assert len(walks) == 1 and result.up_to_date == 3 and not result.files

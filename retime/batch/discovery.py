@@ -62,11 +62,7 @@ def find_inputs(
     """
     if in_place == (output is not None):
         raise UsageError(f"give either {opt('output')} or {opt('in_place')}", option="in_place")
-    if in_place and skip_existing:
-        raise UsageError(
-            f"{opt('skip_existing')} needs {opt('output')}: in place, every output exists",
-            option="skip_existing",
-        )
+    check_resumable(in_place, skip_existing)
     out = None if output is None else Path(output)
     pairs: list[tuple[Path, Path]] = []
     single = len(inputs) == 1 and not Path(inputs[0]).is_dir()
@@ -100,6 +96,16 @@ def find_inputs(
     if skip_existing:
         return [(src, dst) for src, dst in pairs if not up_to_date(src, dst)]
     return pairs
+
+
+def check_resumable(in_place: bool, skip_existing: bool) -> None:
+    """Refuse ``skip_existing`` with ``in_place`` (a :class:`UsageError`): in place, every
+    output exists."""
+    if in_place and skip_existing:
+        raise UsageError(
+            f"{opt('skip_existing')} needs {opt('output')}: in place, every output exists",
+            option="skip_existing",
+        )
 
 
 def up_to_date(src: Path, dst: Path) -> bool:
