@@ -282,7 +282,7 @@ REDUCE_PATHS = ("translation", "rotation", "scale", "weights")
 @dataclass(frozen=True)
 class Tolerances:
     """How far keys written in place of a motion may stray from it, per property: the
-    tolerances of ``reduce`` and ``bake``.
+    tolerances of ``reduce`` and ``bake``, and of the channels ``even`` moves through a warp.
 
     Attributes:
         tolerance: the largest distance between the original and the new translation, in
@@ -299,21 +299,28 @@ class Tolerances:
         "largest translation error, in metres (default: %(default)s = 0.1 mm)",
         metavar="D",
         minimum_value=0.0,
+        group="tolerances",
     )
     angle_tolerance: float = option(
         0.05,
         "largest rotation error, in degrees (default: %(default)s)",
         metavar="DEG",
         minimum_value=0.0,
+        group="tolerances",
     )
     scale_tolerance: float = option(
-        1e-4, "largest scale error (default: %(default)s)", metavar="S", minimum_value=0.0
+        1e-4,
+        "largest scale error (default: %(default)s)",
+        metavar="S",
+        minimum_value=0.0,
+        group="tolerances",
     )
     weight_tolerance: float = option(
         1e-3,
         "largest morph weight error (default: %(default)s)",
         metavar="W",
         minimum_value=0.0,
+        group="tolerances",
     )
 
     def __post_init__(self) -> None:
@@ -402,8 +409,10 @@ def _key_numbers(keys: tuple[Any, ...]) -> str | None:
 
 
 @dataclass(frozen=True)
-class EvenOptions:
-    """How ``even`` retimes keys for an even speed, and what moves with them.
+class EvenOptions(Tolerances):
+    """How ``even`` retimes keys for an even speed, and what moves with them, and how far
+    the channels it moves may stray from their original between keys (:class:`Tolerances`:
+    a cubic rotation gets keys until it stays within them).
 
     Attributes:
         method, ends, continuity: the tangents the evened curve is measured and written with,

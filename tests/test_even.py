@@ -433,8 +433,8 @@ def test_inspect_forecasts_even(tmp_path: Path) -> None:
 @needs_node
 def test_a_cubic_rotation_stays_valid_and_says_how_close_it_is(tmp_path: Path) -> None:
     """A CUBICSPLINE rotation keyed at other times: its added keys are unit quaternions (the
-    validator's rule), which a normalised cubic cannot split exactly; the outcome's
-    ``max_error_deg`` is what three.js shows, and it is small."""
+    validator's rule), which a normalised cubic cannot split exactly: keys are added until it
+    is within ``--angle-tolerance``; the outcome's ``max_error`` is what three.js shows."""
     turn_times = np.array([0, 0.6, 1.3, 1.9, 2.1, 2.9, 3.7])
     quats = quaternion_about(np.array([0.2, 1, 0.1]), np.array([0.0, 30, 70, 110, 160, 200, 250]))
     ins, outs = hermite_slopes_of(turn_times, quats)
@@ -449,12 +449,12 @@ def test_a_cubic_rotation_stays_valid_and_says_how_close_it_is(tmp_path: Path) -
     )
     out = tmp_path / "cubic_even.glb"
     moved = api.even_file(src, out).tracks[1]
-    assert moved.changed and 0 < moved.outcome["max_error_deg"] < 0.1
+    assert moved.changed and 0 < moved.outcome["max_error"] <= moved.outcome["tolerance"] == 0.05
     assert node_tools.validator_codes(out, node_tools.WARNING) == set()
     old, new = only(src).times.astype(np.float64), only(out).times.astype(np.float64)
     s = np.linspace(0.0, 4.0, 401)
     seen = rotation_angle_deg(rotations(src, s), rotations(out, np.interp(s, old, new)))
-    assert seen.max() <= moved.outcome["max_error_deg"] * 1.05 + 1e-4
+    assert seen.max() <= moved.outcome["max_error"] * 1.05 + 1e-4
 
 
 def rotations(path: Path, times: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from .._lazy import module
 from .curve import evaluate
 from .interpolation import CUBIC, LINEAR, STEP
-from .playback import rotation_angle_of_units, slerp
+from .playback import norm, rotation_angle_of_units, slerp
 
 np = module("numpy")
 
@@ -118,16 +118,46 @@ class Keys(NamedTuple):
     out_slopes: Array | None = None
 
 
+#: Times at which each segment of a moved track is compared with the original (evenly spaced
+#: inside it): sub-frame times for a sparse export's keys, dense enough that the error, a
+#: smooth bump between two keys, peaks within a fraction of a percent of the largest sample.
+CHECK_SAMPLES = 32
+
+#: At most this many rounds of halving a cubic rotation's segments (:func:`warp_keys`): each
+#: round halves every segment still out of tolerance, so the shortest is ``2⁻⁴⁰`` of its
+#: first length; the key spacing stops it long before.
+MAX_ROUNDS = 40
+
+
+def played(keys: Keys, interpolation: str, at: Array, *, rotation: bool = False) -> Array:
+    """What a player shows of a track at times ``at`` inside its span, ``(m, k)``: the glTF
+    CUBICSPLINE Hermite, the straight line (the slerp for a rotation) or the held value; a
+    rotation normalised, as players show it (``nan`` at a zero quaternion)."""
+    cubic = interpolation == CUBIC
+    value = _values_at(keys, interpolation, at, rotation and not cubic).values
+    if rotation and cubic:
+        with np.errstate(invalid="ignore", divide="ignore"):  # a zero quaternion: nan
+            return value / norm(value)[:, None]
+    return value
+
+
 def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Keys:
-    """Values (and slopes) of a track at times ``at`` inside its span, as a player has them."""
+    """Values (and slopes) of a track at times ``at`` inside its span, for keys added there.
+
+    A cubic rotation's key is the curve as players show it, ``n = H / |H|``, a unit
+    quaternion as glTF requires of a key, with that curve's slope
+    ``n' = (H' - n (n · H')) / |H|`` (the derivative of ``H / |H|``: the part of ``H'`` across
+    the direction, shrunk by the length). A zero ``H`` has no direction; it stays as it is.
+    """
     t, v = keys.times, keys.values
     seg = np.clip(np.searchsorted(t, at, side="right") - 1, 0, t.size - 2)
     if interpolation == CUBIC:
         value, slope = evaluate(t, v, keys.in_slopes, keys.out_slopes, at)
-        if rotation:  # a key must be a unit quaternion; players normalise between keys
-            norm = np.linalg.norm(value, axis=1, keepdims=True)
-            norm = np.where(norm > 0, norm, 1.0)  # a zero quaternion has no direction to keep
-            value, slope = value / norm, slope / norm
+        if rotation:
+            length = norm(value)[:, None]
+            length = np.where(length > 0, length, 1.0)
+            value = value / length
+            slope = (slope - value * np.einsum("ij,ij->i", value, slope)[:, None]) / length
         return Keys(at, value, slope, slope.copy())
     u = (at - t[seg]) / (t[seg + 1] - t[seg])
     if rotation and interpolation == LINEAR:
@@ -137,7 +167,72 @@ def _values_at(keys: Keys, interpolation: str, at: Array, rotation: bool) -> Key
     return Keys(at, v[seg].copy())
 
 
-def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool = False) -> Keys:
+def _merged(keys: Keys, extra: Keys) -> Keys:
+    """``keys`` and ``extra`` in one track, in time order."""
+    order = np.argsort(np.concatenate([keys.times, extra.times]), kind="stable")
+
+    def merged(a: Array | None, b: Array | None) -> Array | None:
+        return None if a is None or b is None else np.concatenate([a, b])[order]
+
+    return Keys(
+        merged(keys.times, extra.times),  # type: ignore[arg-type]
+        merged(keys.values, extra.values),  # type: ignore[arg-type]
+        merged(keys.in_slopes, extra.in_slopes),
+        merged(keys.out_slopes, extra.out_slopes),
+    )
+
+
+def _difference(a: Array, b: Array, rotation: bool) -> Array:
+    """Per row: the rotation angle between unit quaternions (radians), else the distance."""
+    if rotation:
+        return rotation_angle_of_units(a, b)
+    return norm(a - b)
+
+
+def segment_errors(
+    original: Keys, keys: Keys, interpolation: str, *, rotation: bool, samples: int
+) -> Array:
+    """The largest difference between the track ``keys`` and the ``original`` on each segment
+    of ``keys`` (same span, same times), at ``samples`` evenly spaced times inside it, as a
+    player shows both: ``(n - 1,)``, ``nan`` where a rotation has no direction."""
+    t = keys.times
+    u = (np.arange(samples) + 0.5) / samples
+    at = (t[:-1, None] + np.diff(t)[:, None] * u).ravel()
+    at = np.clip(at, original.times[0], original.times[-1])
+    a = played(keys, interpolation, at, rotation=rotation)
+    b = played(original, interpolation, at, rotation=rotation)
+    with np.errstate(invalid="ignore"):
+        return _difference(a, b, rotation).reshape(t.size - 1, samples).max(axis=1)
+
+
+def _refined(warp: TimeWarp, original: Keys, keys: Keys, tolerance: float, gap: float) -> Keys:
+    """A cubic rotation's keys (``original`` with keys added where the warp bends) with more
+    keys on the original's normalised curve, until each segment plays within ``tolerance``
+    (radians) of the original at :data:`CHECK_SAMPLES` times: every segment out of it is
+    halved, round after round, unless its halves would be shorter than ``gap`` once moved
+    through ``warp`` (the closest keys may be there). The original's own segments between
+    two of its keys are its curve already; only those next to an added key can stray."""
+    for _ in range(MAX_ROUNDS):
+        t = keys.times
+        errors = segment_errors(original, keys, CUBIC, rotation=True, samples=CHECK_SAMPLES)
+        with np.errstate(invalid="ignore"):  # nan: no direction to keep, nothing to refine
+            halve = (errors > tolerance) & (np.diff(warp(t)) / 2 >= gap)
+        if not halve.any():
+            break
+        middle = (t[:-1][halve] + t[1:][halve]) / 2
+        keys = _merged(keys, _values_at(original, CUBIC, middle, rotation=True))
+    return keys
+
+
+def warp_keys(
+    warp: TimeWarp,
+    keys: Keys,
+    interpolation: str,
+    *,
+    rotation: bool = False,
+    tolerance: float | None = None,
+    gap: float = 0.0,
+) -> Keys:
     """``keys`` moved through ``warp`` so that the track plays ``x(W⁻¹(t))`` (module docstring).
 
     Keys are added where the warp bends inside a segment (:meth:`TimeWarp.added_times`; not
@@ -145,28 +240,22 @@ def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool 
     cubic slope is divided by the rate of the warp on its side of the key. ``rotation``: values
     are quaternions, and LINEAR keys are added on the slerp. The added keys are exact: on each
     segment of the result the warp is linear, and a linear change of time is what every
-    interpolation commutes with. One case is not: a cubic rotation is played normalised, and
-    its added key must be a unit quaternion, so it is the curve's value and slope divided by
-    the value's length (the direction and its rate of change are the curve's, but not the
-    segments on either side); :func:`rotation_deviation` measures what that costs.
+    interpolation commutes with. One case is not: a cubic rotation ``H`` is played normalised,
+    ``H / |H|``, and its added key must be a unit quaternion, which no pair of cubics through
+    it plays exactly; its added keys are on ``H / |H|`` with that curve's slope
+    (:func:`_values_at`), and with a ``tolerance`` (radians) more are added, halving the
+    segments next to them until they play within it of the original (:func:`_refined`), no
+    two closer than ``gap`` in the new times. :func:`deviation` measures the result.
     """
     t = np.asarray(keys.times, dtype=np.float64)
     cubic = interpolation == CUBIC
     if interpolation != STEP and t.size >= 2:
         added = warp.added_times(t)
         if added.size:
-            extra = _values_at(keys, interpolation, added, rotation)
-            order = np.argsort(np.concatenate([t, added]), kind="stable")
-
-            def merged(a: Array | None, b: Array | None) -> Array | None:
-                return None if a is None or b is None else np.concatenate([a, b])[order]
-
-            keys = Keys(
-                merged(keys.times, extra.times),
-                merged(keys.values, extra.values),
-                merged(keys.in_slopes, extra.in_slopes),
-                merged(keys.out_slopes, extra.out_slopes),
-            )
+            original = keys
+            keys = _merged(keys, _values_at(keys, interpolation, added, rotation))
+            if cubic and rotation and tolerance is not None:
+                keys = _refined(warp, original, keys, tolerance, gap)
             t = keys.times
     new = warp(t)
     if not cubic or t.size < 2:
@@ -179,16 +268,27 @@ def warp_keys(warp: TimeWarp, keys: Keys, interpolation: str, *, rotation: bool 
     )
 
 
-def rotation_deviation(warp: TimeWarp, old: Keys, new: Keys, samples: int = 16) -> float:
-    """The largest angle, in radians, between a cubic rotation track as it was at ``s`` and
-    moved through ``warp`` at ``W(s)``, both normalised as players show them; ``samples``
-    times on each segment of the moved track. ``nan`` where the track passes through a zero
-    quaternion (no rotation at all)."""
-    u = np.linspace(0.0, 1.0, samples + 1)[:-1]
+def deviation(
+    warp: TimeWarp,
+    old: Keys,
+    new: Keys,
+    interpolation: str,
+    *,
+    rotation: bool = False,
+    samples: int = 2 * CHECK_SAMPLES,
+) -> float:
+    """The largest difference between a track as it was at ``s`` and moved through ``warp``
+    (:func:`warp_keys`) at ``W(s)``, as a player shows both, at ``samples`` times inside each
+    segment of the moved track ``new`` and at its keys: for a rotation the angle in radians
+    (both normalised), else the distance between the values in the track's own units. ``nan``
+    where a cubic rotation passes through a zero quaternion (no rotation at all). STEP keys
+    hold the same values over the moved intervals: 0."""
+    if interpolation == STEP or new.times.size < 2:
+        return 0.0
+    u = np.arange(samples) / samples
     at = np.append((new.times[:-1, None] + np.diff(new.times)[:, None] * u).ravel(), new.times[-1])
-    played, _ = evaluate(new.times, new.values, new.in_slopes, new.out_slopes, at)
-    was, _ = evaluate(old.times, old.values, old.in_slopes, old.out_slopes, warp.inverse(at))
-    with np.errstate(invalid="ignore", divide="ignore"):  # zero quaternions: nan, no angle
-        a = played / np.linalg.norm(played, axis=1, keepdims=True)
-        b = was / np.linalg.norm(was, axis=1, keepdims=True)
-    return float(np.max(rotation_angle_of_units(a, b)))
+    was = np.clip(warp.inverse(at), old.times[0], old.times[-1])
+    a = played(new, interpolation, at, rotation=rotation)
+    b = played(old, interpolation, was, rotation=rotation)
+    with np.errstate(invalid="ignore"):
+        return float(np.max(_difference(a, b, rotation)))

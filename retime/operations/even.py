@@ -32,7 +32,8 @@ from ..errors import RetimeError, UsageError, name_options, opt, quote
 from ..hermite import hermite_slopes
 from ..hermite.even import Evening, chord_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
-from ..hermite.warp import Keys, TimeWarp, rotation_deviation, warp_keys
+from ..hermite.playback import as_stored
+from ..hermite.warp import Keys, TimeWarp, deviation, warp_keys
 from ..options import EvenOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, is_unchanged, unchanged
 from ..track import CUBIC, STEP, Track
@@ -320,6 +321,28 @@ def _cv(x: float | None) -> str:
     return "-" if x is None else f"{x:.2g}"
 
 
+def _worst(tracks: Sequence[Reported]) -> str:
+    """The largest deviation of the warped tracks through the warp, per unit, for the
+    summary line (``" (within 0.049° and 2.1e-07 m of the original)"``), and how many are
+    beyond their tolerance; empty without a measured one."""
+    worst: dict[str, float] = {}
+    beyond = 0
+    for t in tracks:
+        o = t.outcome
+        if t.changed and isinstance(o, Warped) and o.max_error is not None:
+            unit = ERROR_UNITS.get(t.path, "")
+            worst[unit] = max(worst.get(unit, 0.0), o.max_error)
+            beyond += o.beyond
+    if not worst:
+        return ""
+    units = [u for u in ERROR_UNITS.values() if u in worst] + [
+        u for u in worst if u not in ERROR_UNITS.values()
+    ]
+    within = " and ".join(f"{worst[u]:.2g}{u}" for u in units)
+    over = f"; {beyond} beyond tolerance (why: --dry-run -v)" if beyond else ""
+    return f" (within {within} of the original{over})"
+
+
 class EvenOutcome(Outcome):
     """What ``even`` measured of a track: :class:`Evened` for a lead, :class:`Warped` for a
     track moved with one."""
@@ -346,7 +369,7 @@ class EvenOutcome(Outcome):
             parts.append(f"{uneven} cannot be even (why: --dry-run -v)")
         speed = f" ({'; '.join(parts)})" if parts else ""
         warped = f", warped {moved} with {'them' if len(leads) > 1 else 'it'}" if moved else ""
-        return Summary(len(leads), speed + warped)
+        return Summary(len(leads), speed + warped + _worst(tracks))
 
     @classmethod
     def cell(
@@ -412,17 +435,39 @@ class Evened(EvenOutcome):
         return text
 
 
+#: How each property's deviation is written after its number (the tolerance's unit).
+ERROR_UNITS = {"rotation": "°", "translation": " m", "scale": " in scale", "weights": " in weight"}
+
+
+def _error_text(path: str, error: float) -> str:
+    return f"{error:.2g}{ERROR_UNITS.get(path, '')}"
+
+
 @dataclass(frozen=True, eq=False)
 class Warped(EvenOutcome):
-    """A track moved with a lead (``warped_by`` names it): its keys before and after and how
-    far it strays from the original in degrees (a cubic rotation with keys added), or none
-    of these for a track without keys of its own that the writer moves (a kept USD op or
-    array: ``keys_before`` is ``None``)."""
+    """A track moved with a lead (``warped_by`` names it): its keys before and after, and how
+    far it plays from the original through the warp, ``max_error`` (the largest difference
+    between the original at ``s`` and the moved track at ``W(s)``, at sub-frame times: in the
+    unit of its tolerance, degrees, metres or the property's own; ``None`` for a rotation
+    through a zero quaternion) against its ``tolerance``. None of these for a track without
+    keys of its own that the writer moves (a kept USD op or array: ``keys_before`` is
+    ``None``)."""
 
     warped_by: str
     keys_before: int | None = None
     keys_after: int | None = None
-    max_error_deg: float | None = None
+    max_error: float | None = None
+    tolerance: float | None = None
+
+    @property
+    def beyond(self) -> bool:
+        """Whether it plays further from the original than its tolerance (keys added to
+        bring it within would be closer than ``even`` writes keys)."""
+        return (
+            self.max_error is not None
+            and self.tolerance is not None
+            and self.max_error > self.tolerance
+        )
 
     def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
         doc = super().to_json(name)
@@ -432,8 +477,13 @@ class Warped(EvenOutcome):
         if self.keys_before is None:
             return f"warped with {self.warped_by}"
         text = f"warped with {self.warped_by}, {self.keys_before} -> {self.keys_after} keys"
-        if self.max_error_deg:
-            text += f", within {self.max_error_deg:.2g}° of the original"
+        if self.max_error is not None:
+            text += f", within {_error_text(track.path, self.max_error)} of the original"
+        if self.beyond and self.tolerance is not None:
+            text += (
+                f" (beyond its tolerance {_error_text(track.path, self.tolerance)}: keys "
+                "to bring it within would be closer than a tenth of a frame)"
+            )
         return text
 
 
@@ -614,9 +664,11 @@ def _evened(
     return _Lead(evened, warp, evened_outcome)
 
 
-def _warped(track: Track, warp: TimeWarp) -> Track | str:
+def _warped(track: Track, warp: TimeWarp, tolerance: float, gap: float) -> Track | str:
     """``track`` moved through ``warp``, or why it is left as it is. A track that only
-    ``follows`` (a USD op kept as it is) is moved by its format's writer: it gets the warp."""
+    ``follows`` (a USD op kept as it is) is moved by its format's writer: it gets the warp.
+    A cubic rotation gets keys until it plays within ``tolerance`` (radians) of the original,
+    no two closer than ``gap``."""
     if track.unsupported:
         return replace(track, warp=warp) if track.follows else track.unsupported
     if track.keys < 2:
@@ -626,6 +678,8 @@ def _warped(track: Track, warp: TimeWarp) -> Track | str:
         Keys(track.times, track.values, track.in_slopes, track.out_slopes),
         track.interpolation,
         rotation=track.path == "rotation",
+        tolerance=tolerance,
+        gap=gap,
     )
     if keys.times.size == track.keys and np.array_equal(keys.times, track.times):
         return "the warp leaves its keys where they were"
@@ -641,14 +695,22 @@ def _warped(track: Track, warp: TimeWarp) -> Track | str:
     )
 
 
-def _deviation(old: Track, new: Track, warp: TimeWarp) -> float:
-    """How far a warped track strays from the original at the corresponding times, in degrees:
-    0 but for a cubic rotation with keys added (:func:`retime.hermite.warp.warp_keys`), and
-    ``nan`` for one that has no direction somewhere (a zero quaternion)."""
-    if old.path != "rotation" or old.interpolation != CUBIC or new.keys == old.keys:
-        return 0.0
-    keys = [Keys(t.times, t.values, t.in_slopes, t.out_slopes) for t in (old, new)]
-    return math.degrees(rotation_deviation(warp, *keys))
+def _deviation(old: Track, new: Track, warp: TimeWarp, meters_per_unit: float) -> float:
+    """How far a warped track plays from the original through the warp, in the unit of its
+    tolerance (degrees, metres, the property's own): :func:`retime.hermite.warp.deviation`
+    of its keys as the file stores them; ``nan`` for a rotation that has no direction
+    somewhere (a zero quaternion)."""
+
+    def keys(t: Track) -> Keys:
+        def stored(x: Any) -> Any:
+            return None if x is None else as_stored(x, np.dtype(t.stored_as))
+
+        return Keys(stored(t.times), stored(t.values), stored(t.in_slopes), stored(t.out_slopes))
+
+    error = deviation(
+        warp, keys(old), keys(new), old.interpolation, rotation=old.path == "rotation"
+    )
+    return EvenOptions.in_units(old.path, error, meters_per_unit)
 
 
 def plan(
@@ -707,7 +769,9 @@ def plan(
         for i in group.members:
             if i == group.lead:
                 continue
-            warped = _warped(tracks[i], evened.warp)
+            tolerance = options.of(tracks[i].path, meters_per_unit)[1]
+            gap = min_spacing(lead, frame, options.fps)
+            warped = _warped(tracks[i], evened.warp, tolerance, gap)
             if isinstance(warped, str):
                 reasons[i] = warped
                 continue
@@ -719,6 +783,7 @@ def plan(
                 evened.warp.lead,
                 keys_before=tracks[i].keys,
                 keys_after=warped.keys,
-                max_error_deg=_number(_deviation(tracks[i], warped, evened.warp)),
+                max_error=_number(_deviation(tracks[i], warped, evened.warp, meters_per_unit)),
+                tolerance=options.in_units(tracks[i].path, tolerance, meters_per_unit),
             )
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)

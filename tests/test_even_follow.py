@@ -1,0 +1,145 @@
+"""The channels ``even`` moves through a warp play their original motion between keys too.
+
+Each lead translation's old and new key times define the warp ``W`` (piecewise linear); every
+other channel of its node must show at ``W(s)`` what it showed at ``s``. Checked on Blender
+4.5's own exports (fixtures/blender: the sparse CUBICSPLINE ones, whose rotations are played
+as the normalised Hermite of their components, and the sampled ones), by three.js at 1,200
+sub-frame times, within the default ``--angle-tolerance`` (0.05°) and ``--tolerance``
+(1e-4 m); and on the USD exports through pxr (``UsdGeom.Xformable`` local transforms at the
+same kind of times). The reported ``max_error`` is the figure three.js shows, and the file's
+summary line gives the worst of them.
+
+Files are read back with the independent decoder (``support.gltf_decode``) and three.js,
+never with retime.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import BLENDER_FIXTURES
+from support import gltf_decode as dec
+from support import node_tools
+from support.cli import retime
+from support.reduce_play import rotation_angle_deg
+
+import retime as api
+
+needs_node = pytest.mark.skipif(
+    not node_tools.node_available(), reason="node is not installed (needed for three.js)"
+)
+
+#: The default tolerances of ``even`` (docs/usage.md), written out.
+ANGLE_TOLERANCE_DEG = 0.05
+TOLERANCE_M = 1e-4
+#: three.js plays float32 keys in float64; the check samples of retime lie elsewhere.
+SLACK = 1.05
+
+SAMPLES = 1200
+
+#: Blender's glTF exports with a channel that follows its node's evened translation.
+FOLLOWING = ["object_sparse.glb", "armature_sparse.glb", "object_sampled.glb", "camera_sampled.glb"]
+
+
+def _by_node(path: Path) -> dict[tuple[int, int], dict[str, dec.Channel]]:
+    """The channels of a file per (animation, node), by path."""
+    found: dict[tuple[int, int], dict[str, dec.Channel]] = {}
+    for ch in dec.channels(dec.load(path)).values():
+        found.setdefault((ch.animation, ch.node), {})[ch.path] = ch
+    return found
+
+
+def _played(path: Path, node: int, clip: int, prop: str, times: np.ndarray) -> np.ndarray:
+    """What three.js plays of ``node``'s ``prop`` in animation ``clip`` at ``times``."""
+    sample = node_tools.three_sample(path, times.tolist(), paths={prop})
+    (track,) = node_tools.find_tracks(sample, node=node, path=prop, clip=clip)
+    return np.asarray(track["values"], dtype=np.float64)
+
+
+def _difference(prop: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    if prop == "rotation":
+        return rotation_angle_deg(a, b)
+    return np.linalg.norm(a - b, axis=1)
+
+
+@needs_node
+@pytest.mark.parametrize("name", FOLLOWING)
+def test_every_following_channel_plays_its_original_through_the_warp(
+    tmp_path: Path, name: str
+) -> None:
+    """three.js at 1,200 times ``s`` over each lead's span: the output at ``W(s)`` against the
+    input at ``s``, every channel of the lead's node in its animation. Before keys were added
+    until the tolerance held, the sparse cube's CUBICSPLINE rotation was 5.6° off."""
+    src = BLENDER_FIXTURES / name
+    out = tmp_path / name
+    result = api.even_file(src, out)
+    before, after = _by_node(src), _by_node(out)
+    reported = {(t.target, t.path): t.outcome for t in result.tracks if t.changed}
+    checked = 0
+    for (clip, node), chans in before.items():
+        lead = chans.get("translation")
+        if lead is None or len(chans) < 2:
+            continue
+        old = lead.times.astype(np.float64)
+        new = after[(clip, node)]["translation"].times.astype(np.float64)
+        s = np.linspace(old[0], old[-1], SAMPLES)
+        w = np.interp(s, old, new)  # the warp, from the two files alone
+        for prop in chans:
+            if prop == "translation":
+                continue
+            seen = _difference(
+                prop, _played(src, node, clip, prop, s), _played(out, node, clip, prop, w)
+            )
+            limit = ANGLE_TOLERANCE_DEG if prop == "rotation" else TOLERANCE_M
+            assert seen.max() <= limit, (name, node, prop, seen.max(), int(seen.argmax()))
+            target = dec.load(src).doc.nodes[node].name
+            outcome = reported[(target, prop)]
+            assert outcome["max_error"] <= outcome["tolerance"]
+            assert seen.max() <= outcome["max_error"] * SLACK + 1e-6, (prop, outcome)
+            checked += 1
+    assert checked  # each of these files has a channel that follows
+
+
+@needs_node
+def test_the_sparse_cube_rotation_gets_keys_until_it_is_within_a_tighter_tolerance(
+    tmp_path: Path,
+) -> None:
+    """``--angle-tolerance`` is what the keys are added for: a tenth of the default gives
+    more keys and a tenth of the error, which three.js shows."""
+    src = BLENDER_FIXTURES / "object_sparse.glb"
+    loose, tight = tmp_path / "loose.glb", tmp_path / "tight.glb"
+    a = api.even_file(src, loose).tracks
+    b = api.even_file(src, tight, angle_tolerance=ANGLE_TOLERANCE_DEG / 10).tracks
+    (ra,) = [t.outcome for t in a if t.path == "rotation"]
+    (rb,) = [t.outcome for t in b if t.path == "rotation"]
+    assert rb["keys_after"] > ra["keys_after"]
+    assert rb["max_error"] <= ANGLE_TOLERANCE_DEG / 10 < ra["max_error"]
+    old = dec.channels(dec.load(src))
+    lead = next(c for c in old.values() if c.path == "translation")
+    rot = next(c for c in old.values() if c.path == "rotation")
+    s = np.linspace(lead.times[0], lead.times[-1], SAMPLES)
+    new = next(c for c in dec.channels(dec.load(tight)).values() if c.path == "translation")
+    w = np.interp(s, lead.times.astype(np.float64), new.times.astype(np.float64))
+    seen = rotation_angle_deg(
+        _played(src, rot.node, rot.animation, "rotation", s),
+        _played(tight, rot.node, rot.animation, "rotation", w),
+    )
+    assert seen.max() <= ANGLE_TOLERANCE_DEG / 10
+
+
+def test_the_summary_line_and_json_give_the_worst_deviation(tmp_path: Path) -> None:
+    """Not only under ``-v``: the summary line says how far the warped channels are from
+    their original, and each one's JSON outcome has its ``max_error`` and ``tolerance``."""
+    src = BLENDER_FIXTURES / "object_sparse.glb"
+    line = retime("even", str(src), "-o", str(tmp_path / "a.glb"))
+    assert line.returncode == 0, line.stderr
+    assert "warped 2 with it (within " in line.stdout and "° and " in line.stdout
+    doc = json.loads(retime("even", str(src), "-o", str(tmp_path / "b.glb"), "--json").stdout)
+    outcomes = {t["path"]: t["outcome"] for t in doc["files"][0]["changed"]}
+    assert 0 < outcomes["rotation"]["max_error"] <= outcomes["rotation"]["tolerance"] == 0.05
+    assert outcomes["scale"]["max_error"] < 1e-6
+    shown = line.stdout.split("within ")[1].split("°")[0]
+    assert float(shown) == pytest.approx(outcomes["rotation"]["max_error"], rel=0.05)
