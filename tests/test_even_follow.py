@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import BLENDER_FIXTURES
+from pxr import Usd, UsdGeom
 from support import gltf_decode as dec
 from support import node_tools
 from support.cli import retime
@@ -143,3 +144,64 @@ def test_the_summary_line_and_json_give_the_worst_deviation(tmp_path: Path) -> N
     assert outcomes["scale"]["max_error"] < 1e-6
     shown = line.stdout.split("within ")[1].split("°")[0]
     assert float(shown) == pytest.approx(outcomes["rotation"]["max_error"], rel=0.05)
+
+
+# ---- USD, through pxr --------------------------------------------------------------------------
+
+
+def _local(stage: Usd.Stage, prim: str, times: np.ndarray) -> np.ndarray:
+    """The prim's local transform at each time, ``(m, 4, 4)`` (USD: row vectors, the
+    translation in the last row)."""
+    xform = UsdGeom.Xformable(stage.GetPrimAtPath(prim))
+    return np.array([np.array(xform.GetLocalTransformation(float(t))) for t in times])
+
+
+def _rotation_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rotation angle between the rotation parts of 3x3 matrices (their rows scaled to
+    unit length: TRS and translate/orient/scale ops have no shear)."""
+    ra = a / np.linalg.norm(a, axis=2, keepdims=True)
+    rb = b / np.linalg.norm(b, axis=2, keepdims=True)
+    cos = (np.einsum("mij,mij->m", ra, rb) - 1) / 2
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+@pytest.mark.parametrize(
+    ("name", "options", "followers"),
+    [
+        ("object.usda", {}, {"/root/Cube": "/root/Cube"}),
+        ("object_tos.usda", {}, {"/root/Cube": "/root/Cube"}),
+        ("camera.usda", {}, {"/root/Camera": "/root/Camera"}),
+        (
+            "camera.usda",
+            {"warp": "animation", "lead": "/root/Camera"},
+            {"/root/Camera": "/root/Camera", "/root/Target": "/root/Camera"},
+        ),
+    ],
+)
+def test_every_following_op_plays_its_original_through_the_warp_in_usd(
+    tmp_path: Path, name: str, options: dict, followers: dict[str, str]
+) -> None:
+    """pxr at 1,200 times ``s``: each prim's rotation and scale (and, where it is not the
+    lead, its translation) in the output at ``W(s)`` against the input at ``s``, with ``W``
+    from the lead's translate samples and the new times ``even`` reports."""
+    src = BLENDER_FIXTURES / name
+    out = tmp_path / name
+    result = api.even_file(src, out, **options)
+    before, after = Usd.Stage.Open(str(src)), Usd.Stage.Open(str(out))
+    for prim, lead in followers.items():
+        (evened,) = [t for t in result.tracks if t.target == lead and t.path == "translation"]
+        op = before.GetPrimAtPath(lead).GetAttribute("xformOp:translate")
+        old = np.asarray(op.GetTimeSamples(), dtype=np.float64)
+        new = np.asarray(evened.outcome["times_after"])
+        s = np.linspace(old[0], old[-1], SAMPLES)
+        w = np.interp(s, old, new)
+        a, b = _local(before, prim, s), _local(after, prim, w)
+        stale = _local(before, prim, w)  # not moved: the original at the new times
+        moves = np.linalg.norm(a[:, 3, :3] - stale[:, 3, :3], axis=1).max() > 0.01
+        turns = _rotation_deg(a[:, :3, :3], stale[:, :3, :3]).max() > 1.0
+        assert turns or (moves and prim != lead)  # what is checked moves with the warp
+        assert _rotation_deg(a[:, :3, :3], b[:, :3, :3]).max() <= ANGLE_TOLERANCE_DEG
+        scale = np.abs(np.linalg.norm(a[:, :3, :3], axis=2) - np.linalg.norm(b[:, :3, :3], axis=2))
+        assert scale.max() <= 1e-4
+        if prim != lead:
+            assert np.linalg.norm(a[:, 3, :3] - b[:, 3, :3], axis=1).max() <= TOLERANCE_M

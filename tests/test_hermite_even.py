@@ -26,7 +26,7 @@ from retime.hermite.even import (
     segment_lengths,
     snap_times,
 )
-from retime.hermite.warp import Keys, TimeWarp, warp_keys
+from retime.hermite.warp import Keys, TimeWarp, deviation, warp_keys
 from retime.report.curves import Curve, hermite_coeffs
 from retime.report.model import measure
 
@@ -341,3 +341,52 @@ def test_step_keys_only_move() -> None:
     warped = warp_keys(WARP, Keys(times, values), "STEP")
     assert warped.times == pytest.approx(WARP(times))
     assert np.array_equal(warped.values, values)
+
+
+def _played_cubic_rotation(keys: Keys, at: np.ndarray) -> np.ndarray:
+    """The glTF CUBICSPLINE player of a rotation: the Hermite of the components, normalised."""
+    value, _ = evaluate(keys.times, keys.values, keys.in_slopes, keys.out_slopes, at)
+    return value / np.linalg.norm(value, axis=1, keepdims=True)
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(a * b, axis=1)), 0.0, 1.0)))
+
+
+def test_a_warped_cubic_rotation_gets_keys_until_it_plays_within_the_tolerance() -> None:
+    """Keys 150° apart about z with zero slopes: the Hermite of the components runs along
+    the chord, its length dips to cos 37.5° = 0.79, and a unit key at a bend alone changes
+    the halves' shape by degrees. With a tolerance the segments next to it are halved until
+    the normalised curve at ``W(s)`` is within it of the original at ``s`` (at 4,000 times,
+    not retime's check times), every added key a unit quaternion, none closer than ``gap``."""
+    times = np.array([0.2, 2.3, 4.6])
+    quats = quat_about_z(np.array([0.0, 150.0, 300.0]))
+    zero = np.zeros_like(quats)
+    keys = Keys(times, quats, zero, zero)
+    s = np.linspace(0.2, 4.6, 4001)
+    original = _played_cubic_rotation(keys, s)
+    bends_only = warp_keys(WARP, keys, "CUBICSPLINE", rotation=True)
+    assert _angle_deg(original, _played_cubic_rotation(bends_only, WARP(s))).max() > 1.0
+    tolerance, gap = np.radians(0.05), 0.02
+    warped = warp_keys(WARP, keys, "CUBICSPLINE", rotation=True, tolerance=tolerance, gap=gap)
+    seen = _angle_deg(original, _played_cubic_rotation(warped, WARP(s)))
+    assert seen.max() <= 0.05
+    assert warped.times.size > bends_only.times.size
+    assert np.linalg.norm(warped.values, axis=1) == pytest.approx(1.0, abs=1e-12)
+    assert np.diff(warped.times).min() >= gap - 1e-12
+
+
+def test_the_key_spacing_stops_the_halving() -> None:
+    """A gap as long as a segment: no key beyond the bends, and what remains is measured."""
+    times = np.array([0.2, 2.3, 4.6])
+    quats = quat_about_z(np.array([0.0, 150.0, 300.0]))
+    zero = np.zeros_like(quats)
+    keys = Keys(times, quats, zero, zero)
+    bends_only = warp_keys(WARP, keys, "CUBICSPLINE", rotation=True)
+    stopped = warp_keys(WARP, keys, "CUBICSPLINE", rotation=True, tolerance=1e-9, gap=10.0)
+    assert np.array_equal(stopped.times, bends_only.times)
+    error = deviation(WARP, keys, stopped, "CUBICSPLINE", rotation=True)
+    s = np.linspace(0.2, 4.6, 4001)
+    seen = _angle_deg(_played_cubic_rotation(keys, s), _played_cubic_rotation(stopped, WARP(s)))
+    assert seen.max() <= np.degrees(error) * 1.01
+    assert np.degrees(error) > 1.0
