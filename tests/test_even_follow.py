@@ -45,14 +45,6 @@ SAMPLES = 1200
 FOLLOWING = ["object_sparse.glb", "armature_sparse.glb", "object_sampled.glb", "camera_sampled.glb"]
 
 
-def _by_node(path: Path) -> dict[tuple[int, int], dict[str, dec.Channel]]:
-    """The channels of a file per (animation, node), by path."""
-    found: dict[tuple[int, int], dict[str, dec.Channel]] = {}
-    for ch in dec.channels(dec.load(path)).values():
-        found.setdefault((ch.animation, ch.node), {})[ch.path] = ch
-    return found
-
-
 def _played(path: Path, node: int, clip: int, prop: str, times: np.ndarray) -> np.ndarray:
     """What three.js plays of ``node``'s ``prop`` in animation ``clip`` at ``times``."""
     sample = node_tools.three_sample(path, times.tolist(), paths={prop})
@@ -66,38 +58,55 @@ def _difference(prop: str, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(a - b, axis=1)
 
 
+def _groups(path: Path, lead: str | None) -> list[tuple[dec.Channel, list[dec.Channel]]]:
+    """Each lead translation with the channels that follow it: per node (``lead`` None) the
+    node's other channels in its animation, else every other channel of the lead's."""
+    g = dec.load(path)
+    chans = list(dec.channels(g).values())
+    if lead is None:
+        found = []
+        for ch in chans:
+            if ch.path == "translation":
+                rest = [c for c in chans if (c.animation, c.node) == (ch.animation, ch.node)]
+                found.append((ch, [c for c in rest if c is not ch]))
+        return [(ch, rest) for ch, rest in found if rest]
+    (ch,) = [c for c in chans if c.path == "translation" and g.doc.nodes[c.node].name == lead]
+    return [(ch, [c for c in chans if c.animation == ch.animation and c is not ch])]
+
+
 @needs_node
-@pytest.mark.parametrize("name", FOLLOWING)
+@pytest.mark.parametrize(
+    ("name", "lead"),
+    [(name, None) for name in FOLLOWING] + [("armature_sparse.glb", "Root")],
+)
 def test_every_following_channel_plays_its_original_through_the_warp(
-    tmp_path: Path, name: str
+    tmp_path: Path, name: str, lead: str | None
 ) -> None:
     """three.js at 1,200 times ``s`` over each lead's span: the output at ``W(s)`` against the
-    input at ``s``, every channel of the lead's node in its animation. Before keys were added
-    until the tolerance held, the sparse cube's CUBICSPLINE rotation was 5.6° off."""
+    input at ``s``, every channel that follows the lead (its node's, or with ``--warp
+    animation`` its animation's). Before keys were added until the tolerance held, the
+    sparse cube's CUBICSPLINE rotation was 5.6° off."""
     src = BLENDER_FIXTURES / name
     out = tmp_path / name
-    result = api.even_file(src, out)
-    before, after = _by_node(src), _by_node(out)
+    options = {} if lead is None else {"warp": "animation", "lead": lead}
+    result = api.even_file(src, out, **options)
+    after = {(c.animation, c.node, c.path): c for c in dec.channels(dec.load(out)).values()}
     reported = {(t.target, t.path): t.outcome for t in result.tracks if t.changed}
+    names = [n.name for n in dec.load(src).doc.nodes]
     checked = 0
-    for (clip, node), chans in before.items():
-        lead = chans.get("translation")
-        if lead is None or len(chans) < 2:
-            continue
-        old = lead.times.astype(np.float64)
-        new = after[(clip, node)]["translation"].times.astype(np.float64)
+    for evened, followers in _groups(src, lead):
+        old = evened.times.astype(np.float64)
+        new = after[(evened.animation, evened.node, "translation")].times.astype(np.float64)
         s = np.linspace(old[0], old[-1], SAMPLES)
         w = np.interp(s, old, new)  # the warp, from the two files alone
-        for prop in chans:
-            if prop == "translation":
-                continue
+        for ch in followers:
+            prop, node, clip = ch.path, ch.node, ch.animation
             seen = _difference(
                 prop, _played(src, node, clip, prop, s), _played(out, node, clip, prop, w)
             )
             limit = ANGLE_TOLERANCE_DEG if prop == "rotation" else TOLERANCE_M
             assert seen.max() <= limit, (name, node, prop, seen.max(), int(seen.argmax()))
-            target = dec.load(src).doc.nodes[node].name
-            outcome = reported[(target, prop)]
+            outcome = reported[(names[node], prop)]
             assert outcome["max_error"] <= outcome["tolerance"]
             assert seen.max() <= outcome["max_error"] * SLACK + 1e-6, (prop, outcome)
             checked += 1

@@ -17,6 +17,17 @@ the rate ``W'`` on its side (a segment played faster has steeper slopes). LINEAR
 need no slopes; a LINEAR rotation's added key is on the slerp between its neighbours, as glTF
 players interpolate rotations.
 
+One interpolation does not commute: a CUBICSPLINE rotation plays ``n = H / |H|``, the Hermite
+``H`` of the quaternion components normalised (glTF 2.0, Appendix C; three.js), and a key must
+be a unit quaternion. Between two unit keys ``|H|`` may dip well below 1 (to 0.47 on a
+Blender export), and ``H / |H|`` split at a unit key is no longer two cubics' normalised
+curves: a unit key with the slope ``n'`` of the normalised curve leaves degrees of error
+between keys. So the segments next to such a key are halved, each new key on ``n`` with slope
+``n'``, until the played rotation is within the tolerance of the original at
+:data:`CHECK_SAMPLES` times a segment (:func:`warp_keys` with ``tolerance``); the halves of a
+segment converge to ``n`` like any Hermite interpolation of a smooth curve with exact slopes.
+:func:`deviation` measures what any moved track plays against the original, as a player does.
+
 Pure numpy, no I/O.
 """
 
@@ -119,9 +130,10 @@ class Keys(NamedTuple):
 
 
 #: Times at which each segment of a moved track is compared with the original (evenly spaced
-#: inside it): sub-frame times for a sparse export's keys, dense enough that the error, a
-#: smooth bump between two keys, peaks within a fraction of a percent of the largest sample.
-CHECK_SAMPLES = 32
+#: inside it): sub-frame times for a sparse export's keys. The error is a smooth bump
+#: between two keys; sampled this densely, its largest sample is its peak to well under 1 %
+#: (three.js at 1,200 other times on Blender's exports finds at most the reported figure).
+CHECK_SAMPLES = 64
 
 #: At most this many rounds of halving a cubic rotation's segments (:func:`warp_keys`): each
 #: round halves every segment still out of tolerance, so the shortest is ``2⁻⁴⁰`` of its
@@ -275,7 +287,7 @@ def deviation(
     interpolation: str,
     *,
     rotation: bool = False,
-    samples: int = 2 * CHECK_SAMPLES,
+    samples: int = CHECK_SAMPLES,
 ) -> float:
     """The largest difference between a track as it was at ``s`` and moved through ``warp``
     (:func:`warp_keys`) at ``W(s)``, as a player shows both, at ``samples`` times inside each

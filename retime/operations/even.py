@@ -726,7 +726,8 @@ def plan(
     ``frame`` is the length of a frame in the tracks' time unit (USD: ``timeCodesPerSecond /
     framesPerSecond`` time codes); ``None`` for a file without a frame rate (glTF), whose
     times are seconds: a frame is then ``1 / options.fps``. Speeds do not depend on the unit
-    of length, so ``meters_per_unit`` does not matter. The leads of one shape are evened in
+    of length; ``meters_per_unit`` converts ``tolerance`` (metres) for the warped
+    translations and their ``max_error`` back to metres. The leads of one shape are evened in
     one vectorised solve.
     """
     reasons: list[Verdict | str | None] = [None] * len(tracks)
