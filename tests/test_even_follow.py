@@ -214,3 +214,17 @@ def test_every_following_op_plays_its_original_through_the_warp_in_usd(
         assert scale.max() <= 1e-4
         if prim != lead:
             assert np.linalg.norm(a[:, 3, :3] - b[:, 3, :3], axis=1).max() <= TOLERANCE_M
+
+
+def test_a_tolerance_the_key_spacing_cannot_meet_is_said(tmp_path: Path) -> None:
+    """A tolerance that would need keys closer than a tenth of a frame: the keys stop there,
+    the summary line counts the track as beyond its tolerance and its line says why."""
+    src = BLENDER_FIXTURES / "object_sparse.glb"
+    out = tmp_path / "out.glb"
+    run = retime("even", src, "-o", out, "--angle-tolerance", "0.0001", "--dry-run", "-v")
+    assert run.returncode == 0, run.stderr
+    summary, *lines = run.stdout.splitlines()
+    assert "1 beyond tolerance (why: --dry-run -v)" in summary
+    (rotation,) = [line for line in lines if "Cube rotation" in line]
+    assert "beyond its tolerance 0.0001°" in rotation
+    assert "closer than a tenth of a frame" in rotation

@@ -390,3 +390,33 @@ def test_the_key_spacing_stops_the_halving() -> None:
     seen = _angle_deg(_played_cubic_rotation(keys, s), _played_cubic_rotation(stopped, WARP(s)))
     assert seen.max() <= np.degrees(error) * 1.01
     assert np.degrees(error) > 1.0
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    keys=hnp.arrays(np.float64, (4, 4), elements=st.floats(-1, 1)),
+    slopes=hnp.arrays(np.float64, (2, 4, 4), elements=st.floats(-2, 2)),
+    tolerance_deg=st.sampled_from([0.05, 0.5]),
+)
+def test_the_reported_deviation_bounds_what_a_player_shows(
+    keys: np.ndarray, slopes: np.ndarray, tolerance_deg: float
+) -> None:
+    """Any cubic rotation through :data:`WARP`: the measured deviation is what the player
+    shows at 4,000 other times (to 5 %), and it is within the tolerance unless the key
+    spacing stopped the halving (then the reported figure says so)."""
+    lengths = np.linalg.norm(keys, axis=1, keepdims=True)
+    if lengths.min() < 0.1:
+        return
+    quats = keys / lengths
+    track = Keys(np.array([0.2, 1.3, 2.9, 4.6]), quats, slopes[0], slopes[1])
+    s = np.linspace(0.2, 4.6, 4001)
+    value, _ = evaluate(*track, s)
+    if np.linalg.norm(value, axis=1).min() < 0.05:  # nearly no direction: no rotation to keep
+        return
+    tolerance, gap = np.radians(tolerance_deg), 0.01
+    warped = warp_keys(WARP, track, "CUBICSPLINE", rotation=True, tolerance=tolerance, gap=gap)
+    reported = np.degrees(deviation(WARP, track, warped, "CUBICSPLINE", rotation=True))
+    seen = _angle_deg(_played_cubic_rotation(track, s), _played_cubic_rotation(warped, WARP(s)))
+    assert seen.max() <= reported * 1.05 + 1e-9
+    if np.diff(warped.times).min() >= 2 * gap:  # no segment was too short to halve
+        assert reported <= tolerance_deg
