@@ -227,4 +227,4 @@ def test_a_tolerance_the_key_spacing_cannot_meet_is_said(tmp_path: Path) -> None
     assert "1 beyond tolerance (why: --dry-run -v)" in summary
     (rotation,) = [line for line in lines if "Cube rotation" in line]
     assert "beyond its tolerance 0.0001°" in rotation
-    assert "closer than a tenth of a frame" in rotation
+    assert "keys closer than a tenth of a frame" in rotation

@@ -461,8 +461,9 @@ class Warped(EvenOutcome):
 
     @property
     def beyond(self) -> bool:
-        """Whether it plays further from the original than its tolerance (keys added to
-        bring it within would be closer than ``even`` writes keys)."""
+        """Whether it plays further from the original than its tolerance: the keys that
+        would bring it within are closer than ``even`` writes keys (a tenth of a frame), or
+        the file's precision is coarser."""
         return (
             self.max_error is not None
             and self.tolerance is not None
@@ -482,7 +483,8 @@ class Warped(EvenOutcome):
         if self.beyond and self.tolerance is not None:
             text += (
                 f" (beyond its tolerance {_error_text(track.path, self.tolerance)}: keys "
-                "to bring it within would be closer than a tenth of a frame)"
+                "closer than a tenth of a frame, which even does not write, or a finer "
+                "precision than the file's would be needed)"
             )
         return text
 
@@ -667,8 +669,8 @@ def _evened(
 def _warped(track: Track, warp: TimeWarp, tolerance: float, gap: float) -> Track | str:
     """``track`` moved through ``warp``, or why it is left as it is. A track that only
     ``follows`` (a USD op kept as it is) is moved by its format's writer: it gets the warp.
-    A cubic rotation gets keys until it plays within ``tolerance`` (radians) of the original,
-    no two closer than ``gap``."""
+    A cubic rotation gets keys until it plays within ``tolerance`` of the original (in the
+    track's units, :meth:`retime.options.Tolerances.of`: radians), no two closer than ``gap``."""
     if track.unsupported:
         return replace(track, warp=warp) if track.follows else track.unsupported
     if track.keys < 2:
