@@ -14,14 +14,13 @@ from .render import (
     _describe,
     _error,
     _file_json,
-    _inspect_header,
     _inspect_json,
-    _inspect_rows,
     _print_json,
     _Progress,
     _summary_json,
-    _table,
     _track_line,
+    inspect_lines,
+    inspect_width,
 )
 
 
@@ -97,15 +96,13 @@ def _run_inspect(args: argparse.Namespace) -> int:
         doc = {
             "retime": __version__,
             "command": "inspect",
-            "files": [_inspect_json(r, forecasts) for r in batch.files],
+            "files": [_inspect_json(r, forecasts, args.changed_only) for r in batch.files],
             "summary": _summary_json(batch),
         }
         _print_json(doc)
     elif not args.quiet:
-        header = _inspect_header(forecasts)
+        width = inspect_width(args.wide)
         for r in batch.files:
             if r.error is None:
-                print(r.input)
-                rows = _inspect_rows(r, forecasts)
-                print(_table(header, rows) if r.tracks else "  (no animation)")
+                print("\n".join(inspect_lines(r, forecasts, width, args.changed_only)))
     return 1 if batch.failed else 0

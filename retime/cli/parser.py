@@ -24,6 +24,8 @@ PROG = "retime"
 INSPECT_EXAMPLES = """\
 examples:
   retime inspect walk.glb
+  retime inspect walk.glb --changed-only
+  retime inspect exports/ --wide > tracks.txt
   retime inspect exports/ --json
 """
 
@@ -204,6 +206,19 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=raw,
     )
     inspect.add_argument("inputs", nargs="+", metavar="FILE", help="files or folders")
+    inspect.add_argument(
+        "--wide",
+        action="store_true",
+        help="print every column and every reason in full on a terminal too (a pipe or a "
+        "file always gets the full table); by default a terminal gets a table that fits its "
+        "width (COLUMNS if set): the cells an animation's tracks share in a heading, long "
+        "reasons as [N] with a legend below",
+    )
+    inspect.add_argument(
+        "--changed-only",
+        action="store_true",
+        help=f"list only the tracks '{INSPECTED}' would change (in --json too)",
+    )
     # the write options that decide a verdict too (baked at its own keys, a USD track is
     # unchanged), but not where the output goes: inspect writes nothing
     _add_options(
