@@ -165,11 +165,22 @@ def test_png_figures_are_written(paper, tmp_path):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
 
 
+def _unpacked(text: str) -> str:
+    """A script element's text as the page stores plotly.js and the figures: deflated, in
+    base64 (what the page's script unpacks with DecompressionStream("deflate"))."""
+    import base64
+    import zlib
+
+    return zlib.decompress(base64.b64decode(text)).decode("utf-8")
+
+
 def _figures(page: str) -> list[dict]:
     found = re.findall(
-        r'<script type="application/json" id="retime-figure-\d+">(.*?)</script>', page, re.S
+        r'<script type="application/octet-stream" id="retime-figure-\d+">(.*?)</script>',
+        page,
+        re.S,
     )
-    return [json.loads(f) for f in found]
+    return [json.loads(_unpacked(f)) for f in found]
 
 
 def test_html_is_one_self_contained_file(paper, tmp_path):
@@ -177,7 +188,10 @@ def test_html_is_one_self_contained_file(paper, tmp_path):
     page = out.read_text(encoding="utf-8")
     assert page.startswith("<!DOCTYPE html>")
     assert not re.search(r"<script[^>]+src=|<link[^>]+href=|<img[^>]+src=", page)
-    assert "Plotly" in page and len(page) > 3_000_000  # plotly.js is inlined
+    (plotly,) = re.findall(
+        r'<script type="application/octet-stream" id="retime-plotly">(.*?)<', page
+    )
+    assert "Plotly" in _unpacked(plotly) and len(_unpacked(plotly)) > 3_000_000  # inlined
     figs = _figures(page)
     assert len(figs) == 2
     meta = figs[0]["layout"]["meta"]

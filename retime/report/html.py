@@ -7,19 +7,29 @@ curve along the paths and the speed plot, so the motion before and after can be 
 frame by frame. Below it is the track's metrics table. The page needs nothing but itself:
 plotly.js is inlined and nothing is fetched.
 
+plotly.js and every figure are stored deflated (zlib, RFC 1950) in base64 and unpacked by
+the browser's ``DecompressionStream`` when first drawn: the page weighs about a third of
+the plain text (plotly.js alone is 4.8 MB, 2 MB so stored), shows its tables before any
+figure is unpacked, and parses one figure at a time, the one shown.
+
 The page's style sheet and script are package data, ``retime/report/static/report.css`` and
 ``report.js``, inlined into every page.
 
-Caps keep big files usable: each curve is drawn with at most :data:`MAX_POINTS` points, key
-markers are thinned to :data:`MAX_KEY_MARKERS`, and only the first :data:`MAX_TRACKS_DRAWN`
-tracks get a figure (every track keeps its table).
+Caps keep big files usable: each curve is drawn with at most :data:`MAX_POINTS` points (a
+long curve decimated keeping each bucket's extremes:
+:func:`retime.report.drawing.drawn_samples`), key markers are thinned to
+:data:`MAX_KEY_MARKERS`, and only the first :data:`MAX_TRACKS_DRAWN` tracks get a figure
+(every track keeps its table).
 """
 
 from __future__ import annotations
 
+import base64
+import functools
 import html
 import json
 import os
+import zlib
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -376,6 +386,19 @@ def _script_json(text: str) -> str:
     return text.replace("<", "\\u003c").replace("\u2028", "\\u2028").replace("\u2029", "\\u2029")
 
 
+def _packed(text: str, level: int = 6) -> str:
+    """``text`` as the page stores plotly.js and the figures: UTF-8, deflated with a zlib
+    header (what ``DecompressionStream("deflate")`` reads), in base64 (no ``<`` in it, so
+    it is safe inside a ``<script>`` element)."""
+    return base64.b64encode(zlib.compress(text.encode("utf-8"), level)).decode("ascii")
+
+
+@functools.cache
+def _packed_plotly() -> str:
+    """plotly.js packed once per process: deflating its 4.8 MB takes a fraction of a second."""
+    return _packed(offline.get_plotlyjs(), 9)
+
+
 def _static(name: str) -> str:
     """The text of the page's file ``name`` in ``retime/report/static/`` (package data)."""
     folder = resources.files(__package__).joinpath("static")
@@ -396,7 +419,6 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<title>retime report: {source}</title>",
         f"<style>\n{_static('report.css')}</style>",
-        f"<script>{offline.get_plotlyjs()}</script>",
         "</head><body>",
         "<h1>retime motion-quality report</h1>",
         f'<p class="meta">{source} · {len(report.tracks)} track(s) that smooth would change'
@@ -415,6 +437,9 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
             '<div id="retime-plot"></div>',
             f'<p id="retime-not-drawn" class="note" hidden>This track is not drawn: the page '
             f"draws the first {MAX_TRACKS_DRAWN} tracks only. Its table is below.</p>",
+            '<p id="retime-cannot-unpack" class="note" hidden>This browser cannot unpack the '
+            "figures (they need DecompressionStream: Chrome 80, Firefox 113, Safari 16.4 or "
+            "later). The tables are below.</p>",
         ]
         for i, tm in enumerate(report.tracks):
             hidden = "" if i == 0 else " hidden"
@@ -442,15 +467,20 @@ def render_html(report: FileReport, *, max_points: int = MAX_POINTS) -> str:
             f"<details><summary>{n} track{'' if n == 1 else 's'} not reported</summary>"
             f"<ul>{items}</ul></details>"
         )
-    parts.append(
-        f'<script type="application/json" id="retime-template">{_script_json(template)}</script>'
-    )
+    if report.tracks:  # what draws the figures; a page with none needs no plotly.js
+        parts += [
+            f'<script type="application/json" id="retime-template">{_script_json(template)}'
+            "</script>",
+            f'<script type="application/octet-stream" id="retime-plotly">{_packed_plotly()}'
+            "</script>",
+        ]
     for i, tm in enumerate(report.tracks[:MAX_TRACKS_DRAWN]):
         fig = track_figure(tm, max_points=max_points)
         fig.layout.template = None
         text = pio.to_json(fig, validate=False)
         parts.append(
-            f'<script type="application/json" id="retime-figure-{i}">{_script_json(text)}</script>'
+            f'<script type="application/octet-stream" id="retime-figure-{i}">{_packed(text)}'
+            "</script>"
         )
     if report.tracks:
         parts.append(f"<script>\n{_static('report.js')}</script>")
