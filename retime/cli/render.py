@@ -312,7 +312,8 @@ def inspect_lines(
     lines = [result.input]
     tracks = _shown(result, changed_only)
     if not tracks:
-        lines.append("  (no track smooth would change)" if result.tracks else "  (no animation)")
+        empty = f"  (no track {INSPECTED} would change)" if result.tracks else "  (no animation)"
+        lines.append(empty)
         return lines
     rows = _inspect_rows(result, forecasts, changed_only)
     if width is None:
