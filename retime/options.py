@@ -142,6 +142,25 @@ def split(values: Mapping[str, Any], *classes: type) -> list[dict[str, Any]]:
     return parts
 
 
+#: How an operation tells loops (clips whose last keys are their first, played again and
+#: again): ``auto`` detects them (:func:`retime.measures.loops.clip_loops`), ``on`` treats
+#: every clip as one, ``off`` none.
+LOOP_MODES = ("auto", "on", "off")
+
+
+def loop_option(group: str | None = None) -> str:
+    """The ``loop`` option, declared alike on every operation that treats loops."""
+    return option(
+        "auto",
+        "{choices}: whether a clip is a loop, its last key flowing into its first (auto: "
+        "when every channel's last value is its first within the tolerance and all span "
+        "the same time) (default: %(default)s)",
+        choices=LOOP_MODES,
+        metavar="MODE",
+        group=group,
+    )
+
+
 def _no_rotation(paths: tuple[str, ...]) -> str | None:
     if "rotation" in paths:
         return (
@@ -166,6 +185,8 @@ class SmoothOptions:
         include_step: also smooth STEP (held) channels.
         keep_cubic: leave tracks that already have authored cubic tangents (glTF
             CUBICSPLINE, USD Hermite splines) as they are.
+        loop: :data:`LOOP_MODES`: the tracks of a loop get the rule's tangent across the
+            seam at both ends, and ``ends`` applies to open tracks only.
     """
 
     GROUP: ClassVar[str] = "tangents"
@@ -204,6 +225,7 @@ class SmoothOptions:
         "instead of replacing them with the rule's",
         group="what to smooth",
     )
+    loop: str = loop_option()
 
     def __post_init__(self) -> None:
         check(self)
@@ -354,6 +376,8 @@ class ReduceOptions(Tolerances):
             original key: C¹, no speed jumps) or a tangent rule's tangents on the kept keys.
         ends, continuity: for a tangent rule, as in ``smooth``.
         paths: which animated properties to reduce.
+        loop: :data:`LOOP_MODES`: the first and last key of a loop's tracks keep one value
+            and one slope, so that it plays on across the seam as it does between keys.
     """
 
     tangents: str = option(
@@ -384,6 +408,7 @@ class ReduceOptions(Tolerances):
         metavar="LIST",
         group="what to reduce",
     )
+    loop: str = loop_option("tangents")
 
     def __post_init__(self) -> None:
         check(self)

@@ -49,6 +49,8 @@ class TrackReport:
     and ``even``), by operation, which are not part of the track's verdict (nor of
     equality). ``tangents`` compares a cubic track's authored tangents with the rule's
     (``inspect``: :func:`retime.measures.tangents.compare_tangents`), also outside equality.
+    ``loop`` says whether the track's clip is a loop (``inspect``:
+    :func:`retime.measures.loops.clip_loops`), ``None`` where not measured.
     """
 
     target: str
@@ -64,6 +66,7 @@ class TrackReport:
     outcome: Outcome | None = None
     forecasts: Mapping[str, Forecast] = field(default_factory=dict, compare=False)
     tangents: dict[str, dict[str, float]] | None = field(default=None, compare=False)
+    loop: bool | None = field(default=None, compare=False)
 
     @property
     def state(self) -> State:

@@ -20,12 +20,13 @@ from .._lazy import module
 from ..errors import RetimeError, UsageError, one_line, opt
 from ..formats import Asset, Format, check_input, format_for, format_name, read
 from ..operations import operation
-from ..options import Limits
+from ..options import Limits, Tolerances
 from ..plan import Plan
 from ..results import FileResult, Forecast, TrackReport
 
 # The tangent comparison of a track's report: inspect's tangent column.
 report_tangents = module("retime.measures.tangents")
+loops = module("retime.measures.loops")
 
 
 @dataclass(frozen=True)
@@ -79,9 +80,15 @@ class Job:
                 for r, *fs in zip(reports, *found, strict=True)
             ]
         if self.compare_tangents:
+            looping = loops.looping(
+                asset.tracks,
+                getattr(self.options, "loop", "auto"),
+                Tolerances(),
+                asset.meters_per_unit,
+            )
             reports = [
-                replace(r, tangents=report_tangents.compare_tangents(t, self.options))
-                for r, t in zip(reports, asset.tracks, strict=True)
+                replace(r, tangents=report_tangents.compare_tangents(t, self.options), loop=lo)
+                for r, t, lo in zip(reports, asset.tracks, looping, strict=True)
             ]
         if self.dst is not None and not self.dry_run:
             fmt.write(asset, plan.changed, self.dst, output)

@@ -105,7 +105,7 @@ def _inspect_rows(result: Any, forecasts: Sequence[str]) -> list[list[str]]:
             [
                 t.target,
                 t.path,
-                t.label,
+                f"{t.label} (loop)" if t.loop else t.label,
                 t.interpolation,
                 str(t.keys),
                 "-" if t.start is None else f"{t.start:.4g}..{t.end:.4g}",
@@ -153,6 +153,7 @@ def _inspect_json(result: Any, forecasts: Sequence[str]) -> dict[str, Any]:
             for name in forecasts
         },
         "tangents": [t.tangents for t in result.tracks],
+        "loop": [t.loop for t in result.tracks],
     }
 
 

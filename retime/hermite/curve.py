@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 from .._lazy import module
 from ._checks import as_float_keys, as_keys, as_slopes, check_keys, keys_good
 from .ends import ENDS
+from .loops import seam_tangent
 from .playback import hermite_segment
 from .registry import Registry
 from .rules import RULES, _share
@@ -64,16 +65,23 @@ def tangents(
     *,
     rule: str = DEFAULT_RULE,
     ends: str = DEFAULT_ENDS,
+    cyclic: bool = False,
 ) -> Array:
     """Per-segment tangents ``T_i`` (eq. 4/7 at interior keys, ``ends`` at the two ends).
 
     ``T_i = w_i d_{i-1} + (1 - w_i) d_i`` with ``w_i`` from the named rule. A track with a
-    single key gets a zero tangent.
+    single key gets a zero tangent. ``cyclic``: the track is a loop (its last key is its
+    first, played again), and both ends get the rule's tangent across the seam
+    (:func:`retime.hermite.loops.seam_tangent`) instead of ``ends``.
     """
     rule_func = RULES.choose(rule)
     end_func = ENDS.choose(ends)
     t, v = as_keys(times, values)
-    return _tangents(t, v, rule_func, end_func)
+    out = _tangents(t, v, rule_func, end_func)
+    if cyclic and t.shape[-1] >= 2:
+        seam = seam_tangent(np.diff(v, axis=-2), np.diff(t, axis=-1), rule_func)
+        out[..., 0, :] = out[..., -1, :] = seam
+    return out
 
 
 def _tangents(t: Array, v: Array, rule_func: Callable, end_func: Callable) -> Array:
@@ -159,8 +167,12 @@ def hermite_slopes(
     continuity: str = DEFAULT_CONTINUITY,
     dtype: DTypeLike = None,
     threads: int = 1,
+    cyclic: bool = False,
 ) -> tuple[NDArray[Any], NDArray[Any]]:
     """Tangents by ``rule`` and ``ends``, converted to file slopes: what the writers store.
+
+    ``cyclic``: the tracks are loops; both ends get the seam's slopes (:func:`seam_slopes`)
+    instead of those of ``ends``.
 
     The same numbers as ``slopes(times, tangents(times, values, ...))``, computed a block of
     tracks at a time (about :data:`BLOCK_KEYS` keys each) so that the temporaries stay in
@@ -205,7 +217,35 @@ def hermite_slopes(
     if problem is not None:
         check_keys(t, v)  # a bad key: the error as for the whole keys at once
         raise ValueError("`tangents` must be finite")  # as slopes() says it
+    if cyclic:
+        seam_in, seam_out = seam_slopes(t2, v2, rule_func, convert)
+        in_s[:, 0], in_s[:, -1] = seam_in, seam_in
+        out_s[:, 0], out_s[:, -1] = seam_out, seam_out
     return in_s.reshape(v.shape), out_s.reshape(v.shape)
+
+
+def seam_slopes(
+    t: NDArray[Any], v: NDArray[Any], rule_func: Callable, convert: Continuity
+) -> tuple[Array, Array]:
+    """The in- and out-slope at the seam of loops ``t`` ``(B, n)``, ``v`` ``(B, n, k)``.
+
+    The seam is an interior key between ``P_{n-1}`` and ``P_1``: its tangent is the rule's
+    across it (:func:`retime.hermite.loops.seam_tangent`) and its slopes are what
+    ``convert`` (the continuity) makes of that tangent at the middle key of the three keys
+    ``P_{n-1}, P_0, P_1`` at intervals ``Δ_{n-1}, Δ_0``: for ``shape`` ``T / Δ_{n-1}`` in and
+    ``T / Δ_0`` out, for ``velocity`` ``2 T / (Δ_{n-1} + Δ_0)`` on both sides. Both ends of
+    the track get them: the first key's in-slope and the last key's out-slope are unused
+    by a player that plays the clip once, and are the seam's own when it loops (a USD
+    spline's loop repeats its first knot, with both its slopes, at the end).
+    """
+    tb = np.stack([t[:, 0], t[:, 1], t[:, -1], t[:, -2]], axis=-1).astype(np.float64)
+    vb = np.stack([v[:, 0], v[:, 1], v[:, -1], v[:, -2]], axis=-2).astype(np.float64)
+    dt = np.stack([tb[:, 2] - tb[:, 3], tb[:, 1] - tb[:, 0]], axis=-1)  # Δ_{n-1}, Δ_0
+    d = np.stack([vb[:, 2] - vb[:, 3], vb[:, 1] - vb[:, 0]], axis=-2)  # d_{n-1}, d_0
+    T = np.zeros((t.shape[0], 3, v.shape[-1]))
+    T[:, 1] = seam_tangent(d, dt, rule_func)
+    in_s, out_s = convert(dt, T)
+    return in_s[:, 1], out_s[:, 1]
 
 
 #: Keys a thread of :func:`hermite_slopes` has at least: fewer would cost more to start

@@ -18,12 +18,13 @@ from .._lazy import module
 from ..errors import opt
 from ..hermite import hermite_slopes
 from ..hermite.curve import BLOCK_KEYS
-from ..options import SmoothOptions
+from ..options import SmoothOptions, Tolerances
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, Track
 
 np = module("numpy")
 tangents = module("retime.measures.tangents")
+loops = module("retime.measures.loops")
 
 NAME = "smooth"
 VERB = "smoothed"
@@ -130,7 +131,12 @@ def skip_reason(track: Track, options: SmoothOptions) -> str | None:
 
 
 def smooth_tracks(
-    tracks: Sequence[Track], options: SmoothOptions, *, as_written: bool = False, threads: int = 1
+    tracks: Sequence[Track],
+    options: SmoothOptions,
+    *,
+    as_written: bool = False,
+    threads: int = 1,
+    cyclic: Sequence[bool] = (),
 ) -> list[Track]:
     """The tracks with recomputed slopes, computed together where their shapes agree.
 
@@ -144,11 +150,13 @@ def smooth_tracks(
     options (:attr:`Track.slopes_written_as`) come at that type (the same file, from a
     quarter of the memory with float32); otherwise float64. ``threads``: how many threads
     the Hermite module may use for a call of many keys (:func:`retime.hermite.hermite_slopes`).
+    ``cyclic``: per track, whether it is a loop, whose ends get the rule's tangent across
+    the seam instead of ``options.ends`` (empty: none is).
     """
-    groups: dict[tuple[tuple[int, ...], str], list[int]] = defaultdict(list)
+    groups: dict[tuple[tuple[int, ...], str, bool], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
         dtype = (as_written and track.slopes_written_as) or "float64"
-        groups[(track.key_values.shape, dtype)].append(i)
+        groups[(track.key_values.shape, dtype, bool(cyclic and cyclic[i]))].append(i)
     result: list[Track | None] = [None] * len(tracks)
     rule = {
         "rule": options.method,
@@ -156,16 +164,18 @@ def smooth_tracks(
         "continuity": options.continuity,
         "threads": threads,
     }
-    for ((keys, _), dtype), members in groups.items():
+    for ((keys, _), dtype, loop), members in groups.items():
         if keys > BLOCK_KEYS:
             for i in members:
                 result[i] = tracks[i].with_slopes(
-                    *hermite_slopes(tracks[i].key_times, tracks[i].key_values, dtype=dtype, **rule)
+                    *hermite_slopes(
+                        tracks[i].key_times, tracks[i].key_values, dtype=dtype, cyclic=loop, **rule
+                    )
                 )
             continue
         times = np.stack([tracks[i].key_times for i in members])
         values = np.stack([tracks[i].key_values for i in members])
-        in_s, out_s = hermite_slopes(times, values, dtype=dtype, **rule)
+        in_s, out_s = hermite_slopes(times, values, dtype=dtype, cyclic=loop, **rule)
         for row, i in enumerate(members):
             result[i] = tracks[i].with_slopes(in_s[row], out_s[row])
     return result  # type: ignore[return-value]
@@ -190,15 +200,22 @@ def plan(
 ) -> Plan:
     """Decide what ``smooth`` does: a skip reason per track and the smoothed tracks.
 
-    Tangent rules are invariant to scale, so neither the scene's unit nor its frame rate
-    matters here."""
+    Tangent rules are invariant to scale, so the scene's unit matters only to tell loops
+    (:func:`retime.measures.loops.looping`, with the default tolerances), and its frame
+    rate not at all. The tracks of a loop get the rule's tangent across the seam at both
+    ends."""
     reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
     for i, track in enumerate(tracks):
         if reasons[i] is None:
             reasons[i] = cannot_change(track)
     chosen = [i for i, r in enumerate(reasons) if r is None]
+    cyclic = loops.looping(tracks, options.loop, Tolerances(), meters_per_unit) if chosen else []
     smoothed = smooth_tracks(
-        [tracks[i] for i in chosen], options, as_written=True, threads=cores.threads()
+        [tracks[i] for i in chosen],
+        options,
+        as_written=True,
+        threads=cores.threads(),
+        cyclic=[cyclic[i] for i in chosen],
     )
     changed = []
     outcomes: list[Outcome | None] = [None] * len(tracks)

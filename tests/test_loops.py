@@ -1,0 +1,269 @@
+"""Loops: clips whose last keys flow into their first, as a player repeats them.
+
+* the cyclic tangent is the rule's at the seam of the clip played twice (eq. 4-7 with the
+  indices taken cyclically), for every rule and continuity;
+* detection: a clip is a loop when every moving channel closes within its tolerance
+  (``q`` and ``-q`` one rotation) and all span the same time;
+* ``smooth`` on a loop, played two periods back to back by three.js (Fox's Walk, Run and
+  Survey, a made loop): the seam neither stops the motion nor jumps more than an interior
+  key does; ``--loop off``, and ``auto`` on a clip that does not close, write today's bytes;
+* ``inspect`` marks a loop's tracks.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import MODELS
+from support import gltf_factory, node_tools
+from support.cli import retime
+
+from retime.hermite import CONTINUITY, RULES, hermite_slopes, tangents
+from retime.hermite.loops import seam_gap
+from retime.measures.loops import clip_loops, looping
+from retime.options import Tolerances
+from retime.track import Track
+
+FOX = MODELS / "Fox" / "glTF-Binary" / "Fox.glb"
+
+needs_node = pytest.mark.skipif(
+    not node_tools.node_available(), reason="node is not installed (needed for three.js)"
+)
+
+
+def _loop_keys(n: int = 9, seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """A closed path at uneven intervals: ``n + 1`` keys, the last equal to the first."""
+    rng = np.random.default_rng(seed)
+    times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 2.0, n))])
+    angle = 2 * np.pi * (times - times[0]) / (times[-1] - times[0])
+    radius = 1 + 0.3 * rng.uniform(size=n + 1)
+    radius[-1] = radius[0]
+    values = np.stack([radius * np.cos(angle), radius * np.sin(angle), 0.2 * np.sin(2 * angle)], 1)
+    values[-1] = values[0]
+    return times, values
+
+
+def _two_periods(times: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The keys of a loop played twice, back to back: the seam is key ``n``, interior."""
+    period = times[-1] - times[0]
+    return np.concatenate([times, times[1:] + period]), np.concatenate([values, values[1:]])
+
+
+@pytest.mark.parametrize("rule", sorted(RULES))
+@pytest.mark.parametrize("continuity", sorted(CONTINUITY))
+def test_cyclic_ends_are_the_rule_at_the_seam_of_two_periods(rule: str, continuity: str) -> None:
+    times, values = _loop_keys()
+    n = times.size - 1
+    t2, v2 = _two_periods(times, values)
+    seam = tangents(t2, v2, rule=rule)[n]
+    cyclic = tangents(times, values, rule=rule, cyclic=True)
+    np.testing.assert_allclose(cyclic[0], seam, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(cyclic[-1], seam, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(cyclic[1:-1], tangents(times, values, rule=rule)[1:-1])
+    in2, out2 = hermite_slopes(t2, v2, rule=rule, continuity=continuity)
+    in_s, out_s = hermite_slopes(times, values, rule=rule, continuity=continuity, cyclic=True)
+    for end in (0, -1):  # both ends are the seam
+        np.testing.assert_allclose(in_s[end], in2[n], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out_s[end], out2[n], rtol=1e-12, atol=1e-12)
+    open_in, open_out = hermite_slopes(times, values, rule=rule, continuity=continuity)
+    np.testing.assert_array_equal(in_s[1:-1], open_in[1:-1])
+    np.testing.assert_array_equal(out_s[1:-1], open_out[1:-1])
+
+
+def test_cyclic_slopes_of_many_tracks_and_float32_are_each_tracks() -> None:
+    times, values = _loop_keys()
+    stack_t = np.stack([times, times * 2])
+    stack_v = np.stack([values, values[:, ::-1]])
+    in_s, out_s = hermite_slopes(stack_t, stack_v, cyclic=True, dtype="float32")
+    for row in range(2):
+        one_in, one_out = hermite_slopes(stack_t[row], stack_v[row], cyclic=True)
+        np.testing.assert_array_equal(in_s[row], one_in.astype(np.float32))
+        np.testing.assert_array_equal(out_s[row], one_out.astype(np.float32))
+
+
+def test_seam_gap_of_quaternions_ignores_the_sign() -> None:
+    q = np.array([0.1, 0.7, 0.1, 0.7])
+    q /= np.linalg.norm(q)
+    assert seam_gap(q, -q, "angle") == pytest.approx(0.0, abs=1e-7)
+    turned = np.array([np.sin(0.005), 0, 0, np.cos(0.005)])  # 0.01 rad about x
+    assert seam_gap(np.array([0, 0, 0, 1.0]), -turned, "angle") == pytest.approx(0.01)
+    assert seam_gap(np.zeros(3), np.array([3.0, 4.0, 0.0]), "distance") == 5.0
+
+
+def _track(path: str, times, values, clip: int = 0, node: int = 0) -> Track:
+    return Track(
+        target=f"n{node}",
+        path=path,
+        times=np.asarray(times, float),
+        values=np.asarray(values, float),
+        owner=(clip, node),
+    )
+
+
+def test_a_clip_loops_when_every_moving_channel_closes_over_one_span() -> None:
+    tol = Tolerances()  # 0.1 mm, 0.05°
+    ring = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 0]]
+    q0 = np.array([0, 0, np.sin(0.3), np.cos(0.3)])
+    spin = [q0, [0, 0, 1, 0], [0, 0, np.sin(2), np.cos(2)], -q0]  # back to q0, as -q0
+    clip = [_track("translation", [0, 1, 2, 3], ring), _track("rotation", [0, 1, 2, 3], spin)]
+    held = _track("scale", [5.0], [[1, 1, 1]], node=1)  # one key: closes whatever it spans
+    assert clip_loops([*clip, held], tol) == {0: True}
+    off = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [2e-4, 0, 0]]  # 0.2 mm short of closing
+    assert clip_loops([_track("translation", [0, 1, 2, 3], off)], tol) == {0: False}
+    assert clip_loops([_track("translation", [0, 1, 2, 3], off)], tol, 0.01) == {0: True}  # cm
+    later = _track("translation", [0, 1, 2, 4], ring, node=2)  # a longer span
+    assert clip_loops([*clip, later], tol) == {0: False}
+    other = _track("translation", [0, 1, 2, 4], ring, clip=1)  # its own clip
+    assert clip_loops([*clip, other], tol) == {0: True, 1: True}
+    assert looping([*clip, other], "off", tol) == [False] * 3
+    assert looping([_track("translation", [0, 1, 2, 3], off)], "on", tol) == [True]
+
+
+def _made_loop(path: Path, *, close: bool = True) -> Path:
+    """A glTF file of one clip: the made loop's translation, and a rotation turning once."""
+    doc = gltf_factory.load_base()
+    doc["animations"][0] = {"name": "loop", "samplers": [], "channels": []}
+    times, values = _loop_keys(12)
+    if not close:
+        values = values.copy()
+        values[-1] += 0.01
+    spin = np.linspace(0, np.pi, times.size)  # half angles: q(t_n) = -q(t_0)
+    rotation = np.stack([0 * spin, 0 * spin, np.sin(spin), np.cos(spin)], 1)
+    gltf_factory.add_channels(
+        doc,
+        [
+            dict(node="Mover", path="translation", times=times / 4, values=values),
+            dict(node="Mover", path="rotation", times=times / 4, values=rotation),
+        ],
+    )
+    return gltf_factory.write(doc, path)
+
+
+def _seams(path: Path) -> list[dict[str, float]]:
+    """Per translation track of ``path``, as three.js plays its clip twice back to back: the
+    seam's and the interior keys' velocity jumps and speed ratios, and the position gap.
+
+    Velocities on each side of a key are one-sided differences over ``h``, a thousandth of
+    the shortest interval; playing on past the last key is playing from the first, so the
+    seam's velocity before is the last key's and after it the first key's. A key's speed
+    ratio is its speed over the mean chord speed of its two segments: 0 is a dead stop.
+    """
+    keys = node_tools.three_sample(path, times="keys", paths={"translation"})
+    plan = []
+    wanted: set[float] = set()
+    for clip in keys["clips"]:
+        for track in clip["tracks"]:
+            kt = np.array(track["keyTimes"])
+            h = 1e-3 * float(np.diff(kt).min())
+            plan.append((kt, h))
+            for shift in (-h, 0.0, h):
+                wanted.update((kt + shift).tolist())
+    at = sorted(wanted)
+    where = {x: i for i, x in enumerate(at)}
+    played = node_tools.three_sample(path, times=at, paths={"translation"})
+    tracks = [t for c in played["clips"] for t in c["tracks"]]
+    found = []
+    for (kt, h), track in zip(plan, tracks, strict=True):
+        values = np.array(track["values"])
+
+        def p(x: float, values: np.ndarray = values) -> np.ndarray:
+            return values[where[x]]
+
+        before = [(p(k) - p(k - h)) / h for k in kt[1:]]  # into keys 1..n
+        after = [(p(k + h) - p(k)) / h for k in kt[:-1]]  # out of keys 0..n-1
+        chords = [np.linalg.norm(p(b) - p(a)) / (b - a) for a, b in itertools.pairwise(kt)]
+        # key i (1..n-1): entered by before[i-1], left by after[i]; the seam: before[-1], after[0]
+        jumps = [np.linalg.norm(after[i] - before[i - 1]) for i in range(1, kt.size - 1)]
+
+        def ratio(v_in: np.ndarray, v_out: np.ndarray, c_in: float, c_out: float) -> float:
+            speed = (np.linalg.norm(v_in) + np.linalg.norm(v_out)) / 2
+            return float(speed / ((c_in + c_out) / 2))
+
+        ratios = [
+            ratio(before[i - 1], after[i], chords[i - 1], chords[i]) for i in range(1, kt.size - 1)
+        ]
+        found.append(
+            {
+                "seam_jump": float(np.linalg.norm(after[0] - before[-1])),
+                "interior_jump": float(max(jumps)),
+                "seam_ratio": ratio(before[-1], after[0], chords[-1], chords[0]),
+                "interior_ratio": float(min(ratios)),
+                "speed": float(max(np.linalg.norm(v) for v in before + after)),
+                "gap": float(np.linalg.norm(p(kt[-1]) - p(kt[0]))),
+            }
+        )
+    return found
+
+
+def _assert_seamless(seams: list[dict[str, float]]) -> None:
+    for s in seams:
+        # float32 keys and slopes: a speed-continuous key still jumps by about 1e-6 of the speed
+        assert s["seam_jump"] <= s["interior_jump"] + 1e-5 * s["speed"], s
+        assert s["seam_ratio"] >= min(s["interior_ratio"], 0.5), s  # no dead stop
+        assert s["gap"] <= Tolerances().tolerance, s
+
+
+@needs_node
+@pytest.mark.parametrize("ends", ["zero", "one-sided"])
+def test_smoothed_fox_plays_on_across_the_seam(tmp_path: Path, ends: str) -> None:
+    out = tmp_path / "fox.glb"
+    proc = retime("smooth", FOX, "-o", out, "--ends", ends)
+    assert proc.returncode == 0, proc.stderr
+    seams = _seams(out)
+    assert len(seams) == 3  # Survey, Walk, Run: the hips' translation
+    _assert_seamless(seams)
+
+
+@needs_node
+def test_smoothed_made_loop_plays_on_across_the_seam(tmp_path: Path) -> None:
+    src = _made_loop(tmp_path / "loop.gltf")
+    for continuity in ("shape", "velocity"):
+        out = tmp_path / f"loop_{continuity}.gltf"
+        proc = retime("smooth", src, "-o", out, "--continuity", continuity)
+        assert proc.returncode == 0, proc.stderr
+        _assert_seamless(_seams(out))
+
+
+@needs_node
+def test_loop_off_stops_at_the_seam(tmp_path: Path) -> None:
+    """What retime did before loops, and still does with ``--loop off``: zero ends stop the
+    motion dead at the seam."""
+    out = tmp_path / "fox.glb"
+    assert retime("smooth", FOX, "-o", out, "--loop", "off").returncode == 0
+    assert all(s["seam_ratio"] < 0.01 for s in _seams(out))
+
+
+def test_open_clips_are_smoothed_as_before(tmp_path: Path) -> None:
+    """A clip that does not close: ``auto`` writes what ``off`` writes, byte for byte; so
+    does a loop with ``off`` and ``--ends`` (which applies to open tracks only) alike."""
+    src = _made_loop(tmp_path / "open.gltf", close=False)
+    auto, off = tmp_path / "auto.gltf", tmp_path / "off.gltf"
+    assert retime("smooth", src, "-o", auto).returncode == 0
+    assert retime("smooth", src, "-o", off, "--loop", "off").returncode == 0
+    assert auto.read_bytes() == off.read_bytes()
+    loop = _made_loop(tmp_path / "loop.gltf")
+    outs = []
+    for ends in ("zero", "one-sided"):
+        outs.append(tmp_path / f"loop_{ends}.gltf")
+        assert retime("smooth", loop, "-o", outs[-1], "--ends", ends).returncode == 0
+    assert outs[0].read_bytes() == outs[1].read_bytes()
+    forced = tmp_path / "forced.gltf"
+    assert retime("smooth", src, "-o", forced, "--loop", "on").returncode == 0
+    assert forced.read_bytes() != off.read_bytes()
+
+
+def test_inspect_marks_the_tracks_of_a_loop(tmp_path: Path) -> None:
+    loop = _made_loop(tmp_path / "loop.gltf")
+    open_ = _made_loop(tmp_path / "open.gltf", close=False)
+    proc = retime("inspect", loop, open_, "--json")
+    assert proc.returncode == 0, proc.stderr
+    files = json.loads(proc.stdout)["files"]
+    assert files[0]["loop"] == [True, True] and files[1]["loop"] == [False, False]
+    table = retime("inspect", loop).stdout
+    assert table.count("(loop)") == 2, table
+    off = json.loads(retime("inspect", loop, "--json", "--loop", "off").stdout)
+    assert off["files"][0]["loop"] == [False, False]
