@@ -143,38 +143,58 @@ def _made_loop(path: Path, *, close: bool = True) -> Path:
     return gltf_factory.write(doc, path)
 
 
-def _seams(path: Path) -> list[dict[str, float]]:
-    """Per translation track of ``path``, as three.js plays its clip twice back to back: the
-    seam's and the interior keys' velocity jumps and speed ratios, and the position gap.
+def _seams(
+    path: Path, channel: str = "translation", *, cubic: bool = False
+) -> list[dict[str, float]]:
+    """Per ``channel`` track of ``path``, as three.js plays its clip twice back to back: the
+    seam's and the interior keys' velocity jumps and speed ratios, and the gap there
+    (distance, or for rotations the angle, ``q`` and ``-q`` one rotation: a quaternion loop
+    ending at ``-q_0`` is compared with its first period's values negated). ``cubic``: only
+    CUBICSPLINE tracks (a LINEAR track is C⁰ only, at the seam as at every key).
 
-    Velocities on each side of a key are one-sided differences over ``h``, a thousandth of
-    the shortest interval; playing on past the last key is playing from the first, so the
-    seam's velocity before is the last key's and after it the first key's. A key's speed
-    ratio is its speed over the mean chord speed of its two segments: 0 is a dead stop.
+    Velocities on each side of a key are one-sided differences over ``h`` (a thousandth of
+    the shortest interval) and ``2h``; playing on past the last key is playing from the
+    first, so the seam's velocity before is the last key's and after it the first key's. A
+    key's speed ratio is its speed over the mean chord speed of its two segments: 0 is a
+    dead stop.
     """
-    keys = node_tools.three_sample(path, times="keys", paths={"translation"})
+    keys = node_tools.three_sample(path, times="keys", paths={channel})
     plan = []
     wanted: set[float] = set()
     for clip in keys["clips"]:
         for track in clip["tracks"]:
             kt = np.array(track["keyTimes"])
+            if kt.size < 3 or (cubic and track["interpolation"] != "CUBICSPLINE"):
+                continue  # no interior key to compare the seam with, or not asked for
             h = 1e-3 * float(np.diff(kt).min())
             plan.append((kt, h))
-            for shift in (-h, 0.0, h):
+            for shift in (-2 * h, -h, 0.0, h, 2 * h):
                 wanted.update((kt + shift).tolist())
     at = sorted(wanted)
     where = {x: i for i, x in enumerate(at)}
-    played = node_tools.three_sample(path, times=at, paths={"translation"})
-    tracks = [t for c in played["clips"] for t in c["tracks"]]
+    played = node_tools.three_sample(path, times=at, paths={channel})
+    tracks = [
+        t
+        for c in played["clips"]
+        for t in c["tracks"]
+        if len(t["keyTimes"]) >= 3 and not (cubic and t["interpolation"] != "CUBICSPLINE")
+    ]
     found = []
     for (kt, h), track in zip(plan, tracks, strict=True):
         values = np.array(track["values"])
+        if channel == "rotation":
+            values /= np.linalg.norm(values, axis=1, keepdims=True)
+            if values[where[kt[0]]] @ values[where[kt[-1]]] < 0:  # the seam flips the sign
+                late = np.array(at) > (kt[0] + kt[-1]) / 2
+                values[late] *= -1
 
         def p(x: float, values: np.ndarray = values) -> np.ndarray:
             return values[where[x]]
 
-        before = [(p(k) - p(k - h)) / h for k in kt[1:]]  # into keys 1..n
-        after = [(p(k + h) - p(k)) / h for k in kt[:-1]]  # out of keys 0..n-1
+        # one-sided differences over h and 2h, extrapolated (Richardson): exact for a cubic
+        # up to its third derivative, so the curvature of a segment is not read as a jump
+        before = [(4 * p(k - h) - p(k - 2 * h) - 3 * p(k)) / -(2 * h) for k in kt[1:]]  # keys 1..n
+        after = [(4 * p(k + h) - p(k + 2 * h) - 3 * p(k)) / (2 * h) for k in kt[:-1]]  # 0..n-1
         chords = [np.linalg.norm(p(b) - p(a)) / (b - a) for a, b in itertools.pairwise(kt)]
         # key i (1..n-1): entered by before[i-1], left by after[i]; the seam: before[-1], after[0]
         jumps = [np.linalg.norm(after[i] - before[i - 1]) for i in range(1, kt.size - 1)]
@@ -193,18 +213,20 @@ def _seams(path: Path) -> list[dict[str, float]]:
                 "seam_ratio": ratio(before[-1], after[0], chords[-1], chords[0]),
                 "interior_ratio": float(min(ratios)),
                 "speed": float(max(np.linalg.norm(v) for v in before + after)),
-                "gap": float(np.linalg.norm(p(kt[-1]) - p(kt[0]))),
+                "gap": seam_gap(
+                    p(kt[0]), p(kt[-1]), "angle" if channel == "rotation" else "distance"
+                ),
             }
         )
     return found
 
 
-def _assert_seamless(seams: list[dict[str, float]]) -> None:
+def _assert_seamless(seams: list[dict[str, float]], gap: float = Tolerances().tolerance) -> None:
     for s in seams:
         # float32 keys and slopes: a speed-continuous key still jumps by about 1e-6 of the speed
         assert s["seam_jump"] <= s["interior_jump"] + 1e-5 * s["speed"], s
         assert s["seam_ratio"] >= min(s["interior_ratio"], 0.5), s  # no dead stop
-        assert s["gap"] <= Tolerances().tolerance, s
+        assert s["gap"] <= gap, s
 
 
 @needs_node
@@ -267,3 +289,109 @@ def test_inspect_marks_the_tracks_of_a_loop(tmp_path: Path) -> None:
     assert table.count("(loop)") == 2, table
     off = json.loads(retime("inspect", loop, "--json", "--loop", "off").stdout)
     assert off["files"][0]["loop"] == [False, False]
+
+
+def _dense_loop_solve(diag, off, rhs, first, last, seam):
+    """The tied normal equations solved densely: minimise ``mᵀAm - 2yᵀm`` with ``m_l = s m_f``."""
+    n = diag.size
+    a = np.diag(diag) + np.diag(off, 1) + np.diag(off, -1)
+    basis = np.eye(n)
+    for f, end, s in zip(first, last, seam, strict=True):
+        if s:
+            basis[:, f] += s * basis[:, end]
+    tied = {end for end, s in zip(last, seam, strict=True) if s}
+    keep = [i for i in range(n) if i not in tied]
+    b = basis[:, keep]
+    return b @ np.linalg.solve(b.T @ a @ b, b.T @ rhs)
+
+
+@pytest.mark.parametrize("sizes", [(6, 2, 3, 9), (2, 7), (3, 3, 12)])
+def test_tied_slopes_solve_the_constrained_least_squares(sizes: tuple[int, ...]) -> None:
+    """Loops of two, three and many keys beside open tracks, quaternion sign included."""
+    from retime.hermite.fit.lsq import _solve_loops
+    from retime.hermite.fit.model import Keys
+
+    rng = np.random.default_rng(len(sizes))
+    last = np.cumsum(sizes) - 1
+    first = last - np.array(sizes) + 1
+    n = int(last[-1]) + 1
+    off = rng.uniform(-1, 1, n - 1)
+    off[last[:-1]] = 0.0  # tracks do not couple
+    diag = np.abs(np.concatenate([[0], off])) + np.abs(np.concatenate([off, [0]])) + 0.5
+    rhs = rng.normal(size=(n, 3))
+    seam = np.array([1.0, -1.0, 0.0, 1.0][: len(sizes)])
+    keys = Keys(np.ones(n, bool), np.arange(n), np.arange(n), first, last)
+    got = _solve_loops(diag, off, rhs, keys, seam)
+    want = _dense_loop_solve(diag, off, rhs, first, last, seam)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+    for f, end, s in zip(first, last, seam, strict=True):
+        if s:
+            np.testing.assert_array_equal(got[end], s * got[f])
+
+
+def _baked_loop(path: Path, *, frames: int = 60, fps: float = 30.0) -> Path:
+    """A loop baked at every frame: a wobbling ring and a spin of one turn (``q_n = -q_0``)."""
+    doc = gltf_factory.load_base()
+    doc["animations"][0] = {"name": "baked loop", "samplers": [], "channels": []}
+    phase = np.linspace(0, 2 * np.pi, frames + 1)
+    times = np.arange(frames + 1) / fps
+    ring = np.stack(
+        [np.cos(phase) * (1 + 0.2 * np.sin(3 * phase)), np.sin(phase), 0.1 * np.cos(2 * phase)], 1
+    )
+    ring[-1] = ring[0]
+    half = (phase + 0.3 * np.sin(phase)) / 2
+    spin = np.stack([0 * half, np.sin(half), 0 * half, np.cos(half)], 1)
+    gltf_factory.add_channels(
+        doc,
+        [
+            dict(node="Mover", path="translation", times=times, values=ring),
+            dict(node="Mover", path="rotation", times=times, values=spin),
+        ],
+    )
+    return gltf_factory.write(doc, path)
+
+
+#: A tolerance that thins the made loop out (1 mm, 0.1°): at 0.1 mm its ring keeps every key.
+LOOSE = ("--tolerance", "0.001", "--angle-tolerance", "0.1")
+
+
+def test_reduced_loop_keeps_one_value_and_one_slope_at_the_seam(tmp_path: Path) -> None:
+    from retime.formats import read
+
+    src = _baked_loop(tmp_path / "baked.gltf")
+    out = tmp_path / "reduced.gltf"
+    proc = retime("reduce", src, "-o", out, "--tangents", "fit", "--json", *LOOSE)
+    assert proc.returncode == 0, proc.stderr
+    changed = json.loads(proc.stdout)["files"][0]["changed"]
+    assert {t["path"] for t in changed} == {"translation", "rotation"}
+    _, asset = read(out)
+    for track in asset.tracks:
+        assert track.interpolation == "CUBICSPLINE" and track.keys < 30, track
+        sign = -1.0 if track.path == "rotation" else 1.0  # the spin ends at -q_0
+        np.testing.assert_array_equal(track.values[-1], sign * track.values[0])
+        np.testing.assert_array_equal(track.in_slopes[-1], sign * track.out_slopes[0])
+    off = tmp_path / "off.gltf"
+    assert retime("reduce", src, "-o", off, "--loop", "off", *LOOSE).returncode == 0
+    _, open_asset = read(off)
+    assert any(
+        not np.array_equal(t.in_slopes[-1], t.out_slopes[0] * (-1 if t.path == "rotation" else 1))
+        for t in open_asset.tracks
+    )
+
+
+@needs_node
+def test_reduced_loops_play_on_across_the_seam(tmp_path: Path) -> None:
+    """Within the tolerance of the original at every sample (the reduce suite's guarantee),
+    and across the seam as continuous as across any kept key, translation and rotation."""
+    src = _baked_loop(tmp_path / "baked.gltf")
+    for kind in ("fit", "frame-aware"):
+        out = tmp_path / f"reduced_{kind}.gltf"
+        assert retime("reduce", src, "-o", out, "--tangents", kind, *LOOSE).returncode == 0
+        _assert_seamless(_seams(out), 1e-3)
+        if kind == "fit":  # a rule's tangents across a sign flip: the open ends
+            _assert_seamless(_seams(out, "rotation"), np.radians(0.1))
+    fox = tmp_path / "fox.glb"
+    assert retime("reduce", FOX, "-o", fox).returncode == 0
+    seams = _seams(fox, "rotation", cubic=True)
+    assert len(seams) >= 3
+    _assert_seamless(seams, np.radians(Tolerances().angle_tolerance))

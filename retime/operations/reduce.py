@@ -17,6 +17,7 @@ cubic, the original motion is sampled between its keys too, so that a reduced tr
 
 from __future__ import annotations
 
+import dataclasses
 from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -25,11 +26,13 @@ from typing import TYPE_CHECKING, Any, ClassVar
 from .._lazy import module
 from ..errors import name_options
 from ..hermite import evaluate
+from ..hermite.loops import seam_gap
 from ..options import ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
 
 np = module("numpy")
+loops = module("retime.measures.loops")
 # The fitting module is the largest of the Hermite package (a tenth of the command line's
 # start-up): loaded when ``reduce`` first fits, not by every command that lists its options.
 fitting = module("retime.hermite.fit")
@@ -172,10 +175,33 @@ def _bytes(track: Track) -> int:
     return 4 * track.keys * (1 + per_key)
 
 
+def _closed(motion: tuple[Any, Any, Any], metric: str, tolerance: float) -> tuple[Any, Any, Any]:
+    """A loop's motion with its last value made its first (the sign of a quaternion kept),
+    so that the fit's first and last keys are equal: where they differ by at most
+    ``tolerance`` and by anything at all. The last sample then plays the first's value, off
+    its own by that difference; :func:`_fit_group` measures that against the original."""
+    times, values, mask = motion
+    first, final = values[0], values[-1]
+    if np.array_equal(first, final) or seam_gap(first, final, metric) > tolerance:
+        return motion
+    sign = -1.0 if metric == "angle" and float(first @ final) < 0 else 1.0
+    values = values.copy()
+    values[-1] = sign * first
+    return times, values, mask
+
+
 def _fit_group(
-    tracks: Sequence[Track], metric: str, tolerance: float, options: ReduceOptions
+    tracks: Sequence[Track],
+    metric: str,
+    tolerance: float,
+    options: ReduceOptions,
+    cyclic: Sequence[bool] = (),
 ) -> list[Fit | Verdict | str]:
-    """The best fit of each track of one kind, or why there is none."""
+    """The best fit of each track of one kind, or why there is none. ``cyclic``: per track,
+    whether it is a loop, fitted with equal first and last values and slopes where it
+    closes within ``tolerance`` (:func:`_closed`), the tolerance checked against the
+    original motion."""
+    cyclic = list(cyclic) or [False] * len(tracks)
     kw: dict[str, Any] = {
         "metric": metric,
         "interpolation_of_input": tracks[0].interpolation,
@@ -184,18 +210,39 @@ def _fit_group(
         "continuity": options.continuity,
         "stored_as": tracks[0].stored_as,
     }
-    motions = [motion(t) for t in tracks]
+    originals = [motion(t) for t in tracks]
+    motions = [
+        _closed(m, metric, tolerance) if loop else m
+        for m, loop in zip(originals, cyclic, strict=True)
+    ]
     candidates = None if tracks[0].interpolation == STEP else [m[2] for m in motions]
+    looping = {"cyclic": cyclic} if any(cyclic) else {}
     try:
-        return list(
-            fitting.best_fit_many([m[:2] for m in motions], tolerance, candidates=candidates, **kw)
+        found = fitting.best_fit_many(
+            [m[:2] for m in motions], tolerance, candidates=candidates, **kw, **looping
         )
+        return [
+            _against(fit, o, m, metric, tolerance, kw["stored_as"])
+            for fit, o, m in zip(found, originals, motions, strict=True)
+        ]
     except ValueError:  # one track spoils the batch (ToleranceError too): fit each alone
         pass
     fits: list[Fit | Verdict | str] = []
-    for (times, values, mask), track in zip(motions, tracks, strict=True):
+    for (times, values, mask), track, original, loop in zip(
+        motions, tracks, originals, cyclic, strict=True
+    ):
         try:
-            fits.append(fitting.best_fit(times, values, tolerance, candidates=mask, **kw))
+            fit = fitting.best_fit(
+                times,
+                values,
+                tolerance,
+                candidates=mask,
+                **kw,
+                **({"cyclic": True} if loop else {}),
+            )
+            fits.append(
+                _against(fit, original, (times, values, mask), metric, tolerance, kw["stored_as"])
+            )
         except fitting.ToleranceError:
             # Even keeping every key: a cubic track's own per-side slopes are not one slope
             # per key; other keys are off by their own rounding to the file's precision.
@@ -209,6 +256,29 @@ def _fit_group(
     return fits
 
 
+def _against(
+    fit: Fit,
+    original: tuple[Any, Any, Any],
+    fitted: tuple[Any, Any, Any],
+    metric: str,
+    tolerance: float,
+    stored_as: str,
+) -> Fit | str:
+    """``fit`` of the motion ``fitted``, with its worst deviation from the ``original``
+    motion where the two differ (a loop closed by :func:`_closed`); beyond ``tolerance``
+    (the last sample's own difference, rounded to the file's precision): why not reduced."""
+    if fitted[1] is original[1]:
+        return fit
+    error = float(
+        fitting.player_error(
+            original[0], original[1], fit, metric=metric, stored_as=stored_as
+        ).max()
+    )
+    if error > tolerance:
+        return "the loop's seam cannot be closed within the tolerance"
+    return dataclasses.replace(fit, max_error=max(error, fit.max_error))
+
+
 def plan(
     tracks: Sequence[Track],
     options: ReduceOptions,
@@ -219,8 +289,10 @@ def plan(
     """Decide what ``reduce`` does: per track the smallest representation within tolerance.
 
     Tracks of the same property, interpolation and precision are fitted together; the frame
-    rate does not matter (baked keys are told by their spacing, whatever it is).
+    rate does not matter (baked keys are told by their spacing, whatever it is). The tracks
+    of a loop (:func:`retime.measures.loops.looping`) keep equal first and last keys.
     """
+    cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
     reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
     ]
@@ -235,7 +307,9 @@ def plan(
         metric, tolerance = options.of(tracks[members[0]].path, meters_per_unit)
         if not baked:
             tolerance *= SPARSE_TOLERANCE_SHARE
-        fits = _fit_group([tracks[i] for i in members], metric, tolerance, options)
+        fits = _fit_group(
+            [tracks[i] for i in members], metric, tolerance, options, [cyclic[i] for i in members]
+        )
         for i, fit in zip(members, fits, strict=True):
             track = tracks[i]
             if isinstance(fit, (str, Verdict)):

@@ -212,6 +212,7 @@ def best_fit(
     continuity: str = DEFAULT_CONTINUITY,
     candidates: ArrayLike | None = None,
     stored_as: DTypeLike = "float32",
+    cyclic: bool = False,
 ) -> Fit:
     """The representation with the fewest glTF bytes (:attr:`Fit.bytes`) within tolerance.
 
@@ -221,6 +222,12 @@ def best_fit(
     ``rule=tangents`` (and ``ends``, ``continuity``). A one-key cubic result (a constant) is
     offered as LINEAR too. On a tie the LINEAR fit wins. Raises :class:`ToleranceError` if
     no representation meets the tolerance.
+
+    ``cyclic``: the track is a loop; its cubic fits give the first and last key one slope
+    (for a quaternion loop ending in the other hemisphere, ``s = -1``: opposite slopes), so
+    that played again and again it is C¹ across the seam as between keys. A rule's
+    tangents are then the rule across the seam (``ends`` does not apply). The values
+    are the caller's: a loop's first and last sample are equal when it closes exactly.
     """
     return one(
         best_fit_many,
@@ -234,6 +241,7 @@ def best_fit(
         ends=ends,
         continuity=continuity,
         stored_as=stored_as,
+        cyclic=[cyclic],
     )
 
 
@@ -248,8 +256,10 @@ def best_fit_many(
     continuity: str = DEFAULT_CONTINUITY,
     candidates: Sequence[ArrayLike | None] | None = None,
     stored_as: DTypeLike = "float32",
+    cyclic: Sequence[bool] | None = None,
 ) -> list[Fit]:
-    """:func:`best_fit` of every ``(times, values)`` in ``tracks`` (all of one interpolation).
+    """:func:`best_fit` of every ``(times, values)`` in ``tracks`` (all of one interpolation;
+    ``cyclic``: per track, whether it is a loop).
 
     A track that no representation fits raises :class:`ToleranceError` for the whole call;
     the batches are all-or-nothing, so callers who want a per-track fallback call
@@ -283,7 +293,7 @@ def best_fit_many(
 
     try:
         cubic: list[Fit | None] | None = run(
-            tracks, tolerance, metric, candidates, stored_as, method, CUBIC, budget
+            tracks, tolerance, metric, candidates, stored_as, method, CUBIC, budget, cyclic
         )
     except ToleranceError as error:
         cubic, problem = None, error

@@ -48,6 +48,7 @@ def run(
     method: Search,
     interpolation: str,
     budget: Sequence[int | None] | None = None,
+    cyclic: Sequence[bool] | None = None,
 ) -> list[Fit | None]:
     """Validate, batch by component count and in blocks, fit with ``method``, split into Fits.
 
@@ -58,7 +59,8 @@ def run(
     ``tr``) that it kept, on their batch ``tr'`` (:func:`.search.refine`). ``budget`` is per
     track the most keys worth finding (``None``: no limit); a track whose fit provably needs
     more is given ``None`` instead of a Fit (a constant track is always fitted: one key is
-    never more).
+    never more). ``cyclic``: per track, whether it is a loop, whose first and last key then
+    share one slope (:attr:`.model.Tracks.seam`; ``None``: none is).
 
     The tracks of a component count are fitted in blocks of about :data:`BLOCK_SAMPLES`
     samples. Tracks do not interact in any step, so the blocks give the same fits as one
@@ -88,6 +90,11 @@ def run(
             check_quaternions(v)
             v = align_hemispheres(v)
         prepared.append((t, v, candidate_mask(cands[i], t.shape[0])))
+    seams = [0.0] * len(tracks)
+    for i in range(len(tracks)) if cyclic is not None else ():
+        if cyclic[i]:
+            v = prepared[i][1]
+            seams[i] = -1.0 if metric == "angle" and float(v[0] @ v[-1]) < 0 else 1.0
     fits: list[Fit | None] = [None] * len(tracks)
     groups: dict[int, list[int]] = {}
     for i, (_, v, _) in enumerate(prepared):
@@ -102,7 +109,7 @@ def run(
         # the blocks' tracks that need a search (not constant), and their budgets
         todo: list[tuple[Tracks, list[int], Index | None]] = []
         for members in blocks(group, [prepared[i][0].shape[0] for i in group]):
-            tr = concatenate([prepared[i] for i in members], tol, metric, dtype)
+            tr = concatenate([prepared[i] for i in members], tol, metric, dtype, seams, members)
             constant, constant_error = constant_tracks(tr, interpolation)
             for b in np.flatnonzero(constant):
                 i = members[b]
@@ -113,7 +120,7 @@ def run(
             if not rest:
                 continue
             if len(rest) < len(members):
-                tr = concatenate([prepared[i] for i in rest], tol, metric, dtype)
+                tr = concatenate([prepared[i] for i in rest], tol, metric, dtype, seams, rest)
             limit = None
             if any(limits[i] is not None for i in rest):
                 big = np.iinfo(np.intp).max
@@ -126,8 +133,9 @@ def run(
         if len(todo) == 1:
             first_keys = [method.start(todo[0][0])]
         else:
+            everyone = [i for _, rest, _ in todo for i in rest]
             whole = concatenate(
-                [prepared[i] for _, rest, _ in todo for i in rest], tol, metric, dtype
+                [prepared[i] for i in everyone], tol, metric, dtype, seams, everyone
             )
             is_key_all = method.start(whole)
             ends = np.cumsum([tr.t.shape[0] for tr, _, _ in todo])
@@ -197,8 +205,16 @@ def with_error(fit: Fit, error: float, interpolation: str | None = None) -> Fit:
 
 
 def concatenate(
-    parts: Sequence[tuple[Array, Array, Mask]], tol: float, metric: str, dtype: np.dtype[Any]
+    parts: Sequence[tuple[Array, Array, Mask]],
+    tol: float,
+    metric: str,
+    dtype: np.dtype[Any],
+    seams: Sequence[float] = (),
+    members: Sequence[int] = (),
 ) -> Tracks:
+    """The tracks ``parts`` as one batch; ``seams[members[b]]`` is part ``b``'s
+    :attr:`.model.Tracks.seam` (none given, or all 0: every track open)."""
+    seam = np.array([seams[i] for i in members]) if seams and members else None
     lengths = np.array([p[0].shape[0] for p in parts], dtype=np.intp)
     last = np.cumsum(lengths) - 1
     first = last - lengths + 1
@@ -221,6 +237,7 @@ def concatenate(
         tol=tol,
         metric=metric,
         dtype=dtype,
+        seam=seam if seam is not None and seam.any() else None,
     )
 
 

@@ -33,6 +33,9 @@ def c1_slopes(tr: Tracks, keys: Keys) -> Array:
     ``λ_j = 1e-9 A_jj`` (1 where ``A_jj = 0``), which keeps the matrix positive definite and
     only decides slopes no sample constrains. Tracks do not couple (no sample lies between
     a track's last key and the next track's first), so one system serves all tracks.
+
+    A loop (``tr.seam``) has one slope at its seam: its last key's slope is ``s`` times its
+    first's (:func:`_solve_loops`).
     """
     k = tr.v.shape[1]
     n_keys = keys.idx.size
@@ -60,7 +63,62 @@ def c1_slopes(tr: Tracks, keys: Keys) -> Array:
     hi = np.minimum(g + 1, tr.last[tr.track[g]])
     prior = (tr.v[hi] - tr.v[lo]) / (tr.t[hi] - tr.t[lo])[:, None]
     weight = np.where(diag > 0, PRIOR_WEIGHT * diag, 1.0)
-    return solve_tridiagonal(diag + weight, off, rhs + weight[:, None] * prior)
+    matrix, rhs = diag + weight, rhs + weight[:, None] * prior
+    if tr.seam is not None and tr.seam.any():
+        return _solve_loops(matrix, off, rhs, keys, tr.seam)
+    return solve_tridiagonal(matrix, off, rhs)
+
+
+def _solve_loops(diag: Array, off: Array, rhs: Array, keys: Keys, seam: Array) -> Array:
+    """The normal equations of :func:`c1_slopes` with the slope of each loop's last key ``l``
+    tied to its first's ``f``: ``m_l = s m_f`` (``s = seam``, per track).
+
+    Substituting it restricts the positive definite quadratic form to that subspace, still
+    positive definite: row ``l`` folds into row ``f`` (``A_ff += A_ll``, ``y_f += s y_l``) and
+    its coupling to key ``l-1`` becomes one between ``f`` and ``l-1``, ``e = s A_{l-1,l}``,
+    a corner of the otherwise tridiagonal matrix (beside the diagonal where the loop has
+    two or three keys). Row ``l`` is then ``m_l = 0``, and ``s m_f`` afterwards. The corner
+    is removed by Sherman-Morrison: ``A = T + γ w wᵀ`` with ``w = e_f + (e/γ) e_{l-1}`` and
+    ``γ = -A_ff``, so ``T`` is ``A`` without the corner, ``2 A_ff`` at ``f`` and
+    ``A_{l-1,l-1} + e²/A_ff`` at ``l-1``: ``A + |γ| w wᵀ``, positive definite, which the
+    tridiagonal solver takes as it is. Then, per loop,
+    ``x = z - q (wᵀz) / (1/γ + wᵀq)`` with ``T z = y`` and ``T q = w``; the loops do not
+    couple, so one extra right-hand column holds every loop's ``w``.
+    """
+    diag, off, rhs = diag.copy(), off.copy(), rhs.copy()
+    loops = np.flatnonzero(seam)
+    f, last = keys.first[loops], keys.last[loops]
+    s = seam[loops].astype(np.float64)
+    diag[f] += diag[last]
+    rhs[f] += s[:, None] * rhs[last]
+    e = s * off[last - 1]
+    off[last - 1] = 0.0
+    diag[last], rhs[last] = 1.0, 0.0
+    two = last - 1 == f  # keys f and l only: the corner is f with itself
+    diag[f[two]] += 2.0 * e[two]
+    three = last - 1 == f + 1  # three keys: the corner is beside the diagonal
+    off[f[three]] += e[three]
+    far = ~(two | three)
+    f, near, e = f[far], last[far] - 1, e[far]
+    gamma = -diag[f]
+    diag[f] *= 2.0
+    diag[near] += e * e / -gamma
+    w = np.zeros((diag.size, 1))
+    w[f, 0] = 1.0
+    w[near, 0] = e / gamma
+    solved = solve_tridiagonal(diag, off, np.concatenate([rhs, w], axis=1))
+    z, q = solved[:, :-1], solved[:, -1]
+    wz = z[f] + (e / gamma)[:, None] * z[near]
+    wq = q[f] + (e / gamma) * q[near]
+    scale = wz / (1.0 / gamma + wq)[:, None]
+    # every row of a loop moves with its own loop's correction
+    owner = np.full(diag.size, -1)
+    for i, (a, b) in enumerate(zip(f, near, strict=True)):
+        owner[a : b + 1] = i
+    rows = np.flatnonzero(owner >= 0)
+    z[rows] -= q[rows, None] * scale[owner[rows]]
+    z[last] = s[:, None] * z[keys.first[loops]]
+    return z
 
 
 def solve_tridiagonal(diag: Array, off: Array, rhs: Array) -> Array:

@@ -103,6 +103,10 @@ class Tracks:
     dtype: np.dtype[Any]
     #: per sample, its error as a LINEAR window's end (``search.key_error``), once known
     key_error: Array | None = None
+    #: per track, 0 for an open track, or for a loop the sign ``s`` of its last sample
+    #: against its first (``v_n = s v_0``: ``-1`` for a quaternion loop ending in the other
+    #: hemisphere), whose last slope is then ``s`` times its first; ``None``: all open
+    seam: Array | None = None
 
     def rounded(self, x: Array, name: str) -> Array:
         return stored(x, self.dtype, name)

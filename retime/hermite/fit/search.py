@@ -485,6 +485,7 @@ def subset(tr: Tracks, keep: Mask, is_key: Mask) -> tuple[Tracks, Mask]:
         tol=tr.tol,
         metric=tr.metric,
         dtype=tr.dtype,
+        seam=None if tr.seam is None else tr.seam[keep],
     )
     return sub, is_key[rows]
 
@@ -545,13 +546,19 @@ def rule_search(rule: str, ends: str, continuity: str) -> Search:
     slopes depend on the neighbouring keys, so they are recomputed every round)."""
 
     def slopes(tr: Tracks, keys: Keys) -> tuple[Array, Array]:
-        # hermite_slopes takes tracks of equal length: one call per key count
+        # hermite_slopes takes tracks of equal length: one call per key count (and loops,
+        # whose ends get the rule across the seam, apart from open tracks)
         tk, vk = tr.t[keys.idx], tr.v[keys.idx]
         in_s, out_s = np.empty_like(vk), np.empty_like(vk)
         count = keys.last - keys.first + 1
-        for n in np.unique(count):
-            rows = keys.first[count == n][:, None] + np.arange(n)
-            a, b = hermite_slopes(tk[rows], vk[rows], rule=rule, ends=ends, continuity=continuity)
+        # a quaternion loop ending in the other hemisphere has no chord across the seam
+        # that the rules could blend: its ends are those of an open track
+        loop = np.zeros(count.shape, bool) if tr.seam is None else tr.seam > 0
+        for n, cyclic in sorted(set(zip(count.tolist(), loop.tolist(), strict=True))):
+            rows = keys.first[(count == n) & (loop == cyclic)][:, None] + np.arange(n)
+            a, b = hermite_slopes(
+                tk[rows], vk[rows], rule=rule, ends=ends, continuity=continuity, cyclic=cyclic
+            )
             in_s[rows], out_s[rows] = a, b
         return in_s, out_s
 
