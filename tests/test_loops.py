@@ -395,3 +395,20 @@ def test_reduced_loops_play_on_across_the_seam(tmp_path: Path) -> None:
     seams = _seams(fox, "rotation", cubic=True)
     assert len(seams) >= 3
     _assert_seamless(seams, np.radians(Tolerances().angle_tolerance))
+
+
+def test_the_worked_loop_of_the_method_page() -> None:
+    """docs/method.md, "A loop at frames 0, 10, 15, 40, 45, 60"."""
+    points = np.array([[0, 0], [1, 0], [2, 1], [1, 2], [0, 1], [0, 0]], float)
+    times = np.array([0, 10, 15, 40, 45, 60], float)
+    seam = np.array([0.550510, -0.449490])
+    T = tangents(times, points, cyclic=True)
+    np.testing.assert_allclose(T[0], seam, atol=1e-6)
+    np.testing.assert_allclose(T[-1], seam, atol=1e-6)
+    np.testing.assert_allclose(T[2], [0.381966, 1], atol=1e-6)
+    in_s, out_s = hermite_slopes(times, points, cyclic=True)
+    np.testing.assert_allclose(in_s[-1], [0.036701, -0.029966], atol=1e-6)
+    np.testing.assert_allclose(out_s[0], [0.055051, -0.044949], atol=1e-6)
+    in_v, out_v = hermite_slopes(times, points, cyclic=True, continuity="velocity")
+    np.testing.assert_allclose(in_v[0], [0.044041, -0.035959], atol=1e-6)
+    np.testing.assert_allclose(out_v[-1], [0.044041, -0.035959], atol=1e-6)
