@@ -93,6 +93,10 @@ class Track:
             ``None`` if it may keep them as they are (USD splines hold doubles). An
             operation may compute such slopes at that type directly: the file is the same,
             and the float64 slopes of a long track are never held whole.
+        loop: the track repeats, its last key flowing into its first: an operation made it
+            as a loop's (``retime.measures.loops``), or its file says it repeats (a USD
+            spline with loop extrapolation). A writer that can say so does (USD: loop
+            extrapolation).
     """
 
     target: str
@@ -110,6 +114,7 @@ class Track:
     warp: TimeWarp | None = field(default=None, repr=False)
     follows: bool = False
     slopes_written_as: str | None = None
+    loop: bool = False
 
     @property
     def key_times(self) -> NDArray[np.floating]:
@@ -154,6 +159,7 @@ class Track:
         interpolation: str,
         in_slopes: NDArray[Any] | None = None,
         out_slopes: NDArray[Any] | None = None,
+        loop: bool = False,
     ) -> Track:
         """A track of new keys in place of this one (``reduce``'s and ``bake``'s fits): the
         same property, with what the file's writer needs to put it where this one was (its
@@ -169,6 +175,7 @@ class Track:
             source=self.source,
             label=self.label,
             stored_as=self.stored_as,
+            loop=loop,
         )
 
 

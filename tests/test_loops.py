@@ -412,3 +412,116 @@ def test_the_worked_loop_of_the_method_page() -> None:
     in_v, out_v = hermite_slopes(times, points, cyclic=True, continuity="velocity")
     np.testing.assert_allclose(in_v[0], [0.044041, -0.035959], atol=1e-6)
     np.testing.assert_allclose(out_v[-1], [0.044041, -0.035959], atol=1e-6)
+
+
+USD_LOOP = """#usda 1.0
+(
+    startTimeCode = 0
+    endTimeCode = 60
+    framesPerSecond = 24
+    metersPerUnit = 1
+)
+
+def Xform "Walker"
+{
+    double3 xformOp:translate.timeSamples = {
+        0: (0, 0, 0), 10: (1, 0, 0), 15: (2, 1, 0), 40: (1, 2, 0), 45: (0, 1, 0), 60: (0, 0, 0),
+    }
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"""
+
+
+def _usd_loop(path: Path) -> Path:
+    """The method page's worked loop as a USD stage: one translate op, keys at 0..60."""
+    path.write_text(USD_LOOP, encoding="utf-8")
+    return path
+
+
+def test_usd_spline_of_a_loop_loops_and_plays_on_across_the_seam(tmp_path: Path) -> None:
+    """pxr plays the written splines past their last knot (loop extrapolation): two periods
+    back to back, the seam's slope jump no larger than at the interior knots."""
+    from pxr import Usd
+
+    out = tmp_path / "loop.usda"
+    proc = retime("smooth", _usd_loop(tmp_path / "in.usda"), "-o", out, "--usd-output", "spline")
+    assert proc.returncode == 0, proc.stderr
+    stage = Usd.Stage.Open(str(out))
+    prim = stage.GetPrimAtPath("/Walker")
+    h = 1e-3
+    for axis in "XY":
+        attr = prim.GetAttribute(f"xformOp:translate{axis}")
+        spline = attr.GetSpline()
+        assert spline.GetPostExtrapolation().IsLooping()
+        assert spline.GetPreExtrapolation().IsLooping()
+
+        def jump(t: float, attr=attr) -> float:
+            before = (attr.Get(t) - attr.Get(t - h)) / h
+            after = (attr.Get(t + h) - attr.Get(t)) / h
+            return abs(after - before)
+
+        for t in (1.0, 12.0, 33.0, 50.0):  # the second period repeats the first
+            assert attr.Get(60.0 + t) == pytest.approx(attr.Get(t), abs=1e-9)
+        interior = max(jump(t) for t in (10.0, 15.0, 40.0, 45.0))
+        assert jump(60.0) <= interior + 1e-6
+        assert abs(attr.Get(60.0 + h) - attr.Get(60.0 - h)) < 1e-3  # no step at the seam
+        assert abs((attr.Get(60.0 + h) - attr.Get(60.0)) / h) > 0.01  # and no stop
+
+
+def test_usd_samples_of_a_loop_follow_the_seam_tangent(tmp_path: Path) -> None:
+    from pxr import Usd
+
+    out = tmp_path / "baked.usda"
+    assert retime("smooth", _usd_loop(tmp_path / "in.usda"), "-o", out).returncode == 0
+    stage = Usd.Stage.Open(str(out))
+    attr = stage.GetPrimAtPath("/Walker").GetAttribute("xformOp:translate")
+    frames = np.array(attr.GetTimeSamples())
+    baked = np.array([attr.Get(f) for f in frames])
+    times = np.array([0, 10, 15, 40, 45, 60], float)
+    points = np.array([[0, 0, 0], [1, 0, 0], [2, 1, 0], [1, 2, 0], [0, 1, 0], [0, 0, 0]], float)
+    in_s, out_s = hermite_slopes(times, points, cyclic=True)
+    from retime.hermite import evaluate
+
+    want, _ = evaluate(times, points, in_s, out_s, frames)
+    np.testing.assert_allclose(baked, want, atol=1e-9)
+    assert np.linalg.norm(baked[1] - baked[0]) > 0.03  # the seam moves on: no ease in
+
+
+def test_usd_loop_extrapolation_is_read_and_kept(tmp_path: Path) -> None:
+    """A spline that repeats (``ExtrapLoopRepeat``, moving on by its offset every period, so
+    its ends do not close) is a loop's: smoothed with the seam tangent, written looping in
+    the same mode; today's reader left such splines alone."""
+    from pxr import Sdf, Ts, Usd
+
+    src = tmp_path / "walk.usda"
+    stage = Usd.Stage.CreateNew(str(src))
+    prim = stage.DefinePrim("/Walker", "Xform")
+    attr = prim.CreateAttribute("xformOp:translateX", Sdf.ValueTypeNames.Double)
+    prim.CreateAttribute("xformOpOrder", Sdf.ValueTypeNames.TokenArray).Set(["xformOp:translateX"])
+    spline = Ts.Spline("double")
+    spline.SetCurveType(Ts.CurveTypeHermite)
+    for t, v in ((0, 0.0), (10, 1.0), (15, 1.5), (40, 2.0), (45, 2.8), (60, 3.0)):
+        knot = Ts.Knot("double", nextInterp=Ts.InterpLinear)
+        knot.SetTime(t)
+        knot.SetValue(v)
+        spline.SetKnot(knot)
+    spline.SetPostExtrapolation(Ts.Extrapolation(Ts.ExtrapLoopRepeat))
+    attr.SetSpline(spline)
+    stage.Save()
+    out = tmp_path / "smooth.usda"
+    proc = retime("smooth", src, "-o", out, "--usd-output", "spline", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert len(json.loads(proc.stdout)["files"][0]["changed"]) == 1
+    written = Usd.Stage.Open(str(out))
+    played = written.GetPrimAtPath("/Walker").GetAttribute("xformOp:translateX")
+    result = played.GetSpline()
+    assert result.GetPostExtrapolation().mode == Ts.ExtrapLoopRepeat
+    knots = list(result.GetKnots().values())
+    times = np.array([0, 10, 15, 40, 45, 60], float)
+    values = np.array([[0.0], [1.0], [1.5], [2.0], [2.8], [3.0]])
+    in_s, out_s = hermite_slopes(times, values, cyclic=True)
+    assert knots[0].GetPostTanSlope() == pytest.approx(out_s[0, 0])
+    assert knots[-1].GetPreTanSlope() == pytest.approx(in_s[-1, 0])
+    assert played.Get(70.0) == pytest.approx(played.Get(10.0) + 3.0)  # it walks on
+    inspected = json.loads(retime("inspect", src, "--json").stdout)
+    assert inspected["files"][0]["loop"] == [True]

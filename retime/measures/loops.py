@@ -7,7 +7,10 @@ of it closes, its last value equal to its first within the tolerance of its prop
 ``q`` and ``-q`` one rotation), and all of them span the same time, the first key of each at
 one time and the last at another: a player repeating the clip then goes from the last keys
 straight on into the first. Channels that hold one value (a single key, or keys all equal)
-close whatever they span; channels the reader could not make a curve of are not read.
+close whatever they span; channels the reader could not make a curve of are not read. A clip
+whose file says that every moving channel repeats (:attr:`retime.track.Track.loop`: USD
+splines with loop extrapolation) is a loop whether its channels close or not: a
+``repeat`` loop may move on by the same offset every time.
 """
 
 from __future__ import annotations
@@ -56,7 +59,8 @@ def clip_loops(
     for clip, group in members.items():
         moving = [t for t in group if not _holds(t)]
         spans = {(float(t.key_times[0]), float(t.key_times[-1])) for t in moving}
-        found[clip] = (
+        said = bool(moving) and all(t.loop for t in moving)
+        found[clip] = said or (
             len(spans) == 1
             and next(iter(spans))[1] > next(iter(spans))[0]
             and all(closes(t, tolerances, meters_per_unit) for t in moving)

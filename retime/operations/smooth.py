@@ -167,18 +167,33 @@ def smooth_tracks(
     for ((keys, _), dtype, loop), members in groups.items():
         if keys > BLOCK_KEYS:
             for i in members:
-                result[i] = tracks[i].with_slopes(
-                    *hermite_slopes(
-                        tracks[i].key_times, tracks[i].key_values, dtype=dtype, cyclic=loop, **rule
-                    )
+                result[i] = _looping(
+                    tracks[i].with_slopes(
+                        *hermite_slopes(
+                            tracks[i].key_times,
+                            tracks[i].key_values,
+                            dtype=dtype,
+                            cyclic=loop,
+                            **rule,
+                        )
+                    ),
+                    loop,
                 )
             continue
         times = np.stack([tracks[i].key_times for i in members])
         values = np.stack([tracks[i].key_values for i in members])
         in_s, out_s = hermite_slopes(times, values, dtype=dtype, cyclic=loop, **rule)
         for row, i in enumerate(members):
-            result[i] = tracks[i].with_slopes(in_s[row], out_s[row])
+            result[i] = _looping(tracks[i].with_slopes(in_s[row], out_s[row]), loop)
     return result  # type: ignore[return-value]
+
+
+def _looping(track: Track, loop: bool) -> Track:
+    """``track`` (a new one) marked as a loop's or not (:attr:`Track.loop`), whatever the
+    track it was made from said."""
+    if track.loop != loop:
+        object.__setattr__(track, "loop", loop)
+    return track
 
 
 def _same_slopes(old: Track, new: Track) -> bool:

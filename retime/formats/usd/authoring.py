@@ -13,6 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pxr import Sdf, Ts, Vt
 
+from .model import LOOP_MODES
+
 Array = NDArray[np.float64]
 
 
@@ -67,6 +69,7 @@ def hermite_spline(
     in_slopes: Array,
     out_slopes: Array,
     interpolation: str = "CUBICSPLINE",
+    loop: str | None = None,
 ) -> Ts.Spline:
     """A Ts spline of curve type Hermite through the keys with these per-side slopes.
 
@@ -74,10 +77,17 @@ def hermite_spline(
     leaving it), so the spline is eq. 8 exactly (docs/method.md, "File conventions"); every
     knot's segment is a curve (the Ts default is held), or, for LINEAR and STEP keys, a
     straight or held segment (the slopes are then unused). Extrapolation stays held, like
-    the keys' clamped ends.
+    the keys' clamped ends; a ``loop`` repeats the knots before and after them, in that
+    mode (``retime.formats.usd.keys.LOOP_MODES``: ``reset`` starts each repeat at the first
+    knot's value, as a glTF player repeats a clip; ``repeat`` adds the last knot's
+    difference from the first at every repeat).
     """
     spline = Ts.Spline(precision)
     spline.SetCurveType(Ts.CurveTypeHermite)
+    if loop is not None:
+        mode = getattr(Ts, LOOP_MODES[loop])
+        spline.SetPreExtrapolation(Ts.Extrapolation(mode))
+        spline.SetPostExtrapolation(Ts.Extrapolation(mode))
     knot = Ts.Knot(precision, nextInterp=getattr(Ts, _INTERP[interpolation]))
     # pxr's Python API has no bulk knot construction (Ts.KnotMap has no constructor from
     # knots; usda text parsed by Sdf is slower still), so this is five calls a knot, the

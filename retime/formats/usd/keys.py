@@ -21,7 +21,7 @@ from pxr import Sdf, Ts, Usd, Vt
 from ...errors import RetimeError, opt
 from ...options import Limits
 from ...track import CUBIC, LINEAR, STEP
-from .model import DTYPES
+from .model import DTYPES, LOOP_MODES
 from .stage import in_root, winning_spec
 
 Array = NDArray[np.float64]
@@ -108,10 +108,12 @@ class Keys:
     spline: bool = False
     root_spec: str | None = None  # OpSource.root_specs
     in_root: bool = False  # OpSource.keys_in_root
+    loop: str | None = None  # OpSource.loop
 
-    def kind(self) -> tuple[bytes, str, bool]:
-        """What single-axis ops must share to form one track: key times and curve kind."""
-        return self.times.tobytes(), self.interpolation, self.spline
+    def kind(self) -> tuple[bytes, str, bool, str | None]:
+        """What single-axis ops must share to form one track: key times, curve kind and how
+        it repeats."""
+        return self.times.tobytes(), self.interpolation, self.spline, self.loop
 
 
 def _check_size(
@@ -130,6 +132,24 @@ def _check_size(
 
 VALUE_BLOCK = "time samples include a value block"
 SPLINE_SHAPE = "a spline with loops, value blocks or jumps"
+
+
+def _loop_mode(spline: Ts.Spline) -> str | bool | None:
+    """How ``spline`` repeats after its last knot (:data:`LOOP_MODES`), ``None`` if it does
+    not, ``False`` if it loops in a way retime leaves alone: inner loops (a copy without
+    the extrapolation still has loops: asked without pxr's deprecation warning for inner
+    loops) or oscillation."""
+    if not spline.HasLoops():
+        return None
+    held = Ts.Spline(spline)
+    held.SetPreExtrapolation(Ts.Extrapolation(Ts.ExtrapHeld))
+    held.SetPostExtrapolation(Ts.Extrapolation(Ts.ExtrapHeld))
+    if held.HasLoops():
+        return False
+    names = {getattr(Ts, mode): name for name, mode in LOOP_MODES.items()}
+    ends = (spline.GetPreExtrapolation().mode, spline.GetPostExtrapolation().mode)
+    found = {names.get(m, "other") for m in ends if Ts.Extrapolation(m).IsLooping()}
+    return found.pop() if len(found) == 1 and "other" not in found else False
 
 
 def read_keys(attr: Usd.Attribute, op_type: ValueType, context: KeyContext) -> Keys | str | None:
@@ -285,11 +305,14 @@ def _stacked_arrays(
 def spline_keys(spline: Ts.Spline, attr: Usd.Attribute, context: KeyContext) -> Keys | None:
     """The knots of a spline (already in stage time: ``GetSpline`` applies the offsets).
 
-    Splines with loops, value blocks or dual-valued knots (jumps) are not a simple keyed curve
-    and are left alone. Held / linear / curve segments give STEP / LINEAR / CUBIC tracks; the
-    slopes of a linear segment are its chord slope, which makes the Hermite form exact.
+    Splines with inner loops, oscillating loop extrapolation, value blocks or dual-valued
+    knots (jumps) are not a simple keyed curve and are left alone; one whose knots repeat
+    after the last (loop extrapolation, :func:`_loop_mode`) is a loop's keys (``loop``).
+    Held / linear / curve segments give STEP / LINEAR / CUBIC tracks; the slopes of a linear
+    segment are its chord slope, which makes the Hermite form exact.
     """
-    if spline.HasLoops() or spline.HasValueBlocks():
+    loop = _loop_mode(spline)
+    if loop is False or spline.HasValueBlocks():
         return None
     context.check_count(len(spline.GetKnots()), attr)
     knots = list(spline.GetKnots().values())
@@ -299,13 +322,13 @@ def spline_keys(spline: Ts.Spline, attr: Usd.Attribute, context: KeyContext) -> 
     values = np.array([[k.GetValue()] for k in knots], dtype=np.float64)
     segments = [k.GetNextInterpolation() for k in knots[:-1]]
     if segments and all(s == Ts.InterpHeld for s in segments):
-        return Keys(times, values, STEP, spline=True)
+        return Keys(times, values, STEP, spline=True, loop=loop)
     if all(s == Ts.InterpLinear for s in segments):
-        return Keys(times, values, LINEAR, spline=True)
+        return Keys(times, values, LINEAR, spline=True, loop=loop)
     in_slopes = np.array([[k.GetPreTanSlope()] for k in knots], dtype=np.float64)
     out_slopes = np.array([[k.GetPostTanSlope()] for k in knots], dtype=np.float64)
     for i, segment in enumerate(segments):
         if segment == Ts.InterpLinear:
             chord = (values[i + 1] - values[i]) / (times[i + 1] - times[i])
             out_slopes[i] = in_slopes[i + 1] = chord
-    return Keys(times, values, CUBIC, in_slopes, out_slopes, spline=True)
+    return Keys(times, values, CUBIC, in_slopes, out_slopes, spline=True, loop=loop)

@@ -61,6 +61,12 @@ def axis_op_name(op: str, axis: str) -> str:
     return ":".join(["xformOp", f"translate{axis}", *op.split(":")[2:]])
 
 
+#: The loop extrapolations retime reads and writes (Ts's ``ExtrapLoopRepeat`` and
+#: ``ExtrapLoopReset``), by the name :attr:`OpSource.loop` gives them: the knots repeat after
+#: the last one, ``repeat`` offset by the last knot's difference from the first.
+LOOP_MODES = {"repeat": "ExtrapLoopRepeat", "reset": "ExtrapLoopReset"}
+
+
 @dataclass(frozen=True)
 class OpSource:
     """A translate op (or a run of single-axis ops) on the composed stage.
@@ -81,6 +87,9 @@ class OpSource:
             time offset, else ``None``: the writer replaces the opinion there.
         keys_in_root: the keys are exactly the time samples of those root specs, so baking
             only needs to add the samples between them.
+        loop: how the spline repeats its knots after the last one (``repeat`` or ``reset``,
+            ``retime.formats.usd.keys.LOOP_MODES``), ``None`` if it does not; a loop's
+            splines are written with it again.
     """
 
     prim: str
@@ -91,6 +100,7 @@ class OpSource:
     spline: bool = False
     root_specs: tuple[str | None, ...] = ()
     keys_in_root: bool = False
+    loop: str | None = None
 
     @property
     def single_axis(self) -> bool:

@@ -341,6 +341,7 @@ def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
             spline=keys.spline,
             root_specs=(keys.root_spec,),
             keys_in_root=keys.in_root,
+            loop=keys.loop,
         )
         yield _track(source, keys, name)
 
@@ -398,6 +399,7 @@ def _axis_tracks(
             spline=first.spline,
             root_specs=tuple(keys.root_spec for _, _, keys in members),
             keys_in_root=all(keys.in_root for _, _, keys in members),
+            loop=first.loop,
         )
         yield _track(source, _columns([keys for _, _, keys in members]), axis_label(source))
 
@@ -418,6 +420,7 @@ def _columns(parts: list[Keys]) -> Keys:
         stack("in_slopes"),
         stack("out_slopes"),
         first.spline,
+        loop=first.loop,
     )
 
 
@@ -440,6 +443,7 @@ def _track(source: OpSource, keys: Keys, label: str) -> Track:
         source=source,
         label=label,
         stored_as=STORED_AS[source.precision],
+        loop=keys.loop is not None,
     )
 
 

@@ -504,6 +504,8 @@ class _Author:
                 in_s[:, column],
                 out_s[:, column],
                 track.interpolation,
+                # a loop's splines repeat as the input's did, else from the first knot
+                (source.loop or "reset") if track.loop else None,
             )
             authoring.set_spline(self.layer, path, type_name, spline)
 
