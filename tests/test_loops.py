@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MODELS
+from conftest import BLENDER_FIXTURES, MODELS
 from support import gltf_factory, node_tools
 from support.cli import retime
 
@@ -221,11 +221,17 @@ def _seams(
     return found
 
 
-def _assert_seamless(seams: list[dict[str, float]], gap: float = Tolerances().tolerance) -> None:
+def _assert_seamless(
+    seams: list[dict[str, float]], gap: float = Tolerances().tolerance, *, stops: bool = False
+) -> None:
+    """No velocity jump at the seam beyond the interior keys', no gap beyond ``gap``, and,
+    unless the motion itself ``stops`` there (a reduced fit follows it, and a swing that
+    turns at the seam does), no slower than at any interior key."""
     for s in seams:
         # float32 keys and slopes: a speed-continuous key still jumps by about 1e-6 of the speed
         assert s["seam_jump"] <= s["interior_jump"] + 1e-5 * s["speed"], s
-        assert s["seam_ratio"] >= min(s["interior_ratio"], 0.5), s  # no dead stop
+        if not stops:
+            assert s["seam_ratio"] >= min(s["interior_ratio"], 0.5), s  # no dead stop
         assert s["gap"] <= gap, s
 
 
@@ -389,12 +395,12 @@ def test_reduced_loops_play_on_across_the_seam(tmp_path: Path) -> None:
         assert retime("reduce", src, "-o", out, "--tangents", kind, *LOOSE).returncode == 0
         _assert_seamless(_seams(out), 1e-3)
         if kind == "fit":  # a rule's tangents across a sign flip: the open ends
-            _assert_seamless(_seams(out, "rotation"), np.radians(0.1))
+            _assert_seamless(_seams(out, "rotation"), np.radians(0.1), stops=True)
     fox = tmp_path / "fox.glb"
     assert retime("reduce", FOX, "-o", fox).returncode == 0
     seams = _seams(fox, "rotation", cubic=True)
     assert len(seams) >= 3
-    _assert_seamless(seams, np.radians(Tolerances().angle_tolerance))
+    _assert_seamless(seams, np.radians(Tolerances().angle_tolerance), stops=True)
 
 
 def test_the_worked_loop_of_the_method_page() -> None:
@@ -525,3 +531,58 @@ def test_usd_loop_extrapolation_is_read_and_kept(tmp_path: Path) -> None:
     assert played.Get(70.0) == pytest.approx(played.Get(10.0) + 3.0)  # it walks on
     inspected = json.loads(retime("inspect", src, "--json").stdout)
     assert inspected["files"][0]["loop"] == [True]
+
+
+WALK = BLENDER_FIXTURES / "walk_sparse.glb", BLENDER_FIXTURES / "walk_sampled.glb"
+WALK_USD = BLENDER_FIXTURES / "walk.usda"
+
+
+def test_blender_walk_cycle_is_a_loop_in_every_export() -> None:
+    """fixtures/blender/make_walk.py: keys that close, F-curves with a Cycles modifier."""
+    proc = retime("inspect", *WALK, WALK_USD, "--json")
+    assert proc.returncode == 0, proc.stderr
+    for doc in json.loads(proc.stdout)["files"]:
+        assert doc["loop"] and all(doc["loop"]), doc["input"]
+
+
+@needs_node
+def test_blender_walk_cycle_smoothed_and_reduced_plays_on_across_the_seam(tmp_path: Path) -> None:
+    """Blender's sparse export already plays on (a Cycles modifier makes Blender's
+    automatic handles cyclic); smoothed by retime it still does, where with ``--loop off``
+    the zero ends stop it at the seam. Reduced from the sampled export, its translation
+    and every bone's rotation are C¹ across the seam."""
+    sparse, sampled = WALK
+    _assert_seamless(_seams(sparse))
+    stopped = tmp_path / "walk_open.glb"
+    assert retime("smooth", sparse, "-o", stopped, "--loop", "off").returncode == 0
+    assert all(s["seam_ratio"] < 0.01 for s in _seams(stopped))
+    smoothed = tmp_path / "walk_smooth.glb"
+    assert retime("smooth", sparse, "-o", smoothed).returncode == 0
+    _assert_seamless(_seams(smoothed))
+    reduced = tmp_path / "walk_reduced.glb"
+    assert retime("reduce", sampled, "-o", reduced).returncode == 0
+    _assert_seamless(_seams(reduced, cubic=True))
+    rotations = _seams(reduced, "rotation", cubic=True)
+    assert len(rotations) >= 4
+    _assert_seamless(rotations, np.radians(Tolerances().angle_tolerance), stops=True)
+
+
+def test_blender_walk_cycle_usd_splines_loop(tmp_path: Path) -> None:
+    """Blender's USD export, reduced: the rig's translate splines loop (pxr plays them on
+    past frame 25), one value and one slope at the seam."""
+    from pxr import Usd
+
+    out = tmp_path / "walk.usda"
+    proc = retime("reduce", WALK_USD, "-o", out, "--json")
+    assert proc.returncode == 0, proc.stderr
+    stage = Usd.Stage.Open(str(out))
+    attrs = [a for a in stage.GetPrimAtPath("/root/Walker").GetAttributes() if a.HasSpline()]
+    assert attrs
+    for attr in attrs:
+        spline = attr.GetSpline()
+        assert spline.GetPostExtrapolation().IsLooping(), attr.GetName()
+        knots = list(spline.GetKnots().values())
+        assert knots[0].GetValue() == knots[-1].GetValue()
+        assert knots[0].GetPostTanSlope() == pytest.approx(knots[-1].GetPreTanSlope(), abs=1e-12)
+        for frame in (3.0, 9.5, 20.0):
+            assert attr.Get(frame + 24) == pytest.approx(attr.Get(frame), abs=1e-9)
