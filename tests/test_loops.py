@@ -119,6 +119,10 @@ def test_a_clip_loops_when_every_moving_channel_closes_over_one_span() -> None:
     assert clip_loops([*clip, later], tol) == {0: False}
     other = _track("translation", [0, 1, 2, 4], ring, clip=1)  # its own clip
     assert clip_loops([*clip, other], tol) == {0: True, 1: True}
+    unread = Track(
+        "n3", "rotation", np.arange(4.0), np.zeros((0, 4)), unsupported="kept", owner=(0, 3)
+    )
+    assert clip_loops([*clip, unread], tol) == {0: False}  # not known to close
     assert looping([*clip, other], "off", tol) == [False] * 3
     assert looping([_track("translation", [0, 1, 2, 3], off)], "on", tol) == [True]
 
@@ -539,10 +543,16 @@ WALK_USD = BLENDER_FIXTURES / "walk.usda"
 
 def test_blender_walk_cycle_is_a_loop_in_every_export() -> None:
     """fixtures/blender/make_walk.py: keys that close, F-curves with a Cycles modifier."""
-    proc = retime("inspect", *WALK, WALK_USD, "--json")
+    proc = retime("inspect", *WALK, "--json")
     assert proc.returncode == 0, proc.stderr
     for doc in json.loads(proc.stdout)["files"]:
         assert doc["loop"] and all(doc["loop"]), doc["input"]
+    # USD: the joints' rotations are kept as they are, unread, so the stage is not known to
+    # close; --loop on says it does
+    (usd,) = json.loads(retime("inspect", WALK_USD, "--json").stdout)["files"]
+    assert not any(usd["loop"])
+    (usd,) = json.loads(retime("inspect", WALK_USD, "--json", "--loop", "on").stdout)["files"]
+    assert all(usd["loop"])
 
 
 @needs_node
@@ -568,12 +578,12 @@ def test_blender_walk_cycle_smoothed_and_reduced_plays_on_across_the_seam(tmp_pa
 
 
 def test_blender_walk_cycle_usd_splines_loop(tmp_path: Path) -> None:
-    """Blender's USD export, reduced: the rig's translate splines loop (pxr plays them on
-    past frame 25), one value and one slope at the seam."""
+    """Blender's USD export, reduced as a loop: the rig's translate splines loop (pxr plays
+    them on past frame 25), one value and one slope at the seam."""
     from pxr import Usd
 
     out = tmp_path / "walk.usda"
-    proc = retime("reduce", WALK_USD, "-o", out, "--json")
+    proc = retime("reduce", WALK_USD, "-o", out, "--json", "--loop", "on")
     assert proc.returncode == 0, proc.stderr
     stage = Usd.Stage.Open(str(out))
     attrs = [a for a in stage.GetPrimAtPath("/root/Walker").GetAttributes() if a.HasSpline()]

@@ -7,7 +7,10 @@ of it closes, its last value equal to its first within the tolerance of its prop
 ``q`` and ``-q`` one rotation), and all of them span the same time, the first key of each at
 one time and the last at another: a player repeating the clip then goes from the last keys
 straight on into the first. Channels that hold one value (a single key, or keys all equal)
-close whatever they span; channels the reader could not make a curve of are not read. A clip
+close whatever they span. A channel the reader could not make a curve of (a USD joint's
+rotations, kept as they are) has no values to compare: a clip with one that has two keys or
+more is not known to close, and is open (``--loop on`` makes it a loop), unless the file
+says that it repeats. A clip
 whose file says that every moving channel repeats (:attr:`retime.track.Track.loop`: USD
 splines with loop extrapolation) is a loop whether its channels close or not: a
 ``repeat`` loop may move on by the same offset every time.
@@ -52,8 +55,12 @@ def clip_loops(
     A clip without any channel that moves is not one: there is no motion to repeat.
     """
     members: dict[Hashable, list[Track]] = defaultdict(list)
+    unknown = set()
     for track in tracks:
-        if not track.unsupported and track.keys:
+        if track.unsupported:
+            if track.keys > 1:
+                unknown.add(clip_of(track))
+        elif track.keys:
             members[clip_of(track)].append(track)
     found = {}
     for clip, group in members.items():
@@ -61,7 +68,8 @@ def clip_loops(
         spans = {(float(t.key_times[0]), float(t.key_times[-1])) for t in moving}
         said = bool(moving) and all(t.loop for t in moving)
         found[clip] = said or (
-            len(spans) == 1
+            clip not in unknown
+            and len(spans) == 1
             and next(iter(spans))[1] > next(iter(spans))[0]
             and all(closes(t, tolerances, meters_per_unit) for t in moving)
         )

@@ -65,10 +65,42 @@ def constant(ch: Channel) -> bool:
 
 
 def expected_slopes(ch: Channel, **rule: Any) -> tuple[np.ndarray, np.ndarray]:
-    """``hermite_slopes`` of a channel's keys (times and values as the file stores them)."""
+    """``hermite_slopes`` of a channel's keys (times and values as the file stores them);
+    ``cyclic=True`` among ``rule`` for a loop's channel (:func:`loop_animations`)."""
     from retime.hermite import hermite_slopes
 
     return hermite_slopes(ch.times.astype(np.float64), ch.values, **rule)
+
+
+#: How close a channel's last value must be to its first for its clip to close: the
+#: default tolerances (docs/loops.md), rotations as an angle in radians.
+CLOSES_WITHIN = {"rotation": np.radians(0.05), "weights": 1e-3}
+
+
+def loop_animations(channels: dict[tuple[int, int], Channel]) -> set[int]:
+    """The animations that are loops (docs/loops.md): every channel that moves ends where it
+    begins, within :data:`CLOSES_WITHIN` (else 1e-4; ``q`` and ``-q`` one rotation), and all
+    of them span the same time."""
+    moving: dict[int, list[Channel]] = {}
+    for ch in channels.values():
+        values = ch.values.astype(np.float64)
+        if ch.keys > 1 and not (values == values[:1]).all():
+            moving.setdefault(ch.animation, []).append(ch)
+    loops = set()
+    for animation, group in moving.items():
+        spans = {(float(ch.times[0]), float(ch.times[-1])) for ch in group}
+        closed = True
+        for ch in group:
+            first, last = ch.values[0].astype(np.float64), ch.values[-1].astype(np.float64)
+            if ch.path == "rotation":
+                cos = abs(first @ last) / (np.linalg.norm(first) * np.linalg.norm(last))
+                gap = 2 * np.arccos(min(1.0, cos))
+            else:
+                gap = np.linalg.norm(last - first)
+            closed &= bool(gap <= CLOSES_WITHIN.get(ch.path, 1e-4))
+        if closed and len(spans) == 1:
+            loops.add(animation)
+    return loops
 
 
 # ---- references, waste and canonical JSON -------------------------------------------------------
@@ -214,11 +246,15 @@ def check_roundtrip(
 ) -> RoundTrip:
     """Every property required of ``dst`` = ``retime smooth src`` (raises AssertionError).
 
-    ``rule`` holds the Hermite options (``rule``/``ends``/``continuity`` of ``hermite_slopes``);
-    ``orphans_ok`` tolerates unreferenced accessors (and the bytes they hold).
+    ``rule`` holds the Hermite options (``rule``/``ends``/``continuity`` of ``hermite_slopes``)
+    and ``loop`` (``auto``: the channels of a loop, :func:`loop_animations`, get the seam's
+    tangent at their ends); ``orphans_ok`` tolerates unreferenced accessors (and the bytes
+    they hold).
     """
     a, b = load(src), load(dst)
     before, after = channels(a), channels(b)
+    mode = rule.pop("loop", "auto")
+    loops = loop_animations(before) if mode == "auto" else set()
     assert before.keys() == after.keys(), "channels added or removed"
     smoothed, kept = [], []
     for key, old in before.items():
@@ -244,7 +280,8 @@ def check_roundtrip(
             assert new.values_raw.tobytes() == expected_values.tobytes(), (
                 f"{where}: key values are not bit-identical"
             )
-            want_in, want_out = expected_slopes(old, **rule)
+            cyclic = mode == "on" or key[0] in loops
+            want_in, want_out = expected_slopes(old, cyclic=cyclic, **rule)
             scale = max(1.0, float(np.abs(want_in).max()), float(np.abs(want_out).max()))
             for got, want, side in (
                 (new.in_tangents, want_in, "in"),
