@@ -425,7 +425,16 @@ def test_spline_half_slopes_that_overflow_are_refused(tmp_path):
     src = write_stage(tmp_path / "in", samples=samples, type="half3")
     out = tmp_path / "out" / "o.usda"
     line = refused(
-        src, out, "--usd-output", "spline", "--ends", "one-sided", says="not finite", cwd=tmp_path
+        src,
+        out,
+        "--usd-output",
+        "spline",
+        "--ends",
+        "one-sided",
+        "--loop",  # the keys close: a loop's seam tangent is 0 here, the open ends' overflow
+        "off",
+        says="not finite",
+        cwd=tmp_path,
     )
     assert "slopes" in line
 
