@@ -535,6 +535,16 @@ def test_usd_loop_extrapolation_is_read_and_kept(tmp_path: Path) -> None:
     assert played.Get(70.0) == pytest.approx(played.Get(10.0) + 3.0)  # it walks on
     inspected = json.loads(retime("inspect", src, "--json").stdout)
     assert inspected["files"][0]["loop"] == [True]
+    # --loop off: open ends, and the file's repeat kept
+    off = tmp_path / "off.usda"
+    assert (
+        retime("smooth", src, "-o", off, "--usd-output", "spline", "--loop", "off").returncode == 0
+    )
+    kept_stage = Usd.Stage.Open(str(off))
+    kept = kept_stage.GetPrimAtPath("/Walker").GetAttribute("xformOp:translateX")
+    assert kept.GetSpline().GetPostExtrapolation().mode == Ts.ExtrapLoopRepeat
+    first = next(iter(kept.GetSpline().GetKnots().values()))
+    assert first.GetPostTanSlope() == 0.0  # zero ends
 
 
 WALK = BLENDER_FIXTURES / "walk_sparse.glb", BLENDER_FIXTURES / "walk_sampled.glb"

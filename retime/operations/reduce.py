@@ -329,6 +329,11 @@ def plan(
                 )
                 continue
             changed[i] = track.with_keys(
-                fit.times, fit.values, fit.interpolation, fit.in_slopes, fit.out_slopes, cyclic[i]
+                fit.times,
+                fit.values,
+                fit.interpolation,
+                fit.in_slopes,
+                fit.out_slopes,
+                cyclic[i] or track.loop,
             )
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)

@@ -189,10 +189,11 @@ def smooth_tracks(
 
 
 def _looping(track: Track, loop: bool) -> Track:
-    """``track`` (a new one) marked as a loop's or not (:attr:`Track.loop`), whatever the
-    track it was made from said."""
-    if track.loop != loop:
-        object.__setattr__(track, "loop", loop)
+    """``track`` (a new one) marked as a loop's (:attr:`Track.loop`) if it is one; a track
+    whose file says it repeats stays marked so with open ends too (``--loop off``), so that
+    its writer keeps the file's repeat."""
+    if loop and not track.loop:
+        object.__setattr__(track, "loop", True)
     return track
 
 
