@@ -108,7 +108,7 @@ def _inspect_rows(
             [
                 t.target,
                 t.path,
-                t.label,
+                f"{t.label} (loop)" if t.loop else t.label,
                 t.interpolation,
                 str(t.keys),
                 "-" if t.start is None else f"{t.start:.4g}..{t.end:.4g}",
@@ -182,6 +182,7 @@ def _inspect_json(
         "tracks": [t.to_json(flag) for t in tracks],
         **{name: [_forecast_json(t.forecasts.get(name)) for t in tracks] for name in forecasts},
         "tangents": [t.tangents for t in tracks],
+        "loop": [t.loop for t in tracks],
     }
 
 
