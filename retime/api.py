@@ -26,7 +26,7 @@ from .errors import RetimeError, UsageError, opt
 from .formats import FORMATS
 from .operations import INSPECTED, forecast, operation_options
 from .operations import operation as operation_module
-from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, build, split
+from .options import EvenOptions, Limits, ReduceOptions, SmoothOptions, build, specs, split
 from .results import BatchResult, FileResult, TrackReport
 
 # Only a batch on a Dask cluster needs it (and its asyncio, a sixth of the start-up).
@@ -71,9 +71,9 @@ def _jobs(
         raise TypeError("pass either options= or keyword options, not both")
     opts = options if options is not None else build(cls, own)
     fixed = operation_module(operation).FIXED_OUTPUT
-    for given in per_format:
+    for given, cls in zip(per_format, written, strict=True):
         for name, value in fixed.items():
-            if given.setdefault(name, value) != value:
+            if name in specs(cls) and given.setdefault(name, value) != value:
                 raise UsageError(f"{operation} writes {opt(name)} {value}", option=name)
     made = dict(zip(written, per_format, strict=True))
     outs = {n: build(c, made[c]) for n, c in outputs.items() if c is not None}

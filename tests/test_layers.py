@@ -12,7 +12,7 @@ but no import, anywhere, goes round in a circle. A name is a module or a package
     floor 3:  track | options
     floor 4:  measures | plan
     floor 5:  formats | operations
-    floor 6:  results
+    floor 6:  results | linear_output
     floor 7:  batch
     floor 8:  cluster
     floor 9:  api | report

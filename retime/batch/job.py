@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from .. import linear_output
 from .._gc import collection_paused
 from .._lazy import module
 from ..errors import RetimeError, UsageError, one_line, opt
@@ -68,7 +69,7 @@ class Job:
             )
         fmt, asset = read(self.src, self.limits)
         output = self.outputs.get(fmt.NAME)
-        plan = _planned(fmt, asset, self.operation, self.options, output)
+        plan, output = _planned(fmt, asset, self.operation, self.options, output)
         # The verdict first, the write last: whatever may fail (these reports allocate as
         # the write does) fails before the output is committed, never after it.
         reports = TrackReport.of_tracks(asset.tracks, plan.verdicts, plan.outcomes)
@@ -91,20 +92,19 @@ class Job:
         )
 
 
-def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> Plan:
-    """The plan of operation ``name`` for ``asset`` (with the asset's units and frame length),
-    less what writing with ``output`` would not change (a track baked at its own keys is
-    unchanged) or cannot hold."""
-    plan = operation(name).plan(
-        asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame
-    )
-    return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
+def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> tuple[Plan, Any]:
+    """The plan of operation ``name`` for ``asset`` (with the asset's units and frame length;
+    as LINEAR keys where ``output`` asks for them: :mod:`retime.linear_output`), less what
+    writing with ``output`` would not change (a track baked at its own keys is unchanged) or
+    cannot hold; and the write options to write it with."""
+    plan, output = linear_output.plan(asset, name, options, output)
+    return plan.settled(fmt.leaves_alone(asset, plan.changed, output)), output
 
 
 def _forecast(fmt: Format, asset: Asset, name: str, options: Any, output: Any) -> list[Forecast]:
     """Per track, what operation ``name`` would do to it under another operation's write
     options: its verdict, and what the operation measured."""
-    other = _planned(fmt, asset, name, options, _fixed(name, output))
+    other, _ = _planned(fmt, asset, name, options, _fixed(name, output))
     outcomes = other.outcomes or [None] * len(asset.tracks)
     return [Forecast(name, verdict, o) for verdict, o in zip(other.verdicts, outcomes, strict=True)]
 

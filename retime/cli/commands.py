@@ -43,9 +43,8 @@ def _run_batch(args: argparse.Namespace) -> int:
             dry_run=args.dry_run,
             progress=progress,
             debug=args.debug,
-            **_values(args, op.OPTIONS),
-            **_written(args),
-            **_values(args, Limits),
+            # one dict: the glTF output's tolerances are reduce's and bake's own options
+            **{**_written(args), **_values(args, op.OPTIONS), **_values(args, Limits)},
         )
     finally:
         progress.close()

@@ -39,7 +39,14 @@ checkout of retime: pip install ".[report]".
 
 
 #: The write options that change no verdict, only what a written file holds: not on inspect.
-INSPECT_IGNORES: Mapping[str, object] = {"override": False}
+INSPECT_IGNORES: Mapping[str, object] = {
+    "override": False,
+    "interpolation": "cubic",
+    "tolerance": 1e-4,
+    "angle_tolerance": 0.05,
+    "scale_tolerance": 1e-4,
+    "weight_tolerance": 1e-3,
+}
 
 
 def _positive(text: str) -> int:
@@ -71,10 +78,14 @@ def _add_options(
     line and the API), so argparse only parses whole numbers and comma-separated lists.
     """
     groups: dict[str, argparse._ArgumentGroup] = {}
+    seen: set[str] = set()
     for cls in classes:
         for name, (field, spec) in specs(cls).items():
-            if name in fixed:
+            # an option two classes declare (glTF output's tolerances, reduce's) is one flag,
+            # the first class's
+            if name in fixed or name in seen:
                 continue
+            seen.add(name)
             title = spec.group or cls.GROUP
             if title not in groups:
                 groups[title] = parser.add_argument_group(title)

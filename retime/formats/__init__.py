@@ -2,7 +2,8 @@
 
 A format is a package ``retime/formats/NAME/`` whose module defines ``NAME``, ``SUFFIXES``,
 ``read`` and ``write`` (see :class:`retime.formats.base.Format`), and optionally a dataclass
-of write options (``retime.formats.usd.options.UsdOutput``). Its line in :data:`FORMATS`
+of write options (``retime.formats.usd.options.UsdOutput``,
+``retime.formats.gltf.options.GltfOutput``). Its line in :data:`FORMATS`
 names them without importing the package: a format is imported only when one of its files is
 opened, so that ``retime --help`` never pays for numpy, pxr or a glTF parser.
 """
@@ -35,7 +36,11 @@ class Entry:
 
 
 FORMATS = {
-    "glTF": Entry("retime.formats.gltf", (".gltf", ".glb")),
+    "glTF": Entry(
+        "retime.formats.gltf",
+        (".gltf", ".glb"),
+        output="retime.formats.gltf.options:GltfOutput",
+    ),
     "USD": Entry(
         "retime.formats.usd",
         (".usd", ".usda", ".usdc", ".usdz"),

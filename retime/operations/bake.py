@@ -62,8 +62,8 @@ MAX_SAMPLES_PER_SEGMENT = 4096
 #: anything is allocated (the default ``--max-samples``).
 MAX_SAMPLES_PER_TRACK = 10_000_000
 
-#: Write options this operation fixes: LINEAR keys are what USD time samples hold.
-FIXED_OUTPUT = {"usd_output": "samples"}
+#: Write options this operation fixes: LINEAR keys, which are what USD time samples hold.
+FIXED_OUTPUT = {"usd_output": "samples", "interpolation": "linear"}
 
 HELP = "play cubic curves as the file does and write them as LINEAR keys every player plays"
 DESCRIPTION = (
@@ -186,40 +186,35 @@ def skip_reason(track: Track, options: BakeOptions) -> Verdict | str | None:
     return None
 
 
-def plan(
-    tracks: Sequence[Track],
-    options: BakeOptions,
-    *,
-    meters_per_unit: float = 1.0,
-    frame: float | None = None,
-) -> Plan:
-    """Decide what ``bake`` does: per cubic track, the fewest LINEAR keys within tolerance
-    of its curve. Tracks of one property and precision are fitted together; the frame rate
-    does not matter (the samples follow the curve's bending, not the frames)."""
-    reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
+def linear_fits(
+    tracks: Sequence[Track], tolerances: Tolerances, meters_per_unit: float = 1.0
+) -> list[tuple[Track, Baked] | str]:
+    """Per cubic track of ``tracks``, its fewest LINEAR keys within ``tolerances`` of its
+    curve at every moment (module docstring) and what was measured of them, or why there are
+    none. Tracks of one property and precision are fitted together. This is ``bake``'s work,
+    and that of every operation whose output is asked for as LINEAR keys
+    (:mod:`retime.linear_output`)."""
+    results: list[tuple[Track, Baked] | str | None] = [None] * len(tracks)
     groups: dict[tuple[str, str], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
-        if reasons[i] is None:
-            groups[track.path, track.stored_as].append(i)
-    outcomes: list[Outcome | None] = [None] * len(tracks)
-    changed: dict[int, Track] = {}
+        groups[track.path, track.stored_as].append(i)
     for (path, stored_as), members in groups.items():
-        metric, tolerance = options.of(path, meters_per_unit)
+        metric, tolerance = tolerances.of(path, meters_per_unit)
         if tolerance <= 0.0:
             for i in members:
-                reasons[i] = f"a {path} tolerance of 0 leaves no LINEAR keys to choose"
+                results[i] = f"a {path} tolerance of 0 leaves no LINEAR keys to choose"
             continue
         motions, kept = [], []
         for i in members:
             steps = samples_per_segment(tracks[i], metric, tolerance)
             if not np.isfinite(steps).all() or steps.max() > MAX_SAMPLES_PER_SEGMENT:
-                reasons[i] = (
+                results[i] = (
                     f"its curve bends too sharply for the tolerance: a segment would need more "
                     f"than {MAX_SAMPLES_PER_SEGMENT} samples"
                 )
                 continue
             if steps.sum() >= MAX_SAMPLES_PER_TRACK:
-                reasons[i] = (
+                results[i] = (
                     f"its curve would need {steps.sum() + 1:.0f} samples for the tolerance, "
                     f"more than {MAX_SAMPLES_PER_TRACK}"
                 )
@@ -233,13 +228,43 @@ def plan(
         )
         for i, (at, _), fit in zip(kept, motions, fits, strict=True):
             track = tracks[i]
-            outcomes[i] = Baked(
+            outcome = Baked(
                 keys_after=fit.keys,
                 samples_checked=int(at.size),
-                max_error=options.in_units(track.path, fit.max_error, meters_per_unit),
+                max_error=tolerances.in_units(track.path, fit.max_error, meters_per_unit),
             )
-            changed[i] = track.with_keys(fit.times, fit.values, fit.interpolation)
-    return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+            results[i] = (track.with_keys(fit.times, fit.values, fit.interpolation), outcome)
+    assert all(r is not None for r in results)
+    return results  # type: ignore[return-value]
 
 
-__all__ = ["BAKE_PATHS", "BakeOptions", "Baked", "plan"]
+def plan(
+    tracks: Sequence[Track],
+    options: BakeOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
+    """Decide what ``bake`` does: per cubic track, the fewest LINEAR keys within tolerance
+    of its curve (:func:`linear_fits`); the frame rate does not matter (the samples follow
+    the curve's bending, not the frames)."""
+    reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
+    chosen = [i for i, reason in enumerate(reasons) if reason is None]
+    outcomes: list[Outcome | None] = [None] * len(tracks)
+    changed: list[Track] = []
+    for i, result in zip(
+        chosen, linear_fits([tracks[i] for i in chosen], options, meters_per_unit), strict=True
+    ):
+        if isinstance(result, str):
+            reasons[i] = result
+        else:
+            changed.append(result[0])
+            outcomes[i] = result[1]
+    return Plan.of(reasons, changed, outcomes)
+
+
+#: ``bake``'s output is LINEAR keys whatever is asked of it (:mod:`retime.linear_output`).
+plan_linear = plan
+
+
+__all__ = ["BAKE_PATHS", "BakeOptions", "Baked", "linear_fits", "plan", "plan_linear"]

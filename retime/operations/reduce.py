@@ -28,6 +28,7 @@ from ..hermite import evaluate
 from ..options import ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
+from . import bake
 
 np = module("numpy")
 # The fitting module is the largest of the Hermite package (a tenth of the command line's
@@ -41,8 +42,9 @@ NAME = "reduce"
 VERB = "reduced"
 OPTIONS = ReduceOptions
 
-#: Write options this operation fixes: reduced keys are curves, which USD holds as splines.
-FIXED_OUTPUT = {"usd_output": "spline", "samples_per_frame": 1}
+#: Write options this operation fixes: its USD samples are the fewest within tolerance, not a
+#: grid of frames (``usd_output`` is the user's: time samples by default, or splines).
+FIXED_OUTPUT = {"samples_per_frame": 1}
 
 HELP = "thin out keys baked at every frame to the few cubic keys within a tolerance"
 DESCRIPTION = (
@@ -173,29 +175,34 @@ def _bytes(track: Track) -> int:
 
 
 def _fit_group(
-    tracks: Sequence[Track], metric: str, tolerance: float, options: ReduceOptions
+    tracks: Sequence[Track],
+    metric: str,
+    tolerance: float,
+    options: ReduceOptions,
+    linear: bool = False,
 ) -> list[Fit | Verdict | str]:
-    """The best fit of each track of one kind, or why there is none."""
-    kw: dict[str, Any] = {
-        "metric": metric,
-        "interpolation_of_input": tracks[0].interpolation,
-        "tangents": options.tangents,
-        "ends": options.ends,
-        "continuity": options.continuity,
-        "stored_as": tracks[0].stored_as,
-    }
+    """The best fit of each track of one kind, or why there is none; with ``linear`` the
+    best LINEAR fit (STEP stays STEP), for output that must be LINEAR keys."""
+    kw: dict[str, Any] = {"metric": metric, "stored_as": tracks[0].stored_as}
+    many, one = fitting.fit_linear_many, fitting.fit_linear
+    if not linear or tracks[0].interpolation == STEP:
+        many, one = fitting.best_fit_many, fitting.best_fit
+        kw.update(
+            interpolation_of_input=tracks[0].interpolation,
+            tangents=options.tangents,
+            ends=options.ends,
+            continuity=options.continuity,
+        )
     motions = [motion(t) for t in tracks]
     candidates = None if tracks[0].interpolation == STEP else [m[2] for m in motions]
     try:
-        return list(
-            fitting.best_fit_many([m[:2] for m in motions], tolerance, candidates=candidates, **kw)
-        )
+        return list(many([m[:2] for m in motions], tolerance, candidates=candidates, **kw))
     except ValueError:  # one track spoils the batch (ToleranceError too): fit each alone
         pass
     fits: list[Fit | Verdict | str] = []
     for (times, values, mask), track in zip(motions, tracks, strict=True):
         try:
-            fits.append(fitting.best_fit(times, values, tolerance, candidates=mask, **kw))
+            fits.append(one(times, values, tolerance, candidates=mask, **kw))
         except fitting.ToleranceError:
             # Even keeping every key: a cubic track's own per-side slopes are not one slope
             # per key; other keys are off by their own rounding to the file's precision.
@@ -221,6 +228,34 @@ def plan(
     Tracks of the same property, interpolation and precision are fitted together; the frame
     rate does not matter (baked keys are told by their spacing, whatever it is).
     """
+    return _plan(tracks, options, meters_per_unit, linear=False)
+
+
+def plan_linear(
+    tracks: Sequence[Track],
+    options: ReduceOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
+    """:func:`plan` for output that must be LINEAR keys (glTF ``interpolation="linear"``,
+    USD time samples): the fitter restricted to LINEAR and STEP keys, measured against the
+    original motion itself (fewer keys, and less error, than LINEAR keys of a cubic fit).
+
+    Between two original LINEAR keys both the original and the fitted polyline are straight,
+    so their difference is largest at an original key, where the fitter checks it: the
+    tolerance holds at every moment, not only at the keys (for rotations up to slerp's bend,
+    which is what players show of either). A track that is cubic already is made LINEAR keys
+    by ``bake``'s numerics (:func:`retime.operations.bake.linear_fits`), within the
+    tolerance of its own curve at every moment.
+    """
+    return _plan(tracks, options, meters_per_unit, linear=True)
+
+
+def _plan(
+    tracks: Sequence[Track], options: ReduceOptions, meters_per_unit: float, linear: bool
+) -> Plan:
+    """:func:`plan`, or with ``linear`` :func:`plan_linear`."""
     reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
     ]
@@ -231,11 +266,22 @@ def plan(
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
-    for (*_, baked), members in groups.items():
+    for (_, interpolation, _, baked), members in groups.items():
+        if linear and interpolation == CUBIC:
+            _linearise(
+                [tracks[i] for i in members],
+                members,
+                options,
+                meters_per_unit,
+                reasons,
+                outcomes,
+                changed,
+            )
+            continue
         metric, tolerance = options.of(tracks[members[0]].path, meters_per_unit)
         if not baked:
             tolerance *= SPARSE_TOLERANCE_SHARE
-        fits = _fit_group([tracks[i] for i in members], metric, tolerance, options)
+        fits = _fit_group([tracks[i] for i in members], metric, tolerance, options, linear)
         for i, fit in zip(members, fits, strict=True):
             track = tracks[i]
             if isinstance(fit, (str, Verdict)):
@@ -258,3 +304,33 @@ def plan(
                 fit.times, fit.values, fit.interpolation, fit.in_slopes, fit.out_slopes
             )
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+
+
+def _linearise(
+    tracks: Sequence[Track],
+    members: Sequence[int],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    reasons: list[Verdict | str | None],
+    outcomes: list[Outcome | None],
+    changed: dict[int, Track],
+) -> None:
+    """Cubic tracks as the fewest LINEAR keys within the tolerances of their own curve
+    (``bake``'s numerics), into ``reasons``, ``outcomes`` and ``changed`` at ``members``:
+    written whatever their size, as output that must be LINEAR asks."""
+    for i, track, result in zip(
+        members, tracks, bake.linear_fits(tracks, options, meters_per_unit), strict=True
+    ):
+        if isinstance(result, str):
+            reasons[i] = result
+            continue
+        new, baked = result
+        outcomes[i] = Reduced(
+            every_frame=False,
+            keys_after=new.keys,
+            interpolation_after=new.interpolation,
+            max_error=baked.max_error,
+            bytes_before=_bytes(track),
+            bytes_after=_bytes(new),
+        )
+        changed[i] = new

@@ -42,7 +42,7 @@ from ..._atomic import atomic_paths, copy_into_place
 from ...errors import RetimeError, opt
 from ...hermite import evaluate
 from ...options import Limits
-from ...track import CUBIC, STEP, Track
+from ...track import CUBIC, LINEAR, STEP, Track
 from ..base import Asset
 from . import authoring, warping
 from .baking import bake_counts, bake_times_stacked
@@ -223,7 +223,7 @@ def write(asset: Asset, changed: Sequence[Track], dst: Path, output: UsdOutput) 
             if output.usd_output == "spline":
                 author.splines(curves)
             else:
-                author.bake(curves, output.samples_per_frame)
+                author.bake(curves, output.samples_per_frame, output.keys_only)
             warping.author(layer, others)
         finite = author.finite
         if repack:
@@ -263,20 +263,38 @@ class _Author:
         spec = source.root_specs[index]
         return Sdf.Path(spec) if spec else Sdf.Path(source.prim).AppendProperty(source.attrs[index])
 
-    def bake(self, tracks: Sequence[Track], samples_per_frame: int) -> None:
+    def bake(
+        self, tracks: Sequence[Track], samples_per_frame: int, keys_only: bool = False
+    ) -> None:
         """Bake every track's curve on its own attribute(s), keys bit-exact.
 
         Tracks with the same number of keys and samples are done together: their sample
         times in whole-array steps (:func:`bake_times_stacked`), their curves by one
         :func:`evaluate`, between the keys only (at a key the curve is the key). The samples
         are then authored in the tracks' order, which is the order of new specs in the layer.
+        With ``keys_only`` a LINEAR track's keys are its samples, without the frame grid:
+        they are the fewest samples within tolerance already (``reduce``'s). Not for a
+        joint, whose array's joints share their sample times, nor a matrix op, whose other
+        rows keep theirs: those are sampled on the frame grid, on the LINEAR curve.
         """
-        self._check_counts(tracks, samples_per_frame)
-        tracks = [self._as_cubic(t) for t in tracks]
+        as_keys = [
+            keys_only
+            and t.interpolation == LINEAR
+            and not isinstance(t.source, MatrixSource | JointSource)
+            for t in tracks
+        ]
+        self._check_counts(
+            [t for t, k in zip(tracks, as_keys, strict=True) if not k], samples_per_frame
+        )
+        tracks = [t if k else self._as_cubic(t) for t, k in zip(tracks, as_keys, strict=True)]
         stacks: dict[tuple[int, int], list[int]] = {}
-        for i, track in enumerate(tracks):
-            stacks.setdefault((track.keys, track.components), []).append(i)
         baked: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = [None] * len(tracks)
+        for i, track in enumerate(tracks):
+            if as_keys[i]:
+                none = np.zeros(track.keys, dtype=bool)
+                baked[i] = (track.times, none, np.empty((0, track.components)))
+                continue
+            stacks.setdefault((track.keys, track.components), []).append(i)
         for members in stacks.values():
             keys = np.stack([tracks[i].times for i in members])
             for rows, times, at_keys in bake_times_stacked(keys, self.doc.frame, samples_per_frame):
@@ -300,9 +318,9 @@ class _Author:
                     rows, times, between, values, strict=True
                 ):
                     baked[members[row]] = (row_times, row_between, row_values)
-        for track, result in zip(tracks, baked, strict=True):
+        for track, result, own in zip(tracks, baked, as_keys, strict=True):
             assert result is not None  # bake_times_stacked yields every row once
-            self._samples(track, *result)
+            self._samples(track, *result, new_keys=own)
         self._write_arrays()
 
     def _as_cubic(self, track: Track) -> Track:
@@ -351,19 +369,25 @@ class _Author:
         return self.into_root and keys_in_root and track.warp is None
 
     def _samples(
-        self, track: Track, times: np.ndarray, between: np.ndarray, between_values: np.ndarray
+        self,
+        track: Track,
+        times: np.ndarray,
+        between: np.ndarray,
+        between_values: np.ndarray,
+        new_keys: bool = False,
     ) -> None:
         """Author one track's baked samples, in the attribute's precision: ``times`` every
         sample time, ``between`` False at the keys, ``between_values`` the curve at the other
         times. A joint's samples wait for the other joints of its array
-        (:meth:`_write_arrays`)."""
+        (:meth:`_write_arrays`). ``new_keys``: the track's keys are not the spec's (a
+        ``reduce``), so its samples replace the spec's."""
         source = track.source
         if isinstance(source, JointSource):
             self.joints.setdefault(source.array, []).append(
                 (source.index, track, times, between, between_values)
             )
             return
-        if self._adds_only(track, source.keys_in_root):
+        if not new_keys and self._adds_only(track, source.keys_in_root):
             # The spec holds exactly the keys: add the samples between them, so a track
             # keyed at every frame costs nothing (one SetTimeSample per sample is the
             # floor of Sdf authoring: docs/formats.md, "Sdf and Usd API speeds").
