@@ -120,7 +120,8 @@ def test_usd_splines_become_samples_that_pxr_plays_within_tolerance(tmp_path: Pa
 
     shutil.copy(BLENDER_FIXTURES / "object.usda", tmp_path / "object.usda")
     splines = tmp_path / "splines.usda"
-    assert retime("reduce", tmp_path / "object.usda", "-o", splines).returncode == 0
+    proc = retime("reduce", tmp_path / "object.usda", "-o", splines, "--usd-output", "spline")
+    assert proc.returncode == 0, proc.stderr
     baked = tmp_path / "baked.usda"
     result = _bake(splines, baked, "--samples-per-frame", "2")["files"][0]
     assert [t["path"] for t in result["changed"]] == ["translation"]

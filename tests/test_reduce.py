@@ -378,7 +378,7 @@ def test_usd_reduced_stage_plays_within_tolerance(tmp_path, scene):
 
     src = BLENDER / f"{scene}.usda"
     dst = tmp_path / f"{scene}.usda"
-    result = retime.reduce_file(src, dst)
+    result = retime.reduce_file(src, dst, usd_output="spline")
     changed = [t for t in result.tracks if t.changed]
     assert changed and all(t.outcome["keys_after"] <= 6 for t in changed), changed
     deviation = _usd_deviation(src, dst)
@@ -422,7 +422,7 @@ def test_usd_centimetre_stage_uses_tolerance_in_stage_units(tmp_path):
     1e-4 stage units (what no conversion would give) keeps every frame."""
     src = _centimetre_stage(tmp_path / "cm.usda", noise=0.004)
     dst = tmp_path / "cm_reduced.usda"
-    result = retime.reduce_file(src, dst)
+    result = retime.reduce_file(src, dst, usd_output="spline")
     (track,) = [t for t in result.tracks if t.changed]
     assert track.outcome["keys_after"] <= 12, track.outcome
     assert track.outcome["max_error"] <= 1e-4 * (1 + rp.SLACK)  # reported in metres
@@ -430,5 +430,5 @@ def test_usd_centimetre_stage_uses_tolerance_in_stage_units(tmp_path):
     assert count == 49
     assert 1e-4 < move <= 0.01 * (1 + rp.SLACK), move  # stage units
     # 1e-6 m is 1e-4 stage units, below the wobble: every frame stays a key.
-    strict = retime.reduce_file(src, tmp_path / "strict.usda", tolerance=1e-6)
+    strict = retime.reduce_file(src, tmp_path / "strict.usda", tolerance=1e-6, usd_output="spline")
     assert [t.outcome["keys_after"] for t in strict.tracks] == [49]

@@ -490,13 +490,38 @@ def test_spline_output_leaves_matrix_and_joint_tracks_alone(tmp_path):
         assert (tmp_path / name).read_bytes() == src.read_bytes()
 
 
-def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path):
-    proc = retime("reduce", BLENDER / "armature.usda", "-o", tmp_path / "a.usda", "--json")
+@pytest.mark.parametrize(
+    ("output", "why"),
+    [("spline", "USD splines hold single numbers"), ("samples", "sample times are shared")],
+)
+def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path, output, why):
+    """Joints share their array's sample times: neither splines nor fewer samples of their
+    own; a translate op is reduced either way."""
+    proc = retime(
+        "reduce",
+        BLENDER / "armature.usda",
+        "-o",
+        tmp_path / "a.usda",
+        "--json",
+        "--usd-output",
+        output,
+    )
     assert proc.returncode == 0, proc.stderr
     (result,) = json.loads(proc.stdout)["files"]
     joints = [t for t in result["skipped"] if t["label"] == "translations"]
-    assert joints and all("USD splines hold single numbers" in t["reason"] for t in joints)
-    proc = retime("reduce", BLENDER / "object_tos.usda", "-o", tmp_path / "o.usda", "--json")
+    assert joints and all(why in t["reason"] for t in joints), joints
+    assert not result["changed"]
+    proc = retime(
+        "reduce",
+        BLENDER / "object_tos.usda",
+        "-o",
+        tmp_path / "o.usda",
+        "--json",
+        "--usd-output",
+        output,
+        "--tolerance",
+        "0.01",
+    )
     (result,) = json.loads(proc.stdout)["files"]
     assert [t["label"] for t in result["changed"]] == ["xformOp:translate"]
     assert result["changed"][0]["outcome"]["keys_after"] < 61

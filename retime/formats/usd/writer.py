@@ -128,6 +128,8 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
                 reasons[i] = reasons[i] or SCALAR_SPLINES
         _still_arrays(asset, changed, reasons)
         return reasons
+    if output.keys_only:
+        _shared_times(changed, reasons)
     spf = output.samples_per_frame
     candidates: dict[int, list[int]] = {}
     for i, track in enumerate(changed):
@@ -153,6 +155,29 @@ def leaves_alone(asset: Asset, changed: Sequence[Track], output: UsdOutput) -> l
                     reasons[members[row]] = UNCHANGED
     _still_arrays(asset, changed, reasons)
     return reasons
+
+
+#: Why a joint or a matrix op is not reduced to fewer time samples of its own.
+SHARED_TIMES = (
+    "kept as it is: its sample times are shared (a SkelAnimation's joints have one set, a "
+    "matrix op's rotation and scale keep theirs), so fewer keys of its translation would be "
+    "no fewer samples"
+)
+#: Why held keys are not written as time samples.
+HELD_SAMPLES = (
+    "held (STEP) keys cannot be linearly interpolated time samples ({opt:usd_output} spline "
+    "holds them)"
+)
+
+
+def _shared_times(changed: Sequence[Track], reasons: list[str | None]) -> None:
+    """With ``keys_only`` (``reduce``'s fewest samples): the tracks whose keys cannot be
+    their own samples, :data:`SHARED_TIMES` and :data:`HELD_SAMPLES`."""
+    for i, track in enumerate(changed):
+        if isinstance(track.source, MatrixSource | JointSource):
+            reasons[i] = reasons[i] or SHARED_TIMES
+        elif track.interpolation == STEP:
+            reasons[i] = reasons[i] or HELD_SAMPLES
 
 
 def _still_arrays(asset: Asset, changed: Sequence[Track], reasons: list[str | None]) -> None:
