@@ -62,7 +62,8 @@ def linearised(plan: Plan, tolerances: Tolerances, meters_per_unit: float = 1.0)
     """``plan`` with each new cubic track as the fewest LINEAR keys within ``tolerances`` of
     its curve at every moment (``bake``'s numerics). A track whose curve no LINEAR keys can
     follow within the tolerances (a segment would need too many samples) is left alone,
-    saying why; the operation's outcome of the others is kept."""
+    saying why, unless an operation moved it in time with its object (``even``'s warp): that
+    one is written cubic, as moved. The operation's outcome of the others is kept."""
     from .operations.bake import linear_fits
 
     changing = [i for i, v in enumerate(plan.verdicts) if v.changed]
@@ -75,6 +76,10 @@ def linearised(plan: Plan, tolerances: Tolerances, meters_per_unit: float = 1.0)
     changed: list[Track | None] = list(plan.changed)
     for k, result in zip(cubic, fits, strict=True):
         if isinstance(result, str):
+            if plan.changed[k].warp is not None:
+                # moved in time with its object (even): written as moved, cubic, rather
+                # than left on the old timing while the rest of its object moves
+                continue
             verdicts[changing[k]] = f"cannot be written as LINEAR keys: {result}"
             outcomes[changing[k]] = None
             changed[k] = None

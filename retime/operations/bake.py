@@ -10,19 +10,25 @@ everywhere, not only where they are checked. A track that is already LINEAR or S
 the same everywhere already: it is unchanged.
 
 The guarantee, and why it holds between the times that are checked. On each segment of the
-original curve ``c`` (a cubic between two keys) the samples are ``m`` equal steps ``h`` apart,
-the segment's keys among them, and the fitted LINEAR curve ``L`` has its keys at samples. So
-between two neighbouring samples ``L`` is a straight line and ``e = L - c`` a cubic with
-``e'' = -c''``; linear interpolation's error bound gives, on that step,
+original curve ``c`` (a cubic between two keys) the samples are ``m`` equal steps ``h``
+apart, the segment's keys among them, and the fitted LINEAR curve ``L`` has its keys at
+samples. So between two neighbouring samples ``L`` is a straight line and ``e = L - c`` a
+cubic with ``e'' = -c''``; linear interpolation's error bound gives, on that step,
 
     |e(t)| <= max(|e(s_j)|, |e(s_j+1)|) + h² / 8 · max |c''|.
 
-``c''`` is linear on a segment, so its largest value is at one end: ``|2 c2|`` or
-``|6 c3 Δ + 2 c2|`` in the power form ``c = c3 s³ + c2 s² + c1 s + c0``. ``m`` is chosen per
-segment so that the second term is at most :data:`BETWEEN_SHARE` of the tolerance, and the
-fitter holds the samples within the rest. For rotations the bound is applied to the
-quaternion curve before it is normalised (its length stays near 1 on a player's curve), with
-the rotation angle at most ``π`` times the distance of two unit quaternions.
+``c''`` is linear on a segment, so its largest value is at one end: ``|2 c2|`` or ``|6 c3 Δ
++ 2 c2|`` in the power form ``c = c3 s³ + c2 s² + c1 s + c0``. ``m`` is chosen per segment
+so that the second term is at most :data:`BETWEEN_SHARE` of the tolerance, and the fitter
+holds the samples within the rest. Rotation keys also leave
+:data:`retime.hermite.fit.BLEND_SHARE` of the angle tolerance to players that blend
+quaternion components instead of slerping (Blender): keys are added on the slerp path where
+neighbours are too far apart for that (:mod:`retime.hermite.fit.blending`). For rotations
+the bound is applied to the quaternion curve before it is normalised where its length stays
+near 1 (at least :data:`DIP_LENGTH`), with the rotation angle at most ``π`` times the
+distance of two unit quaternions; on a segment where it dips shorter (neighbouring keys in
+opposite hemispheres, as Blender exports bones that point down), to the normalised curve,
+whose bend is bounded from the curve's (:func:`_normalised_bend`).
 """
 
 from __future__ import annotations
@@ -152,11 +158,63 @@ def samples_per_segment(track: Track, metric: str, tolerance: float) -> Any:
     bend = np.maximum(
         np.linalg.norm(2.0 * c2, axis=1), np.linalg.norm(6.0 * c3 * dt + 2.0 * c2, axis=1)
     )
+    if metric == "angle":
+        bend = _normalised_bend(track, bend)
     scale = math.pi if metric == "angle" else 1.0
     budget = BETWEEN_SHARE * tolerance
     with np.errstate(divide="ignore", invalid="ignore"):
         steps = np.diff(t) * np.sqrt(bend * scale / (8.0 * budget))
     return np.maximum(np.ceil(np.nan_to_num(steps, nan=1.0, posinf=np.inf)), 1.0)
+
+
+#: A rotation segment whose quaternion curve stays at least this long is bent as the curve
+#: is (the bound of the module docstring); one that dips shorter is bent as the normalised
+#: curve, which turns faster where the curve passes near zero (:func:`_normalised_bend`).
+DIP_LENGTH = 0.9
+
+#: Points per segment at which a rotation curve's length and speed are first looked at, and
+#: the most a dipping segment is looked at (each round 8 times as many).
+LENGTH_POINTS = 32
+MAX_LENGTH_POINTS = 2048
+
+
+def _normalised_bend(track: Track, bend: Any) -> Any:
+    """``bend`` (``max |c''|`` per segment) where the quaternion curve ``c`` stays longer
+    than :data:`DIP_LENGTH`; elsewhere the bound of the normalised curve ``n = c / |c|``,
+    which is what a player shows: ``n' = P c' / r`` (``P`` the projection off ``c``,
+    ``r = |c|``), so ``|n''| <= |c''| / r + 3 |c'|² / r²``, with ``r`` the shortest length
+    and ``|c'|`` the highest speed on the segment. Both are taken at ``p`` equal steps ``h``
+    of the segment, widened by what they can change between two of them: the speed by
+    ``max |c''| h / 2``, the length by ``max |c'| h / 2``; a dipping segment is looked at
+    more closely (up to :data:`MAX_LENGTH_POINTS`) while its length bound is not positive.
+    A curve through zero has no rotation there: its bend is infinite (the track is left
+    alone, saying why)."""
+    t = track.times
+    shortest = np.full(bend.shape, np.inf)
+    fastest = np.zeros(bend.shape)
+    todo = np.arange(bend.size)
+    points = LENGTH_POINTS
+    while todo.size:
+        u = np.arange(points + 1) / points
+        at = (t[todo, None] + np.diff(t)[todo, None] * u).ravel()
+        values, slopes = evaluate(t, track.values, track.in_slopes, track.out_slopes, at)
+        h = np.diff(t)[todo] / points
+        speed = np.linalg.norm(slopes, axis=1).reshape(-1, points + 1).max(axis=1)
+        speed = speed + bend[todo] * h / 2.0
+        length = np.linalg.norm(values, axis=1).reshape(-1, points + 1).min(axis=1)
+        shortest[todo] = length - speed * h / 2.0
+        fastest[todo] = speed
+        todo = todo[(shortest[todo] <= 0.0) & (length > 0.0)]
+        points *= 8
+        if points > MAX_LENGTH_POINTS:
+            break
+    dips = shortest < DIP_LENGTH
+    if not dips.any():
+        return bend
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(shortest > 0.0, shortest, 0.0)
+        normalised = bend / r + 3.0 * fastest**2 / r**2
+    return np.where(dips, normalised, bend)
 
 
 def samples(track: Track, steps: Any) -> tuple[Any, Any]:
@@ -223,17 +281,25 @@ def linear_fits(
             kept.append(i)
         if not kept:
             continue
+        # rotations leave a share to players that blend quaternion components (Blender)
+        blend = fitting.BLEND_SHARE * tolerance if metric == "angle" else 0.0
         fits = fitting.fit_linear_many(
-            motions, (1.0 - BETWEEN_SHARE) * tolerance, metric=metric, stored_as=stored_as
+            motions,
+            (1.0 - BETWEEN_SHARE) * tolerance - blend,
+            metric=metric,
+            stored_as=stored_as,
         )
         for i, (at, _), fit in zip(kept, motions, fits, strict=True):
             track = tracks[i]
+            times, values = fit.times, fit.values
+            if blend:
+                times, values = fitting.split_for_blending(times, values, blend)
             outcome = Baked(
-                keys_after=fit.keys,
+                keys_after=int(times.size),
                 samples_checked=int(at.size),
                 max_error=tolerances.in_units(track.path, fit.max_error, meters_per_unit),
             )
-            results[i] = (track.with_keys(fit.times, fit.values, fit.interpolation), outcome)
+            results[i] = (track.with_keys(times, values, fit.interpolation), outcome)
     assert all(r is not None for r in results)
     return results  # type: ignore[return-value]
 

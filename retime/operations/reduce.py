@@ -245,9 +245,12 @@ def plan_linear(
     Between two original LINEAR keys both the original and the fitted polyline are straight,
     so their difference is largest at an original key, where the fitter checks it: the
     tolerance holds at every moment, not only at the keys (for rotations up to slerp's bend,
-    which is what players show of either). A track that is cubic already is made LINEAR keys
-    by ``bake``'s numerics (:func:`retime.operations.bake.linear_fits`), within the
-    tolerance of its own curve at every moment.
+    which is what players show of either). Rotations are fitted within all but
+    :data:`retime.hermite.fit.BLEND_SHARE` of the tolerance, which is left to players that
+    blend quaternion components (Blender), keys added where they need it. A track
+    that is cubic already is made LINEAR keys by ``bake``'s numerics
+    (:func:`retime.operations.bake.linear_fits`), within the tolerance of its own curve at
+    every moment.
     """
     return _plan(tracks, options, meters_per_unit, linear=True)
 
@@ -281,12 +284,16 @@ def _plan(
         metric, tolerance = options.of(tracks[members[0]].path, meters_per_unit)
         if not baked:
             tolerance *= SPARSE_TOLERANCE_SHARE
-        fits = _fit_group([tracks[i] for i in members], metric, tolerance, options, linear)
+        # LINEAR rotations leave a share to players that blend quaternion components
+        blend = fitting.BLEND_SHARE * tolerance if linear and metric == "angle" else 0.0
+        fits = _fit_group([tracks[i] for i in members], metric, tolerance - blend, options, linear)
         for i, fit in zip(members, fits, strict=True):
             track = tracks[i]
             if isinstance(fit, (str, Verdict)):
                 reasons[i] = fit
                 continue
+            if blend and fit.interpolation != STEP:
+                fit = _for_blending(fit, blend)
             outcomes[i] = Reduced(
                 every_frame=_evenly_keyed(track),
                 keys_after=fit.keys,
@@ -304,6 +311,17 @@ def _plan(
                 fit.times, fit.values, fit.interpolation, fit.in_slopes, fit.out_slopes
             )
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+
+
+def _for_blending(fit: Fit, budget: float) -> Fit:
+    """A LINEAR rotation fit with keys added on its slerp path where a player that blends
+    quaternion components would stray more than ``budget`` from it
+    (:func:`retime.hermite.fit.split_for_blending`)."""
+    times, values = fitting.split_for_blending(fit.times, fit.values, budget)
+    if times.size == fit.times.size:
+        return fit
+    indices = np.arange(times.size)  # no longer the input's samples: not read by reduce
+    return fitting.Fit(indices, times, values, None, None, fit.interpolation, fit.max_error)
 
 
 def _linearise(

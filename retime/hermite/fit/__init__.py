@@ -41,7 +41,9 @@ The package, one job a module, each using only those before it:
 * ``search``: the key search (greedy farthest reach, then refinement by insertion);
 * ``batch``: the one batching layer, tracks to fits in blocks, and the one-track form of
   every batched function;
-* ``api``: the fit functions.
+* ``api``: the fit functions;
+* ``blending``: LINEAR rotation keys that a player blending quaternion components (Blender)
+  plays as a slerping one does.
 """
 
 from .api import (
@@ -56,6 +58,7 @@ from .api import (
     fit_rule_many,
 )
 from .batch import BLOCK_SAMPLES
+from .blending import BLEND_SHARE, split_for_blending
 from .checks import player_error, rotation_angle
 from .inputs import align_hemispheres
 from .lsq import solve_tridiagonal
@@ -63,6 +66,7 @@ from .model import METRICS, Fit, ToleranceError
 from .search import REACH_SHARE
 
 __all__ = [
+    "BLEND_SHARE",
     "BLOCK_SAMPLES",
     "METRICS",
     "REACH_SHARE",
@@ -81,4 +85,5 @@ __all__ = [
     "player_error",
     "rotation_angle",
     "solve_tridiagonal",
+    "split_for_blending",
 ]

@@ -1,0 +1,185 @@
+"""LINEAR output in Blender's own glTF importer: ``reduce --interpolation linear``, ``smooth
+--interpolation linear`` and ``bake``, on Blender's exports and a 32-bone rig.
+
+Blender's importer keeps LINEAR keys as LINEAR F-curve keys, so such a file plays in Blender
+as written. Checked here per Blender release (4.5 and 5.0; a missing release is skipped,
+saying how to install it): each output, imported without retime's add-on, plays at every
+quarter frame within :data:`METRES` and :data:`DEGREES` of three.js playing the same file
+(world transforms, as ``tests/test_blender_addon.py`` compares them): float32 precision, plus
+for each rotation a node's transform composes, the share of the angle tolerance that LINEAR
+rotation keys leave to players that blend quaternion components, as Blender does (Blender
+blends the components and normalises, glTF players slerp; ``retime.hermite.fit.blending``).
+The CUBICSPLINE input of ``bake`` plays farther off than that. That the LINEAR file stays within the
+tolerance of retime's curve (the cubic output, the input of ``reduce``) at sub-frames is
+checked with three.js in ``tests/test_linear_output.py``, on the same files; together: Blender
+plays the outputs within the tolerance of retime's curve, to float32 precision.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pygltflib
+import pytest
+from conftest import BLENDER_FIXTURES, ROOT
+from support import blender as bl
+from support.node_tools import require_node_modules
+from test_blender_addon import DEGREES, FRAMES, METRES, deviations
+
+#: (operation, input, arguments): the outputs played in Blender.
+CASES = {
+    "reduce_object": ("reduce", "object_sampled.glb", ()),
+    "reduce_camera": ("reduce", "camera_sampled.glb", ()),
+    "reduce_armature": ("reduce", "armature_sampled.glb", ()),
+    "reduce_rig32": ("reduce", "rig32_sampled.glb", ()),
+    "smooth_object": ("smooth", "object_sampled.glb", ()),
+    "smooth_camera": ("smooth", "camera_sampled.glb", ()),
+    "smooth_rig32": ("smooth", "rig32_sampled.glb", ()),
+    "bake_object": ("bake", "object_sparse.glb", ()),
+    "bake_armature": ("bake", "armature_sparse.glb", ()),
+    "bake_rig32": ("bake", "rig32_sparse.glb", ()),
+}
+
+
+#: The default angle tolerance, and the share of it LINEAR rotation keys leave to a player
+#: that blends quaternion components (``retime.hermite.fit.BLEND_SHARE``), restated.
+ANGLE_TOLERANCE = 0.05
+BLEND_SHARE = 0.1
+#: Every node of these scenes is within this distance of each of its ancestors, in metres.
+REACH = 3.0
+
+
+def _depths(path: Path) -> dict[str, int]:
+    """Per node name, how many nodes its world transform composes (itself and ancestors)."""
+    gltf = pygltflib.GLTF2().load(str(path))
+    parent = {c: i for i, node in enumerate(gltf.nodes) for c in node.children or []}
+
+    def depth(i: int) -> int:
+        return 1 + depth(parent[i]) if i in parent else 1
+
+    return {node.name: depth(i) for i, node in enumerate(gltf.nodes)}
+
+
+def op_of(case: str) -> str:
+    return CASES[case][0]
+
+
+def _under_cubic(path: Path) -> set[str]:
+    """The names of the nodes that a CUBICSPLINE channel moves (itself or an ancestor)."""
+    gltf = pygltflib.GLTF2().load(str(path))
+    parent = {c: i for i, node in enumerate(gltf.nodes) for c in node.children or []}
+    cubic = {
+        ch.target.node
+        for anim in gltf.animations
+        for ch in anim.channels
+        if anim.samplers[ch.sampler].interpolation == "CUBICSPLINE"
+    }
+
+    def moved(i: int) -> bool:
+        return i in cubic or (i in parent and moved(parent[i]))
+
+    return {node.name for i, node in enumerate(gltf.nodes) if moved(i)}
+
+
+def _bars(depth: int) -> tuple[float, float]:
+    """How far Blender may play a node of ``depth`` from three.js (metres, degrees): float32
+    (the add-on tier's bar) plus, per rotation it composes, the blending share of the angle
+    tolerance, which moves the node by at most that angle times :data:`REACH`."""
+    blend = depth * BLEND_SHARE * ANGLE_TOLERANCE
+    return METRES + math.radians(blend) * REACH, DEGREES + blend
+
+
+@pytest.fixture(scope="module", params=sorted(bl.RELEASES))
+def blender(request: pytest.FixtureRequest) -> bl.Blender:
+    """Blender of one supported release (skipped, saying how to get it, when absent)."""
+    try:
+        found = bl.find_release(request.param)
+    except bl.BlenderUnusable as exc:
+        pytest.fail(str(exc), pytrace=False)
+    if found is None:
+        pytest.skip(f"Blender (bpy {request.param}) is not installed: {bl.enable(request.param)}")
+    return found
+
+
+@pytest.fixture(scope="module")
+def outputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Every case's LINEAR output, and the rig's CUBICSPLINE input as it is."""
+    out = tmp_path_factory.mktemp("linear")
+    found = {}
+    for name, (op, src, args) in CASES.items():
+        dst = out / f"{name}.glb"
+        extra = () if op == "bake" else ("--interpolation", "linear")
+        command = [sys.executable, "-m", "retime", op, str(BLENDER_FIXTURES / src)]
+        run = subprocess.run(
+            [*command, "-o", str(dst), *extra, *args],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            check=False,
+        )
+        assert run.returncode == 0, run.stderr
+        found[name] = dst
+    found["rig32_cubic"] = BLENDER_FIXTURES / "rig32_sparse.glb"
+    return found
+
+
+@pytest.fixture(scope="module")
+def addon_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("addon") / "retime_blender.zip"
+    run = subprocess.run(
+        [sys.executable, "-m", "retime.blender", "-o", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr
+    return path
+
+
+_PLAYED: dict[str, dict[Path, dict]] = {}
+
+
+def played(blender: bl.Blender, addon_zip: Path, outputs: dict[str, Path], tmp: Path) -> dict:
+    """Every file imported by Blender's importer alone, in one Blender process per release."""
+    if blender.python not in _PLAYED:
+        require_node_modules()
+        run = bl.addon_play(
+            blender, addon_zip, list(outputs.values()), FRAMES, tmp / "user", without=True
+        )
+        _PLAYED[blender.python] = run.files
+    return _PLAYED[blender.python]
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_blender_plays_linear_output_as_written(
+    blender, addon_zip, outputs, tmp_path_factory, case
+):
+    docs = played(blender, addon_zip, outputs, tmp_path_factory.mktemp("u"))
+    found = deviations(outputs[case], docs[outputs[case]])
+    # a track bake leaves cubic (a curve through zero: the rig's hips-to-leg rotations) plays
+    # with Blender's handles, and so does everything it moves
+    cubic = _under_cubic(outputs[case])
+    found = {n: d for n, d in found.items() if n.rsplit("/", 1)[-1] not in cubic}
+    if case.endswith("rig32"):
+        assert len([n for n in found if "/" in n]) >= (20 if op_of(case) == "bake" else 32)
+    depth = _depths(outputs[case])
+    for name, (metres, angle) in found.items():
+        metres_bar, degrees_bar = _bars(depth[name.rsplit("/", 1)[-1]])
+        assert metres <= metres_bar, f"{case} in {blender.version}: {name} {metres:.3g} m off"
+        assert angle <= degrees_bar, f"{case} in {blender.version}: {name} {angle:.3g}° off"
+
+
+def test_blender_plays_the_cubic_rig_off_its_curve(blender, addon_zip, outputs, tmp_path_factory):
+    """The rig's CUBICSPLINE input, by the same comparison, is farther off than the bar: the
+    check can fail, and LINEAR output is what makes the difference."""
+    docs = played(blender, addon_zip, outputs, tmp_path_factory.mktemp("u"))
+    found = deviations(outputs["rig32_cubic"], docs[outputs["rig32_cubic"]])
+    depth = _depths(outputs["rig32_cubic"])
+    assert any(
+        m > _bars(depth[n.rsplit("/", 1)[-1]])[0] or a > _bars(depth[n.rsplit("/", 1)[-1]])[1]
+        for n, (m, a) in found.items()
+    ), found
