@@ -287,3 +287,22 @@ def test_linear_rotations_blended_as_blender_does_stay_within_tolerance(
         assert before[key].path == "rotation"
         checked += 1
     assert checked
+
+
+def test_inspect_says_which_players_read_cubic_tracks() -> None:
+    """Under the table of a file with CUBICSPLINE tracks, one line: who drops the tangents
+    and what plays everywhere; none under a file that is LINEAR only."""
+    cubic = retime("inspect", BLENDER_FIXTURES / "armature_sparse.glb")
+    assert cubic.returncode == 0, cubic.stderr
+    note = cubic.stdout.splitlines()[-1]
+    assert "Blender's importer drops them" in note
+    assert "--interpolation linear" in note and "retime bake" in note and "add-on" in note
+    linear = retime("inspect", BLENDER_FIXTURES / "object_sampled.glb")
+    assert "drops" not in linear.stdout
+
+
+@pytest.mark.parametrize("command", ["smooth", "reduce", "even"])
+def test_help_of_commands_that_write_cubicspline_points_to_linear_output(command: str) -> None:
+    proc = retime(command, "--help")
+    text = " ".join(proc.stdout.split())
+    assert "--interpolation" in text and "retime bake" in text and "add-on" in text

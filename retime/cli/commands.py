@@ -17,6 +17,7 @@ from .render import (
     _inspect_header,
     _inspect_json,
     _inspect_rows,
+    _players_note,
     _print_json,
     _Progress,
     _summary_json,
@@ -107,4 +108,7 @@ def _run_inspect(args: argparse.Namespace) -> int:
                 print(r.input)
                 rows = _inspect_rows(r, forecasts)
                 print(_table(header, rows) if r.tracks else "  (no animation)")
+                note = _players_note(r)
+                if note:
+                    print(note)
     return 1 if batch.failed else 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from .._lazy import module
@@ -129,6 +130,30 @@ def _forecast(track: Any, name: str) -> str:
     if found is None:
         return "-"
     return operation(name).OUTCOME.cell(found.verdict, found.outcome, flag)
+
+
+#: What ``inspect`` says under a file's table when it has cubic tracks: which players read
+#: them (measured: docs/viewers.md), and what plays everywhere.
+PLAYERS_NOTE = {
+    "glTF": (
+        "  CUBICSPLINE: three.js and the glTF formula play its tangents; Blender's importer "
+        "drops them (AUTO handles): import with retime's add-on, or write LINEAR keys with "
+        "--interpolation linear or retime bake (docs/viewers.md)"
+    ),
+    "USD": (
+        "  CUBICSPLINE (USD splines): usd-core 26.11 plays them; Blender 4.5 drops them: "
+        "write time samples with retime bake or reduce --usd-output samples "
+        "(docs/viewers.md)"
+    ),
+}
+
+
+def _players_note(result: Any) -> str | None:
+    """The legend line under a file's table if it has cubic tracks, else ``None``."""
+    if not any(t.interpolation == "CUBICSPLINE" for t in result.tracks):
+        return None
+    suffix = Path(result.input).suffix.lower()
+    return PLAYERS_NOTE["glTF" if suffix in (".gltf", ".glb") else "USD"]
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:

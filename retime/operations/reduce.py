@@ -46,12 +46,14 @@ OPTIONS = ReduceOptions
 #: grid of frames (``usd_output`` is the user's: time samples by default, or splines).
 FIXED_OUTPUT = {"samples_per_frame": 1}
 
-HELP = "thin out keys baked at every frame to the few cubic keys within a tolerance"
+HELP = "thin out keys baked at every frame to the few keys within a tolerance"
 DESCRIPTION = (
     "Find, per track, the fewest keys whose curve stays within the tolerance of the original "
     "motion at every original key (as a player evaluates it), and write them: glTF as "
-    "CUBICSPLINE, LINEAR or STEP samplers, whichever is smallest; USD translate ops as Hermite "
-    "splines. Everything else in the file survives."
+    "CUBICSPLINE, LINEAR or STEP samplers, whichever is smallest (--interpolation linear: "
+    "LINEAR or STEP only, which Blender's importer plays as written; it drops CUBICSPLINE "
+    "tangents); USD as the fewest time samples (default) or Hermite splines (--usd-output "
+    "spline, which Blender 4.5 drops). Everything else in the file survives."
 )
 EXAMPLES = """\
 examples:
@@ -60,11 +62,15 @@ examples:
   retime reduce exports/ -o reduced/ -j 4 --json > report.json
   retime reduce /farm/exports -o /farm/reduced --scheduler-file /farm/dask/scheduler.json
   retime reduce rig.glb --in-place --angle-tolerance 0.1 --paths translation,rotation
+  retime reduce walk_baked.glb -o walk_blender.glb --interpolation linear
 
 The guarantee: at every original key time, the reduced curve as a player evaluates it
 (float32 keys, glTF's cubic formula, normalised quaternions) is within the tolerance of the
-original value. USD translate ops are written as Hermite splines (xformOp:translateX/Y/Z),
-which need an OpenUSD build with spline support (checked with usd-core 26.11).
+original value; with --interpolation linear (glTF) and USD time samples, at every moment.
+CUBICSPLINE plays as fitted in three.js and in Blender with retime's add-on; Blender's own
+importer drops the tangents (--interpolation linear, or retime bake). USD splines
+(--usd-output spline: xformOp:translateX/Y/Z) need an OpenUSD build with spline support
+(checked with usd-core 26.11); Blender 4.5 drops them.
 """
 
 

@@ -34,10 +34,10 @@ class GltfOutput(Tolerances):
 
     interpolation: str = option(
         "cubic",
-        "cubic: CUBICSPLINE where the curve is cubic (three.js, Babylon.js, model-viewer play "
-        "it; Blender's importer drops its tangents); linear: the fewest LINEAR keys within "
-        "the tolerances, which every player, Blender too, plays as written (default: "
-        "%(default)s)",
+        "cubic: CUBICSPLINE where the curve is cubic (three.js plays its tangents; Blender's "
+        "importer drops them: import with retime's add-on, or retime bake the output); "
+        "linear: the fewest LINEAR keys within the tolerances, which every player, Blender "
+        "too, plays as written (default: %(default)s)",
         choices=INTERPOLATIONS,
     )
 
