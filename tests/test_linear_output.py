@@ -306,3 +306,28 @@ def test_help_of_commands_that_write_cubicspline_points_to_linear_output(command
     proc = retime(command, "--help")
     text = " ".join(proc.stdout.split())
     assert "--interpolation" in text and "retime bake" in text and "add-on" in text
+
+
+def test_a_turn_at_constant_speed_gets_keys_that_blending_plays_within_tolerance(
+    tmp_path: Path,
+) -> None:
+    """A 120° turn about one axis at constant speed, keyed at every frame: slerp plays it
+    exactly from its two end keys, but a player that blends quaternion components (Blender)
+    would cut the arc by about 2°. The LINEAR keys keep every segment short enough that
+    blending stays within the angle tolerance too; slerped they still play the turn."""
+    from support.reduce_play import write_glb
+
+    frames = np.arange(0, 61) / 24.0
+    half = np.radians(120.0) * (frames / frames[-1]) / 2.0
+    turn = np.stack([np.zeros_like(half), np.sin(half), np.zeros_like(half), np.cos(half)], 1)
+    src = write_glb(tmp_path / "turn.glb", [("rotation", "LINEAR", frames, turn)], "test")
+    dst = tmp_path / "out.glb"
+    _run("reduce", src, dst, "--interpolation", "linear")
+    (ch,) = dec.channels(dec.load(dst)).values()
+    assert ch.interpolation == "LINEAR" and 2 < ch.keys < 61, ch.keys
+    times = _times(0.0, float(frames[-1]))
+    reference = _played(src, times)[0, 0]
+    blended = _nlerp(ch.times, ch.values.astype(np.float64), times)
+    assert deviation("rotation", blended, reference).max() <= TOLERANCE["rotation"]
+    slerped = _played(dst, times)[0, 0]
+    assert deviation("rotation", slerped, reference).max() <= TOLERANCE["rotation"]
