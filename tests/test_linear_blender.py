@@ -22,6 +22,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pygltflib
 import pytest
 from conftest import BLENDER_FIXTURES, ROOT
@@ -183,3 +184,51 @@ def test_blender_plays_the_cubic_rig_off_its_curve(blender, addon_zip, outputs, 
         m > _bars(depth[n.rsplit("/", 1)[-1]])[0] or a > _bars(depth[n.rsplit("/", 1)[-1]])[1]
         for n, (m, a) in found.items()
     ), found
+
+
+@pytest.mark.blender
+@pytest.mark.parametrize("scene", ["object", "camera"])
+def test_blender_45_plays_reduced_usd_samples_within_tolerance(tmp_path: Path, scene: str) -> None:
+    """``reduce`` on a USD stage (time samples, its default; 1 cm so that few remain): Blender
+    4.5's USD importer plays every prim, at every quarter frame, within the tolerance of the
+    input as pxr plays it (the samples of Blender's export, linearly interpolated)."""
+    from pxr import Usd, UsdGeom
+
+    found = bl.find_release("4.5")
+    if found is None:
+        pytest.skip(f"Blender (bpy 4.5) is not installed: {bl.enable('4.5')}")
+    src = tmp_path / f"{scene}.usda"
+    src.write_bytes((BLENDER_FIXTURES / f"{scene}.usda").read_bytes())
+    dst = tmp_path / f"{scene}_reduced.usda"
+    run = subprocess.run(
+        [sys.executable, "-m", "retime", "reduce", str(src), "-o", str(dst), "--tolerance", "0.01"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=False,
+    )
+    assert run.returncode == 0 and "reduced 0 tracks" not in run.stdout, run.stdout + run.stderr
+    frames = np.arange(4, 4 * 61 + 1) / 4.0
+    stage = Usd.Stage.Open(str(src))
+    expected = {}
+    for prim in stage.Traverse():
+        if prim.GetName() in ("Cube", "Camera", "Target"):
+            expected[prim.GetName()] = np.asarray(
+                [
+                    list(
+                        UsdGeom.Xformable(prim)
+                        .ComputeLocalToWorldTransform(Usd.TimeCode(float(f)))
+                        .ExtractTranslation()
+                    )
+                    for f in frames
+                ]
+            )
+    assert expected
+    out = Usd.Stage.Open(str(dst))
+    counts = [
+        out.GetPrimAtPath(p.GetPath()).GetAttribute("xformOp:translate").GetNumTimeSamples()
+        for p in stage.Traverse()
+        if p.GetName() in expected
+    ]
+    assert min(counts) < 61, counts
+    bl.assert_plays(found, dst, frames, expected, tolerance=0.01 * (1 + 1e-6) + 1e-6)
