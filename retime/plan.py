@@ -34,8 +34,9 @@ class State(str, enum.Enum):
 
 @dataclass(frozen=True)
 class Verdict:
-    """What an operation does to one track, and why (``why`` is ``None`` only for a track
-    it changes). Options in ``why`` are named ``{opt:NAME}`` (:func:`retime.errors.opt`)."""
+    """What an operation does to one track, and why: for a track it leaves as it is the
+    reason, for one it changes ``None`` or a note on how (:func:`changes_with`). Options in
+    ``why`` are named ``{opt:NAME}`` (:func:`retime.errors.opt`)."""
 
     state: State
     why: str | None = None
@@ -50,8 +51,8 @@ class Verdict:
 
     @property
     def text(self) -> str | None:
-        """The reason as people read it (``None``: the track changes): an unchanged track's
-        says so first, ``unchanged: why``."""
+        """The reason as people read it (``None``: the track changes as asked): an unchanged
+        track's says so first, ``unchanged: why``."""
         if self.state is State.UNCHANGED:
             return f"{UNCHANGED_TEXT}: {self.why}"
         return self.why
@@ -62,6 +63,12 @@ UNCHANGED_TEXT = "unchanged"
 
 #: The verdict of a track the operation changes.
 CHANGES = Verdict(State.CHANGED)
+
+
+def changes_with(note: str) -> Verdict:
+    """The verdict of a track that changes, otherwise than asked for the reason ``note``
+    (``--interpolation linear``: written cubic, as moved)."""
+    return Verdict(State.CHANGED, note)
 
 
 def unchanged(why: str) -> Verdict:

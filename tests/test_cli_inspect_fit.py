@@ -127,9 +127,11 @@ def test_inspect_changed_only() -> None:
     for name in ("reduce", "even", "tangents"):  # the per-track lists stay in step
         assert only[name] == [full[name][i] for i in kept]
     table = retime("inspect", every, "--changed-only").stdout.splitlines()
-    assert len(table) == 2 + len(only["tracks"])
+    # the file's name, the heading, a line a track, and the line on who plays CUBICSPLINE
+    assert table[-1].startswith("  CUBICSPLINE:")
+    assert len(table) == 3 + len(only["tracks"])
     smooth = table[1].index("smooth changes it")
-    assert all(line[smooth:].startswith("yes") for line in table[2:])
+    assert all(line[smooth:].startswith("yes") for line in table[2:-1])
     fitted = on_terminal(["inspect", every, "--changed-only"], 100).splitlines()
     names = {t["target"] for t in only["tracks"]}
     rows = [line for line in fitted if line.split()[:1] and line.split()[0] in names]

@@ -593,7 +593,7 @@ def test_blender_walk_cycle_usd_splines_loop(tmp_path: Path) -> None:
     from pxr import Usd
 
     out = tmp_path / "walk.usda"
-    proc = retime("reduce", WALK_USD, "-o", out, "--json", "--loop", "on")
+    proc = retime("reduce", WALK_USD, "-o", out, "--json", "--loop", "on", "--usd-output", "spline")
     assert proc.returncode == 0, proc.stderr
     stage = Usd.Stage.Open(str(out))
     attrs = [a for a in stage.GetPrimAtPath("/root/Walker").GetAttributes() if a.HasSpline()]

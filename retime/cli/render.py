@@ -11,7 +11,9 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+import textwrap
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from .._lazy import module
@@ -79,8 +81,8 @@ def _describe(result: Any, verb: str, outcome: type[Outcome]) -> str:
 def _track_line(track: Any, command: str) -> str:
     """A track's line of ``--dry-run -v``: what the operation does to it, or why it is
     skipped, and what it measured."""
-    if track.changed:
-        state = command
+    if track.changed:  # with a note where it changes otherwise than asked
+        state = command + (f", {track.describe(flag)}" if track.note else "")
     else:  # an unchanged track's reason says so itself
         state = ("" if track.unchanged else "skip: ") + track.describe(flag)
     return f"  {track.target} {track.path} [{track.label}]: {state}{_outcome(track)}"
@@ -132,6 +134,30 @@ def _forecast(track: Any, name: str) -> str:
     if found is None:
         return "-"
     return operation(name).OUTCOME.cell(found.verdict, found.outcome, flag)
+
+
+#: What ``inspect`` says under a file's table when it has cubic tracks: which players read
+#: them (measured: docs/viewers.md), and what plays everywhere.
+PLAYERS_NOTE = {
+    "glTF": (
+        "  CUBICSPLINE: three.js and the glTF formula play its tangents; Blender's importer "
+        "drops them (AUTO handles): import with retime's add-on, or write LINEAR keys with "
+        "--interpolation linear or retime bake (docs/viewers.md)"
+    ),
+    "USD": (
+        "  CUBICSPLINE (USD splines): usd-core 26.11 plays them; Blender 4.5 drops them: "
+        "write time samples with retime bake or reduce --usd-output samples "
+        "(docs/viewers.md)"
+    ),
+}
+
+
+def _players_note(result: Any) -> str | None:
+    """The legend line under a file's table if it has cubic tracks, else ``None``."""
+    if not any(t.interpolation == "CUBICSPLINE" for t in result.tracks):
+        return None
+    suffix = Path(result.input).suffix.lower()
+    return PLAYERS_NOTE["glTF" if suffix in (".gltf", ".glb") else "USD"]
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]], width: int | None = None) -> str:
@@ -231,8 +257,6 @@ class _Legend:
         return self.codes.setdefault(text, f"[{len(self.codes) + 1}]")
 
     def lines(self, width: int) -> list[str]:
-        import textwrap
-
         lines = []
         for text, code in self.codes.items():
             lead = f"  {code} "
@@ -317,9 +341,10 @@ def inspect_lines(
         lines.append(empty)
         return lines
     rows = _inspect_rows(result, forecasts, changed_only)
+    note = _players_note(result)
     if width is None:
         lines.append(_table(_inspect_header(forecasts), rows))
-        return lines
+        return lines + ([note] if note else [])
     legend = _Legend()
     header = _fitted_header(forecasts)
     clips: dict[str, list[list[str]]] = {}
@@ -328,14 +353,16 @@ def inspect_lines(
     for label, clip in clips.items():
         lines.extend(_clip_lines(label, clip, header, width))
     lines.extend(legend.lines(width))
+    if note:
+        lines.extend(
+            textwrap.wrap(note.strip(), width, initial_indent="  ", subsequent_indent="  ")
+        )
     return lines
 
 
 def _clip_lines(label: str, rows: list[list[str]], header: list[str], width: int) -> list[str]:
     """A clip's heading and table: the columns all of its rows agree on are in the heading;
     a verdict column that is ``-`` in every row is left out."""
-    import textwrap
-
     shared = [
         (i, form.format(rows[0][i])) for i, form in _HOISTED if len({r[i] for r in rows}) == 1
     ]

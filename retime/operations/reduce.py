@@ -30,6 +30,7 @@ from ..hermite.loops import seam_gap
 from ..options import ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
+from . import bake
 
 np = module("numpy")
 loops = module("retime.measures.loops")
@@ -44,15 +45,18 @@ NAME = "reduce"
 VERB = "reduced"
 OPTIONS = ReduceOptions
 
-#: Write options this operation fixes: reduced keys are curves, which USD holds as splines.
-FIXED_OUTPUT = {"usd_output": "spline", "samples_per_frame": 1}
+#: Write options this operation fixes: its USD samples are the fewest within tolerance, not a
+#: grid of frames (``usd_output`` is the user's: time samples by default, or splines).
+FIXED_OUTPUT = {"samples_per_frame": 1}
 
-HELP = "thin out keys baked at every frame to the few cubic keys within a tolerance"
+HELP = "thin out keys baked at every frame to the few keys within a tolerance"
 DESCRIPTION = (
     "Find, per track, the fewest keys whose curve stays within the tolerance of the original "
     "motion at every original key (as a player evaluates it), and write them: glTF as "
-    "CUBICSPLINE, LINEAR or STEP samplers, whichever is smallest; USD translate ops as Hermite "
-    "splines. Everything else in the file survives."
+    "CUBICSPLINE, LINEAR or STEP samplers, whichever is smallest (--interpolation linear: "
+    "LINEAR or STEP only, which Blender's importer plays as written; it drops CUBICSPLINE "
+    "tangents); USD as the fewest time samples (default) or Hermite splines (--usd-output "
+    "spline, which Blender 4.5 drops). Everything else in the file survives."
 )
 EXAMPLES = """\
 examples:
@@ -61,11 +65,15 @@ examples:
   retime reduce exports/ -o reduced/ -j 4 --json > report.json
   retime reduce /farm/exports -o /farm/reduced --scheduler-file /farm/dask/scheduler.json
   retime reduce rig.glb --in-place --angle-tolerance 0.1 --paths translation,rotation
+  retime reduce walk_baked.glb -o walk_blender.glb --interpolation linear
 
 The guarantee: at every original key time, the reduced curve as a player evaluates it
 (float32 keys, glTF's cubic formula, normalised quaternions) is within the tolerance of the
-original value. USD translate ops are written as Hermite splines (xformOp:translateX/Y/Z),
-which need an OpenUSD build with spline support (checked with usd-core 26.11).
+original value; with --interpolation linear (glTF) and USD time samples, at every moment.
+CUBICSPLINE plays as fitted in three.js and in Blender with retime's add-on; Blender's own
+importer drops the tangents (--interpolation linear, or retime bake). USD splines
+(--usd-output spline: xformOp:translateX/Y/Z) need an OpenUSD build with spline support
+(checked with usd-core 26.11); Blender 4.5 drops them.
 """
 
 
@@ -196,31 +204,34 @@ def _fit_group(
     tolerance: float,
     options: ReduceOptions,
     cyclic: Sequence[bool] = (),
+    linear: bool = False,
 ) -> list[Fit | Verdict | str]:
     """The best fit of each track of one kind, or why there is none. ``cyclic``: per track,
-    whether it is a loop, fitted with equal first and last values and slopes where it
-    closes within ``tolerance`` (:func:`_closed`), the tolerance checked against the
-    original motion."""
+    whether it is a loop, fitted with equal first and last values (and, but for LINEAR keys,
+    whose slopes are their chords, slopes) where it closes within ``tolerance``
+    (:func:`_closed`), the tolerance checked against the original motion. With ``linear``
+    the best LINEAR fit (STEP stays STEP), for output that must be LINEAR keys."""
     cyclic = list(cyclic) or [False] * len(tracks)
-    kw: dict[str, Any] = {
-        "metric": metric,
-        "interpolation_of_input": tracks[0].interpolation,
-        "tangents": options.tangents,
-        "ends": options.ends,
-        "continuity": options.continuity,
-        "stored_as": tracks[0].stored_as,
-    }
+    kw: dict[str, Any] = {"metric": metric, "stored_as": tracks[0].stored_as}
+    many, one = fitting.fit_linear_many, fitting.fit_linear
+    cubic = not linear or tracks[0].interpolation == STEP
+    if cubic:
+        many, one = fitting.best_fit_many, fitting.best_fit
+        kw.update(
+            interpolation_of_input=tracks[0].interpolation,
+            tangents=options.tangents,
+            ends=options.ends,
+            continuity=options.continuity,
+        )
     originals = [motion(t) for t in tracks]
     motions = [
         _closed(m, metric, tolerance) if loop else m
         for m, loop in zip(originals, cyclic, strict=True)
     ]
     candidates = None if tracks[0].interpolation == STEP else [m[2] for m in motions]
-    looping = {"cyclic": cyclic} if any(cyclic) else {}
+    looping = {"cyclic": cyclic} if cubic and any(cyclic) else {}
     try:
-        found = fitting.best_fit_many(
-            [m[:2] for m in motions], tolerance, candidates=candidates, **kw, **looping
-        )
+        found = many([m[:2] for m in motions], tolerance, candidates=candidates, **kw, **looping)
         return [
             _against(fit, o, m, metric, tolerance, kw["stored_as"])
             for fit, o, m in zip(found, originals, motions, strict=True)
@@ -232,14 +243,8 @@ def _fit_group(
         motions, tracks, originals, cyclic, strict=True
     ):
         try:
-            fit = fitting.best_fit(
-                times,
-                values,
-                tolerance,
-                candidates=mask,
-                **kw,
-                **({"cyclic": True} if loop else {}),
-            )
+            tie = {"cyclic": True} if loop and cubic else {}
+            fit = one(times, values, tolerance, candidates=mask, **kw, **tie)
             fits.append(
                 _against(fit, original, (times, values, mask), metric, tolerance, kw["stored_as"])
             )
@@ -292,6 +297,37 @@ def plan(
     rate does not matter (baked keys are told by their spacing, whatever it is). The tracks
     of a loop (:func:`retime.measures.loops.looping`) keep equal first and last keys.
     """
+    return _plan(tracks, options, meters_per_unit, linear=False)
+
+
+def plan_linear(
+    tracks: Sequence[Track],
+    options: ReduceOptions,
+    *,
+    meters_per_unit: float = 1.0,
+    frame: float | None = None,
+) -> Plan:
+    """:func:`plan` for output that must be LINEAR keys (glTF ``interpolation="linear"``,
+    USD time samples): the fitter restricted to LINEAR and STEP keys, measured against the
+    original motion itself (fewer keys, and less error, than LINEAR keys of a cubic fit).
+
+    Between two original LINEAR keys both the original and the fitted polyline are straight,
+    so their difference is largest at an original key, where the fitter checks it: the
+    tolerance holds at every moment, not only at the keys (for rotations up to slerp's bend,
+    which is what players show of either). Rotations are fitted within all but
+    :data:`retime.hermite.fit.BLEND_SHARE` of the tolerance, which is left to players that
+    blend quaternion components (Blender), keys added where they need it. A track
+    that is cubic already is made LINEAR keys by ``bake``'s numerics
+    (:func:`retime.operations.bake.linear_fits`), within the tolerance of its own curve at
+    every moment.
+    """
+    return _plan(tracks, options, meters_per_unit, linear=True)
+
+
+def _plan(
+    tracks: Sequence[Track], options: ReduceOptions, meters_per_unit: float, linear: bool
+) -> Plan:
+    """:func:`plan`, or with ``linear`` :func:`plan_linear`."""
     cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
     reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
@@ -303,18 +339,38 @@ def plan(
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
-    for (*_, baked), members in groups.items():
+    for (_, interpolation, _, baked), members in groups.items():
+        if linear and interpolation == CUBIC:
+            _linearise(
+                [tracks[i] for i in members],
+                members,
+                options,
+                meters_per_unit,
+                reasons,
+                outcomes,
+                changed,
+            )
+            continue
         metric, tolerance = options.of(tracks[members[0]].path, meters_per_unit)
         if not baked:
             tolerance *= SPARSE_TOLERANCE_SHARE
+        # LINEAR rotations leave a share to players that blend quaternion components
+        blend = fitting.BLEND_SHARE * tolerance if linear and metric == "angle" else 0.0
         fits = _fit_group(
-            [tracks[i] for i in members], metric, tolerance, options, [cyclic[i] for i in members]
+            [tracks[i] for i in members],
+            metric,
+            tolerance - blend,
+            options,
+            [cyclic[i] for i in members],
+            linear,
         )
         for i, fit in zip(members, fits, strict=True):
             track = tracks[i]
             if isinstance(fit, (str, Verdict)):
                 reasons[i] = fit
                 continue
+            if blend and fit.interpolation != STEP:
+                fit = _for_blending(fit, blend)
             outcomes[i] = Reduced(
                 every_frame=_evenly_keyed(track),
                 keys_after=fit.keys,
@@ -337,3 +393,44 @@ def plan(
                 cyclic[i] or track.loop,
             )
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+
+
+def _for_blending(fit: Fit, budget: float) -> Fit:
+    """A LINEAR rotation fit with keys added on its slerp path where a player that blends
+    quaternion components would stray more than ``budget`` from it
+    (:func:`retime.hermite.fit.split_for_blending`)."""
+    times, values = fitting.split_for_blending(fit.times, fit.values, budget)
+    if times.size == fit.times.size:
+        return fit
+    indices = np.arange(times.size)  # no longer the input's samples: not read by reduce
+    return fitting.Fit(indices, times, values, None, None, fit.interpolation, fit.max_error)
+
+
+def _linearise(
+    tracks: Sequence[Track],
+    members: Sequence[int],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    reasons: list[Verdict | str | None],
+    outcomes: list[Outcome | None],
+    changed: dict[int, Track],
+) -> None:
+    """Cubic tracks as the fewest LINEAR keys within the tolerances of their own curve
+    (``bake``'s numerics), into ``reasons``, ``outcomes`` and ``changed`` at ``members``:
+    written whatever their size, as output that must be LINEAR asks."""
+    for i, track, result in zip(
+        members, tracks, bake.linear_fits(tracks, options, meters_per_unit), strict=True
+    ):
+        if isinstance(result, str):
+            reasons[i] = result
+            continue
+        new, baked = result
+        outcomes[i] = Reduced(
+            every_frame=False,
+            keys_after=new.keys,
+            interpolation_after=new.interpolation,
+            max_error=baked.max_error,
+            bytes_before=_bytes(track),
+            bytes_after=_bytes(new),
+        )
+        changed[i] = new
