@@ -9,15 +9,21 @@ times, outputs that never grow as the tolerance grows, shared key-time accessors
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from support import reduce_play as rp
 
 import retime
-from retime.operations.reduce import _evenly_keyed
-from retime.track import LINEAR, Track
+from retime.hermite import hermite_slopes
+from retime.operations import reduce
+from retime.operations.reduce import _evenly_keyed, ladder
+from retime.options import ReduceOptions
+from retime.track import CUBIC, LINEAR, STEP, Track
 
 GENERATOR = "retime tests/test_reduce_budget.py"
 RATE = 37.5
@@ -71,3 +77,91 @@ def test_float32_capture_far_from_zero_reduces_like_one_at_zero(tmp_path):
         kept[start] = sum(t.outcome.keys_after for t in result.tracks)
     assert kept[1200.0] < 0.2 * 2 * 300
     assert kept[1200.0] <= 1.2 * kept[0.0]
+
+
+# ---- monotone in tolerance ------------------------------------------------------------------
+
+
+def test_ladder_steps_are_the_same_numbers_from_any_tolerance():
+    assert ladder(1e-4, 1e-5) == [1e-4, 5e-5, 2e-5, 1e-5]
+    assert ladder(3e-4, 1e-5)[1:] == ladder(1e-4, 1e-5)
+    assert ladder(0.05, 0.005) == [0.05, 0.02, 0.01, 0.005]
+    assert ladder(0.07, 0.005) == ladder(0.05, 0.005)
+    assert ladder(1e-6, 1e-5) == [1e-6]  # below the floor: fitted as it is
+    assert ladder(0.0, 1e-5) == [0.0]
+
+
+@st.composite
+def baked_tracks(draw) -> list[Track]:
+    """Tracks keyed at every frame (24 Hz), the kind ``reduce`` is for, on which a greedy fit
+    is least predictable: a translation along a cubic Hermite curve through 3..7 keys at
+    random frames (a DCC's curve, baked by its exporter; Blender's translations grew with the
+    tolerance), a rotation about a random axis by smooth random angles with a little noise,
+    and a STEP scale with held runs."""
+    n = draw(st.integers(12, 120))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    times = np.arange(n) / 24.0
+    count = draw(st.integers(3, 7))
+    key_frames = np.unique(np.r_[0, n - 1, rng.integers(1, n - 1, count - 2)])
+    key_times = key_frames / 24.0
+    keys = rng.normal(0, draw(st.sampled_from([0.01, 0.3, 3.0])), (key_frames.size, 3))
+    moves = rp.hermite_bake(key_times, keys, *hermite_slopes(key_times, keys), times)
+    moves += rng.normal(0, draw(st.sampled_from([0.0, 1e-6, 1e-4])), moves.shape)
+    angles = 90 * np.sin(rng.uniform(0.5, 4) * times) + rng.normal(0, 0.01, n)
+    quats = rp.quaternion_about(rng.normal(size=3), angles)
+    held = np.repeat(rng.integers(1, 4, (n + 3) // 4), 4)[:n, None] * np.ones((1, 3))
+    return [
+        Track("N0", "translation", times, moves, LINEAR, stored_as="float32"),
+        Track("N1", "rotation", times, quats, LINEAR, stored_as="float32"),
+        Track("N2", "scale", times, held, STEP, stored_as="float32"),
+    ]
+
+
+def _bytes_per_track(tracks: list[Track], tolerance: float, angle: float) -> list[int]:
+    """What ``reduce`` writes per track at these tolerances: the reduced track's bytes, or
+    the track's own when it keeps it."""
+    options = ReduceOptions(tolerance=tolerance, angle_tolerance=angle)
+    plan = reduce.plan(tracks, options, meters_per_unit=1.0)
+    out = []
+    for track, verdict, outcome in zip(tracks, plan.verdicts, plan.outcomes, strict=True):
+        own = 4 * track.keys * (1 + track.components * (3 if track.interpolation == CUBIC else 1))
+        out.append(outcome.bytes_after if verdict.changed else own)
+    return out
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    tracks=baked_tracks(),
+    tight=st.floats(1e-5, 1e-2),
+    looser=st.floats(1.0, 100.0),
+    tight_angle=st.floats(0.005, 1.0),
+    looser_angle=st.floats(1.0, 20.0),
+)
+def test_a_looser_tolerance_never_gives_more_bytes(
+    tracks, tight, looser, tight_angle, looser_angle
+):
+    before = _bytes_per_track(tracks, tight, tight_angle)
+    after = _bytes_per_track(tracks, tight * looser, tight_angle * looser_angle)
+    assert all(a <= b for a, b in zip(after, before, strict=True)), (before, after)
+
+
+@pytest.mark.parametrize("scene", ["object", "camera"])
+def test_blender_translation_bytes_never_grow_with_the_tolerance(scene, tmp_path):
+    """The cases that grew before: the cube's translation (6 cubic keys at 0.1 mm, 7 at 5 mm)
+    and the camera's (6 at 0.1 mm, 8 at 5 mm)."""
+    from conftest import FIXTURES
+
+    src = FIXTURES / "blender" / f"{scene}_sampled.glb"
+    sizes = []
+    for tolerance in (1e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 1e-1):
+        result = retime.reduce_file(src, tmp_path / "out.glb", tolerance=tolerance, dry_run=True)
+        sizes.append(
+            [
+                t.outcome.bytes_after if t.changed else t.outcome.bytes_before
+                for t in result.tracks
+                if t.path == "translation"
+            ]
+        )
+    for tighter, looser in itertools.pairwise(sizes):
+        assert all(a <= b for a, b in zip(looser, tighter, strict=True)), sizes

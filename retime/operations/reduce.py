@@ -17,9 +17,10 @@ cubic, the original motion is sampled between its keys too, so that a reduced tr
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from .._lazy import module
@@ -141,6 +142,49 @@ BAKED_SPREAD = 1e-3
 #: from keys set by hand between frames.
 BAKED_SNAP = 0.1
 
+#: How far below the default tolerance (of each property) the ladder of tolerances goes
+#: (:func:`ladder`): from a tenth of it up, a looser tolerance never gives more bytes.
+LADDER_FLOOR = 0.1
+
+#: The tolerance ladder's steps per decade: 1, 2, 5 (the defaults are on it).
+LADDER_STEPS = (1.0, 2.0, 5.0)
+
+
+def ladder(tolerance: float, floor: float) -> list[float]:
+    """The tolerances ``reduce`` fits at for ``tolerance``, loosest first: every 1-2-5 step
+    (:data:`LADDER_STEPS`) from the largest one not above ``tolerance`` down to the smallest
+    one not below ``floor``.
+
+    Why: a fit is a greedy search, and a looser tolerance can lead it to worse keys (a
+    Blender camera's translation: 6 cubic keys at 0.1 mm, 8 at 5 mm). The smallest fit over
+    every step from the floor up is monotone by construction: a looser tolerance's steps
+    include every step of a tighter one, and a fit within a tighter tolerance is within the
+    looser one. Each step is the double nearest its decimal (``float("5e-05")``), so that
+    it is the same number (and the same fit) whichever tolerance it is reached from. A
+    tolerance below ``floor`` (or below the first step above it) is fitted as it is, alone."""
+    if not (math.isfinite(tolerance) and tolerance >= floor > 0):
+        return [tolerance]
+    n = len(LADDER_STEPS)
+
+    def value(j: int) -> float:
+        return float(f"{LADDER_STEPS[j % n]:g}e{j // n}")
+
+    def index(x: float) -> int:  # the largest step not above x (0.05 is its own step)
+        j = n * math.floor(math.log10(x)) + n - 1
+        while value(j) > x:
+            j -= 1
+        while value(j + 1) <= x:
+            j += 1
+        return j
+
+    top, bottom = index(tolerance), index(floor)
+    if value(bottom) < floor * (1 - 1e-9):  # 1e-9: a floor of 0.1 * 0.05 is the step 0.005
+        bottom += 1
+    if top < bottom:  # no step between the floor and the tolerance
+        return [tolerance]
+    return [value(j) for j in range(top, bottom - 1, -1)]
+
+
 #: Samples of a cubic track's own curve taken inside each of its segments.
 INTERIOR_SAMPLES = 7
 
@@ -220,9 +264,14 @@ def _bytes(track: Track) -> int:
 
 
 def _fit_group(
-    tracks: Sequence[Track], metric: str, tolerance: float, options: ReduceOptions
-) -> list[Fit | Verdict | str]:
-    """The best fit of each track of one kind, or why there is none."""
+    tracks: Sequence[Track],
+    metric: str,
+    tolerance: float,
+    options: ReduceOptions,
+    max_bytes: Sequence[int | None] | None = None,
+) -> list[Fit | Verdict | str | None]:
+    """The best fit of each track of one kind, or why there is none; with ``max_bytes``,
+    ``None`` for a track with no fit below its bytes (:func:`.fit.best_fit_below`)."""
     kw: dict[str, Any] = {
         "metric": metric,
         "interpolation_of_input": tracks[0].interpolation,
@@ -235,11 +284,13 @@ def _fit_group(
     candidates = None if tracks[0].interpolation == STEP else [m[2] for m in motions]
     try:
         return list(
-            fitting.best_fit_many([m[:2] for m in motions], tolerance, candidates=candidates, **kw)
+            fitting.best_fit_below(
+                [m[:2] for m in motions], tolerance, max_bytes, candidates=candidates, **kw
+            )
         )
     except ValueError:  # one track spoils the batch (ToleranceError too): fit each alone
         pass
-    fits: list[Fit | Verdict | str] = []
+    fits: list[Fit | Verdict | str | None] = []
     for (times, values, mask), track in zip(motions, tracks, strict=True):
         try:
             fits.append(fitting.best_fit(times, values, tolerance, candidates=mask, **kw))
@@ -254,6 +305,45 @@ def _fit_group(
         except ValueError as exc:  # keys no curve can be fitted to (inf, zero quaternions)
             fits.append(f"cannot be reduced: {str(exc).replace('`', '')}")
     return fits
+
+
+#: The option that holds each property's tolerance (:meth:`ReduceOptions.of`).
+TOLERANCE_OPTION = {
+    "rotation": "angle_tolerance",
+    "scale": "scale_tolerance",
+    "weights": "weight_tolerance",
+}
+
+
+def _fit_ladder(
+    tracks: Sequence[Track],
+    path: str,
+    share: float,
+    options: ReduceOptions,
+    meters_per_unit: float,
+) -> list[Fit | Verdict | str]:
+    """Per track, the smallest fit over the tolerance ladder (:func:`ladder`) of the
+    option of ``path``, each step times ``share``; on equal bytes the loosest step's. A track
+    no step fits gets the loosest step's reason."""
+    name = TOLERANCE_OPTION.get(path, "tolerance")
+    default = {f.name: f.default for f in fields(ReduceOptions)}[name]
+    best: list[Fit | Verdict | str | None] | None = None
+    for step in ladder(getattr(options, name), LADDER_FLOOR * default):
+        at_step = replace(options, **{name: step})
+        metric, tolerance = at_step.of(path, meters_per_unit)
+        if best is None:
+            best = _fit_group(tracks, metric, tolerance * share, options)
+            continue
+        # a tighter step is only worth fitting for fewer bytes than the best so far
+        below = [f.bytes if isinstance(f, fitting.Fit) else None for f in best]
+        fits = _fit_group(tracks, metric, tolerance * share, options, below)
+        for i, fit in enumerate(fits):
+            if isinstance(fit, fitting.Fit) and (
+                not isinstance(best[i], fitting.Fit) or fit.bytes < best[i].bytes
+            ):
+                best[i] = fit
+    assert best is not None and all(f is not None for f in best)
+    return [f for f in best if f is not None]
 
 
 def plan(
@@ -279,10 +369,9 @@ def plan(
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
     for (*_, baked), members in groups.items():
-        metric, tolerance = options.of(tracks[members[0]].path, meters_per_unit)
-        if not baked:
-            tolerance *= SPARSE_TOLERANCE_SHARE
-        fits = _fit_group([tracks[i] for i in members], metric, tolerance, options)
+        path = tracks[members[0]].path
+        share = 1.0 if baked else SPARSE_TOLERANCE_SHARE
+        fits = _fit_ladder([tracks[i] for i in members], path, share, options, meters_per_unit)
         for i, fit in zip(members, fits, strict=True):
             track = tracks[i]
             if isinstance(fit, (str, Verdict)):

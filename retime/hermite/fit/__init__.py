@@ -46,6 +46,7 @@ The package, one job a module, each using only those before it:
 
 from .api import (
     best_fit,
+    best_fit_below,
     best_fit_many,
     collapse_step,
     fit_hermite,
@@ -70,6 +71,7 @@ __all__ = [
     "ToleranceError",
     "align_hemispheres",
     "best_fit",
+    "best_fit_below",
     "best_fit_many",
     "collapse_step",
     "fit_hermite",

@@ -259,21 +259,69 @@ def best_fit_many(
     (:func:`cubic_budget`), and the cubic search stops on a track as soon as its keys reach
     that count (keys are only ever added), so the result is the same as fitting both in full.
     """
+    fits = best_fit_below(
+        tracks,
+        tolerance,
+        None,
+        metric=metric,
+        interpolation_of_input=interpolation_of_input,
+        tangents=tangents,
+        ends=ends,
+        continuity=continuity,
+        candidates=candidates,
+        stored_as=stored_as,
+    )
+    return every(fits)
+
+
+def best_fit_below(
+    tracks: Sequence[tuple[ArrayLike, ArrayLike]],
+    tolerance: float,
+    max_bytes: Sequence[int | None] | None,
+    *,
+    metric: str = "distance",
+    interpolation_of_input: str = LINEAR,
+    tangents: str = "fit",
+    ends: str = DEFAULT_ENDS,
+    continuity: str = DEFAULT_CONTINUITY,
+    candidates: Sequence[ArrayLike | None] | None = None,
+    stored_as: DTypeLike = "float32",
+) -> list[Fit | None]:
+    """:func:`best_fit_many`, with per track the bytes a fit must stay below to be worth
+    finding (``None``: any): a track none of whose fits is smaller gets ``None``. The
+    searches stop on a track as soon as its keys reach that size (keys are only ever
+    added), which makes fitting again at a tighter tolerance, for a smaller fit than one
+    already found, cheap where there is none."""
     choose("interpolation_of_input", interpolation_of_input, (STEP, LINEAR, CUBIC))
     if tangents != "fit":
         choose("tangents", tangents, ["fit", *RULES])
     if interpolation_of_input == STEP:
         if candidates is not None and any(c is not None for c in candidates):
             raise ValueError("`candidates` does not apply to a STEP input")
-        return [collapse_step(t, v, metric=metric, stored_as=stored_as) for t, v in tracks]
+        steps = [collapse_step(t, v, metric=metric, stored_as=stored_as) for t, v in tracks]
+        limits = max_bytes or [None] * len(steps)
+        return [f if m is None or f.bytes < m else None for f, m in zip(steps, limits, strict=True)]
+    widths = [np.shape(v)[1] if np.ndim(v) == 2 else 1 for _, v in tracks]
     problem: ToleranceError | None = None
     try:
-        linear: list[Fit] | None = fit_linear_many(
-            tracks, tolerance, metric=metric, candidates=candidates, stored_as=stored_as
+        linear: list[Fit | None] | None = run(
+            tracks,
+            tolerance,
+            metric,
+            candidates,
+            stored_as,
+            LINEAR_KEYS,
+            LINEAR,
+            _keys_below(max_bytes, widths, 1),
         )
     except ToleranceError as error:
         linear, problem = None, error
-    budget = None if linear is None else [cubic_budget(f) for f in linear]
+    budget = _keys_below(max_bytes, widths, 3) or [None] * len(tracks)
+    if linear is not None:
+        budget = [
+            b if f is None else cubic_budget(f) if b is None else min(b, cubic_budget(f))
+            for f, b in zip(linear, budget, strict=True)
+        ]
     if tangents == "fit":
         method: Search = HERMITE
     else:
@@ -290,15 +338,31 @@ def best_fit_many(
     if linear is None and cubic is None:
         assert problem is not None
         raise problem
-    best: list[Fit] = []
+    best: list[Fit | None] = []
     for i in range(len(tracks)):
         choices = [f for f in (linear and linear[i], cubic and cubic[i]) if f is not None]
         for fit in list(choices):
             if fit.interpolation == CUBIC and fit.keys == 1:
                 choices.append(with_error(fit, fit.max_error, LINEAR))
+        if max_bytes is not None and max_bytes[i] is not None:
+            choices = [f for f in choices if f.bytes < max_bytes[i]]
         # min keeps the first of equal sizes: LINEAR comes first
-        best.append(min(choices, key=lambda f: f.bytes))
+        best.append(min(choices, key=lambda f: f.bytes) if choices else None)
     return best
+
+
+def _keys_below(
+    max_bytes: Sequence[int | None] | None, widths: Sequence[int], floats_per_value: int
+) -> list[int | None] | None:
+    """Per track, the most keys of ``1 + floats_per_value * width`` floats (a time and the
+    value, with two tangents for a cubic key) whose bytes stay below ``max_bytes``; at least
+    one (a constant is always fitted)."""
+    if max_bytes is None:
+        return None
+    return [
+        None if m is None else max(1, (m - 1) // (4 * (1 + floats_per_value * w)))
+        for m, w in zip(max_bytes, widths, strict=True)
+    ]
 
 
 def cubic_budget(linear: Fit) -> int:
