@@ -187,8 +187,8 @@ def test_tangents_rule_mode_within_tolerance(tmp_path):
 def test_summary_key_totals_describe_the_output(tmp_path):
     """The summary's key totals count every track of the output: the unchanged and skipped
     tracks keep their keys there, so they are in both totals, not left out of them."""
-    src = FIXTURES / "made" / "every_channel.gltf"
-    out = tmp_path / "out.gltf"
+    src = CESIUM_GLB  # reduced tracks, and tracks kept (whose fit would not save bytes)
+    out = tmp_path / "out.glb"
     doc = json.loads(retime("reduce", src, "-o", out, "--dry-run", "--json").stdout)
     (file,) = doc["files"]
     assert file["changed"] and file["unchanged"]  # both kinds, or the test shows nothing

@@ -170,7 +170,8 @@ def test_the_player_check_can_fail(inputs, tmp_path):
 
 
 def test_rule_tangents_within_tolerance(inputs, tmp_path):
-    """``tangents="frame-aware"``: every output plays within tolerance and is no larger.
+    """``tangents="frame-aware"``: every output plays within tolerance and no animation of
+    it is larger.
 
     On these inputs the rule's cubic never beats LINEAR keys at 0.1 mm (a rule's tangents on
     unevenly kept keys are too far from the motion's slopes, so nearly every key stays), so
@@ -183,7 +184,8 @@ def test_rule_tangents_within_tolerance(inputs, tmp_path):
         played = rp.play(inputs[name], dst)
         assert rp.over_tolerance(played) == [], name
         assert all(p.keys_after <= p.keys_before for p in played), name
-        assert any(p.keys_after < p.keys_before for p in played), name
+        before, after = rp.animation_bytes(inputs[name]), rp.animation_bytes(dst)
+        assert all(after[a] <= before[a] for a in before), name
 
 
 # ---- the Khronos validator ------------------------------------------------------------------

@@ -165,3 +165,19 @@ def test_blender_translation_bytes_never_grow_with_the_tolerance(scene, tmp_path
         )
     for tighter, looser in itertools.pairwise(sizes):
         assert all(a <= b for a, b in zip(looser, tighter, strict=True)), sizes
+
+
+# ---- shared key times -----------------------------------------------------------------------
+
+
+def test_clips_whose_channels_share_key_times_never_grow(tmp_path):
+    """Fox's clips: 21 channels of each share one time accessor. Reducing a channel saves
+    only its values while another keeps those times (the Walk grew from 6,048 bytes)."""
+    from conftest import FOX_GLB
+
+    dst = tmp_path / "fox.glb"
+    assert retime.reduce_file(FOX_GLB, dst).error is None
+    before, after = rp.animation_bytes(FOX_GLB), rp.animation_bytes(dst)
+    assert before.keys() == after.keys()
+    for name in before:
+        assert after[name] <= before[name], (name, before[name], after[name])

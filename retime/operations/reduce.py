@@ -346,6 +346,52 @@ def _fit_ladder(
     return [f for f in best if f is not None]
 
 
+def _shared_times(track: Track) -> Any:
+    """What identifies the stored key times of ``track`` if the file may store them once for
+    several tracks (glTF: the sampler's input accessor, which a file's channels often
+    share), else ``None``."""
+    index = getattr(track.source, "input", None)
+    return None if index is None else (type(track.source), index)
+
+
+def _worth_writing(tracks: Sequence[Track], fitted: dict[int, Fit]) -> list[int]:
+    """The fitted tracks whose fits make the file smaller, by glTF bytes.
+
+    A track with key times of its own is worth its fit when the fit is smaller than the
+    track (:func:`_bytes`). Key times several tracks share are stored once: while one of them
+    keeps them, a fit saves only the values it replaces, and the times cost nothing more;
+    only when every one of them is written anew do the times go. So for each set of tracks
+    sharing times, of which all are fitted, the smaller of two choices: every track with a
+    fit smaller than its values written (the times stay, unless that is all of them), or
+    every track written (the times go). Without this, short clips whose channels share one
+    time accessor grew when reduced (Fox's Walk: 6,048 to 6,072 bytes)."""
+    shared: dict[Any, list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        key = _shared_times(track)
+        if key is not None:
+            shared[key].append(i)
+    chosen: list[int] = []
+    alone = set(fitted)
+    for members in shared.values():
+        if len(members) < 2:
+            continue
+        alone.difference_update(members)
+        times = 4 * tracks[members[0]].keys
+        values = {i: _bytes(tracks[i]) - times for i in members}
+        if all(i in fitted for i in members):
+            # the times go only if every track is written anew
+            some = [i for i in members if fitted[i].bytes < values[i]]
+            kept = sum(min(fitted[i].bytes, values[i]) for i in members)
+            if len(some) < len(members):
+                kept += times
+            if sum(fitted[i].bytes for i in members) < kept:
+                chosen.extend(members)
+                continue
+        chosen.extend(i for i in members if i in fitted and fitted[i].bytes < values[i])
+    chosen.extend(i for i in alone if fitted[i].bytes < _bytes(tracks[i]))
+    return sorted(chosen)
+
+
 def plan(
     tracks: Sequence[Track],
     options: ReduceOptions,
@@ -367,7 +413,7 @@ def plan(
             baked = track.interpolation != CUBIC and _evenly_keyed(track)
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
-    changed: dict[int, Track] = {}
+    fitted: dict[int, Fit] = {}
     for (*_, baked), members in groups.items():
         path = tracks[members[0]].path
         share = 1.0 if baked else SPARSE_TOLERANCE_SHARE
@@ -385,12 +431,13 @@ def plan(
                 bytes_before=_bytes(track),
                 bytes_after=fit.bytes,
             )
-            if fit.bytes >= _bytes(track):
-                reasons[i] = unchanged(
-                    "already sparse: no smaller representation within the tolerance"
-                )
-                continue
-            changed[i] = track.with_keys(
-                fit.times, fit.values, fit.interpolation, fit.in_slopes, fit.out_slopes
-            )
+            fitted[i] = fit
+    changed: dict[int, Track] = {}
+    for i in _worth_writing(tracks, fitted):
+        fit = fitted[i]
+        changed[i] = tracks[i].with_keys(
+            fit.times, fit.values, fit.interpolation, fit.in_slopes, fit.out_slopes
+        )
+    for i in fitted.keys() - changed.keys():
+        reasons[i] = unchanged("already sparse: no smaller representation within the tolerance")
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)

@@ -188,3 +188,20 @@ def quaternion_about(axis: np.ndarray, degrees: np.ndarray) -> np.ndarray:
     axis = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
     half = np.radians(degrees)[:, None] / 2
     return np.concatenate([np.sin(half) * axis, np.cos(half)], axis=1)
+
+
+def animation_bytes(path: Path) -> dict[str, int]:
+    """Per animation, the bytes of every accessor its samplers read, a shared one once."""
+    doc = dec.raw_json(path)
+    width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}
+    size = {5126: 4, 5123: 2, 5122: 2, 5121: 1, 5120: 1}
+    out = {}
+    for a, anim in enumerate(doc["animations"]):
+        used = {s[k] for s in anim["samplers"] for k in ("input", "output")}
+        out[anim.get("name", str(a))] = sum(
+            doc["accessors"][i]["count"]
+            * width[doc["accessors"][i]["type"]]
+            * size[doc["accessors"][i]["componentType"]]
+            for i in used
+        )
+    return out
