@@ -63,7 +63,9 @@ def test_scattered_and_shifted_keys_are_not_baked():
     scattered = np.sort(rng.uniform(0, 10, 40))
     # keys on frames 0, 1, 3, 4, 6, 7, ...: as many two-frame as one-frame intervals
     every_other_gap = np.cumsum(np.tile([1, 2], 10)) / 24.0
-    for times in (scattered, every_other_gap):
+    # ten 1-frame and ten 3-frame intervals: the median (2 frames) is none of them
+    one_or_three = np.cumsum(np.repeat([1, 3], 10)) / 24.0
+    for times in (scattered, every_other_gap, one_or_three):
         assert not _evenly_keyed(Track("n", "translation", times, np.zeros((times.size, 3))))
 
 

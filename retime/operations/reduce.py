@@ -241,7 +241,10 @@ def _on_frame_grid(times: Any, step: float) -> Any:
     gaps = np.diff(t)
     # The mean of the intervals near the median: rounding errors cancel in it, and not in
     # the median, which is one rounded interval.
-    a, b = t[0], np.mean(gaps[np.abs(gaps - step) <= 2 * BAKED_SNAP * step])
+    near_step = gaps[np.abs(gaps - step) <= 2 * BAKED_SNAP * step]
+    if near_step.size == 0:  # an even count of intervals, the middle two far apart
+        return np.zeros(t.size - 1, dtype=bool)
+    a, b = t[0], float(np.mean(near_step))
     count = 0
     for _ in range(8):  # the grid grows from the first keys until it holds no more of them
         frames = np.round((t - a) / b)
