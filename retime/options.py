@@ -340,6 +340,11 @@ class Tolerances:
         return error * meters_per_unit if path == "translation" else error
 
 
+#: How ``reduce`` measures its tolerance: in object space down a node hierarchy, or per
+#: channel.
+ERROR_MODES = ("object", "local")
+
+
 @dataclass(frozen=True)
 class ReduceOptions(Tolerances):
     """How ``reduce`` thins out densely keyed tracks, and how far it may stray
@@ -353,6 +358,13 @@ class ReduceOptions(Tolerances):
         tangents: ``fit`` (one slope per kept key, the least-squares best over every
             original key: C¹, no speed jumps) or a tangent rule's tangents on the kept keys.
         ends, continuity: for a tangent rule, as in ``smooth``.
+        error: ``object``: ``tolerance`` bounds the world-space displacement of every
+            point within ``shell`` (metres) of each node of a hierarchy, its ancestors'
+            errors included (:mod:`retime.measures.hierarchy`); used for every animation
+            with an animated node below another animated node, the others are ``local``:
+            each channel within its own tolerance.
+        shell: the radius, in metres, of the points around each joint that ``object``
+            holds to the tolerance (ozz-animation measures 10 cm from each joint, ACL 3 cm).
         paths: which animated properties to reduce.
     """
 
@@ -376,6 +388,24 @@ class ReduceOptions(Tolerances):
         choices=CONTINUITY,
         metavar="MODE",
         group="tangents",
+    )
+    error: str = option(
+        "local",
+        "how the tolerances are measured: local (each channel on its own) or object "
+        "(--tolerance bounds the world-space displacement of any point within --shell of "
+        "each node of a hierarchy, all its ancestors' errors included, as measured on the "
+        "output) (default: %(default)s)",
+        choices=ERROR_MODES,
+        metavar="MODE",
+        group="tolerances",
+    )
+    shell: float = option(
+        0.1,
+        "with --error object, the distance from each joint within which every point is "
+        "held to --tolerance, in metres (default: %(default)s = 10 cm)",
+        metavar="D",
+        minimum_value=0.0,
+        group="tolerances",
     )
     paths: tuple[str, ...] = option(
         REDUCE_PATHS,

@@ -10,20 +10,26 @@ times, outputs that never grow as the tolerance grows, shared key-time accessors
 from __future__ import annotations
 
 import itertools
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BENCHMARKS, CESIUM_GLB, FIXTURES, FOX_GLB
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from support import reduce_play as rp
 
 import retime
 from retime.hermite import hermite_slopes
+from retime.measures import hierarchy as tree
 from retime.operations import reduce
 from retime.operations.reduce import _evenly_keyed, ladder
 from retime.options import ReduceOptions
 from retime.track import CUBIC, LINEAR, STEP, Track
+
+sys.path.insert(0, str(BENCHMARKS / "anchors"))
+import measure
 
 GENERATOR = "retime tests/test_reduce_budget.py"
 RATE = 37.5
@@ -152,8 +158,6 @@ def test_a_looser_tolerance_never_gives_more_bytes(
 def test_blender_translation_bytes_never_grow_with_the_tolerance(scene, tmp_path):
     """The cases that grew before: the cube's translation (6 cubic keys at 0.1 mm, 7 at 5 mm)
     and the camera's (6 at 0.1 mm, 8 at 5 mm)."""
-    from conftest import FIXTURES
-
     src = FIXTURES / "blender" / f"{scene}_sampled.glb"
     sizes = []
     for tolerance in (1e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 1e-1):
@@ -175,11 +179,114 @@ def test_blender_translation_bytes_never_grow_with_the_tolerance(scene, tmp_path
 def test_clips_whose_channels_share_key_times_never_grow(tmp_path):
     """Fox's clips: 21 channels of each share one time accessor. Reducing a channel saves
     only its values while another keeps those times (the Walk grew from 6,048 bytes)."""
-    from conftest import FOX_GLB
-
     dst = tmp_path / "fox.glb"
     assert retime.reduce_file(FOX_GLB, dst).error is None
     before, after = rp.animation_bytes(FOX_GLB), rp.animation_bytes(dst)
     assert before.keys() == after.keys()
     for name in before:
         assert after[name] <= before[name], (name, before[name], after[name])
+
+
+# ---- the object-space budget ----------------------------------------------------------------
+
+
+def _chain(depth: int, bone: float) -> tree.Hierarchy:
+    """A straight chain of ``depth`` joints, each ``bone`` along +y from its parent."""
+    n = depth
+    translation = np.zeros((n, 3))
+    translation[1:, 1] = bone
+    return tree.Hierarchy(
+        np.arange(-1, n - 1),
+        translation,
+        np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)),
+        np.ones((n, 3)),
+        tuple(range(n)),
+    )
+
+
+def test_budget_shares_add_up_to_the_tolerance_along_every_chain():
+    h = _chain(6, 0.5)
+    # a branch off joint 2: two more joints
+    h = tree.Hierarchy(
+        np.append(h.parents, [2, 6]),
+        np.vstack([h.translation, [[0.3, 0, 0], [0.3, 0, 0]]]),
+        np.vstack([h.rotation, np.tile([0.0, 0, 0, 1], (2, 1))]),
+        np.ones((8, 3)),
+        tuple(range(8)),
+    )
+    count = 5
+    turning = rp.quaternion_about(np.array([0, 0, 1.0]), np.linspace(0, 30, count))
+    local = {(i, "rotation"): turning for i in range(8)}
+    local[0, "translation"] = np.linspace([0, 0, 0], [1, 0, 0], count)
+    split = tree.budget(h, local, count, 1e-3, 0.1)
+    for leaf in (5, 7):
+        path = [leaf, *tree.ancestors(h, leaf)]
+        # every joint's contribution: its translation error plus its angle times its lever arm
+        total = sum(
+            split.tolerances.get((j, "translation"), 0.0)
+            + split.tolerances[j, "rotation"] * split.lever[j]
+            for j in path
+        )
+        assert total <= 1e-3 * (1 + 1e-9)
+    # the root turns least (its lever is the whole chain), the leaves most
+    angles = [split.tolerances[j, "rotation"] for j in range(6)]
+    assert angles == sorted(angles)
+    assert split.lever[0] == pytest.approx(2.5 + 0.1, rel=1e-6)
+
+
+def test_measured_shell_error_bounds_a_rigid_turn():
+    """One joint turned by a small angle moves the shell points of its child, a bone away,
+    by that angle times their distance (to first order)."""
+    h = _chain(2, 1.0)
+    count = 3
+    still = np.tile([0.0, 0, 0, 1], (count, 1))
+    turned = rp.quaternion_about(np.array([0, 0, 1.0]), np.full(count, 0.01))
+    errors = tree.object_errors(h, {(0, "rotation"): still}, {(0, "rotation"): turned}, count, 0.1)
+    angle = np.radians(0.01)
+    assert errors[1] == pytest.approx(angle * 1.1, rel=1e-3)
+
+
+OBJECT_CASES = {
+    "cesium_man": (CESIUM_GLB, 1e-3),
+    "armature": (FIXTURES / "blender" / "armature_sampled.glb", 1e-3),
+    # about 100 units long: a tolerance in proportion
+    "fox": (FOX_GLB, 0.05),
+}
+
+
+@pytest.mark.parametrize("name", sorted(OBJECT_CASES))
+def test_object_space_error_within_the_tolerance_measured_independently(name, tmp_path):
+    """With ``error="object"``, the independent evaluator of the anchor benchmarks
+    (``benchmarks/anchors/measure.py``: its own accessor decoding, sampling, hierarchy)
+    finds every joint and every point at 10 cm from one within the tolerance of the input,
+    at every key time; and the file's reported worst object-space error says so too."""
+    src, tolerance = OBJECT_CASES[name]
+    dst = tmp_path / f"{name}.glb"
+    result = retime.reduce_file(src, dst, tolerance=tolerance, error="object", shell=0.1)
+    assert result.error is None
+    assert result.changed
+    measured = measure.measure_gltf(src, dst)["at_keys"]
+    assert measured["joint_max"] <= tolerance * (1 + 1e-6)
+    assert measured["shell_10cm_max"] <= tolerance * (1 + 1e-6)
+    reported = [t.outcome.object_error for t in result.tracks if t.outcome is not None]
+    assert max(r for r in reported if r is not None) <= tolerance
+    assert measured["shell_10cm_max"] <= max(r for r in reported if r is not None) * 1.01 + 1e-9
+
+
+def test_object_space_bytes_never_grow_with_the_tolerance(tmp_path):
+    sizes = []
+    for tolerance in (2e-4, 5e-4, 1e-3, 3e-3):
+        dst = tmp_path / f"cesium_{tolerance:g}.glb"
+        retime.reduce_file(CESIUM_GLB, dst, tolerance=tolerance, error="object")
+        sizes.append(sum(rp.animation_bytes(dst).values()))
+    assert sizes == sorted(sizes, reverse=True), sizes
+
+
+def test_object_mode_is_local_without_a_chain(tmp_path):
+    """A flat scene (the Blender cube: one animated node) has no chain for errors to add up
+    along: its channels keep their own tolerances, and the output is the local one."""
+    src = FIXTURES / "blender" / "object_sampled.glb"
+    local, whole = tmp_path / "local.glb", tmp_path / "object.glb"
+    retime.reduce_file(src, local)
+    retime.reduce_file(src, whole, error="object")
+    assert local.read_bytes() == whole.read_bytes()

@@ -95,8 +95,11 @@ def _planned(fmt: Format, asset: Asset, name: str, options: Any, output: Any) ->
     """The plan of operation ``name`` for ``asset`` (with the asset's units and frame length),
     less what writing with ``output`` would not change (a track baked at its own keys is
     unchanged) or cannot hold."""
-    plan = operation(name).plan(
-        asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame
+    op = operation(name)
+    # the node tree, for an operation that measures in object space
+    tree = {"hierarchy": asset.hierarchy} if getattr(op, "USES_HIERARCHY", False) else {}
+    plan = op.plan(
+        asset.tracks, options, meters_per_unit=asset.meters_per_unit, frame=asset.frame, **tree
     )
     return plan.settled(fmt.leaves_alone(asset, plan.changed, output))
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -22,6 +22,9 @@ class Asset:
     glTF has none). ``document`` is
     whatever the format's writer needs to save the file back losslessly (the glTF JSON and
     buffers, the USD stage and layers); nothing outside the format looks inside it.
+    ``hierarchy``, if the format has one, gives the file's node tree
+    (:class:`retime.measures.hierarchy.Hierarchy`, or ``None``), built when first called:
+    what an error budget in object space is measured on.
     """
 
     path: Path
@@ -31,6 +34,7 @@ class Asset:
     meters_per_unit: float = 1.0
     seconds_per_unit: float = 1.0
     frames_per_second: float | None = None
+    hierarchy: Callable[[], Any] | None = field(default=None, repr=False)
 
     @property
     def frame(self) -> float | None:

@@ -35,12 +35,18 @@ np = module("numpy")
 # start-up): loaded when ``reduce`` first fits, not by every command that lists its options.
 fitting = module("retime.hermite.fit")
 
+tree = module("retime.measures.hierarchy")
+
 if TYPE_CHECKING:
     from ..hermite.fit import Fit
+    from ..measures.hierarchy import Hierarchy
 
 NAME = "reduce"
 VERB = "reduced"
 OPTIONS = ReduceOptions
+
+#: ``plan`` takes the file's node tree (``hierarchy``), for ``error="object"``.
+USES_HIERARCHY = True
 
 #: Write options this operation fixes: reduced keys are curves, which USD holds as splines.
 FIXED_OUTPUT = {"usd_output": "spline", "samples_per_frame": 1}
@@ -81,14 +87,27 @@ class Reduced(Outcome):
     max_error: float
     bytes_before: int
     bytes_after: int
+    #: with ``error="object"``: the worst world-space displacement (metres) of the origin and
+    #: shell points of this track's node and of every node below it, as measured on the
+    #: output
+    object_error: float | None = None
+
+    def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
+        data = super().to_json(name)
+        if self.object_error is None:
+            del data["object_error"]
+        return data
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
         unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
-        return (
+        text = (
             f"{track.keys} -> {self.keys_after} keys {self.interpolation_after}, "
             f"{self.bytes_before} -> {self.bytes_after} bytes, max error "
             f"{self.max_error:.3g}{unit}"
         )
+        if self.object_error is not None:
+            text += f", object-space error {self.object_error:.3g} m"
+        return text
 
     @classmethod
     def summary(cls, tracks: Sequence[Reported]) -> Summary:
@@ -102,6 +121,13 @@ class Reduced(Outcome):
         if any(n is not None for n in output):
             after = sum(t.keys if n is None else n for t, n in zip(tracks, output, strict=True))
             keys = f" ({sum(t.keys for t in tracks)} -> {after} keys)"
+        measured = [
+            t.outcome.object_error
+            for t in tracks
+            if isinstance(t.outcome, Reduced) and t.outcome.object_error is not None
+        ]
+        if measured:
+            keys += f", worst object-space error {max(measured) * 1000:.3g} mm"
         return Summary(sum(t.changed for t in tracks), keys)
 
     @classmethod
@@ -318,34 +344,50 @@ TOLERANCE_OPTION = {
 }
 
 
-def _fit_ladder(
-    tracks: Sequence[Track],
-    path: str,
-    share: float,
-    options: ReduceOptions,
-    meters_per_unit: float,
-) -> list[Fit | Verdict | str]:
-    """Per track, the smallest fit over the tolerance ladder (:func:`ladder`) of the
-    option of ``path``, each step times ``share``; on equal bytes the loosest step's. A track
-    no step fits gets the loosest step's reason."""
+def _local_steps(path: str, options: ReduceOptions, meters_per_unit: float) -> list[float]:
+    """The tolerances (in the tracks' units) a track of ``path`` is fitted at with per-channel
+    tolerances: the ladder (:func:`ladder`) of the option of ``path``, from a tenth of its
+    default (:data:`LADDER_FLOOR`)."""
     name = TOLERANCE_OPTION.get(path, "tolerance")
     default = {f.name: f.default for f in fields(ReduceOptions)}[name]
-    best: list[Fit | Verdict | str | None] | None = None
-    for step in ladder(getattr(options, name), LADDER_FLOOR * default):
-        at_step = replace(options, **{name: step})
-        metric, tolerance = at_step.of(path, meters_per_unit)
-        if best is None:
-            best = _fit_group(tracks, metric, tolerance * share, options)
-            continue
-        # a tighter step is only worth fitting for fewer bytes than the best so far
-        below = [f.bytes if isinstance(f, fitting.Fit) else None for f in best]
-        fits = _fit_group(tracks, metric, tolerance * share, options, below)
-        for i, fit in enumerate(fits):
-            if isinstance(fit, fitting.Fit) and (
-                not isinstance(best[i], fitting.Fit) or fit.bytes < best[i].bytes
-            ):
-                best[i] = fit
-    assert best is not None and all(f is not None for f in best)
+    return [
+        replace(options, **{name: step}).of(path, meters_per_unit)[1]
+        for step in ladder(getattr(options, name), LADDER_FLOOR * default)
+    ]
+
+
+def _fit_ladder(
+    tracks: Sequence[Track],
+    metric: str,
+    steps: Sequence[Sequence[float]],
+    options: ReduceOptions,
+) -> list[Fit | Verdict | str]:
+    """Per track, the smallest fit over its tolerances ``steps[i]`` (loosest first); on equal
+    bytes the loosest step's. A track no step fits gets the loosest step's reason. Tracks of
+    equal tolerance at a step are fitted together."""
+    best: list[Fit | Verdict | str | None] = [None] * len(tracks)
+    for level in range(max(len(s) for s in steps)):
+        batches: dict[float, list[int]] = defaultdict(list)
+        for i, own in enumerate(steps):
+            if level < len(own):
+                batches[own[level]].append(i)
+        for tolerance, members in batches.items():
+            subset = [tracks[i] for i in members]
+            if level == 0:
+                fits = _fit_group(subset, metric, tolerance, options)
+                for i, fit in zip(members, fits, strict=True):
+                    best[i] = fit
+                continue
+            # a tighter step is only worth fitting for fewer bytes than the best so far
+            below = [best[i].bytes if isinstance(best[i], fitting.Fit) else None for i in members]
+            fits = _fit_group(subset, metric, tolerance, options, below)
+            for i, fit in zip(members, fits, strict=True):
+                old = best[i]
+                if isinstance(fit, fitting.Fit) and (
+                    not isinstance(old, fitting.Fit) or fit.bytes < old.bytes
+                ):
+                    best[i] = fit
+    assert all(f is not None for f in best)
     return [f for f in best if f is not None]
 
 
@@ -395,17 +437,239 @@ def _worth_writing(tracks: Sequence[Track], fitted: dict[int, Fit]) -> list[int]
     return sorted(chosen)
 
 
+#: Key times sampled per animation to measure lever arms and object-space errors, at most
+#: (evenly chosen among the animation's key times beyond that).
+OBJECT_SAMPLES = 2048
+
+
+def _animations(
+    tracks: Sequence[Track], chosen: set[int], nodes: dict[Any, int]
+) -> dict[Any, tuple[list[int], list[int]]]:
+    """Per animation (``owner[0]``): its tracks of the hierarchy's nodes, and those of
+    them in ``chosen``."""
+    out: dict[Any, tuple[list[int], list[int]]] = defaultdict(lambda: ([], []))
+    for i, t in enumerate(tracks):
+        if t.owner and t.owner[1] in nodes and t.path in tree.CHANNELS:
+            every, mine = out[t.owner[0]]
+            every.append(i)
+            if i in chosen:
+                mine.append(i)
+    return out
+
+
+def _sample_times(tracks: Sequence[Track]) -> Any:
+    """The key times of ``tracks`` together, at most :data:`OBJECT_SAMPLES` of them."""
+    at = np.unique(np.concatenate([np.asarray(t.times, dtype=np.float64) for t in tracks]))
+    if at.size > OBJECT_SAMPLES:
+        at = at[np.linspace(0, at.size - 1, OBJECT_SAMPLES).round().astype(int)]
+    return at
+
+
+def _object_shares(
+    tracks: Sequence[Track],
+    groups: dict[Any, list[int]],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+) -> dict[int, float]:
+    """Per track of an animation measured in object space, its share ``k`` of the world
+    budget: its tolerance (track units) per scene unit of world error; tracks not in it are
+    measured per channel.
+
+    An animation is measured in object space with ``error="object"`` when some animated
+    node of it has an animated ancestor (a chain for errors to add up along). The world
+    budget is split between its chosen tracks by :func:`retime.measures.hierarchy.budget`
+    (with ``shell``), once, for a budget of one scene unit; each share is rounded down to a
+    power of ``2^(1/4)``, so that tracks of nearly equal shares are fitted together. The
+    shares do not depend on the tolerance.
+    """
+    if options.error != "object" or hierarchy is None:
+        return {}
+    chosen = {i for members in groups.values() for i in members}
+    if not chosen or not any(tracks[i].owner for i in chosen):
+        return {}
+    h = hierarchy()
+    if h is None:
+        return {}
+    nodes = h.index()
+    out: dict[int, float] = {}
+    for every, mine in _animations(tracks, chosen, nodes).values():
+        node_of = {i: nodes[tracks[i].owner[1]] for i in mine}
+        animated = set(node_of.values())
+        ancestors = {n: tree.ancestors(h, n) for n in animated}
+        if not mine or not any(animated.intersection(a) for a in ancestors.values()):
+            continue
+        at = _sample_times([tracks[i] for i in every])
+        local = tree.channels_at([tracks[i] for i in every], nodes, at)
+        fitted = {(node_of[i], tracks[i].path) for i in mine}
+        split = tree.budget(h, local, at.size, 1.0, options.shell / meters_per_unit, fitted)
+        for i in mine:
+            # a channel that stays put is fitted with its own tolerance (one key, off by
+            # no more than it moves); the measured error below includes it
+            k = split.tolerances.get((node_of[i], tracks[i].path), 0.0)
+            if not (k > 0 and math.isfinite(k)):
+                continue
+            out[i] = 2.0 ** (math.floor(4 * math.log2(k)) / 4)
+    return out
+
+
+#: How far above the tolerance the object-space configurations reach (:func:`_choose_config`):
+#: the split of :func:`retime.measures.hierarchy.budget` bounds the worst case, in which
+#: every joint's error points the same way at the same time; measured errors are smaller.
+OBJECT_REACH = 10.0
+
+
+def _fit_cumulative(
+    tracks: Sequence[Track],
+    metric: str,
+    steps: Sequence[Sequence[float]],
+    options: ReduceOptions,
+) -> list[list[Fit | Verdict | str]]:
+    """Per track and step (``steps[i]``, tightest first), the smallest fit at that step or a
+    tighter one (a reason where none fits): each step searches only below the best of the
+    tighter ones. Tracks of equal tolerance at a step are fitted together."""
+    best: list[Fit | Verdict | str | None] = [None] * len(tracks)
+    out: list[list[Fit | Verdict | str]] = [[] for _ in tracks]
+    for level in range(max(len(s) for s in steps)):
+        batches: dict[float, list[int]] = defaultdict(list)
+        for i, own in enumerate(steps):
+            if level < len(own):
+                batches[own[level]].append(i)
+        for tolerance, members in batches.items():
+            subset = [tracks[i] for i in members]
+            below = [best[i].bytes if isinstance(best[i], fitting.Fit) else None for i in members]
+            fits = _fit_group(subset, metric, tolerance, options, below)
+            for i, fit in zip(members, fits, strict=True):
+                old = best[i]
+                if isinstance(fit, fitting.Fit):
+                    if not isinstance(old, fitting.Fit) or fit.bytes < old.bytes:
+                        best[i] = fit
+                elif not isinstance(old, fitting.Fit) and fit is not None:
+                    best[i] = fit  # the loosest step's reason
+        for i in range(len(tracks)):
+            current = best[i]
+            out[i].append(current if current is not None else "cannot be reduced")
+    return out
+
+
+def _file_bytes(tracks: Sequence[Track], fits: dict[int, Fit], written: Sequence[int]) -> int:
+    """glTF animation bytes of the file with the fits ``written`` in place of their tracks:
+    key times shared by several tracks counted once while one of them keeps them."""
+    written_set = set(written)
+    total = sum(fits[i].bytes if i in written_set else _bytes(t) for i, t in enumerate(tracks))
+    shared: dict[Any, list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        key = _shared_times(track)
+        if key is not None:
+            shared[key].append(i)
+    for members in shared.values():
+        keeping = sum(i not in written_set for i in members)
+        if keeping > 1:
+            total -= (keeping - 1) * 4 * tracks[members[0]].keys
+    return total
+
+
+def _choose_config(
+    tracks: Sequence[Track],
+    fitted: dict[int, Fit],
+    by_config: dict[int, list[Fit | Verdict | str]],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+) -> tuple[int | None, dict[int, float]]:
+    """The configuration of the object-space tracks to write, and their measured errors.
+
+    Configuration ``c`` gives every track its best fit within ``k x_c`` (its share ``k``,
+    :func:`_object_shares`, of the world error ``x_c``: the steps of the ladder from
+    :data:`OBJECT_REACH` times the tolerance down to the floor). Each is measured on its
+    output (:func:`_object_errors`); of those whose worst error is within the tolerance, the
+    one with the fewest bytes (:func:`_file_bytes`; on a tie the loosest). The steps are the
+    same numbers whatever the tolerance and the test is monotone in it, so a looser
+    tolerance chooses among more configurations and never writes more bytes. ``None`` if no
+    configuration is within the tolerance."""
+    count = len(next(iter(by_config.values())))
+    best: tuple[int, int, dict[int, float]] | None = None
+    for c in range(count):
+        fits = dict(fitted)
+        fits.update({i: f[c] for i, f in by_config.items() if isinstance(f[c], fitting.Fit)})
+        written = _worth_writing(tracks, fits)
+        changed = {
+            i: tracks[i].with_keys(
+                fits[i].times,
+                fits[i].values,
+                fits[i].interpolation,
+                fits[i].in_slopes,
+                fits[i].out_slopes,
+            )
+            for i in written
+        }
+        # every fitted track measured: a node whose channels all stay put is fitted with
+        # its own tolerance, and what it carries must be within the budget too
+        measured = set(by_config) | set(fitted)
+        errors = _object_errors(tracks, changed, measured, options, meters_per_unit, hierarchy)
+        if max(errors.values(), default=0.0) > options.tolerance:
+            continue
+        total = _file_bytes(tracks, fits, written)
+        if best is None or total < best[1]:
+            best = (c, total, errors)
+    return (None, {}) if best is None else (best[0], best[2])
+
+
+def _object_errors(
+    tracks: Sequence[Track],
+    changed: dict[int, Track],
+    measured: set[int],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+) -> dict[int, float]:
+    """Per track of ``measured``, the worst world-space displacement (metres) of the origin
+    and shell points of its node and of every node below it in the output (``changed`` in
+    place of the originals), at the key times of its animation
+    (:func:`retime.measures.hierarchy.object_errors`)."""
+    h = hierarchy() if hierarchy is not None else None
+    if h is None:
+        return {}
+    nodes = h.index()
+    out: dict[int, float] = {}
+    for every, mine in _animations(tracks, measured, nodes).values():
+        if not mine:
+            continue
+        at = _sample_times([tracks[i] for i in every])
+        before = tree.channels_at([tracks[i] for i in every], nodes, at)
+        after = tree.channels_at(
+            [changed.get(i, tracks[i]) for i in every],
+            nodes,
+            at,
+            [tracks[i].owner for i in every],
+        )
+        shell = options.shell / meters_per_unit
+        error = tree.object_errors(h, before, after, at.size, shell) * meters_per_unit
+        # what a node carries: itself and every node below it
+        carried = error.copy()
+        for k in range(h.size):
+            for j in tree.ancestors(h, k):
+                carried[j] = max(carried[j], error[k])
+        for i in mine:
+            out[i] = float(carried[nodes[tracks[i].owner[1]]])
+    return out
+
+
 def plan(
     tracks: Sequence[Track],
     options: ReduceOptions,
     *,
     meters_per_unit: float = 1.0,
     frame: float | None = None,
+    hierarchy: Callable[[], Hierarchy | None] | None = None,
 ) -> Plan:
     """Decide what ``reduce`` does: per track the smallest representation within tolerance.
 
     Tracks of the same property, interpolation and precision are fitted together; the frame
     rate does not matter (baked keys are told by their spacing, whatever it is).
+    ``hierarchy`` gives the file's node tree (:attr:`retime.formats.base.Asset.hierarchy`),
+    for ``error="object"``: its tolerances are split down each chain (:func:`_object_steps`)
+    and the result is measured in object space (:attr:`Reduced.object_error`).
     """
     reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
@@ -417,24 +681,62 @@ def plan(
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
     fitted: dict[int, Fit] = {}
+    shares = _object_shares(tracks, groups, options, meters_per_unit, hierarchy)
+    default = {f.name: f.default for f in fields(ReduceOptions)}["tolerance"]
+    configs = ladder(OBJECT_REACH * options.tolerance, LADDER_FLOOR * default) if shares else []
+    # per track measured in object space: its best fit at or below each configuration
+    by_config: dict[int, list[Fit | Verdict | str]] = {}
     for (*_, baked), members in groups.items():
         path = tracks[members[0]].path
         share = 1.0 if baked else SPARSE_TOLERANCE_SHARE
-        fits = _fit_ladder([tracks[i] for i in members], path, share, options, meters_per_unit)
-        for i, fit in zip(members, fits, strict=True):
-            track = tracks[i]
+        metric, _ = options.of(path, meters_per_unit)
+        own = [i for i in members if i not in shares]
+        tree_members = [i for i in members if i in shares]
+        if tree_members:
+            steps = [
+                [shares[i] * x / meters_per_unit * share for x in reversed(configs)]
+                for i in tree_members
+            ]
+            found = _fit_cumulative([tracks[i] for i in tree_members], metric, steps, options)
+            for i, per_level in zip(tree_members, found, strict=True):
+                by_config[i] = per_level[::-1]  # loosest first, as configs
+        if not own:
+            continue
+        local = _local_steps(path, options, meters_per_unit)
+        steps = [[t * share for t in local] for _ in own]
+        fits = _fit_ladder([tracks[i] for i in own], metric, steps, options)
+        for i, fit in zip(own, fits, strict=True):
             if isinstance(fit, (str, Verdict)):
                 reasons[i] = fit
                 continue
-            outcomes[i] = Reduced(
-                every_frame=_evenly_keyed(track),
-                keys_after=fit.keys,
-                interpolation_after=fit.interpolation,
-                max_error=options.in_units(track.path, fit.max_error, meters_per_unit),
-                bytes_before=_bytes(track),
-                bytes_after=fit.bytes,
-            )
             fitted[i] = fit
+    errors: dict[int, float] = {}
+    if by_config:
+        chosen, errors = _choose_config(
+            tracks, fitted, by_config, options, meters_per_unit, hierarchy
+        )
+        for i, per_config in by_config.items():
+            fit = per_config[chosen] if chosen is not None else None
+            if isinstance(fit, fitting.Fit):
+                fitted[i] = fit
+            elif chosen is None:
+                reasons[i] = (
+                    "cannot be reduced: no fit keeps the object-space error within "
+                    "the tolerance (error=object)"
+                )
+            else:
+                reasons[i] = fit if fit is not None else per_config[0]
+    for i, fit in fitted.items():
+        track = tracks[i]
+        outcomes[i] = Reduced(
+            every_frame=_evenly_keyed(track),
+            keys_after=fit.keys,
+            interpolation_after=fit.interpolation,
+            max_error=options.in_units(track.path, fit.max_error, meters_per_unit),
+            bytes_before=_bytes(track),
+            bytes_after=fit.bytes,
+            object_error=errors.get(i),
+        )
     changed: dict[int, Track] = {}
     for i in _worth_writing(tracks, fitted):
         fit = fitted[i]

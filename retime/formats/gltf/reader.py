@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import opt
+from ...measures.hierarchy import Hierarchy
 from ...options import Limits
 from ...track import CUBIC, LINEAR, STEP, Track, key_problem
 from ..base import Asset
@@ -149,7 +151,43 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
         _check_keys(doc, tracks)  # bad keys of an earlier channel are the first error
         raise
     _check_keys(doc, tracks)
-    return Asset(path, tracks, doc, limits)
+    asset = Asset(path, tracks, doc, limits)
+    asset.hierarchy = functools.cache(lambda: hierarchy(doc))
+    return asset
+
+
+def hierarchy(doc: GltfDocument) -> Hierarchy | None:
+    """The node tree of ``doc`` (parents from ``children``; rest TRS, or the ``matrix`` of a
+    node that has one), or ``None`` if its nodes do not make one (a node with two parents,
+    TRS that are not numbers): then nothing measures in object space."""
+    nodes = doc.json.get("nodes", [])
+    n = len(nodes) if isinstance(nodes, list) else 0
+    if n == 0:
+        return None
+    try:
+        parents = np.full(n, -1, dtype=np.intp)
+        translation = np.zeros((n, 3))
+        rotation = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+        scale = np.ones((n, 3))
+        fixed = {}
+        for i, node in enumerate(nodes):
+            for child in node.get("children", ()):
+                if not 0 <= child < n or child == i or parents[child] >= 0:
+                    return None
+                parents[child] = i
+            if "matrix" in node:
+                # glTF matrices are column-major
+                fixed[i] = np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
+            translation[i] = node.get("translation", translation[i])
+            rotation[i] = node.get("rotation", rotation[i])
+            scale[i] = node.get("scale", scale[i])
+    except (AttributeError, IndexError, KeyError, TypeError, ValueError):
+        return None
+    if not (np.isfinite(translation).all() and np.isfinite(scale).all()):
+        return None
+    if not (np.isfinite(rotation).all() and (np.linalg.norm(rotation, axis=1) > 0).all()):
+        return None
+    return Hierarchy(parents, translation, rotation, scale, tuple(range(n)), fixed)
 
 
 #: Keys of same-shaped tracks whose times and values are checked together.
