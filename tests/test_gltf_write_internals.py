@@ -62,7 +62,9 @@ def test_a_write_leaves_the_input_json_as_it_was(tmp_path: Path, op: str) -> Non
             assert json.dumps(asset.document.json) == before, (src, suffix)
             written.append(dst.read_bytes())
         assert written[0] == written[2], src  # a second write of the same asset: the same
-    assert changed >= 3  # reduce leaves the small synthetic files as they are
+    # reduce leaves the small synthetic files as they are (every_channel.gltf's tracks share
+    # their key times: a reduced one would make the file larger)
+    assert changed >= 2
 
 
 # ---- the objects that name a buffer view ------------------------------------------------

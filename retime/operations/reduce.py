@@ -13,6 +13,11 @@ evaluates it (keys rounded to the file's precision, the cubic Hermite formula, r
 normalised) is within the tolerance of the original value. For a track that is already
 cubic, the original motion is sampled between its keys too, so that a reduced track is not
 "reduced" again into a curve that only passes through its keys.
+
+Each track is fitted at every step of a tolerance ladder (:func:`ladder`) and the smallest
+fit kept, so that a looser tolerance never gives more bytes. With ``error="object"`` the
+tolerance is a world-space bound for every point near a node of a hierarchy instead
+(:func:`_object_shares`, :func:`_choose_config`, :mod:`retime.measures.hierarchy`).
 """
 
 from __future__ import annotations
@@ -163,9 +168,9 @@ BAKED_SPREAD = 1e-3
 #: How far (a share of a frame) a key may be off the grid of its track's rate and still be a
 #: frame of it. Key times stored as float32 sit up to half a float32 step off their grid: at
 #: 37.5 Hz from 1024 s that is 2^-14 s, 0.23 % of a frame, and two such neighbours make
-#: intervals 0.46 % apart, which the 0.1 % test misses. A tenth of a frame leaves room for
-#: float32 times up to 2^15 s (9 hours) at 240 Hz, and still tells a key at every frame
-#: from keys set by hand between frames.
+#: intervals 0.46 % apart, which the 0.1 % test misses. A tenth of a frame is more than half
+#: a float32 step for times up to 2^15 s (9 hours) at 37.5 Hz, 2^13 s (2.3 hours) at
+#: 240 Hz, and still tells a key at every frame from keys set by hand between frames.
 BAKED_SNAP = 0.1
 
 #: How far below the default tolerance (of each property) the ladder of tolerances goes
