@@ -42,6 +42,8 @@ def plan(asset: Asset, name: str, options: Any, output: Any) -> tuple[Plan, Any]
     the samples, ``keys_only``)."""
     op = operation(name)
     kw: dict[str, Any] = {"meters_per_unit": asset.meters_per_unit, "frame": asset.frame}
+    if getattr(op, "USES_HIERARCHY", False):  # an operation that measures in object space
+        kw["hierarchy"] = asset.hierarchy
     if not wants_linear(output):
         return op.plan(asset.tracks, options, **kw), output
     direct = getattr(op, "plan_linear", None)

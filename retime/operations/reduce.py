@@ -13,14 +13,20 @@ evaluates it (keys rounded to the file's precision, the cubic Hermite formula, r
 normalised) is within the tolerance of the original value. For a track that is already
 cubic, the original motion is sampled between its keys too, so that a reduced track is not
 "reduced" again into a curve that only passes through its keys.
+
+Each track is fitted at every step of a tolerance ladder (:func:`ladder`) and the smallest
+fit kept, so that a looser tolerance never gives more bytes. With ``error="object"`` the
+tolerance is a world-space bound for every point near a node of a hierarchy instead
+(:func:`_object_shares`, :func:`_choose_config`, :mod:`retime.measures.hierarchy`).
 """
 
 from __future__ import annotations
 
-import dataclasses
+import math
 from collections import defaultdict
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Set as AbstractSet
+from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from .._lazy import module
@@ -38,12 +44,18 @@ loops = module("retime.measures.loops")
 # start-up): loaded when ``reduce`` first fits, not by every command that lists its options.
 fitting = module("retime.hermite.fit")
 
+tree = module("retime.measures.hierarchy")
+
 if TYPE_CHECKING:
     from ..hermite.fit import Fit
+    from ..measures.hierarchy import Hierarchy
 
 NAME = "reduce"
 VERB = "reduced"
 OPTIONS = ReduceOptions
+
+#: ``plan`` takes the file's node tree (``hierarchy``), for ``error="object"``.
+USES_HIERARCHY = True
 
 #: Write options this operation fixes: its USD samples are the fewest within tolerance, not a
 #: grid of frames (``usd_output`` is the user's: time samples by default, or splines).
@@ -91,14 +103,27 @@ class Reduced(Outcome):
     max_error: float
     bytes_before: int
     bytes_after: int
+    #: with ``error="object"``: the worst world-space displacement (metres) of the origin and
+    #: shell points of this track's node and of every node below it, as measured on the
+    #: output
+    object_error: float | None = None
+
+    def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
+        data = super().to_json(name)
+        if self.object_error is None:
+            del data["object_error"]
+        return data
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
         unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
-        return (
+        text = (
             f"{track.keys} -> {self.keys_after} keys {self.interpolation_after}, "
             f"{self.bytes_before} -> {self.bytes_after} bytes, max error "
             f"{self.max_error:.3g}{unit}"
         )
+        if self.object_error is not None:
+            text += f", object-space error {self.object_error:.3g} m"
+        return text
 
     @classmethod
     def summary(cls, tracks: Sequence[Reported]) -> Summary:
@@ -112,6 +137,13 @@ class Reduced(Outcome):
         if any(n is not None for n in output):
             after = sum(t.keys if n is None else n for t, n in zip(tracks, output, strict=True))
             keys = f" ({sum(t.keys for t in tracks)} -> {after} keys)"
+        measured = [
+            t.outcome.object_error
+            for t in tracks
+            if isinstance(t.outcome, Reduced) and t.outcome.object_error is not None
+        ]
+        if measured:
+            keys += f", worst object-space error {max(measured) * 1000:.3g} mm"
         return Summary(sum(t.changed for t in tracks), keys)
 
     @classmethod
@@ -137,9 +169,63 @@ OUTCOME = Reduced
 SPARSE_TOLERANCE_SHARE = 0.01
 
 #: A track is baked when it has at least this many keys, and at least this share of its key
-#: intervals is one and the same (to 0.1 %).
+#: intervals is one frame of one rate: either one and the same to 0.1 % (:data:`BAKED_SPREAD`),
+#: or both ends on the grid ``t0 + n / rate`` of the best-fitting rate to within
+#: :data:`BAKED_SNAP` of a frame, one frame apart.
 BAKED_MIN_KEYS = 8
 BAKED_SHARE = 0.8
+BAKED_SPREAD = 1e-3
+
+#: How far (a share of a frame) a key may be off the grid of its track's rate and still be a
+#: frame of it. Key times stored as float32 sit up to half a float32 step off their grid: at
+#: 37.5 Hz from 1024 s that is 2^-14 s, 0.23 % of a frame, and two such neighbours make
+#: intervals 0.46 % apart, which the 0.1 % test misses. A tenth of a frame is more than half
+#: a float32 step for times up to 2^15 s (9 hours) at 37.5 Hz, 2^13 s (2.3 hours) at
+#: 240 Hz, and still tells a key at every frame from keys set by hand between frames.
+BAKED_SNAP = 0.1
+
+#: How far below the default tolerance (of each property) the ladder of tolerances goes
+#: (:func:`ladder`): from a tenth of it up, a looser tolerance never gives more bytes.
+LADDER_FLOOR = 0.1
+
+#: The tolerance ladder's steps per decade: 1, 2, 5 (the defaults are on it).
+LADDER_STEPS = (1.0, 2.0, 5.0)
+
+
+def ladder(tolerance: float, floor: float) -> list[float]:
+    """The tolerances ``reduce`` fits at for ``tolerance``, loosest first: every 1-2-5 step
+    (:data:`LADDER_STEPS`) from the largest one not above ``tolerance`` down to the smallest
+    one not below ``floor``.
+
+    Why: a fit is a greedy search, and a looser tolerance can lead it to worse keys (a
+    Blender camera's translation: 6 cubic keys at 0.1 mm, 8 at 5 mm). The smallest fit over
+    every step from the floor up is monotone by construction: a looser tolerance's steps
+    include every step of a tighter one, and a fit within a tighter tolerance is within the
+    looser one. Each step is the double nearest its decimal (``float("5e-05")``), so that
+    it is the same number (and the same fit) whichever tolerance it is reached from. A
+    tolerance below ``floor`` (or below the first step above it) is fitted as it is, alone."""
+    if not (math.isfinite(tolerance) and tolerance >= floor > 0):
+        return [tolerance]
+    n = len(LADDER_STEPS)
+
+    def value(j: int) -> float:
+        return float(f"{LADDER_STEPS[j % n]:g}e{j // n}")
+
+    def index(x: float) -> int:  # the largest step not above x (0.05 is its own step)
+        j = n * math.floor(math.log10(x)) + n - 1
+        while value(j) > x:
+            j -= 1
+        while value(j + 1) <= x:
+            j += 1
+        return j
+
+    top, bottom = index(tolerance), index(floor)
+    if value(bottom) < floor * (1 - 1e-9):  # 1e-9: a floor of 0.1 * 0.05 is the step 0.005
+        bottom += 1
+    if top < bottom:  # no step between the floor and the tolerance
+        return [tolerance]
+    return [value(j) for j in range(top, bottom - 1, -1)]
+
 
 #: Samples of a cubic track's own curve taken inside each of its segments.
 INTERIOR_SAMPLES = 7
@@ -169,12 +255,51 @@ def motion(track: Track) -> tuple[Any, Any, Any]:
 def _evenly_keyed(track: Track) -> bool:
     """Whether the track looks baked: many keys, most of them one frame apart (an exporter's
     key at every frame; a clip may still have a gap or two), which is what ``reduce`` is for.
-    A reduced or hand-keyed track has keys at scattered intervals."""
+    A reduced or hand-keyed track has keys at scattered intervals.
+
+    Either test makes a track baked: most intervals equal to 0.1 %, or most intervals one
+    frame of the best-fitting grid (:func:`_on_frame_grid`), which survives key times rounded
+    to float32 far from zero."""
     if track.keys < BAKED_MIN_KEYS:
         return False
     gaps = np.diff(track.times)
     step = np.median(gaps)
-    return bool(np.mean(np.abs(gaps - step) <= step * 1e-3) >= BAKED_SHARE)
+    if np.mean(np.abs(gaps - step) <= step * BAKED_SPREAD) >= BAKED_SHARE:
+        return True
+    return bool(step > 0 and np.mean(_on_frame_grid(track.times, step)) >= BAKED_SHARE)
+
+
+def _on_frame_grid(times: Any, step: float) -> Any:
+    """Per interval, whether both its keys are on the best-fitting frame grid, one frame apart.
+
+    Keys are snapped to frames of the mean of the intervals within two snaps of ``step`` (the
+    median interval), counted from the first key;
+    the grid ``a + b n`` is then fitted by least squares to the keys within
+    :data:`BAKED_SNAP` of a frame, so that the rate comes from the whole track and not from one
+    rounded interval, and the keys are snapped again to it, until no more keys join. A key is
+    on the grid when it is within :data:`BAKED_SNAP` of a frame of it.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    gaps = np.diff(t)
+    # The mean of the intervals near the median: rounding errors cancel in it, and not in
+    # the median, which is one rounded interval.
+    near_step = gaps[np.abs(gaps - step) <= 2 * BAKED_SNAP * step]
+    if near_step.size == 0:  # an even count of intervals, the middle two far apart
+        return np.zeros(t.size - 1, dtype=bool)
+    a, b = t[0], float(np.mean(near_step))
+    count = 0
+    for _ in range(8):  # the grid grows from the first keys until it holds no more of them
+        frames = np.round((t - a) / b)
+        near = np.abs(t - a - frames * b) <= BAKED_SNAP * b
+        if np.count_nonzero(near) in (count, 1) or np.ptp(frames[near]) == 0:
+            break
+        count = np.count_nonzero(near)
+        b, a = np.polyfit(frames[near], t[near], 1)
+        if not b > 0:
+            return np.zeros(t.size - 1, dtype=bool)
+    frames = np.round((t - a) / b)
+    near = np.abs(t - a - frames * b) <= BAKED_SNAP * b
+    return near[:-1] & near[1:] & (np.diff(frames) == 1)
 
 
 def _bytes(track: Track) -> int:
@@ -203,20 +328,22 @@ def _fit_group(
     metric: str,
     tolerance: float,
     options: ReduceOptions,
-    cyclic: Sequence[bool] = (),
+    max_bytes: Sequence[int | None] | None = None,
+    looping: AbstractSet[int] = frozenset(),
     linear: bool = False,
-) -> list[Fit | Verdict | str]:
-    """The best fit of each track of one kind, or why there is none. ``cyclic``: per track,
-    whether it is a loop, fitted with equal first and last values (and, but for LINEAR keys,
-    whose slopes are their chords, slopes) where it closes within ``tolerance``
-    (:func:`_closed`), the tolerance checked against the original motion. With ``linear``
-    the best LINEAR fit (STEP stays STEP), for output that must be LINEAR keys."""
-    cyclic = list(cyclic) or [False] * len(tracks)
-    kw: dict[str, Any] = {"metric": metric, "stored_as": tracks[0].stored_as}
-    many, one = fitting.fit_linear_many, fitting.fit_linear
+) -> list[Fit | Verdict | str | None]:
+    """The best fit of each track of one kind, or why there is none; with ``max_bytes``,
+    ``None`` for a track with no fit below its bytes (:func:`.fit.best_fit_below`).
+
+    ``looping`` holds the ``id`` of each track that is a loop's: it is fitted with equal
+    first and last values (and, but for LINEAR keys, whose slopes are their chords, slopes)
+    where it closes within ``tolerance`` (:func:`_closed`), the tolerance checked against
+    the original motion. With ``linear`` the best LINEAR fit (STEP stays STEP), for output
+    that must be LINEAR keys."""
+    cyclic = [id(t) in looping for t in tracks]
     cubic = not linear or tracks[0].interpolation == STEP
+    kw: dict[str, Any] = {"metric": metric, "stored_as": tracks[0].stored_as}
     if cubic:
-        many, one = fitting.best_fit_many, fitting.best_fit
         kw.update(
             interpolation_of_input=tracks[0].interpolation,
             tangents=options.tangents,
@@ -229,22 +356,34 @@ def _fit_group(
         for m, loop in zip(originals, cyclic, strict=True)
     ]
     candidates = None if tracks[0].interpolation == STEP else [m[2] for m in motions]
-    looping = {"cyclic": cyclic} if cubic and any(cyclic) else {}
+    ties = {"cyclic": cyclic} if cubic and any(cyclic) else {}
+    samples = [m[:2] for m in motions]
     try:
-        found = many([m[:2] for m in motions], tolerance, candidates=candidates, **kw, **looping)
+        if cubic:
+            found = fitting.best_fit_below(
+                samples, tolerance, max_bytes, candidates=candidates, **kw, **ties
+            )
+        else:
+            found = _below(
+                fitting.fit_linear_many(samples, tolerance, candidates=candidates, **kw), max_bytes
+            )
         return [
             _against(fit, o, m, metric, tolerance, kw["stored_as"])
             for fit, o, m in zip(found, originals, motions, strict=True)
         ]
     except ValueError:  # one track spoils the batch (ToleranceError too): fit each alone
         pass
-    fits: list[Fit | Verdict | str] = []
-    for (times, values, mask), track, original, loop in zip(
-        motions, tracks, originals, cyclic, strict=True
+    fits: list[Fit | Verdict | str | None] = []
+    for k, ((times, values, mask), track, original, loop) in enumerate(
+        zip(motions, tracks, originals, cyclic, strict=True)
     ):
         try:
-            tie = {"cyclic": True} if loop and cubic else {}
-            fit = one(times, values, tolerance, candidates=mask, **kw, **tie)
+            if cubic:
+                tie = {"cyclic": True} if loop else {}
+                fit = fitting.best_fit(times, values, tolerance, candidates=mask, **kw, **tie)
+            else:
+                fit = fitting.fit_linear(times, values, tolerance, candidates=mask, **kw)
+            (fit,) = _below([fit], None if max_bytes is None else [max_bytes[k]])
             fits.append(
                 _against(fit, original, (times, values, mask), metric, tolerance, kw["stored_as"])
             )
@@ -261,18 +400,25 @@ def _fit_group(
     return fits
 
 
+def _below(fits: Sequence[Fit], max_bytes: Sequence[int | None] | None) -> list[Fit | None]:
+    """``fits``, each ``None`` where it is not smaller than its ``max_bytes``."""
+    if max_bytes is None:
+        return list(fits)
+    return [f if m is None or f.bytes < m else None for f, m in zip(fits, max_bytes, strict=True)]
+
+
 def _against(
-    fit: Fit,
+    fit: Fit | None,
     original: tuple[Any, Any, Any],
     fitted: tuple[Any, Any, Any],
     metric: str,
     tolerance: float,
     stored_as: str,
-) -> Fit | str:
+) -> Fit | str | None:
     """``fit`` of the motion ``fitted``, with its worst deviation from the ``original``
     motion where the two differ (a loop closed by :func:`_closed`); beyond ``tolerance``
     (the last sample's own difference, rounded to the file's precision): why not reduced."""
-    if fitted[1] is original[1]:
+    if fit is None or fitted[1] is original[1]:
         return fit
     error = float(
         fitting.player_error(
@@ -281,7 +427,332 @@ def _against(
     )
     if error > tolerance:
         return "the loop's seam cannot be closed within the tolerance"
-    return dataclasses.replace(fit, max_error=max(error, fit.max_error))
+    return replace(fit, max_error=max(error, fit.max_error))
+
+
+#: The option that holds each property's tolerance (:meth:`ReduceOptions.of`).
+TOLERANCE_OPTION = {
+    "rotation": "angle_tolerance",
+    "scale": "scale_tolerance",
+    "weights": "weight_tolerance",
+}
+
+
+def _local_steps(path: str, options: ReduceOptions, meters_per_unit: float) -> list[float]:
+    """The tolerances (in the tracks' units) a track of ``path`` is fitted at with per-channel
+    tolerances: the ladder (:func:`ladder`) of the option of ``path``, from a tenth of its
+    default (:data:`LADDER_FLOOR`)."""
+    name = TOLERANCE_OPTION.get(path, "tolerance")
+    default = {f.name: f.default for f in fields(ReduceOptions)}[name]
+    return [
+        replace(options, **{name: step}).of(path, meters_per_unit)[1]
+        for step in ladder(getattr(options, name), LADDER_FLOOR * default)
+    ]
+
+
+def _fit_ladder(
+    tracks: Sequence[Track],
+    metric: str,
+    steps: Sequence[Sequence[float]],
+    options: ReduceOptions,
+    looping: AbstractSet[int] = frozenset(),
+    linear: bool = False,
+) -> list[Fit | Verdict | str]:
+    """Per track, the smallest fit over its tolerances ``steps[i]`` (loosest first); on equal
+    bytes the loosest step's. A track no step fits gets the loosest step's reason. Tracks of
+    equal tolerance at a step are fitted together; ``looping`` and ``linear`` as in
+    :func:`_fit_group`."""
+    best: list[Fit | Verdict | str | None] = [None] * len(tracks)
+    for level in range(max(len(s) for s in steps)):
+        batches: dict[float, list[int]] = defaultdict(list)
+        for i, own in enumerate(steps):
+            if level < len(own):
+                batches[own[level]].append(i)
+        for tolerance, members in batches.items():
+            subset = [tracks[i] for i in members]
+            if level == 0:
+                fits = _fit_group(subset, metric, tolerance, options, None, looping, linear)
+                for i, fit in zip(members, fits, strict=True):
+                    best[i] = fit
+                continue
+            # a tighter step is only worth fitting for fewer bytes than the best so far
+            below = [best[i].bytes if isinstance(best[i], fitting.Fit) else None for i in members]
+            fits = _fit_group(subset, metric, tolerance, options, below, looping, linear)
+            for i, fit in zip(members, fits, strict=True):
+                old = best[i]
+                if isinstance(fit, fitting.Fit) and (
+                    not isinstance(old, fitting.Fit) or fit.bytes < old.bytes
+                ):
+                    best[i] = fit
+    assert all(f is not None for f in best)
+    return [f for f in best if f is not None]
+
+
+def _shared_times(track: Track) -> Any:
+    """What identifies the stored key times of ``track`` if the file may store them once for
+    several tracks (glTF: the sampler's input accessor, which a file's channels often
+    share), else ``None``."""
+    index = getattr(track.source, "input", None)
+    return None if index is None else (type(track.source), index)
+
+
+def _worth_writing(tracks: Sequence[Track], fitted: dict[int, Fit]) -> list[int]:
+    """The fitted tracks whose fits make the file smaller, by glTF bytes.
+
+    A track with key times of its own is worth its fit when the fit is smaller than the
+    track (:func:`_bytes`). Key times several tracks share are stored once: while one of them
+    keeps them, a fit saves only the values it replaces, and the times cost nothing more;
+    only when every one of them is written anew do the times go. So for each set of tracks
+    sharing times, of which all are fitted, the smaller of two choices: every track with a
+    fit smaller than its values written (the times stay, unless that is all of them), or
+    every track written (the times go). Without this, short clips whose channels share one
+    time accessor grew when reduced (Fox's Walk: 6,048 to 6,072 bytes)."""
+    shared: dict[Any, list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        key = _shared_times(track)
+        if key is not None:
+            shared[key].append(i)
+    chosen: list[int] = []
+    alone = set(fitted)
+    for members in shared.values():
+        if len(members) < 2:
+            continue
+        alone.difference_update(members)
+        times = 4 * tracks[members[0]].keys
+        values = {i: _bytes(tracks[i]) - times for i in members}
+        if all(i in fitted for i in members):
+            # the times go only if every track is written anew
+            some = [i for i in members if fitted[i].bytes < values[i]]
+            kept = sum(min(fitted[i].bytes, values[i]) for i in members)
+            if len(some) < len(members):
+                kept += times
+            if sum(fitted[i].bytes for i in members) < kept:
+                chosen.extend(members)
+                continue
+        chosen.extend(i for i in members if i in fitted and fitted[i].bytes < values[i])
+    chosen.extend(i for i in alone if fitted[i].bytes < _bytes(tracks[i]))
+    return sorted(chosen)
+
+
+#: Key times sampled per animation to measure lever arms and object-space errors, at most
+#: (evenly chosen among the animation's key times beyond that).
+OBJECT_SAMPLES = 2048
+
+
+def _animations(
+    tracks: Sequence[Track], chosen: set[int], nodes: dict[Any, int]
+) -> dict[Any, tuple[list[int], list[int]]]:
+    """Per animation (``owner[0]``): its tracks of the hierarchy's nodes, and those of
+    them in ``chosen``."""
+    out: dict[Any, tuple[list[int], list[int]]] = defaultdict(lambda: ([], []))
+    for i, t in enumerate(tracks):
+        if t.owner and t.owner[1] in nodes and t.path in tree.CHANNELS:
+            every, mine = out[t.owner[0]]
+            every.append(i)
+            if i in chosen:
+                mine.append(i)
+    return out
+
+
+def _sample_times(tracks: Sequence[Track]) -> Any:
+    """The key times of ``tracks`` together, at most :data:`OBJECT_SAMPLES` of them."""
+    at = np.unique(np.concatenate([np.asarray(t.times, dtype=np.float64) for t in tracks]))
+    if at.size > OBJECT_SAMPLES:
+        at = at[np.linspace(0, at.size - 1, OBJECT_SAMPLES).round().astype(int)]
+    return at
+
+
+def _object_shares(
+    tracks: Sequence[Track],
+    groups: dict[Any, list[int]],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+) -> dict[int, float]:
+    """Per track of an animation measured in object space, its share ``k`` of the world
+    budget: its tolerance (track units) per scene unit of world error; tracks not in it are
+    measured per channel.
+
+    An animation is measured in object space with ``error="object"`` when some animated
+    node of it has an animated ancestor (a chain for errors to add up along). The world
+    budget is split between its chosen tracks by :func:`retime.measures.hierarchy.budget`
+    (with ``shell``), once, for a budget of one scene unit; each share is rounded down to a
+    power of ``2^(1/4)``, so that tracks of nearly equal shares are fitted together. The
+    shares do not depend on the tolerance.
+    """
+    if options.error != "object" or hierarchy is None:
+        return {}
+    chosen = {i for members in groups.values() for i in members}
+    if not chosen or not any(tracks[i].owner for i in chosen):
+        return {}
+    h = hierarchy()
+    if h is None:
+        return {}
+    nodes = h.index()
+    out: dict[int, float] = {}
+    for every, mine in _animations(tracks, chosen, nodes).values():
+        node_of = {i: nodes[tracks[i].owner[1]] for i in mine}
+        animated = set(node_of.values())
+        ancestors = {n: tree.ancestors(h, n) for n in animated}
+        if not mine or not any(animated.intersection(a) for a in ancestors.values()):
+            continue
+        at = _sample_times([tracks[i] for i in every])
+        local = tree.channels_at([tracks[i] for i in every], nodes, at)
+        fitted = {(node_of[i], tracks[i].path) for i in mine}
+        split = tree.budget(h, local, at.size, 1.0, options.shell / meters_per_unit, fitted)
+        for i in mine:
+            # a channel that stays put is fitted with its own tolerance (one key, off by
+            # no more than it moves); the measured error below includes it
+            k = split.tolerances.get((node_of[i], tracks[i].path), 0.0)
+            if not (k > 0 and math.isfinite(k)):
+                continue
+            out[i] = 2.0 ** (math.floor(4 * math.log2(k)) / 4)
+    return out
+
+
+#: How far above the tolerance the object-space configurations reach (:func:`_choose_config`):
+#: the split of :func:`retime.measures.hierarchy.budget` bounds the worst case, in which
+#: every joint's error points the same way at the same time; measured errors are smaller.
+OBJECT_REACH = 10.0
+
+
+def _fit_cumulative(
+    tracks: Sequence[Track],
+    metric: str,
+    steps: Sequence[Sequence[float]],
+    options: ReduceOptions,
+    looping: AbstractSet[int] = frozenset(),
+    linear: bool = False,
+) -> list[list[Fit | Verdict | str]]:
+    """Per track and step (``steps[i]``, tightest first), the smallest fit at that step or a
+    tighter one (a reason where none fits): each step searches only below the best of the
+    tighter ones. Tracks of equal tolerance at a step are fitted together; ``looping`` and
+    ``linear`` as in :func:`_fit_group`."""
+    best: list[Fit | Verdict | str | None] = [None] * len(tracks)
+    out: list[list[Fit | Verdict | str]] = [[] for _ in tracks]
+    for level in range(max(len(s) for s in steps)):
+        batches: dict[float, list[int]] = defaultdict(list)
+        for i, own in enumerate(steps):
+            if level < len(own):
+                batches[own[level]].append(i)
+        for tolerance, members in batches.items():
+            subset = [tracks[i] for i in members]
+            below = [best[i].bytes if isinstance(best[i], fitting.Fit) else None for i in members]
+            fits = _fit_group(subset, metric, tolerance, options, below, looping, linear)
+            for i, fit in zip(members, fits, strict=True):
+                old = best[i]
+                if isinstance(fit, fitting.Fit):
+                    if not isinstance(old, fitting.Fit) or fit.bytes < old.bytes:
+                        best[i] = fit
+                elif not isinstance(old, fitting.Fit) and fit is not None:
+                    best[i] = fit  # the loosest step's reason
+        for i in range(len(tracks)):
+            current = best[i]
+            out[i].append(current if current is not None else "cannot be reduced")
+    return out
+
+
+def _file_bytes(tracks: Sequence[Track], fits: dict[int, Fit], written: Sequence[int]) -> int:
+    """glTF animation bytes of the file with the fits ``written`` in place of their tracks:
+    key times shared by several tracks counted once while one of them keeps them."""
+    written_set = set(written)
+    total = sum(fits[i].bytes if i in written_set else _bytes(t) for i, t in enumerate(tracks))
+    shared: dict[Any, list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        key = _shared_times(track)
+        if key is not None:
+            shared[key].append(i)
+    for members in shared.values():
+        keeping = sum(i not in written_set for i in members)
+        if keeping > 1:
+            total -= (keeping - 1) * 4 * tracks[members[0]].keys
+    return total
+
+
+def _choose_config(
+    tracks: Sequence[Track],
+    fitted: dict[int, Fit],
+    by_config: dict[int, list[Fit | Verdict | str]],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+) -> tuple[int | None, dict[int, float]]:
+    """The configuration of the object-space tracks to write, and their measured errors.
+
+    Configuration ``c`` gives every track its best fit within ``k x_c`` (its share ``k``,
+    :func:`_object_shares`, of the world error ``x_c``: the steps of the ladder from
+    :data:`OBJECT_REACH` times the tolerance down to the floor). Each is measured on its
+    output (:func:`_object_errors`); of those whose worst error is within the tolerance, the
+    one with the fewest bytes (:func:`_file_bytes`; on a tie the loosest). The steps are the
+    same numbers whatever the tolerance and the test is monotone in it, so a looser
+    tolerance chooses among more configurations and never writes more bytes. ``None`` if no
+    configuration is within the tolerance."""
+    count = len(next(iter(by_config.values())))
+    best: tuple[int, int, dict[int, float]] | None = None
+    for c in range(count):
+        fits = dict(fitted)
+        fits.update({i: f[c] for i, f in by_config.items() if isinstance(f[c], fitting.Fit)})
+        written = _worth_writing(tracks, fits)
+        changed = {
+            i: tracks[i].with_keys(
+                fits[i].times,
+                fits[i].values,
+                fits[i].interpolation,
+                fits[i].in_slopes,
+                fits[i].out_slopes,
+            )
+            for i in written
+        }
+        # every fitted track measured: a node whose channels all stay put is fitted with
+        # its own tolerance, and what it carries must be within the budget too
+        measured = set(by_config) | set(fitted)
+        errors = _object_errors(tracks, changed, measured, options, meters_per_unit, hierarchy)
+        if max(errors.values(), default=0.0) > options.tolerance:
+            continue
+        total = _file_bytes(tracks, fits, written)
+        if best is None or total < best[1]:
+            best = (c, total, errors)
+    return (None, {}) if best is None else (best[0], best[2])
+
+
+def _object_errors(
+    tracks: Sequence[Track],
+    changed: dict[int, Track],
+    measured: set[int],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+) -> dict[int, float]:
+    """Per track of ``measured``, the worst world-space displacement (metres) of the origin
+    and shell points of its node and of every node below it in the output (``changed`` in
+    place of the originals), at the key times of its animation
+    (:func:`retime.measures.hierarchy.object_errors`)."""
+    h = hierarchy() if hierarchy is not None else None
+    if h is None:
+        return {}
+    nodes = h.index()
+    out: dict[int, float] = {}
+    for every, mine in _animations(tracks, measured, nodes).values():
+        if not mine:
+            continue
+        at = _sample_times([tracks[i] for i in every])
+        before = tree.channels_at([tracks[i] for i in every], nodes, at)
+        after = tree.channels_at(
+            [changed.get(i, tracks[i]) for i in every],
+            nodes,
+            at,
+            [tracks[i].owner for i in every],
+        )
+        shell = options.shell / meters_per_unit
+        error = tree.object_errors(h, before, after, at.size, shell) * meters_per_unit
+        # what a node carries: itself and every node below it
+        carried = error.copy()
+        for k in range(h.size):
+            for j in tree.ancestors(h, k):
+                carried[j] = max(carried[j], error[k])
+        for i in mine:
+            out[i] = float(carried[nodes[tracks[i].owner[1]]])
+    return out
 
 
 def plan(
@@ -290,14 +761,18 @@ def plan(
     *,
     meters_per_unit: float = 1.0,
     frame: float | None = None,
+    hierarchy: Callable[[], Hierarchy | None] | None = None,
 ) -> Plan:
     """Decide what ``reduce`` does: per track the smallest representation within tolerance.
 
     Tracks of the same property, interpolation and precision are fitted together; the frame
-    rate does not matter (baked keys are told by their spacing, whatever it is). The tracks
-    of a loop (:func:`retime.measures.loops.looping`) keep equal first and last keys.
+    rate does not matter (baked keys are told by their spacing, whatever it is).
+    ``hierarchy`` gives the file's node tree (:attr:`retime.formats.base.Asset.hierarchy`),
+    for ``error="object"``: its tolerances are split down each chain (:func:`_object_steps`)
+    and the result is measured in object space (:attr:`Reduced.object_error`). The tracks of
+    a loop (:func:`retime.measures.loops.looping`) keep equal first and last keys.
     """
-    return _plan(tracks, options, meters_per_unit, linear=False)
+    return _plan(tracks, options, meters_per_unit, hierarchy, linear=False)
 
 
 def plan_linear(
@@ -306,6 +781,7 @@ def plan_linear(
     *,
     meters_per_unit: float = 1.0,
     frame: float | None = None,
+    hierarchy: Callable[[], Hierarchy | None] | None = None,
 ) -> Plan:
     """:func:`plan` for output that must be LINEAR keys (glTF ``interpolation="linear"``,
     USD time samples): the fitter restricted to LINEAR and STEP keys, measured against the
@@ -321,14 +797,19 @@ def plan_linear(
     (:func:`retime.operations.bake.linear_fits`), within the tolerance of its own curve at
     every moment.
     """
-    return _plan(tracks, options, meters_per_unit, linear=True)
+    return _plan(tracks, options, meters_per_unit, hierarchy, linear=True)
 
 
 def _plan(
-    tracks: Sequence[Track], options: ReduceOptions, meters_per_unit: float, linear: bool
+    tracks: Sequence[Track],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+    linear: bool,
 ) -> Plan:
     """:func:`plan`, or with ``linear`` :func:`plan_linear`."""
     cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
+    looping = {id(t) for t, loop in zip(tracks, cyclic, strict=True) if loop}
     reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
     ]
@@ -339,6 +820,12 @@ def _plan(
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
+    fitted: dict[int, Fit] = {}
+    shares = _object_shares(tracks, groups, options, meters_per_unit, hierarchy)
+    default = {f.name: f.default for f in fields(ReduceOptions)}["tolerance"]
+    configs = ladder(OBJECT_REACH * options.tolerance, LADDER_FLOOR * default) if shares else []
+    # per track measured in object space: its best fit at or below each configuration
+    by_config: dict[int, list[Fit | Verdict | str]] = {}
     for (_, interpolation, _, baked), members in groups.items():
         if linear and interpolation == CUBIC:
             _linearise(
@@ -351,47 +838,85 @@ def _plan(
                 changed,
             )
             continue
-        metric, tolerance = options.of(tracks[members[0]].path, meters_per_unit)
-        if not baked:
-            tolerance *= SPARSE_TOLERANCE_SHARE
+        path = tracks[members[0]].path
+        share = 1.0 if baked else SPARSE_TOLERANCE_SHARE
+        metric, _ = options.of(path, meters_per_unit)
         # LINEAR rotations leave a share to players that blend quaternion components
-        blend = fitting.BLEND_SHARE * tolerance if linear and metric == "angle" else 0.0
-        fits = _fit_group(
-            [tracks[i] for i in members],
-            metric,
-            tolerance - blend,
-            options,
-            [cyclic[i] for i in members],
-            linear,
-        )
-        for i, fit in zip(members, fits, strict=True):
-            track = tracks[i]
+        if linear and metric == "angle":
+            share *= 1.0 - fitting.BLEND_SHARE
+        own = [i for i in members if i not in shares]
+        tree_members = [i for i in members if i in shares]
+        if tree_members:
+            steps = [
+                [shares[i] * x / meters_per_unit * share for x in reversed(configs)]
+                for i in tree_members
+            ]
+            found = _fit_cumulative(
+                [tracks[i] for i in tree_members], metric, steps, options, looping, linear
+            )
+            for i, per_level in zip(tree_members, found, strict=True):
+                by_config[i] = per_level[::-1]  # loosest first, as configs
+        if not own:
+            continue
+        local = _local_steps(path, options, meters_per_unit)
+        steps = [[t * share for t in local] for _ in own]
+        fits = _fit_ladder([tracks[i] for i in own], metric, steps, options, looping, linear)
+        for i, fit in zip(own, fits, strict=True):
             if isinstance(fit, (str, Verdict)):
                 reasons[i] = fit
                 continue
-            if blend and fit.interpolation != STEP:
-                fit = _for_blending(fit, blend)
-            outcomes[i] = Reduced(
-                every_frame=_evenly_keyed(track),
-                keys_after=fit.keys,
-                interpolation_after=fit.interpolation,
-                max_error=options.in_units(track.path, fit.max_error, meters_per_unit),
-                bytes_before=_bytes(track),
-                bytes_after=fit.bytes,
-            )
-            if fit.bytes >= _bytes(track):
-                reasons[i] = unchanged(
-                    "already sparse: no smaller representation within the tolerance"
+            fitted[i] = fit
+    errors: dict[int, float] = {}
+    if by_config:
+        chosen, errors = _choose_config(
+            tracks, fitted, by_config, options, meters_per_unit, hierarchy
+        )
+        for i, per_config in by_config.items():
+            fit = per_config[chosen] if chosen is not None else None
+            if isinstance(fit, fitting.Fit):
+                fitted[i] = fit
+            elif chosen is None:
+                reasons[i] = (
+                    "cannot be reduced: no fit keeps the object-space error within "
+                    "the tolerance (error=object)"
                 )
-                continue
-            changed[i] = track.with_keys(
-                fit.times,
-                fit.values,
-                fit.interpolation,
-                fit.in_slopes,
-                fit.out_slopes,
-                cyclic[i] or track.loop,
-            )
+            else:
+                reasons[i] = fit if fit is not None else per_config[0]
+    for i, fit in fitted.items():
+        track = tracks[i]
+        metric, tolerance = options.of(track.path, meters_per_unit)
+        if linear and metric == "angle" and fit.interpolation != STEP:
+            # keys added where a player that blends components would stray from the slerp
+            share = 1.0 if _evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
+            fit = fitted[i] = _for_blending(fit, fitting.BLEND_SHARE * tolerance * share)
+        outcomes[i] = Reduced(
+            every_frame=_evenly_keyed(track),
+            keys_after=fit.keys,
+            interpolation_after=fit.interpolation,
+            max_error=options.in_units(track.path, fit.max_error, meters_per_unit),
+            bytes_before=_bytes(track),
+            bytes_after=fit.bytes,
+            object_error=errors.get(i),
+        )
+    # LINEAR output is for players: a rotation's keys made to play right where components are
+    # blended are worth writing when smaller than the track, whatever its times share
+    worth = (
+        [i for i, fit in fitted.items() if fit.bytes < _bytes(tracks[i])]
+        if linear
+        else _worth_writing(tracks, fitted)
+    )
+    for i in sorted(worth):
+        fit = fitted[i]
+        changed[i] = tracks[i].with_keys(
+            fit.times,
+            fit.values,
+            fit.interpolation,
+            fit.in_slopes,
+            fit.out_slopes,
+            cyclic[i] or tracks[i].loop,
+        )
+    for i in fitted.keys() - changed.keys():
+        reasons[i] = unchanged("already sparse: no smaller representation within the tolerance")
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
 
 

@@ -48,6 +48,7 @@ The package, one job a module, each using only those before it:
 
 from .api import (
     best_fit,
+    best_fit_below,
     best_fit_many,
     collapse_step,
     fit_hermite,
@@ -74,6 +75,7 @@ __all__ = [
     "ToleranceError",
     "align_hemispheres",
     "best_fit",
+    "best_fit_below",
     "best_fit_many",
     "collapse_step",
     "fit_hermite",
