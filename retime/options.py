@@ -492,6 +492,9 @@ class EvenOptions(Tolerances):
             stretch between held keys is evened on its own; the first and last key always
             keep theirs.
         snap_frames: round the new key times to whole frames, keeping them increasing.
+        loop: :data:`LOOP_MODES`: a loop's lead is evened with its seam as a key like the
+            others (the rule's tangent across it, the speed even through it), and the clip
+            keeps its duration.
         fps: the frame rate of :attr:`snap_frames` for glTF, whose times are seconds without
             a frame rate; USD stages use their own ``framesPerSecond``.
     """
@@ -544,6 +547,7 @@ class EvenOptions(Tolerances):
     snap_frames: bool = option(
         False, "round the new key times to whole frames (keeping them increasing)"
     )
+    loop: str = loop_option("tangents")
     fps: float = option(
         24.0,
         "the frame rate of --snap-frames for glTF, which has none; USD uses the stage's "

@@ -247,6 +247,7 @@ def even_times(
     continuity: str = EVEN_CONTINUITY,
     tolerance: float = TOLERANCE,
     max_iterations: int = MAX_ITERATIONS,
+    cyclic: bool = False,
 ) -> Evening:
     """Key times at which the curve through ``values`` has an even speed (module docstring).
 
@@ -254,7 +255,9 @@ def even_times(
     ``n >= 2``. ``held``: booleans ``(n,)`` or ``(..., n)``, keys that keep their times (the
     first and last always do); each stretch between held keys is evened on its own. ``rule``,
     ``ends`` and ``continuity`` name the tangents the curve is measured with, at every
-    iteration (:func:`retime.hermite.hermite_slopes`).
+    iteration (:func:`retime.hermite.hermite_slopes`); ``cyclic``: the tracks are loops,
+    whose ends get the rule's tangent across the seam instead of ``ends``, so that the speed
+    measured there is the speed a player shows playing the clip again.
 
     Each iteration measures the segments' arc lengths with the tangents at the current times
     (:func:`segment_lengths`) and shares every stretch's duration among its segments in
@@ -279,7 +282,9 @@ def even_times(
     for step in range(1, max_iterations + 1):
         # only the tracks still moving are measured; a settled track's lengths are not used
         on = np.flatnonzero(active)
-        in_s, out_s = hermite_slopes(t2[on], v2[on], rule=rule, ends=ends, continuity=continuity)
+        in_s, out_s = hermite_slopes(
+            t2[on], v2[on], rule=rule, ends=ends, continuity=continuity, cyclic=cyclic
+        )
         lengths[on] = segment_lengths(t2[on], v2[on], in_s, out_s)
         current = np.diff(t2, axis=1).ravel()
         durations = _shares(lengths.ravel(), current, stretches)

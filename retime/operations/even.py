@@ -55,6 +55,7 @@ np = module("numpy")
 # The speed measure the report shows too, so that ``even`` and the report agree on what "even"
 # means.
 metrics = module("retime.measures.metrics")
+loops = module("retime.measures.loops")
 
 NAME = "even"
 VERB = "evened"
@@ -296,14 +297,16 @@ def _held(options: EvenOptions, keys: int) -> Any:
     return mask
 
 
-def _solve(group: Sequence[Track], options: EvenOptions) -> list[Evening | str]:
-    """:func:`retime.hermite.even.even_times` of tracks of one shape, together; a track whose
-    keys cannot be evened (too close for their magnitude) gets the reason instead."""
+def _solve(group: Sequence[Track], options: EvenOptions, cyclic: bool) -> list[Evening | str]:
+    """:func:`retime.hermite.even.even_times` of tracks of one shape, together (``cyclic``:
+    loops' leads, whose seam is a key like the others); a track whose keys cannot be evened
+    (too close for their magnitude) gets the reason instead."""
     kw = {
         "held": _held(options, group[0].keys),
         "rule": options.method,
         "ends": options.ends,
         "continuity": options.continuity,
+        "cyclic": cyclic,
     }
     try:
         e = solve(np.stack([t.times for t in group]), np.stack([t.values for t in group]), **kw)
@@ -634,11 +637,18 @@ def _even_leads(
     options: EvenOptions,
     frame: float,
     file_frame: float | None,
+    cyclic: bool = False,
 ) -> list[_Lead]:
     """Leads of one shape evened: their new times, then the speed CVs of all of them at once
     (the file's, the tangents' at the old times, the evened and, when snapping, the unsnapped
-    curve's), then each one's outcome and new track."""
-    kw = {"rule": options.method, "ends": options.ends, "continuity": options.continuity}
+    curve's), then each one's outcome and new track (``cyclic``: loops', with the seam's
+    tangents)."""
+    kw = {
+        "rule": options.method,
+        "ends": options.ends,
+        "continuity": options.continuity,
+        "cyclic": cyclic,
+    }
     found = [
         _new_times(t, e, options, frame, min_spacing(t, file_frame, options.fps))
         for t, e in zip(leads, solved, strict=True)
@@ -791,19 +801,19 @@ def plan(
     changed: dict[int, Track] = {}
     warps: list[Warp] = []
     _check_hold(tracks, options)
+    cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
     groups = _groups(tracks, options)
-    shapes: dict[tuple[int, ...], list[int]] = defaultdict(list)
+    shapes: dict[tuple[tuple[int, ...], bool], list[int]] = defaultdict(list)
     for group in groups:
         if group.lead is not None:
-            shapes[tracks[group.lead].values.shape].append(group.lead)
+            shapes[tracks[group.lead].values.shape, cyclic[group.lead]].append(group.lead)
     length = frame if frame is not None else 1.0 / options.fps
     evened_leads: dict[int, _Lead] = {}
-    for leads in shapes.values():
+    for (_, loop), leads in shapes.items():
         group_tracks = [tracks[i] for i in leads]
-        solved = _solve(group_tracks, options)
-        evened_leads.update(
-            zip(leads, _even_leads(group_tracks, solved, options, length, frame), strict=True)
-        )
+        solved = _solve(group_tracks, options, loop)
+        evened = _even_leads(group_tracks, solved, options, length, frame, loop)
+        evened_leads.update(zip(leads, evened, strict=True))
     for group in groups:
         if group.lead is None:
             for i in group.members:
@@ -823,7 +833,9 @@ def plan(
                         unchanged(f"{state} already even") if same else f"{state} not evened"
                     )
             continue
-        changed[group.lead] = evened.track
+        # a loop's tracks say so (USD: loop extrapolation), as smooth's and reduce's do
+        looped = cyclic[group.lead] and not evened.track.loop
+        changed[group.lead] = replace(evened.track, loop=True) if looped else evened.track
         label = f"{lead.target} {lead.path}"
         moved = [group.lead]
         for i in group.members:
@@ -835,7 +847,7 @@ def plan(
             if isinstance(warped, str):
                 reasons[i] = warped
                 continue
-            changed[i] = warped
+            changed[i] = replace(warped, loop=True) if looped and not warped.follows else warped
             moved.append(i)
             if warped.follows:  # no keys here: the writer moves the op's own
                 outcomes[i] = Warped(label)
