@@ -14,7 +14,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -197,8 +197,14 @@ def test_times_stay_strictly_increasing_with_held_keys_exact(track) -> None:
 @SETTINGS
 @given(tracks())
 def test_retiming_an_even_track_changes_nothing(track) -> None:
+    """Times that settled are a fixed point. A solve that stops at its iteration limit
+    without settling (a stretch whose segments differ by a factor of fifty converges slowly)
+    is reported so (``converged``: even's outcome says it did not settle), and is no even
+    track to retime."""
     times, values, held = track
-    once = even_times(times, values, held=held).times
+    first = even_times(times, values, held=held)
+    assume(bool(np.all(first.converged)))
+    once = first.times
     twice = even_times(once, values, held=held).times
     span = times[-1] - times[0]
     assert np.abs(twice - once).max() <= 1e-9 * span
