@@ -6,20 +6,14 @@ to override it), and with stdout a pipe for the full table."""
 
 from __future__ import annotations
 
-import fcntl
 import json
 import os
-import pty
 import re
-import struct
-import subprocess
-import termios
-import threading
 from pathlib import Path
 
 import pytest
 from conftest import MADE, MODELS
-from support.cli import RETIME, retime
+from support.cli import retime, run_in_pty
 
 RIGS = [
     MODELS / "CesiumMan/glTF-Binary/CesiumMan.glb",
@@ -33,37 +27,12 @@ CODE = re.compile(r"\[(\d+)\]")
 def on_terminal(args: list[object], columns: int, env_columns: str | None = None) -> str:
     """What retime prints on a pseudo-terminal ``columns`` wide (COLUMNS unset, or set to
     ``env_columns``), its lines joined by newlines."""
-    if RETIME is None:
-        pytest.fail("the 'retime' console script is not on PATH")
     env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
     if env_columns is not None:
         env["COLUMNS"] = env_columns
-    master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 50, columns, 0, 0))
-    chunks: list[bytes] = []
-
-    def drain() -> None:
-        while True:
-            try:
-                data = os.read(master, 65536)
-            except OSError:  # EIO: the child closed the terminal
-                return
-            if not data:
-                return
-            chunks.append(data)
-
-    reader = threading.Thread(target=drain, daemon=True)
-    reader.start()
-    try:
-        proc = subprocess.Popen(
-            [RETIME, *map(str, args)], stdin=slave, stdout=slave, stderr=slave, env=env
-        )
-    finally:
-        os.close(slave)
-    assert proc.wait(timeout=120) == 0
-    reader.join(timeout=30)
-    os.close(master)
-    return b"".join(chunks).decode("utf-8").replace("\r\n", "\n")
+    code, terminal, _ = run_in_pty([str(a) for a in args], Path.cwd(), columns=columns, env=env)
+    assert code == 0
+    return terminal.replace("\r\n", "\n")
 
 
 @pytest.mark.parametrize("rig", RIGS, ids=lambda p: p.stem)

@@ -129,16 +129,7 @@ def outputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 @pytest.fixture(scope="module")
 def addon_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("addon") / "retime_blender.zip"
-    run = subprocess.run(
-        [sys.executable, "-m", "retime.blender", "-o", str(path)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        check=False,
-    )
-    assert run.returncode == 0, run.stderr
-    return path
+    return bl.build_addon(tmp_path_factory.mktemp("addon") / "retime_blender.zip", ROOT)
 
 
 _PLAYED: dict[str, dict[Path, dict]] = {}

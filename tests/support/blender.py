@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -319,3 +320,17 @@ def addon_play(
         )
     docs = [json.loads(line) for line in lines]
     return AddonRun(docs[0], {Path(f): d for f, d in zip(files, docs[1:], strict=True)})
+
+
+def build_addon(path: Path, root: Path) -> Path:
+    """The add-on's zip at ``path``, built from the checkout ``root`` by the documented
+    command (``python -m retime.blender -o PATH``)."""
+    run = subprocess.run(
+        [sys.executable, "-m", "retime.blender", "-o", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=root,
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr
+    return path

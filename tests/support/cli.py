@@ -120,15 +120,23 @@ def without_seconds(value: Any) -> Any:
     return value
 
 
-def run_in_pty(args: list[str], cwd: Path, *, stdout_is_tty: bool = True) -> tuple[int, str, str]:
-    """Run retime with stderr (and stdout unless told) on a 120-column pseudo-terminal.
+def run_in_pty(
+    args: list[str],
+    cwd: Path,
+    *,
+    stdout_is_tty: bool = True,
+    columns: int = 120,
+    env: dict[str, str] | None = None,
+) -> tuple[int, str, str]:
+    """Run retime with stderr (and stdout unless told) on a pseudo-terminal ``columns``
+    wide, in the environment ``env`` (``None``: this one).
 
     Returns (exit code, what the terminal received, what a stdout pipe received).
     """
     if RETIME is None:
         pytest.fail("the 'retime' console script is not on PATH")
     master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, columns, 0, 0))
     chunks: list[bytes] = []
 
     def drain() -> None:
@@ -151,6 +159,7 @@ def run_in_pty(args: list[str], cwd: Path, *, stdout_is_tty: bool = True) -> tup
             stdout=slave if stdout_is_tty else subprocess.PIPE,
             stderr=slave,
             close_fds=True,
+            env=env,
         )
     finally:
         os.close(slave)
