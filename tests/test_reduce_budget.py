@@ -23,8 +23,9 @@ from support import reduce_play as rp
 import retime
 from retime.hermite import hermite_slopes
 from retime.measures import hierarchy as tree
+from retime.measures.baked import evenly_keyed
 from retime.operations import reduce
-from retime.operations.reduce import _evenly_keyed, ladder
+from retime.operations.reduce import ladder
 from retime.options import ReduceOptions
 from retime.track import CUBIC, LINEAR, STEP, Track
 
@@ -61,7 +62,7 @@ def test_float32_capture_times_are_baked(start):
     gaps = np.diff(times)
     if start >= 1024:  # the case the 0.1 % test alone misses
         assert np.mean(np.abs(gaps - np.median(gaps)) <= 1e-3 * np.median(gaps)) < 0.8
-    assert _evenly_keyed(Track("n", "translation", times, np.zeros((times.size, 3))))
+    assert evenly_keyed(Track("n", "translation", times, np.zeros((times.size, 3))))
 
 
 def test_scattered_and_shifted_keys_are_not_baked():
@@ -72,7 +73,7 @@ def test_scattered_and_shifted_keys_are_not_baked():
     # ten 1-frame and ten 3-frame intervals: the median (2 frames) is none of them
     one_or_three = np.cumsum(np.repeat([1, 3], 10)) / 24.0
     for times in (scattered, every_other_gap, one_or_three):
-        assert not _evenly_keyed(Track("n", "translation", times, np.zeros((times.size, 3))))
+        assert not evenly_keyed(Track("n", "translation", times, np.zeros((times.size, 3))))
 
 
 def test_float32_capture_far_from_zero_reduces_like_one_at_zero(tmp_path):

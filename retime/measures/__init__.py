@@ -6,6 +6,8 @@
   jumps, turning, key turns, bending energy, overshoot), each with the column that shows it;
 - :mod:`retime.measures.tangents`: authored cubic tangents against the tangent rule's;
 - :mod:`retime.measures.loops`: which clips are loops, the detection operations share.
+- :mod:`retime.measures.baked`: which tracks are baked (a key at every frame), the test
+  ``reduce`` and ``smooth`` share.
 - :mod:`retime.measures.hierarchy`: a node tree, and one world-space error budget split down
   its chains and measured on a result (``reduce --error object``).
 

@@ -33,6 +33,7 @@ from .._lazy import module
 from ..errors import name_options
 from ..hermite import evaluate
 from ..hermite.loops import seam_gap
+from ..measures.baked import evenly_keyed
 from ..options import ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
@@ -168,22 +169,6 @@ OUTCOME = Reduced
 #: the first run's, so it may move only this share of it (in practice: it stays as it is).
 SPARSE_TOLERANCE_SHARE = 0.01
 
-#: A track is baked when it has at least this many keys, and at least this share of its key
-#: intervals is one frame of one rate: either one and the same to 0.1 % (:data:`BAKED_SPREAD`),
-#: or both ends on the grid ``t0 + n / rate`` of the best-fitting rate to within
-#: :data:`BAKED_SNAP` of a frame, one frame apart.
-BAKED_MIN_KEYS = 8
-BAKED_SHARE = 0.8
-BAKED_SPREAD = 1e-3
-
-#: How far (a share of a frame) a key may be off the grid of its track's rate and still be a
-#: frame of it. Key times stored as float32 sit up to half a float32 step off their grid: at
-#: 37.5 Hz from 1024 s that is 2^-14 s, 0.23 % of a frame, and two such neighbours make
-#: intervals 0.46 % apart, which the 0.1 % test misses. A tenth of a frame is more than half
-#: a float32 step for times up to 2^15 s (9 hours) at 37.5 Hz, 2^13 s (2.3 hours) at
-#: 240 Hz, and still tells a key at every frame from keys set by hand between frames.
-BAKED_SNAP = 0.1
-
 #: How far below the default tolerance (of each property) the ladder of tolerances goes
 #: (:func:`ladder`): from a tenth of it up, a looser tolerance never gives more bytes.
 LADDER_FLOOR = 0.1
@@ -250,56 +235,6 @@ def motion(track: Track) -> tuple[Any, Any, Any]:
     if track.path == "rotation":
         values = values / np.linalg.norm(values, axis=1, keepdims=True)
     return times, values, is_key
-
-
-def _evenly_keyed(track: Track) -> bool:
-    """Whether the track looks baked: many keys, most of them one frame apart (an exporter's
-    key at every frame; a clip may still have a gap or two), which is what ``reduce`` is for.
-    A reduced or hand-keyed track has keys at scattered intervals.
-
-    Either test makes a track baked: most intervals equal to 0.1 %, or most intervals one
-    frame of the best-fitting grid (:func:`_on_frame_grid`), which survives key times rounded
-    to float32 far from zero."""
-    if track.keys < BAKED_MIN_KEYS:
-        return False
-    gaps = np.diff(track.times)
-    step = np.median(gaps)
-    if np.mean(np.abs(gaps - step) <= step * BAKED_SPREAD) >= BAKED_SHARE:
-        return True
-    return bool(step > 0 and np.mean(_on_frame_grid(track.times, step)) >= BAKED_SHARE)
-
-
-def _on_frame_grid(times: Any, step: float) -> Any:
-    """Per interval, whether both its keys are on the best-fitting frame grid, one frame apart.
-
-    Keys are snapped to frames of the mean of the intervals within two snaps of ``step`` (the
-    median interval), counted from the first key;
-    the grid ``a + b n`` is then fitted by least squares to the keys within
-    :data:`BAKED_SNAP` of a frame, so that the rate comes from the whole track and not from one
-    rounded interval, and the keys are snapped again to it, until no more keys join. A key is
-    on the grid when it is within :data:`BAKED_SNAP` of a frame of it.
-    """
-    t = np.asarray(times, dtype=np.float64)
-    gaps = np.diff(t)
-    # The mean of the intervals near the median: rounding errors cancel in it, and not in
-    # the median, which is one rounded interval.
-    near_step = gaps[np.abs(gaps - step) <= 2 * BAKED_SNAP * step]
-    if near_step.size == 0:  # an even count of intervals, the middle two far apart
-        return np.zeros(t.size - 1, dtype=bool)
-    a, b = t[0], float(np.mean(near_step))
-    count = 0
-    for _ in range(8):  # the grid grows from the first keys until it holds no more of them
-        frames = np.round((t - a) / b)
-        near = np.abs(t - a - frames * b) <= BAKED_SNAP * b
-        if np.count_nonzero(near) in (count, 1) or np.ptp(frames[near]) == 0:
-            break
-        count = np.count_nonzero(near)
-        b, a = np.polyfit(frames[near], t[near], 1)
-        if not b > 0:
-            return np.zeros(t.size - 1, dtype=bool)
-    frames = np.round((t - a) / b)
-    near = np.abs(t - a - frames * b) <= BAKED_SNAP * b
-    return near[:-1] & near[1:] & (np.diff(frames) == 1)
 
 
 def _bytes(track: Track) -> int:
@@ -816,7 +751,7 @@ def _plan(
     groups: dict[tuple[str, str, str, bool], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
         if reasons[i] is None:
-            baked = track.interpolation != CUBIC and _evenly_keyed(track)
+            baked = track.interpolation != CUBIC and evenly_keyed(track)
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
@@ -887,10 +822,10 @@ def _plan(
         metric, tolerance = options.of(track.path, meters_per_unit)
         if linear and metric == "angle" and fit.interpolation != STEP:
             # keys added where a player that blends components would stray from the slerp
-            share = 1.0 if _evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
+            share = 1.0 if evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
             fit = fitted[i] = _for_blending(fit, fitting.BLEND_SHARE * tolerance * share)
         outcomes[i] = Reduced(
-            every_frame=_evenly_keyed(track),
+            every_frame=evenly_keyed(track),
             keys_after=fit.keys,
             interpolation_after=fit.interpolation,
             max_error=options.in_units(track.path, fit.max_error, meters_per_unit),

@@ -1,0 +1,92 @@
+"""Whether a track is baked: keys one frame apart, an exporter's key at every frame.
+
+Two operations ask: ``reduce`` gives a baked track its whole tolerance (most intervals one
+frame: :data:`BAKED_SHARE`, a clip may have a gap or two), and ``smooth`` leaves a track
+keyed at *every* frame alone (every interval one frame: a share of 1), since every key is a
+sample of a curve no tangent rule can recover. Both use :func:`evenly_keyed`.
+
+An interval is one frame when it equals the median interval to :data:`BAKED_SPREAD`, or when
+both its keys sit on the best-fitting frame grid ``a + b n`` within :data:`BAKED_SNAP` of a
+frame, one frame apart (:func:`on_frame_grid`), which survives key times rounded to float32
+far from zero. Pure numpy.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .._lazy import module
+from ..track import Track
+
+np = module("numpy")
+
+#: A track is baked when it has at least this many keys, and at least this share of its key
+#: intervals is one frame of one rate: either one and the same to 0.1 % (:data:`BAKED_SPREAD`),
+#: or both ends on the grid ``t0 + n / rate`` of the best-fitting rate to within
+#: :data:`BAKED_SNAP` of a frame, one frame apart.
+BAKED_MIN_KEYS = 8
+BAKED_SHARE = 0.8
+BAKED_SPREAD = 1e-3
+
+#: How far (a share of a frame) a key may be off the grid of its track's rate and still be a
+#: frame of it. Key times stored as float32 sit up to half a float32 step off their grid: at
+#: 37.5 Hz from 1024 s that is 2^-14 s, 0.23 % of a frame, and two such neighbours make
+#: intervals 0.46 % apart, which the 0.1 % test misses. A tenth of a frame is more than half
+#: a float32 step for times up to 2^15 s (9 hours) at 37.5 Hz, 2^13 s (2.3 hours) at
+#: 240 Hz, and still tells a key at every frame from keys set by hand between frames.
+BAKED_SNAP = 0.1
+
+
+def evenly_keyed(track: Track, share: float = BAKED_SHARE) -> bool:
+    """Whether the track looks baked: at least :data:`BAKED_MIN_KEYS` keys, and at least
+    ``share`` of its intervals one frame of one rate (1.0: every one, a key at every frame).
+    A reduced or hand-keyed track has keys at scattered intervals.
+
+    Either test makes a track baked: that share of intervals equal to 0.1 %, or that share
+    one frame of the best-fitting grid (:func:`on_frame_grid`)."""
+    if track.keys < BAKED_MIN_KEYS:
+        return False
+    gaps = np.diff(track.times)
+    step = np.median(gaps)
+    if np.mean(np.abs(gaps - step) <= step * BAKED_SPREAD) >= share:
+        return True
+    return bool(step > 0 and np.mean(on_frame_grid(track.times, step)) >= share)
+
+
+def keyed_every_frame(track: Track) -> bool:
+    """Whether every key interval of ``track`` is one frame of its own rate
+    (:func:`evenly_keyed` with a share of 1): what ``smooth`` leaves alone."""
+    return evenly_keyed(track, 1.0)
+
+
+def on_frame_grid(times: Any, step: float) -> Any:
+    """Per interval, whether both its keys are on the best-fitting frame grid, one frame apart.
+
+    Keys are snapped to frames of the mean of the intervals within two snaps of ``step`` (the
+    median interval), counted from the first key;
+    the grid ``a + b n`` is then fitted by least squares to the keys within
+    :data:`BAKED_SNAP` of a frame, so that the rate comes from the whole track and not from one
+    rounded interval, and the keys are snapped again to it, until no more keys join. A key is
+    on the grid when it is within :data:`BAKED_SNAP` of a frame of it.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    gaps = np.diff(t)
+    # The mean of the intervals near the median: rounding errors cancel in it, and not in
+    # the median, which is one rounded interval.
+    near_step = gaps[np.abs(gaps - step) <= 2 * BAKED_SNAP * step]
+    if near_step.size == 0:  # an even count of intervals, the middle two far apart
+        return np.zeros(t.size - 1, dtype=bool)
+    a, b = t[0], float(np.mean(near_step))
+    count = 0
+    for _ in range(8):  # the grid grows from the first keys until it holds no more of them
+        frames = np.round((t - a) / b)
+        near = np.abs(t - a - frames * b) <= BAKED_SNAP * b
+        if np.count_nonzero(near) in (count, 1) or np.ptp(frames[near]) == 0:
+            break
+        count = np.count_nonzero(near)
+        b, a = np.polyfit(frames[near], t[near], 1)
+        if not b > 0:
+            return np.zeros(t.size - 1, dtype=bool)
+    frames = np.round((t - a) / b)
+    near = np.abs(t - a - frames * b) <= BAKED_SNAP * b
+    return near[:-1] & near[1:] & (np.diff(frames) == 1)
