@@ -185,6 +185,10 @@ class SmoothOptions:
         include_step: also smooth STEP (held) channels.
         keep_cubic: leave tracks that already have authored cubic tangents (glTF
             CUBICSPLINE, USD Hermite splines) as they are.
+        include_baked: also smooth tracks keyed at every frame. By default they are
+            unchanged: every key is a baked sample of a curve, and no tangent rule
+            through the samples is nearer that curve than the samples played linearly
+            (``reduce`` finds the keys behind them).
         loop: :data:`LOOP_MODES`: the tracks of a loop get the rule's tangent across the
             seam at both ends, and ``ends`` applies to open tracks only.
     """
@@ -223,6 +227,12 @@ class SmoothOptions:
         False,
         "keep the authored tangents of cubic tracks (glTF CUBICSPLINE, USD splines) "
         "instead of replacing them with the rule's",
+        group="what to smooth",
+    )
+    include_baked: bool = option(
+        False,
+        "smooth tracks keyed at every frame too (by default they are unchanged: every key "
+        "is a baked sample)",
         group="what to smooth",
     )
     loop: str = loop_option()

@@ -71,7 +71,11 @@ def test_results_in_input_order_whatever_finishes_first(tmp_path: Path) -> None:
     small = [MADE / "paper_uneven.gltf", MADE / "paper_experiment.gltf", BOX_GLB]
     finished = []
     batch = retime.smooth_files(
-        [big, *small], tmp_path / "out", jobs=2, on_result=lambda r: finished.append(r.input)
+        [big, *small],
+        tmp_path / "out",
+        jobs=2,
+        on_result=lambda r: finished.append(r.input),
+        include_baked=True,  # big.gltf is keyed at every frame: smooth it all the same
     )
     assert [f.input for f in batch.files] == [str(p) for p in [big, *small]]
     assert batch.failed == 0

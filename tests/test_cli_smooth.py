@@ -151,7 +151,10 @@ def test_in_place_on_a_copy_changes_the_animation_atomically(mixed: Mixed, tmp_p
             rewritten.add(Path(rel).suffix)
         if not rel.endswith(GLTF_SUFFIXES):
             check_usd_output(mixed.inputs / rel, tree / rel, old_tracks[key])
-            if any(t["changed"] and t["max_interval"] > 1 for t in old_tracks[key]):
+            # entry["changed"], not what inspect said before the run: a stage read after the
+            # layer it references was smoothed in place (-j 2 decides the order) finds that
+            # layer's tracks baked at every frame, which smooth leaves as they are.
+            if entry["changed"] and any(t["max_interval"] > 1 for t in old_tracks[key]):
                 assert after[rel] != before[rel], f"{rel} was not rewritten"
                 rewritten.add(Path(rel).suffix)
     assert rewritten >= {".gltf", ".glb", ".usda", ".usdz"}

@@ -36,8 +36,11 @@ def test_keep_cubic_leaves_cubic_tracks_alone_with_the_reason(tmp_path) -> None:
 
 
 def test_keep_cubic_still_smooths_linear_tracks() -> None:
-    # keyed at every frame: baked at two samples a frame, so that smoothing changes it
-    track = _translation(retime.inspect_file(USDA, keep_cubic=True, samples_per_frame=2))
+    # keyed at every frame: smoothed on request (include_baked), baked at two samples a frame,
+    # so that smoothing changes it
+    track = _translation(
+        retime.inspect_file(USDA, keep_cubic=True, samples_per_frame=2, include_baked=True)
+    )
     assert track.interpolation == "LINEAR" and track.changed
 
 

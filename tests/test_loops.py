@@ -243,7 +243,7 @@ def _assert_seamless(
 @pytest.mark.parametrize("ends", ["zero", "one-sided"])
 def test_smoothed_fox_plays_on_across_the_seam(tmp_path: Path, ends: str) -> None:
     out = tmp_path / "fox.glb"
-    proc = retime("smooth", FOX, "-o", out, "--ends", ends)
+    proc = retime("smooth", FOX, "-o", out, "--ends", ends, "--include-baked")
     assert proc.returncode == 0, proc.stderr
     seams = _seams(out)
     assert len(seams) == 3  # Survey, Walk, Run: the hips' translation
@@ -265,7 +265,7 @@ def test_loop_off_stops_at_the_seam(tmp_path: Path) -> None:
     """What retime did before loops, and still does with ``--loop off``: zero ends stop the
     motion dead at the seam."""
     out = tmp_path / "fox.glb"
-    assert retime("smooth", FOX, "-o", out, "--loop", "off").returncode == 0
+    assert retime("smooth", FOX, "-o", out, "--loop", "off", "--include-baked").returncode == 0
     assert all(s["seam_ratio"] < 0.01 for s in _seams(out))
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import MADE, MODELS
 
+from retime.operations.smooth import BAKED
 from retime.options import SmoothOptions
 from retime.report import (
     METRICS,
@@ -268,15 +269,27 @@ def test_a_missing_report_dependency_says_how_to_install_it(tmp_path, monkeypatc
 
 def test_not_reported_tracks_are_grouped_and_counted_by_animation():
     """The Fox's 60 rotation tracks left alone are one counted line per animation and reason,
-    naming the animation, not 60 identical lines; one track is "1 track"."""
+    naming the animation, not 60 identical lines; one track is "1 track". Two of its three
+    hip translations are keyed at every frame: one line each, saying why."""
     text = report_file(MODELS / "Fox" / "glTF-Binary" / "Fox.glb").to_text()
     _, _, rest = text.partition("not reported (")
     section = rest.split("\n\n")[0].splitlines()
-    assert section[0] == "60 tracks that smooth leaves alone):"
+    assert section[0] == "62 tracks that smooth leaves alone):"
     lines = section[1:]
     assert len(lines) == len(set(lines)) < 10, lines
+    baked = [ln for ln in lines if " translation of animation " in ln]
+    assert [ln.split(":")[0] for ln in baked] == [
+        "  b_Hip_01 translation of animation Survey",
+        "  b_Hip_01 translation of animation Walk",
+    ]
+    assert all(
+        ln.endswith(f": unchanged: {BAKED}".replace("{opt:include_baked}", "include_baked"))
+        for ln in baked
+    )
     counted = [
-        re.fullmatch(r"  (\d+) rotation tracks of animation (\w+): (.*)", ln) for ln in lines
+        re.fullmatch(r"  (\d+) rotation tracks of animation (\w+): (.*)", ln)
+        for ln in lines
+        if ln not in baked
     ]
     assert all(counted), lines
     assert sum(int(m[1]) for m in counted) == 60
@@ -284,3 +297,18 @@ def test_not_reported_tracks_are_grouped_and_counted_by_animation():
     assert {m[3] for m in counted} == {"rotation: quaternion keys are not smoothed by this rule"}
     box = report_file(MODELS / "BoxAnimated" / "glTF-Binary" / "BoxAnimated.glb").to_text()
     assert "not reported (1 track that smooth leaves alone):" in box
+
+
+def test_report_of_a_baked_file_says_why_and_shows_its_curves_on_request():
+    """CesiumMan is keyed at every frame: smooth leaves its translations as they are, so the
+    report draws none of them and says why; ``include_baked`` reports them as smooth would
+    then change them."""
+    src = MODELS / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
+    default = report_file(src)
+    assert default.tracks == []
+    assert "no track that smooth would change" in default.to_text()
+    why = "unchanged: " + BAKED.replace("{opt:include_baked}", "include_baked")
+    assert [s["path"] for s in default.skipped if s["reason"] == why] == ["translation"] * 19
+    asked = report_file(src, options=SmoothOptions(include_baked=True))
+    assert len(asked.tracks) == 19 and all(tm.curves for tm in asked.tracks)
+    assert asked.to_json()["options"]["include_baked"] is True

@@ -11,6 +11,7 @@ import zlib
 import numpy as np
 from conftest import MODELS
 
+from retime.options import SmoothOptions
 from retime.report import report_file, report_tracks
 from retime.report.drawing import drawn_samples
 from retime.report.html import render_html
@@ -30,7 +31,11 @@ def _stored(page: str, name: str) -> list[str]:
 
 
 def test_big_rig_page_stays_within_its_budget() -> None:
-    report = report_file(MODELS / "CesiumMan/glTF-Binary/CesiumMan.glb")
+    # include_baked: CesiumMan is keyed at every frame, and the report draws its 19 tracks only
+    # when asked to
+    report = report_file(
+        MODELS / "CesiumMan/glTF-Binary/CesiumMan.glb", options=SmoothOptions(include_baked=True)
+    )
     page = render_html(report)
     figures = _stored(page, r"retime-figure-\d+")
     assert len(figures) == len(report.tracks) == 19

@@ -56,8 +56,9 @@ def test_real_stage_spline(name, tmp_path):
     baked_out = tmp_path / ("baked" + src.suffix)
     untouched = fingerprint([src.parent])
     trusted = {"allow_outside_paths": True}  # usd-wg-assets' _common is a sibling folder
-    retime.smooth_file(src, spline_out, usd_output="spline", **trusted)
-    retime.smooth_file(src, baked_out, samples_per_frame=4, **trusted)
+    # include_baked: these stages are keyed at every frame, and the test is of the writing
+    retime.smooth_file(src, spline_out, usd_output="spline", include_baked=True, **trusted)
+    retime.smooth_file(src, baked_out, samples_per_frame=4, include_baked=True, **trusted)
     assert fingerprint([src.parent]) == untouched
 
     tracks = smoothed_tracks(src)

@@ -78,8 +78,13 @@ GLTF_CASES = {
     "object_sampled": "object_sampled.glb",
 }
 ALL_CASES = {**USD_CASES, **MORE_USD, **GLTF_CASES}
-#: The three ``smooth`` runs over the inputs, by output folder.
-RUNS = {"s4": ("--samples-per-frame", "4"), "s1": (), "spline": ("--usd-output", "spline")}
+#: The three ``smooth`` runs over the inputs, by output folder (--include-baked: most inputs
+#: are keyed at every frame, which smooth otherwise leaves as they are).
+RUNS = {
+    "s4": ("--samples-per-frame", "4", "--include-baked"),
+    "s1": ("--include-baked",),
+    "spline": ("--usd-output", "spline", "--include-baked"),
+}
 #: The armature evened by its root joint, one warp for the stage, baked at 4 samples a frame.
 EVEN_ROOT = "/root/Rig/Rig/RigAction[Root]"
 EVEN_ARGS = ("--warp", "animation", "--lead", EVEN_ROOT, "--samples-per-frame", "4")

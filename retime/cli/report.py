@@ -35,6 +35,7 @@ def _build_report(args: argparse.Namespace) -> Any:
         debug=args.debug,
         options=SmoothOptions(**_values(args, SmoothOptions)),
         progress=TrackBar() if show_bar else None,
+        name=flag,
     )
 
 

@@ -4,7 +4,11 @@ Key times and values stay exactly as they were; every chosen track becomes a cub
 track whose slopes come from :func:`retime.hermite.hermite_slopes`. A track that already has
 exactly those slopes (at the file's precision) is reported unchanged, so smoothing an output
 again changes nothing. So is a track no tangent rule can change: a constant one (every rule
-gives it zero slopes, and its curve stays that one value).
+gives it zero slopes, and its curve stays that one value). A track keyed at every frame of
+its own rate (:func:`retime.measures.baked.keyed_every_frame`) is unchanged too, unless
+``include_baked``: its keys are an exporter's samples of a curve, played at the frames they
+were taken at, and new tangents only bend the motion between frames; ``reduce`` is what
+finds the keys behind them.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from ..track import CUBIC, Track
 
 np = module("numpy")
 tangents = module("retime.measures.tangents")
+baked = module("retime.measures.baked")
 loops = module("retime.measures.loops")
 
 NAME = "smooth"
@@ -54,6 +59,12 @@ samples, bakes the curve at every frame and is readable by every USD build.
 #: Why a track whose keys all hold one value is unchanged: every rule gives it zero slopes,
 #: and its curve stays that one value.
 CONSTANT = "constant: every key holds the same value"
+
+#: Why a track keyed at every frame is unchanged (unless ``include_baked``).
+BAKED = (
+    "every key is a baked sample; retime reduce finds the keys behind them "
+    "({opt:include_baked} smooths it anyway)"
+)
 
 #: A curve's speed is continuous (C¹) when its largest relative speed jump at a key
 #: (:data:`retime.measures.metrics.SPEED_JUMP_MAX`) is at most this: float32 tangents
@@ -115,9 +126,15 @@ def _constant(track: Track) -> bool:
     return not (np.any(track.in_slopes) or np.any(track.out_slopes))
 
 
-def cannot_change(track: Track) -> Verdict | None:
-    """Why no tangent rule can change ``track`` (:data:`CONSTANT`), or ``None``."""
-    return unchanged(CONSTANT) if _constant(track) else None
+def cannot_change(track: Track, options: SmoothOptions) -> Verdict | None:
+    """Why ``smooth`` leaves ``track`` as it is whatever the rule: constant
+    (:data:`CONSTANT`), or keyed at every frame (:data:`BAKED`, unless
+    ``options.include_baked``); ``None`` if it smooths it."""
+    if _constant(track):
+        return unchanged(CONSTANT)
+    if not options.include_baked and baked.keyed_every_frame(track):
+        return unchanged(BAKED)
+    return None
 
 
 def skip_reason(track: Track, options: SmoothOptions) -> str | None:
@@ -223,7 +240,7 @@ def plan(
     reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
     for i, track in enumerate(tracks):
         if reasons[i] is None:
-            reasons[i] = cannot_change(track)
+            reasons[i] = cannot_change(track, options)
     chosen = [i for i, r in enumerate(reasons) if r is None]
     cyclic = loops.looping(tracks, options.loop, Tolerances(), meters_per_unit) if chosen else []
     smoothed = smooth_tracks(

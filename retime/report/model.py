@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..errors import name_options
 from ..formats import FORMATS, read
 from ..measures.curve import Curve
 from ..measures.metrics import METRICS, samples_per_segment
@@ -114,6 +115,7 @@ class FileReport:
                 "paths": list(o.paths),
                 "include_step": o.include_step,
                 "keep_cubic": o.keep_cubic,
+                "include_baked": o.include_baked,
             },
             "metrics": {
                 x.key: {
@@ -267,10 +269,12 @@ def report_file(
     options: SmoothOptions | None = None,
     limits: Limits | None = None,
     progress: Callable[[int, int], None] | None = None,
+    name: Callable[[str], str] = str,
 ) -> FileReport:
     """Read ``src`` and report every track that ``smooth`` would change under ``options``,
     with times in seconds whatever the file's time unit (``progress``: see
-    :func:`report_tracks`).
+    :func:`report_tracks`). The reasons of the tracks left alone call each option
+    ``name(api_name)`` (the command line passes its flags).
 
     Raises :class:`retime.errors.RetimeError` if the file cannot be read.
     """
@@ -284,7 +288,7 @@ def report_file(
         if reason is None:
             kept.append(track)
         else:
-            skipped.append(_skipped(track, reason))
+            skipped.append(_skipped(track, name_options(reason, name)))
     report = report_tracks(
         kept,
         source_name=str(path),

@@ -66,6 +66,9 @@ def _m(model: str, variant: str, name: str | None = None) -> str:
 
 SCALE = (("paths", ("translation", "scale")),)
 WEIGHTS = (("paths", ("weights",)),)
+#: The Khronos samples are baked (a key at every frame), which ``smooth`` leaves alone by
+#: default: these cases test the smoothing itself on real data, so they ask for it.
+BAKED = (("include_baked", True),)
 
 CASES = [
     Case("interp_gltf", _m("InterpolationTest", "glTF"), "interp/InterpolationTest.gltf"),
@@ -86,18 +89,23 @@ CASES = [
     Case("box_glb_to_gltf", _m("BoxAnimated", "glTF-Binary"), "box_glb_to_gltf/Box.gltf"),
     Case("box_gltf_to_glb", _m("BoxAnimated", "glTF"), "box_gltf_to_glb/Box.glb"),
     Case("box_embedded", _m("BoxAnimated", "glTF-Embedded"), "box_embedded/Box.gltf"),
-    Case("cesium", _m("CesiumMan", "glTF-Binary"), "cesium/CesiumMan.glb"),
-    Case("fox", _m("Fox", "glTF-Binary"), "fox/Fox.glb"),
-    Case("fox_gltf", _m("Fox", "glTF-Binary"), "fox_gltf/Fox.gltf"),
-    Case("rigged_simple", _m("RiggedSimple", "glTF"), "rigged_simple/RiggedSimple.gltf"),
-    Case("rigged_simple_glb", _m("RiggedSimple", "glTF-Binary"), "rigged_simple_glb/RS.glb"),
+    Case("cesium", _m("CesiumMan", "glTF-Binary"), "cesium/CesiumMan.glb", BAKED),
+    Case("fox", _m("Fox", "glTF-Binary"), "fox/Fox.glb", BAKED),
+    Case("fox_gltf", _m("Fox", "glTF-Binary"), "fox_gltf/Fox.gltf", BAKED),
+    Case("rigged_simple", _m("RiggedSimple", "glTF"), "rigged_simple/RiggedSimple.gltf", BAKED),
+    Case("rigged_simple_glb", _m("RiggedSimple", "glTF-Binary"), "rigged_simple_glb/RS.glb", BAKED),
     Case("rigged_figure", _m("RiggedFigure", "glTF-Binary"), "rigged_figure/RiggedFigure.glb"),
-    Case("morph_weights", _m("AnimatedMorphCube", "glTF"), "morph_weights/Morph.gltf", WEIGHTS),
+    Case(
+        "morph_weights",
+        _m("AnimatedMorphCube", "glTF"),
+        "morph_weights/Morph.gltf",
+        (*WEIGHTS, *BAKED),
+    ),
     Case(
         "morph_quantized",
         _m("AnimatedMorphCube", "glTF-Quantized"),
         "morph_quantized/Morph.gltf",
-        WEIGHTS,
+        (*WEIGHTS, *BAKED),
     ),
     Case("morph_default", _m("AnimatedMorphCube", "glTF-Binary"), "morph_default/Morph.glb"),
     Case("triangle", _m("AnimatedTriangle", "glTF"), "triangle/Triangle.gltf"),
@@ -127,7 +135,7 @@ CASES = [
     ),
     Case("sparse_anim", "synthetic/sparse.gltf", "sparse_anim/sparse.gltf"),
     Case("quantized", "synthetic/quantized.gltf", "quantized/quantized.glb", SCALE),
-    Case("resmooth_fox", "case:fox", "resmooth_fox/Fox.glb"),
+    Case("resmooth_fox", "case:fox", "resmooth_fox/Fox.glb", BAKED),
     Case(
         "resmooth_interp",
         "case:interp_step",
