@@ -278,10 +278,10 @@ def test_a_failed_write_keeps_the_previous_output(tmp_path, monkeypatch):
     ("name", "options"),
     [
         ("box_glb", []),  # .glb -> .glb
-        ("rigged_simple", []),  # .gltf + external .bin -> .gltf + .bin
+        ("rigged_simple", ["--include-baked"]),  # .gltf + external .bin -> .gltf + .bin
         ("box_embedded", []),  # data URI -> data URI
         ("every_all", ["--paths", "translation,scale", "--include-step"]),
-        ("morph_quantized", ["--paths", "weights"]),
+        ("morph_quantized", ["--paths", "weights", "--include-baked"]),
     ],
 )
 def test_cli_writes_what_the_api_writes(tmp_path, name, options):

@@ -160,9 +160,9 @@ def test_max_samples_bounds_baking_and_reading(tmp_path):
     samples = {str(t): f"({t}, 0, 0)" for t in range(0, 100, 10)}
     src = write_stage(tmp_path / "in", samples=samples)
     out = tmp_path / "out" / "o.usda"
-    line = refused(
-        src, out, "--max-samples", "50", says="more than --max-samples (50)", cwd=tmp_path
-    )
+    # --include-baked: its keys are evenly spaced (a key at every frame of their own rate)
+    limit = ("--max-samples", "50", "--include-baked")
+    line = refused(src, out, *limit, says="more than --max-samples (50)", cwd=tmp_path)
     assert "baking would write about 101 samples" in line
     # more keys than the limit: refused by the reader, for any command
     line = refused(
@@ -252,7 +252,7 @@ def full_disk(tmp_path):
 def test_a_full_disk_is_one_clear_line(tmp_path, full_disk, suffix):
     src = _long_stage(tmp_path / "in")
     out = full_disk / f"o{suffix}"
-    proc = retime("smooth", "-q", src, "-o", out, cwd=tmp_path)
+    proc = retime("smooth", "-q", src, "-o", out, "--include-baked", cwd=tmp_path)
     assert proc.returncode == 1
     lines = proc.stderr.splitlines()
     assert len(lines) == 1, proc.stderr

@@ -15,6 +15,7 @@ from conftest import ROOT
 from support import gltf_factory
 
 from retime.formats import read
+from retime.options import SmoothOptions
 from retime.report import METRICS, report_file, report_tracks
 from retime.track import LINEAR, Track
 
@@ -81,7 +82,9 @@ def test_same_motion_written_as_gltf_and_usd_measures_the_same(tmp_path) -> None
 def test_blender_fixtures_measure_the_same_up_to_float32_key_times() -> None:
     # glTF keeps key times as float32 (1/24 s is not exact); USD keeps exact time codes.
     # Before the conversion, bending differed by a factor of 24³.
-    gltf, usd = _values(report_file(GLB)), _values(report_file(USDA))
+    baked = SmoothOptions(include_baked=True)  # both are keyed at every frame
+    gltf = _values(report_file(GLB, options=baked))
+    usd = _values(report_file(USDA, options=baked))
     assert gltf.keys() == usd.keys()
     for name in gltf:
         for key in ("speed_cv", "turning_deg", "bending_energy", "overshoot"):

@@ -188,7 +188,7 @@ def test_skeleton_listing_names_what_is_kept(tmp_path):
 def test_blender_armature_joints_at_sub_frames(tmp_path):
     src = BLENDER / "armature.usda"
     out = tmp_path / "armature.usda"
-    result = smooth_json(src, out, "--samples-per-frame", "4")
+    result = smooth_json(src, out, "--samples-per-frame", "4", "--include-baked")
     joints = {k: t for k, t in tracks_of(src).items() if isinstance(t.source, JointSource)}
     assert {t["target"] for t in result["changed"]} == {k[0] for k in joints}
     assert "/root/Rig/Rig/RigAction[Root]" in {k[0] for k in joints}
@@ -359,7 +359,7 @@ def test_matrix_op_with_shear_and_non_uniform_scale(tmp_path):
 def test_blender_matrix_export_at_sub_frames(tmp_path):
     src = BLENDER / "object_mat.usda"
     out = tmp_path / "object_mat.usda"
-    result = smooth_json(src, out, "--samples-per-frame", "4")
+    result = smooth_json(src, out, "--samples-per-frame", "4", "--include-baked")
     assert [t["label"] for t in result["changed"]] == ["xformOp:transform"]
     (track,) = [t for t in read(src).tracks if isinstance(t.source, MatrixSource)]
     before, after = open_stage(src), open_stage(out)
@@ -440,8 +440,8 @@ def test_keyed_at_every_frame_is_unchanged_and_copied(tmp_path, name):
     assert result["unchanged"], "every translation track is reported unchanged"
     for track in result["unchanged"]:
         assert track["changed"] is False
-        assert track["reason"].startswith("unchanged: every key already is a baked sample")
-        assert "--samples-per-frame" in track["reason"] and "retime reduce" in track["reason"]
+        assert track["reason"].startswith("unchanged: every key is a baked sample")
+        assert "--include-baked" in track["reason"] and "retime reduce" in track["reason"]
     assert all(not t["reason"].startswith("unchanged") for t in result["skipped"])
 
 
@@ -452,9 +452,10 @@ def test_inspect_says_unchanged_before(tmp_path):
     by_label = {t["label"]: t for t in result["tracks"]}
     assert by_label["xformOp:translate"]["reason"].startswith("unchanged:")
     text = retime("inspect", BLENDER / "object.usda").stdout
-    assert "unchanged: every key already is a baked sample" in text
-    # at sub-frames the curve matters: inspect says smooth changes it
-    proc = retime("inspect", BLENDER / "object.usda", "--json", "--samples-per-frame", "2")
+    assert "unchanged: every key is a baked sample" in text
+    # asked to smooth it, at sub-frames the curve matters: inspect says smooth changes it
+    args = ("--samples-per-frame", "2", "--include-baked")
+    proc = retime("inspect", BLENDER / "object.usda", "--json", *args)
     (result,) = json.loads(proc.stdout)["files"]
     by_label = {t["label"]: t for t in result["tracks"]}
     assert by_label["xformOp:translate"]["reason"] is None
@@ -498,7 +499,7 @@ def test_nothing_changed_elsewhere_re_anchors_a_reference(tmp_path):
 def test_spline_output_leaves_matrix_and_joint_tracks_alone(tmp_path):
     for name in ("object_mat.usda", "armature.usda"):
         src = BLENDER / name
-        result = smooth_json(src, tmp_path / name, "--usd-output", "spline")
+        result = smooth_json(src, tmp_path / name, "--usd-output", "spline", "--include-baked")
         assert result["changed"] == []
         reasons = {t["reason"] for t in result["skipped"] if t["label"] != "rotations"}
         assert any(r.startswith("USD splines hold single numbers") for r in reasons), reasons
@@ -576,6 +577,6 @@ def test_dry_run_detail_says_unchanged_not_skip(tmp_path):
     lines = proc.stdout.splitlines()
     assert "would smooth 0 tracks, 1 unchanged, left 2 alone" in lines[0]
     (translate,) = [line for line in lines if "[xformOp:translate]" in line]
-    assert "[xformOp:translate]: unchanged: every key already is a baked sample" in translate
+    assert "[xformOp:translate]: unchanged: every key is a baked sample" in translate
     assert "skip:" not in translate
     assert not (tmp_path / "o.usda").exists()

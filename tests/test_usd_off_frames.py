@@ -125,7 +125,7 @@ def test_noisy_skeleton_and_op_are_unchanged_and_copied(tmp_path):
         ("/Rig/Mover", "xformOp:translate"),
     }
     for track in result["unchanged"]:
-        assert track["reason"].startswith("unchanged: every key already is a baked sample")
+        assert track["reason"].startswith("unchanged: every key is a baked sample")
     assert out.read_bytes() == src.read_bytes()
 
 
@@ -140,7 +140,7 @@ def test_inspect_says_the_noisy_tracks_are_unchanged(tmp_path):
 def test_noisy_stage_at_sub_frames_keeps_its_key_times(tmp_path):
     src = build_stage(tmp_path / "noisy.usdc")
     out = tmp_path / "out.usdc"
-    result = run("smooth", src, "-o", out, "--samples-per-frame", "2")
+    result = run("smooth", src, "-o", out, "--samples-per-frame", "2", "--include-baked")
     assert len(result["changed"]) == 3
     for prim, attr in (("/Rig/Anim", "translations"), ("/Rig/Mover", "xformOp:translate")):
         before, after = sample_times(src, prim, attr), sample_times(out, prim, attr)

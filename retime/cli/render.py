@@ -260,8 +260,13 @@ class _Legend:
         lines = []
         for text, code in self.codes.items():
             lead = f"  {code} "
+            # break_on_hyphens=False: a flag (--include-baked) is never split across lines
             lines += textwrap.wrap(
-                text, width, initial_indent=lead, subsequent_indent=" " * len(lead)
+                text,
+                width,
+                initial_indent=lead,
+                subsequent_indent=" " * len(lead),
+                break_on_hyphens=False,
             ) or [lead.rstrip()]
         return lines
 
