@@ -90,6 +90,23 @@ def test_most_frames_is_not_every_frame() -> None:
         assert smooth.plan([_track(times)], SmoothOptions()).reasons == [None]
 
 
+def test_hand_keys_spaced_evenly_are_keys_not_samples() -> None:
+    """Keys every 10 frames (glTF: 24 fps seconds; USD: the stage's frames) are an
+    animator's keys, evenly spaced: smoothed. Keys every frame of a 24 fps stage are
+    samples, and so are glTF keys 12 or more a second."""
+    every_tenth = np.arange(12) * 10 / 24.0
+    assert smooth.plan([_track(every_tenth)], SmoothOptions()).reasons == [None]
+    frames = np.arange(12) * 10.0  # time codes, a frame each: 10 frames apart
+    assert smooth.plan([_track(frames)], SmoothOptions(), frame=1.0).reasons == [None]
+    assert smooth.plan([_track(frames)], SmoothOptions(), frame=10.0).reasons == [
+        "unchanged: " + smooth.BAKED
+    ]
+    twelve_a_second = np.arange(24) / 12.0
+    assert smooth.plan([_track(twelve_a_second)], SmoothOptions()).reasons == [
+        "unchanged: " + smooth.BAKED
+    ]
+
+
 def test_usd_keyed_at_every_frame_is_unchanged_as_splines_too(tmp_path: Path) -> None:
     """USD's samples output already said so (baked at its own keys a curve is its keys);
     a spline output gives the same reason now, rather than splines through the samples."""

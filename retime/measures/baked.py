@@ -53,10 +53,22 @@ def evenly_keyed(track: Track, share: float = BAKED_SHARE) -> bool:
     return bool(step > 0 and np.mean(on_frame_grid(track.times, step)) >= share)
 
 
-def keyed_every_frame(track: Track) -> bool:
+#: The lowest rate at which keys at uniform intervals are samples of a bake, in a file
+#: without a frame rate (glTF's seconds): 12 a second, animation on twos at 24 fps. Hand
+#: keys spaced evenly but further apart are keys, which ``smooth`` is for.
+MIN_BAKED_RATE = 12.0
+
+
+def keyed_every_frame(track: Track, frame: float | None = None) -> bool:
     """Whether every key interval of ``track`` is one frame of its own rate
-    (:func:`evenly_keyed` with a share of 1): what ``smooth`` leaves alone."""
-    return evenly_keyed(track, 1.0)
+    (:func:`evenly_keyed` with a share of 1), and that rate is a frame rate: at most one
+    ``frame`` of the file (its length in the unit of the key times), or where the file has
+    no frame rate (``None``) at most ``1 / MIN_BAKED_RATE`` seconds. What ``smooth`` leaves
+    alone."""
+    if not evenly_keyed(track, 1.0):
+        return False
+    longest = frame if frame is not None else 1.0 / MIN_BAKED_RATE
+    return float(np.median(np.diff(track.times))) <= longest * (1.0 + BAKED_SNAP)
 
 
 def on_frame_grid(times: Any, step: float) -> Any:

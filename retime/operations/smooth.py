@@ -126,13 +126,17 @@ def _constant(track: Track) -> bool:
     return not (np.any(track.in_slopes) or np.any(track.out_slopes))
 
 
-def cannot_change(track: Track, options: SmoothOptions) -> Verdict | None:
+def cannot_change(
+    track: Track, options: SmoothOptions, frame: float | None = None
+) -> Verdict | None:
     """Why ``smooth`` leaves ``track`` as it is whatever the rule: constant
     (:data:`CONSTANT`), or keyed at every frame (:data:`BAKED`, unless
-    ``options.include_baked``); ``None`` if it smooths it."""
+    ``options.include_baked``; ``frame`` is the file's frame length, ``None`` without a
+    frame rate: :func:`retime.measures.baked.keyed_every_frame`); ``None`` if it smooths
+    it."""
     if _constant(track):
         return unchanged(CONSTANT)
-    if not options.include_baked and baked.keyed_every_frame(track):
+    if not options.include_baked and baked.keyed_every_frame(track, frame):
         return unchanged(BAKED)
     return None
 
@@ -235,12 +239,12 @@ def plan(
 
     Tangent rules are invariant to scale, so the scene's unit matters only to tell loops
     (:func:`retime.measures.loops.looping`, with the default tolerances), and its frame
-    rate not at all. The tracks of a loop get the rule's tangent across the seam at both
-    ends."""
+    rate only to tell a track keyed at every frame. The tracks of a loop get the rule's
+    tangent across the seam at both ends."""
     reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
     for i, track in enumerate(tracks):
         if reasons[i] is None:
-            reasons[i] = cannot_change(track, options)
+            reasons[i] = cannot_change(track, options, frame)
     chosen = [i for i, r in enumerate(reasons) if r is None]
     cyclic = loops.looping(tracks, options.loop, Tolerances(), meters_per_unit) if chosen else []
     smoothed = smooth_tracks(
