@@ -40,6 +40,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .._lazy import module
+from ..hermite import evaluate
+from ..hermite.playback import slerp
 
 np = module("numpy")
 
@@ -279,25 +281,12 @@ def sample(
     elif interpolation == "STEP":
         out = v[np.clip(np.searchsorted(t, at, side="right") - 1, 0, t.size - 1)]
     elif interpolation == "CUBICSPLINE":
-        from ..hermite import evaluate
-
         out, _ = evaluate(t, v, in_slopes, out_slopes, at)
     else:
         i = np.clip(np.searchsorted(t, at, side="right") - 1, 0, t.size - 2)
-        u = ((at - t[i]) / (t[i + 1] - t[i]))[:, None]
+        u = (at - t[i]) / (t[i + 1] - t[i])
         a, b = v[i], v[i + 1]
-        if rotation:
-            dot = np.sum(a * b, axis=1, keepdims=True)
-            b = np.where(dot < 0, -b, b)
-            dot = np.abs(dot).clip(max=1.0)
-            phi = np.arccos(dot)
-            small = phi < 1e-6
-            sin = np.where(small, 1.0, np.sin(phi))
-            wa = np.where(small, 1 - u, np.sin((1 - u) * phi) / sin)
-            wb = np.where(small, u, np.sin(u * phi) / sin)
-            out = wa * a + wb * b
-        else:
-            out = a + u * (b - a)
+        out = slerp(a, b, u) if rotation else a + u[:, None] * (b - a)
     if rotation:
         out = out / np.linalg.norm(out, axis=1, keepdims=True)
     return out
