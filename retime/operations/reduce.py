@@ -299,7 +299,7 @@ def _fit_group(
                 samples, tolerance, max_bytes, candidates=candidates, **kw, **ties
             )
         else:
-            found = _below(
+            found = fitting.smaller_than(
                 fitting.fit_linear_many(samples, tolerance, candidates=candidates, **kw), max_bytes
             )
         return [
@@ -318,7 +318,7 @@ def _fit_group(
                 fit = fitting.best_fit(times, values, tolerance, candidates=mask, **kw, **tie)
             else:
                 fit = fitting.fit_linear(times, values, tolerance, candidates=mask, **kw)
-            (fit,) = _below([fit], None if max_bytes is None else [max_bytes[k]])
+            (fit,) = fitting.smaller_than([fit], None if max_bytes is None else [max_bytes[k]])
             fits.append(
                 _against(fit, original, (times, values, mask), metric, tolerance, kw["stored_as"])
             )
@@ -333,13 +333,6 @@ def _fit_group(
         except ValueError as exc:  # keys no curve can be fitted to (inf, zero quaternions)
             fits.append(f"cannot be reduced: {str(exc).replace('`', '')}")
     return fits
-
-
-def _below(fits: Sequence[Fit], max_bytes: Sequence[int | None] | None) -> list[Fit | None]:
-    """``fits``, each ``None`` where it is not smaller than its ``max_bytes``."""
-    if max_bytes is None:
-        return list(fits)
-    return [f if m is None or f.bytes < m else None for f, m in zip(fits, max_bytes, strict=True)]
 
 
 def _against(

@@ -57,6 +57,7 @@ from .api import (
     fit_linear_many,
     fit_rule,
     fit_rule_many,
+    smaller_than,
 )
 from .batch import BLOCK_SAMPLES
 from .blending import BLEND_SHARE, split_for_blending
@@ -86,6 +87,7 @@ __all__ = [
     "fit_rule_many",
     "player_error",
     "rotation_angle",
+    "smaller_than",
     "solve_tridiagonal",
     "split_for_blending",
 ]

@@ -311,8 +311,7 @@ def best_fit_below(
         if candidates is not None and any(c is not None for c in candidates):
             raise ValueError("`candidates` does not apply to a STEP input")
         steps = [collapse_step(t, v, metric=metric, stored_as=stored_as) for t, v in tracks]
-        limits = max_bytes or [None] * len(steps)
-        return [f if m is None or f.bytes < m else None for f, m in zip(steps, limits, strict=True)]
+        return smaller_than(steps, max_bytes)
     widths = [np.shape(v)[1] if np.ndim(v) == 2 else 1 for _, v in tracks]
     problem: ToleranceError | None = None
     try:
@@ -361,6 +360,14 @@ def best_fit_below(
         # min keeps the first of equal sizes: LINEAR comes first
         best.append(min(choices, key=lambda f: f.bytes) if choices else None)
     return best
+
+
+def smaller_than(fits: Sequence[Fit], max_bytes: Sequence[int | None] | None) -> list[Fit | None]:
+    """``fits``, each ``None`` where it is not smaller than its ``max_bytes`` (``None``: any
+    size), as :func:`best_fit_below` gives them."""
+    if max_bytes is None:
+        return list(fits)
+    return [f if m is None or f.bytes < m else None for f, m in zip(fits, max_bytes, strict=True)]
 
 
 def _keys_below(
