@@ -317,12 +317,15 @@ def selection_reason(
 ) -> str | None:
     """Why a track is not among those an operation was asked to change, or ``None``.
 
-    The reasons every operation shares: what the reader could not make a curve of, a path
-    not chosen, STEP keys unless asked for, a single key. ``verb`` is the operation's
+    The reasons every operation shares: what the reader could not make a curve of, a track
+    only ``reduce`` changes (:attr:`Track.reduce_only`) to any other, a path not chosen,
+    STEP keys unless asked for, a single key. ``verb`` is the operation's
     name, for the hint on STEP keys.
     """
     if track.unsupported:
         return track.unsupported
+    if track.reduce_only and verb != "reduce":
+        return track.reduce_only
     if track.path not in paths:
         if track.path == "pointer":  # glTF's KHR_animation_pointer: no --paths selects it
             return "KHR_animation_pointer channels are kept as they are"

@@ -106,6 +106,10 @@ class Track:
             as a loop's (``retime.measures.loops``), or its file says it repeats (a USD
             spline with loop extrapolation). A writer that can say so does (USD: loop
             extrapolation).
+        reduce_only: why the operations other than ``reduce`` leave this track as it is, for
+            a track only ``reduce`` changes (a USD SkelAnimation's joint rotations, scales and
+            blend shape weights: their arrays share one set of sample times, reduced together),
+            else ``None``.
     """
 
     target: str
@@ -124,6 +128,7 @@ class Track:
     follows: bool = False
     slopes_written_as: str | None = None
     loop: bool = False
+    reduce_only: str | None = None
 
     @property
     def key_times(self) -> NDArray[np.floating]:

@@ -738,6 +738,8 @@ def _warped(track: Track, warp: TimeWarp, tolerance: float, gap: float) -> Track
     :meth:`retime.options.Tolerances.of`: radians), no two closer than ``gap``."""
     if track.unsupported:
         return track if track.follows else track.unsupported
+    if track.reduce_only:
+        return track.reduce_only
     if track.keys < 2:
         return "single key"
     keys = warp_keys(

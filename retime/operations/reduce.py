@@ -46,6 +46,7 @@ loops = module("retime.measures.loops")
 fitting = module("retime.hermite.fit")
 
 tree = module("retime.measures.hierarchy")
+shared_samples = module("retime.operations.shared_samples")
 
 if TYPE_CHECKING:
     from ..hermite.fit import Fit
@@ -741,9 +742,11 @@ def _plan(
     reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
     ]
+    # tracks a file stores at one set of times (a USD SkelAnimation): reduced together
+    shared = shared_samples.plan_shared(tracks, reasons, options, meters_per_unit, hierarchy)
     groups: dict[tuple[str, str, str, bool], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
-        if reasons[i] is None:
+        if reasons[i] is None and i not in shared:
             baked = track.interpolation != CUBIC and evenly_keyed(track)
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
@@ -845,6 +848,22 @@ def _plan(
         )
     for i in fitted.keys() - changed.keys():
         reasons[i] = unchanged("already sparse: no smaller representation within the tolerance")
+    for i, result in shared.items():
+        new = result.track
+        if new is None:
+            reasons[i] = result.reason
+            continue
+        track = tracks[i]
+        outcomes[i] = Reduced(
+            every_frame=evenly_keyed(track),
+            keys_after=new.keys,
+            interpolation_after=new.interpolation,
+            max_error=options.in_units(track.path, result.max_error, meters_per_unit),
+            bytes_before=_bytes(track),
+            bytes_after=_bytes(new),
+            object_error=result.object_error,
+        )
+        changed[i] = new
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
 
 

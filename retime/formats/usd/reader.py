@@ -129,6 +129,7 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
         meters_per_unit=_meters_per_unit(stage, path),
         seconds_per_unit=1.0 / document.time_codes_per_second,
         frames_per_second=document.frames_per_second,
+        hierarchy=skeleton.hierarchy_of(tracks),
     )
 
 

@@ -63,6 +63,7 @@ from .model import (
 )
 from .options import UsdOutput
 from .package import Entry, read_entries, write_package
+from .skeleton import ElementSource, SkelArrays
 from .stage import guarded, quiet, root_spec_path
 from .text import one_line
 
@@ -128,7 +129,7 @@ def leaves_alone(asset: Asset, plan: Plan, output: UsdOutput) -> list[str | None
                 reasons[i] = RETIMED_JOINTS
     if output.usd_output == "spline":
         for i, track in enumerate(changed):
-            if isinstance(track.source, MatrixSource | JointSource):
+            if isinstance(track.source, MatrixSource | JointSource | ElementSource):
                 reasons[i] = reasons[i] or SCALAR_SPLINES
         _still_arrays(asset, changed, reasons)
         return reasons
@@ -161,11 +162,11 @@ def leaves_alone(asset: Asset, plan: Plan, output: UsdOutput) -> list[str | None
     return reasons
 
 
-#: Why a joint or a matrix op is not reduced to fewer time samples of its own.
+#: Why a matrix op is not reduced to fewer time samples of its own (a SkelAnimation's
+#: joints are, all together: :mod:`retime.operations.shared_samples`).
 SHARED_TIMES = (
-    "kept as it is: its sample times are shared (a SkelAnimation's joints have one set, a "
-    "matrix op's rotation and scale keep theirs), so fewer keys of its translation would be "
-    "no fewer samples"
+    "kept as it is: its sample times are shared (a matrix op's rotation and scale keep "
+    "theirs), so fewer keys of its translation would be no fewer samples"
 )
 #: Why held keys are not written as time samples.
 HELD_SAMPLES = (
@@ -178,7 +179,7 @@ def _shared_times(changed: Sequence[Track], reasons: list[str | None]) -> None:
     """With ``keys_only`` (``reduce``'s fewest samples): the tracks whose keys cannot be
     their own samples, :data:`SHARED_TIMES` and :data:`HELD_SAMPLES`."""
     for i, track in enumerate(changed):
-        if isinstance(track.source, MatrixSource | JointSource):
+        if isinstance(track.source, MatrixSource):
             reasons[i] = reasons[i] or SHARED_TIMES
         elif track.interpolation == STEP:
             reasons[i] = reasons[i] or HELD_SAMPLES
@@ -290,6 +291,8 @@ class _Author:
         self.order_edits: dict[str, dict[str, list[str]]] = {}
         # per joint array, its baked joints: (index, track, times, between, between_values)
         self.joints: dict[ArraySource, list[tuple[int, Track, Any, Any, Any]]] = {}
+        # per SkelAnimation reduced to fewer shared samples, their times
+        self.shared: dict[SkelArrays, np.ndarray] = {}
         #: attribute paths whose every time sample is at a finite time (see _author_samples)
         self.finite: set[Sdf.Path] = set()
 
@@ -316,8 +319,13 @@ class _Author:
         With ``keys_only`` a LINEAR track's keys are its samples, without the frame grid:
         they are the fewest samples within tolerance already (``reduce``'s). Not for a
         joint, whose array's joints share their sample times, nor a matrix op, whose other
-        rows keep theirs: those are sampled on the frame grid, on the LINEAR curve.
+        rows keep theirs: those are sampled on the frame grid, on the LINEAR curve. But
+        the joints of a SkelAnimation that ``reduce`` gave fewer shared samples
+        (:mod:`retime.operations.shared_samples`) have them as their keys: every array of
+        the animation is written at those times (:meth:`_write_shared`).
         """
+        if keys_only:
+            tracks = [t for t in tracks if not self._shares(t)]
         as_keys = [
             keys_only
             and t.interpolation == LINEAR
@@ -363,6 +371,29 @@ class _Author:
             assert result is not None  # bake_times_stacked yields every row once
             self._samples(track, *result, new_keys=own)
         self._write_arrays()
+        self._write_shared()
+
+    def _shares(self, track: Track) -> bool:
+        """Note the sample times of a track whose SkelAnimation ``reduce`` gave fewer shared
+        samples (its LINEAR keys are them); whether it is one."""
+        animation = getattr(track.source, "animation", None)
+        if not isinstance(animation, SkelArrays) or track.interpolation != LINEAR:
+            return False
+        times = self.shared.setdefault(animation, track.times)
+        assert np.array_equal(times, track.times)  # one set of times for the animation
+        return True
+
+    def _write_shared(self) -> None:
+        """Author every animated array of each SkelAnimation of :attr:`shared` at its new
+        sample times: its own samples there, bit for bit (the times are some of its own)."""
+        for animation, times in self.shared.items():
+            for array in animation.arrays:
+                rows = np.searchsorted(array.times, times)
+                assert np.array_equal(array.times[rows], times)
+                stored = array.samples[rows].astype(DTYPES[array.precision])
+                values = [_array_value(array.attr, array.precision, row) for row in stored]
+                path = _attr_path(array.prim, array.attr, array.root_spec)
+                self._author_samples(path, array.type_name, times, values, False)
 
     def _as_cubic(self, track: Track) -> Track:
         """``track`` as the cubic Hermite track of the same motion, for baking: LINEAR keys
@@ -620,6 +651,21 @@ class _Author:
                 order.extend(prefix + n for n in edits.get(name, [name]))
             orders.append((path, order))
         return orders
+
+
+#: The Vt array of each SkelAnimation array other than the vectors, by precision.
+_QUAT_ARRAYS = {"double": Vt.QuatdArray, "float": Vt.QuatfArray, "half": Vt.QuathArray}
+
+
+def _array_value(attr: str, precision: str, row: np.ndarray) -> object:
+    """One sample of a SkelAnimation array from ``(elements, components)`` numbers: vectors,
+    quaternions from ``(x, y, z, w)`` (numpy's order of a Gf quaternion's memory), or one
+    weight per blend shape."""
+    if attr == "rotations":
+        return _QUAT_ARRAYS[precision].FromNumpy(row)
+    if attr == "blendShapeWeights":
+        return Vt.FloatArray.FromNumpy(np.ascontiguousarray(row[:, 0]))
+    return _VEC3_ARRAYS[precision].FromNumpy(row)
 
 
 def _attr_path(prim: str, attr: str, root_spec: str | None) -> Sdf.Path:
