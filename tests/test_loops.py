@@ -557,12 +557,11 @@ def test_blender_walk_cycle_is_a_loop_in_every_export() -> None:
     assert proc.returncode == 0, proc.stderr
     for doc in json.loads(proc.stdout)["files"]:
         assert doc["loop"] and all(doc["loop"]), doc["input"]
-    # USD: the joints' rotations are kept as they are, unread, so the stage is not known to
-    # close; --loop on says it does
+    # USD: the joints' rotations are read, and close with the rig's translation
     (usd,) = json.loads(retime("inspect", WALK_USD, "--json").stdout)["files"]
+    assert usd["loop"] and all(usd["loop"])
+    (usd,) = json.loads(retime("inspect", WALK_USD, "--json", "--loop", "off").stdout)["files"]
     assert not any(usd["loop"])
-    (usd,) = json.loads(retime("inspect", WALK_USD, "--json", "--loop", "on").stdout)["files"]
-    assert all(usd["loop"])
 
 
 @needs_node
@@ -588,12 +587,13 @@ def test_blender_walk_cycle_smoothed_and_reduced_plays_on_across_the_seam(tmp_pa
 
 
 def test_blender_walk_cycle_usd_splines_loop(tmp_path: Path) -> None:
-    """Blender's USD export, reduced as a loop: the rig's translate splines loop (pxr plays
+    """Blender's USD export, reduced as a loop (found by ``--loop auto``: the joints'
+    rotations close with the rig's translation): the rig's translate splines loop (pxr plays
     them on past frame 25), one value and one slope at the seam."""
     from pxr import Usd
 
     out = tmp_path / "walk.usda"
-    proc = retime("reduce", WALK_USD, "-o", out, "--json", "--loop", "on", "--usd-output", "spline")
+    proc = retime("reduce", WALK_USD, "-o", out, "--json", "--usd-output", "spline")
     assert proc.returncode == 0, proc.stderr
     stage = Usd.Stage.Open(str(out))
     attrs = [a for a in stage.GetPrimAtPath("/root/Walker").GetAttributes() if a.HasSpline()]

@@ -261,7 +261,7 @@ def test_one_warp_for_the_stage_moves_the_whole_skeleton_animation(tmp_path):
     )
     # a warp per joint: the joints share their times, so none is retimed
     result = api.even_file(src, tmp_path / "per_joint.usda", warp="joint")
-    (hip,) = [t for t in result.tracks if t.target == "/Rig/Anim[Hip]"]
+    (hip,) = [t for t in result.tracks if t.target == "/Rig/Anim[Hip]" and t.path == "translation"]
     assert not hip.changed and "only one warp for all of them" in hip.reason
     kept = open_stage(tmp_path / "per_joint.usda")
     assert kept.GetPrimAtPath("/Rig/Anim").GetAttribute("rotations").GetTimeSamples() == list(old)
@@ -314,7 +314,7 @@ def test_blender_armature_evened_by_its_root_joint(tmp_path):
     joints = {t.target: t for t in read(src).tracks if isinstance(t.source, JointSource)}
     changed = {t.target for t in result.tracks if t.changed}
     assert set(joints) <= changed and "/root/Rig/Rig/RigAction" in changed
-    (lead,) = [t for t in result.tracks if t.target == root]
+    (lead,) = [t for t in result.tracks if t.target == root and t.path == "translation"]
     old, new = joints[root].times, np.asarray(lead.outcome["times_after"])
     stage = open_stage(out)
     anim = stage.GetPrimAtPath("/root/Rig/Rig/RigAction")
@@ -508,11 +508,17 @@ def test_spline_output_leaves_matrix_and_joint_tracks_alone(tmp_path):
 
 @pytest.mark.parametrize(
     ("output", "why"),
-    [("spline", "USD splines hold single numbers"), ("samples", "sample times are shared")],
+    [
+        ("spline", "USD splines hold single numbers"),
+        ("samples", "no fewer shared samples within the tolerance"),
+    ],
 )
 def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path, output, why):
-    """Joints share their array's sample times: neither splines nor fewer samples of their
-    own; a translate op is reduced either way."""
+    """Joints share their array's sample times: no splines, and no fewer samples of their
+    own (tests/test_usd_skel_reduce.py: fewer for all of them, within a looser tolerance:
+    Blender's Bezier curves need every frame's linear sample at 0.1 mm and 0.05°); a
+    translate op is reduced either way."""
+    looser = ("--tolerance", "0.01", "--angle-tolerance", "1") if output == "spline" else ()
     proc = retime(
         "reduce",
         BLENDER / "armature.usda",
@@ -521,11 +527,14 @@ def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path, output, 
         "--json",
         "--usd-output",
         output,
+        *looser,
     )
     assert proc.returncode == 0, proc.stderr
     (result,) = json.loads(proc.stdout)["files"]
-    joints = [t for t in result["skipped"] if t["label"] == "translations"]
-    assert joints and all(why in t["reason"] for t in joints), joints
+    kept = result["skipped"] + result.get("unchanged", [])
+    joints = [t for t in kept if t["label"] in ("translations", "rotations")]
+    joints = [t for t in joints if "[" in t["target"]]
+    assert len(joints) == 6 and all(why in t["reason"] for t in joints), joints
     assert not result["changed"]
     proc = retime(
         "reduce",
