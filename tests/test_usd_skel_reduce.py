@@ -18,7 +18,6 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 from support.cli import assert_no_traceback, retime
 
 from retime.formats.usd import read
-from retime.operations.shared_samples import Channel, deviation, fewest_times, play
 
 BLENDER = Path(__file__).resolve().parent.parent / "fixtures" / "blender"
 ARMATURE = BLENDER / "armature.usda"
@@ -110,6 +109,8 @@ def test_pxr_plays_quaternion_arrays_by_slerp_and_vectors_by_lerp(tmp_path):
     each quaternion of a ``quatf[]`` by slerp the shorter way round (not a normalised lerp:
     through 160 degrees the two differ by 5 degrees), each vector of a ``float3[]`` and
     ``half3[]`` and each weight by lerp; ``AnimQuery`` plays the same."""
+    from retime.operations.shared_samples import play
+
     src = build_stage(tmp_path / "s.usda", turn=False)
     stage, query = anim_query(src, "/Rig/Anim")
     anim = stage.GetPrimAtPath("/Rig/Anim")
@@ -348,6 +349,8 @@ def test_fewest_times_keeps_every_sample_within_tolerance(rotation):
     """Every sample played from the kept ones is within its element's tolerance, the first
     and last are kept, and a motion that bends everywhere needs more samples the tighter
     the tolerance."""
+    from retime.operations.shared_samples import Channel, deviation, fewest_times, play
+
     rng = np.random.default_rng(7)
     t = np.cumsum(rng.uniform(0.5, 1.5, 80))
     if rotation:

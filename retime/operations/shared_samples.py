@@ -112,7 +112,8 @@ def _holds(times: Any, channels: Sequence[Channel], i: int, j: int) -> bool:
             ).reshape(inner.shape)
         else:
             played = a + u[:, None, None] * (b - a)
-        if (deviation(played, inner, channel.rotation) > channel.tolerances).any():
+        # not ``> tolerance``: a deviation that is nan (a zero quaternion) fails too
+        if not (deviation(played, inner, channel.rotation) <= channel.tolerances).all():
             return False
     return True
 
