@@ -14,10 +14,10 @@ samples of a ``quatf[]`` gives ``GfSlerp`` of each element (measured at sub-fram
 ``float3[]`` or ``half3[]`` the component-wise lerp.
 
 The kept samples are original samples, bit for bit (no new values: nothing to round). Between
-two original samples both the original playback and the reduced one are straight (lerp) or
-on one great circle (slerp), so their difference is largest at an original sample, where
-:func:`fewest_times` checks it: the tolerance holds at every moment, not only at the samples
-(for rotations up to slerp's bend off the chord, which both playbacks share).
+two original samples both the original playback and the reduced one are straight (lerp), so
+their difference is largest at an original sample, where :func:`fewest_times` checks it: the
+tolerance holds at every moment, not only at the samples. For rotations (two slerp arcs at
+their own rates) that holds to second order in the angle between samples.
 
 The search (:func:`fewest_times`) is greedy: from each kept sample, the farthest later one
 whose segment keeps every channel within tolerance at every sample between. It is found by
