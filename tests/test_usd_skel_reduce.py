@@ -368,3 +368,71 @@ def test_fewest_times_keeps_every_sample_within_tolerance(rotation):
         assert (deviation(play(t, kept, v, rotation), v, rotation) <= tolerances).all()
         counts.append(kept.size)
     assert counts[0] < counts[1] < counts[2] <= t.size
+
+
+def _shared_tracks(path: Path) -> list:
+    return [t for t in read(path).tracks if getattr(t.source, "shared_samples", None)]
+
+
+def _channels(tracks: list, angle: float, distance: float) -> list:
+    from retime.operations.shared_samples import Channel
+
+    return [
+        Channel(
+            t.values[:, None, :],
+            np.array([math.radians(angle) if t.path == "rotation" else distance]),
+            t.path == "rotation",
+        )
+        for t in tracks
+    ]
+
+
+@pytest.mark.parametrize(
+    ("name", "angle", "distance"), [("armature", 1.0, 0.01), ("walk", 2.0, 0.02)]
+)
+def test_fewest_times_is_the_fewest_on_blender_exports(name, angle, distance):
+    """The greedy search keeps as few samples as the exact shortest path over every
+    segment that holds (each checked as the search checks it)."""
+    from retime.operations.shared_samples import _holds, fewest_times
+
+    tracks = _shared_tracks(BLENDER / f"{name}.usda")
+    times = tracks[0].times
+    channels = _channels(tracks, angle, distance)
+    fewest = [1] + [0] * (times.size - 1)
+    for j in range(1, times.size):
+        fewest[j] = min(fewest[i] + 1 for i in range(j) if _holds(times, channels, i, j))
+    assert fewest_times(times, channels).size == fewest[-1] < times.size
+
+
+def test_fewer_samples_as_the_tolerance_grows():
+    """On Blender's armature a looser tolerance never keeps more shared samples."""
+    from retime.operations.shared_samples import fewest_times
+
+    tracks = _shared_tracks(ARMATURE)
+    counts = [
+        fewest_times(tracks[0].times, _channels(tracks, 100 * d, d)).size
+        for d in (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2)
+    ]
+    assert counts == sorted(counts, reverse=True) and counts[0] > counts[-1]
+
+
+def test_blender_walk_joints_come_back_at_their_authored_frames(tmp_path):
+    """Blender's USD walk (every bone keyed at frames 1, 7, 13, 19 and 25, sampled at every
+    frame): within 5 degrees and 5 cm its joints come back at exactly those five frames, the
+    first and last samples equal (the cycle closes), and pxr plays every joint within the
+    tolerance at every quarter frame."""
+    src = BLENDER / "walk.usda"
+    out = tmp_path / "walk.usda"
+    reduce_json(src, out, "--tolerance", "0.05", "--angle-tolerance", "5")
+    stage = Usd.Stage.Open(str(out))
+    anim = "/root/Walker/Walker/Walk"
+    rotations = stage.GetPrimAtPath(anim).GetAttribute("rotations")
+    assert rotations.GetTimeSamples() == [1.0, 7.0, 13.0, 19.0, 25.0]
+    assert rotations.Get(1.0) == rotations.Get(25.0)
+    _stage0, q0 = anim_query(src, anim)
+    _stage1, q1 = anim_query(out, anim)
+    worst = max(
+        float(angle_between(components(q0, t)[1], components(q1, t)[1]).max())
+        for t in np.arange(1.0, 25.001, 0.25)
+    )
+    assert 0 < worst <= 5.0 + 1e-3
