@@ -232,11 +232,25 @@ def _group_reason(group: Sequence[Track], reasons: Sequence[str | Verdict | None
     return None
 
 
+def _kinds(group: Sequence[Track]) -> list[list[int]]:
+    """The tracks of ``group`` by kind (rotation or not) and width: one channel each."""
+    kinds: dict[tuple[bool, int], list[int]] = defaultdict(list)
+    for k, track in enumerate(group):
+        kinds[track.path == "rotation", track.components].append(k)
+    return list(kinds.values())
+
+
 def _channels(group: Sequence[Track], tolerances: Sequence[float]) -> list[Channel]:
-    """One channel per track (an element of its own), with its tolerance."""
+    """The tracks as channels, each track an element with its tolerance: one channel for the
+    tracks of each kind (:func:`_kinds`), so that a segment is checked for all of them in one
+    go."""
     return [
-        Channel(t.values[:, None, :], np.array([tol]), t.path == "rotation")
-        for t, tol in zip(group, tolerances, strict=True)
+        Channel(
+            np.stack([group[k].values for k in members], axis=1),
+            np.array([tolerances[k] for k in members]),
+            group[members[0]].path == "rotation",
+        )
+        for members in _kinds(group)
     ]
 
 
@@ -271,14 +285,20 @@ def _reduce_group(
     if kept.size == times.size:
         why = unchanged("already sparse: no fewer shared samples within the tolerance")
         return [SharedFit(None, reason=why) for _ in group]
-    fits = []
-    for k, track in enumerate(group):
-        rotation = track.path == "rotation"
-        values = track.values[:, None, :]
-        error = float(deviation(play(times, kept, values, rotation), values, rotation).max())
-        new = track.with_keys(times[kept], track.values[kept], LINEAR)
-        fits.append(SharedFit(new, error, None if object_errors is None else object_errors[k]))
-    return fits
+    errors = [0.0] * len(group)
+    for members, channel in zip(_kinds(group), _channels(group, tolerances), strict=True):
+        played = play(times, kept, channel.values, channel.rotation)
+        worst = deviation(played, channel.values, channel.rotation).max(axis=0)
+        for k, error in zip(members, worst.tolist(), strict=True):
+            errors[k] = error
+    return [
+        SharedFit(
+            track.with_keys(times[kept], track.values[kept], LINEAR),
+            errors[k],
+            None if object_errors is None else object_errors[k],
+        )
+        for k, track in enumerate(group)
+    ]
 
 
 def _object_measure(
