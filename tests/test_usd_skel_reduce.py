@@ -436,3 +436,16 @@ def test_blender_walk_joints_come_back_at_their_authored_frames(tmp_path):
         for t in np.arange(1.0, 25.001, 0.25)
     )
     assert 0 < worst <= 5.0 + 1e-3
+
+
+def test_the_skeleton_is_the_stages_hierarchy():
+    """The USD reader gives the joints of each SkelAnimation as a node tree (what
+    ``--error object`` splits its budget down): a joint's parent is the joint its path names
+    above it, its rest transform the animation's first sample."""
+    asset = read(ARMATURE)
+    h = asset.hierarchy()
+    assert h.keys == tuple(f"{ANIM}[{j}]" for j in ("Root", "Root/Mid", "Root/Mid/Tip"))
+    assert h.parents.tolist() == [-1, 0, 1]
+    rotation = {t.target: t for t in asset.tracks if t.label == "rotations" and t.keys}
+    np.testing.assert_array_equal(h.rotation[2], rotation[h.keys[2]].values[0])
+    np.testing.assert_array_equal(h.scale, np.ones((3, 3)))  # Blender writes no scales

@@ -26,16 +26,19 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pxr import Usd
 
 from ...errors import RetimeError
-from ...measures.hierarchy import Hierarchy
 from ...track import Rig, Track
 from .keys import STORED_AS, KeyContext, Keys, ValueType, key_times, read_keys
 from .model import ArraySource, JointSource, left_alone
 from .stage import in_root, winning_spec
+
+if TYPE_CHECKING:
+    from ...measures.hierarchy import Hierarchy
 
 #: The value types of ``translations`` that are read, by C++ type name.
 _ARRAY_TYPES = {
@@ -369,6 +372,8 @@ def hierarchy_of(tracks: Sequence[Track]) -> Callable[[], Hierarchy | None] | No
 
 
 def _hierarchy(animations: Sequence[SkelArrays]) -> Hierarchy:
+    from ...measures.hierarchy import Hierarchy  # for reduce --error object alone
+
     keys: list[str] = []
     parents: list[int] = []
     rest: dict[str, list[np.ndarray]] = {name: [] for name in _REST}
