@@ -449,3 +449,17 @@ def test_the_skeleton_is_the_stages_hierarchy():
     rotation = {t.target: t for t in asset.tracks if t.label == "rotations" and t.keys}
     np.testing.assert_array_equal(h.rotation[2], rotation[h.keys[2]].values[0])
     np.testing.assert_array_equal(h.scale, np.ones((3, 3)))  # Blender writes no scales
+
+
+def test_even_treats_blenders_usd_walk_as_the_loop_it_is(tmp_path):
+    """With the joints' rotations read, ``even --loop auto`` finds the walk's loop: it
+    writes what ``--loop on`` writes (the seam an interior key of the warp), not the open
+    clip's ``--loop off``."""
+    src = BLENDER / "walk.usda"
+    outputs = {}
+    for mode in ("auto", "on", "off"):
+        outputs[mode] = tmp_path / f"{mode}.usda"
+        proc = retime("even", src, "-o", outputs[mode], "--loop", mode)
+        assert proc.returncode == 0, proc.stderr
+    assert outputs["auto"].read_bytes() == outputs["on"].read_bytes()
+    assert outputs["auto"].read_bytes() != outputs["off"].read_bytes()
