@@ -70,7 +70,6 @@ def test_inspect_shows_the_keys_of_kept_ops(tmp_path):
         ("/Ref", "xformOp:rotateXYZ"): (tuple(t + 100 for t in ROTATE), "rotation"),
         ("/Ref", "xformOp:orient"): (tuple(t + 100 for t in ORIENT), "rotation"),
         ("/Cam", "focalLength"): ((1.0, 12.0), "property"),
-        ("/Anim", "rotations"): ((0.0, 4.0, 8.0), "rotation"),
     }
     for key, (times, path) in expected.items():
         track = tracks[key]
@@ -80,6 +79,12 @@ def test_inspect_shows_the_keys_of_kept_ops(tmp_path):
         assert (track["start"], track["end"]) == (times[0], times[-1]), key
         assert (track["min_interval"], track["max_interval"]) == (gaps.min(), gaps.max()), key
         assert track["changed"] is False and "kept as" in track["reason"], key
+    # joint rotations are read (tests/test_usd_skel_reduce.py): the joint's track shows the
+    # keys, the array's own (which even's warp moves) none
+    hip = tracks["/Anim[Hip]", "rotations"]
+    assert (hip["keys"], hip["start"], hip["end"]) == (3, 0.0, 8.0)
+    assert hip["path"] == "rotation" and hip["changed"] is False
+    assert tracks["/Anim", "rotations"]["keys"] == 0
 
 
 def test_inspect_table_shows_counts_and_spans(tmp_path):
@@ -110,7 +115,10 @@ def test_smooth_and_even_leave_the_kept_ops_as_they_were(tmp_path):
         assert proc.returncode == 0, proc.stderr
         (result,) = json.loads(proc.stdout)["files"]
         changed = {(t["target"], t["label"]) for t in result["changed"]}
-        assert changed <= {("/Mover", "xformOp:translate"), ("/Ref", "xformOp:translate")}
+        # reduce gives the joint's rotation, turning evenly, its two end samples
+        joint = {("/Anim[Hip]", "rotations")} if op == "reduce" else set()
+        assert changed - joint <= {("/Mover", "xformOp:translate"), ("/Ref", "xformOp:translate")}
+        assert joint <= changed
         before, after = Usd.Stage.Open(str(src)), Usd.Stage.Open(str(out))
         for attr in ("xformOp:rotateXYZ", "xformOp:orient"):
             old = before.GetPrimAtPath("/Mover").GetAttribute(attr)
