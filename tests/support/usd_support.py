@@ -37,7 +37,11 @@ def smoothed_tracks(path: Path) -> list[Any]:
     trusted = Limits(allow_outside_paths=True)  # the fixtures share files across folders
     asset = read(path, trusted)
     loops = looping(asset.tracks, "auto", Tolerances(), asset.meters_per_unit)
-    chosen = [i for i, t in enumerate(asset.tracks) if t.keys >= 2 and not t.unsupported]
+    chosen = [
+        i
+        for i, t in enumerate(asset.tracks)
+        if t.keys >= 2 and not t.unsupported and not t.reduce_only
+    ]
     return smooth_tracks(
         [asset.tracks[i] for i in chosen], SmoothOptions(), cyclic=[loops[i] for i in chosen]
     )
