@@ -463,3 +463,29 @@ def test_even_treats_blenders_usd_walk_as_the_loop_it_is(tmp_path):
         assert proc.returncode == 0, proc.stderr
     assert outputs["auto"].read_bytes() == outputs["on"].read_bytes()
     assert outputs["auto"].read_bytes() != outputs["off"].read_bytes()
+
+
+def test_a_referenced_animation_is_reduced_in_stage_time(tmp_path):
+    """An animation referenced with a time offset and scale (stage time ``2 t + 5``): its
+    fewer shared samples are written as a stronger opinion in the scene's root layer, at
+    stage times, with the referenced layer as it was."""
+    from pxr import Sdf
+
+    build_stage(tmp_path / "anim.usda")
+    anim_layer = tmp_path / "anim.usda"
+    before = anim_layer.read_bytes()
+    scene = Usd.Stage.CreateNew(str(tmp_path / "scene.usda"))
+    prim = scene.DefinePrim("/Shot/Anim")
+    prim.GetReferences().AddReference("./anim.usda", "/Rig/Anim", Sdf.LayerOffset(5.0, 2.0))
+    scene.Save()
+    out = tmp_path / "out.usda"
+    result = reduce_json(tmp_path / "scene.usda", out)
+    assert {t["outcome"]["keys_after"] for t in result["changed"]} == {3}
+    assert anim_layer.read_bytes() == before
+    source, written = (Usd.Stage.Open(str(p)) for p in (tmp_path / "scene.usda", out))
+    for name in ("translations", "rotations", "scales", "blendShapeWeights"):
+        attr = written.GetPrimAtPath("/Shot/Anim").GetAttribute(name)
+        assert attr.GetTimeSamples() == [5.0, 21.0, 37.0], name
+        old = source.GetPrimAtPath("/Shot/Anim").GetAttribute(name)
+        for time in (5.0, 21.0, 37.0):
+            assert attr.Get(time) == old.Get(time)
