@@ -7,8 +7,8 @@ of it closes, its last value equal to its first within the tolerance of its prop
 ``q`` and ``-q`` one rotation), and all of them span the same time, the first key of each at
 one time and the last at another: a player repeating the clip then goes from the last keys
 straight on into the first. Channels that hold one value (a single key, or keys all equal)
-close whatever they span. A channel the reader could not make a curve of (a USD joint's
-rotations, kept as they are) has no values to compare: a clip with one that has two keys or
+close whatever they span. A channel the reader could not make a curve of (a USD rotation
+op, kept as it is) has no values to compare: a clip with one that has two keys or
 more is not known to close, and is open (``--loop on`` makes it a loop), unless the file
 says that it repeats. A clip
 whose file says that every moving channel repeats (:attr:`retime.track.Track.loop`: USD
