@@ -7,7 +7,8 @@ Runs, in one child process per checkout (``PYTHONPATH=ROOT``):
 * every glTF and GLB under ``fixtures/`` and the tests' synthetic files (strided views,
   shared samplers, sparse and quantised accessors) through a few option sets (``smooth`` by
   default, into the other container, with other tangent options and every path,
-  ``reduce``, ``even``, ``bake``), and ``smooth`` again on the first set's outputs;
+  ``reduce``, ``even``, ``bake``, and ``smooth``, ``reduce`` and ``even`` with LINEAR output),
+  and ``smooth`` again on the first set's outputs;
 * every USD layer under ``fixtures/`` (but ``hostile/``, made to crash pxr) through
   ``smooth`` baked, as splines (in its own format and as ``.usdc``), as an override layer,
   ``reduce``, ``even`` and ``bake``;
@@ -64,6 +65,9 @@ OPTION_SETS: dict[str, tuple[str, str, str, dict[str, Any]]] = {
     "usd_even": ("USD", "even", "same", {}),
     "bake": ("glTF", "bake", "same", {}),
     "usd_bake": ("USD", "bake", "same", {}),
+    "smooth_linear": ("glTF", "smooth", "same", {"interpolation": "linear"}),
+    "reduce_linear": ("glTF", "reduce", "same", {"interpolation": "linear"}),
+    "even_linear": ("glTF", "even", "same", {"interpolation": "linear"}),
 }
 EXTRA_SETS = ("smooth", "reduce", "usd_samples", "usd_spline")
 #: What is compared of each track's report, beside its outcome.
@@ -104,12 +108,26 @@ def _target(index: int, src: Path, out: Path, container: str) -> Path:
     return out / f"{index:04d}_{src.stem}{suffix}"
 
 
+def _operation(retime: Any, op: str) -> Any:
+    """The function running ``op`` on one file in the imported retime, or ``None`` if that
+    checkout has no such operation: ``retime.OP_file`` where there is one, else
+    ``run_file(OP, ...)`` (``bake`` has no function of its own)."""
+    named = getattr(retime, f"{op}_file", None)
+    if named is not None:
+        return named
+    from retime.operations import OPERATIONS
+
+    if op not in OPERATIONS:
+        return None
+    return lambda src, dst, **kwargs: retime.run_file(op, src, dst, **kwargs)
+
+
 def child(out: Path, corpus: list[Path], extra: list[Path]) -> None:
     """Run every option set on every input with the retime this process imports."""
     import retime
 
     # every operation either checkout has (an older one may lack the newer operations)
-    ops = {op: getattr(retime, f"{op}_file", None) for op in ("smooth", "reduce", "even", "bake")}
+    ops = {op: _operation(retime, op) for op in ("smooth", "reduce", "even", "bake")}
     errors: dict[str, str] = {}
     reports: dict[str, list[dict[str, Any]]] = {}
     runs = 0
