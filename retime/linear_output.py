@@ -16,7 +16,10 @@ operation need not know about it:
   itself (USD time samples are the curve baked at every frame: ``bakes_curves``).
 
 The tolerances are the operation's own if it has them (``reduce``, ``bake``), else the write
-options' (glTF's :class:`retime.formats.gltf.options.GltfOutput`).
+options' (glTF's :class:`retime.formats.gltf.options.GltfOutput`); an angle tolerance finer
+than float64 can check is raised to :data:`retime.linear_prune.ANGLE_FLOOR` (:func:`floored`).
+Every LINEAR fit ends with :func:`retime.linear_prune.prune`, which drops each key a greedy
+pass could drop.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ def plan(asset: Asset, name: str, options: Any, output: Any) -> tuple[Plan, Any]
         kw["hierarchy"] = asset.hierarchy
     if not wants_linear(output):
         return op.plan(asset.tracks, options, **kw), output
+    options, output = floored(options), floored(output)
     direct = getattr(op, "plan_linear", None)
     if direct is not None:
         made = direct(asset.tracks, options, **kw)
@@ -58,6 +62,20 @@ def plan(asset: Asset, name: str, options: Any, output: Any) -> tuple[Plan, Any]
         return made, output
     tolerances = options if isinstance(options, Tolerances) else output
     return linearised(made, tolerances, asset.meters_per_unit), output
+
+
+def floored(options: Any) -> Any:
+    """``options`` with an angle tolerance of at least :data:`retime.linear_prune.ANGLE_FLOOR`
+    (a finer one cannot be checked in float64: every key would be kept, even on a straight
+    line); anything else as it is."""
+    import math
+
+    from .linear_prune import ANGLE_FLOOR
+
+    least = math.degrees(ANGLE_FLOOR)
+    if isinstance(options, Tolerances) and options.angle_tolerance < least:
+        return replace(options, angle_tolerance=least)
+    return options
 
 
 def linearised(plan: Plan, tolerances: Tolerances, meters_per_unit: float = 1.0) -> Plan:

@@ -1,5 +1,6 @@
 """LINEAR output in Blender's own glTF importer: ``reduce --interpolation linear``, ``smooth
---interpolation linear`` and ``bake``, on Blender's exports and a 32-bone rig.
+--interpolation linear``, ``even --interpolation linear`` and ``bake``, on Blender's exports
+and a 32-bone rig.
 
 Blender's importer keeps LINEAR keys as LINEAR F-curve keys, so such a file plays in Blender
 as written. Checked here per Blender release (4.5 and 5.0; a missing release is skipped,
@@ -42,6 +43,7 @@ CASES = {
     "bake_object": ("bake", "object_sparse.glb", ()),
     "bake_armature": ("bake", "armature_sparse.glb", ()),
     "bake_rig32": ("bake", "rig32_sparse.glb", ()),
+    "even_rig32": ("even", "rig32_sparse.glb", ()),
 }
 
 
@@ -62,27 +64,6 @@ def _depths(path: Path) -> dict[str, int]:
         return 1 + depth(parent[i]) if i in parent else 1
 
     return {node.name: depth(i) for i, node in enumerate(gltf.nodes)}
-
-
-def op_of(case: str) -> str:
-    return CASES[case][0]
-
-
-def _under_cubic(path: Path) -> set[str]:
-    """The names of the nodes that a CUBICSPLINE channel moves (itself or an ancestor)."""
-    gltf = pygltflib.GLTF2().load(str(path))
-    parent = {c: i for i, node in enumerate(gltf.nodes) for c in node.children or []}
-    cubic = {
-        ch.target.node
-        for anim in gltf.animations
-        for ch in anim.channels
-        if anim.samplers[ch.sampler].interpolation == "CUBICSPLINE"
-    }
-
-    def moved(i: int) -> bool:
-        return i in cubic or (i in parent and moved(parent[i]))
-
-    return {node.name for i, node in enumerate(gltf.nodes) if moved(i)}
 
 
 def _bars(depth: int) -> tuple[float, float]:
@@ -152,12 +133,12 @@ def test_blender_plays_linear_output_as_written(
 ):
     docs = played(blender, addon_zip, outputs, tmp_path_factory.mktemp("u"))
     found = deviations(outputs[case], docs[outputs[case]])
-    # a track bake leaves cubic (a curve through zero: the rig's hips-to-leg rotations) plays
-    # with Blender's handles, and so does everything it moves
-    cubic = _under_cubic(outputs[case])
-    found = {n: d for n, d in found.items() if n.rsplit("/", 1)[-1] not in cubic}
+    # every channel is LINEAR (the rig's leg roots too, keyed in alternating hemispheres),
+    # so every node is compared: all 32 bones of the rig
+    gltf = pygltflib.GLTF2().load(str(outputs[case]))
+    assert {s.interpolation for a in gltf.animations for s in a.samplers} <= {"LINEAR", "STEP"}
     if case.endswith("rig32"):
-        assert len([n for n in found if "/" in n]) >= (20 if op_of(case) == "bake" else 32)
+        assert len([n for n in found if "/" in n]) >= 32
     depth = _depths(outputs[case])
     for name, (metres, angle) in found.items():
         metres_bar, degrees_bar = _bars(depth[name.rsplit("/", 1)[-1]])

@@ -99,8 +99,8 @@ def test_smooth_and_even_as_linear_play_within_tolerance_of_their_curve(
     if not first["changed"]:
         pytest.skip(f"{op} changes nothing in {name}")
     assert [t["path"] for t in result["changed"]] == [t["path"] for t in first["changed"]]
-    # a track even moved with its object whose curve LINEAR keys cannot follow (Blender's
-    # rig32 leg roots, keyed in alternating hemispheres) stays cubic, and says so
+    # a track even moved with its object whose curve LINEAR keys cannot follow (one through
+    # zero length) stays cubic, and says so
     kept = [t for t in result["changed"] if t["reason"]]
     assert all(t["reason"].startswith("written as cubic keys, moved with") for t in kept)
     assert _changed_interpolations(src, linear) == (
@@ -238,18 +238,6 @@ def test_usd_reduce_still_writes_splines_when_asked(tmp_path: Path) -> None:
     assert result["changed"]
     stage = Usd.Stage.Open(str(dst))
     assert stage.GetPrimAtPath("/root/Cube").GetAttribute("xformOp:translateX").HasSpline()
-
-
-def test_bake_leaves_a_rotation_through_zero_alone_saying_why(tmp_path: Path) -> None:
-    """The rig's hips-to-leg rotations: Blender exported neighbouring keys in opposite
-    hemispheres, so the CUBICSPLINE curve passes near zero length and turns faster there than
-    LINEAR keys can follow within the tolerance; bake says so instead of writing keys that
-    miss the curve by a degree."""
-    result = _run("bake", BLENDER_FIXTURES / "rig32_sparse.glb", tmp_path / "out.glb")
-    skipped = {t["target"]: t["reason"] for t in result["skipped"]}
-    assert set(skipped) == {"LegL0", "LegR0"}, skipped
-    assert all("bends too sharply" in why for why in skipped.values())
-    assert len(result["changed"]) == 31
 
 
 def _nlerp(times: np.ndarray, keys: np.ndarray, at: np.ndarray) -> np.ndarray:

@@ -39,6 +39,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from .. import linear_prune
 from .._lazy import module
 from ..hermite import evaluate
 from ..hermite.playback import power_coefficients
@@ -144,27 +145,142 @@ def samples_per_segment(track: Track, metric: str, tolerance: float) -> Any:
     motion between two neighbouring samples adds at most :data:`BETWEEN_SHARE` of the
     tolerance (module docstring): the least ``m >= 1`` with
     ``(Δ / m)² / 8 · max |c''| · k <= share · tolerance``, where ``k`` is 1 for distances and
-    ``π`` for rotation angles."""
-    t = track.times
-    dt = np.diff(t)[:, None]
-    coeffs = power_coefficients(
-        dt,
+    ``π`` for rotation angles. A rotation segment whose curve dips short (:func:`_dips`) is
+    sampled by :func:`sample_times` instead: its count here is that of the whole segment at
+    its worst point, an upper bound."""
+    bend = _bends(track)
+    if metric == "angle":
+        bend = np.where(_dips(track, bend), _normalised_bend(track, bend), bend)
+    return _steps(np.diff(track.times), bend, metric, tolerance)
+
+
+def _bends(track: Track) -> Any:
+    """Per segment, ``max |c''|`` of the curve (at one end: ``c''`` is linear)."""
+    dt = np.diff(track.times)[:, None]
+    c3, c2 = _power(track)[:2]
+    return np.maximum(
+        np.linalg.norm(2.0 * c2, axis=1), np.linalg.norm(6.0 * c3 * dt + 2.0 * c2, axis=1)
+    )
+
+
+def _power(track: Track) -> Any:
+    """The segments of a cubic track in power form ``(4, segments, k)``: ``c3, c2, c1, c0``
+    in the time since the segment's start."""
+    return power_coefficients(
+        np.diff(track.times)[:, None],
         np.diff(track.values, axis=0),
         track.out_slopes[:-1],
         track.in_slopes[1:],
         track.values[:-1],
     )
-    c3, c2 = coeffs[0], coeffs[1]
-    bend = np.maximum(
-        np.linalg.norm(2.0 * c2, axis=1), np.linalg.norm(6.0 * c3 * dt + 2.0 * c2, axis=1)
-    )
-    if metric == "angle":
-        bend = _normalised_bend(track, bend)
+
+
+def _steps(width: Any, bend: Any, metric: str, tolerance: float) -> Any:
+    """The least number of equal steps of each ``width`` whose straight lines miss a curve
+    bending at most ``bend`` by at most :data:`BETWEEN_SHARE` of ``tolerance``."""
     scale = math.pi if metric == "angle" else 1.0
     budget = BETWEEN_SHARE * tolerance
     with np.errstate(divide="ignore", invalid="ignore"):
-        steps = np.diff(t) * np.sqrt(bend * scale / (8.0 * budget))
+        steps = width * np.sqrt(bend * scale / (8.0 * budget))
     return np.maximum(np.ceil(np.nan_to_num(steps, nan=1.0, posinf=np.inf)), 1.0)
+
+
+def sample_times(track: Track, metric: str, tolerance: float) -> tuple[Any, Any] | str:
+    """The times at which ``bake`` samples the file's curve of a cubic track (its keys
+    among them), and the index of each key in them; or why there are none.
+
+    A segment is cut into equal steps (:func:`samples_per_segment`), except a rotation
+    segment whose quaternion curve dips short (:func:`_dips`: neighbouring keys in
+    opposite hemispheres). There the normalised curve turns fast only near the dip, so
+    the segment is halved until each piece meets the bound of the module docstring with
+    that piece's own bend (:func:`_adaptive`): dense samples at the dip, few elsewhere."""
+    t = track.times
+    bend = _bends(track)
+    dips = _dips(track, bend) if metric == "angle" else np.zeros(bend.shape, dtype=bool)
+    steps = _steps(np.diff(t), bend, metric, tolerance)
+    pieces: dict[int, Any] = {}
+    if dips.any():
+        pieces = _adaptive(track, np.flatnonzero(dips), tolerance)
+        if isinstance(pieces, str):
+            return pieces
+        for i, offsets in pieces.items():
+            steps[i] = offsets.size
+    if not np.isfinite(steps).all() or steps.max() > MAX_SAMPLES_PER_SEGMENT:
+        return (
+            f"its curve bends too sharply for the tolerance: a segment would need more "
+            f"than {MAX_SAMPLES_PER_SEGMENT} samples"
+        )
+    if steps.sum() >= MAX_SAMPLES_PER_TRACK:
+        return (
+            f"its curve would need {steps.sum() + 1:.0f} samples for the tolerance, "
+            f"more than {MAX_SAMPLES_PER_TRACK}"
+        )
+    counts = steps.astype(np.int64)
+    seg = np.repeat(np.arange(t.size - 1), counts)
+    first = np.cumsum(counts) - counts
+    u = (np.arange(seg.size) - first[seg]) / counts[seg]
+    for i, offsets in pieces.items():
+        u[first[i] : first[i] + counts[i]] = offsets
+    at = np.append(t[seg] + np.diff(t)[seg] * u, t[-1])
+    return at, np.append(first, seg.size)
+
+
+#: The most halvings of a dipping segment's pieces before a piece too short to meet the
+#: bound is taken as a curve through zero length (no rotation there).
+MAX_HALVINGS = 40
+
+
+def _adaptive(track: Track, segments: Any, tolerance: float) -> dict[int, Any] | str:
+    """Per dipping rotation segment, the starts of its pieces as fractions ``[0, 1)`` of
+    it: each piece ``[a, b]`` of width ``h`` is halved until, with ``m`` its middle,
+
+    * ``C2 = max(|c''(a)|, |c''(b)|)`` (exact: ``c''`` is linear),
+    * ``C1 = |c'(m)| + C2 h / 2 >= max |c'|`` and ``R = |c(m)| - C1 h / 2 <= min |c|``,
+
+    ``R > 0`` and ``π h² / 8 · (C2 / R + 4 C1² / R²) <= share · tolerance``: the bend of the
+    normalised curve (:func:`_normalised_bend`'s ``C2 / R + 3 C1² / R²``) plus the bend of
+    slerp between keys this close, ``ω²`` with ``ω`` their angular speed, about the curve's
+    ``C1 / R``. A segment that needs more than :data:`MAX_SAMPLES_PER_SEGMENT` pieces, or a
+    piece halved :data:`MAX_HALVINGS` times, is why there are none."""
+    dt = np.diff(track.times)
+    c3, c2, c1, c0 = (c[segments] for c in _power(track))
+    budget = BETWEEN_SHARE * tolerance
+    seg = np.arange(segments.size)
+    a = np.zeros(segments.size)
+    width = np.ones(segments.size)
+    done_seg, done_a = [], []
+    for _ in range(MAX_HALVINGS):
+        d = dt[segments[seg]]
+        h = width * d
+        s = (a + width / 2.0)[:, None] * d[:, None]
+        lo, hi = a[:, None] * d[:, None], (a + width)[:, None] * d[:, None]
+        c3s, c2s, c1s, c0s = c3[seg], c2[seg], c1[seg], c0[seg]
+        second = np.maximum(
+            np.linalg.norm(6.0 * c3s * lo + 2.0 * c2s, axis=1),
+            np.linalg.norm(6.0 * c3s * hi + 2.0 * c2s, axis=1),
+        )
+        speed = np.linalg.norm((3.0 * c3s * s + 2.0 * c2s) * s + c1s, axis=1) + second * h / 2
+        length = np.linalg.norm(((c3s * s + c2s) * s + c1s) * s + c0s, axis=1) - speed * h / 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bend = second / length + 4.0 * speed**2 / length**2
+            ok = (length > 0.0) & (math.pi * h**2 / 8.0 * bend <= budget)
+        done_seg.append(seg[ok])
+        done_a.append(a[ok])
+        seg, a, width = seg[~ok], a[~ok], width[~ok]
+        if not seg.size:
+            break
+        counts = np.bincount(np.concatenate([*done_seg, seg, seg]), minlength=segments.size)
+        if counts.max() > MAX_SAMPLES_PER_SEGMENT:
+            break
+        seg, a, width = np.repeat(seg, 2), np.repeat(a, 2), np.repeat(width, 2) / 2.0
+        a[1::2] += width[1::2]
+    if seg.size:
+        return (
+            f"its curve bends too sharply for the tolerance: a segment would need more "
+            f"than {MAX_SAMPLES_PER_SEGMENT} samples"
+        )
+    found, starts = np.concatenate(done_seg), np.concatenate(done_a)
+    return {int(segments[k]): np.sort(starts[found == k]) for k in range(segments.size)}
 
 
 #: A rotation segment whose quaternion curve stays at least this long is bent as the curve
@@ -178,17 +294,12 @@ LENGTH_POINTS = 32
 MAX_LENGTH_POINTS = 2048
 
 
-def _normalised_bend(track: Track, bend: Any) -> Any:
-    """``bend`` (``max |c''|`` per segment) where the quaternion curve ``c`` stays longer
-    than :data:`DIP_LENGTH`; elsewhere the bound of the normalised curve ``n = c / |c|``,
-    which is what a player shows: ``n' = P c' / r`` (``P`` the projection off ``c``,
-    ``r = |c|``), so ``|n''| <= |c''| / r + 3 |c'|² / r²``, with ``r`` the shortest length
-    and ``|c'|`` the highest speed on the segment. Both are taken at ``p`` equal steps ``h``
-    of the segment, widened by what they can change between two of them: the speed by
-    ``max |c''| h / 2``, the length by ``max |c'| h / 2``; a dipping segment is looked at
-    more closely (up to :data:`MAX_LENGTH_POINTS`) while its length bound is not positive.
-    A curve through zero has no rotation there: its bend is infinite (the track is left
-    alone, saying why)."""
+def _lengths(track: Track, bend: Any) -> tuple[Any, Any]:
+    """Per segment of a rotation curve, a lower bound of its length ``|c|`` and an upper
+    bound of its speed ``|c'|``: both taken at ``p`` equal steps ``h`` of the segment,
+    widened by what they can change between two of them (the speed by ``max |c''| h / 2``,
+    the length by ``max |c'| h / 2``); a segment is looked at more closely (up to
+    :data:`MAX_LENGTH_POINTS`) while its length bound is not positive."""
     t = track.times
     shortest = np.full(bend.shape, np.inf)
     fastest = np.zeros(bend.shape)
@@ -208,26 +319,31 @@ def _normalised_bend(track: Track, bend: Any) -> Any:
         points *= 8
         if points > MAX_LENGTH_POINTS:
             break
-    dips = shortest < DIP_LENGTH
-    if not dips.any():
-        return bend
+    return shortest, fastest
+
+
+def _dips(track: Track, bend: Any) -> Any:
+    """Per segment of a rotation curve, whether its quaternion curve may be shorter than
+    :data:`DIP_LENGTH` somewhere (:func:`_lengths`)."""
+    return _lengths(track, bend)[0] < DIP_LENGTH
+
+
+def _normalised_bend(track: Track, bend: Any) -> Any:
+    """The bound of the normalised curve ``n = c / |c|`` over each whole segment, which is
+    what a player shows: ``n' = P c' / r`` (``P`` the projection off ``c``, ``r = |c|``), so
+    ``|n''| <= |c''| / r + 3 |c'|² / r²``, with ``r`` the shortest length and ``|c'|`` the
+    highest speed on the segment (:func:`_lengths`). A curve through zero has no rotation
+    there: its bend is infinite."""
+    shortest, fastest = _lengths(track, bend)
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(shortest > 0.0, shortest, 0.0)
-        normalised = bend / r + 3.0 * fastest**2 / r**2
-    return np.where(dips, normalised, bend)
+        return bend / r + 3.0 * fastest**2 / r**2
 
 
-def samples(track: Track, steps: Any) -> tuple[Any, Any]:
-    """The file's curve of a cubic track at ``steps[i]`` equal steps on segment ``i`` (its
-    keys among them), as a player shows it: rotations normalised."""
-    t = track.times
-    counts = steps.astype(np.int64)
-    seg = np.repeat(np.arange(t.size - 1), counts)
-    first = np.cumsum(counts) - counts
-    u = (np.arange(seg.size) - first[seg]) / counts[seg]
-    at = np.append(t[seg] + np.diff(t)[seg] * u, t[-1])
-    values, _ = evaluate(t, track.values, track.in_slopes, track.out_slopes, at)
-    keys = np.append(first, seg.size)
+def samples(track: Track, at: Any, keys: Any) -> tuple[Any, Any]:
+    """The file's curve of a cubic track at times ``at`` (:func:`sample_times`), as a player
+    shows it: rotations normalised; at ``keys`` exactly the track's key values."""
+    values, _ = evaluate(track.times, track.values, track.in_slopes, track.out_slopes, at)
     values[keys] = track.values  # exactly the keys, not the curve's rounding of them
     if track.path == "rotation":
         values = values / np.linalg.norm(values, axis=1, keepdims=True)
@@ -264,40 +380,31 @@ def linear_fits(
             continue
         motions, kept = [], []
         for i in members:
-            steps = samples_per_segment(tracks[i], metric, tolerance)
-            if not np.isfinite(steps).all() or steps.max() > MAX_SAMPLES_PER_SEGMENT:
-                results[i] = (
-                    f"its curve bends too sharply for the tolerance: a segment would need more "
-                    f"than {MAX_SAMPLES_PER_SEGMENT} samples"
-                )
+            found = sample_times(tracks[i], metric, tolerance)
+            if isinstance(found, str):
+                results[i] = found
                 continue
-            if steps.sum() >= MAX_SAMPLES_PER_TRACK:
-                results[i] = (
-                    f"its curve would need {steps.sum() + 1:.0f} samples for the tolerance, "
-                    f"more than {MAX_SAMPLES_PER_TRACK}"
-                )
-                continue
-            motions.append(samples(tracks[i], steps))
+            motions.append(samples(tracks[i], *found))
             kept.append(i)
         if not kept:
             continue
         # rotations leave a share to players that blend quaternion components (Blender)
         blend = fitting.BLEND_SHARE * tolerance if metric == "angle" else 0.0
-        fits = fitting.fit_linear_many(
-            motions,
-            (1.0 - BETWEEN_SHARE) * tolerance - blend,
-            metric=metric,
-            stored_as=stored_as,
-        )
-        for i, (at, _), fit in zip(kept, motions, fits, strict=True):
+        bound = (1.0 - BETWEEN_SHARE) * tolerance - blend
+        fits = fitting.fit_linear_many(motions, bound, metric=metric, stored_as=stored_as)
+        for i, (at, played), fit in zip(kept, motions, fits, strict=True):
             track = tracks[i]
-            times, values = fit.times, fit.values
+            # the last pass: every key whose removal keeps the samples within the bound
+            keep, error = linear_prune.prune(
+                fit.times, fit.values, at, played, bound, metric, stored_as
+            )
+            times, values = fit.times[keep], fit.values[keep]
             if blend:
                 times, values = fitting.split_for_blending(times, values, blend)
             outcome = Baked(
                 keys_after=int(times.size),
                 samples_checked=int(at.size),
-                max_error=tolerances.in_units(track.path, fit.max_error, meters_per_unit),
+                max_error=tolerances.in_units(track.path, error, meters_per_unit),
             )
             results[i] = (track.with_keys(times, values, fit.interpolation), outcome)
     assert all(r is not None for r in results)

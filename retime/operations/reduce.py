@@ -29,6 +29,7 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
+from .. import linear_prune
 from .._lazy import module
 from ..errors import name_options
 from ..hermite import evaluate
@@ -36,7 +37,7 @@ from ..hermite.loops import seam_gap
 from ..measures.baked import evenly_keyed
 from ..options import ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
-from ..track import CUBIC, STEP, Track
+from ..track import CUBIC, LINEAR, STEP, Track
 from . import bake
 
 np = module("numpy")
@@ -813,10 +814,15 @@ def _plan(
     for i, fit in fitted.items():
         track = tracks[i]
         metric, tolerance = options.of(track.path, meters_per_unit)
+        share = 1.0 if evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
+        if linear and fit.interpolation == LINEAR and i not in by_config:
+            # the last pass: every key a greedy pass can drop within the fit's tolerance
+            kept = (1.0 - fitting.BLEND_SHARE) * share if metric == "angle" else share
+            fit = fitted[i] = linear_prune.prune_fit(fit, track, metric, tolerance * kept)
         if linear and metric == "angle" and fit.interpolation != STEP:
             # keys added where a player that blends components would stray from the slerp
-            share = 1.0 if evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
-            fit = fitted[i] = _for_blending(fit, fitting.BLEND_SHARE * tolerance * share)
+            budget = linear_prune.blend_budget(track, fitting.BLEND_SHARE * tolerance * share)
+            fit = fitted[i] = _for_blending(fit, budget)
         outcomes[i] = Reduced(
             every_frame=evenly_keyed(track),
             keys_after=fit.keys,
