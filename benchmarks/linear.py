@@ -13,8 +13,9 @@ write LINEAR keys, and measures each output's
   time, by ``reduce.py``'s evaluator (pygltflib decode and the glTF formulas, slerp for
   rotations): translation in metres, rotation in degrees, scale as a distance.
 
-A third row per input runs retime with the worst translation and rotation errors of
-``resample``'s output as its tolerances: the key counts at equal or smaller error. Prints a
+A third row per input runs retime with the worst translation, rotation and scale errors of
+``resample``'s output as its tolerances (:data:`LEAST` where one is 0): the key counts at
+equal or smaller error. Prints a
 markdown table (the one in benchmarks/README.md) and writes the rows as JSON.
 """
 
@@ -108,15 +109,22 @@ def compare(work: Path) -> list[dict[str, Any]]:
     return rows
 
 
-#: retime with resample's own worst errors as its tolerances (where resample's is not 0).
+#: retime with resample's own worst errors as its tolerances.
 AT_EQUAL = "retime, tolerances = resample's worst error"
+
+#: The tolerance given where resample's worst error is 0 (retime refuses a tolerance of 0):
+#: far below float32's resolution of any of these files.
+LEAST = 1e-12
 
 
 def _at(error: dict[str, float]) -> Any:
     tolerances = []
-    for flag, path in (("--tolerance", "translation"), ("--angle-tolerance", "rotation")):
-        if error[path] > 0:
-            tolerances += [flag, repr(error[path])]
+    for flag, path in (
+        ("--tolerance", "translation"),
+        ("--angle-tolerance", "rotation"),
+        ("--scale-tolerance", "scale"),
+    ):
+        tolerances += [flag, repr(error[path] if error[path] > 0 else LEAST)]
 
     def make(i: Path, o: Path) -> list[str]:
         return [*TOOLS["retime reduce --interpolation linear"](i, o), *tolerances]

@@ -153,8 +153,10 @@ def _every_other(ok: Any) -> Any:
 def prune_fit(fit: Any, track: Track, metric: str, tolerance: float) -> Any:
     """A LINEAR :class:`retime.hermite.fit.Fit` of the LINEAR or STEP ``track``'s keys, with
     every key dropped that :func:`prune` can drop within ``tolerance`` of the track as a
-    player plays it, at its keys and at the midpoints between them."""
-    from .hermite.fit import Fit
+    player plays it, at its keys and at the midpoints between them; or, where fewer, what
+    :func:`prune` leaves of all the track's keys (not for a fit whose values are not the
+    track's: a loop's closed ends)."""
+    from .hermite.fit import Fit, align_hemispheres
 
     t, v = track.times, track.values
     if metric == "angle":
@@ -170,11 +172,17 @@ def prune_fit(fit: Any, track: Track, metric: str, tolerance: float) -> Any:
     at = np.concatenate([t, mid])[order]
     reference = np.concatenate([v, between])[order]
     keep, error = prune(fit.times, fit.values, at, reference, tolerance, metric, track.stored_as)
-    if keep.all():
+    indices = fit.indices[keep]
+    every = align_hemispheres(track.values) if metric == "angle" else track.values
+    if track.interpolation == LINEAR and np.array_equal(fit.values, every[fit.indices]):
+        # the same pass from every key, as a greedy pass over the input runs: where rounding
+        # decides which of two near keys goes, its choice may leave fewer
+        kept, worst = prune(t, every, at, reference, tolerance, metric, track.stored_as)
+        if kept.sum() < indices.size:
+            indices, error = np.flatnonzero(kept), worst
+    if indices.size == fit.indices.size:
         return fit
-    return Fit(
-        fit.indices[keep], fit.times[keep], fit.values[keep], None, None, fit.interpolation, error
-    )
+    return Fit(indices, t[indices], every[indices], None, None, fit.interpolation, error)
 
 
 def blend_budget(track: Track, budget: float) -> float:

@@ -10,7 +10,7 @@ but no import, anywhere, goes round in a circle. A name is a module or a package
     floor 1:  _version _lazy errors _gc _cores _memory _atomic
     floor 2:  hermite
     floor 3:  track | options
-    floor 4:  measures | plan
+    floor 4:  measures | plan | linear_prune
     floor 5:  formats | operations
     floor 6:  results | linear_output
     floor 7:  batch
