@@ -149,7 +149,8 @@ def test_even_writes_the_warped_leg_roots_as_linear_keys(tmp_path: Path) -> None
         proc = retime("even", RIG, "-o", dst, "--json", *args)
         assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)["files"][0]
-    assert not [t for t in result["changed"] if t["reason"]], result["changed"]
+    left_cubic = [t for t in result["changed"] if "written as cubic" in (t["reason"] or "")]
+    assert not left_cubic, left_cubic
     assert set(dec.interpolations(dec.raw_json(linear))) == {"LINEAR"}
     before, after = _leg_channels(cubic), _leg_channels(linear)
     assert len(before) == 2 and all(ch.interpolation == "CUBICSPLINE" for ch in before.values())

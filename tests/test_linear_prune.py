@@ -18,14 +18,14 @@ import pytest
 from conftest import BENCHMARKS, BLENDER_FIXTURES
 from support.cli import retime
 
-from retime.linear_prune import prune
-
 PEER = BENCHMARKS / "node_modules" / ".bin" / "gltf-transform"
 
 
 def test_collinear_keys_go_and_corners_stay() -> None:
     """A polyline with three corners, keyed every 0.1 s: only the ends and corners stay,
     and the kept keys play every sample exactly."""
+    from retime.linear_prune import prune
+
     t = np.arange(41) / 10.0
     corners = np.interp(t, [0.0, 1.0, 2.5, 3.0, 4.0], [0.0, 2.0, -1.0, 0.0, 3.0])
     values = np.stack([corners, -corners], axis=1)
@@ -37,6 +37,8 @@ def test_collinear_keys_go_and_corners_stay() -> None:
 def test_no_sample_leaves_the_tolerance() -> None:
     """A noisy curve: whatever goes, every sample stays within the tolerance of the kept
     keys played as LINEAR, and fewer keys stay at a looser tolerance."""
+    from retime.linear_prune import prune
+
     rng = np.random.default_rng(3)
     t = np.sort(rng.uniform(0.0, 10.0, 400))
     v = np.stack([np.sin(t), np.cos(2 * t)], axis=1) + rng.normal(0, 1e-3, (t.size, 2))
@@ -53,6 +55,8 @@ def test_no_sample_leaves_the_tolerance() -> None:
 def test_a_rotation_on_one_arc_keeps_its_ends_within_max_angle() -> None:
     """A 90° turn at constant speed: slerp plays it from its ends, but not wider than
     ``max_angle`` a segment."""
+    from retime.linear_prune import prune
+
     t = np.linspace(0.0, 1.0, 31)
     half = np.radians(90.0) * t / 2.0
     q = np.stack([np.zeros_like(half), np.sin(half), np.zeros_like(half), np.cos(half)], 1)
