@@ -17,9 +17,9 @@ output never keeps a key that a greedy pass could drop:
   ``log₂ n`` rounds).
 
 The samples are those the operation checks its keys against (``bake``: the file's curve at
-its samples; ``reduce``: the original keys and the midpoints between them), so the pass
-keeps the operation's guarantee: every sample within the tolerance, the between-sample
-bounds unchanged.
+its samples; ``reduce``: the original keys, and for rotations the midpoints between them),
+so the pass keeps the operation's guarantee: every sample within the tolerance, the
+between-sample bounds unchanged.
 
 Rotation keys are hemisphere-aligned (each in its predecessor's), so a player that blends
 the components of neighbouring keys (Blender) interpolates the same way round as one that
@@ -80,18 +80,27 @@ def prune(
         vk = unit(vk)
     at = np.asarray(at, dtype=np.float64)
     reference = np.asarray(reference, dtype=np.float64)
+    # whether each key may go, known until one of its kept neighbours changes
+    may_go = np.zeros(t.size, dtype=bool)
+    stale = np.ones(t.size, dtype=bool)
     for _ in range(MAX_ROUNDS):
         idx = np.flatnonzero(keep)
         if idx.size < 3:
             break
-        worst = _merged_errors(tk[idx], vk[idx], at, reference, metric)
+        inner = idx[1:-1]
+        need = stale[inner]
+        worst = _merged_errors(tk[idx], vk[idx], at, reference, metric, need)
         ok = worst <= tolerance
         if metric == "angle" and max_angle is not None:
             ok &= rotation_angle_of_units(vk[idx[:-2]], vk[idx[2:]]) <= max_angle
-        drop = _every_other(ok)
+        may_go[inner[need]] = ok[need]
+        stale[inner] = False
+        drop = _every_other(may_go[inner])
         if not drop.any():
             break
-        keep[idx[1:-1][drop]] = False
+        at_idx = np.flatnonzero(drop) + 1  # positions in idx of the keys that go
+        stale[idx[at_idx - 1]] = stale[idx[at_idx + 1]] = True
+        keep[inner[drop]] = False
     idx = np.flatnonzero(keep)
     return keep, float(_errors(tk[idx], vk[idx], at, reference, metric).max(initial=0.0))
 
@@ -119,13 +128,14 @@ def _errors(tk: Any, vk: Any, at: Any, reference: Any, metric: str) -> Any:
     return _deviation(_played(tk, vk, seg, seg + 1, at, metric), reference, metric)
 
 
-def _merged_errors(tk: Any, vk: Any, at: Any, reference: Any, metric: str) -> Any:
+def _merged_errors(tk: Any, vk: Any, at: Any, reference: Any, metric: str, need: Any) -> Any:
     """Per inner key ``j`` of ``tk``, ``vk`` (``m - 2`` of them), the largest deviation from
     ``reference`` of the segment from key ``j - 1`` to key ``j + 1``, over the samples
     between those keys: each sample lies in one segment ``s`` (a sample at key ``s``'s own
     time in segment ``s``) and is checked for the merges of keys ``s`` (segment
     ``s - 1..s + 1``) and ``s + 1`` (``s..s + 2``, where a sample at key ``s`` is that kept
-    key's own, unchanged)."""
+    key's own, unchanged). Only the keys where ``need`` (``m - 2``) is true are checked;
+    the others read 0."""
     m = tk.size
     seg = np.searchsorted(tk, at, side="right") - 1
     inside = (seg >= 0) & (seg <= m - 2)
@@ -133,6 +143,7 @@ def _merged_errors(tk: Any, vk: Any, at: Any, reference: Any, metric: str) -> An
     s, a, r = seg[inside], at[inside], reference[inside]
     for merged in (s, s + 1):  # the key merged away: s (its right half), s + 1 (its left)
         valid = (merged >= 1) & (merged <= m - 2)
+        valid[valid] = need[merged[valid] - 1]
         k = merged[valid]
         err = _deviation(_played(tk, vk, k - 1, k + 1, a[valid], metric), r[valid], metric)
         np.maximum.at(worst, k - 1, err)
@@ -151,26 +162,26 @@ def _every_other(ok: Any) -> Any:
 
 
 def prune_fit(fit: Any, track: Track, metric: str, tolerance: float) -> Any:
-    """A LINEAR :class:`retime.hermite.fit.Fit` of the LINEAR or STEP ``track``'s keys, with
-    every key dropped that :func:`prune` can drop within ``tolerance`` of the track as a
-    player plays it, at its keys and at the midpoints between them; or, where fewer, what
-    :func:`prune` leaves of all the track's keys (not for a fit whose values are not the
-    track's: a loop's closed ends)."""
+    """A LINEAR :class:`retime.hermite.fit.Fit` of the LINEAR ``track``'s keys, with every
+    key dropped that :func:`prune` can drop within ``tolerance`` of the track as a player
+    plays it; or, where fewer, what :func:`prune` leaves of all the track's keys (not for a
+    fit whose values are not the track's: a loop's closed ends).
+
+    The samples are the track's keys; for rotations also the midpoints between them. Kept
+    keys are some of the track's, so between two of the track's keys both the track and the
+    fit are straight, and their distance is largest at one of those keys; slerp bends the
+    difference of two rotations a little, which the midpoints see."""
     from .hermite.fit import Fit, align_hemispheres
 
     t, v = track.times, track.values
+    at, reference = t, v
     if metric == "angle":
         v = unit(v)
-    mid = (t[:-1] + t[1:]) / 2.0
-    if track.interpolation == LINEAR and metric == "angle":
+        mid = (t[:-1] + t[1:]) / 2.0
         between = unit(slerp(v[:-1], v[1:], np.full(mid.size, 0.5)))
-    elif track.interpolation == LINEAR:
-        between = (v[:-1] + v[1:]) / 2.0
-    else:  # STEP holds the key before
-        between = v[:-1]
-    order = np.argsort(np.concatenate([t, mid]), kind="stable")
-    at = np.concatenate([t, mid])[order]
-    reference = np.concatenate([v, between])[order]
+        order = np.argsort(np.concatenate([t, mid]), kind="stable")
+        at = np.concatenate([t, mid])[order]
+        reference = np.concatenate([v, between])[order]
     keep, error = prune(fit.times, fit.values, at, reference, tolerance, metric, track.stored_as)
     indices = fit.indices[keep]
     every = align_hemispheres(track.values) if metric == "angle" else track.values
