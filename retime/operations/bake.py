@@ -28,7 +28,10 @@ the bound is applied to the quaternion curve before it is normalised where its l
 near 1 (at least :data:`DIP_LENGTH`), with the rotation angle at most ``π`` times the
 distance of two unit quaternions; on a segment where it dips shorter (neighbouring keys in
 opposite hemispheres, as Blender exports bones that point down), to the normalised curve,
-whose bend is bounded from the curve's (:func:`_normalised_bend`).
+whose bend is bounded from the curve's piece by piece (:func:`_adaptive`: samples dense
+where the curve swings round near zero length, few elsewhere). The fitted keys end with
+:func:`retime.linear_prune.prune`, which drops every key whose removal keeps the samples
+within the fitter's share.
 """
 
 from __future__ import annotations
@@ -140,20 +143,6 @@ class Baked(Outcome):
 OUTCOME = Baked
 
 
-def samples_per_segment(track: Track, metric: str, tolerance: float) -> Any:
-    """Per segment of a cubic track, how many equal steps its samples need so that the
-    motion between two neighbouring samples adds at most :data:`BETWEEN_SHARE` of the
-    tolerance (module docstring): the least ``m >= 1`` with
-    ``(Δ / m)² / 8 · max |c''| · k <= share · tolerance``, where ``k`` is 1 for distances and
-    ``π`` for rotation angles. A rotation segment whose curve dips short (:func:`_dips`) is
-    sampled by :func:`sample_times` instead: its count here is that of the whole segment at
-    its worst point, an upper bound."""
-    bend = _bends(track)
-    if metric == "angle":
-        bend = np.where(_dips(track, bend), _normalised_bend(track, bend), bend)
-    return _steps(np.diff(track.times), bend, metric, tolerance)
-
-
 def _bends(track: Track) -> Any:
     """Per segment, ``max |c''|`` of the curve (at one end: ``c''`` is linear)."""
     dt = np.diff(track.times)[:, None]
@@ -189,7 +178,7 @@ def sample_times(track: Track, metric: str, tolerance: float) -> tuple[Any, Any]
     """The times at which ``bake`` samples the file's curve of a cubic track (its keys
     among them), and the index of each key in them; or why there are none.
 
-    A segment is cut into equal steps (:func:`samples_per_segment`), except a rotation
+    A segment is cut into equal steps (:func:`_steps`), except a rotation
     segment whose quaternion curve dips short (:func:`_dips`: neighbouring keys in
     opposite hemispheres). There the normalised curve turns fast only near the dip, so
     the segment is halved until each piece meets the bound of the module docstring with
@@ -238,10 +227,12 @@ def _adaptive(track: Track, segments: Any, tolerance: float) -> dict[int, Any] |
     * ``C1 = |c'(m)| + C2 h / 2 >= max |c'|`` and ``R = |c(m)| - C1 h / 2 <= min |c|``,
 
     ``R > 0`` and ``π h² / 8 · (C2 / R + 4 C1² / R²) <= share · tolerance``: the bend of the
-    normalised curve (:func:`_normalised_bend`'s ``C2 / R + 3 C1² / R²``) plus the bend of
-    slerp between keys this close, ``ω²`` with ``ω`` their angular speed, about the curve's
-    ``C1 / R``. A segment that needs more than :data:`MAX_SAMPLES_PER_SEGMENT` pieces, or a
-    piece halved :data:`MAX_HALVINGS` times, is why there are none."""
+    normalised curve ``n = c / r`` (``r = |c|``), which is what a player shows, plus the
+    bend of slerp between keys this close. ``n' = P c' / r`` with ``P`` the projection off
+    ``c``, so ``|n''| <= |c''| / r + 3 |c'|² / r²``; slerp's bend is ``ω²`` with ``ω`` the
+    angular speed of its keys, about the curve's ``C1 / R``. A segment that needs more than
+    :data:`MAX_SAMPLES_PER_SEGMENT` pieces, or a piece halved :data:`MAX_HALVINGS` times, is
+    why there are none."""
     dt = np.diff(track.times)
     c3, c2, c1, c0 = (c[segments] for c in _power(track))
     budget = BETWEEN_SHARE * tolerance
@@ -285,7 +276,7 @@ def _adaptive(track: Track, segments: Any, tolerance: float) -> dict[int, Any] |
 
 #: A rotation segment whose quaternion curve stays at least this long is bent as the curve
 #: is (the bound of the module docstring); one that dips shorter is bent as the normalised
-#: curve, which turns faster where the curve passes near zero (:func:`_normalised_bend`).
+#: curve, which turns faster where the curve passes near zero (:func:`_adaptive`).
 DIP_LENGTH = 0.9
 
 #: Points per segment at which a rotation curve's length and speed are first looked at, and
@@ -326,18 +317,6 @@ def _dips(track: Track, bend: Any) -> Any:
     """Per segment of a rotation curve, whether its quaternion curve may be shorter than
     :data:`DIP_LENGTH` somewhere (:func:`_lengths`)."""
     return _lengths(track, bend)[0] < DIP_LENGTH
-
-
-def _normalised_bend(track: Track, bend: Any) -> Any:
-    """The bound of the normalised curve ``n = c / |c|`` over each whole segment, which is
-    what a player shows: ``n' = P c' / r`` (``P`` the projection off ``c``, ``r = |c|``), so
-    ``|n''| <= |c''| / r + 3 |c'|² / r²``, with ``r`` the shortest length and ``|c'|`` the
-    highest speed on the segment (:func:`_lengths`). A curve through zero has no rotation
-    there: its bend is infinite."""
-    shortest, fastest = _lengths(track, bend)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.where(shortest > 0.0, shortest, 0.0)
-        return bend / r + 3.0 * fastest**2 / r**2
 
 
 def samples(track: Track, at: Any, keys: Any) -> tuple[Any, Any]:
