@@ -193,7 +193,8 @@ def prune_fit(fit: Any, track: Track, metric: str, tolerance: float) -> Any:
             indices, error = np.flatnonzero(kept), worst
     if indices.size == fit.indices.size:
         return fit
-    return Fit(indices, t[indices], every[indices], None, None, fit.interpolation, error)
+    values = align_hemispheres(every[indices]) if metric == "angle" else every[indices]
+    return Fit(indices, t[indices], values, None, None, fit.interpolation, error)
 
 
 def blend_budget(track: Track, budget: float) -> float:

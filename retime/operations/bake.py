@@ -378,6 +378,8 @@ def linear_fits(
                 fit.times, fit.values, at, played, bound, metric, stored_as
             )
             times, values = fit.times[keep], fit.values[keep]
+            if metric == "angle":  # neighbours in one hemisphere: blending goes the same way
+                values = fitting.align_hemispheres(values)
             if blend:
                 times, values = fitting.split_for_blending(times, values, blend)
             outcome = Baked(
