@@ -814,15 +814,16 @@ def _plan(
     for i, fit in fitted.items():
         track = tracks[i]
         metric, tolerance = options.of(track.path, meters_per_unit)
-        share = 1.0 if evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
-        if linear and fit.interpolation == LINEAR and i not in by_config:
-            # the last pass: every key a greedy pass can drop within the fit's tolerance
-            kept = (1.0 - fitting.BLEND_SHARE) * share if metric == "angle" else share
-            fit = fitted[i] = linear_prune.prune_fit(fit, track, metric, tolerance * kept)
-        if linear and metric == "angle" and fit.interpolation != STEP:
-            # keys added where a player that blends components would stray from the slerp
-            budget = linear_prune.blend_budget(track, fitting.BLEND_SHARE * tolerance * share)
-            fit = fitted[i] = _for_blending(fit, budget)
+        if linear:
+            share = 1.0 if evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
+            if fit.interpolation == LINEAR and i not in by_config:
+                # the last pass: every key a greedy pass can drop within the fit's tolerance
+                kept = (1.0 - fitting.BLEND_SHARE) * share if metric == "angle" else share
+                fit = fitted[i] = linear_prune.prune_fit(fit, track, metric, tolerance * kept)
+            if metric == "angle" and fit.interpolation != STEP:
+                # keys added where a player that blends components would stray from slerp
+                budget = linear_prune.blend_budget(track, fitting.BLEND_SHARE * tolerance * share)
+                fit = fitted[i] = _for_blending(fit, budget)
         outcomes[i] = Reduced(
             every_frame=evenly_keyed(track),
             keys_after=fit.keys,
