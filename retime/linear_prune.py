@@ -185,7 +185,11 @@ def prune_fit(fit: Any, track: Track, metric: str, tolerance: float) -> Any:
     keep, error = prune(fit.times, fit.values, at, reference, tolerance, metric, track.stored_as)
     indices = fit.indices[keep]
     every = align_hemispheres(track.values) if metric == "angle" else track.values
-    if track.interpolation == LINEAR and np.array_equal(fit.values, every[fit.indices]):
+    if (
+        track.interpolation == LINEAR
+        and fit.indices.size < t.size  # else the pass above started from every key
+        and np.array_equal(fit.values, every[fit.indices])
+    ):
         # the same pass from every key, as a greedy pass over the input runs: where rounding
         # decides which of two near keys goes, its choice may leave fewer
         kept, worst = prune(t, every, at, reference, tolerance, metric, track.stored_as)
