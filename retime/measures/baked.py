@@ -13,6 +13,7 @@ far from zero. Pure numpy.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from .._lazy import module
@@ -65,10 +66,49 @@ def keyed_every_frame(track: Track, frame: float | None = None) -> bool:
     ``frame`` of the file (its length in the unit of the key times), or where the file has
     no frame rate (``None``) at most ``1 / MIN_BAKED_RATE`` seconds. What ``smooth`` leaves
     alone."""
+    longest = frame if frame is not None else 1.0 / MIN_BAKED_RATE
+    if track.keys >= BAKED_MIN_KEYS:
+        known = _every_frame_by_bounds(track.times, longest * (1.0 + BAKED_SNAP))
+        if known is not None:
+            return known
     if not evenly_keyed(track, 1.0):
         return False
-    longest = frame if frame is not None else 1.0 / MIN_BAKED_RATE
     return float(np.median(np.diff(track.times))) <= longest * (1.0 + BAKED_SNAP)
+
+
+#: Relative margins that keep :func:`_every_frame_by_bounds` clear of rounding: its answers
+#: hold with every interval off by this share, far more than float64 rounding moves them.
+_MARGIN = 1e-4
+
+
+def _every_frame_by_bounds(times: Any, limit: float) -> bool | None:
+    """:func:`keyed_every_frame` from the shortest and longest key interval alone, where
+    they settle it; ``None`` where the full test must decide.
+
+    The full test takes a median and may fit a frame grid by least squares, about 40 us a
+    track (0.5 s of a 10,000-track USD stage); two reductions settle almost every track.
+    Every interval equal to the median to :data:`BAKED_SPREAD` bounds ``longest / shortest``
+    by ``(1 + spread) / (1 - spread)``, and both keys of every interval within
+    :data:`BAKED_SNAP` of a grid frame one frame apart (:func:`on_frame_grid`) bound every
+    interval to ``frame * (1 +- 2 snap)``, so ``longest / shortest <= 1.5``: beyond that
+    (with a margin) neither test passes. Intervals within half the spread of the shortest
+    are all within the spread of the median, which lies between the two, and the median is
+    then below ``limit`` if the longest is, above it if the shortest is. Times so large
+    that their rounding is not small against the intervals are left to the full test.
+    """
+    gaps = np.diff(times)
+    shortest, longest = float(gaps.min()), float(gaps.max())
+    scale = max(abs(float(times[0])), abs(float(times[-1])))
+    if not (shortest > 0 and math.isfinite(longest) and scale * 1e-10 <= shortest):
+        return None
+    if longest > (1.0 + 2 * BAKED_SNAP) / (1.0 - 2 * BAKED_SNAP) * (1.0 + _MARGIN) * shortest:
+        return False
+    if longest - shortest <= 0.5 * BAKED_SPREAD * shortest:
+        if longest <= limit * (1.0 - _MARGIN):
+            return True
+        if shortest > limit * (1.0 + _MARGIN):
+            return False
+    return None
 
 
 def on_frame_grid(times: Any, step: float) -> Any:
