@@ -37,6 +37,43 @@ class KeyContext:
         self.sample_interpolation = sample_interpolation  # LINEAR, or STEP if samples are held
         self.path = path
         self.limits = limits
+        #: The root layer's spec of the prim being read (:meth:`enter`) when it holds every
+        #: opinion of that prim, else ``None``.
+        self.flat: Sdf.PrimSpec | None = None
+        self._clipped: list[Sdf.Path] = []  # prims with value clips, which their subtree has
+        self.flat_path: Sdf.Path | None = None  # the path of the prim being read
+
+    def enter(self, prim: Usd.Prim) -> Sdf.PrimSpec | None:
+        """Note which prim is read next, and whether its attributes can be read from the
+        root layer's spec alone (:attr:`flat`); prims come in namespace order
+        (``TraverseAll``), parents first.
+
+        They can when the prim's stack is one spec, the root layer's at the prim's own path
+        (no sublayer, reference, payload, inherit, specialize or variant gives an opinion,
+        and no session layer), and no value clips apply (``clips`` on the prim or a parent).
+        Its attribute values are then that spec's, without offsets: the reading skips the
+        resolve source and the property stack of every attribute (about 20 us a prim of
+        pxr calls, 0.2 s of a 10,000-prim stage). Any other prim is read through the stage.
+        """
+        path = prim.GetPath()
+        clipped = any(path.HasPrefix(parent) for parent in self._clipped)
+        stack = prim.GetPrimStack()
+        spec = stack[0] if len(stack) == 1 else None
+        if spec is None or spec.layer != self.root or spec.path != path:
+            if not clipped and prim.HasAuthoredMetadata("clips"):
+                self._clipped.append(path)
+            self.flat = None
+        elif clipped or spec.HasInfo("clips"):
+            self._clipped.append(path)
+            self.flat = None
+        else:
+            self.flat = spec
+        self.flat_path = path
+        return self.flat
+
+    def flat_spec(self, attr: Usd.Attribute) -> bool:
+        """Whether ``attr`` is of the prim :meth:`enter` found :attr:`flat`."""
+        return self.flat is not None and attr.GetPrimPath() == self.flat_path
 
     def check_count(self, count: int, attr: Usd.Attribute, what: str = "keys") -> None:
         """Refuse an attribute with more keys (or array values) than
@@ -155,6 +192,10 @@ def _loop_mode(spline: Ts.Spline) -> str | bool | None:
 def read_keys(attr: Usd.Attribute, op_type: ValueType, context: KeyContext) -> Keys | str | None:
     """The composed keys of ``attr``; ``None`` if it is not animated; a reason (``str``) if
     it is animated in a way retime leaves alone."""
+    if context.flat_spec(attr):
+        keys = _flat_keys(attr, op_type, context)
+        if keys is not _COMPOSED:
+            return keys
     source = attr.GetResolveInfo(Usd.TimeCode.EarliestTime()).GetSource()
     found = winning_spec(attr)
     path = in_root(found, attr.GetPath(), context.root)
@@ -179,6 +220,38 @@ def read_keys(attr: Usd.Attribute, op_type: ValueType, context: KeyContext) -> K
     return Keys(
         *samples, context.sample_interpolation, root_spec=root_spec, in_root=in_root_samples
     )
+
+
+class _Composed:
+    """What :func:`_flat_keys` returns for keys that only the composed reading can give."""
+
+
+_COMPOSED = _Composed()
+_NO_OFFSET = Sdf.LayerOffset()
+
+
+def _flat_keys(
+    attr: Usd.Attribute, op_type: ValueType, context: KeyContext
+) -> Keys | str | _Composed | None:
+    """:func:`read_keys` of an attribute of a prim whose every opinion is the root layer's
+    spec (:attr:`KeyContext.flat`): the spec's time samples are the composed ones (time
+    samples beat a spline and a default in one layer, and the root layer has no offset);
+    without samples or a spline the attribute is not animated. :data:`_COMPOSED` for what
+    the stage must resolve: a spline, a value block among the samples, arrays of values
+    (joint translations, whose lengths are checked there)."""
+    path = attr.GetPath()
+    layer = context.root
+    count = layer.GetNumTimeSamplesForPath(path)
+    if not count:
+        spec = layer.GetAttributeAtPath(path)
+        return _COMPOSED if spec and spec.HasInfo("spline") else None
+    if op_type.shape[0] is None:
+        return _COMPOSED
+    context.check_count(count, attr)
+    samples = _layer_samples((layer.GetAttributeAtPath(path), _NO_OFFSET), op_type, attr, context)
+    if samples is None:
+        return _COMPOSED
+    return Keys(*samples, context.sample_interpolation, root_spec=str(path), in_root=True)
 
 
 def key_times(attr: Usd.Attribute, context: KeyContext) -> Array:

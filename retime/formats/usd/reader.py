@@ -209,17 +209,52 @@ def translate_ops(order: Sequence[str]) -> tuple[_Op, ...]:
 def _prim_tracks(prim: Usd.Prim, context: _Context) -> Iterator[Track]:
     """Every track of one prim: its skeleton animation, its xform ops, then every other
     animated attribute, listed as kept."""
+    context.enter(prim)
     read: set[str] = {"xformOpOrder"}
     if prim.GetTypeName() == "SkelAnimation":
         yield from skeleton.animation_tracks(prim, context)
         read.update(skeleton.ARRAYS)
-    order_attr = prim.GetAttribute("xformOpOrder")
-    order = order_attr.Get() if order_attr else None
+    order = _order(prim, context)
     if order:
         ops = context.ops(order, prim)
         read.update(op.name for op in ops)
         yield from _op_tracks(prim, ops, context)
     yield from _other_attributes(prim, read, context)
+
+
+def _order(prim: Usd.Prim, context: _Context) -> Vt.TokenArray | None:
+    """The prim's ``xformOpOrder`` as ``Get()`` gives it: the default value (time samples
+    are not read at the default time), from the root layer's spec where it holds the
+    prim's every opinion (:attr:`KeyContext.flat`: 2 us instead of 5) and is a token
+    array; anything else (a value block, values of another type) as the stage reads it."""
+    if context.flat is not None:
+        spec = context.root.GetAttributeAtPath(context.flat_path.AppendProperty("xformOpOrder"))
+        if not spec or not spec.HasInfo("default"):
+            return None
+        order = spec.default
+        if isinstance(order, Vt.TokenArray):
+            return order
+    order_attr = prim.GetAttribute("xformOpOrder")
+    return order_attr.Get() if order_attr else None
+
+
+def _others_animated(read: set[str], context: _Context) -> bool:
+    """Whether the root layer's spec of a :attr:`KeyContext.flat` prim holds an attribute
+    other than the ``read`` ones with more than one time sample or a spline: what
+    :func:`_other_attributes` lists (a relationship holds neither). Its own check, on the
+    composed attributes in their order, runs only then."""
+    layer, path = context.root, context.flat_path
+    # the spec's field of property names: a sixth of the cost of its ``properties`` map
+    for name in context.flat.GetInfo("properties"):
+        if name in read:
+            continue
+        prop = path.AppendProperty(name)
+        if layer.GetNumTimeSamplesForPath(prop) > 1:
+            return True
+        spec = layer.GetAttributeAtPath(prop)
+        if spec and spec.HasInfo("spline"):
+            return True
+    return False
 
 
 #: Why an animated attribute that is no xform op is not a track.
@@ -232,6 +267,8 @@ def _other_attributes(prim: Usd.Prim, read: set[str], context: _Context) -> Iter
     """The prim's animated attributes that are none of the ``read`` ones (a camera's focal
     length, a mesh's points, visibility...), each listed with why retime keeps it: retime
     changes translation, and says what it leaves, never drops it unmentioned."""
+    if context.flat is not None and not _others_animated(read, context):
+        return
     for name in prim.GetAuthoredPropertyNames():
         if name in read:
             continue
