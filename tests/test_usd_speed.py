@@ -4,14 +4,25 @@
   and longest key interval: checked against the full test (:func:`evenly_keyed` with a
   share of 1 and the median interval) on grids, jittered grids, float32 times, mixed
   intervals and intervals at the thresholds.
+* The USD reader reads a prim whose every opinion is one root-layer spec from that spec
+  (:meth:`retime.formats.usd.keys.KeyContext.enter`): checked against the composed reading
+  on every fixture stage and on hand-made prims at the edges.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+from typing import Any
+
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from retime.errors import RetimeError
+from retime.formats.usd import reader as usd_reader
+from retime.formats.usd.keys import KeyContext
 from retime.measures.baked import (
     BAKED_SNAP,
     BAKED_SPREAD,
@@ -79,3 +90,239 @@ def test_bounds_at_the_thresholds() -> None:
         for frame in (None, 1.0, 1 / 1.1, 1.5):
             track = _track(times)
             assert keyed_every_frame(track, frame) == _full_test(track, frame), (times, frame)
+
+
+# ----------------------------------------------------------------------------- USD reading
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+
+
+def _usd_fixtures() -> list[Path]:
+    return sorted(
+        p
+        for p in FIXTURES.rglob("*")
+        if p.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz") and "hostile" not in p.parts
+    )
+
+
+def _plain(value: Any) -> Any:
+    """A value of a track or of its source, comparable with ``==``: arrays as their type,
+    shape and bytes, dataclasses field by field."""
+    if isinstance(value, np.ndarray):
+        return ("array", value.dtype.str, value.shape, value.tobytes())
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return (
+            type(value).__name__,
+            *(_plain(getattr(value, f.name)) for f in dataclasses.fields(value)),
+        )
+    if isinstance(value, tuple | list):
+        return tuple(_plain(v) for v in value)
+    return value
+
+
+def _read(path: Path) -> Any:
+    """Every track of the stage at ``path`` in plain values, or the error it raises."""
+    try:
+        asset = usd_reader.read(path)
+    except RetimeError as error:
+        return ("error", str(error))
+    return [_plain(track) for track in asset.tracks]
+
+
+def _read_composed(path: Path, monkeypatch: pytest.MonkeyPatch) -> Any:
+    """:func:`_read` with every prim read through the composed stage (no flat prims)."""
+
+    def composed(self: KeyContext, prim: Any) -> None:
+        self.flat = None
+        return None
+
+    with monkeypatch.context() as patch:
+        patch.setattr(KeyContext, "enter", composed)
+        return _read(path)
+
+
+@pytest.mark.parametrize("path", _usd_fixtures(), ids=lambda p: p.name)
+def test_flat_prims_read_as_composed(path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every fixture stage (variants, references, sublayers, clips, splines, DCC files)
+    gives the same tracks, errors and reasons read from flat specs as through the stage."""
+    assert _read(path) == _read_composed(path, monkeypatch)
+
+
+_EDGES = """#usda 1.0
+(
+    timeCodesPerSecond = 24
+    framesPerSecond = 24
+)
+def Xform "Orders"
+{
+    def Xform "Sampled"
+    {
+        uniform token[] xformOpOrder.timeSamples = { 1: ["xformOp:translate"] }
+        double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 1: (2, 3, 4), 3: (0, 0, 1) }
+    }
+    def Xform "Blocked"
+    {
+        uniform token[] xformOpOrder = None
+        double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 1: (2, 3, 4) }
+    }
+    def Xform "Ints"
+    {
+        int[] xformOpOrder = [1, 2]
+        double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 1: (2, 3, 4) }
+    }
+    def Xform "Relationship"
+    {
+        rel xformOpOrder = </Orders>
+        double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 1: (2, 3, 4) }
+    }
+}
+def Xform "Values"
+{
+    def Xform "Block"
+    {
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 1: None, 2: (0, 0, 0) }
+    }
+    def Xform "DefaultAndSamples"
+    {
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        double3 xformOp:translate = (9, 9, 9)
+        double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 2: (0, 0, 0) }
+    }
+    def Xform "DefaultOnly"
+    {
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        double3 xformOp:translate = (9, 9, 9)
+    }
+    def Xform "Uniform"
+    {
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        uniform double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 2: (0, 0, 0) }
+    }
+    def Xform "Spline"
+    {
+        uniform token[] xformOpOrder = ["xformOp:translateX"]
+        double xformOp:translateX.spline = {
+            0: 1; post linear,
+            5: 3,
+        }
+    }
+    def Xform "Strings"
+    {
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        string xformOp:translate.timeSamples = { 0: "a", 1: "b" }
+    }
+    def Xform "Missing"
+    {
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+}
+def Xform "Clipped" (
+    clips = {
+        dictionary default = {
+            double2[] active = [(0, 0)]
+            asset[] assetPaths = [@./clip.usda@]
+            string primPath = "/Clip"
+            double2[] times = [(0, 0), (5, 5)]
+        }
+    }
+)
+{
+    def Xform "UnderClips"
+    {
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 2: (0, 0, 0) }
+    }
+}
+def Mesh "Mesh"
+{
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 2: (0, 0, 0) }
+    float3 xformOp:rotateXYZ.timeSamples = { 0: (0, 0, 0), 2: (0, 90, 0) }
+    float3 xformOp:scale.timeSamples = { 0: (1, 1, 1), 2: (2, 2, 2) }
+    point3f[] points.timeSamples = { 0: [(0, 0, 0)], 1: [(1, 1, 1)] }
+    float focalLength.timeSamples = { 1: 3 }
+    double weight.spline = {
+        0: 1,
+        5: 3,
+    }
+    rel material:binding = </Mesh>
+    def Xform "Inactive" (
+        active = false
+    )
+    {
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+        double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 2: (0, 0, 0) }
+    }
+}
+class "Class"
+{
+    double3 xformOp:translate.timeSamples = { 0: (5, 5, 5), 4: (6, 6, 6) }
+}
+def Xform "Inherits" (
+    inherits = </Class>
+)
+{
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Xform "Internal" (
+    references = </Mesh>
+)
+{
+}
+def Xform "Variants" (
+    variants = {
+        string v = "a"
+    }
+    prepend variantSets = "v"
+)
+{
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    variantSet "v" = {
+        "a" {
+            double3 xformOp:translate.timeSamples = { 0: (1, 1, 1), 3: (2, 2, 2) }
+        }
+    }
+}
+over "Over"
+{
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    double3 xformOp:translate.timeSamples = { 0: (1, 2, 3), 2: (0, 0, 0) }
+}
+"""
+
+_CLIP = """#usda 1.0
+def Xform "Clip"
+{
+    def Xform "UnderClips"
+    {
+        double3 xformOp:translate.timeSamples = { 0: (7, 7, 7), 5: (8, 8, 8) }
+    }
+}
+"""
+
+
+@pytest.mark.parametrize("drop", [None, "Orders/Ints"])
+def test_flat_edges_read_as_composed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, drop: str | None
+) -> None:
+    """Hand-made prims at the edges of what a flat spec holds (orders that are sampled,
+    blocked, of numbers or a relationship; value blocks, defaults, uniform samples, splines,
+    strings; other animated attributes and a relationship; value clips on a parent;
+    inherits, internal references, variants, overs, inactive prims) read alike both ways.
+    The prim that makes the whole read fail is then dropped, so the rest are compared."""
+    stage_path = tmp_path / "edges.usda"
+    stage_path.write_text(_EDGES)
+    (tmp_path / "clip.usda").write_text(_CLIP)
+    if drop:
+        from pxr import Sdf
+
+        layer = Sdf.Layer.FindOrOpen(str(stage_path))
+        parent, name = drop.split("/")
+        spec = layer.GetPrimAtPath(f"/{parent}")
+        del spec.nameChildren[name]
+        layer.Save()
+    flat = _read(stage_path)
+    assert flat == _read_composed(stage_path, monkeypatch)
+    if drop:  # the rest read: every kind of prim above gave its tracks
+        assert len(flat) > 10, flat
