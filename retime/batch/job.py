@@ -81,15 +81,19 @@ class Job:
                 for r, *fs in zip(reports, *found, strict=True)
             ]
         if self.compare_tangents:
-            looping = loops.looping(
-                asset.tracks,
-                getattr(self.options, "loop", "auto"),
-                Tolerances(),
-                asset.meters_per_unit,
-            )
+            mode = getattr(self.options, "loop", "auto")
+            looping = loops.looping(asset.tracks, mode, Tolerances(), asset.meters_per_unit)
+            seams = loops.seam_intervals(asset.tracks, mode, Tolerances(), asset.meters_per_unit)
             reports = [
-                replace(r, tangents=report_tangents.compare_tangents(t, self.options), loop=lo)
-                for r, t, lo in zip(reports, asset.tracks, looping, strict=True)
+                replace(
+                    r,
+                    # the rule's curve as smooth writes it: a loop's across its seam
+                    tangents=report_tangents.compare_tangents(
+                        t, self.options, cyclic=lo, closing=seam
+                    ),
+                    loop=lo,
+                )
+                for r, t, lo, seam in zip(reports, asset.tracks, looping, seams, strict=True)
             ]
         if self.dst is not None and not self.dry_run:
             fmt.write(asset, plan, self.dst, output)

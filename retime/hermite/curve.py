@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 from .._lazy import module
 from ._checks import as_float_keys, as_keys, as_slopes, check_keys, keys_good
 from .ends import ENDS
-from .loops import seam_tangent
+from .loops import closed, seam_tangent
 from .playback import hermite_segment
 from .registry import Registry
 from .rules import RULES, _share
@@ -168,11 +168,17 @@ def hermite_slopes(
     dtype: DTypeLike = None,
     threads: int = 1,
     cyclic: bool = False,
+    closing: ArrayLike | None = None,
 ) -> tuple[NDArray[Any], NDArray[Any]]:
     """Tangents by ``rule`` and ``ends``, converted to file slopes: what the writers store.
 
     ``cyclic``: the tracks are loops; both ends get the seam's slopes (:func:`seam_slopes`)
-    instead of those of ``ends``.
+    instead of those of ``ends``. ``closing`` (with ``cyclic``): the loops' closing keys are
+    implied, one ``closing`` interval (a number, or one per track) after the last key
+    (:func:`retime.hermite.loops.closed`): the slopes are those of the loop with that key
+    added, which is then dropped. The last key is an interior key towards ``P_0``; its
+    out-slope, and the first key's in-slope, are the seam interval's (a clip played once
+    never uses them).
 
     The same numbers as ``slopes(times, tangents(times, values, ...))``, computed a block of
     tracks at a time (about :data:`BLOCK_KEYS` keys each) so that the temporaries stay in
@@ -188,6 +194,15 @@ def hermite_slopes(
     (:data:`THREAD_KEYS` keys or more a thread); numpy lets go of the interpreter while it
     computes, so they run on as many cores. The numbers do not depend on it.
     """
+    if closing is not None and cyclic:
+        t, v = as_float_keys(times, values)
+        if t.shape[-1] >= 2:
+            check_keys(t, v)
+            t, v = closed(t, v, closing)
+            in_s, out_s = hermite_slopes(
+                t, v, rule=rule, ends=ends, continuity=continuity, dtype=dtype, cyclic=True
+            )
+            return in_s[..., :-1, :], out_s[..., :-1, :]
     convert = CONTINUITY.choose(continuity)
     rule_func = RULES.choose(rule)
     end_func = ENDS.choose(ends)

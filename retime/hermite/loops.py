@@ -7,20 +7,29 @@ tangent is the rule's (eq. 4) with the indices taken modulo ``n``::
 
     T_0 = T_n = w d_{n-1} + (1 - w) d_0,   w = rule(d_{n-1}, d_0, Δ_{n-1}, Δ_0)
 
+A loop may also leave its closing key implied (CesiumMan's walk): its last key is the pose
+one interval *before* the first, and the clip's period is the key span plus that interval,
+``Δ_s``. Its seam is then an interval, not a key: the chord ``d_s = P_0 - P_n`` over ``Δ_s``
+joins the last key to the first. :func:`closed` makes such keys an ordinary loop by adding
+the key they imply, ``P_{n+1} = P_0`` at ``t_n + Δ_s``: the last real key becomes an interior
+key (neighbours ``P_{n-1}`` and ``P_0``), the first the seam (``P_n`` and ``P_1``).
+
 Everything here is pure numpy on keys ``(..., n)`` and ``(..., n, k)``, as in ``curve``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .._lazy import module
 
 np = module("numpy")
 
 if TYPE_CHECKING:
-    from numpy.typing import NDArray
+    from numpy.typing import ArrayLike, NDArray
+
+    from .even import Evening
 
     Array = NDArray[np.float64]
 
@@ -52,3 +61,39 @@ def seam_tangent(d: Array, dt: Array, rule_func: Callable[..., Array]) -> Array:
     w = rule_func(before[..., None, :], after[..., None, :], dt[..., -1:], dt[..., :1])
     w = np.asarray(w)[..., 0, None]
     return w * before + (1.0 - w) * after
+
+
+def closed(times: Array, values: Array, interval: ArrayLike) -> tuple[Array, Array]:
+    """Keys ``(..., n)``, ``(..., n, k)`` of loops whose closing key is implied, with that key
+    added: ``P_{n+1} = P_0`` at ``t_n + interval`` (module docstring). ``interval`` is each
+    track's ``Δ_s``, a number or ``(...)``. The keys come back as float64 (exact for float32)."""
+    t = np.asarray(times, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    end = t[..., -1:] + np.asarray(interval, dtype=np.float64)[..., None]
+    return np.concatenate([t, end], axis=-1), np.concatenate([v, v[..., :1, :]], axis=-2)
+
+
+def even_closed(
+    times: ArrayLike,
+    values: ArrayLike,
+    closing: ArrayLike,
+    *,
+    held: ArrayLike | None = None,
+    **tangents: Any,
+) -> Evening:
+    """:func:`retime.hermite.even.even_times` of loops whose closing key is implied, one
+    ``closing`` interval after the last (:func:`closed`): the speed is measured with the
+    seam's tangents, as the loop with that key plays, and the key times come back without
+    it. The last key keeps its time as the first does (and the ``held`` keys), so the clip
+    keeps its span and its period; the seam interval is one a player never plays
+    (three.js and Babylon.js go from the last key to the first in no time), so there is no
+    time to move across it."""
+    from .even import Evening, even_times  # even imports this module's siblings
+
+    t, v = closed(np.asarray(times, dtype=np.float64), np.asarray(values), closing)
+    mask = np.zeros(t.shape, dtype=bool)
+    if held is not None:
+        mask[..., :-1] = np.broadcast_to(np.asarray(held, dtype=bool), t[..., :-1].shape)
+    mask[..., -2] = True
+    found = even_times(t, v, held=mask, cyclic=True, **tangents)
+    return Evening(found.times[..., :-1], found.iterations, found.converged, found.change)

@@ -14,17 +14,28 @@ says that it repeats. A clip
 whose file says that every moving channel repeats (:attr:`retime.track.Track.loop`: USD
 splines with loop extrapolation) is a loop whether its channels close or not: a
 ``repeat`` loop may move on by the same offset every time.
+
+A clip may also leave its closing key implied (CesiumMan's walk): its last keys are the
+pose one interval *before* the first, and the period is the span plus that interval
+(:mod:`retime.hermite.loops`). Such a clip is a loop when it does not close but every moving
+channel flows on from its last key into its first as it does between keys
+(:func:`flows_on`), all over one span; the seam interval ``Δ_s`` is then each channel's last
+interval (:func:`seam_intervals`). A clip whose channels close is a loop of the first kind,
+whatever its steps.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections import defaultdict
 from collections.abc import Hashable, Sequence
+from typing import Any
 
 from .._lazy import module
 from ..hermite.loops import seam_gap
 from ..options import Tolerances
 from ..track import Track
+from .baked import evenly_keyed
 
 np = module("numpy")
 
@@ -41,6 +52,57 @@ def closes(track: Track, tolerances: Tolerances, meters_per_unit: float = 1.0) -
     return seam_gap(values[0], values[-1], metric) <= tolerance
 
 
+def _aligned(values: Any, metric: str) -> Any:
+    """``values`` as float64, quaternions each made to the sign nearer its predecessor's
+    (``q`` and ``-q`` one rotation), so that differences between keys are steps of motion."""
+    v = np.array(values, dtype=np.float64)
+    if metric == "angle" and len(v) > 1:
+        flips = np.cumsum(np.einsum("ij,ij->i", v[1:], v[:-1]) < 0) % 2
+        v[1:] *= np.where(flips == 1, -1.0, 1.0)[:, None]
+    return v
+
+
+#: How much more sharply than anywhere between keys a motion may turn at an implied seam:
+#: CesiumMan's walk turns there up to 1.7 times as sharply as at any of its keys (its cycle
+#: was not authored to the last decimal), a swing out and back turns about, 2 steps' worth.
+SEAM_TURN = 2.0
+
+
+def flows_on(track: Track, tolerances: Tolerances, meters_per_unit: float = 1.0) -> bool:
+    """Whether ``track``'s implied closing step, from its last value on to its first, is a
+    step like the track's others: no longer than its longest, and turning at most
+    :data:`SEAM_TURN` times as sharply as it ever turns between keys (the change of step
+    into it and out of it, ``d_s - d_{n-1}``
+    and ``d_0 - d_s`` with ``d_s = P_0 - P_n``, against the largest ``d_i - d_{i-1}``; both
+    tests within the tolerance of its property). A motion that ends elsewhere (a move from
+    A to B) has a closing step as long as all its steps together; one that ends near its
+    start but turns about there (a swing out and back) turns at the seam as nowhere else.
+    Only a bake's samples can: keys at one interval all along
+    (:func:`retime.measures.baked.evenly_keyed`, every interval, 8 keys or more), where
+    "one interval on" is one time; a few keys placed by hand have no such interval, and
+    pass the step tests by chance."""
+    if not evenly_keyed(track, 1.0):
+        return False
+    metric, tolerance = tolerances.of(track.path, meters_per_unit)
+    v = _aligned(track.key_values, metric)
+    first = v[0] if metric != "angle" or float(v[0] @ v[-1]) >= 0 else -v[0]
+    if metric == "angle":  # steps as angles; turns on the quaternions, in half-angle units
+        v = v / np.linalg.norm(v, axis=1, keepdims=True)
+        first = first / np.linalg.norm(first)
+        steps = [seam_gap(a, b, metric) for a, b in itertools.pairwise(v)]
+        scale = 0.5
+    else:
+        steps = np.linalg.norm(np.diff(v, axis=0), axis=1).tolist()
+        scale = 1.0
+    if seam_gap(v[-1], first, metric) > max(steps) + tolerance:
+        return False
+    d = np.diff(v, axis=0)
+    closing = first - v[-1]
+    turns = np.linalg.norm(np.diff(d, axis=0), axis=1)
+    most = SEAM_TURN * float(turns.max()) + scale * tolerance
+    return bool(np.linalg.norm(closing - d[-1]) <= most and np.linalg.norm(d[0] - closing) <= most)
+
+
 def _holds(track: Track) -> bool:
     """Whether a track is one value all along (a single key, or every key equal)."""
     values = track.key_values
@@ -50,10 +112,29 @@ def _holds(track: Track) -> bool:
 def clip_loops(
     tracks: Sequence[Track], tolerances: Tolerances, meters_per_unit: float = 1.0
 ) -> dict[Hashable, bool]:
-    """Per clip of ``tracks`` (:func:`clip_of`), whether it is a loop (module docstring).
+    """Per clip of ``tracks`` (:func:`clip_of`), whether it is a loop (module docstring),
+    whether it closes or leaves its closing key implied (:func:`clip_kinds`).
 
     A clip without any channel that moves is not one: there is no motion to repeat.
     """
+    return {
+        clip: kind is not None
+        for clip, kind in clip_kinds(tracks, tolerances, meters_per_unit).items()
+    }
+
+
+#: :func:`clip_kinds` of a loop whose last keys are its first again.
+CLOSED = "closed"
+#: :func:`clip_kinds` of a loop whose closing key is implied, one interval after its last.
+IMPLIED = "implied"
+
+
+def clip_kinds(
+    tracks: Sequence[Track], tolerances: Tolerances, meters_per_unit: float = 1.0
+) -> dict[Hashable, str | None]:
+    """Per clip of ``tracks``, what kind of loop it is: :data:`CLOSED` (its channels close,
+    or its file says they repeat), :data:`IMPLIED` (they flow on from the last key into the
+    first, :func:`flows_on`), or ``None`` (open)."""
     members: dict[Hashable, list[Track]] = defaultdict(list)
     unknown = set()
     for track in tracks:
@@ -67,14 +148,20 @@ def clip_loops(
         moving = [t for t in group if not _holds(t)]
         spans = {(float(t.key_times[0]), float(t.key_times[-1])) for t in moving}
         said = bool(moving) and all(t.loop for t in moving)
-        found[clip] = said or (
-            clip not in unknown
-            and len(spans) == 1
-            and next(iter(spans))[1] > next(iter(spans))[0]
-            and all(closes(t, tolerances, meters_per_unit) for t in moving)
+        spanned = (
+            clip not in unknown and len(spans) == 1 and next(iter(spans))[1] > next(iter(spans))[0]
         )
+        shut = [closes(t, tolerances, meters_per_unit) for t in moving]
+        if said or (spanned and all(shut)):
+            found[clip] = CLOSED
+        elif spanned and all(
+            s or flows_on(t, tolerances, meters_per_unit) for t, s in zip(moving, shut, strict=True)
+        ):
+            found[clip] = IMPLIED
+        else:
+            found[clip] = None
     for track in tracks:  # a clip of channels retime cannot read: not a loop
-        found.setdefault(clip_of(track), False)
+        found.setdefault(clip_of(track), None)
     return found
 
 
@@ -89,3 +176,22 @@ def looping(
         return [True] * len(tracks)
     loops = clip_loops(tracks, tolerances, meters_per_unit)
     return [loops[clip_of(t)] for t in tracks]
+
+
+def seam_intervals(
+    tracks: Sequence[Track], mode: str, tolerances: Tolerances, meters_per_unit: float = 1.0
+) -> list[float | None]:
+    """Per track, the seam interval ``Δ_s`` of a loop whose closing key is implied (its last
+    interval, :mod:`retime.hermite.loops`), treated as a loop under ``mode`` (as
+    :func:`looping`); ``None`` for any other track: open, a loop that closes, or too short
+    to have an interval. Under ``on`` a clip that does not close is a loop of this kind
+    where it is one under ``auto``, else one that closes."""
+    if mode == "off":
+        return [None] * len(tracks)
+    kinds = clip_kinds(tracks, tolerances, meters_per_unit)
+    return [
+        float(t.key_times[-1] - t.key_times[-2])
+        if kinds[clip_of(t)] == IMPLIED and t.keys >= 2 and not t.unsupported
+        else None
+        for t in tracks
+    ]

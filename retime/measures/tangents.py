@@ -34,10 +34,12 @@ def _measure(curve: Curve) -> dict[str, float | None]:
 
 
 def compare_tangents(
-    track: Track, options: SmoothOptions
+    track: Track, options: SmoothOptions, *, cyclic: bool = False, closing: float | None = None
 ) -> dict[str, dict[str, float | None]] | None:
     """``{"authored": {...}, "rule": {...}}``, each with ``speed_jump`` and ``overshoot``,
-    for a cubic track of a property the rules can smooth; ``None`` for any other track."""
+    for a cubic track of a property the rules can smooth; ``None`` for any other track.
+    ``cyclic`` and ``closing``: the track is a loop's, whose rule curve is ``smooth``'s for
+    a loop (:func:`retime.hermite.hermite_slopes`), not ``options.ends``'."""
     if (
         track.unsupported
         or track.interpolation != CUBIC
@@ -51,6 +53,8 @@ def compare_tangents(
         rule=options.method,
         ends=options.ends,
         continuity=options.continuity,
+        cyclic=cyclic,
+        closing=closing,
     )
     rule = Curve(
         options.method,

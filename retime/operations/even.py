@@ -35,6 +35,7 @@ from ..errors import RetimeError, UsageError, name_options, opt, quote
 from ..hermite import hermite_slopes
 from ..hermite.even import Evening, chord_turns, segment_derivatives, snap_times
 from ..hermite.even import even_times as solve
+from ..hermite.loops import even_closed
 from ..hermite.playback import as_stored
 from ..hermite.warp import Keys, TimeWarp, deviation, warp_keys
 from ..options import LED_SCOPES, EvenOptions
@@ -297,26 +298,39 @@ def _held(options: EvenOptions, keys: int) -> Any:
     return mask
 
 
-def _solve(group: Sequence[Track], options: EvenOptions, cyclic: bool) -> list[Evening | str]:
+def _solve(
+    group: Sequence[Track], options: EvenOptions, cyclic: bool, closing: Any = None
+) -> list[Evening | str]:
     """:func:`retime.hermite.even.even_times` of tracks of one shape, together (``cyclic``:
-    loops' leads, whose seam is a key like the others); a track whose keys cannot be evened
-    (too close for their magnitude) gets the reason instead."""
-    kw = {
+    loops' leads, whose seam is a key like the others; ``closing``: with it, their seam
+    intervals where their closing keys are implied, :func:`retime.hermite.loops.even_closed`);
+    a track whose keys cannot be evened (too close for their magnitude) gets the reason
+    instead."""
+    kw: dict[str, Any] = {
         "held": _held(options, group[0].keys),
         "rule": options.method,
         "ends": options.ends,
         "continuity": options.continuity,
-        "cyclic": cyclic,
     }
+
+    def run(times: Any, values: Any, rows: Any) -> Evening:
+        if closing is None:
+            return solve(times, values, cyclic=cyclic, **kw)
+        return even_closed(times, values, closing[rows], **kw)
+
     try:
-        e = solve(np.stack([t.times for t in group]), np.stack([t.values for t in group]), **kw)
+        e = run(
+            np.stack([t.times for t in group]),
+            np.stack([t.values for t in group]),
+            slice(None),
+        )
         return [Evening(*(field[row] for field in e)) for row in range(len(group))]
     except ValueError:  # one track spoils the batch: solve each alone
         pass
     found: list[Evening | str] = []
-    for track in group:
+    for row, track in enumerate(group):
         try:
-            found.append(solve(track.times, track.values, **kw))
+            found.append(run(track.times, track.values, row))
         except ValueError as exc:
             found.append(f"cannot be evened: {str(exc).replace('`', '')}")
     return found
@@ -638,12 +652,13 @@ def _even_leads(
     frame: float,
     file_frame: float | None,
     cyclic: bool = False,
+    closing: Any = None,
 ) -> list[_Lead]:
     """Leads of one shape evened: their new times, then the speed CVs of all of them at once
     (the file's, the tangents' at the old times, the evened and, when snapping, the unsnapped
     curve's), then each one's outcome and new track (``cyclic``: loops', with the seam's
-    tangents)."""
-    kw = {
+    tangents; ``closing``: their implied seam intervals, as :func:`_solve` takes them)."""
+    kw: dict[str, Any] = {
         "rule": options.method,
         "ends": options.ends,
         "continuity": options.continuity,
@@ -657,6 +672,8 @@ def _even_leads(
         i: _Lead(None, None, None, why) for i, why in enumerate(found) if isinstance(why, str)
     }
     timed = [i for i in range(len(leads)) if i not in results]
+    if closing is not None:
+        kw["closing"] = closing[timed]
     if timed:
         values = np.stack([leads[i].values for i in timed])
         old = np.stack([leads[i].times for i in timed])
@@ -802,17 +819,21 @@ def plan(
     warps: list[Warp] = []
     _check_hold(tracks, options)
     cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
+    seams = loops.seam_intervals(tracks, options.loop, options, meters_per_unit)
     groups = _groups(tracks, options)
-    shapes: dict[tuple[tuple[int, ...], bool], list[int]] = defaultdict(list)
+    shapes: dict[tuple[tuple[int, ...], bool, bool], list[int]] = defaultdict(list)
     for group in groups:
         if group.lead is not None:
-            shapes[tracks[group.lead].values.shape, cyclic[group.lead]].append(group.lead)
+            lead = group.lead
+            implied = cyclic[lead] and seams[lead] is not None
+            shapes[tracks[lead].values.shape, cyclic[lead], implied].append(lead)
     length = frame if frame is not None else 1.0 / options.fps
     evened_leads: dict[int, _Lead] = {}
-    for (_, loop), leads in shapes.items():
+    for (_, loop, implied), leads in shapes.items():
         group_tracks = [tracks[i] for i in leads]
-        solved = _solve(group_tracks, options, loop)
-        evened = _even_leads(group_tracks, solved, options, length, frame, loop)
+        closing = np.array([seams[i] for i in leads]) if implied else None
+        solved = _solve(group_tracks, options, loop, closing)
+        evened = _even_leads(group_tracks, solved, options, length, frame, loop, closing)
         evened_leads.update(zip(leads, evened, strict=True))
     for group in groups:
         if group.lead is None:
@@ -834,7 +855,8 @@ def plan(
                     )
             continue
         # a loop's tracks say so (USD: loop extrapolation), as smooth's and reduce's do
-        looped = cyclic[group.lead] and not evened.track.loop
+        # (not one whose closing key is implied: its period is not its span)
+        looped = cyclic[group.lead] and seams[group.lead] is None and not evened.track.loop
         changed[group.lead] = replace(evened.track, loop=True) if looped else evened.track
         label = f"{lead.target} {lead.path}"
         moved = [group.lead]

@@ -737,6 +737,14 @@ def _plan(
 ) -> Plan:
     """:func:`plan`, or with ``linear`` :func:`plan_linear`."""
     cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
+    # a loop whose closing key is implied: its fitted first and last slopes are tied (the
+    # player goes from the last key to the first in no time), its values are not; a
+    # tangent rule's seam would join them as one key, so with a rule it is fitted open
+    implied = loops.seam_intervals(tracks, options.loop, options, meters_per_unit)
+    cyclic = [
+        c and (seam is None or options.tangents == "fit")
+        for c, seam in zip(cyclic, implied, strict=True)
+    ]
     looping = {id(t) for t, loop in zip(tracks, cyclic, strict=True) if loop}
     reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
@@ -841,7 +849,7 @@ def _plan(
             fit.interpolation,
             fit.in_slopes,
             fit.out_slopes,
-            cyclic[i] or tracks[i].loop,
+            (cyclic[i] and implied[i] is None) or tracks[i].loop,
         )
     for i in fitted.keys() - changed.keys():
         reasons[i] = unchanged("already sparse: no smaller representation within the tolerance")

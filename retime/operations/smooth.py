@@ -101,12 +101,15 @@ class Smoothed(Outcome):
         )
 
 
-def _c1_broken(old: Track, options: SmoothOptions) -> Smoothed | None:
+def _c1_broken(
+    old: Track, options: SmoothOptions, cyclic: bool = False, closing: float | None = None
+) -> Smoothed | None:
     """The outcome of smoothing ``old`` if its authored cubic curve is C¹ and the rule's is
-    not (:data:`C1_SPEED_JUMP`), else ``None``."""
+    not (:data:`C1_SPEED_JUMP`), else ``None``; the rule's curve is a loop's (``cyclic``,
+    ``closing``: as in :func:`smooth_tracks`) where ``smooth`` writes one."""
     if old.interpolation != CUBIC:
         return None
-    comparison = tangents.compare_tangents(old, options)
+    comparison = tangents.compare_tangents(old, options, cyclic=cyclic, closing=closing)
     if comparison is None:
         return None
     before = comparison["authored"]["speed_jump"]
@@ -158,6 +161,7 @@ def smooth_tracks(
     as_written: bool = False,
     threads: int = 1,
     cyclic: Sequence[bool] = (),
+    closing: Sequence[float | None] = (),
 ) -> list[Track]:
     """The tracks with recomputed slopes, computed together where their shapes agree.
 
@@ -172,12 +176,19 @@ def smooth_tracks(
     quarter of the memory with float32); otherwise float64. ``threads``: how many threads
     the Hermite module may use for a call of many keys (:func:`retime.hermite.hermite_slopes`).
     ``cyclic``: per track, whether it is a loop, whose ends get the rule's tangent across
-    the seam instead of ``options.ends`` (empty: none is).
+    the seam instead of ``options.ends`` (empty: none is). ``closing``: per loop whose
+    closing key is implied, its seam interval (:func:`retime.measures.loops.seam_intervals`),
+    ``None`` for the others (empty: none is): its last key gets the rule's tangent towards
+    the first one interval on, and its first key the rule's from the last one interval back
+    (:func:`retime.hermite.hermite_slopes` ``closing``). Such a track is not marked a loop
+    (:attr:`Track.loop`): its period is not its span, which a USD loop repeats.
     """
-    groups: dict[tuple[tuple[int, ...], str, bool], list[int]] = defaultdict(list)
+    groups: dict[tuple[tuple[int, ...], str, bool, bool], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
         dtype = (as_written and track.slopes_written_as) or "float64"
-        groups[(track.key_values.shape, dtype, bool(cyclic and cyclic[i]))].append(i)
+        loop = bool(cyclic and cyclic[i])
+        implied = loop and bool(closing) and closing[i] is not None
+        groups[(track.key_values.shape, dtype, loop, implied)].append(i)
     result: list[Track | None] = [None] * len(tracks)
     rule = {
         "rule": options.method,
@@ -185,9 +196,11 @@ def smooth_tracks(
         "continuity": options.continuity,
         "threads": threads,
     }
-    for ((keys, _), dtype, loop), members in groups.items():
+    for ((keys, _), dtype, loop, implied), members in groups.items():
+        seams = {"closing": np.array([closing[i] for i in members])} if implied else {}
         if keys > BLOCK_KEYS:
-            for i in members:
+            for row, i in enumerate(members):
+                own = {"closing": seams["closing"][row]} if implied else {}
                 result[i] = _looping(
                     tracks[i].with_slopes(
                         *hermite_slopes(
@@ -195,17 +208,18 @@ def smooth_tracks(
                             tracks[i].key_values,
                             dtype=dtype,
                             cyclic=loop,
+                            **own,
                             **rule,
                         )
                     ),
-                    loop,
+                    loop and not implied,
                 )
             continue
         times = np.stack([tracks[i].key_times for i in members])
         values = np.stack([tracks[i].key_values for i in members])
-        in_s, out_s = hermite_slopes(times, values, dtype=dtype, cyclic=loop, **rule)
+        in_s, out_s = hermite_slopes(times, values, dtype=dtype, cyclic=loop, **seams, **rule)
         for row, i in enumerate(members):
-            result[i] = _looping(tracks[i].with_slopes(in_s[row], out_s[row]), loop)
+            result[i] = _looping(tracks[i].with_slopes(in_s[row], out_s[row]), loop and not implied)
     return result  # type: ignore[return-value]
 
 
@@ -240,19 +254,23 @@ def plan(
     Tangent rules are invariant to scale, so the scene's unit matters only to tell loops
     (:func:`retime.measures.loops.looping`, with the default tolerances), and its frame
     rate only to tell a track keyed at every frame. The tracks of a loop get the rule's
-    tangent across the seam at both ends."""
+    tangent across the seam at both ends (across the seam interval where the clip's closing
+    key is implied)."""
     reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
     for i, track in enumerate(tracks):
         if reasons[i] is None:
             reasons[i] = cannot_change(track, options, frame)
     chosen = [i for i, r in enumerate(reasons) if r is None]
-    cyclic = loops.looping(tracks, options.loop, Tolerances(), meters_per_unit) if chosen else []
+    tol = Tolerances()
+    cyclic = loops.looping(tracks, options.loop, tol, meters_per_unit) if chosen else []
+    closing = loops.seam_intervals(tracks, options.loop, tol, meters_per_unit) if chosen else []
     smoothed = smooth_tracks(
         [tracks[i] for i in chosen],
         options,
         as_written=True,
         threads=cores.threads(),
         cyclic=[cyclic[i] for i in chosen],
+        closing=[closing[i] for i in chosen],
     )
     changed = []
     outcomes: list[Outcome | None] = [None] * len(tracks)
@@ -261,7 +279,7 @@ def plan(
             reasons[i] = unchanged("already has these tangents")
         else:
             changed.append(new)
-            outcomes[i] = _c1_broken(tracks[i], options)
+            outcomes[i] = _c1_broken(tracks[i], options, cyclic[i], closing[i])
     return Plan.of(reasons, changed, outcomes if any(outcomes) else ())
 
 

@@ -23,12 +23,15 @@ scipy is imported only when the last two are built.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._lazy import module
 from ..hermite import RULES, hermite_slopes
 from ..hermite.even import EVEN_CONTINUITY, EVEN_ENDS, even_times
+from ..hermite.loops import even_closed
 from ..measures.curve import EVEN, REFERENCE, RULE, SMOOTH, Array, Curve, file_curve, hermite_coeffs
 from ..options import SmoothOptions
 from ..track import Track
@@ -56,24 +59,39 @@ def evaluate_track(track: Track, at: ArrayLike) -> tuple[Array, Array]:
 
 
 def _hermite_curve(
-    track: Track, name: str, label: str, role: str, rule: str, ends: str, continuity: str
+    track: Track,
+    name: str,
+    label: str,
+    role: str,
+    rule: str,
+    ends: str,
+    continuity: str,
+    loop: dict[str, Any] | None = None,
 ) -> Curve:
+    """The curve of ``rule``'s tangents through the keys; ``loop`` (``cyclic``, ``closing``
+    of :func:`retime.hermite.hermite_slopes`) for a loop's track, whose ends are the seam's."""
     in_s, out_s = hermite_slopes(
-        track.times, track.values, rule=rule, ends=ends, continuity=continuity
+        track.times, track.values, rule=rule, ends=ends, continuity=continuity, **(loop or {})
     )
     coeffs = hermite_coeffs(track.times, track.values, in_s, out_s)
     return Curve(name, label, role, track.times, track.values, coeffs)
 
 
-def _even_curve(track: Track, rule: str) -> Curve | None:
+def _even_curve(track: Track, rule: str, loop: dict[str, Any] | None = None) -> Curve | None:
     """The curve ``retime even`` writes with ``rule``: the same keys at evened times, with one
-    slope per key and one-sided ends; ``None`` for keys too close to be evened."""
+    slope per key and one-sided ends (a loop's: the seam's, ``loop`` as in
+    :func:`_hermite_curve`, its seam interval kept as ``even`` keeps it); ``None`` for keys
+    too close to be evened."""
     tangents = {"rule": rule, "ends": EVEN_ENDS, "continuity": EVEN_CONTINUITY}
+    loop = loop or {}
     try:
-        times = even_times(track.times, track.values, **tangents).times
+        if "closing" in loop:
+            times = even_closed(track.times, track.values, loop["closing"], **tangents).times
+        else:
+            times = even_times(track.times, track.values, cyclic=bool(loop), **tangents).times
     except ValueError:
         return None
-    in_s, out_s = hermite_slopes(times, track.values, **tangents)
+    in_s, out_s = hermite_slopes(times, track.values, **tangents, **loop)
     coeffs = hermite_coeffs(times, track.values, in_s, out_s)
     return Curve("even", f"even ({rule}, retimed)", EVEN, times, track.values, coeffs)
 
@@ -87,28 +105,42 @@ def _scipy_curve(track: Track, name: str, label: str, kind: str) -> Curve:
     return Curve(name, label, REFERENCE, track.times, track.values, np.asarray(poly.c))
 
 
-def candidate_curves(track: Track, options: SmoothOptions | None = None) -> list[Curve]:
+def candidate_curves(
+    track: Track,
+    options: SmoothOptions | None = None,
+    *,
+    cyclic: bool = False,
+    closing: float | None = None,
+) -> list[Curve]:
     """The curves the report compares for ``track`` (see the module docstring), in order.
 
     The Hermite curves use ``options.ends`` and ``options.continuity``; the one for
     ``options.method`` has role :data:`SMOOTH`. The extra variant is ``options.method``
     with the other continuity, and ``even`` is ``options.method`` with ``even``'s own
-    tangents at evened times. Needs at least 2 keys.
+    tangents at evened times. Needs at least 2 keys. ``cyclic``: the track is a loop's,
+    whose Hermite curves get the rule across the seam instead of ``ends``, as ``smooth``
+    and ``even`` write them (``closing``: its seam interval, where its closing key is
+    implied: :func:`retime.measures.loops.seam_intervals`).
     """
     if track.keys < 2:
         raise ValueError(f"{track.target} {track.path}: a curve needs at least 2 keys")
     opts = options or SmoothOptions()
+    loop: dict[str, Any] = {"cyclic": True} if cyclic else {}
+    if cyclic and closing is not None:
+        loop["closing"] = closing
     curves = [file_curve(track)]
     suffix = "" if opts.continuity == "shape" else f"/{opts.continuity}"
     for rule in RULES:
         role = SMOOTH if rule == opts.method else RULE
         name = f"{rule}{suffix}"
         label = name + (" (smooth)" if role == SMOOTH else "")
-        curves.append(_hermite_curve(track, name, label, role, rule, opts.ends, opts.continuity))
+        curves.append(
+            _hermite_curve(track, name, label, role, rule, opts.ends, opts.continuity, loop)
+        )
     other = "velocity" if opts.continuity == "shape" else "shape"
     name = f"{opts.method}/{other}"
-    curves.append(_hermite_curve(track, name, name, RULE, opts.method, opts.ends, other))
-    even = _even_curve(track, opts.method)
+    curves.append(_hermite_curve(track, name, name, RULE, opts.method, opts.ends, other, loop))
+    even = _even_curve(track, opts.method, loop)
     if even is not None:
         curves.append(even)
     curves.append(_scipy_curve(track, "natural-spline", "natural spline", "natural"))

@@ -14,10 +14,11 @@ from numpy.typing import ArrayLike
 
 from ..errors import name_options
 from ..formats import FORMATS, read
+from ..measures import loops
 from ..measures.curve import Curve
 from ..measures.metrics import METRICS, samples_per_segment
 from ..operations.smooth import plan
-from ..options import Limits, SmoothOptions
+from ..options import Limits, SmoothOptions, Tolerances
 from ..track import LINEAR, Track
 from .curves import PAPER_FIGURE, candidate_curves
 
@@ -241,12 +242,17 @@ def report_tracks(
     options: SmoothOptions | None = None,
     seconds_per_unit: float = 1.0,
     progress: Callable[[int, int], None] | None = None,
+    cyclic: Sequence[bool] = (),
+    closing: Sequence[float | None] = (),
 ) -> FileReport:
     """The report of in-memory ``tracks`` (all of them that have at least 2 keys).
 
     Key times are in units of ``seconds_per_unit`` seconds; every metric is reported per
     second (:func:`in_seconds`), and so are the reported tracks' times. ``progress`` hears
-    ``(tracks done, tracks)`` after each track (a large rig takes a minute)."""
+    ``(tracks done, tracks)`` after each track (a large rig takes a minute). ``cyclic`` and
+    ``closing``: per track, whether it is a loop's and its implied seam interval (in the
+    tracks' time unit), as :func:`retime.report.curves.candidate_curves` takes them (empty:
+    every track is open)."""
     opts = options or SmoothOptions()
     report = FileReport(source_name, opts)
     for i, track in enumerate(tracks):
@@ -256,7 +262,12 @@ def report_tracks(
             report.skipped.append(_skipped(track, "single key"))
             continue
         track = in_seconds(track, seconds_per_unit)
-        curves = [measure(c) for c in candidate_curves(track, opts)]
+        seam = closing[i] if closing else None
+        loop = {
+            "cyclic": bool(cyclic and cyclic[i]),
+            "closing": None if seam is None else seam * seconds_per_unit,
+        }
+        curves = [measure(c) for c in candidate_curves(track, opts, **loop)]
         report.tracks.append(TrackMotion(track, curves))
     if progress is not None and tracks:
         progress(len(tracks), len(tracks))
@@ -282,11 +293,19 @@ def report_file(
     path = Path(src)
     _, asset = read(path, limits)
     reasons = plan(asset.tracks, opts).reasons  # the same verdicts as inspect and smooth
+    # loops as smooth tells them, from every track of a clip (the default tolerances)
+    mpu = asset.meters_per_unit
+    looping = loops.looping(asset.tracks, opts.loop, Tolerances(), mpu)
+    seams = loops.seam_intervals(asset.tracks, opts.loop, Tolerances(), mpu)
     kept: list[Track] = []
+    cyclic: list[bool] = []
+    closing: list[float | None] = []
     skipped: list[dict[str, str]] = []
-    for track, reason in zip(asset.tracks, reasons, strict=True):
+    for track, reason, lo, seam in zip(asset.tracks, reasons, looping, seams, strict=True):
         if reason is None:
             kept.append(track)
+            cyclic.append(lo)
+            closing.append(seam)
         else:
             skipped.append(_skipped(track, name_options(reason, name)))
     report = report_tracks(
@@ -295,6 +314,8 @@ def report_file(
         options=opts,
         seconds_per_unit=asset.seconds_per_unit,
         progress=progress,
+        cyclic=cyclic,
+        closing=closing,
     )
     report.skipped[:0] = skipped
     return report
