@@ -7,8 +7,8 @@ before its first (the period is the key span plus one interval).
   at the clip's duration, the last key time, straight to the first key): the motion does not
   stop at the wrap, the pose jumps there by no more than an interior step, and the velocity
   changes across the wrap by no more than across an interior interval;
-* ``reduce`` ties the first key's slope to the last key's: the velocity is continuous across
-  the wrap, the pose jump within the tolerance of the input's;
+* ``reduce`` fits it open: the velocity changes across the wrap no more than the input's,
+  the pose jump within the tolerance of the input's;
 * ``even`` keeps the clip's span and gives its ends the seam's tangents;
 * ``inspect``, the report and smooth's C1 warning use the cyclic rule on a loop's tracks;
 * a clip that does not close writes today's bytes under ``auto`` as under ``off``.
@@ -213,30 +213,24 @@ def test_smoothed_cesium_man_plays_on_across_the_wrap(tmp_path: Path) -> None:
     assert all(w["ratio"] < 0.01 for w in _wraps(off, "translation"))
 
 
-def test_reduced_cesium_man_ties_its_first_and_last_slopes(tmp_path: Path) -> None:
-    """Every cubic fit leaves the first key with the velocity it arrives at the last key with
-    (``q`` and ``-q`` one rotation), so the wrap keeps the velocity; the pose jump there is
-    the input's, within the tolerance at both ends."""
+@needs_node
+def test_reduced_cesium_man_wraps_as_smoothly_as_the_input(tmp_path: Path) -> None:
+    """Fitted open (each end's slope its own, following the motion into and out of the
+    wrap), every rotation of the reduced walk changes its velocity across the wrap by no
+    more than the input's LINEAR keys do, and jumps there as the input does, within the
+    tolerance at either end; the clip keeps its span. (One slope for both ends, as a loop
+    that closes gets, made it worse: many tracks fell back to LINEAR keys.)"""
     out = tmp_path / "walk.glb"
     proc = retime("reduce", CESIUM_MAN, "-o", out)
     assert proc.returncode == 0, proc.stderr
-    _, before = read(CESIUM_MAN)
     _, after = read(out)
-    old = {(t.target, t.path): t for t in before.tracks}
-    cubic = [t for t in after.tracks if t.interpolation == "CUBICSPLINE"]
-    assert len(cubic) >= 5
-    tol = Tolerances()
-    for track in cubic:
-        sign = -1.0 if float(track.values[0] @ track.values[-1]) < 0 else 1.0
-        assert track.times[-1] == old[track.target, track.path].times[-1]
-        np.testing.assert_allclose(
-            track.in_slopes[-1], sign * track.out_slopes[0], rtol=1e-6, atol=1e-7
-        )
-        metric, tolerance = tol.of(track.path)
-        src = old[track.target, track.path].values
-        assert seam_gap(track.values[0], track.values[-1], metric) <= (
-            seam_gap(src[0], src[-1], metric) + 2 * tolerance
-        )
+    assert {float(t.times[-1]) for t in after.tracks if t.keys > 1} == {2.0}
+    before, reduced = _wraps(CESIUM_MAN, "rotation"), _wraps(out, "rotation")
+    assert len(before) == len(reduced) >= 10
+    angle = np.radians(Tolerances().angle_tolerance)
+    for old, new in zip(before, reduced, strict=True):
+        assert new["wrap"] <= old["wrap"] * (1 + 1e-3), (old, new)
+        assert abs(new["jump"] - old["jump"]) <= 2 * angle, (old, new)
 
 
 def test_evened_cesium_man_keeps_its_span_and_the_seams_tangents(tmp_path: Path) -> None:

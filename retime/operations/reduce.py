@@ -737,14 +737,13 @@ def _plan(
 ) -> Plan:
     """:func:`plan`, or with ``linear`` :func:`plan_linear`."""
     cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
-    # a loop whose closing key is implied: its fitted first and last slopes are tied (the
-    # player goes from the last key to the first in no time), its values are not; a
-    # tangent rule's seam would join them as one key, so with a rule it is fitted open
+    # a loop whose closing key is implied is fitted open: a player goes from its last key
+    # to its first in no time, and the velocities there, a seam interval apart, differ as
+    # the motion's do over one interval; the fit's own end slopes follow the motion into
+    # and out of the wrap (CesiumMan: every track's velocity change there at most the
+    # input's), where one slope for both ends would cost keys (docs/loops.md)
     implied = loops.seam_intervals(tracks, options.loop, options, meters_per_unit)
-    cyclic = [
-        c and (seam is None or options.tangents == "fit")
-        for c, seam in zip(cyclic, implied, strict=True)
-    ]
+    cyclic = [c and seam is None for c, seam in zip(cyclic, implied, strict=True)]
     looping = {id(t) for t, loop in zip(tracks, cyclic, strict=True) if loop}
     reasons: list[Verdict | str | None] = [
         selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
@@ -849,7 +848,7 @@ def _plan(
             fit.interpolation,
             fit.in_slopes,
             fit.out_slopes,
-            (cyclic[i] and implied[i] is None) or tracks[i].loop,
+            cyclic[i] or tracks[i].loop,
         )
     for i in fitted.keys() - changed.keys():
         reasons[i] = unchanged("already sparse: no smaller representation within the tolerance")
