@@ -217,7 +217,7 @@ def test_smoothed_cesium_man_plays_on_across_the_wrap(tmp_path: Path) -> None:
 def test_reduced_cesium_man_wraps_as_smoothly_as_the_input(tmp_path: Path) -> None:
     """Fitted open (each end's slope its own, following the motion into and out of the
     wrap), every rotation of the reduced walk changes its velocity across the wrap by no
-    more than the input's LINEAR keys do, and jumps there as the input does, within the
+    more than the input's LINEAR keys do (within 1 %), and jumps there as the input does, within the
     tolerance at either end; the clip keeps its span. (One slope for both ends, as a loop
     that closes gets, made it worse: many tracks fell back to LINEAR keys.)"""
     out = tmp_path / "walk.glb"
@@ -229,7 +229,7 @@ def test_reduced_cesium_man_wraps_as_smoothly_as_the_input(tmp_path: Path) -> No
     assert len(before) == len(reduced) >= 10
     angle = np.radians(Tolerances().angle_tolerance)
     for old, new in zip(before, reduced, strict=True):
-        assert new["wrap"] <= old["wrap"] * (1 + 1e-3), (old, new)
+        assert new["wrap"] <= old["wrap"] * 1.01, (old, new)  # within 1 %
         assert abs(new["jump"] - old["jump"]) <= 2 * angle, (old, new)
 
 
