@@ -297,3 +297,15 @@ def test_open_clips_are_written_as_before(tmp_path: Path) -> None:
         assert retime(op, src, "-o", auto, *extra).returncode == 0
         assert retime(op, src, "-o", off, "--loop", "off", *extra).returncode == 0
         assert auto.read_bytes() == off.read_bytes(), op
+
+
+def test_the_worked_implied_loop_of_the_method_page() -> None:
+    """docs/method.md, "A loop whose closing key is implied"."""
+    times = np.array([0, 10, 15, 40, 45], float)
+    points = np.array([[0, 0], [1, 0], [2, 1], [1, 2], [0, 1]], float)
+    in_s, out_s = hermite_slopes(times, points, cyclic=True, closing=5.0)
+    np.testing.assert_allclose(in_s[0], [0.082843, -0.117157], atol=1e-6)
+    np.testing.assert_allclose(out_s[0], [0.041421, -0.058579], atol=1e-6)
+    np.testing.assert_allclose(in_s[-1], [-0.091357, -0.2], atol=1e-6)
+    np.testing.assert_allclose(out_s[-1], [-0.091357, -0.2], atol=1e-6)
+    np.testing.assert_allclose(out_s[2], [0.015279, 0.04], atol=1e-6)
