@@ -142,9 +142,9 @@ def split(values: Mapping[str, Any], *classes: type) -> list[dict[str, Any]]:
     return parts
 
 
-#: How an operation tells loops (clips whose last keys are their first, played again and
-#: again): ``auto`` detects them (:func:`retime.measures.loops.clip_loops`), ``on`` treats
-#: every clip as one, ``off`` none.
+#: How an operation tells loops (clips whose last keys are their first, or the pose one
+#: interval before it, played again and again): ``auto`` detects them
+#: (:func:`retime.measures.loops.clip_loops`), ``on`` treats every clip as one, ``off`` none.
 LOOP_MODES = ("auto", "on", "off")
 
 
@@ -153,8 +153,9 @@ def loop_option(group: str | None = None) -> str:
     return option(
         "auto",
         "{choices}: whether a clip is a loop, its last key flowing into its first (auto: "
-        "when every channel's last value is its first within the tolerance and all span "
-        "the same time) (default: %(default)s)",
+        "when every channel's last value is its first within the tolerance, or its keys "
+        "stop one frame before the first again, and all span the same time) "
+        "(default: %(default)s)",
         choices=LOOP_MODES,
         metavar="MODE",
         group=group,

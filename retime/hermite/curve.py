@@ -200,7 +200,14 @@ def hermite_slopes(
             check_keys(t, v)
             t, v = closed(t, v, closing)
             in_s, out_s = hermite_slopes(
-                t, v, rule=rule, ends=ends, continuity=continuity, dtype=dtype, cyclic=True
+                t,
+                v,
+                rule=rule,
+                ends=ends,
+                continuity=continuity,
+                dtype=dtype,
+                threads=threads,
+                cyclic=True,
             )
             return in_s[..., :-1, :], out_s[..., :-1, :]
     convert = CONTINUITY.choose(continuity)
