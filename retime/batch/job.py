@@ -82,8 +82,9 @@ class Job:
             ]
         if self.compare_tangents:
             mode = getattr(self.options, "loop", "auto")
-            looping = loops.looping(asset.tracks, mode, Tolerances(), asset.meters_per_unit)
-            seams = loops.seam_intervals(asset.tracks, mode, Tolerances(), asset.meters_per_unit)
+            looping, seams = loops.loop_seams(
+                asset.tracks, mode, Tolerances(), asset.meters_per_unit
+            )
             reports = [
                 replace(
                     r,

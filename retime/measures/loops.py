@@ -84,17 +84,27 @@ def flows_on(track: Track, tolerances: Tolerances, meters_per_unit: float = 1.0)
     if not evenly_keyed(track, 1.0):
         return False
     metric, tolerance = tolerances.of(track.path, meters_per_unit)
-    v = _aligned(track.key_values, metric)
+    if not np.isfinite(track.key_values).all():
+        return False  # no steps to compare (the reader's checks say what is wrong)
+    with np.errstate(all="ignore"):  # keys of 1e300 overflow into steps of inf: not a loop
+        return _flows_on(_aligned(track.key_values, metric), metric, tolerance)
+
+
+def _flows_on(v: Any, metric: str, tolerance: float) -> bool:
+    """:func:`flows_on` of finite keys ``v``, quaternions aligned (:func:`_aligned`)."""
+    norms = np.linalg.norm(v, axis=1)
+    if metric == "angle" and not (norms > 0).all():
+        return False
     first = v[0] if metric != "angle" or float(v[0] @ v[-1]) >= 0 else -v[0]
     if metric == "angle":  # steps as angles; turns on the quaternions, in half-angle units
-        v = v / np.linalg.norm(v, axis=1, keepdims=True)
-        first = first / np.linalg.norm(first)
+        v = v / norms[:, None]
+        first = first / norms[0]
         steps = [seam_gap(a, b, metric) for a, b in itertools.pairwise(v)]
         scale = 0.5
     else:
         steps = np.linalg.norm(np.diff(v, axis=0), axis=1).tolist()
         scale = 1.0
-    if seam_gap(v[-1], first, metric) > max(steps) + tolerance:
+    if not np.isfinite(steps).all() or seam_gap(v[-1], first, metric) > max(steps) + tolerance:
         return False
     d = np.diff(v, axis=0)
     closing = first - v[-1]
@@ -165,6 +175,25 @@ def clip_kinds(
     return found
 
 
+def loop_seams(
+    tracks: Sequence[Track], mode: str, tolerances: Tolerances, meters_per_unit: float = 1.0
+) -> tuple[list[bool], list[float | None]]:
+    """Per track, :func:`looping` and :func:`seam_intervals` at once, from one look at the
+    clips (what the operations ask for together)."""
+    if mode == "off":
+        return [False] * len(tracks), [None] * len(tracks)
+    kinds = clip_kinds(tracks, tolerances, meters_per_unit)
+    found = [kinds[clip_of(t)] for t in tracks]
+    cyclic = [True] * len(tracks) if mode == "on" else [k is not None for k in found]
+    seams = [
+        float(t.key_times[-1] - t.key_times[-2])
+        if kind == IMPLIED and t.keys >= 2 and not t.unsupported
+        else None
+        for t, kind in zip(tracks, found, strict=True)
+    ]
+    return cyclic, seams
+
+
 def looping(
     tracks: Sequence[Track], mode: str, tolerances: Tolerances, meters_per_unit: float = 1.0
 ) -> list[bool]:
@@ -186,12 +215,4 @@ def seam_intervals(
     :func:`looping`); ``None`` for any other track: open, a loop that closes, or too short
     to have an interval. Under ``on`` a clip that does not close is a loop of this kind
     where it is one under ``auto``, else one that closes."""
-    if mode == "off":
-        return [None] * len(tracks)
-    kinds = clip_kinds(tracks, tolerances, meters_per_unit)
-    return [
-        float(t.key_times[-1] - t.key_times[-2])
-        if kinds[clip_of(t)] == IMPLIED and t.keys >= 2 and not t.unsupported
-        else None
-        for t in tracks
-    ]
+    return loop_seams(tracks, mode, tolerances, meters_per_unit)[1]

@@ -818,8 +818,7 @@ def plan(
     changed: dict[int, Track] = {}
     warps: list[Warp] = []
     _check_hold(tracks, options)
-    cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
-    seams = loops.seam_intervals(tracks, options.loop, options, meters_per_unit)
+    cyclic, seams = loops.loop_seams(tracks, options.loop, options, meters_per_unit)
     groups = _groups(tracks, options)
     shapes: dict[tuple[tuple[int, ...], bool, bool], list[int]] = defaultdict(list)
     for group in groups:

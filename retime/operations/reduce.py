@@ -736,13 +736,12 @@ def _plan(
     linear: bool,
 ) -> Plan:
     """:func:`plan`, or with ``linear`` :func:`plan_linear`."""
-    cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
+    cyclic, implied = loops.loop_seams(tracks, options.loop, options, meters_per_unit)
     # a loop whose closing key is implied is fitted open: a player goes from its last key
     # to its first in no time, and the velocities there, a seam interval apart, differ as
     # the motion's do over one interval; the fit's own end slopes follow the motion into
     # and out of the wrap (CesiumMan: every track's velocity change there at most the
     # input's), where one slope for both ends would cost keys (docs/loops.md)
-    implied = loops.seam_intervals(tracks, options.loop, options, meters_per_unit)
     cyclic = [c and seam is None for c, seam in zip(cyclic, implied, strict=True)]
     looping = {id(t) for t, loop in zip(tracks, cyclic, strict=True) if loop}
     reasons: list[Verdict | str | None] = [

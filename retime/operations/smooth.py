@@ -261,9 +261,11 @@ def plan(
         if reasons[i] is None:
             reasons[i] = cannot_change(track, options, frame)
     chosen = [i for i, r in enumerate(reasons) if r is None]
-    tol = Tolerances()
-    cyclic = loops.looping(tracks, options.loop, tol, meters_per_unit) if chosen else []
-    closing = loops.seam_intervals(tracks, options.loop, tol, meters_per_unit) if chosen else []
+    cyclic, closing = (
+        loops.loop_seams(tracks, options.loop, Tolerances(), meters_per_unit)
+        if chosen
+        else ([], [])
+    )
     smoothed = smooth_tracks(
         [tracks[i] for i in chosen],
         options,

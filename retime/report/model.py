@@ -295,8 +295,7 @@ def report_file(
     reasons = plan(asset.tracks, opts).reasons  # the same verdicts as inspect and smooth
     # loops as smooth tells them, from every track of a clip (the default tolerances)
     mpu = asset.meters_per_unit
-    looping = loops.looping(asset.tracks, opts.loop, Tolerances(), mpu)
-    seams = loops.seam_intervals(asset.tracks, opts.loop, Tolerances(), mpu)
+    looping, seams = loops.loop_seams(asset.tracks, opts.loop, Tolerances(), mpu)
     kept: list[Track] = []
     cyclic: list[bool] = []
     closing: list[float | None] = []
