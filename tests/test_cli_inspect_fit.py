@@ -68,7 +68,8 @@ def test_inspect_fitted_codes_stand_for_the_full_reasons() -> None:
     }
     assert {r for r in reasons if r} <= set(legend.values())
     # the shared cells of the clip are in its heading, not in every row
-    assert lines[1].startswith("  animation 0, LINEAR, 48 keys, time 0.04167..2")
+    # (a loop: its keys stop one frame before the first again)
+    assert lines[1].startswith("  animation 0 (loop), LINEAR, 48 keys, time 0.04167..2")
     assert "key interval" not in lines[2]
 
 

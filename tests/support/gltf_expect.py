@@ -103,6 +103,63 @@ def loop_animations(channels: dict[tuple[int, int], Channel]) -> set[int]:
     return loops
 
 
+def _gap(ch: Channel, a: np.ndarray, b: np.ndarray) -> float:
+    """How far apart two values of ``ch`` are: an angle for rotations, else a distance."""
+    if ch.path == "rotation":
+        cos = abs(a @ b) / (np.linalg.norm(a) * np.linalg.norm(b))
+        return float(2 * np.arccos(min(1.0, cos)))
+    return float(np.linalg.norm(b - a))
+
+
+def implied_animations(channels: dict[tuple[int, int], Channel]) -> dict[int, float]:
+    """The animations that are loops whose closing key is implied (docs/loops.md), with their
+    seam interval (the last interval): not loops of :func:`loop_animations`, all moving
+    channels over one span, each closing within its tolerance or keyed at one interval (8
+    keys or more) with the step from its last value on to its first no longer than its
+    longest (plus the tolerance) and turning at most twice as sharply as between keys."""
+    closed = loop_animations(channels)
+    moving: dict[int, list[Channel]] = {}
+    for ch in channels.values():
+        values = ch.values.astype(np.float64)
+        if ch.keys > 1 and not (values == values[:1]).all():
+            moving.setdefault(ch.animation, []).append(ch)
+    found = {}
+    for animation, group in moving.items():
+        spans = {(float(ch.times[0]), float(ch.times[-1])) for ch in group}
+        if animation in closed or len(spans) != 1:
+            continue
+        ok = True
+        for ch in group:
+            v = ch.values.astype(np.float64)
+            tol = CLOSES_WITHIN.get(ch.path, 1e-4)
+            if _gap(ch, v[0], v[-1]) <= tol:
+                continue
+            gaps = np.diff(ch.times.astype(np.float64))
+            if ch.keys < 8 or np.abs(gaps - np.median(gaps)).max() > 1e-3 * np.median(gaps):
+                ok = False
+                break
+            if ch.path == "rotation":  # each quaternion on its predecessor's side, unit length
+                for i in range(1, len(v)):
+                    v[i] *= -1.0 if v[i] @ v[i - 1] < 0 else 1.0
+                v /= np.linalg.norm(v, axis=1, keepdims=True)
+            first = v[0] if ch.path != "rotation" or v[0] @ v[-1] >= 0 else -v[0]
+            steps = [_gap(ch, v[i], v[i + 1]) for i in range(len(v) - 1)]
+            d = np.diff(v, axis=0)
+            turn = 2 * np.linalg.norm(np.diff(d, axis=0), axis=1).max()
+            turn += (0.5 if ch.path == "rotation" else 1.0) * tol
+            closing = first - v[-1]
+            ok = (
+                _gap(ch, v[-1], first) <= max(steps) + tol
+                and np.linalg.norm(closing - d[-1]) <= turn
+                and np.linalg.norm(d[0] - closing) <= turn
+            )
+            if not ok:
+                break
+        if ok:
+            found[animation] = float(group[0].times[-1]) - float(group[0].times[-2])
+    return found
+
+
 # ---- references, waste and canonical JSON -------------------------------------------------------
 
 
@@ -255,6 +312,7 @@ def check_roundtrip(
     before, after = channels(a), channels(b)
     mode = rule.pop("loop", "auto")
     loops = loop_animations(before) if mode == "auto" else set()
+    implied = implied_animations(before) if mode != "off" else {}
     assert before.keys() == after.keys(), "channels added or removed"
     smoothed, kept = [], []
     for key, old in before.items():
@@ -280,8 +338,9 @@ def check_roundtrip(
             assert new.values_raw.tobytes() == expected_values.tobytes(), (
                 f"{where}: key values are not bit-identical"
             )
-            cyclic = mode == "on" or key[0] in loops
-            want_in, want_out = expected_slopes(old, cyclic=cyclic, **rule)
+            cyclic = mode == "on" or key[0] in loops or key[0] in implied
+            seam = {"closing": implied[key[0]]} if key[0] in implied else {}
+            want_in, want_out = expected_slopes(old, cyclic=cyclic, **seam, **rule)
             scale = max(1.0, float(np.abs(want_in).max()), float(np.abs(want_out).max()))
             for got, want, side in (
                 (new.in_tangents, want_in, "in"),
