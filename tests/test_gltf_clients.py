@@ -114,8 +114,10 @@ def test_three_plays_smoothed_channels_as_eq_8(corpus, samples, name):
         track = _three_track(sample, key)
         assert track["interpolation"] == dec.CUBIC
         assert track["times"] == pytest.approx(gltf_corpus.pairwise_times(ch.times), abs=1e-9)
-        cyclic = ch.animation in expect.loop_animations(before)
-        in_s, out_s = expect.expected_slopes(ch, cyclic=cyclic, **case.rule)
+        implied = expect.implied_animations(before)
+        cyclic = ch.animation in expect.loop_animations(before) or ch.animation in implied
+        seam = {"closing": implied[ch.animation]} if ch.animation in implied else {}
+        in_s, out_s = expect.expected_slopes(ch, cyclic=cyclic, **seam, **case.rule)
         times = ch.times.astype(np.float64)
         want, _ = evaluate(times, ch.values, in_s, out_s, track["times"])
         for mode in ("values", "mixerValues"):

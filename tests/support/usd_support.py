@@ -30,16 +30,19 @@ def smoothed_tracks(path: Path) -> list[Any]:
     """The tracks ``smooth`` writes for ``path`` with default options (curves of 2 or more
     keys: a track left alone has key times but no values)."""
     from retime.formats.usd import read
-    from retime.measures.loops import looping
+    from retime.measures.loops import loop_seams
     from retime.operations.smooth import smooth_tracks
     from retime.options import Limits, SmoothOptions, Tolerances
 
     trusted = Limits(allow_outside_paths=True)  # the fixtures share files across folders
     asset = read(path, trusted)
-    loops = looping(asset.tracks, "auto", Tolerances(), asset.meters_per_unit)
+    loops, seams = loop_seams(asset.tracks, "auto", Tolerances(), asset.meters_per_unit)
     chosen = [i for i, t in enumerate(asset.tracks) if t.keys >= 2 and not t.unsupported]
     return smooth_tracks(
-        [asset.tracks[i] for i in chosen], SmoothOptions(), cyclic=[loops[i] for i in chosen]
+        [asset.tracks[i] for i in chosen],
+        SmoothOptions(),
+        cyclic=[loops[i] for i in chosen],
+        closing=[seams[i] for i in chosen],
     )
 
 
