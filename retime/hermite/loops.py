@@ -85,9 +85,9 @@ def even_closed(
     ``closing`` interval after the last (:func:`closed`): the speed is measured with the
     seam's tangents, as the loop with that key plays, and the key times come back without
     it. The last key keeps its time as the first does (and the ``held`` keys), so the clip
-    keeps its span and its period; the seam interval is one a player never plays
-    (three.js and Babylon.js go from the last key to the first in no time), so there is no
-    time to move across it."""
+    keeps its span and its period; the seam interval is one a player never plays as motion
+    (three.js goes from the last key to the first in no time), so there is no time to move
+    across it."""
     from .even import Evening, even_times  # even imports this module's siblings
 
     t, v = closed(np.asarray(times, dtype=np.float64), np.asarray(values), closing)

@@ -64,7 +64,8 @@ def _aligned(values: Any, metric: str) -> Any:
 
 #: How much more sharply than anywhere between keys a motion may turn at an implied seam:
 #: CesiumMan's walk turns there up to 1.7 times as sharply as at any of its keys (its cycle
-#: was not authored to the last decimal), a swing out and back turns about, 2 steps' worth.
+#: was not authored to the last decimal); a track that runs a frame past its start turns
+#: there by two steps' worth, many times more than a smooth motion turns between keys.
 SEAM_TURN = 2.0
 
 
@@ -72,12 +73,11 @@ def flows_on(track: Track, tolerances: Tolerances, meters_per_unit: float = 1.0)
     """Whether ``track``'s implied closing step, from its last value on to its first, is a
     step like the track's others: no longer than its longest, and turning at most
     :data:`SEAM_TURN` times as sharply as it ever turns between keys (the change of step
-    into it and out of it, ``d_s - d_{n-1}``
-    and ``d_0 - d_s`` with ``d_s = P_0 - P_n``, against the largest ``d_i - d_{i-1}``; both
-    tests within the tolerance of its property). A motion that ends elsewhere (a move from
-    A to B) has a closing step as long as all its steps together; one that ends near its
-    start but turns about there (a swing out and back) turns at the seam as nowhere else.
-    Only a bake's samples can: keys at one interval all along
+    into it and out of it, ``d_s - d_{n-1}`` and ``d_0 - d_s`` with ``d_s = P_0 - P_n``,
+    against the largest ``d_i - d_{i-1}``; both tests within the tolerance of its
+    property). A motion that ends elsewhere (a move from A to B) has a closing step as long
+    as all its steps together; one that runs on past its start would have to turn about to
+    close. Only a bake's samples can: keys at one interval all along
     (:func:`retime.measures.baked.evenly_keyed`, every interval, 8 keys or more), where
     "one interval on" is one time; a few keys placed by hand have no such interval, and
     pass the step tests by chance."""
