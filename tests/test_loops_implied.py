@@ -10,7 +10,8 @@ before its first (the period is the key span plus one interval).
 * ``reduce`` fits it open: the velocity changes across the wrap no more than the input's,
   the pose jump within the tolerance of the input's;
 * ``even`` keeps the clip's span and gives its ends the seam's tangents;
-* ``inspect``, the report and smooth's C1 warning use the cyclic rule on a loop's tracks;
+* ``inspect``'s tangent comparison (which smooth's C1 warning uses too) and the report's
+  rule curves use the cyclic rule on a loop's tracks;
 * a clip that does not close writes today's bytes under ``auto`` as under ``off``.
 """
 
