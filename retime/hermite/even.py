@@ -29,7 +29,7 @@ from .._lazy import module
 from ._checks import as_keys
 from .curve import DEFAULT_RULE, hermite_slopes
 from .playback import hermite_basis_derivative, vector_angle
-from .rules import chord_length
+from .rules import _SQUARES_SAFE, chord_length
 
 np = module("numpy")
 
@@ -125,6 +125,54 @@ def segment_derivatives(
     return np.swapaxes(parts @ basis, -1, -2)
 
 
+def derivative_planes(
+    times: Array, values: Array, in_slopes: Array, out_slopes: Array, basis: Array
+) -> list[Array]:
+    """:func:`segment_derivatives` one component at a time: ``k`` arrays ``(..., n - 1, q)``,
+    component ``c``'s ``dP/du`` at the nodes whose basis (``g01, g10, g11`` of
+    :func:`retime.hermite.playback.hermite_basis_derivative`) is ``basis`` ``(3, q)``.
+
+    The same numbers: each node's value is the same three products summed by the same
+    matrix product (``[d, m0, m1] @ basis`` per segment and component), only laid out so
+    that what follows (squares, sums, a square root) runs over long contiguous rows instead
+    of an axis of three, and with one matrix product per component instead of one per
+    segment.
+    """
+    dt = np.diff(times, axis=-1)
+    planes = []
+    for c in range(values.shape[-1]):
+        parts = np.stack(
+            [
+                np.diff(values[..., c], axis=-1),
+                out_slopes[..., :-1, c] * dt,
+                in_slopes[..., 1:, c] * dt,
+            ],
+            axis=-1,
+        )  # (..., n - 1, 3)
+        planes.append(parts @ basis)
+    return planes
+
+
+def plane_lengths(planes: list[Array]) -> Array:
+    """:func:`retime.hermite.rules.chord_length` of the vectors whose components are
+    ``planes`` (arrays of one shape), with its numbers: the squares summed in component
+    order, and the vectors whose sum of squares leaves the safe range measured again
+    scaled by their largest component."""
+    squares = planes[0] * planes[0]
+    for p in planes[1:]:
+        squares += p * p
+    length = np.sqrt(squares)
+    risky = (squares < _SQUARES_SAFE[0]) | ~(squares < _SQUARES_SAFE[1])
+    if risky.any():
+        few = np.stack([p[risky] for p in planes], axis=-1)
+        scale = np.max(np.abs(few), axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = few / scale[..., None]
+            scaled = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
+        length[risky] = np.where(scale > 0, scaled, 0.0)
+    return length
+
+
 def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: Array) -> Array:
     """Arc length of every segment of keyed Hermite tracks, ``(..., n - 1)``:
     ``L_i = ∫_0^1 |dP/du| du`` (:func:`segment_derivatives`) by composite Gauss-Legendre
@@ -132,6 +180,7 @@ def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: A
     ``(..., n, k)``; a block of tracks at a time, to bound the temporaries.
     """
     u, w = _gauss()
+    basis = np.stack(hermite_basis_derivative(u)[1:])
     n, k = values.shape[-2:]
     t2, v2 = times.reshape(-1, n), values.reshape(-1, n, k)
     a2, b2 = in_slopes.reshape(-1, n, k), out_slopes.reshape(-1, n, k)
@@ -140,9 +189,9 @@ def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: A
     if rows >= 1:
         for start in range(0, t2.shape[0], rows):
             block = slice(start, start + rows)
-            du = segment_derivatives(t2[block], v2[block], a2[block], b2[block], u)
+            planes = derivative_planes(t2[block], v2[block], a2[block], b2[block], basis)
             # |dP/du| without under- or overflow: squares of a path of 1e-164 are zero
-            out[block] = chord_length(du) @ w
+            out[block] = plane_lengths(planes) @ w
         return out.reshape((*times.shape[:-1], n - 1))
     # A track longer than a block: its segments a block at a time, so the temporaries stay
     # the size of a block (in cache) however long the track. Each block starts a whole
@@ -150,11 +199,12 @@ def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: A
     # products group the rows as one product over the whole track does: the same numbers.
     segments = BLOCK // u.size
     for row in range(t2.shape[0]):
-        one = slice(row, row + 1)
         for start in range(0, n - 1, segments):
             keys = slice(start, min(n - 1, start + segments) + 1)
-            du = segment_derivatives(t2[one, keys], v2[one, keys], a2[one, keys], b2[one, keys], u)
-            out[row, start : start + segments] = (chord_length(du) @ w)[0]
+            planes = derivative_planes(
+                t2[row, keys], v2[row, keys], a2[row, keys], b2[row, keys], basis
+            )
+            out[row, start : start + segments] = plane_lengths(planes) @ w
     return out.reshape((*times.shape[:-1], n - 1))
 
 

@@ -74,6 +74,32 @@ def samples_per_segment(segments: int, budget: int = 200_000) -> int:
     return per if per % 2 else per - 1
 
 
+def simpson_weights(m: int) -> Array:
+    """The composite Simpson weights ``1, 4, 2, 4, ..., 2, 4, 1`` of ``m`` (odd) samples."""
+    w = np.ones(m)
+    w[1:-1:2] = 4.0
+    w[2:-1:2] = 2.0
+    return w
+
+
+#: Rows per matrix-vector product of :func:`_row_sums`: a few tens of kB, in cache, and small
+#: enough that the BLAS computes it on the calling thread alone (on more, the other threads
+#: spin between calls and the CPU time doubles). A power of two, so every product starts at
+#: a whole multiple of the BLAS kernel's row grouping: the same numbers as one product.
+ROWS = 512
+
+
+def _row_sums(f: Array, w: Array, shift: float | None = None) -> Array:
+    """``f @ w`` (or ``(f - shift)² @ w``) for ``f`` ``(s, m)``, :data:`ROWS` rows at a time."""
+    out = np.empty(f.shape[0])
+    for start in range(0, f.shape[0], ROWS):
+        rows = f[start : start + ROWS]
+        if shift is not None:
+            rows = (rows - shift) ** 2
+        np.matmul(rows, w, out=out[start : start + ROWS])
+    return out
+
+
 def integrate(times: Array, f: Array) -> float:
     """``∫ f dt`` over all segments, composite Simpson per segment.
 
@@ -83,11 +109,8 @@ def integrate(times: Array, f: Array) -> float:
         ∫ ≈ h/3 (f_0 + 4 f_1 + 2 f_2 + ... + 2 f_{m-3} + 4 f_{m-2} + f_{m-1})
     """
     m = times.shape[1]
-    w = np.ones(m)
-    w[1:-1:2] = 4.0
-    w[2:-1:2] = 2.0
     h = (times[:, -1] - times[:, 0]) / (m - 1)
-    return float(np.sum(h / 3.0 * (f @ w)))
+    return float(np.sum(h / 3.0 * _row_sums(f, simpson_weights(m))))
 
 
 def speed_cv(times: Array, velocity: Array) -> float:
@@ -98,11 +121,21 @@ def speed_cv(times: Array, velocity: Array) -> float:
     """
     _check(times, velocity)
     speed = np.linalg.norm(velocity, axis=-1)
-    duration = float(times[-1, -1] - times[0, 0])
-    mean = integrate(times, speed) / duration
+    return speed_cv_of(times[:, -1] - times[:, 0], float(times[-1, -1] - times[0, 0]), speed)
+
+
+def speed_cv_of(spans: Array, duration: float, speed: Array) -> float:
+    """:func:`speed_cv` from the speeds ``σ`` ``(s, m)`` sampled as it samples them, each
+    segment's time span ``(s,)`` (its last sample's time less its first's) and the
+    duration ``T``: for a caller that makes the speeds a block of segments at a time
+    (``even``) and never holds the velocities of a whole track. The same numbers."""
+    m = speed.shape[1]
+    w = simpson_weights(m)
+    step = spans / (m - 1) / 3.0  # Simpson's h / 3, as :func:`integrate` weighs each segment
+    mean = float(np.sum(step * _row_sums(speed, w))) / duration
     if not mean > 0:
         return float("nan")
-    var = integrate(times, (speed - mean) ** 2) / duration
+    var = float(np.sum(step * _row_sums(speed, w, mean))) / duration
     return float(np.sqrt(max(var, 0.0)) / mean)
 
 

@@ -33,9 +33,15 @@ from typing import Any, ClassVar, NamedTuple
 from .._lazy import module
 from ..errors import RetimeError, UsageError, name_options, opt, quote
 from ..hermite import hermite_slopes
-from ..hermite.even import Evening, chord_turns, segment_derivatives, snap_times
+from ..hermite.even import (
+    Evening,
+    chord_turns,
+    derivative_planes,
+    segment_derivatives,
+    snap_times,
+)
 from ..hermite.even import even_times as solve
-from ..hermite.playback import as_stored
+from ..hermite.playback import as_stored, hermite_basis_derivative
 from ..hermite.warp import Keys, TimeWarp, deviation, warp_keys
 from ..options import LED_SCOPES, EvenOptions
 from ..plan import (
@@ -113,14 +119,32 @@ MIN_KEY_SPACING = 0.1
 #: Samples per block of tracks in :func:`speed_cvs` (bounds the temporaries).
 SAMPLE_BLOCK = 1 << 17
 
+#: Segments per block of a track longer than :data:`SAMPLE_BLOCK` samples in
+#: :func:`speed_cvs`: a power of two, so that every block starts where the matrix products
+#: of a whole track would group its rows (the same numbers).
+SEGMENT_BLOCK = 1 << 11
+
 
 def speed_cvs(times: Any, values: Any, in_slopes: Any, out_slopes: Any) -> Any:
     """The report's speed CV of each of many keyed Hermite tracks of one shape, ``(B,)``
     (``nan`` for one that never moves): :func:`retime.measures.metrics.speed_cv` of each track
-    sampled as the report samples it, the velocities of a block of tracks computed at once."""
+    sampled as the report samples it, the velocities of a block of tracks computed at once.
+
+    A long track's speeds are made a block of :data:`SEGMENT_BLOCK` segments at a time, one
+    velocity component at a time (:func:`retime.hermite.even.derivative_planes`), and only
+    the speeds kept: its velocities (three times the speeds, for a 100,000-key track 21 MB)
+    never exist at once. The same numbers as sampling the whole track."""
     tracks, n = times.shape
-    u = np.linspace(0.0, 1.0, metrics.samples_per_segment(n - 1))
+    m = metrics.samples_per_segment(n - 1)
+    u = np.linspace(0.0, 1.0, m)
     out = np.empty(tracks)
+    if (n - 1) * m > SAMPLE_BLOCK:
+        basis = np.stack(hermite_basis_derivative(u)[1:])
+        for row in range(tracks):
+            out[row] = _long_speed_cv(
+                times[row], values[row], in_slopes[row], out_slopes[row], u, basis
+            )
+        return out
     rows = max(1, SAMPLE_BLOCK // ((n - 1) * u.size))
     for start in range(0, tracks, rows):
         block = slice(start, start + rows)
@@ -133,6 +157,26 @@ def speed_cvs(times: Any, values: Any, in_slopes: Any, out_slopes: Any) -> Any:
         for row in range(at.shape[0]):
             out[start + row] = metrics.speed_cv(at[row], velocity[row])
     return out
+
+
+def _long_speed_cv(t: Any, v: Any, a: Any, b: Any, u: Any, basis: Any) -> float:
+    """:func:`retime.measures.metrics.speed_cv` of one long track (:func:`speed_cvs`): each
+    sample's speed ``|dP/du| / Δ_i`` a block of segments at a time, then
+    :func:`retime.measures.metrics.speed_cv_of` of them all."""
+    s = t.size - 1
+    dt = np.diff(t)
+    # the first and last sample times of each segment, as the whole track's samples have them
+    first, last = t[:-1] + dt * u[0], t[:-1] + dt * u[-1]
+    speed = np.empty((s, u.size))
+    for start in range(0, s, SEGMENT_BLOCK):
+        keys = slice(start, min(s, start + SEGMENT_BLOCK) + 1)
+        span = dt[start : start + SEGMENT_BLOCK, None]
+        planes = [p / span for p in derivative_planes(t[keys], v[keys], a[keys], b[keys], basis)]
+        squares = planes[0] * planes[0]
+        for p in planes[1:]:
+            squares += p * p
+        np.sqrt(squares, out=speed[start : start + SEGMENT_BLOCK])
+    return metrics.speed_cv_of(last - first, float(last[-1] - first[0]), speed)
 
 
 def _file_slopes(track: Track) -> tuple[Any, Any]:
