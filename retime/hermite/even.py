@@ -234,21 +234,29 @@ class _Stretches:
         end_key = np.minimum.accumulate(last, axis=1)[:, ::-1]
         seg_start = self.start_key[:, :-1]
         seg_end = end_key[:, 1:]
-        rows = np.arange(b)[:, None]
-        self.ids = (rows * n + seg_start).ravel()  # one id per stretch: its first key
-        self.size = b * n
-        self.duration = (t[rows, seg_end] - t[rows, seg_start]).ravel()  # per segment
+        # one number per stretch, in order (tracks, then keys): a segment's stretch is its
+        # index; the stretches' segments are consecutive, ``counts`` of them each
+        first = np.ones((b, n - 1), dtype=bool)
+        first[:, 1:] = seg_start[:, 1:] != seg_start[:, :-1]
+        self.index = np.cumsum(first.ravel()) - 1
+        self.stretches = int(self.index[-1]) + 1
+        self.counts = np.bincount(self.index, minlength=self.stretches)
+        t_start = np.take_along_axis(t, seg_start, axis=1)
+        t_end = np.take_along_axis(t, seg_end, axis=1)
+        self.duration = (t_end - t_start).ravel()  # per segment
         self.floor = MIN_SHARE * self.duration / (seg_end - seg_start).ravel()
         # the finest change of an interval its times can show, as a share of the stretch
-        magnitude = np.maximum(np.abs(t[rows, seg_start]), np.abs(t[rows, seg_end])).ravel()
+        magnitude = np.maximum(np.abs(t_start), np.abs(t_end)).ravel()
         self.resolution = 8 * np.finfo(np.float64).eps * magnitude / self.duration
         chords = chord_length(np.diff(v, axis=1)).ravel()
         still = (self.total(chords) == 0).reshape(b, n - 1)
         self.still = np.concatenate([still[:, :1], still], axis=1)  # key j: segment j - 1
+        self.any_still = bool(still.any())
 
     def total(self, x: Array) -> Array:
-        """The sum of per-segment ``x`` over each segment's stretch, per segment."""
-        return np.bincount(self.ids, x, self.size)[self.ids]
+        """The sum of per-segment ``x`` over each segment's stretch, per segment (each
+        stretch's sum taken in segment order, by ``bincount``)."""
+        return np.repeat(np.bincount(self.index, x, self.stretches), self.counts)
 
 
 def _shares(lengths: Array, current: Array, stretches: _Stretches) -> Array:
@@ -259,13 +267,17 @@ def _shares(lengths: Array, current: Array, stretches: _Stretches) -> Array:
     (at most one round per segment; the longest segment never reaches the floor while
     :data:`MIN_SHARE` is below 1/2). A stretch that does not move at all keeps ``current``.
     """
-    floored = np.zeros(lengths.shape, dtype=bool)
-    while True:
+    # the first round, with no segment at its floor yet (nothing fixed: the same numbers)
+    free = stretches.total(lengths)
+    with np.errstate(invalid="ignore", divide="ignore"):  # free == 0: kept below
+        # each length's share of the free length first: for a path of 1e-309 in all,
+        # duration / free overflows, while lengths / free is at most 1
+        share = stretches.duration * (lengths / free)
+    floored = (share < stretches.floor) & (free > 0)
+    while floored.any():
         free = stretches.total(np.where(floored, 0.0, lengths))
         fixed = stretches.total(np.where(floored, stretches.floor, 0.0))
-        with np.errstate(invalid="ignore", divide="ignore"):  # free == 0: kept below
-            # each length's share of the free length first: for a path of 1e-309 in all,
-            # duration / free overflows, while lengths / free is at most 1
+        with np.errstate(invalid="ignore", divide="ignore"):
             share = np.where(
                 floored, stretches.floor, (stretches.duration - fixed) * (lengths / free)
             )
@@ -282,9 +294,10 @@ def _times_from(t: Array, durations: Array, stretches: _Stretches) -> Array:
     b, n = t.shape
     cum = np.zeros((b, n))
     np.cumsum(durations.reshape(b, n - 1), axis=1, out=cum[:, 1:])
-    rows = np.arange(b)[:, None]
     start = stretches.start_key
-    return np.where(stretches.still, t, t[rows, start] + (cum - cum[rows, start]))
+    cum -= np.take_along_axis(cum, start, axis=1)
+    cum += np.take_along_axis(t, start, axis=1)
+    return np.where(stretches.still, t, cum) if stretches.any_still else cum
 
 
 def even_times(
