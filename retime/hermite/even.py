@@ -126,7 +126,12 @@ def segment_derivatives(
 
 
 def derivative_planes(
-    times: Array, values: Array, in_slopes: Array, out_slopes: Array, basis: Array
+    times: Array,
+    values: Array,
+    in_slopes: Array,
+    out_slopes: Array,
+    basis: Array,
+    out: list[Array] | None = None,
 ) -> list[Array]:
     """:func:`segment_derivatives` one component at a time: ``k`` arrays ``(..., n - 1, q)``,
     component ``c``'s ``dP/du`` at the nodes whose basis (``g01, g10, g11`` of
@@ -136,7 +141,9 @@ def derivative_planes(
     matrix product (``[d, m0, m1] @ basis`` per segment and component), only laid out so
     that what follows (squares, sums, a square root) runs over long contiguous rows instead
     of an axis of three, and with one matrix product per component instead of one per
-    segment.
+    segment. ``out``: ``k`` arrays of that shape to write them into (a caller measuring
+    block after block reuses them: a new array of a megabyte is a new mapping of memory,
+    whose pages the system zeroes at first touch, which costs more than the product).
     """
     dt = np.diff(times, axis=-1)
     planes = []
@@ -149,21 +156,27 @@ def derivative_planes(
             ],
             axis=-1,
         )  # (..., n - 1, 3)
-        planes.append(parts @ basis)
+        planes.append(np.matmul(parts, basis, out=None if out is None else out[c]))
     return planes
 
 
-def plane_lengths(planes: list[Array]) -> Array:
+def plane_lengths(planes: list[Array], scratch: Array | None = None) -> Array:
     """:func:`retime.hermite.rules.chord_length` of the vectors whose components are
     ``planes`` (arrays of one shape), with its numbers: the squares summed in component
     order, and the vectors whose sum of squares leaves the safe range measured again
-    scaled by their largest component."""
-    squares = planes[0] * planes[0]
+    scaled by their largest component. ``scratch``: two arrays of that shape (``(2, ...)``)
+    to compute in; the lengths are written into the first."""
+    shape = planes[0].shape
+    squares, tmp = np.empty((2, *shape)) if scratch is None else scratch
+    np.multiply(planes[0], planes[0], out=squares)
     for p in planes[1:]:
-        squares += p * p
-    length = np.sqrt(squares)
-    risky = (squares < _SQUARES_SAFE[0]) | ~(squares < _SQUARES_SAFE[1])
-    if risky.any():
+        squares += np.multiply(p, p, out=tmp)
+    low, high = _SQUARES_SAFE
+    risky = None
+    if squares.size and (squares.min() < low or not squares.max() < high):
+        risky = (squares < low) | ~(squares < high)
+    length = np.sqrt(squares, out=squares)
+    if risky is not None:
         few = np.stack([p[risky] for p in planes], axis=-1)
         scale = np.max(np.abs(few), axis=-1)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -177,7 +190,8 @@ def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: A
     """Arc length of every segment of keyed Hermite tracks, ``(..., n - 1)``:
     ``L_i = ∫_0^1 |dP/du| du`` (:func:`segment_derivatives`) by composite Gauss-Legendre
     quadrature. Arrays as checked by the callers: ``times`` ``(..., n)``, the others
-    ``(..., n, k)``; a block of tracks at a time, to bound the temporaries.
+    ``(..., n, k)``; a block of tracks at a time, to bound the temporaries (arrays made once
+    and used for every block).
     """
     u, w = _gauss()
     basis = np.stack(hermite_basis_derivative(u)[1:])
@@ -187,24 +201,31 @@ def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: A
     out = np.empty((t2.shape[0], n - 1))
     rows = BLOCK // (max(n - 1, 1) * u.size)
     if rows >= 1:
+        rows = min(rows, t2.shape[0])
+        work = np.empty((k + 2, rows, n - 1, u.size))
         for start in range(0, t2.shape[0], rows):
             block = slice(start, start + rows)
-            planes = derivative_planes(t2[block], v2[block], a2[block], b2[block], basis)
+            here = work[:, : t2[block].shape[0]]
+            planes = derivative_planes(
+                t2[block], v2[block], a2[block], b2[block], basis, out=list(here[:k])
+            )
             # |dP/du| without under- or overflow: squares of a path of 1e-164 are zero
-            out[block] = plane_lengths(planes) @ w
+            out[block] = plane_lengths(planes, here[k:]) @ w
         return out.reshape((*times.shape[:-1], n - 1))
     # A track longer than a block: its segments a block at a time, so the temporaries stay
     # the size of a block (in cache) however long the track. Each block starts a whole
     # number of blocks (a power of two segments) from the track's start, so the matrix
     # products group the rows as one product over the whole track does: the same numbers.
     segments = BLOCK // u.size
+    work = np.empty((k + 2, segments, u.size))
     for row in range(t2.shape[0]):
         for start in range(0, n - 1, segments):
             keys = slice(start, min(n - 1, start + segments) + 1)
+            here = work[:, : keys.stop - keys.start - 1]
             planes = derivative_planes(
-                t2[row, keys], v2[row, keys], a2[row, keys], b2[row, keys], basis
+                t2[row, keys], v2[row, keys], a2[row, keys], b2[row, keys], basis, list(here[:k])
             )
-            out[row, start : start + segments] = plane_lengths(planes) @ w
+            out[row, start : start + segments] = plane_lengths(planes, here[k:]) @ w
     return out.reshape((*times.shape[:-1], n - 1))
 
 

@@ -164,18 +164,25 @@ def _long_speed_cv(t: Any, v: Any, a: Any, b: Any, u: Any, basis: Any) -> float:
     sample's speed ``|dP/du| / Δ_i`` a block of segments at a time, then
     :func:`retime.measures.metrics.speed_cv_of` of them all."""
     s = t.size - 1
+    k = v.shape[-1]
     dt = np.diff(t)
     # the first and last sample times of each segment, as the whole track's samples have them
     first, last = t[:-1] + dt * u[0], t[:-1] + dt * u[-1]
     speed = np.empty((s, u.size))
+    work = np.empty((k + 1, SEGMENT_BLOCK, u.size))  # reused: see derivative_planes
     for start in range(0, s, SEGMENT_BLOCK):
         keys = slice(start, min(s, start + SEGMENT_BLOCK) + 1)
         span = dt[start : start + SEGMENT_BLOCK, None]
-        planes = [p / span for p in derivative_planes(t[keys], v[keys], a[keys], b[keys], basis)]
-        squares = planes[0] * planes[0]
-        for p in planes[1:]:
-            squares += p * p
-        np.sqrt(squares, out=speed[start : start + SEGMENT_BLOCK])
+        here = work[:, : span.shape[0]]
+        planes = derivative_planes(t[keys], v[keys], a[keys], b[keys], basis, list(here[:k]))
+        squares = speed[start : start + SEGMENT_BLOCK]
+        for c, p in enumerate(planes):
+            np.divide(p, span, out=p)  # the velocity's component
+            if c == 0:
+                np.multiply(p, p, out=squares)
+            else:
+                squares += np.multiply(p, p, out=here[k])
+        np.sqrt(squares, out=squares)
     return metrics.speed_cv_of(last - first, float(last[-1] - first[0]), speed)
 
 
