@@ -168,9 +168,10 @@ def plane_lengths(planes: list[Array], scratch: Array | None = None) -> Array:
     to compute in; the lengths are written into the first."""
     shape = planes[0].shape
     squares, tmp = np.empty((2, *shape)) if scratch is None else scratch
-    np.multiply(planes[0], planes[0], out=squares)
-    for p in planes[1:]:
-        squares += np.multiply(p, p, out=tmp)
+    with np.errstate(over="ignore"):  # beyond the safe range: measured again below
+        np.multiply(planes[0], planes[0], out=squares)
+        for p in planes[1:]:
+            squares += np.multiply(p, p, out=tmp)
     low, high = _SQUARES_SAFE
     risky = None
     if squares.size and (squares.min() < low or not squares.max() < high):
