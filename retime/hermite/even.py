@@ -69,6 +69,10 @@ GAUSS_PIECES = 4
 #: whole tracks, or a long track's segments a block at a time (bounds the temporaries).
 BLOCK = 1 << 17
 
+#: Keys per group of tracks :func:`even_times` iterates together (at least one track): its
+#: arrays of every key then stay in the processor's cache from one step to the next.
+GROUP_KEYS = 1 << 17
+
 #: Chords shorter than this share of a track's longest chord are "not moving" for the turn
 #: angles of :func:`chord_turns` (float32 rounding of a repeated value is not a direction).
 STILL = 1e-9
@@ -358,6 +362,24 @@ def even_times(
     t2 = t.reshape(-1, n).copy()
     v2 = v.reshape(-1, n, k)
     held2 = _held_mask(held, t.shape).reshape(-1, n)
+    if t2.shape[0] > 1 and t2.shape[0] * n > GROUP_KEYS:
+        # a few tracks at a time: the iteration's whole-array steps stay in cache, and each
+        # track gets the times it gets alone (tracks never interact)
+        rows = max(1, GROUP_KEYS // n)
+        kw = {"rule": rule, "ends": ends, "continuity": continuity, "cyclic": cyclic}
+        parts = [
+            even_times(
+                t2[i : i + rows],
+                v2[i : i + rows],
+                held=held2[i : i + rows],
+                tolerance=tolerance,
+                max_iterations=max_iterations,
+                **kw,
+            )
+            for i in range(0, t2.shape[0], rows)
+        ]
+        joined = (np.concatenate([part[f] for part in parts]) for f in range(4))
+        return Evening(*(x.reshape((*t.shape[:-1], *x.shape[1:])) for x in joined))
     stretches = _Stretches(t2, v2, held2)
     tracks = t2.shape[0]
     iterations = np.full(tracks, max_iterations, dtype=np.intp)
