@@ -127,3 +127,15 @@ def test_held_keys_and_pauses_solve_as_before() -> None:
         np.testing.assert_array_equal(together.times[i], alone.times)
     np.testing.assert_array_equal(together.times[1], t[1])
     assert (together.times[:, [0, 9, 22, 39]] == t[:, [0, 9, 22, 39]]).all()
+
+
+def test_tracks_solved_a_group_at_a_time_get_the_times_of_one_batch(monkeypatch) -> None:
+    """even_times iterates a few tracks at a time (GROUP_KEYS): the same floats as all at once."""
+    t, v, _, _ = _track(np.random.default_rng(8), 7, 60)
+    monkeypatch.setattr(even, "GROUP_KEYS", 2 * 60)  # groups of two tracks, the last alone
+    grouped = even_times(t, v, **EVEN_TANGENTS)
+    monkeypatch.setattr(even, "GROUP_KEYS", 1 << 40)
+    batch = even_times(t, v, **EVEN_TANGENTS)
+    for a, b in zip(grouped, batch, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert grouped.times.shape == t.shape and grouped.iterations.shape == (7,)
