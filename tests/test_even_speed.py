@@ -139,3 +139,13 @@ def test_tracks_solved_a_group_at_a_time_get_the_times_of_one_batch(monkeypatch)
     for a, b in zip(grouped, batch, strict=True):
         np.testing.assert_array_equal(a, b)
     assert grouped.times.shape == t.shape and grouped.iterations.shape == (7,)
+
+
+def test_chord_turns_without_a_pause_are_the_bridged_formula() -> None:
+    """A path that never stops takes the short way (no chord to bridge): the same angles as
+    the bridging formula gives the same path with a pause in front of it."""
+    rng = np.random.default_rng(9)
+    v = np.cumsum(rng.normal(0, 1, (3, 500, 3)), axis=1)
+    paused = np.concatenate([v[:, :1], v], axis=1)  # chord 0 does not move: bridged
+    np.testing.assert_array_equal(even.chord_turns(v), even.chord_turns(paused)[:, 1:])
+    assert (even.chord_turns(paused)[:, 0] == 0).all()

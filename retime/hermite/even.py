@@ -462,6 +462,9 @@ def chord_turns(values: ArrayLike) -> Array:
     d = np.diff(v, axis=-2)
     length = chord_length(d)
     moving = length > STILL * length.max(axis=-1, keepdims=True)
+    if moving.all():  # nothing to bridge: each key's chords are those beside it
+        unit = d / length[..., None]
+        return vector_angle(unit[..., :-1, :], unit[..., 1:, :])
     unit = np.where(moving[..., None], d / np.where(moving, length, 1.0)[..., None], 0.0)
     index = np.arange(n - 1)
     before = np.maximum.accumulate(np.where(moving, index, -1), axis=-1)[..., :-1]
