@@ -105,12 +105,13 @@ def test_a_short_tracks_speed_cv_is_the_formula() -> None:
 @pytest.mark.parametrize("m", [9, 19, 33, 65])
 def test_simpson_sums_a_few_rows_a_product_equal_one_product(m: int) -> None:
     rng = np.random.default_rng(6)
-    f = rng.random((5 * metrics.ROWS + 37, m))
+    f = rng.random((7 * metrics._rows(m) + 37, m))
     times = np.cumsum(rng.random((f.shape[0], 1)), axis=0) + np.linspace(0, 0.5, m)
     w = np.ones(m)
     w[1:-1:2], w[2:-1:2] = 4.0, 2.0
     h = (times[:, -1] - times[:, 0]) / (m - 1)
     assert metrics.integrate(times, f) == float(np.sum(h / 3.0 * (f @ w)))
+    assert metrics._rows(m) * m <= metrics.PRODUCT or metrics._rows(m) == 64
 
 
 def test_held_keys_and_pauses_solve_as_before() -> None:

@@ -82,21 +82,28 @@ def simpson_weights(m: int) -> Array:
     return w
 
 
-#: Rows per matrix-vector product of :func:`_row_sums`: a few tens of kB, in cache, and small
-#: enough that the BLAS computes it on the calling thread alone (on more, the other threads
-#: spin between calls and the CPU time doubles). A power of two, so every product starts at
-#: a whole multiple of the BLAS kernel's row grouping: the same numbers as one product.
-ROWS = 512
+#: Numbers per matrix-vector product of :func:`_row_sums` (rows times samples): in cache, and
+#: below OpenBLAS's threshold for a second thread (9,216), which would spin between calls and
+#: double the CPU time.
+PRODUCT = 1 << 13
+
+
+def _rows(m: int) -> int:
+    """Rows per product of :func:`_row_sums` for ``m`` samples a row: a power of two (at least
+    64), so that every product starts at a whole multiple of the BLAS kernel's row grouping
+    and gives the numbers of one product over all rows."""
+    return max(64, 1 << max(0, (PRODUCT // m).bit_length() - 1))
 
 
 def _row_sums(f: Array, w: Array, shift: float | None = None) -> Array:
-    """``f @ w`` (or ``(f - shift)² @ w``) for ``f`` ``(s, m)``, :data:`ROWS` rows at a time."""
+    """``f @ w`` (or ``(f - shift)² @ w``) for ``f`` ``(s, m)``, :func:`_rows` rows at a time."""
     out = np.empty(f.shape[0])
-    for start in range(0, f.shape[0], ROWS):
-        rows = f[start : start + ROWS]
+    step = _rows(f.shape[1])
+    for start in range(0, f.shape[0], step):
+        rows = f[start : start + step]
         if shift is not None:
             rows = (rows - shift) ** 2
-        np.matmul(rows, w, out=out[start : start + ROWS])
+        np.matmul(rows, w, out=out[start : start + step])
     return out
 
 
