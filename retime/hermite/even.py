@@ -29,7 +29,7 @@ from .._lazy import module
 from ._checks import as_keys
 from .curve import DEFAULT_RULE, hermite_slopes
 from .playback import hermite_basis_derivative, vector_angle
-from .rules import chord_length
+from .rules import _SQUARES_SAFE, chord_length
 
 np = module("numpy")
 
@@ -68,6 +68,10 @@ GAUSS_PIECES = 4
 #: Segment evaluations (segments x quadrature nodes) per block in :func:`segment_lengths`:
 #: whole tracks, or a long track's segments a block at a time (bounds the temporaries).
 BLOCK = 1 << 17
+
+#: Keys per group of tracks :func:`even_times` iterates together (at least one track): its
+#: arrays of every key then stay in the processor's cache from one step to the next.
+GROUP_KEYS = 1 << 17
 
 #: Chords shorter than this share of a track's longest chord are "not moving" for the turn
 #: angles of :func:`chord_turns` (float32 rounding of a repeated value is not a direction).
@@ -125,36 +129,108 @@ def segment_derivatives(
     return np.swapaxes(parts @ basis, -1, -2)
 
 
+def derivative_planes(
+    times: Array,
+    values: Array,
+    in_slopes: Array,
+    out_slopes: Array,
+    basis: Array,
+    out: list[Array] | None = None,
+) -> list[Array]:
+    """:func:`segment_derivatives` one component at a time: ``k`` arrays ``(..., n - 1, q)``,
+    component ``c``'s ``dP/du`` at the nodes whose basis (``g01, g10, g11`` of
+    :func:`retime.hermite.playback.hermite_basis_derivative`) is ``basis`` ``(3, q)``.
+
+    The same numbers: each node's value is the same three products summed by the same
+    matrix product (``[d, m0, m1] @ basis`` per segment and component), only laid out so
+    that what follows (squares, sums, a square root) runs over long contiguous rows instead
+    of an axis of three, and with one matrix product per component instead of one per
+    segment. ``out``: ``k`` arrays of that shape to write them into (a caller measuring
+    block after block reuses them: a new array of a megabyte is a new mapping of memory,
+    whose pages the system zeroes at first touch, which costs more than the product).
+    """
+    dt = np.diff(times, axis=-1)
+    planes = []
+    for c in range(values.shape[-1]):
+        parts = np.stack(
+            [
+                np.diff(values[..., c], axis=-1),
+                out_slopes[..., :-1, c] * dt,
+                in_slopes[..., 1:, c] * dt,
+            ],
+            axis=-1,
+        )  # (..., n - 1, 3)
+        planes.append(np.matmul(parts, basis, out=None if out is None else out[c]))
+    return planes
+
+
+def plane_lengths(planes: list[Array], scratch: Array | None = None) -> Array:
+    """:func:`retime.hermite.rules.chord_length` of the vectors whose components are
+    ``planes`` (arrays of one shape), with its numbers: the squares summed in component
+    order, and the vectors whose sum of squares leaves the safe range measured again
+    scaled by their largest component. ``scratch``: two arrays of that shape (``(2, ...)``)
+    to compute in; the lengths are written into the first."""
+    shape = planes[0].shape
+    squares, tmp = np.empty((2, *shape)) if scratch is None else scratch
+    with np.errstate(over="ignore"):  # beyond the safe range: measured again below
+        np.multiply(planes[0], planes[0], out=squares)
+        for p in planes[1:]:
+            squares += np.multiply(p, p, out=tmp)
+    low, high = _SQUARES_SAFE
+    risky = None
+    if squares.size and (squares.min() < low or not squares.max() < high):
+        risky = (squares < low) | ~(squares < high)
+    length = np.sqrt(squares, out=squares)
+    if risky is not None:
+        few = np.stack([p[risky] for p in planes], axis=-1)
+        scale = np.max(np.abs(few), axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = few / scale[..., None]
+            scaled = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
+        length[risky] = np.where(scale > 0, scaled, 0.0)
+    return length
+
+
 def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: Array) -> Array:
     """Arc length of every segment of keyed Hermite tracks, ``(..., n - 1)``:
     ``L_i = ∫_0^1 |dP/du| du`` (:func:`segment_derivatives`) by composite Gauss-Legendre
     quadrature. Arrays as checked by the callers: ``times`` ``(..., n)``, the others
-    ``(..., n, k)``; a block of tracks at a time, to bound the temporaries.
+    ``(..., n, k)``; a block of tracks at a time, to bound the temporaries (arrays made once
+    and used for every block).
     """
     u, w = _gauss()
+    basis = np.stack(hermite_basis_derivative(u)[1:])
     n, k = values.shape[-2:]
     t2, v2 = times.reshape(-1, n), values.reshape(-1, n, k)
     a2, b2 = in_slopes.reshape(-1, n, k), out_slopes.reshape(-1, n, k)
     out = np.empty((t2.shape[0], n - 1))
     rows = BLOCK // (max(n - 1, 1) * u.size)
     if rows >= 1:
+        rows = min(rows, t2.shape[0])
+        work = np.empty((k + 2, rows, n - 1, u.size))
         for start in range(0, t2.shape[0], rows):
             block = slice(start, start + rows)
-            du = segment_derivatives(t2[block], v2[block], a2[block], b2[block], u)
+            here = work[:, : t2[block].shape[0]]
+            planes = derivative_planes(
+                t2[block], v2[block], a2[block], b2[block], basis, out=list(here[:k])
+            )
             # |dP/du| without under- or overflow: squares of a path of 1e-164 are zero
-            out[block] = chord_length(du) @ w
+            out[block] = plane_lengths(planes, here[k:]) @ w
         return out.reshape((*times.shape[:-1], n - 1))
     # A track longer than a block: its segments a block at a time, so the temporaries stay
     # the size of a block (in cache) however long the track. Each block starts a whole
     # number of blocks (a power of two segments) from the track's start, so the matrix
     # products group the rows as one product over the whole track does: the same numbers.
     segments = BLOCK // u.size
+    work = np.empty((k + 2, segments, u.size))
     for row in range(t2.shape[0]):
-        one = slice(row, row + 1)
         for start in range(0, n - 1, segments):
             keys = slice(start, min(n - 1, start + segments) + 1)
-            du = segment_derivatives(t2[one, keys], v2[one, keys], a2[one, keys], b2[one, keys], u)
-            out[row, start : start + segments] = (chord_length(du) @ w)[0]
+            here = work[:, : keys.stop - keys.start - 1]
+            planes = derivative_planes(
+                t2[row, keys], v2[row, keys], a2[row, keys], b2[row, keys], basis, list(here[:k])
+            )
+            out[row, start : start + segments] = plane_lengths(planes, here[k:]) @ w
     return out.reshape((*times.shape[:-1], n - 1))
 
 
@@ -184,21 +260,29 @@ class _Stretches:
         end_key = np.minimum.accumulate(last, axis=1)[:, ::-1]
         seg_start = self.start_key[:, :-1]
         seg_end = end_key[:, 1:]
-        rows = np.arange(b)[:, None]
-        self.ids = (rows * n + seg_start).ravel()  # one id per stretch: its first key
-        self.size = b * n
-        self.duration = (t[rows, seg_end] - t[rows, seg_start]).ravel()  # per segment
+        # one number per stretch, in order (tracks, then keys): a segment's stretch is its
+        # index; the stretches' segments are consecutive, ``counts`` of them each
+        first = np.ones((b, n - 1), dtype=bool)
+        first[:, 1:] = seg_start[:, 1:] != seg_start[:, :-1]
+        self.index = np.cumsum(first.ravel()) - 1
+        self.stretches = int(self.index[-1]) + 1
+        self.counts = np.bincount(self.index, minlength=self.stretches)
+        t_start = np.take_along_axis(t, seg_start, axis=1)
+        t_end = np.take_along_axis(t, seg_end, axis=1)
+        self.duration = (t_end - t_start).ravel()  # per segment
         self.floor = MIN_SHARE * self.duration / (seg_end - seg_start).ravel()
         # the finest change of an interval its times can show, as a share of the stretch
-        magnitude = np.maximum(np.abs(t[rows, seg_start]), np.abs(t[rows, seg_end])).ravel()
+        magnitude = np.maximum(np.abs(t_start), np.abs(t_end)).ravel()
         self.resolution = 8 * np.finfo(np.float64).eps * magnitude / self.duration
         chords = chord_length(np.diff(v, axis=1)).ravel()
         still = (self.total(chords) == 0).reshape(b, n - 1)
         self.still = np.concatenate([still[:, :1], still], axis=1)  # key j: segment j - 1
+        self.any_still = bool(still.any())
 
     def total(self, x: Array) -> Array:
-        """The sum of per-segment ``x`` over each segment's stretch, per segment."""
-        return np.bincount(self.ids, x, self.size)[self.ids]
+        """The sum of per-segment ``x`` over each segment's stretch, per segment (each
+        stretch's sum taken in segment order, by ``bincount``)."""
+        return np.repeat(np.bincount(self.index, x, self.stretches), self.counts)
 
 
 def _shares(lengths: Array, current: Array, stretches: _Stretches) -> Array:
@@ -209,13 +293,17 @@ def _shares(lengths: Array, current: Array, stretches: _Stretches) -> Array:
     (at most one round per segment; the longest segment never reaches the floor while
     :data:`MIN_SHARE` is below 1/2). A stretch that does not move at all keeps ``current``.
     """
-    floored = np.zeros(lengths.shape, dtype=bool)
-    while True:
+    # the first round, with no segment at its floor yet (nothing fixed: the same numbers)
+    free = stretches.total(lengths)
+    with np.errstate(invalid="ignore", divide="ignore"):  # free == 0: kept below
+        # each length's share of the free length first: for a path of 1e-309 in all,
+        # duration / free overflows, while lengths / free is at most 1
+        share = stretches.duration * (lengths / free)
+    floored = (share < stretches.floor) & (free > 0)
+    while floored.any():
         free = stretches.total(np.where(floored, 0.0, lengths))
         fixed = stretches.total(np.where(floored, stretches.floor, 0.0))
-        with np.errstate(invalid="ignore", divide="ignore"):  # free == 0: kept below
-            # each length's share of the free length first: for a path of 1e-309 in all,
-            # duration / free overflows, while lengths / free is at most 1
+        with np.errstate(invalid="ignore", divide="ignore"):
             share = np.where(
                 floored, stretches.floor, (stretches.duration - fixed) * (lengths / free)
             )
@@ -232,9 +320,10 @@ def _times_from(t: Array, durations: Array, stretches: _Stretches) -> Array:
     b, n = t.shape
     cum = np.zeros((b, n))
     np.cumsum(durations.reshape(b, n - 1), axis=1, out=cum[:, 1:])
-    rows = np.arange(b)[:, None]
     start = stretches.start_key
-    return np.where(stretches.still, t, t[rows, start] + (cum - cum[rows, start]))
+    cum -= np.take_along_axis(cum, start, axis=1)
+    cum += np.take_along_axis(t, start, axis=1)
+    return np.where(stretches.still, t, cum) if stretches.any_still else cum
 
 
 def even_times(
@@ -273,6 +362,24 @@ def even_times(
     t2 = t.reshape(-1, n).copy()
     v2 = v.reshape(-1, n, k)
     held2 = _held_mask(held, t.shape).reshape(-1, n)
+    if t2.shape[0] > 1 and t2.shape[0] * n > GROUP_KEYS:
+        # a few tracks at a time: the iteration's whole-array steps stay in cache, and each
+        # track gets the times it gets alone (tracks never interact)
+        rows = max(1, GROUP_KEYS // n)
+        kw = {"rule": rule, "ends": ends, "continuity": continuity, "cyclic": cyclic}
+        parts = [
+            even_times(
+                t2[i : i + rows],
+                v2[i : i + rows],
+                held=held2[i : i + rows],
+                tolerance=tolerance,
+                max_iterations=max_iterations,
+                **kw,
+            )
+            for i in range(0, t2.shape[0], rows)
+        ]
+        joined = (np.concatenate([part[f] for part in parts]) for f in range(4))
+        return Evening(*(x.reshape((*t.shape[:-1], *x.shape[1:])) for x in joined))
     stretches = _Stretches(t2, v2, held2)
     tracks = t2.shape[0]
     iterations = np.full(tracks, max_iterations, dtype=np.intp)
@@ -355,6 +462,9 @@ def chord_turns(values: ArrayLike) -> Array:
     d = np.diff(v, axis=-2)
     length = chord_length(d)
     moving = length > STILL * length.max(axis=-1, keepdims=True)
+    if moving.all():  # nothing to bridge: each key's chords are those beside it
+        unit = d / length[..., None]
+        return vector_angle(unit[..., :-1, :], unit[..., 1:, :])
     unit = np.where(moving[..., None], d / np.where(moving, length, 1.0)[..., None], 0.0)
     index = np.arange(n - 1)
     before = np.maximum.accumulate(np.where(moving, index, -1), axis=-1)[..., :-1]
