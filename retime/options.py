@@ -307,6 +307,15 @@ class _FitOrRule(Collection[str]):
         return "fit (one least-squares slope per key) or a tangent rule: " + RULES.describe()
 
 
+#: The path of a USD Euler rotation op's track (``rotateXYZ``, ``rotateX``...): its angles in
+#: degrees, one column per axis. ``--paths rotation`` selects it with the quaternions.
+EULER = "euler"
+#: The rotation between two Euler rotations R1(a1) R2(a2) R3(a3) and R1(b1) R2(b2) R3(b3) is
+#: at most |a1 - b1| + |a2 - b2| + |a3 - b3| (the angle between rotations is a distance that
+#: rotating both alike keeps), and that sum is at most sqrt(3) times the channels' Euclidean
+#: norm, which the fitter bounds: so ``--angle-tolerance`` over sqrt(3) bounds the angle.
+EULER_NORM = math.sqrt(3.0)
+
 #: Every animated property ``reduce`` can thin out.
 REDUCE_PATHS = ("translation", "rotation", "scale", "weights")
 
@@ -364,6 +373,10 @@ class Tolerances:
         scene's units: metres divided by ``meters_per_unit``)."""
         if path == "rotation":
             return "angle", math.radians(self.angle_tolerance)
+        if path == EULER:
+            # Euler angles in degrees: the rotation's angle is at most the sum of the
+            # channels' errors, which is at most sqrt(3) times their Euclidean norm
+            return "distance", self.angle_tolerance / EULER_NORM
         if path == "scale":
             return "distance", self.scale_tolerance
         if path == "weights":
@@ -376,6 +389,8 @@ class Tolerances:
         degrees, metres, or the property's own."""
         if path == "rotation":
             return math.degrees(error)
+        if path == EULER:  # the bound on the rotation's angle, as :meth:`of` keeps it
+            return error * EULER_NORM
         return error * meters_per_unit if path == "translation" else error
 
 

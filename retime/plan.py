@@ -317,11 +317,12 @@ def selection_reason(
 ) -> str | None:
     """Why a track is not among those an operation was asked to change, or ``None``.
 
-    The reasons every operation shares: what the reader could not make a curve of, a path
+    The reasons every operation shares: what the reader could not make a curve of (but for
+    ``reduce``, the keys of a track that only it changes: :attr:`Track.reduce_only`), a path
     not chosen, STEP keys unless asked for, a single key. ``verb`` is the operation's
     name, for the hint on STEP keys.
     """
-    if track.unsupported:
+    if track.unsupported and not (track.reduce_only and verb == "reduce"):
         return track.unsupported
     if track.path not in paths:
         if track.path == "pointer":  # glTF's KHR_animation_pointer: no --paths selects it

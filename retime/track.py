@@ -102,6 +102,9 @@ class Track:
             ``None`` if it may keep them as they are (USD splines hold doubles). An
             operation may compute such slopes at that type directly: the file is the same,
             and the float64 slopes of a long track are never held whole.
+        reduce_only: for an ``unsupported`` track, that it has real keys which ``reduce``
+            (and only it) may change: a USD rotation or scale op. ``unsupported`` then says
+            why every other operation keeps it as it is.
         loop: the track repeats, its last key flowing into its first: an operation made it
             as a loop's (``retime.measures.loops``), or its file says it repeats (a USD
             spline with loop extrapolation). A writer that can say so does (USD: loop
@@ -124,6 +127,7 @@ class Track:
     follows: bool = False
     slopes_written_as: str | None = None
     loop: bool = False
+    reduce_only: bool = False
 
     @property
     def key_times(self) -> NDArray[np.floating]:

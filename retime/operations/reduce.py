@@ -34,7 +34,7 @@ from ..errors import name_options
 from ..hermite import evaluate
 from ..hermite.loops import seam_gap
 from ..measures.baked import evenly_keyed
-from ..options import ReduceOptions
+from ..options import EULER, ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
 from . import bake
@@ -116,7 +116,7 @@ class Reduced(Outcome):
         return data
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
-        unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
+        unit = {"rotation": "°", EULER: "°", "translation": " m"}.get(track.path, "")
         text = (
             f"{track.keys} -> {self.keys_after} keys {self.interpolation_after}, "
             f"{self.bytes_before} -> {self.bytes_after} bytes, max error "
@@ -361,6 +361,7 @@ def _against(
 #: The option that holds each property's tolerance (:meth:`ReduceOptions.of`).
 TOLERANCE_OPTION = {
     "rotation": "angle_tolerance",
+    EULER: "angle_tolerance",
     "scale": "scale_tolerance",
     "weights": "weight_tolerance",
 }
@@ -738,8 +739,10 @@ def _plan(
     """:func:`plan`, or with ``linear`` :func:`plan_linear`."""
     cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
     looping = {id(t) for t, loop in zip(tracks, cyclic, strict=True) if loop}
+    # USD's Euler rotation ops are rotations too
+    paths = (*options.paths, EULER) if "rotation" in options.paths else options.paths
     reasons: list[Verdict | str | None] = [
-        selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
+        selection_reason(t, paths, include_step=True, verb=NAME) for t in tracks
     ]
     groups: dict[tuple[str, str, str, bool], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):

@@ -56,9 +56,35 @@ def split_token(token: str) -> tuple[str, bool]:
     return token, False
 
 
-def axis_op_name(op: str, axis: str) -> str:
-    """``xformOp:translate:sfx`` with ``translate`` + ``axis``: ``xformOp:translateX:sfx``."""
-    return ":".join(["xformOp", f"translate{axis}", *op.split(":")[2:]])
+def axis_op_name(op: str, axis: str, base: str = "translate") -> str:
+    """``xformOp:translate:sfx`` with ``base`` + ``axis``: ``xformOp:translateX:sfx``."""
+    return ":".join(["xformOp", f"{base}{axis}", *op.split(":")[2:]])
+
+
+#: The Euler rotation ops (degrees). ``rotateXYZ``'s value is the angles about X, Y and Z,
+#: applied X first: in ``xformOpOrder`` (outermost first) it is ``rotateZ, rotateY,
+#: rotateX``, exactly (pxr gave the same matrix to the last bit for every order).
+EULER_OPS = frozenset(
+    ["rotateX", "rotateY", "rotateZ"]
+    + ["rotate" + "".join(p) for p in ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")]
+)
+#: The scale ops: ``scale`` (a vector) and ``scaleX/Y/Z``.
+SCALE_OPS = frozenset(("scale", "scaleX", "scaleY", "scaleZ"))
+
+
+def split_ops(op: str, kind: str) -> tuple[list[str], list[str]]:
+    """The single-axis ops exactly equivalent to a vector op ``op`` of ``kind``: their names
+    per component (X, Y, Z) and in ``xformOpOrder``'s order.
+
+    Translations and a scale's factors commute (any order is the op); an Euler rotation's
+    axes apply in the order of its name, so ``xformOpOrder``, outermost first, lists them
+    backwards (``rotateXZY`` -> ``rotateY, rotateZ, rotateX``).
+    """
+    base = "rotate" if kind in EULER_OPS else kind
+    names = [axis_op_name(op, axis, base) for axis in AXES]
+    if base != "rotate":
+        return names, names
+    return names, [names[AXES.index(axis)] for axis in reversed(kind[len(base) :])]
 
 
 #: The loop extrapolations retime reads and writes (Ts's ``ExtrapLoopRepeat`` and
@@ -69,7 +95,8 @@ LOOP_MODES = {"repeat": "ExtrapLoopRepeat", "reset": "ExtrapLoopReset"}
 
 @dataclass(frozen=True)
 class OpSource:
-    """A translate op (or a run of single-axis ops) on the composed stage.
+    """A translate op (or a run of single-axis ops), an Euler rotation op or a scale op on
+    the composed stage.
 
     Attributes:
         prim: the prim path on the stage.
@@ -90,6 +117,8 @@ class OpSource:
         loop: how the spline repeats its knots after the last one (``repeat`` or ``reset``,
             ``retime.formats.usd.keys.LOOP_MODES``), ``None`` if it does not; a loop's
             splines are written with it again.
+        kind: the op's kind: ``translate`` (also for ``translateX/Y/Z``), an Euler rotation
+            (:data:`EULER_OPS`: ``rotateXYZ``, ``rotateX``...) or ``scale``/``scaleX/Y/Z``.
     """
 
     prim: str
@@ -101,6 +130,7 @@ class OpSource:
     root_specs: tuple[str | None, ...] = ()
     keys_in_root: bool = False
     loop: str | None = None
+    kind: str = "translate"
 
     @property
     def single_axis(self) -> bool:

@@ -29,8 +29,8 @@ from pxr import Sdf, Usd, UsdGeom, Vt
 
 from ..._gc import collection_paused
 from ...errors import RetimeError
-from ...options import Limits
-from ...track import KEY_BOUND, LINEAR, STEP, Track, key_problem
+from ...options import EULER, Limits
+from ...track import CUBIC, KEY_BOUND, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from . import skeleton
 from .keys import (
@@ -46,6 +46,8 @@ from .keys import (
 )
 from .model import (
     AXES,
+    EULER_OPS,
+    SCALE_OPS,
     MatrixSource,
     OpSource,
     UsdDocument,
@@ -262,6 +264,8 @@ def _op_tracks(prim: Usd.Prim, ops: tuple[_Op, ...], context: _Context) -> Itera
         seen.add(op.name)
         if op.kind == "transform" and op.name not in inverted:
             yield from _matrix_track(prim, op.name, context)
+        elif op.kind in EULER_OPS | SCALE_OPS and op.name not in inverted:
+            yield from _reducible_op(prim, op, context)
         else:
             yield from _kept_op(prim, op, context)
 
@@ -322,6 +326,74 @@ def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
     times = key_times(attr, context)
     yield left_alone(
         str(prim.GetPath()), op.name, reason, path or "translation", follows=True, times=times
+    )
+
+
+#: Why a rotation or scale op is kept as it is by every operation but ``reduce``.
+REDUCE_ONLY = (
+    "{path} op: only retime reduce changes it (kept as it is: the other operations change "
+    "translation)"
+)
+
+
+def _reducible_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
+    """An Euler rotation or scale op as a track only ``reduce`` changes
+    (:attr:`Track.reduce_only`; listed like :func:`_kept_op` for every other operation, and
+    moved by ``even``'s warp of its prim as before).
+
+    Euler angles (path ``euler``, degrees) read from time samples are unwrapped, channel by
+    channel: a DCC that decomposes a matrix every frame writes 179.2 then -173.9 (Blender),
+    and a whole turn more or less about one axis is the same rotation at that time, so the
+    samples then lie on the short way between them that the motion took. Keys no track can
+    hold (NaN...) keep the op listed as it was."""
+    attr = prim.GetAttribute(op.name)
+    if not attr or not attr.ValueMightBeTimeVarying():
+        return
+    euler = op.kind in EULER_OPS
+    single = op.kind in ("rotateX", "rotateY", "rotateZ", "scaleX", "scaleY", "scaleZ")
+    components = 1 if single else 3
+    op_type = _op_type(attr)
+    keys = None
+    if op_type is not None and op_type.components == components:
+        keys = read_keys(attr, op_type, context)
+    if not isinstance(keys, Keys) or keys.times.size < 2:
+        yield from _kept_op(prim, op, context)
+        return
+    values = keys.values
+    if euler and keys.interpolation != CUBIC:
+        values = np.unwrap(values, period=360.0, axis=0)
+    if key_problem(keys.times, values):
+        yield from _kept_op(prim, op, context)
+        return
+    path = EULER if euler else "scale"
+    axis = op.kind[-1] if single else None
+    source = OpSource(
+        prim=str(prim.GetPath()),
+        attrs=(op.name,),
+        axes=None if axis is None else (AXES.index(axis),),
+        precision=op_type.precision,
+        type_name=str(attr.GetTypeName()),
+        spline=keys.spline,
+        root_specs=(keys.root_spec,),
+        keys_in_root=keys.in_root,
+        loop=keys.loop,
+        kind=op.kind,
+    )
+    yield Track(
+        target=source.prim,
+        path=path,
+        times=keys.times,
+        values=values,
+        interpolation=keys.interpolation,
+        in_slopes=keys.in_slopes,
+        out_slopes=keys.out_slopes,
+        source=source,
+        label=op.name,
+        stored_as=STORED_AS[source.precision],
+        unsupported=REDUCE_ONLY.format(path="rotation" if euler else "scale"),
+        follows=True,
+        reduce_only=True,
+        loop=keys.loop is not None,
     )
 
 

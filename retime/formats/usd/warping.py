@@ -98,6 +98,8 @@ def collect(
         return []
     tracked: dict[str, set[str]] = {}
     for track in tracks:  # the ops whose keys are tracks, which the operation moves itself
+        if track.unsupported:  # (a rotation op only reduce changes: moved here)
+            continue
         source = track.source
         names = getattr(source, "attrs", None) or (getattr(source, "attr", None),)
         tracked.setdefault(track.target, set()).update(n for n in names if n)

@@ -50,7 +50,6 @@ from . import authoring, warping
 from .baking import bake_counts, bake_times_stacked
 from .layers import encoding, moves_paths, override_layer, root_copy, root_in_place
 from .model import (
-    AXES,
     DTYPES,
     INVERT,
     ArraySource,
@@ -58,7 +57,7 @@ from .model import (
     MatrixSource,
     OpSource,
     UsdDocument,
-    axis_op_name,
+    split_ops,
     split_token,
 )
 from .options import UsdOutput
@@ -545,11 +544,11 @@ class _Author:
             return [self.path(source, index) for index in range(len(source.attrs))], None
         op_path = self.path(source, 0)
         prim = self.doc.stage.GetPrimAtPath(source.prim)
-        names = self._axis_names(source, prim)
+        names, order = self._axis_names(source, prim)
         owner = op_path.GetPrimOrPrimVariantSelectionPath()
         if owner.ContainsPrimVariantSelection():
             self._check_variant_order(source, owner, prim)
-        self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
+        self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = order
         return [owner.AppendProperty(name) for name in names], op_path
 
     def _spline(self, track: Track, paths: Sequence[Sdf.Path]) -> None:
@@ -576,9 +575,11 @@ class _Author:
             )
             authoring.set_spline(self.layer, path, type_name, spline)
 
-    def _axis_names(self, source: OpSource, prim: Usd.Prim) -> list[str]:
-        """``xformOp:translate:sfx`` -> ``xformOp:translateX:sfx``... refusing names in use."""
-        names = [axis_op_name(source.attrs[0], axis) for axis in AXES]
+    def _axis_names(self, source: OpSource, prim: Usd.Prim) -> tuple[list[str], list[str]]:
+        """``xformOp:translate:sfx`` -> ``xformOp:translateX:sfx``... (``rotateXYZ`` ->
+        ``rotateX/Y/Z``, ``scale`` -> ``scaleX/Y/Z``: :func:`.model.split_ops`), per
+        component and in ``xformOpOrder``'s order, refusing names in use."""
+        names, order = split_ops(source.attrs[0], source.kind)
         taken = set(prim.GetAuthoredPropertyNames())
         taken.update(prim.GetAttribute("xformOpOrder").Get() or ())
         for name in names:
@@ -589,7 +590,7 @@ class _Author:
                     file=self.doc.path,
                     where=source.prim,
                 )
-        return names
+        return names, order
 
     def _check_variant_order(self, source: OpSource, owner: Sdf.Path, prim: Usd.Prim) -> None:
         """Refuse to convert an op animated inside a variant whose ``xformOpOrder`` is not
