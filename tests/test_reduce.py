@@ -381,13 +381,15 @@ def test_usd_reduced_stage_plays_within_tolerance(tmp_path, scene):
     src = BLENDER / f"{scene}.usda"
     dst = tmp_path / f"{scene}.usda"
     result = retime.reduce_file(src, dst, usd_output="spline")
-    changed = [t for t in result.tracks if t.changed]
+    changed = [t for t in result.tracks if t.changed and t.path == "translation"]
     assert changed and all(t.outcome["keys_after"] <= 6 for t in changed), changed
     deviation = _usd_deviation(src, dst)
     assert deviation
     for path, (move, linear, count) in deviation.items():
         assert move <= 1e-4 * (1 + rp.SLACK), (path, move)
-        assert linear <= 1e-9, (path, linear)  # rotation and scale ops are untouched
+        # rotation and scale ops are reduced within 0.05 degrees and their scale tolerance
+        # (tests/test_usd_rotate_ops.py measures the angle): a unit matrix moves by less
+        assert linear <= 1e-3, (path, linear)
         assert count >= 60
     before = validation_errors(Usd.Stage.Open(str(src)))
     assert validation_errors(Usd.Stage.Open(str(dst))) - before == set()

@@ -392,7 +392,8 @@ def test_orient_beside_translate_keeps_its_samples(tmp_path):
     src = tmp_path / "orient.usda"
     build_orient_stage(src)
     found = tracks_of(src)
-    assert found[("/O", "xformOp:orient")].unsupported.startswith("rotation op: kept as it is")
+    reason = found[("/O", "xformOp:orient")].unsupported
+    assert reason.startswith("rotation op: only retime reduce changes it (kept as it is")
     out = tmp_path / "out.usda"
     result = smooth_json(src, out, "--samples-per-frame", "2")
     assert [t["label"] for t in result["changed"]] == ["xformOp:translate"]
@@ -417,8 +418,11 @@ def test_blender_trs_and_tos_exports_list_rotation_and_scale_ops():
         ("object_tos.usda", "xformOp:orient"),
     ):
         found = tracks_of(BLENDER / name)
-        assert found[("/root/Cube", rotation)].path == "rotation"
+        # Euler angles are path euler; reduce alone changes them (test_usd_rotate_ops.py)
+        euler = rotation == "xformOp:rotateXYZ"
+        assert found[("/root/Cube", rotation)].path == ("euler" if euler else "rotation")
         assert found[("/root/Cube", rotation)].unsupported
+        assert found[("/root/Cube", rotation)].reduce_only
         assert found[("/root/Cube", "xformOp:scale")].path == "scale"
         assert found[("/root/Cube", "xformOp:translate")].keys == 61
 
@@ -512,7 +516,7 @@ def test_spline_output_leaves_matrix_and_joint_tracks_alone(tmp_path):
 )
 def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path, output, why):
     """Joints share their array's sample times: neither splines nor fewer samples of their
-    own; a translate op is reduced either way."""
+    own; a translate op (and a scale op) is reduced either way."""
     proc = retime(
         "reduce",
         BLENDER / "armature.usda",
@@ -539,7 +543,9 @@ def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path, output, 
         "0.01",
     )
     (result,) = json.loads(proc.stdout)["files"]
-    assert [t["label"] for t in result["changed"]] == ["xformOp:translate"]
+    # the scale op too (and the orient op as samples: test_usd_rotate_ops.py)
+    changed = [t["label"] for t in result["changed"]]
+    assert changed[0] == "xformOp:translate" and "xformOp:scale" in changed
     assert result["changed"][0]["outcome"]["keys_after"] < 61
 
 

@@ -252,7 +252,7 @@ def test_the_detail_lines_name_what_follows_the_warp(tmp_path: Path) -> None:
     proc = cli("even", src, "-o", tmp_path / "o.usda", "--dry-run", "-v")
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
-    assert "  /Cam rotation [xformOp:rotateXYZ]: even (warped with /Cam translation)" in lines
+    assert "  /Cam euler [xformOp:rotateXYZ]: even (warped with /Cam translation)" in lines
     assert len(lines) == 4 and not proc.stderr
 
 

@@ -65,9 +65,9 @@ def inspect(src: Path) -> dict[tuple[str, str], dict]:
 def test_inspect_shows_the_keys_of_kept_ops(tmp_path):
     tracks = inspect(build_stage(tmp_path / "kept.usda"))
     expected = {
-        ("/Mover", "xformOp:rotateXYZ"): (ROTATE, "rotation"),
+        ("/Mover", "xformOp:rotateXYZ"): (ROTATE, "euler"),
         ("/Mover", "xformOp:orient"): (ORIENT, "rotation"),
-        ("/Ref", "xformOp:rotateXYZ"): (tuple(t + 100 for t in ROTATE), "rotation"),
+        ("/Ref", "xformOp:rotateXYZ"): (tuple(t + 100 for t in ROTATE), "euler"),
         ("/Ref", "xformOp:orient"): (tuple(t + 100 for t in ORIENT), "rotation"),
         ("/Cam", "focalLength"): ((1.0, 12.0), "property"),
         ("/Anim", "rotations"): ((0.0, 4.0, 8.0), "rotation"),
@@ -96,10 +96,15 @@ def test_inspect_table_shows_counts_and_spans(tmp_path):
 
 def test_kept_ops_have_times_but_no_values(tmp_path):
     tracks = {(t.target, t.label): t for t in read(build_stage(tmp_path / "kept.usda")).tracks}
+    focal = tracks[("/Cam", "focalLength")]
+    assert focal.unsupported and focal.follows
+    assert focal.times.tolist() == [1.0, 12.0]
+    assert focal.values.shape == (2, 0)
+    # a rotation op is kept by every operation but reduce, which reads its values
     rotate = tracks[("/Mover", "xformOp:rotateXYZ")]
-    assert rotate.unsupported and rotate.follows
+    assert rotate.unsupported and rotate.follows and rotate.reduce_only
     assert rotate.times.tolist() == list(ROTATE)
-    assert rotate.values.shape == (len(ROTATE), 0)
+    assert rotate.values.shape == (len(ROTATE), 3)
 
 
 def test_smooth_and_even_leave_the_kept_ops_as_they_were(tmp_path):

@@ -95,15 +95,15 @@ def test_blender_cube_spline_near_authored_keys(tmp_path: Path) -> None:
     assert order[order.index(rotations[0]) :][:3] == rotations
     knots = {n: len(cube.GetAttribute(n).GetSpline().GetKnots()) for n in order}
     assert max(knots[n] for n in rotations) <= 5  # authored 3, plus the hold from frame 1
-    assert max(knots[f"xformOp:scale{a}"] for a in "XYZ") <= 4  # authored 2, plus the hold
-    # the guarantee is at the input's samples (a cubic through a hold is not a hold)
-    for op, check in (("xformOp:rotateXYZ", "angle"), ("xformOp:scale", "scale")):
-        times = sample_times(src, "/root/Cube", op)
-        a, b = world(src, "/root/Cube", times), world(dst, "/root/Cube", times)
-        if check == "angle":
-            assert angles(a, b).max() <= 0.05
-        else:
-            assert np.abs(scales(a) - scales(b)).max() <= 1e-3
+    # authored 2, plus the hold's start and a knot that keeps the spline flat through it
+    assert max(knots[f"xformOp:scale{a}"] for a in "XYZ") <= 5
+    # at every frame, also those of a hold that USD stores as its two ends (the cube's
+    # rotation: samples at 1 and 6; its scale: 1 and 21)
+    times = np.arange(1.0, 62.0)
+    a, b = world(src, "/root/Cube", times), world(dst, "/root/Cube", times)
+    assert angles(a, b).max() <= 0.05
+    assert np.abs(scales(a) - scales(b)).max() <= 1e-4 * 1.001
+    assert np.abs(a[:, 3, :3] - b[:, 3, :3]).max() <= 1e-4 * 1.001
 
 
 @pytest.mark.parametrize("scene, prim", [("object", "/root/Cube"), ("camera", "/root/Camera")])
@@ -249,3 +249,23 @@ def test_single_axis_rotate_and_scale_ops(tmp_path: Path) -> None:
     a, b = world(src, "/Thing", times), world(dst, "/Thing", times)
     assert angles(a, b).max() <= 0.05
     assert np.abs(a - b).max() < 1e-5
+
+
+def test_orient_samples_within_angle_tolerance_at_subframes(tmp_path: Path) -> None:
+    """Blender's orient export (52 quaternion samples) as fewer samples, which pxr slerps:
+    within ``--angle-tolerance`` of the input at every eighth of a frame; with splines it is
+    left alone with the reason (USD has no quaternion splines)."""
+    src = BLENDER_FIXTURES / "object_tos.usda"
+    dst = tmp_path / "tos.usda"
+    assert retime.reduce_file(src, dst, angle_tolerance=1.0).error is None
+    before = sample_times(src, "/root/Cube", "xformOp:orient")
+    after = sample_times(dst, "/root/Cube", "xformOp:orient")
+    assert after.size < before.size / 2
+    times = np.arange(1.0, 61.01, 0.125)
+    error = angles(world(src, "/root/Cube", times), world(dst, "/root/Cube", times))
+    assert error.max() <= 1.0
+    _, attr = attribute(dst, "/root/Cube", "xformOp:orient")
+    assert attr.GetTypeName() == "quatf"
+    result = retime.reduce_file(src, tmp_path / "spline.usda", usd_output="spline")
+    (orient,) = [t for t in result.tracks if t.label == "xformOp:orient"]
+    assert not orient.changed and "not quaternions" in orient.note

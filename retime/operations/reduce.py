@@ -216,13 +216,28 @@ def ladder(tolerance: float, floor: float) -> list[float]:
 INTERIOR_SAMPLES = 7
 
 
-def motion(track: Track) -> tuple[Any, Any, Any]:
+#: An interval of a LINEAR track this many times its median interval or longer is sampled
+#: inside, at about the median interval (:func:`motion`), at most :data:`GAP_SAMPLES` times.
+LONG_GAP = 1.5
+GAP_SAMPLES = 64
+
+
+def motion(track: Track, gaps: bool = False) -> tuple[Any, Any, Any]:
     """The original motion to match: ``(times, values, candidates)``.
 
     For LINEAR and STEP tracks these are the keys, all of them candidates. A cubic track is
     also sampled inside each segment (:data:`INTERIOR_SAMPLES`), where only its keys may
     become keys; rotations are normalised as a player shows them.
+
+    With ``gaps`` (for a cubic fit) a LINEAR track that is not a rotation is also sampled
+    inside its long intervals (:data:`LONG_GAP`), on its straight line, where only its keys
+    may become keys: a cubic through a gap's two ends is otherwise free to swing between
+    them. USD drops a sample equal to its neighbours, so a held stretch of a baked export
+    is one such interval (Blender's cube holds its rotation for frames 1-6 with samples at 1
+    and 6 only: a fit checked at the samples alone swung 0.3 degrees off the hold).
     """
+    if gaps and track.interpolation not in (CUBIC, STEP) and track.path != "rotation":
+        return _gap_samples(track)
     if track.interpolation != CUBIC or track.keys < 2:
         return track.times, track.values, None
     t = track.times
@@ -234,6 +249,31 @@ def motion(track: Track) -> tuple[Any, Any, Any]:
     values[is_key] = track.values  # exactly the keys, not the curve's rounding of them
     if track.path == "rotation":
         values = values / np.linalg.norm(values, axis=1, keepdims=True)
+    return times, values, is_key
+
+
+def _gap_samples(track: Track) -> tuple[Any, Any, Any]:
+    """A LINEAR track's keys and points on its line inside its long intervals, keys the
+    only candidates (:func:`motion`)."""
+    t = track.times
+    if t.size < 3:
+        return t, track.values, None
+    step = np.diff(t)
+    median = float(np.median(step))
+    parts = np.where(step >= LONG_GAP * median, np.minimum(np.rint(step / median), GAP_SAMPLES), 1)
+    if not (parts > 1).any():
+        return t, track.values, None
+    parts = parts.astype(np.int64)
+    start = np.repeat(np.arange(step.size), parts)
+    offset = np.arange(start.size) - np.repeat(np.cumsum(parts) - parts, parts)
+    u = offset / parts[start]
+    times = np.append(t[start] + step[start] * u, t[-1])
+    values = track.values
+    inner = values[start] + (values[start + 1] - values[start]) * u[:, None]
+    values = np.concatenate([inner, values[-1:]])
+    is_key = np.append(offset == 0, True)
+    values[is_key] = track.values  # exactly the keys
+    times[is_key] = t
     return times, values, is_key
 
 
@@ -285,7 +325,7 @@ def _fit_group(
             ends=options.ends,
             continuity=options.continuity,
         )
-    originals = [motion(t) for t in tracks]
+    originals = [motion(t, gaps=cubic) for t in tracks]
     motions = [
         _closed(m, metric, tolerance) if loop else m
         for m, loop in zip(originals, cyclic, strict=True)

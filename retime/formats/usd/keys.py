@@ -90,6 +90,10 @@ _VT_ARRAYS = {
     ("float", (1,)): Vt.FloatArray,
     ("half", (1,)): Vt.HalfArray,
     ("double", (4, 4)): Vt.Matrix4dArray,
+    # orient ops: (x, y, z, w) per sample, as numpy sees a Vt quaternion array (and glTF)
+    ("double", (4,)): Vt.QuatdArray,
+    ("float", (4,)): Vt.QuatfArray,
+    ("half", (4,)): Vt.QuathArray,
 }
 
 

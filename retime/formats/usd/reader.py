@@ -264,7 +264,7 @@ def _op_tracks(prim: Usd.Prim, ops: tuple[_Op, ...], context: _Context) -> Itera
         seen.add(op.name)
         if op.kind == "transform" and op.name not in inverted:
             yield from _matrix_track(prim, op.name, context)
-        elif op.kind in EULER_OPS | SCALE_OPS and op.name not in inverted:
+        elif op.kind in REDUCIBLE_OPS and op.name not in inverted:
             yield from _reducible_op(prim, op, context)
         else:
             yield from _kept_op(prim, op, context)
@@ -329,6 +329,15 @@ def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
     )
 
 
+#: The value type of an orient op (a quaternion, ``(x, y, z, w)`` as glTF's), by C++ type.
+QUAT_TYPES = {
+    "GfQuatd": ValueType("double", (4,), "orient op"),
+    "GfQuatf": ValueType("float", (4,), "orient op"),
+    "GfQuath": ValueType("half", (4,), "orient op"),
+}
+#: The ops :func:`_reducible_op` reads.
+REDUCIBLE_OPS = EULER_OPS | SCALE_OPS | {"orient"}
+
 #: Why a rotation or scale op is kept as it is by every operation but ``reduce``.
 REDUCE_ONLY = (
     "{path} op: only retime reduce changes it (kept as it is: the other operations change "
@@ -337,25 +346,34 @@ REDUCE_ONLY = (
 
 
 def _reducible_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
-    """An Euler rotation or scale op as a track only ``reduce`` changes
+    """An Euler rotation, orient or scale op as a track only ``reduce`` changes
     (:attr:`Track.reduce_only`; listed like :func:`_kept_op` for every other operation, and
     moved by ``even``'s warp of its prim as before).
 
     Euler angles (path ``euler``, degrees) read from time samples are unwrapped, channel by
     channel: a DCC that decomposes a matrix every frame writes 179.2 then -173.9 (Blender),
     and a whole turn more or less about one axis is the same rotation at that time, so the
-    samples then lie on the short way between them that the motion took. Keys no track can
-    hold (NaN...) keep the op listed as it was."""
+    samples then lie on the short way between them that the motion took. An orient op is
+    path ``rotation``: its quaternions ``(x, y, z, w)``, which pxr slerps between samples
+    the shorter way, as glTF players do (measured: ``Attribute.Get`` halfway between q and
+    -q' equals ``Gf.Slerp`` of q and q'). Keys no track can hold (NaN, more than
+    :attr:`Limits.max_samples`, values of another shape) keep the op listed as it was, as
+    every operation lists it."""
     attr = prim.GetAttribute(op.name)
     if not attr or not attr.ValueMightBeTimeVarying():
         return
     euler = op.kind in EULER_OPS
     single = op.kind in ("rotateX", "rotateY", "rotateZ", "scaleX", "scaleY", "scaleZ")
-    components = 1 if single else 3
+    components = 4 if op.kind == "orient" else 1 if single else 3
     op_type = _op_type(attr)
+    if op.kind == "orient":
+        op_type = QUAT_TYPES.get(attr.GetTypeName().cppTypeName)
     keys = None
     if op_type is not None and op_type.components == components:
-        keys = read_keys(attr, op_type, context)
+        try:
+            keys = read_keys(attr, op_type, context)
+        except RetimeError:  # more keys than max_samples, values of another type: listed
+            keys = None
     if not isinstance(keys, Keys) or keys.times.size < 2:
         yield from _kept_op(prim, op, context)
         return
@@ -365,7 +383,7 @@ def _reducible_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]
     if key_problem(keys.times, values):
         yield from _kept_op(prim, op, context)
         return
-    path = EULER if euler else "scale"
+    path = EULER if euler else "rotation" if op.kind == "orient" else "scale"
     axis = op.kind[-1] if single else None
     source = OpSource(
         prim=str(prim.GetPath()),
@@ -390,7 +408,7 @@ def _reducible_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]
         source=source,
         label=op.name,
         stored_as=STORED_AS[source.precision],
-        unsupported=REDUCE_ONLY.format(path="rotation" if euler else "scale"),
+        unsupported=REDUCE_ONLY.format(path="scale" if path == "scale" else "rotation"),
         follows=True,
         reduce_only=True,
         loop=keys.loop is not None,

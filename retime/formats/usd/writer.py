@@ -66,6 +66,8 @@ from .stage import guarded, quiet, root_spec_path
 from .text import one_line
 
 _VEC3_ARRAYS = {"double": Vt.Vec3dArray, "float": Vt.Vec3fArray, "half": Vt.Vec3hArray}
+#: An orient op's samples: numpy's ``(x, y, z, w)`` rows are Gf's quaternions (imaginary, real).
+_QUAT_ARRAYS = {"double": Vt.QuatdArray, "float": Vt.QuatfArray, "half": Vt.QuathArray}
 _SCALAR_TYPES = {
     "double": Sdf.ValueTypeNames.Double,
     "float": Sdf.ValueTypeNames.Float,
@@ -83,6 +85,13 @@ UNCHANGED = (
 SCALAR_SPLINES = (
     "USD splines hold single numbers, not matrices or joint arrays: only baked samples can "
     "hold this curve ({opt:usd_output} samples)"
+)
+
+
+#: Why an orient op is not written as a spline.
+QUATERNION_SPLINES = (
+    "USD splines hold single numbers, not quaternions: only time samples can hold this "
+    "rotation ({opt:usd_output} samples)"
 )
 
 
@@ -129,6 +138,8 @@ def leaves_alone(asset: Asset, plan: Plan, output: UsdOutput) -> list[str | None
         for i, track in enumerate(changed):
             if isinstance(track.source, MatrixSource | JointSource):
                 reasons[i] = reasons[i] or SCALAR_SPLINES
+            elif getattr(track.source, "kind", None) == "orient":
+                reasons[i] = reasons[i] or QUATERNION_SPLINES
         _still_arrays(asset, changed, reasons)
         return reasons
     if output.keys_only:
@@ -666,9 +677,12 @@ def _check_finite(track: Track, what: str, values: np.ndarray, file: Path) -> No
 
 
 def _sample_values(values: np.ndarray, precision: str) -> Iterable[object]:
-    """Values to hand ``SetTimeSample``: Gf vectors of the op's type, or plain floats."""
+    """Values to hand ``SetTimeSample``: Gf vectors (or quaternions) of the op's type, or
+    plain floats."""
     if values.ndim == 1:
         return values.tolist()
+    if values.shape[1] == 4:
+        return _QUAT_ARRAYS[precision].FromNumpy(values)
     return _VEC3_ARRAYS[precision].FromNumpy(values)
 
 
