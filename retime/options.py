@@ -316,6 +316,11 @@ EULER = "euler"
 #: norm, which the fitter bounds: so ``--angle-tolerance`` over sqrt(3) bounds the angle.
 EULER_NORM = math.sqrt(3.0)
 
+#: The path of a USD matrix op's whole-matrix track (``(n, 16)`` values), which ``reduce``
+#: brings to its fewest samples within ``tolerance`` (of its translation row),
+#: ``angle_tolerance`` and ``scale_tolerance`` together (:mod:`retime.measures.matrices`).
+TRANSFORM = "transform"
+
 #: Every animated property ``reduce`` can thin out.
 REDUCE_PATHS = ("translation", "rotation", "scale", "weights")
 

@@ -333,7 +333,8 @@ def test_blender_armature_evened_by_its_root_joint(tmp_path):
 def test_matrix_op_with_shear_and_non_uniform_scale(tmp_path):
     src = tmp_path / "matrix.usda"
     build_matrix_stage(src)
-    (track,) = read(src).tracks
+    # the translation row (the whole matrix is a reduce-only track: test_usd_rotate_ops.py)
+    (track,) = [t for t in read(src).tracks if t.path == "translation"]
     assert isinstance(track.source, MatrixSource) and track.label == "xformOp:transform"
     np.testing.assert_array_equal(track.values, np.array(PATH, dtype=float))
     out = tmp_path / "out.usda"
@@ -361,7 +362,9 @@ def test_blender_matrix_export_at_sub_frames(tmp_path):
     out = tmp_path / "object_mat.usda"
     result = smooth_json(src, out, "--samples-per-frame", "4", "--include-baked")
     assert [t["label"] for t in result["changed"]] == ["xformOp:transform"]
-    (track,) = [t for t in read(src).tracks if isinstance(t.source, MatrixSource)]
+    (track,) = [
+        t for t in read(src).tracks if isinstance(t.source, MatrixSource) and not t.source.whole
+    ]
     before, after = open_stage(src), open_stage(out)
     attr = after.GetAttributeAtPath("/root/Cube.xformOp:transform")
     times = sample_times(attr)

@@ -269,3 +269,46 @@ def test_orient_samples_within_angle_tolerance_at_subframes(tmp_path: Path) -> N
     result = retime.reduce_file(src, tmp_path / "spline.usda", usd_output="spline")
     (orient,) = [t for t in result.tracks if t.label == "xformOp:orient"]
     assert not orient.changed and "not quaternions" in orient.note
+
+
+def _parts(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Translation rows, rotations and singular values (scales) of ``(n, 4, 4)`` matrices."""
+    u, s, vt = np.linalg.svd(m[:, :3, :3])
+    return m[:, 3, :3], u @ vt, s
+
+
+@pytest.mark.parametrize("tolerances", [(1.0, 0.01, 0.01), (3.0, 0.03, 0.03)])
+def test_matrix_op_fewest_samples_within_every_tolerance(tmp_path: Path, tolerances) -> None:
+    """Blender's MAT export (one ``xformOp:transform``, 61 samples) as fewer samples whose
+    rotation, scale and translation all stay within their tolerances at every quarter frame
+    (pxr interpolates matrix samples component-wise, and so does the fit)."""
+    angle, distance, scale = tolerances
+    src = BLENDER_FIXTURES / "object_mat.usda"
+    dst = tmp_path / "mat.usda"
+    result = retime.reduce_file(
+        src, dst, angle_tolerance=angle, tolerance=distance, scale_tolerance=scale
+    )
+    assert result.error is None, result.error
+    notes = {t.path: t for t in result.tracks}
+    assert notes["transform"].changed
+    assert "reduced as a whole" in notes["translation"].note
+    before = sample_times(src, "/root/Cube", "xformOp:transform")
+    after = sample_times(dst, "/root/Cube", "xformOp:transform")
+    assert after.size < 0.8 * before.size
+    times = np.arange(1.0, 61.01, 0.25)
+    (ta, ra, sa), (tb, rb, sb) = (_parts(world(p, "/root/Cube", times)) for p in (src, dst))
+    cos = (np.einsum("nij,nij->n", ra, rb) - 1.0) / 2.0
+    assert np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).max() <= angle
+    assert np.abs(sa - sb).max() <= scale
+    assert np.linalg.norm(ta - tb, axis=1).max() <= distance
+
+
+def test_matrix_op_kept_by_the_other_operations(tmp_path: Path) -> None:
+    """``smooth`` keeps changing only the matrix's translation row; its whole-matrix track is
+    listed as reduce's."""
+    src = BLENDER_FIXTURES / "object_mat.usda"
+    result = retime.smooth_file(src, tmp_path / "out.usda", include_baked=True, samples_per_frame=2)
+    assert result.error is None, result.error
+    (whole,) = [t for t in result.tracks if t.path == "transform"]
+    assert not whole.changed and "only retime reduce changes it" in whole.note
+    assert [t.path for t in result.tracks if t.changed] == ["translation"]

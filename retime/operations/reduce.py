@@ -34,9 +34,9 @@ from ..errors import name_options
 from ..hermite import evaluate
 from ..hermite.loops import seam_gap
 from ..measures.baked import evenly_keyed
-from ..options import EULER, ReduceOptions
+from ..options import EULER, TRANSFORM, ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
-from ..track import CUBIC, STEP, Track
+from ..track import CUBIC, LINEAR, STEP, Track
 from . import bake
 
 np = module("numpy")
@@ -46,6 +46,7 @@ loops = module("retime.measures.loops")
 fitting = module("retime.hermite.fit")
 
 tree = module("retime.measures.hierarchy")
+matrices_fit = module("retime.measures.matrices")
 
 if TYPE_CHECKING:
     from ..hermite.fit import Fit
@@ -117,6 +118,8 @@ class Reduced(Outcome):
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
         unit = {"rotation": "°", EULER: "°", "translation": " m"}.get(track.path, "")
+        if track.path == TRANSFORM:  # the worst of its parts, as a share of its tolerance
+            unit = " of the tolerance"
         text = (
             f"{track.keys} -> {self.keys_after} keys {self.interpolation_after}, "
             f"{self.bytes_before} -> {self.bytes_after} bytes, max error "
@@ -779,14 +782,15 @@ def _plan(
     """:func:`plan`, or with ``linear`` :func:`plan_linear`."""
     cyclic = loops.looping(tracks, options.loop, options, meters_per_unit)
     looping = {id(t) for t, loop in zip(tracks, cyclic, strict=True) if loop}
-    # USD's Euler rotation ops are rotations too
-    paths = (*options.paths, EULER) if "rotation" in options.paths else options.paths
     reasons: list[Verdict | str | None] = [
-        selection_reason(t, paths, include_step=True, verb=NAME) for t in tracks
+        selection_reason(t, _paths(options.paths), include_step=True, verb=NAME) for t in tracks
     ]
     groups: dict[tuple[str, str, str, bool], list[int]] = defaultdict(list)
+    whole: list[int] = []  # USD matrix ops, fitted apart (retime.measures.matrices)
     for i, track in enumerate(tracks):
-        if reasons[i] is None:
+        if reasons[i] is None and track.path == TRANSFORM:
+            whole.append(i)
+        elif reasons[i] is None:
             baked = track.interpolation != CUBIC and evenly_keyed(track)
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
@@ -853,6 +857,12 @@ def _plan(
                 )
             else:
                 reasons[i] = fit if fit is not None else per_config[0]
+    for i in whole:
+        found = _matrix_fit(tracks[i], options, meters_per_unit)
+        if isinstance(found, str):
+            reasons[i] = found
+        else:
+            fitted[i] = found
     for i, fit in fitted.items():
         track = tracks[i]
         metric, tolerance = options.of(track.path, meters_per_unit)
@@ -889,6 +899,38 @@ def _plan(
     for i in fitted.keys() - changed.keys():
         reasons[i] = unchanged("already sparse: no smaller representation within the tolerance")
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+
+
+def _paths(paths: Sequence[str]) -> tuple[str, ...]:
+    """The track paths ``reduce`` reduces for its ``paths`` option: USD's Euler rotation ops
+    are rotations too, and a matrix op's whole matrix is chosen with all its parts."""
+    chosen = tuple(paths)
+    if "rotation" in chosen:
+        chosen += (EULER,)
+    if {"translation", "rotation", "scale"} <= set(chosen):
+        chosen += (TRANSFORM,)
+    return chosen
+
+
+def _matrix_fit(track: Track, options: ReduceOptions, meters_per_unit: float) -> Fit | str:
+    """The fewest samples of a matrix track (path ``transform``, ``(n, 16)`` row-major
+    values) within the translation, angle and scale tolerances together
+    (:func:`retime.measures.matrices.fewest_samples`), as LINEAR keys; its ``max_error`` is
+    the worst of the three as a share of its tolerance. A matrix that is not baked may move
+    only :data:`SPARSE_TOLERANCE_SHARE` of them, as every other track."""
+    if track.interpolation != LINEAR:
+        return "held samples: kept as they are"
+    share = 1.0 if evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
+    matrices = track.values.reshape(-1, 4, 4)
+    kept, measured = matrices_fit.fewest_samples(
+        track.times,
+        matrices,
+        share * options.tolerance / meters_per_unit,
+        share * math.radians(options.angle_tolerance),
+        share * options.scale_tolerance,
+    )
+    values = track.values[kept]
+    return fitting.Fit(kept, track.times[kept], values, None, None, LINEAR, measured.share)
 
 
 def _for_blending(fit: Fit, budget: float) -> Fit:

@@ -134,7 +134,7 @@ class OpSource:
 
     @property
     def single_axis(self) -> bool:
-        """Whether the keys live on ``translateX/Y/Z`` ops."""
+        """Whether the keys live on single-axis ops (``translateX/Y/Z``, ``rotateY``...)."""
         return self.axes is not None
 
 
@@ -149,6 +149,8 @@ class MatrixSource:
         matrices: ``(n, 4, 4)`` its samples: the writer keeps their other rows, interpolated
             between the samples as USD does (component by component, linearly).
         root_spec, keys_in_root: as for :class:`OpSource`, for the one attribute.
+        whole: the track is the whole matrix (``(n, 16)`` values, path ``transform``, which
+            only ``reduce`` changes: its fewest samples), not its translation row.
     """
 
     prim: str
@@ -159,6 +161,7 @@ class MatrixSource:
     keys_in_root: bool = False
     precision: str = "double"
     type_name: str = "matrix4d"
+    whole: bool = False
 
 
 @dataclass(frozen=True, eq=False)

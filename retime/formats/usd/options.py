@@ -18,7 +18,8 @@ class UsdOutput:
         usd_output: ``samples`` writes time samples, which USD interpolates linearly and
             every USD build and Blender 4.5 read: the curve baked at every frame, or, from
             ``reduce``, the fewest samples within its tolerances; ``spline`` writes Ts
-            Hermite splines on ``xformOp:translateX/Y/Z``.
+            Hermite splines on single-axis ops (``xformOp:translateX/Y/Z``; from ``reduce``
+            also ``rotateX/Y/Z`` and ``scaleX/Y/Z``).
         samples_per_frame: baking density; more than 1 adds sub-frame samples.
         override: write a layer that sublayers the input and holds only the smoothed
             opinions, instead of a copy of the input's root layer.
@@ -33,8 +34,8 @@ class UsdOutput:
         "samples",
         "samples: time samples, linearly interpolated (any USD build, Blender 4.5): the curve "
         "at every frame, or with reduce the fewest samples within the tolerances; spline: Ts "
-        "Hermite splines on xformOp:translateX/Y/Z (needs an OpenUSD build with spline "
-        "support; Blender 4.5 drops them) (default: %(default)s)",
+        "Hermite splines on single-axis ops such as xformOp:translateX/Y/Z (needs an OpenUSD "
+        "build with spline support; Blender 4.5 drops them) (default: %(default)s)",
         choices=USD_OUTPUTS,
     )
     samples_per_frame: int = option(

@@ -1,4 +1,4 @@
-"""Reading the translation animation of a composed USD stage into tracks.
+"""Reading the transform animation of a composed USD stage into tracks.
 
 Every prim of the stage is visited (``TraverseAll``: also overs, classes and inactive prims;
 instance proxies are not editable and are left alone). Tracks are made of:
@@ -7,12 +7,15 @@ instance proxies are not editable and are left alone). Tracks are made of:
   ``translateX/Y/Z``; an ``!invert!`` entry shares its forward op's attribute, so each
   attribute is read once;
 - the translation row of a ``matrix4d xformOp:transform`` (Houdini's and Maya's usual op,
-  Blender's with its "MAT" option);
+  Blender's with its "MAT" option), and the whole matrix as a track only ``reduce`` changes
+  (path ``transform``);
+- Euler rotation, orient and scale ops, as tracks only ``reduce`` changes
+  (:attr:`retime.track.Track.reduce_only`: :func:`_reducible_op`);
 - each joint whose translation moves in a ``SkelAnimation``'s ``translations``
   (:mod:`.skeleton`), found once however many skeletons bind it.
 
-Other animated ops (rotations, orients, scales, an inverted matrix) and the joint rotations,
-scales and blend shape weights are listed as tracks left alone, with the reason and their key
+Other animated ops (inverted ones, an inverted matrix) and the joint rotations, scales and
+blend shape weights are listed as tracks left alone, with the reason and their key
 times (not their values), so that nothing animated goes unmentioned and ``inspect`` shows how
 many keys each has. Keys are read by :mod:`.keys`.
 """
@@ -21,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +32,7 @@ from pxr import Sdf, Usd, UsdGeom, Vt
 
 from ..._gc import collection_paused
 from ...errors import RetimeError
-from ...options import EULER, Limits
+from ...options import EULER, TRANSFORM, Limits
 from ...track import CUBIC, KEY_BOUND, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from . import skeleton
@@ -308,6 +311,27 @@ def _matrix_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
         label=name,
         stored_as="float64",
     )
+    if keys.times.size > 1:
+        # the whole matrix, for reduce's fewest samples (retime.measures.matrices)
+        yield Track(
+            target=source.prim,
+            path=TRANSFORM,
+            times=keys.times,
+            values=matrices.reshape(-1, 16),
+            interpolation=keys.interpolation,
+            source=replace(source, whole=True),
+            label=name,
+            stored_as="float64",
+            unsupported=WHOLE_MATRIX,
+            reduce_only=True,
+        )
+
+
+#: Why the whole-matrix track of a matrix op is kept by every operation but ``reduce``.
+WHOLE_MATRIX = (
+    "the whole matrix (rotation and scale too): only retime reduce changes it, to its fewest "
+    "samples; the other operations change its translation row"
+)
 
 
 def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:

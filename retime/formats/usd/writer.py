@@ -177,6 +177,11 @@ SHARED_TIMES = (
     "matrix op's rotation and scale keep theirs), so fewer keys of its translation would be "
     "no fewer samples"
 )
+#: Why a matrix op's translation row is not written when its whole matrix is.
+MATRIX_WHOLE = (
+    "kept as it is: its matrix op is reduced as a whole (its transform track), rotation and "
+    "scale with it"
+)
 #: Why held keys are not written as time samples.
 HELD_SAMPLES = (
     "held (STEP) keys cannot be linearly interpolated time samples ({opt:usd_output} spline "
@@ -187,11 +192,21 @@ HELD_SAMPLES = (
 def _shared_times(changed: Sequence[Track], reasons: list[str | None]) -> None:
     """With ``keys_only`` (``reduce``'s fewest samples): the tracks whose keys cannot be
     their own samples, :data:`SHARED_TIMES` and :data:`HELD_SAMPLES`."""
+    whole = {t.source.attr for t in changed if _whole(t)}
     for i, track in enumerate(changed):
-        if isinstance(track.source, MatrixSource | JointSource):
+        if _whole(track):
+            continue
+        if isinstance(track.source, MatrixSource) and track.source.attr in whole:
+            reasons[i] = reasons[i] or MATRIX_WHOLE
+        elif isinstance(track.source, MatrixSource | JointSource):
             reasons[i] = reasons[i] or SHARED_TIMES
         elif track.interpolation == STEP:
             reasons[i] = reasons[i] or HELD_SAMPLES
+
+
+def _whole(track: Track) -> bool:
+    """Whether ``track`` is a matrix op's whole matrix (``reduce``'s fewest samples)."""
+    return isinstance(track.source, MatrixSource) and track.source.whole
 
 
 def _still_arrays(asset: Asset, changed: Sequence[Track], reasons: list[str | None]) -> None:
@@ -331,7 +346,7 @@ class _Author:
         as_keys = [
             keys_only
             and t.interpolation == LINEAR
-            and not isinstance(t.source, MatrixSource | JointSource)
+            and (_whole(t) or not isinstance(t.source, MatrixSource | JointSource))
             for t in tracks
         ]
         self._check_counts(
@@ -476,7 +491,13 @@ class _Author:
         adds_only: bool,
     ) -> None:
         """Samples of a matrix op: the matrices as USD interpolates them at ``times``, with
-        the curve as their translation row, so rotation, scale and shear play as before."""
+        the curve as their translation row, so rotation, scale and shear play as before (or,
+        for its whole matrix, ``reduce``'s kept samples themselves)."""
+        if source.whole:
+            path = _attr_path(source.prim, source.attr, source.root_spec)
+            samples = Vt.Matrix4dArray.FromNumpy(values.reshape(-1, 4, 4))
+            self._author_samples(path, source.type_name, times, samples, adds_only)
+            return
         # the other rows at the times they had (``even`` moved the keys through a warp)
         clock = self.clocks.get(id(track.source))
         at = times if clock is None else clock.inverse(times)
