@@ -312,3 +312,23 @@ def test_matrix_op_kept_by_the_other_operations(tmp_path: Path) -> None:
     (whole,) = [t for t in result.tracks if t.path == "transform"]
     assert not whole.changed and "only retime reduce changes it" in whole.note
     assert [t.path for t in result.tracks if t.changed] == ["translation"]
+
+
+def test_rotation_op_no_track_can_hold_stays_listed(tmp_path: Path) -> None:
+    """A rotation op with a NaN sample or more samples than ``--max-samples`` is listed as
+    kept, as before, and the file is not refused: every operation keeps it as it is."""
+    src = tmp_path / "bad.usda"
+    stage = Usd.Stage.CreateNew(str(src))
+    xformable = UsdGeom.Xformable(stage.DefinePrim("/Thing", "Xform"))
+    bad = xformable.AddRotateXYZOp()
+    many = xformable.AddXformOp(UsdGeom.XformOp.TypeRotateZ, opSuffix="many")
+    for frame in range(10):
+        bad.Set(Gf.Vec3f(float("nan") if frame == 4 else frame, 0, 0), frame)
+        many.Set(float(frame), frame)
+    stage.Save()
+    tracks = {t.label: t for t in read(src).tracks}
+    assert not tracks["xformOp:rotateXYZ"].reduce_only
+    assert tracks["xformOp:rotateXYZ"].values.shape == (10, 0)
+    result = retime.reduce_file(src, tmp_path / "out.usda", max_samples=5)
+    assert result.error is None, result.error
+    assert not any(t.changed for t in result.tracks)
