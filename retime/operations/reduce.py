@@ -232,14 +232,19 @@ def motion(track: Track, gaps: bool = False) -> tuple[Any, Any, Any]:
     also sampled inside each segment (:data:`INTERIOR_SAMPLES`), where only its keys may
     become keys; rotations are normalised as a player shows them.
 
-    With ``gaps`` (for a cubic fit) a LINEAR track that is not a rotation is also sampled
+    With ``gaps`` (for a cubic fit) a baked LINEAR track that is not a rotation is also sampled
     inside its long intervals (:data:`LONG_GAP`), on its straight line, where only its keys
     may become keys: a cubic through a gap's two ends is otherwise free to swing between
     them. USD drops a sample equal to its neighbours, so a held stretch of a baked export
     is one such interval (Blender's cube holds its rotation for frames 1-6 with samples at 1
     and 6 only: a fit checked at the samples alone swung 0.3 degrees off the hold).
     """
-    if gaps and track.interpolation not in (CUBIC, STEP) and track.path != "rotation":
+    if (
+        gaps
+        and track.interpolation not in (CUBIC, STEP)
+        and track.path != "rotation"
+        and evenly_keyed(track)
+    ):
         return _gap_samples(track)
     if track.interpolation != CUBIC or track.keys < 2:
         return track.times, track.values, None
