@@ -107,9 +107,11 @@ class Track:
             spline with loop extrapolation). A writer that can say so does (USD: loop
             extrapolation).
         reduce_only: why the operations other than ``reduce`` leave this track as it is, for
-            a track only ``reduce`` changes (a USD SkelAnimation's joint rotations, scales and
-            blend shape weights: their arrays share one set of sample times, reduced together),
-            else ``None``.
+            a track only ``reduce`` changes, else ``None``: a USD rotation, orient, scale or
+            matrix op (kept by the others as an ``unsupported`` track with the same reason,
+            which ``reduce`` looks past), or a SkelAnimation's joint rotations, scales and
+            blend shape weights (their arrays share one set of sample times, reduced
+            together).
     """
 
     target: str

@@ -333,7 +333,8 @@ def test_blender_armature_evened_by_its_root_joint(tmp_path):
 def test_matrix_op_with_shear_and_non_uniform_scale(tmp_path):
     src = tmp_path / "matrix.usda"
     build_matrix_stage(src)
-    (track,) = read(src).tracks
+    # the translation row (the whole matrix is a reduce-only track: test_usd_rotate_ops.py)
+    (track,) = [t for t in read(src).tracks if t.path == "translation"]
     assert isinstance(track.source, MatrixSource) and track.label == "xformOp:transform"
     np.testing.assert_array_equal(track.values, np.array(PATH, dtype=float))
     out = tmp_path / "out.usda"
@@ -361,7 +362,9 @@ def test_blender_matrix_export_at_sub_frames(tmp_path):
     out = tmp_path / "object_mat.usda"
     result = smooth_json(src, out, "--samples-per-frame", "4", "--include-baked")
     assert [t["label"] for t in result["changed"]] == ["xformOp:transform"]
-    (track,) = [t for t in read(src).tracks if isinstance(t.source, MatrixSource)]
+    (track,) = [
+        t for t in read(src).tracks if isinstance(t.source, MatrixSource) and not t.source.whole
+    ]
     before, after = open_stage(src), open_stage(out)
     attr = after.GetAttributeAtPath("/root/Cube.xformOp:transform")
     times = sample_times(attr)
@@ -392,7 +395,8 @@ def test_orient_beside_translate_keeps_its_samples(tmp_path):
     src = tmp_path / "orient.usda"
     build_orient_stage(src)
     found = tracks_of(src)
-    assert found[("/O", "xformOp:orient")].unsupported.startswith("rotation op: kept as it is")
+    reason = found[("/O", "xformOp:orient")].unsupported
+    assert reason.startswith("rotation op: only retime reduce changes it (kept as it is")
     out = tmp_path / "out.usda"
     result = smooth_json(src, out, "--samples-per-frame", "2")
     assert [t["label"] for t in result["changed"]] == ["xformOp:translate"]
@@ -417,8 +421,11 @@ def test_blender_trs_and_tos_exports_list_rotation_and_scale_ops():
         ("object_tos.usda", "xformOp:orient"),
     ):
         found = tracks_of(BLENDER / name)
-        assert found[("/root/Cube", rotation)].path == "rotation"
+        # Euler angles are path euler; reduce alone changes them (test_usd_rotate_ops.py)
+        euler = rotation == "xformOp:rotateXYZ"
+        assert found[("/root/Cube", rotation)].path == ("euler" if euler else "rotation")
         assert found[("/root/Cube", rotation)].unsupported
+        assert found[("/root/Cube", rotation)].reduce_only
         assert found[("/root/Cube", "xformOp:scale")].path == "scale"
         assert found[("/root/Cube", "xformOp:translate")].keys == 61
 
@@ -517,7 +524,7 @@ def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path, output, 
     """Joints share their array's sample times: no splines, and no fewer samples of their
     own (tests/test_usd_skel_reduce.py: fewer for all of them, within a looser tolerance:
     Blender's Bezier curves need every frame's linear sample at 0.1 mm and 0.05°); a
-    translate op is reduced either way."""
+    translate op (and a scale op) is reduced either way."""
     looser = ("--tolerance", "0.01", "--angle-tolerance", "1") if output == "spline" else ()
     proc = retime(
         "reduce",
@@ -548,7 +555,9 @@ def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path, output, 
         "0.01",
     )
     (result,) = json.loads(proc.stdout)["files"]
-    assert [t["label"] for t in result["changed"]] == ["xformOp:translate"]
+    # the scale op too (and the orient op as samples: test_usd_rotate_ops.py)
+    changed = [t["label"] for t in result["changed"]]
+    assert changed[0] == "xformOp:translate" and "xformOp:scale" in changed
     assert result["changed"][0]["outcome"]["keys_after"] < 61
 
 

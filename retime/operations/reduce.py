@@ -35,7 +35,7 @@ from ..errors import name_options
 from ..hermite import evaluate
 from ..hermite.loops import seam_gap
 from ..measures.baked import evenly_keyed
-from ..options import ReduceOptions
+from ..options import EULER, TRANSFORM, ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, LINEAR, STEP, Track
 from . import bake
@@ -48,6 +48,7 @@ fitting = module("retime.hermite.fit")
 
 tree = module("retime.measures.hierarchy")
 shared_samples = module("retime.operations.shared_samples")
+matrices_fit = module("retime.measures.matrices")
 
 if TYPE_CHECKING:
     from ..hermite.fit import Fit
@@ -118,7 +119,9 @@ class Reduced(Outcome):
         return data
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
-        unit = {"rotation": "°", "translation": " m"}.get(track.path, "")
+        unit = {"rotation": "°", EULER: "°", "translation": " m"}.get(track.path, "")
+        if track.path == TRANSFORM:  # the worst of its parts, as a share of its tolerance
+            unit = " of the tolerance"
         text = (
             f"{track.keys} -> {self.keys_after} keys {self.interpolation_after}, "
             f"{self.bytes_before} -> {self.bytes_after} bytes, max error "
@@ -218,13 +221,33 @@ def ladder(tolerance: float, floor: float) -> list[float]:
 INTERIOR_SAMPLES = 7
 
 
-def motion(track: Track) -> tuple[Any, Any, Any]:
+#: An interval of a LINEAR track this many times its median interval or longer is sampled
+#: inside, at about the median interval (:func:`motion`), at most :data:`GAP_SAMPLES` times.
+LONG_GAP = 1.5
+GAP_SAMPLES = 64
+
+
+def motion(track: Track, gaps: bool = False) -> tuple[Any, Any, Any]:
     """The original motion to match: ``(times, values, candidates)``.
 
     For LINEAR and STEP tracks these are the keys, all of them candidates. A cubic track is
     also sampled inside each segment (:data:`INTERIOR_SAMPLES`), where only its keys may
     become keys; rotations are normalised as a player shows them.
+
+    With ``gaps`` (for a cubic fit) a baked LINEAR track that is not a rotation is also sampled
+    inside its long intervals (:data:`LONG_GAP`), on its straight line, where only its keys
+    may become keys: a cubic through a gap's two ends is otherwise free to swing between
+    them. USD drops a sample equal to its neighbours, so a held stretch of a baked export
+    is one such interval (Blender's cube holds its rotation for frames 1-6 with samples at 1
+    and 6 only: a fit checked at the samples alone swung 0.3 degrees off the hold).
     """
+    if (
+        gaps
+        and track.interpolation not in (CUBIC, STEP)
+        and track.path != "rotation"
+        and evenly_keyed(track)
+    ):
+        return _gap_samples(track)
     if track.interpolation != CUBIC or track.keys < 2:
         return track.times, track.values, None
     t = track.times
@@ -236,6 +259,31 @@ def motion(track: Track) -> tuple[Any, Any, Any]:
     values[is_key] = track.values  # exactly the keys, not the curve's rounding of them
     if track.path == "rotation":
         values = values / np.linalg.norm(values, axis=1, keepdims=True)
+    return times, values, is_key
+
+
+def _gap_samples(track: Track) -> tuple[Any, Any, Any]:
+    """A LINEAR track's keys and points on its line inside its long intervals, keys the
+    only candidates (:func:`motion`)."""
+    t = track.times
+    if t.size < 3:
+        return t, track.values, None
+    step = np.diff(t)
+    median = float(np.median(step))
+    parts = np.where(step >= LONG_GAP * median, np.minimum(np.rint(step / median), GAP_SAMPLES), 1)
+    if not (parts > 1).any():
+        return t, track.values, None
+    parts = parts.astype(np.int64)
+    start = np.repeat(np.arange(step.size), parts)
+    offset = np.arange(start.size) - np.repeat(np.cumsum(parts) - parts, parts)
+    u = offset / parts[start]
+    times = np.append(t[start] + step[start] * u, t[-1])
+    values = track.values
+    inner = values[start] + (values[start + 1] - values[start]) * u[:, None]
+    values = np.concatenate([inner, values[-1:]])
+    is_key = np.append(offset == 0, True)
+    values[is_key] = track.values  # exactly the keys
+    times[is_key] = t
     return times, values, is_key
 
 
@@ -287,7 +335,7 @@ def _fit_group(
             ends=options.ends,
             continuity=options.continuity,
         )
-    originals = [motion(t) for t in tracks]
+    originals = [motion(t, gaps=cubic) for t in tracks]
     motions = [
         _closed(m, metric, tolerance) if loop else m
         for m, loop in zip(originals, cyclic, strict=True)
@@ -363,6 +411,7 @@ def _against(
 #: The option that holds each property's tolerance (:meth:`ReduceOptions.of`).
 TOLERANCE_OPTION = {
     "rotation": "angle_tolerance",
+    EULER: "angle_tolerance",
     "scale": "scale_tolerance",
     "weights": "weight_tolerance",
 }
@@ -747,13 +796,18 @@ def _plan(
     cyclic = [c and seam is None for c, seam in zip(cyclic, implied, strict=True)]
     looping = {id(t) for t, loop in zip(tracks, cyclic, strict=True) if loop}
     reasons: list[Verdict | str | None] = [
-        selection_reason(t, options.paths, include_step=True, verb=NAME) for t in tracks
+        selection_reason(t, _paths(options.paths), include_step=True, verb=NAME) for t in tracks
     ]
     # tracks a file stores at one set of times (a USD SkelAnimation): reduced together
     shared = shared_samples.plan_shared(tracks, reasons, options, meters_per_unit, hierarchy)
     groups: dict[tuple[str, str, str, bool], list[int]] = defaultdict(list)
+    whole: list[int] = []  # USD matrix ops, fitted apart (retime.measures.matrices)
     for i, track in enumerate(tracks):
-        if reasons[i] is None and i not in shared:
+        if reasons[i] is not None or i in shared:
+            continue
+        if track.path == TRANSFORM:
+            whole.append(i)
+        else:
             baked = track.interpolation != CUBIC and evenly_keyed(track)
             groups[track.path, track.interpolation, track.stored_as, baked].append(i)
     outcomes: list[Outcome | None] = [None] * len(tracks)
@@ -820,6 +874,12 @@ def _plan(
                 )
             else:
                 reasons[i] = fit if fit is not None else per_config[0]
+    for i in whole:
+        found = _matrix_fit(tracks[i], options, meters_per_unit)
+        if isinstance(found, str):
+            reasons[i] = found
+        else:
+            fitted[i] = found
     for i, fit in fitted.items():
         track = tracks[i]
         metric, tolerance = options.of(track.path, meters_per_unit)
@@ -878,6 +938,38 @@ def _plan(
         )
         changed[i] = new
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+
+
+def _paths(paths: Sequence[str]) -> tuple[str, ...]:
+    """The track paths ``reduce`` reduces for its ``paths`` option: USD's Euler rotation ops
+    are rotations too, and a matrix op's whole matrix is chosen with all its parts."""
+    chosen = tuple(paths)
+    if "rotation" in chosen:
+        chosen += (EULER,)
+    if {"translation", "rotation", "scale"} <= set(chosen):
+        chosen += (TRANSFORM,)
+    return chosen
+
+
+def _matrix_fit(track: Track, options: ReduceOptions, meters_per_unit: float) -> Fit | str:
+    """The fewest samples of a matrix track (path ``transform``, ``(n, 16)`` row-major
+    values) within the translation, angle and scale tolerances together
+    (:func:`retime.measures.matrices.fewest_samples`), as LINEAR keys; its ``max_error`` is
+    the worst of the three as a share of its tolerance. A matrix that is not baked may move
+    only :data:`SPARSE_TOLERANCE_SHARE` of them, as every other track."""
+    if track.interpolation != LINEAR:
+        return "held samples: kept as they are"
+    share = 1.0 if evenly_keyed(track) else SPARSE_TOLERANCE_SHARE
+    matrices = track.values.reshape(-1, 4, 4)
+    kept, measured = matrices_fit.fewest_samples(
+        track.times,
+        matrices,
+        share * options.tolerance / meters_per_unit,
+        share * math.radians(options.angle_tolerance),
+        share * options.scale_tolerance,
+    )
+    values = track.values[kept]
+    return fitting.Fit(kept, track.times[kept], values, None, None, LINEAR, measured.share)
 
 
 def _for_blending(fit: Fit, budget: float) -> Fit:

@@ -1,4 +1,4 @@
-"""Reading the translation animation of a composed USD stage into tracks.
+"""Reading the transform animation of a composed USD stage into tracks.
 
 Every prim of the stage is visited (``TraverseAll``: also overs, classes and inactive prims;
 instance proxies are not editable and are left alone). Tracks are made of:
@@ -7,12 +7,15 @@ instance proxies are not editable and are left alone). Tracks are made of:
   ``translateX/Y/Z``; an ``!invert!`` entry shares its forward op's attribute, so each
   attribute is read once;
 - the translation row of a ``matrix4d xformOp:transform`` (Houdini's and Maya's usual op,
-  Blender's with its "MAT" option);
+  Blender's with its "MAT" option), and the whole matrix as a track only ``reduce`` changes
+  (path ``transform``);
+- Euler rotation, orient and scale ops, as tracks only ``reduce`` changes
+  (:attr:`retime.track.Track.reduce_only`: :func:`_reducible_op`);
 - each joint whose translation moves in a ``SkelAnimation``'s ``translations``
   (:mod:`.skeleton`), found once however many skeletons bind it.
 
-Other animated ops (rotations, orients, scales, an inverted matrix) and the joint rotations,
-scales and blend shape weights are listed as tracks left alone, with the reason and their key
+Other animated ops (inverted ones, an inverted matrix) and the joint rotations, scales and
+blend shape weights are listed as tracks left alone, with the reason and their key
 times (not their values), so that nothing animated goes unmentioned and ``inspect`` shows how
 many keys each has. Keys are read by :mod:`.keys`.
 """
@@ -21,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +32,8 @@ from pxr import Sdf, Usd, UsdGeom, Vt
 
 from ..._gc import collection_paused
 from ...errors import RetimeError
-from ...options import Limits
-from ...track import KEY_BOUND, LINEAR, STEP, Track, key_problem
+from ...options import EULER, TRANSFORM, Limits
+from ...track import CUBIC, KEY_BOUND, LINEAR, STEP, Track, key_problem
 from ..base import Asset
 from . import skeleton
 from .keys import (
@@ -46,6 +49,8 @@ from .keys import (
 )
 from .model import (
     AXES,
+    EULER_OPS,
+    SCALE_OPS,
     MatrixSource,
     OpSource,
     UsdDocument,
@@ -300,6 +305,8 @@ def _op_tracks(prim: Usd.Prim, ops: tuple[_Op, ...], context: _Context) -> Itera
         seen.add(op.name)
         if op.kind == "transform" and op.name not in inverted:
             yield from _matrix_track(prim, op.name, context)
+        elif op.kind in REDUCIBLE_OPS and op.name not in inverted:
+            yield from _reducible_op(prim, op, context)
         else:
             yield from _kept_op(prim, op, context)
 
@@ -342,6 +349,27 @@ def _matrix_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
         label=name,
         stored_as="float64",
     )
+    if keys.times.size > 1:
+        # the whole matrix, for reduce's fewest samples (retime.measures.matrices)
+        yield Track(
+            target=source.prim,
+            path=TRANSFORM,
+            times=keys.times,
+            values=matrices.reshape(-1, 16),
+            interpolation=keys.interpolation,
+            source=replace(source, whole=True),
+            label=name,
+            stored_as="float64",
+            unsupported=WHOLE_MATRIX,
+            reduce_only=WHOLE_MATRIX,
+        )
+
+
+#: Why the whole-matrix track of a matrix op is kept by every operation but ``reduce``.
+WHOLE_MATRIX = (
+    "the whole matrix (rotation and scale too): only retime reduce changes it, to its fewest "
+    "samples; the other operations change its translation row"
+)
 
 
 def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
@@ -360,6 +388,93 @@ def _kept_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
     times = key_times(attr, context)
     yield left_alone(
         str(prim.GetPath()), op.name, reason, path or "translation", follows=True, times=times
+    )
+
+
+#: The value type of an orient op (a quaternion, ``(x, y, z, w)`` as glTF's), by C++ type.
+QUAT_TYPES = {
+    "GfQuatd": ValueType("double", (4,), "orient op"),
+    "GfQuatf": ValueType("float", (4,), "orient op"),
+    "GfQuath": ValueType("half", (4,), "orient op"),
+}
+#: The ops :func:`_reducible_op` reads.
+REDUCIBLE_OPS = EULER_OPS | SCALE_OPS | {"orient"}
+
+#: Why a rotation or scale op is kept as it is by every operation but ``reduce``.
+REDUCE_ONLY = (
+    "{path} op: only retime reduce changes it (kept as it is: the other operations change "
+    "translation)"
+)
+
+
+def _reducible_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]:
+    """An Euler rotation, orient or scale op as a track only ``reduce`` changes
+    (:attr:`Track.reduce_only`; listed like :func:`_kept_op` for every other operation, and
+    moved by ``even``'s warp of its prim as before).
+
+    Euler angles (path ``euler``, degrees) read from time samples are unwrapped, channel by
+    channel: a DCC that decomposes a matrix every frame writes 179.2 then -173.9 (Blender),
+    and a whole turn more or less about one axis is the same rotation at that time, so the
+    samples then lie on the short way between them that the motion took. An orient op is
+    path ``rotation``: its quaternions ``(x, y, z, w)``, which pxr slerps between samples
+    the shorter way, as glTF players do (measured: ``Attribute.Get`` halfway between q and
+    -q' equals ``Gf.Slerp`` of q and q'). Keys no track can hold (NaN, more than
+    :attr:`Limits.max_samples`, values of another shape) keep the op listed as it was, as
+    every operation lists it."""
+    attr = prim.GetAttribute(op.name)
+    if not attr or not attr.ValueMightBeTimeVarying():
+        return
+    euler = op.kind in EULER_OPS
+    single = op.kind in ("rotateX", "rotateY", "rotateZ", "scaleX", "scaleY", "scaleZ")
+    components = 4 if op.kind == "orient" else 1 if single else 3
+    op_type = _op_type(attr)
+    if op.kind == "orient":
+        op_type = QUAT_TYPES.get(attr.GetTypeName().cppTypeName)
+    keys = None
+    if op_type is not None and op_type.components == components:
+        try:
+            keys = read_keys(attr, op_type, context)
+        except RetimeError:  # more keys than max_samples, values of another type: listed
+            keys = None
+    if not isinstance(keys, Keys) or keys.times.size < 2:
+        yield from _kept_op(prim, op, context)
+        return
+    values = keys.values
+    if euler and keys.interpolation != CUBIC:
+        values = np.unwrap(values, period=360.0, axis=0)
+    if key_problem(keys.times, values):
+        yield from _kept_op(prim, op, context)
+        return
+    path = EULER if euler else "rotation" if op.kind == "orient" else "scale"
+    axis = op.kind[-1] if single else None
+    source = OpSource(
+        prim=str(prim.GetPath()),
+        attrs=(op.name,),
+        axes=None if axis is None else (AXES.index(axis),),
+        precision=op_type.precision,
+        type_name=str(attr.GetTypeName()),
+        spline=keys.spline,
+        root_specs=(keys.root_spec,),
+        keys_in_root=keys.in_root,
+        loop=keys.loop,
+        kind=op.kind,
+    )
+    reason = REDUCE_ONLY.format(path="scale" if path == "scale" else "rotation")
+    yield Track(
+        target=source.prim,
+        path=path,
+        times=keys.times,
+        values=values,
+        interpolation=keys.interpolation,
+        in_slopes=keys.in_slopes,
+        out_slopes=keys.out_slopes,
+        source=source,
+        label=op.name,
+        stored_as=STORED_AS[source.precision],
+        unsupported=reason,
+        follows=True,
+        reduce_only=reason,
+        loop=keys.loop is not None,
     )
 
 

@@ -50,7 +50,6 @@ from . import authoring, warping
 from .baking import bake_counts, bake_times_stacked
 from .layers import encoding, moves_paths, override_layer, root_copy, root_in_place
 from .model import (
-    AXES,
     DTYPES,
     INVERT,
     ArraySource,
@@ -58,7 +57,7 @@ from .model import (
     MatrixSource,
     OpSource,
     UsdDocument,
-    axis_op_name,
+    split_ops,
     split_token,
 )
 from .options import UsdOutput
@@ -68,6 +67,8 @@ from .stage import guarded, quiet, root_spec_path
 from .text import one_line
 
 _VEC3_ARRAYS = {"double": Vt.Vec3dArray, "float": Vt.Vec3fArray, "half": Vt.Vec3hArray}
+#: An orient op's samples: numpy's ``(x, y, z, w)`` rows are Gf's quaternions (imaginary, real).
+_QUAT_ARRAYS = {"double": Vt.QuatdArray, "float": Vt.QuatfArray, "half": Vt.QuathArray}
 _SCALAR_TYPES = {
     "double": Sdf.ValueTypeNames.Double,
     "float": Sdf.ValueTypeNames.Float,
@@ -85,6 +86,13 @@ UNCHANGED = (
 SCALAR_SPLINES = (
     "USD splines hold single numbers, not matrices or joint arrays: only baked samples can "
     "hold this curve ({opt:usd_output} samples)"
+)
+
+
+#: Why an orient op is not written as a spline.
+QUATERNION_SPLINES = (
+    "USD splines hold single numbers, not quaternions: only time samples can hold this "
+    "rotation ({opt:usd_output} samples)"
 )
 
 
@@ -131,6 +139,8 @@ def leaves_alone(asset: Asset, plan: Plan, output: UsdOutput) -> list[str | None
         for i, track in enumerate(changed):
             if isinstance(track.source, MatrixSource | JointSource | ElementSource):
                 reasons[i] = reasons[i] or SCALAR_SPLINES
+            elif getattr(track.source, "kind", None) == "orient":
+                reasons[i] = reasons[i] or QUATERNION_SPLINES
         _still_arrays(asset, changed, reasons)
         return reasons
     if output.keys_only:
@@ -168,6 +178,11 @@ SHARED_TIMES = (
     "kept as it is: its sample times are shared (a matrix op's rotation and scale keep "
     "theirs), so fewer keys of its translation would be no fewer samples"
 )
+#: Why a matrix op's translation row is not written when its whole matrix is.
+MATRIX_WHOLE = (
+    "kept as it is: its matrix op is reduced as a whole (its transform track), rotation and "
+    "scale with it"
+)
 #: Why held keys are not written as time samples.
 HELD_SAMPLES = (
     "held (STEP) keys cannot be linearly interpolated time samples ({opt:usd_output} spline "
@@ -178,11 +193,21 @@ HELD_SAMPLES = (
 def _shared_times(changed: Sequence[Track], reasons: list[str | None]) -> None:
     """With ``keys_only`` (``reduce``'s fewest samples): the tracks whose keys cannot be
     their own samples, :data:`SHARED_TIMES` and :data:`HELD_SAMPLES`."""
+    whole = {t.source.attr for t in changed if _whole(t)}
     for i, track in enumerate(changed):
-        if isinstance(track.source, MatrixSource):
+        if _whole(track):
+            continue
+        if isinstance(track.source, MatrixSource) and track.source.attr in whole:
+            reasons[i] = reasons[i] or MATRIX_WHOLE
+        elif isinstance(track.source, MatrixSource):
             reasons[i] = reasons[i] or SHARED_TIMES
         elif track.interpolation == STEP:
             reasons[i] = reasons[i] or HELD_SAMPLES
+
+
+def _whole(track: Track) -> bool:
+    """Whether ``track`` is a matrix op's whole matrix (``reduce``'s fewest samples)."""
+    return isinstance(track.source, MatrixSource) and track.source.whole
 
 
 def _still_arrays(asset: Asset, changed: Sequence[Track], reasons: list[str | None]) -> None:
@@ -329,7 +354,7 @@ class _Author:
         as_keys = [
             keys_only
             and t.interpolation == LINEAR
-            and not isinstance(t.source, MatrixSource | JointSource)
+            and (_whole(t) or not isinstance(t.source, MatrixSource | JointSource))
             for t in tracks
         ]
         self._check_counts(
@@ -497,7 +522,13 @@ class _Author:
         adds_only: bool,
     ) -> None:
         """Samples of a matrix op: the matrices as USD interpolates them at ``times``, with
-        the curve as their translation row, so rotation, scale and shear play as before."""
+        the curve as their translation row, so rotation, scale and shear play as before (or,
+        for its whole matrix, ``reduce``'s kept samples themselves)."""
+        if source.whole:
+            path = _attr_path(source.prim, source.attr, source.root_spec)
+            samples = Vt.Matrix4dArray.FromNumpy(values.reshape(-1, 4, 4))
+            self._author_samples(path, source.type_name, times, samples, adds_only)
+            return
         # the other rows at the times they had (``even`` moved the keys through a warp)
         clock = self.clocks.get(id(track.source))
         at = times if clock is None else clock.inverse(times)
@@ -576,11 +607,11 @@ class _Author:
             return [self.path(source, index) for index in range(len(source.attrs))], None
         op_path = self.path(source, 0)
         prim = self.doc.stage.GetPrimAtPath(source.prim)
-        names = self._axis_names(source, prim)
+        names, order = self._axis_names(source, prim)
         owner = op_path.GetPrimOrPrimVariantSelectionPath()
         if owner.ContainsPrimVariantSelection():
             self._check_variant_order(source, owner, prim)
-        self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = list(names)
+        self.order_edits.setdefault(source.prim, {})[source.attrs[0]] = order
         return [owner.AppendProperty(name) for name in names], op_path
 
     def _spline(self, track: Track, paths: Sequence[Sdf.Path]) -> None:
@@ -607,9 +638,11 @@ class _Author:
             )
             authoring.set_spline(self.layer, path, type_name, spline)
 
-    def _axis_names(self, source: OpSource, prim: Usd.Prim) -> list[str]:
-        """``xformOp:translate:sfx`` -> ``xformOp:translateX:sfx``... refusing names in use."""
-        names = [axis_op_name(source.attrs[0], axis) for axis in AXES]
+    def _axis_names(self, source: OpSource, prim: Usd.Prim) -> tuple[list[str], list[str]]:
+        """``xformOp:translate:sfx`` -> ``xformOp:translateX:sfx``... (``rotateXYZ`` ->
+        ``rotateX/Y/Z``, ``scale`` -> ``scaleX/Y/Z``: :func:`.model.split_ops`), per
+        component and in ``xformOpOrder``'s order, refusing names in use."""
+        names, order = split_ops(source.attrs[0], source.kind)
         taken = set(prim.GetAuthoredPropertyNames())
         taken.update(prim.GetAttribute("xformOpOrder").Get() or ())
         for name in names:
@@ -620,7 +653,7 @@ class _Author:
                     file=self.doc.path,
                     where=source.prim,
                 )
-        return names
+        return names, order
 
     def _check_variant_order(self, source: OpSource, owner: Sdf.Path, prim: Usd.Prim) -> None:
         """Refuse to convert an op animated inside a variant whose ``xformOpOrder`` is not
@@ -711,9 +744,12 @@ def _check_finite(track: Track, what: str, values: np.ndarray, file: Path) -> No
 
 
 def _sample_values(values: np.ndarray, precision: str) -> Iterable[object]:
-    """Values to hand ``SetTimeSample``: Gf vectors of the op's type, or plain floats."""
+    """Values to hand ``SetTimeSample``: Gf vectors (or quaternions) of the op's type, or
+    plain floats."""
     if values.ndim == 1:
         return values.tolist()
+    if values.shape[1] == 4:
+        return _QUAT_ARRAYS[precision].FromNumpy(values)
     return _VEC3_ARRAYS[precision].FromNumpy(values)
 
 
