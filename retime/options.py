@@ -383,6 +383,10 @@ class Tolerances:
 #: channel.
 ERROR_MODES = ("object", "local")
 
+#: How ``reduce`` stores the rotations it writes in glTF: normalized int16 where the
+#: tolerance holds as played, or float32.
+ROTATION_STORAGE = ("int16", "float")
+
 
 @dataclass(frozen=True)
 class ReduceOptions(Tolerances):
@@ -404,6 +408,10 @@ class ReduceOptions(Tolerances):
             each channel within its own tolerance.
         shell: the radius, in metres, of the points around each joint that ``object``
             holds to the tolerance (ozz-animation measures 10 cm from each joint, ACL 3 cm).
+        rotations: :data:`ROTATION_STORAGE`: ``int16`` writes a glTF rotation it reduces
+            as normalized int16 values and tangents (core glTF 2.0; 2 bytes a component
+            against 4) wherever they fit [-1, 1] and the tolerance holds once they are
+            rounded to int16 steps; ``float`` keeps float32. USD is not affected.
         paths: which animated properties to reduce.
         loop: :data:`LOOP_MODES`: the first and last key of a loop's tracks keep one value
             and one slope, so that it plays on across the seam as it does between keys.
@@ -446,6 +454,14 @@ class ReduceOptions(Tolerances):
         "held to --tolerance, in metres (default: %(default)s = 10 cm)",
         metavar="D",
         minimum_value=0.0,
+        group="tolerances",
+    )
+    rotations: str = option(
+        "int16",
+        "how glTF rotations are stored: int16 (normalized, core glTF: wherever the "
+        "tolerance holds as played after rounding) or float (float32) (default: %(default)s)",
+        choices=ROTATION_STORAGE,
+        metavar="KIND",
         group="tolerances",
     )
     paths: tuple[str, ...] = option(

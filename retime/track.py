@@ -102,6 +102,11 @@ class Track:
             ``None`` if it may keep them as they are (USD splines hold doubles). An
             operation may compute such slopes at that type directly: the file is the same,
             and the float64 slopes of a long track are never held whole.
+        value_bytes: the bytes the file spends on a value (or tangent) component: 4 for
+            float32; a glTF output of normalized integers 2 (int16) or 1 (int8). Read so
+            that ``reduce`` counts a track's bytes as the file holds them; an operation's new
+            keys are float unless it says otherwise (``stored_as="int16"``: ``reduce``'s
+            normalized int16 rotations, written so by the glTF writer).
         loop: the track repeats, its last key flowing into its first: an operation made it
             as a loop's (``retime.measures.loops``), or its file says it repeats (a USD
             spline with loop extrapolation). A writer that can say so does (USD: loop
@@ -124,6 +129,7 @@ class Track:
     follows: bool = False
     slopes_written_as: str | None = None
     loop: bool = False
+    value_bytes: int = 4
 
     @property
     def key_times(self) -> NDArray[np.floating]:

@@ -96,7 +96,8 @@ def test_json_is_one_document_with_an_outcome_per_track(tree, batch):
         for t in f["changed"]:
             o = t["outcome"]
             assert set(o) >= {"keys_after", "max_error", "bytes_before", "bytes_after"}, o
-            assert o["keys_after"] < t["keys"] and o["bytes_after"] < o["bytes_before"], t
+            # as many keys can be fewer bytes: a rotation's keys as int16 (--rotations)
+            assert o["keys_after"] <= t["keys"] and o["bytes_after"] < o["bytes_before"], t
             assert 0 <= o["max_error"] <= rp.TOLERANCE[t["path"]] * (1 + rp.SLACK), t
             if written is not None:
                 assert (t["path"], o["keys_after"]) in written, (out, t)
@@ -189,7 +190,10 @@ def test_summary_key_totals_describe_the_output(tmp_path):
     tracks keep their keys there, so they are in both totals, not left out of them."""
     src = CESIUM_GLB  # reduced tracks, and tracks kept (whose fit would not save bytes)
     out = tmp_path / "out.glb"
-    doc = json.loads(retime("reduce", src, "-o", out, "--dry-run", "--json").stdout)
+    # float rotations: as int16 every track of CesiumMan is worth writing
+    doc = json.loads(
+        retime("reduce", src, "-o", out, "--dry-run", "--json", "--rotations", "float").stdout
+    )
     (file,) = doc["files"]
     assert file["changed"] and file["unchanged"]  # both kinds, or the test shows nothing
     kept = file["unchanged"] + file["skipped"]

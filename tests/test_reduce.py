@@ -260,8 +260,10 @@ def test_blender_authored_key_counts_recovered(reduced, record_property):
         assert authored[s, t, "translation"] == n
     record_property("rotation_keys", json.dumps(rotation))
     print("rotation keys (authored -> reduced):", rotation)
-    # Within tolerance (test_three_plays...) and far fewer than the 60-61 baked keys.
-    assert all(r["reduced"] <= 20 for r in rotation.values()), rotation
+    # Within tolerance (test_three_plays...) and far fewer than the 60-61 baked keys; or, for
+    # a rotation too fast for int16 tangents (|slope| > 1 per second), its LINEAR keys as
+    # int16, fewer bytes than 20 float cubic keys (tests/test_reduce_int16.py)
+    assert all(r["reduced"] <= 20 or r["as"] == "LINEAR" for r in rotation.values()), rotation
 
 
 # ---- a second run -----------------------------------------------------------------------------

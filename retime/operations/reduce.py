@@ -238,9 +238,10 @@ def motion(track: Track) -> tuple[Any, Any, Any]:
 
 
 def _bytes(track: Track) -> int:
-    """glTF bytes of a track as it is: a float32 time and value(s) per key."""
+    """glTF bytes of a track as it is: a float32 time and value(s) per key, each value
+    component of :attr:`Track.value_bytes` (2 for a rotation stored as int16)."""
     per_key = track.components * (3 if track.interpolation == CUBIC else 1)
-    return 4 * track.keys * (1 + per_key)
+    return track.keys * (4 + track.value_bytes * per_key)
 
 
 def _closed(motion: tuple[Any, Any, Any], metric: str, tolerance: float) -> tuple[Any, Any, Any]:
@@ -256,6 +257,59 @@ def _closed(motion: tuple[Any, Any, Any], metric: str, tolerance: float) -> tupl
     values = values.copy()
     values[-1] = sign * first
     return times, values, mask
+
+
+#: The steps of a normalized int16 component (glTF: ``c / 32767``).
+SNORM16 = 32767
+
+#: The share of a rotation's tolerance (radians) kept for rounding its keys to int16 steps,
+#: at most: the fit is made within the rest, then measured once rounded. A value or tangent
+#: component moves by at most ``1 / (2 * 32767)``, a unit quaternion's four by at most
+#: ``1 / 32767`` together, which turns the rotation by at most twice that: 6.1e-5 rad
+#: (0.0035 deg). The Hermite basis adds the tangents' rounding times at most ``dt / 4``;
+#: 7.6e-5 rad covers it for keys up to a second apart, and the measurement decides.
+INT16_MARGIN = 2.5 / SNORM16
+
+
+def _int16(track: Track, metric: str, options: ReduceOptions, linear: bool) -> bool:
+    """Whether ``reduce`` tries normalized int16 for a fit of ``track``: a glTF rotation
+    (whose writer stores float32 otherwise) with ``rotations="int16"``, for cubic or
+    LINEAR output alike but not ``--interpolation linear``'s (whose rotation keys are
+    split again for players that blend components, :func:`_for_blending`)."""
+    return (
+        options.rotations == "int16"
+        and metric == "angle"
+        and not linear
+        and track.slopes_written_as == "float32"
+        and track.stored_as == "float32"
+    )
+
+
+def _as_int16(
+    fit: Fit, original: tuple[Any, Any, Any], metric: str, tolerance: float, stored_as: str
+) -> Fit | None:
+    """``fit`` with its values and tangents rounded to normalized int16 steps (what a
+    player plays: ``max(c / 32767, -1)``), and its error measured again, as played, against
+    the ``original`` motion; ``None`` if a number is outside [-1, 1] (a fast rotation's
+    tangent) or the rounded fit strays beyond ``tolerance``."""
+    cubic = fit.interpolation == CUBIC
+    parts = [fit.values, *((fit.in_slopes, fit.out_slopes) if cubic else ())]
+    if any(p is None or not (np.abs(p) <= 1.0).all() for p in parts):
+        return None
+    rounded = [np.rint(np.asarray(p, dtype=np.float64) * SNORM16) / SNORM16 for p in parts]
+    new = replace(
+        fit,
+        values=rounded[0],
+        in_slopes=rounded[1] if cubic else fit.in_slopes,
+        out_slopes=rounded[2] if cubic else fit.out_slopes,
+        value_bytes=2,
+    )
+    error = float(
+        fitting.player_error(
+            original[0], original[1], new, metric=metric, stored_as=stored_as
+        ).max()
+    )
+    return replace(new, max_error=error) if error <= tolerance else None
 
 
 def _fit_group(
@@ -274,7 +328,44 @@ def _fit_group(
     first and last values (and, but for LINEAR keys, whose slopes are their chords, slopes)
     where it closes within ``tolerance`` (:func:`_closed`), the tolerance checked against
     the original motion. With ``linear`` the best LINEAR fit (STEP stays STEP), for output
-    that must be LINEAR keys."""
+    that must be LINEAR keys.
+
+    A glTF rotation (:func:`_int16`) whose tolerance leaves room for it is fitted within
+    ``tolerance`` less :data:`INT16_MARGIN`, weighed by int16 bytes, then rounded to int16
+    steps and measured against the original motion (:func:`_as_int16`): the rounded fit if
+    it is within ``tolerance``, else the float32 fit (within it too). Each step's result
+    depends on ``tolerance`` alone, so :func:`ladder`'s monotony holds."""
+    if not (_int16(tracks[0], metric, options, linear) and tolerance > 2 * INT16_MARGIN):
+        return _fit_float(tracks, metric, tolerance, options, max_bytes, looping, linear)
+    found = _fit_float(
+        tracks, metric, tolerance - INT16_MARGIN, options, max_bytes, looping, linear, 2
+    )
+    out: list[Fit | Verdict | str | None] = []
+    for k, (fit, track) in enumerate(zip(found, tracks, strict=True)):
+        if isinstance(fit, fitting.Fit):
+            rounded = _as_int16(fit, motion(track), metric, tolerance, track.stored_as)
+            if rounded is None:
+                (fit,) = fitting.smaller_than(
+                    [replace(fit, value_bytes=4)], None if max_bytes is None else [max_bytes[k]]
+                )
+            else:
+                fit = rounded
+        out.append(fit)
+    return out
+
+
+def _fit_float(
+    tracks: Sequence[Track],
+    metric: str,
+    tolerance: float,
+    options: ReduceOptions,
+    max_bytes: Sequence[int | None] | None = None,
+    looping: AbstractSet[int] = frozenset(),
+    linear: bool = False,
+    value_bytes: int = 4,
+) -> list[Fit | Verdict | str | None]:
+    """:func:`_fit_group`'s fits at the file's float precision, weighed by ``value_bytes``
+    a value component (:func:`.fit.best_fit_below`)."""
     cyclic = [id(t) in looping for t in tracks]
     cubic = not linear or tracks[0].interpolation == STEP
     kw: dict[str, Any] = {"metric": metric, "stored_as": tracks[0].stored_as}
@@ -296,7 +387,13 @@ def _fit_group(
     try:
         if cubic:
             found = fitting.best_fit_below(
-                samples, tolerance, max_bytes, candidates=candidates, **kw, **ties
+                samples,
+                tolerance,
+                max_bytes,
+                candidates=candidates,
+                **kw,
+                **ties,
+                **({"value_bytes": value_bytes} if value_bytes != 4 else {}),
             )
         else:
             found = fitting.smaller_than(
@@ -313,12 +410,24 @@ def _fit_group(
         zip(motions, tracks, originals, cyclic, strict=True)
     ):
         try:
-            if cubic:
+            below = None if max_bytes is None else [max_bytes[k]]
+            if cubic and value_bytes != 4:
+                (fit,) = fitting.best_fit_below(
+                    [(times, values)],
+                    tolerance,
+                    below,
+                    candidates=[mask],
+                    cyclic=[loop],
+                    value_bytes=value_bytes,
+                    **kw,
+                )
+            elif cubic:
                 tie = {"cyclic": True} if loop else {}
                 fit = fitting.best_fit(times, values, tolerance, candidates=mask, **kw, **tie)
+                (fit,) = fitting.smaller_than([fit], below)
             else:
                 fit = fitting.fit_linear(times, values, tolerance, candidates=mask, **kw)
-            (fit,) = fitting.smaller_than([fit], None if max_bytes is None else [max_bytes[k]])
+                (fit,) = fitting.smaller_than([fit], below)
             fits.append(
                 _against(fit, original, (times, values, mask), metric, tolerance, kw["stored_as"])
             )
@@ -621,16 +730,7 @@ def _choose_config(
         fits = dict(fitted)
         fits.update({i: f[c] for i, f in by_config.items() if isinstance(f[c], fitting.Fit)})
         written = _worth_writing(tracks, fits)
-        changed = {
-            i: tracks[i].with_keys(
-                fits[i].times,
-                fits[i].values,
-                fits[i].interpolation,
-                fits[i].in_slopes,
-                fits[i].out_slopes,
-            )
-            for i in written
-        }
+        changed = {i: _written(tracks[i], fits[i]) for i in written}
         # every fitted track measured: a node whose channels all stay put is fitted with
         # its own tolerance, and what it carries must be within the budget too
         measured = set(by_config) | set(fitted)
@@ -834,18 +934,20 @@ def _plan(
         else _worth_writing(tracks, fitted)
     )
     for i in sorted(worth):
-        fit = fitted[i]
-        changed[i] = tracks[i].with_keys(
-            fit.times,
-            fit.values,
-            fit.interpolation,
-            fit.in_slopes,
-            fit.out_slopes,
-            cyclic[i] or tracks[i].loop,
-        )
+        changed[i] = _written(tracks[i], fitted[i], cyclic[i] or tracks[i].loop)
     for i in fitted.keys() - changed.keys():
         reasons[i] = unchanged("already sparse: no smaller representation within the tolerance")
     return Plan.of(reasons, [changed[i] for i in sorted(changed)], outcomes)
+
+
+def _written(track: Track, fit: Fit, loop: bool = False) -> Track:
+    """The track of ``fit``'s keys in place of ``track``; a fit rounded to int16 steps
+    (:func:`_as_int16`) is stored as ``int16``, which the glTF writer writes as a normalized
+    SHORT accessor."""
+    new = track.with_keys(
+        fit.times, fit.values, fit.interpolation, fit.in_slopes, fit.out_slopes, loop
+    )
+    return replace(new, stored_as="int16") if fit.value_bytes == 2 else new
 
 
 def _for_blending(fit: Fit, budget: float) -> Fit:

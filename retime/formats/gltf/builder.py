@@ -109,7 +109,17 @@ class Builder:
             node = child
         return node
 
-    def add_accessor(self, payload: Bytes | Output, template: dict[str, Any], count: int) -> int:
+    def add_accessor(
+        self,
+        payload: Bytes | Output,
+        template: dict[str, Any],
+        count: int,
+        component_type: int = FLOAT,
+        normalized: bool = False,
+    ) -> int:
+        """A new accessor of ``count`` elements of ``template``'s type over a new buffer
+        view of ``payload``: float32, or the integers of ``component_type`` (``normalized``:
+        a rotation's int16 steps of [-1, 1])."""
         for key in ("bufferViews", "accessors"):
             if key not in self.gltf:
                 self.gltf[key] = self.made_items([])
@@ -117,10 +127,12 @@ class Builder:
         self.views.append(payload)
         accessor = {
             "bufferView": len(self.views) - 1,
-            "componentType": FLOAT,
+            "componentType": component_type,
             "count": count,
             "type": template["type"],
         }
+        if normalized:
+            accessor["normalized"] = True
         if "name" in template:
             accessor["name"] = template["name"]
         self.gltf["accessors"].append(accessor)

@@ -15,7 +15,7 @@ from ...measures.hierarchy import Hierarchy
 from ...options import Limits
 from ...track import CUBIC, LINEAR, STEP, Rig, Track, key_problem
 from ..base import Asset
-from .accessors import check_layout, read_accessor
+from .accessors import COMPONENT_DTYPES, check_layout, read_accessor
 from .container import GltfDocument, kind, objects, read_document, show
 
 INTERPOLATIONS = {"LINEAR": LINEAR, "STEP": STEP, "CUBICSPLINE": CUBIC}
@@ -118,6 +118,13 @@ def _read_channel(
     # :class:`retime.track.Track`); anything else (normalised integers) is made float64 now.
     times = _float(times[:, 0])
     out = _float(read_accessor(doc, sampler["output"]))
+    output = doc.json["accessors"][sampler["output"]]
+    # normalized integers: what the file spends a value component on (reduce's byte counts)
+    value_bytes = (
+        COMPONENT_DTYPES[output["componentType"]].itemsize
+        if output.get("normalized") is True
+        else 4
+    )
     n = times.shape[0]
     if n > doc.limits.max_samples:
         raise doc.error(
@@ -157,6 +164,7 @@ def _read_channel(
         else f"animation {a}",
         stored_as="float32",  # what the writer stores slopes in (spec: float outputs)
         slopes_written_as="float32",  # whatever the options: glTF has none
+        value_bytes=value_bytes,
         owner=(a, node),
         rig=None if node is None else rigs.get(node),
     )

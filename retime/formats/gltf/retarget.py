@@ -37,13 +37,15 @@ def retarget(
     each changed track that a time warp moved (:attr:`retime.plan.Plan.warps`)."""
     gltf = builder.gltf
     keys_of = {(t.source.animation, t.source.channel): t.key_times for t in originals}
-    new_outputs: dict[tuple[int, int, bool, str, str, int | None], tuple[int, int]] = {}
+    new_outputs: dict[tuple[int, int, bool, str, str, int | None, str], tuple[int, int]] = {}
     by_sampler: dict[tuple[int, int], list[Track]] = defaultdict(list)
     for track in changed:
         src: ChannelSource = track.source
         by_sampler[src.animation, src.sampler].append(track)
 
-    def output_key(a: int, s: int, track: Track) -> tuple[int, int, bool, str, str, int | None]:
+    def output_key(
+        a: int, s: int, track: Track
+    ) -> tuple[int, int, bool, str, str, int | None, str]:
         # STEP and LINEAR samplers read an output accessor alike (one value per key), so two
         # such samplers sharing input and output that become the same kind of track get the
         # same new accessors. A warped track's data depends on its warp and on its part in it
@@ -51,10 +53,18 @@ def retarget(
         sampler = gltf["animations"][a]["samplers"][s]
         cubic = sampler.get("interpolation", "LINEAR") == "CUBICSPLINE"
         own = id(track) if id(track) in warped else None
-        return (sampler["input"], sampler["output"], cubic, track.interpolation, track.path, own)
+        return (
+            sampler["input"],
+            sampler["output"],
+            cubic,
+            track.interpolation,
+            track.path,
+            own,
+            track.stored_as,
+        )
 
     # The first track of each new output accessor gives its data, all made at once.
-    first: dict[tuple[int, int, bool, str, str, int | None], Track] = {}
+    first: dict[tuple[int, int, bool, str, str, int | None, str], Track] = {}
     for (a, s), tracks in by_sampler.items():
         for alike in _alike(tracks):
             first.setdefault(output_key(a, s, alike[0]), alike[0])
@@ -86,9 +96,13 @@ def retarget(
                     if same_times
                     else builder.add_times(track.key_times, gltf["accessors"][sampler["input"]])
                 )
+                group = payload.outputs
+                count = len(payload) // group.dtype.itemsize // size
                 new_outputs[key] = (
                     times,
-                    builder.add_accessor(payload, template, len(payload) // 4 // size),
+                    builder.add_accessor(
+                        payload, template, count, group.component_type, group.normalized
+                    ),
                 )
             replaced.update((sampler["input"], sampler["output"]))
             channels = {t.source.channel for t in alike}

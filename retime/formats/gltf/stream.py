@@ -22,6 +22,16 @@ from .reader import ChannelSource
 #: Keys of float32 output data cast at a time (about 2.4 MB for translation splines).
 CHUNK_KEYS = 65_536
 
+#: The steps of a normalized signed 16-bit component: ``c / 32767`` plays as ``c`` (glTF 2.0,
+#: "Animations": ``f = max(c / 32767, -1)``).
+SNORM16 = 32767
+
+#: What a track's :attr:`~retime.track.Track.stored_as` says of its new sampler output: the
+#: accessor's component type and whether it is normalized. ``int16``: a rotation ``reduce``
+#: rounded to normalized int16 steps (values and tangents in [-1, 1], measured as played).
+STORAGE = {"int16": (np.dtype("<i2"), 5122, True)}
+FLOAT32 = (np.dtype("<f4"), 5126, False)
+
 
 class _Outputs:
     """The new sampler outputs of tracks of one shape, in their interpolation: CUBICSPLINE
@@ -33,12 +43,17 @@ class _Outputs:
     one small float32 buffer, which is all the memory they take.
     """
 
-    def __init__(self, tracks: list[Track], cubic: bool, keys: int, width: int) -> None:
+    def __init__(
+        self, tracks: list[Track], cubic: bool, keys: int, width: int, int16: bool = False
+    ) -> None:
         self.tracks = tracks
         # The keys as the reader gave them (the file's float32 for a smoothed track).
         self.parts = ("in_slopes", "key_values", "out_slopes") if cubic else ("key_values",)
         self.keys, self.width = keys, width
-        self.track_bytes = keys * len(self.parts) * width * 4
+        # int16: the tracks hold multiples of 1 / SNORM16, written as their integers
+        self.int16 = int16
+        self.dtype, self.component_type, self.normalized = STORAGE["int16"] if int16 else FLOAT32
+        self.track_bytes = keys * len(self.parts) * width * self.dtype.itemsize
         self._buffer: np.ndarray | None = None
 
     def buffer_shape(self) -> tuple[int, int, int]:
@@ -60,7 +75,7 @@ class _Outputs:
         per_chunk = max(1, CHUNK_KEYS // n)  # whole tracks in a chunk, or one track's keys
         span = min(n, CHUNK_KEYS)
         if self._buffer is None and buffers is None:
-            self._buffer = np.empty(self.buffer_shape(), "<f4")
+            self._buffer = np.empty(self.buffer_shape(), self.dtype)
         own = self._buffer
 
         def take() -> np.ndarray:
@@ -73,7 +88,10 @@ class _Outputs:
                     chunk = take()[: len(some) * n]
                     for j, name in enumerate(parts):
                         arrays = [getattr(self.tracks[r], name) for r in some]
-                        np.concatenate(arrays, out=chunk[:, j, :], casting="same_kind")
+                        if self.int16:
+                            chunk[:, j, :] = np.rint(np.concatenate(arrays) * SNORM16)
+                        else:
+                            np.concatenate(arrays, out=chunk[:, j, :], casting="same_kind")
                     yield some[0], 0, chunk
                 return
             for row in rows:
@@ -82,7 +100,8 @@ class _Outputs:
                     last = min(first + span, n)
                     chunk = take()[: last - first]
                     for j, name in enumerate(parts):
-                        chunk[:, j, :] = getattr(track, name)[first:last]
+                        part = getattr(track, name)[first:last]
+                        chunk[:, j, :] = np.rint(part * SNORM16) if self.int16 else part
                     yield row, first, chunk
 
     def stored_finite(self) -> bool:
@@ -90,7 +109,7 @@ class _Outputs:
         then hold these very numbers. ``False`` says nothing (a part of another type, or a
         number not finite): the chunks tell."""
         parts = [getattr(track, name) for track in self.tracks for name in self.parts]
-        if any(part.dtype != np.float32 for part in parts):
+        if self.int16 or any(part.dtype != np.float32 for part in parts):
             return False
         return all(
             np.isfinite(part[first : first + CHUNK_KEYS]).all()
@@ -113,13 +132,14 @@ def make_outputs(doc: GltfDocument, tracks: Sequence[Track]) -> list[Output]:
     """Each track's new output data, checked: a slope can be finite in float64 and overflow
     float32 (keys 1e-39 apart give slopes near 1e39), and such a track is refused (the first
     in ``tracks``), since a file with infinite tangents is no animation."""
-    groups: dict[tuple[bool, int, int], list[int]] = defaultdict(list)
+    groups: dict[tuple[bool, int, int, bool], list[int]] = defaultdict(list)
     for i, track in enumerate(tracks):
-        groups[(track.interpolation == CUBIC, *track.key_values.shape)].append(i)
+        int16 = track.stored_as in STORAGE
+        groups[(track.interpolation == CUBIC, *track.key_values.shape, int16)].append(i)
     made: list[Any] = [None] * len(tracks)
     bad: dict[int, int] = {}  # track -> its first key not finite as float32
-    for (cubic, n, k), members in groups.items():
-        outputs = _Outputs([tracks[i] for i in members], cubic, n, k)
+    for (cubic, n, k, int16), members in groups.items():
+        outputs = _Outputs([tracks[i] for i in members], cubic, n, k, int16)
         # Long tracks already float32 (smoothed: the file's keys, slopes cast by the
         # Hermite module) are checked where they are, without the interleaving copy.
         checked = n > CHUNK_KEYS and outputs.stored_finite()
@@ -164,7 +184,7 @@ class _Behind:
     or at :meth:`close`.
     """
 
-    def __init__(self, out: Any, shape: tuple[int, int, int]) -> None:
+    def __init__(self, out: Any, shape: tuple[int, int, int], dtype: Any = "<f4") -> None:
         import queue
         import threading
 
@@ -172,7 +192,7 @@ class _Behind:
         self.todo: Any = queue.SimpleQueue()  # (bytes, its pool buffer or None); None: stop
         self.free: Any = queue.SimpleQueue()
         for _ in range(2):
-            self.free.put(np.empty(shape, "<f4"))
+            self.free.put(np.empty(shape, dtype))
         self.error: BaseException | None = None
         self.thread = threading.Thread(target=self._run, name="retime-glb-writer", daemon=True)
         self.thread.start()
@@ -216,7 +236,7 @@ def write_pieces(out: Any, pieces: Sequence[Bytes | Output], threads: int = 1) -
     outputs = [p for p in pieces if isinstance(p, Output)]
     shapes = {id(o.outputs): o.outputs for o in outputs}
     if threads >= 2 and len(shapes) == 1 and sum(map(len, outputs)) >= BEHIND_BYTES:
-        behind = _Behind(out, outputs[0].outputs.buffer_shape())
+        behind = _Behind(out, outputs[0].outputs.buffer_shape(), outputs[0].outputs.dtype)
         try:
             _write_in_order(behind, pieces, behind.buffer)
         finally:

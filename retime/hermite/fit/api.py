@@ -6,6 +6,7 @@ Each batched ``*_many`` function has a one-track form (:func:`.batch.one`).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from ..._lazy import module
@@ -298,12 +299,18 @@ def best_fit_below(
     candidates: Sequence[ArrayLike | None] | None = None,
     stored_as: DTypeLike = "float32",
     cyclic: Sequence[bool] | None = None,
+    value_bytes: int = 4,
 ) -> list[Fit | None]:
     """:func:`best_fit_many`, with per track the bytes a fit must stay below to be worth
     finding (``None``: any): a track none of whose fits is smaller gets ``None``. The
     searches stop on a track as soon as its keys reach that size (keys are only ever
     added), which makes fitting again at a tighter tolerance, for a smaller fit than one
-    already found, cheap where there is none."""
+    already found, cheap where there is none.
+
+    ``value_bytes``: the bytes the caller will store each value and tangent component in
+    (:attr:`Fit.value_bytes`; 2 for normalized int16): LINEAR and cubic fits are weighed,
+    and the searches stopped, by those bytes, and the fits carry them. The tolerance is
+    checked at ``stored_as``: the caller leaves room for its own rounding."""
     choose("interpolation_of_input", interpolation_of_input, (STEP, LINEAR, CUBIC))
     if tangents != "fit":
         choose("tangents", tangents, ["fit", *RULES])
@@ -323,11 +330,13 @@ def best_fit_below(
             stored_as,
             LINEAR_KEYS,
             LINEAR,
-            _keys_below(max_bytes, widths, 1),
+            _keys_below(max_bytes, widths, 1, value_bytes),
         )
     except ToleranceError as error:
         linear, problem = None, error
-    budget = _keys_below(max_bytes, widths, 3) or [None] * len(tracks)
+    if linear is not None and value_bytes != 4:
+        linear = [None if f is None else replace(f, value_bytes=value_bytes) for f in linear]
+    budget = _keys_below(max_bytes, widths, 3, value_bytes) or [None] * len(tracks)
     if linear is not None:
         budget = [
             b if f is None else cubic_budget(f) if b is None else min(b, cubic_budget(f))
@@ -349,6 +358,8 @@ def best_fit_below(
     if linear is None and cubic is None:
         assert problem is not None
         raise problem
+    if cubic is not None and value_bytes != 4:
+        cubic = [None if f is None else replace(f, value_bytes=value_bytes) for f in cubic]
     best: list[Fit | None] = []
     for i in range(len(tracks)):
         choices = [f for f in (linear and linear[i], cubic and cubic[i]) if f is not None]
@@ -371,22 +382,26 @@ def smaller_than(fits: Sequence[Fit], max_bytes: Sequence[int | None] | None) ->
 
 
 def _keys_below(
-    max_bytes: Sequence[int | None] | None, widths: Sequence[int], floats_per_value: int
+    max_bytes: Sequence[int | None] | None,
+    widths: Sequence[int],
+    floats_per_value: int,
+    value_bytes: int = 4,
 ) -> list[int | None] | None:
-    """Per track, the most keys of ``1 + floats_per_value * width`` floats (a time and the
-    value, with two tangents for a cubic key) whose bytes stay below ``max_bytes``; at least
-    one (a constant is always fitted)."""
+    """Per track, the most keys of a float32 time and ``floats_per_value * width`` numbers
+    of ``value_bytes`` (the value, with two tangents for a cubic key) whose bytes stay below
+    ``max_bytes``; at least one (a constant is always fitted)."""
     if max_bytes is None:
         return None
     return [
-        None if m is None else max(1, (m - 1) // (4 * (1 + floats_per_value * w)))
+        None if m is None else max(1, (m - 1) // (4 + value_bytes * floats_per_value * w))
         for m, w in zip(max_bytes, widths, strict=True)
     ]
 
 
 def cubic_budget(linear: Fit) -> int:
     """The most cubic keys with fewer bytes than the LINEAR fit ``linear`` (:attr:`Fit.bytes`:
-    ``1 + 3k`` floats a cubic key, ``1 + k`` a LINEAR one). A one-key cubic fit is a constant,
-    which is also offered as LINEAR, so at least one key is always worth finding."""
-    k = linear.values.shape[1]
-    return max(1, (linear.keys * (1 + k) - 1) // (1 + 3 * k))
+    a time and ``3k`` value numbers a cubic key, a time and ``k`` a LINEAR one, values of
+    ``linear.value_bytes``). A one-key cubic fit is a constant, which is also offered as
+    LINEAR, so at least one key is always worth finding."""
+    k, b = linear.values.shape[1], linear.value_bytes
+    return max(1, (linear.keys * (4 + b * k) - 1) // (4 + 3 * b * k))

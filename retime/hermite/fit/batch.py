@@ -201,6 +201,7 @@ def with_error(fit: Fit, error: float, interpolation: str | None = None) -> Fit:
         b if cubic else None,
         interp,
         float(error),
+        fit.value_bytes,
     )
 
 

@@ -52,6 +52,9 @@ class Fit:
         interpolation: ``"CUBICSPLINE"``, ``"LINEAR"`` or ``"STEP"`` (``retime.track``).
         max_error: the largest deviation from the original samples as the player evaluates
             the keys (see the module docstring), in the metric's unit.
+        value_bytes: bytes of each stored value and tangent component: 4 (float32), or 2
+            for normalized int16 (glTF rotations: 32767 steps of [-1, 1]); key times are
+            float32 either way.
     """
 
     indices: Index
@@ -61,6 +64,7 @@ class Fit:
     out_slopes: Array | None
     interpolation: str
     max_error: float
+    value_bytes: int = 4
 
     @property
     def keys(self) -> int:
@@ -75,8 +79,10 @@ class Fit:
 
     @property
     def bytes(self) -> int:
-        """Bytes of the sampler's input and output accessors in glTF: ``4 * payload_floats``."""
-        return 4 * self.payload_floats
+        """Bytes of the sampler's input and output accessors in glTF: 4 a key time, and
+        :attr:`value_bytes` a value or tangent component (float32: ``4 * payload_floats``)."""
+        values = self.payload_floats - self.keys
+        return 4 * self.keys + self.value_bytes * values
 
 
 @dataclass
