@@ -101,7 +101,8 @@ def check(options: Any) -> None:
                         ),
                         option=name,
                     )
-        if spec.minimum_value is not None:
+        # None: a real option's default that depends on other options (reduce's tolerance)
+        if spec.minimum_value is not None and value is not None:
             _check_real(name, value, spec.minimum_value)
         if spec.minimum is not None and (
             isinstance(value, bool)
@@ -368,7 +369,13 @@ class Tolerances:
             return "distance", self.scale_tolerance
         if path == "weights":
             return "distance", self.weight_tolerance
-        return "distance", self.tolerance / meters_per_unit
+        return "distance", self.local_tolerance / meters_per_unit
+
+    @property
+    def local_tolerance(self) -> float:
+        """The translation tolerance of one channel, in metres: :attr:`tolerance`, or its
+        default (:data:`LOCAL_TOLERANCE`) where it is ``None`` (reduce's "by mode")."""
+        return LOCAL_TOLERANCE if self.tolerance is None else self.tolerance
 
     @staticmethod
     def in_units(path: str, error: float, meters_per_unit: float = 1.0) -> float:
@@ -382,6 +389,14 @@ class Tolerances:
 #: How ``reduce`` measures its tolerance: in object space down a node hierarchy, or per
 #: channel.
 ERROR_MODES = ("object", "local")
+
+#: The default translation tolerance of one channel, in metres (0.1 mm).
+LOCAL_TOLERANCE = 1e-4
+#: ``reduce``'s default object-space budget and shell, in metres: 0.3 mm at 10 cm from each
+#: joint (docs/reduce.md: the angle it allows a leaf, 3e-3 rad, is ACL's 0.1 mm at 3 cm; the
+#: translation 3 times ozz-animation's 1 mm at 10 cm, tighter).
+OBJECT_TOLERANCE = 3e-4
+OBJECT_SHELL = 0.1
 
 #: How ``reduce`` stores the rotations it writes in glTF: normalized int16 where the
 #: tolerance holds as played, or float32.
@@ -398,16 +413,22 @@ class ReduceOptions(Tolerances):
     tolerance of the original value.
 
     Attributes:
+        tolerance: with ``error="object"``, the world-space budget in metres (``None``:
+            :data:`OBJECT_TOLERANCE`); for channels measured locally, the translation
+            tolerance (``None``: :data:`LOCAL_TOLERANCE`).
         tangents: ``fit`` (one slope per kept key, the least-squares best over every
             original key: C¹, no speed jumps) or a tangent rule's tangents on the kept keys.
         ends, continuity: for a tangent rule, as in ``smooth``.
-        error: ``object``: ``tolerance`` bounds the world-space displacement of every
-            point within ``shell`` (metres) of each node of a hierarchy, its ancestors'
-            errors included (:mod:`retime.measures.hierarchy`); used for every animation
-            with an animated node below another animated node, the others are ``local``:
-            each channel within its own tolerance.
+        error: ``object`` (the default): ``tolerance`` bounds the world-space displacement
+            of every point within ``shell`` (metres) of each node of a hierarchy, its
+            ancestors' errors included (:mod:`retime.measures.hierarchy`); used for every
+            animation with an animated node below another animated node, the others are
+            ``local``: each channel within its own tolerance.
         shell: the radius, in metres, of the points around each joint that ``object``
-            holds to the tolerance (ozz-animation measures 10 cm from each joint, ACL 3 cm).
+            holds to the tolerance (ozz-animation measures 10 cm from each joint, ACL 3 cm;
+            ``None``: :data:`OBJECT_SHELL`). Where neither is given and a rig's rest pose
+            is of a size implausible in metres, both defaults are scaled with it
+            (:func:`retime.operations.reduce.object_budget`).
         rotations: :data:`ROTATION_STORAGE`: ``int16`` writes a glTF rotation it reduces
             as normalized int16 values and tangents (core glTF 2.0; 2 bytes a component
             against 4) wherever they fit [-1, 1] and the tolerance holds once they are
@@ -438,20 +459,30 @@ class ReduceOptions(Tolerances):
         metavar="MODE",
         group="tangents",
     )
+    tolerance: float | None = option(  # type: ignore[assignment]
+        None,
+        "largest error, in metres: with --error object the world-space displacement of any "
+        "point within --shell of a joint (default 0.3 mm, scaled with a rig of implausible "
+        "size), else the translation's (default 0.1 mm)",
+        metavar="D",
+        minimum_value=0.0,
+        group="tolerances",
+    )
     error: str = option(
-        "local",
-        "how the tolerances are measured: local (each channel on its own) or object "
-        "(--tolerance bounds the world-space displacement of any point within --shell of "
-        "each node of a hierarchy, all its ancestors' errors included, as measured on the "
-        "output) (default: %(default)s)",
+        "object",
+        "how the tolerances are measured: object (--tolerance bounds the world-space "
+        "displacement of any point within --shell of each node of a hierarchy, all its "
+        "ancestors' errors included, as measured on the output; animations without an "
+        "animated chain are local) or local (each channel on its own) (default: %(default)s)",
         choices=ERROR_MODES,
         metavar="MODE",
         group="tolerances",
     )
-    shell: float = option(
-        0.1,
+    shell: float | None = option(
+        None,
         "with --error object, the distance from each joint within which every point is "
-        "held to --tolerance, in metres (default: %(default)s = 10 cm)",
+        "held to --tolerance, in metres (default: 10 cm, scaled with a rig of implausible "
+        "size)",
         metavar="D",
         minimum_value=0.0,
         group="tolerances",

@@ -50,8 +50,9 @@ def batch(tree: Path) -> dict[str, object]:
     """The tree reduced with ``-j 1`` and ``-j 2 --json``."""
     base = tree.parent
     before = snapshot(tree)
-    one = retime("reduce", tree, "-o", base / "j1", "-j", "1", "-q")
-    two = retime("reduce", tree, "-o", base / "j2", "-j", "2", "--json")
+    # per channel (--error local): what these tests check against the tolerances
+    one = retime("reduce", tree, "-o", base / "j1", "-j", "1", "-q", "--error", "local")
+    two = retime("reduce", tree, "-o", base / "j2", "-j", "2", "--json", "--error", "local")
     return {"before": before, "one": one, "two": two, "j1": base / "j1", "j2": base / "j2"}
 
 
@@ -176,7 +177,17 @@ def test_usage_error_needs_an_output(tmp_path):
 def test_tangents_rule_mode_within_tolerance(tmp_path):
     out = tmp_path / "out"
     proc = retime(
-        "reduce", BLENDER, "-o", out, "--tangents", "frame-aware", "--ends", "one-sided", "--json"
+        "reduce",
+        BLENDER,
+        "-o",
+        out,
+        "--tangents",
+        "frame-aware",
+        "--ends",
+        "one-sided",
+        "--json",
+        "--error",
+        "local",
     )
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
@@ -190,14 +201,13 @@ def test_summary_key_totals_describe_the_output(tmp_path):
     tracks keep their keys there, so they are in both totals, not left out of them."""
     src = CESIUM_GLB  # reduced tracks, and tracks kept (whose fit would not save bytes)
     out = tmp_path / "out.glb"
-    # float rotations: as int16 every track of CesiumMan is worth writing
-    doc = json.loads(
-        retime("reduce", src, "-o", out, "--dry-run", "--json", "--rotations", "float").stdout
-    )
+    # float rotations, per channel: as int16 every track of CesiumMan is worth writing
+    kept_some = ("--rotations", "float", "--error", "local")
+    doc = json.loads(retime("reduce", src, "-o", out, "--dry-run", "--json", *kept_some).stdout)
     (file,) = doc["files"]
     assert file["changed"] and file["unchanged"]  # both kinds, or the test shows nothing
     kept = file["unchanged"] + file["skipped"]
     before = sum(t["keys"] for t in file["changed"] + kept)
     after = sum(t["outcome"]["keys_after"] for t in file["changed"]) + sum(t["keys"] for t in kept)
-    line = retime("reduce", src, "-o", out, "--dry-run").stdout
+    line = retime("reduce", src, "-o", out, "--dry-run", *kept_some).stdout
     assert f"({before} -> {after} keys)" in line, line

@@ -109,12 +109,14 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 def reduced(
     inputs: dict[str, Path], tmp_path_factory: pytest.TempPathFactory
 ) -> dict[str, tuple[Path, retime.FileResult]]:
-    """Every input reduced with the default options: ``(output, result)`` by id."""
+    """Every input reduced with the default options but ``error="local"`` (each channel
+    within its own tolerance, which these tests check; the default object-space budget is
+    tests/test_reduce_budget.py's): ``(output, result)`` by id."""
     folder = tmp_path_factory.mktemp("reduce_outputs")
     done = {}
     for name, src in inputs.items():
         dst = folder / f"{name}.glb"
-        done[name] = (dst, retime.reduce_file(src, dst))
+        done[name] = (dst, retime.reduce_file(src, dst, error="local"))
     return done
 
 
@@ -163,7 +165,12 @@ def test_the_player_check_can_fail(inputs, tmp_path):
     comparison notices a curve that strays."""
     dst = tmp_path / "loose.glb"
     retime.reduce_file(
-        inputs["cesium_man"], dst, tolerance=1e-2, angle_tolerance=2.0, scale_tolerance=1e-2
+        inputs["cesium_man"],
+        dst,
+        tolerance=1e-2,
+        angle_tolerance=2.0,
+        scale_tolerance=1e-2,
+        error="local",
     )
     bad = rp.over_tolerance(rp.play(inputs["cesium_man"], dst))
     assert {p.path for p in bad} == {"translation", "rotation"}
@@ -179,7 +186,7 @@ def test_rule_tangents_within_tolerance(inputs, tmp_path):
     """
     for name in ("rule_baked", "object_sampled", "camera_sampled", "armature_sampled"):
         dst = tmp_path / f"{name}.glb"
-        result = retime.reduce_file(inputs[name], dst, tangents="frame-aware")
+        result = retime.reduce_file(inputs[name], dst, tangents="frame-aware", error="local")
         assert result.failure is None
         played = rp.play(inputs[name], dst)
         assert rp.over_tolerance(played) == [], name
@@ -282,7 +289,7 @@ def test_second_run_within_tolerance_of_the_first(reduced, tmp_path, name):
     run's output), as three.js plays it."""
     once, _ = reduced[name]
     twice = tmp_path / "twice.glb"
-    retime.reduce_file(once, twice)
+    retime.reduce_file(once, twice, error="local")
     assert rp.over_tolerance(rp.play(once, twice)) == []
 
 
@@ -306,7 +313,7 @@ def test_second_run_leaves_vector_and_step_tracks_alone(reduced, tmp_path, name)
 def test_second_run_changes_nothing(reduced, tmp_path):
     changed = {}
     for name in ("object_sampled", "armature_sampled", "cesium_man", "fox", "rule_baked"):
-        result = retime.reduce_file(reduced[name][0], tmp_path / f"{name}.glb")
+        result = retime.reduce_file(reduced[name][0], tmp_path / f"{name}.glb", error="local")
         changed[name] = [(t.target, t.path) for t in result.tracks if t.changed]
     assert changed == {name: [] for name in changed}
 

@@ -53,7 +53,7 @@ def _animation_bytes(path) -> int:
 
 def test_rotations_are_normalized_int16_and_play_within_tolerance(tmp_path):
     out = tmp_path / "cm.glb"
-    result = retime.reduce_file(CESIUM_GLB, out)
+    result = retime.reduce_file(CESIUM_GLB, out, error="local")  # per channel, as checked
     assert result.error is None
     outputs = _rotation_outputs(out)
     assert outputs and all(a["componentType"] == SHORT and a["normalized"] for a in outputs)
@@ -128,8 +128,8 @@ def test_tangents_beyond_one_stay_float():
 
 def test_a_second_run_keeps_int16_rotations(tmp_path):
     once, twice = tmp_path / "once.glb", tmp_path / "twice.glb"
-    retime.reduce_file(FOX_GLB, once)
-    result = retime.reduce_file(once, twice)
+    retime.reduce_file(FOX_GLB, once, error="local")
+    result = retime.reduce_file(once, twice, error="local")
     assert [(t.target, t.path) for t in result.tracks if t.changed] == []
     for t in result.tracks:
         if t.path == "rotation" and t.outcome is not None:

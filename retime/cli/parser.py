@@ -96,6 +96,8 @@ def _add_options(
                 groups[title].add_argument(flag(name), action="store_true", help=text)
                 continue
             kind = _list if isinstance(field.default, tuple) else type(field.default)
+            if field.default is None:  # a default that depends on other options
+                kind = float
             metavar = spec.metavar or "{" + ",".join(spec.choices or ()) + "}"
             groups[title].add_argument(
                 flag(name), type=kind, default=field.default, metavar=metavar, help=text

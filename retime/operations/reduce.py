@@ -34,7 +34,7 @@ from ..errors import name_options
 from ..hermite import evaluate
 from ..hermite.loops import seam_gap
 from ..measures.baked import evenly_keyed
-from ..options import ReduceOptions
+from ..options import LOCAL_TOLERANCE, OBJECT_SHELL, OBJECT_TOLERANCE, ReduceOptions
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, STEP, Track
 from . import bake
@@ -108,11 +108,15 @@ class Reduced(Outcome):
     #: shell points of this track's node and of every node below it, as measured on the
     #: output
     object_error: float | None = None
+    #: with ``object_error``: the budget it is held to (metres; the default scaled with a rig
+    #: of implausible size, :func:`object_budget`)
+    object_budget: float | None = None
 
     def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
         data = super().to_json(name)
-        if self.object_error is None:
-            del data["object_error"]
+        for key in ("object_error", "object_budget"):
+            if data[key] is None:
+                del data[key]
         return data
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
@@ -124,6 +128,8 @@ class Reduced(Outcome):
         )
         if self.object_error is not None:
             text += f", object-space error {self.object_error:.3g} m"
+            if self.object_budget is not None:
+                text += f" (budget {self.object_budget:.3g} m)"
         return text
 
     @classmethod
@@ -139,12 +145,15 @@ class Reduced(Outcome):
             after = sum(t.keys if n is None else n for t, n in zip(tracks, output, strict=True))
             keys = f" ({sum(t.keys for t in tracks)} -> {after} keys)"
         measured = [
-            t.outcome.object_error
+            (t.outcome.object_error, t.outcome.object_budget)
             for t in tracks
             if isinstance(t.outcome, Reduced) and t.outcome.object_error is not None
         ]
         if measured:
-            keys += f", worst object-space error {max(measured) * 1000:.3g} mm"
+            keys += f", worst object-space error {max(e for e, _ in measured) * 1000:.3g} mm"
+            budgets = {b for _, b in measured if b is not None}
+            if budgets:
+                keys += f" (budget {max(budgets) * 1000:.3g} mm)"
         return Summary(sum(t.changed for t in tracks), keys)
 
     @classmethod
@@ -480,10 +489,14 @@ def _local_steps(path: str, options: ReduceOptions, meters_per_unit: float) -> l
     tolerances: the ladder (:func:`ladder`) of the option of ``path``, from a tenth of its
     default (:data:`LADDER_FLOOR`)."""
     name = TOLERANCE_OPTION.get(path, "tolerance")
-    default = {f.name: f.default for f in fields(ReduceOptions)}[name]
+    if name == "tolerance":  # None: the local default
+        value, default = options.local_tolerance, LOCAL_TOLERANCE
+    else:
+        value = getattr(options, name)
+        default = {f.name: f.default for f in fields(ReduceOptions)}[name]
     return [
         replace(options, **{name: step}).of(path, meters_per_unit)[1]
-        for step in ladder(getattr(options, name), LADDER_FLOOR * default)
+        for step in ladder(value, LADDER_FLOOR * default)
     ]
 
 
@@ -645,6 +658,57 @@ def _object_shares(
                 continue
             out[i] = 2.0 ** (math.floor(4 * math.log2(k)) / 4)
     return out
+
+
+#: The largest rest-pose size (metres) of the animated nodes of a file that ``reduce`` takes at
+#: its word. glTF's unit is the metre, but exporters write centimetres as metres (the Khronos
+#: Fox: 121 "metres" long): beyond this the default object-space budget and shell
+#: (:data:`retime.options.OBJECT_TOLERANCE`, :data:`~retime.options.OBJECT_SHELL`) scale
+#: with the rig, as if it were :data:`REFERENCE_SIZE` across.
+PLAUSIBLE_SIZE = 20.0
+#: The size the default budget is stated for: a person (CesiumMan's rest pose: 1.5 m).
+REFERENCE_SIZE = 1.5
+
+
+def rig_size(
+    tracks: Sequence[Track], hierarchy: Callable[[], Hierarchy | None] | None
+) -> float | None:
+    """The diagonal of the box around the rest-pose world positions of the nodes animated by
+    ``tracks`` (scene units), or ``None`` with fewer than two such nodes or no hierarchy."""
+    h = hierarchy() if hierarchy is not None else None
+    if h is None:
+        return None
+    nodes = h.index()
+    animated = sorted({nodes[t.owner[1]] for t in tracks if t.owner and t.owner[1] in nodes})
+    if len(animated) < 2:
+        return None
+    positions = tree.worlds(h, {}, 1)[0][animated, :3, 3]
+    return float(np.linalg.norm(np.ptp(positions, axis=0)))
+
+
+def object_budget(
+    tracks: Sequence[Track],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+) -> tuple[float, float, float]:
+    """``(budget, shell, scale)``: the object-space tolerance and shell in metres, and the
+    factor the defaults were scaled by.
+
+    The defaults are 0.3 mm at 10 cm (:data:`~retime.options.OBJECT_TOLERANCE`,
+    :data:`~retime.options.OBJECT_SHELL`), for rigs whose animated nodes span at most
+    :data:`PLAUSIBLE_SIZE` in metres. A larger rig is taken to be in other units (a fox of
+    121 m is centimetres): each default not given is scaled by ``size / REFERENCE_SIZE``, so
+    that it is the same share of the rig as on a person. What is given is used as given.
+    The scale depends on the file alone, never on the tolerance (monotony holds)."""
+    scale = 1.0
+    if options.error == "object" and (options.tolerance is None or options.shell is None):
+        size = rig_size(tracks, hierarchy)
+        if size is not None and size * meters_per_unit > PLAUSIBLE_SIZE:
+            scale = size * meters_per_unit / REFERENCE_SIZE
+    budget = OBJECT_TOLERANCE * scale if options.tolerance is None else options.tolerance
+    shell = OBJECT_SHELL * scale if options.shell is None else options.shell
+    return budget, shell, scale
 
 
 #: How far above the tolerance the object-space configurations reach (:func:`_choose_config`):
@@ -849,9 +913,12 @@ def _plan(
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
     fitted: dict[int, Fit] = {}
-    shares = _object_shares(tracks, groups, options, meters_per_unit, hierarchy)
-    default = {f.name: f.default for f in fields(ReduceOptions)}["tolerance"]
-    configs = ladder(OBJECT_REACH * options.tolerance, LADDER_FLOOR * default) if shares else []
+    # the object-space budget and shell in metres, the defaults scaled with the rig
+    budget, shell, scale = object_budget(tracks, options, meters_per_unit, hierarchy)
+    in_object = replace(options, tolerance=budget, shell=shell)
+    shares = _object_shares(tracks, groups, in_object, meters_per_unit, hierarchy)
+    floor = LADDER_FLOOR * LOCAL_TOLERANCE * scale
+    configs = ladder(OBJECT_REACH * budget, floor) if shares else []
     # per track measured in object space: its best fit at or below each configuration
     by_config: dict[int, list[Fit | Verdict | str]] = {}
     for (_, interpolation, _, baked), members in groups.items():
@@ -872,8 +939,11 @@ def _plan(
         # LINEAR rotations leave a share to players that blend quaternion components
         if linear and metric == "angle":
             share *= 1.0 - fitting.BLEND_SHARE
-        own = [i for i in members if i not in shares]
-        tree_members = [i for i in members if i in shares]
+        # a track that is not baked (authored, or reduced already) keeps its local hundredth
+        # of the tolerance: a share of the object budget would let a second run add another
+        # budget's worth of error to the first's
+        own = [i for i in members if i not in shares or not baked]
+        tree_members = [i for i in members if i in shares and baked]
         if tree_members:
             steps = [
                 [shares[i] * x / meters_per_unit * share for x in reversed(configs)]
@@ -897,7 +967,7 @@ def _plan(
     errors: dict[int, float] = {}
     if by_config:
         chosen, errors = _choose_config(
-            tracks, fitted, by_config, options, meters_per_unit, hierarchy
+            tracks, fitted, by_config, in_object, meters_per_unit, hierarchy
         )
         for i, per_config in by_config.items():
             fit = per_config[chosen] if chosen is not None else None
@@ -925,6 +995,7 @@ def _plan(
             bytes_before=_bytes(track),
             bytes_after=fit.bytes,
             object_error=errors.get(i),
+            object_budget=budget if i in errors else None,
         )
     # LINEAR output is for players: a rotation's keys made to play right where components are
     # blended are worth writing when smaller than the track, whatever its times share
