@@ -342,23 +342,28 @@ def _fit_group(
     A glTF rotation (:func:`_int16`) whose tolerance leaves room for it is fitted within
     ``tolerance`` less :data:`INT16_MARGIN`, weighed by int16 bytes, then rounded to int16
     steps and measured against the original motion (:func:`_as_int16`): the rounded fit if
-    it is within ``tolerance``, else the float32 fit (within it too). Each step's result
-    depends on ``tolerance`` alone, so :func:`ladder`'s monotony holds."""
-    if not (_int16(tracks[0], metric, options, linear) and tolerance > 2 * INT16_MARGIN):
+    it is within ``tolerance``, else the float32 fit (within it too). A tighter tolerance is
+    fitted in float32 and rounded where that stays within it. Each step's result depends on
+    ``tolerance`` alone, so :func:`ladder`'s monotony holds."""
+    if not _int16(tracks[0], metric, options, linear):
         return _fit_float(tracks, metric, tolerance, options, max_bytes, looping, linear)
-    found = _fit_float(
-        tracks, metric, tolerance - INT16_MARGIN, options, max_bytes, looping, linear, 2
-    )
+    if tolerance > 2 * INT16_MARGIN:
+        found = _fit_float(
+            tracks, metric, tolerance - INT16_MARGIN, options, max_bytes, looping, linear, 2
+        )
+    else:
+        # too tight to leave room: the float32 fit, rounded where that stays within it (keys
+        # already on int16 steps, as a second run reads them, round to themselves); fitted
+        # without max_bytes, which counts float32 bytes
+        found = _fit_float(tracks, metric, tolerance, options, None, looping, linear)
     out: list[Fit | Verdict | str | None] = []
     for k, (fit, track) in enumerate(zip(found, tracks, strict=True)):
         if isinstance(fit, fitting.Fit):
             rounded = _as_int16(fit, motion(track), metric, tolerance, track.stored_as)
-            if rounded is None:
-                (fit,) = fitting.smaller_than(
-                    [replace(fit, value_bytes=4)], None if max_bytes is None else [max_bytes[k]]
-                )
-            else:
-                fit = rounded
+            below = None if max_bytes is None else [max_bytes[k]]
+            (fit,) = fitting.smaller_than(
+                [replace(fit, value_bytes=4) if rounded is None else rounded], below
+            )
         out.append(fit)
     return out
 
