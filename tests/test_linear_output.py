@@ -129,7 +129,8 @@ def test_reduce_as_linear_plays_within_tolerance_of_the_input(name: str, tmp_pat
     sub-frames (a CUBICSPLINE input becomes LINEAR keys of its own curve)."""
     src = BLENDER_FIXTURES / name
     dst = tmp_path / name
-    result = _run("reduce", src, dst, "--interpolation", "linear")
+    # per channel (--error local): the tolerances checked here
+    result = _run("reduce", src, dst, "--interpolation", "linear", "--error", "local")
     # the camera's motion needs its key at every frame within 0.05° as LINEAR keys
     assert result["changed"] or name == "camera_sampled.glb", result
     assert set(dec.interpolations(dec.raw_json(dst))) <= {"LINEAR", "STEP"}
@@ -146,8 +147,9 @@ def test_reduce_linear_keeps_fewer_keys_than_reducing_then_baking(tmp_path: Path
     src = BLENDER_FIXTURES / "armature_sampled.glb"
     direct, cubic, baked = tmp_path / "direct.glb", tmp_path / "cubic.glb", tmp_path / "baked.glb"
     tol = ("--tolerance", "0.001", "--angle-tolerance", "0.5")
-    _run("reduce", src, direct, "--interpolation", "linear", *tol)
-    _run("reduce", src, cubic, *tol)
+    per_channel = ("--error", "local")  # as bake measures
+    _run("reduce", src, direct, "--interpolation", "linear", *tol, *per_channel)
+    _run("reduce", src, cubic, *tol, *per_channel)
     _run("bake", cubic, baked, *tol)
 
     def total(path: Path) -> int:
@@ -275,7 +277,7 @@ def test_linear_rotations_blended_as_blender_does_stay_within_tolerance(
     curve as three.js plays the input, at sub-frames."""
     src = BLENDER_FIXTURES / name
     dst = tmp_path / name
-    _run(op, src, dst, *(() if op == "bake" else ("--interpolation", "linear")))
+    _run(op, src, dst, *(() if op == "bake" else ("--interpolation", "linear", "--error", "local")))
     before, after = dec.channels(dec.load(src)), dec.channels(dec.load(dst))
     checked = 0
     references: dict[tuple[float, float], dict] = {}
