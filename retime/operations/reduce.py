@@ -804,7 +804,8 @@ def _choose_config(
         # its own tolerance, and what it carries must be within the budget too
         measured = set(by_config) | set(fitted)
         errors = _object_errors(tracks, changed, measured, options, meters_per_unit, hierarchy)
-        if max(errors.values(), default=0.0) > options.tolerance:
+        # the budget: _plan gives options whose tolerance is set
+        if max(errors.values(), default=0.0) > options.local_tolerance:
             continue
         total = _file_bytes(tracks, fits, written)
         if best is None or total < best[1]:
