@@ -34,8 +34,9 @@ from test_blender_addon import DEGREES, FRAMES, METRES, deviations
 CASES = {
     "reduce_object": ("reduce", "object_sampled.glb", ()),
     "reduce_camera": ("reduce", "camera_sampled.glb", ()),
-    "reduce_armature": ("reduce", "armature_sampled.glb", ()),
-    "reduce_rig32": ("reduce", "rig32_sampled.glb", ()),
+    # per channel (--error local): the angle tolerance checked below
+    "reduce_armature": ("reduce", "armature_sampled.glb", ("--error", "local")),
+    "reduce_rig32": ("reduce", "rig32_sampled.glb", ("--error", "local")),
     "smooth_object": ("smooth", "object_sampled.glb", ("--include-baked",)),
     "smooth_camera": ("smooth", "camera_sampled.glb", ("--include-baked",)),
     "smooth_rig32": ("smooth", "rig32_sampled.glb", ("--include-baked",)),
