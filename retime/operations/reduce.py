@@ -35,7 +35,14 @@ from ..errors import name_options
 from ..hermite import evaluate
 from ..hermite.loops import seam_gap
 from ..measures.baked import evenly_keyed
-from ..options import EULER, TRANSFORM, ReduceOptions
+from ..options import (
+    EULER,
+    LOCAL_TOLERANCE,
+    OBJECT_SHELL,
+    OBJECT_TOLERANCE,
+    TRANSFORM,
+    ReduceOptions,
+)
 from ..plan import Outcome, Plan, Reported, Summary, Verdict, selection_reason, unchanged
 from ..track import CUBIC, LINEAR, STEP, Track
 from . import bake
@@ -111,11 +118,15 @@ class Reduced(Outcome):
     #: shell points of this track's node and of every node below it, as measured on the
     #: output
     object_error: float | None = None
+    #: with ``object_error``: the budget it is held to (metres; the default scaled with a rig
+    #: of implausible size, :func:`object_budget`)
+    object_budget: float | None = None
 
     def to_json(self, name: Callable[[str], str] = str) -> dict[str, Any]:
         data = super().to_json(name)
-        if self.object_error is None:
-            del data["object_error"]
+        for key in ("object_error", "object_budget"):
+            if data[key] is None:
+                del data[key]
         return data
 
     def detail(self, track: Reported, name: Callable[[str], str] = str) -> str:
@@ -129,6 +140,8 @@ class Reduced(Outcome):
         )
         if self.object_error is not None:
             text += f", object-space error {self.object_error:.3g} m"
+            if self.object_budget is not None:
+                text += f" (budget {self.object_budget:.3g} m)"
         return text
 
     @classmethod
@@ -144,12 +157,15 @@ class Reduced(Outcome):
             after = sum(t.keys if n is None else n for t, n in zip(tracks, output, strict=True))
             keys = f" ({sum(t.keys for t in tracks)} -> {after} keys)"
         measured = [
-            t.outcome.object_error
+            (t.outcome.object_error, t.outcome.object_budget)
             for t in tracks
             if isinstance(t.outcome, Reduced) and t.outcome.object_error is not None
         ]
         if measured:
-            keys += f", worst object-space error {max(measured) * 1000:.3g} mm"
+            keys += f", worst object-space error {max(e for e, _ in measured) * 1000:.3g} mm"
+            budgets = {b for _, b in measured if b is not None}
+            if budgets:
+                keys += f" (budget {max(budgets) * 1000:.3g} mm)"
         return Summary(sum(t.changed for t in tracks), keys)
 
     @classmethod
@@ -288,9 +304,10 @@ def _gap_samples(track: Track) -> tuple[Any, Any, Any]:
 
 
 def _bytes(track: Track) -> int:
-    """glTF bytes of a track as it is: a float32 time and value(s) per key."""
+    """glTF bytes of a track as it is: a float32 time and value(s) per key, each value
+    component of :attr:`Track.value_bytes` (2 for a rotation stored as int16)."""
     per_key = track.components * (3 if track.interpolation == CUBIC else 1)
-    return 4 * track.keys * (1 + per_key)
+    return track.keys * (4 + track.value_bytes * per_key)
 
 
 def _closed(motion: tuple[Any, Any, Any], metric: str, tolerance: float) -> tuple[Any, Any, Any]:
@@ -306,6 +323,59 @@ def _closed(motion: tuple[Any, Any, Any], metric: str, tolerance: float) -> tupl
     values = values.copy()
     values[-1] = sign * first
     return times, values, mask
+
+
+#: The steps of a normalized int16 component (glTF: ``c / 32767``).
+SNORM16 = 32767
+
+#: The share of a rotation's tolerance (radians) kept for rounding its keys to int16 steps,
+#: at most: the fit is made within the rest, then measured once rounded. A value or tangent
+#: component moves by at most ``1 / (2 * 32767)``, a unit quaternion's four by at most
+#: ``1 / 32767`` together, which turns the rotation by at most twice that: 6.1e-5 rad
+#: (0.0035 deg). The Hermite basis adds the tangents' rounding times at most ``dt / 4``;
+#: 7.6e-5 rad covers it for keys up to a second apart, and the measurement decides.
+INT16_MARGIN = 2.5 / SNORM16
+
+
+def _int16(track: Track, metric: str, options: ReduceOptions, linear: bool) -> bool:
+    """Whether ``reduce`` tries normalized int16 for a fit of ``track``: a glTF rotation
+    (whose writer stores float32 otherwise) with ``rotations="int16"``, for cubic or
+    LINEAR output alike but not ``--interpolation linear``'s (whose rotation keys are
+    split again for players that blend components, :func:`_for_blending`)."""
+    return (
+        options.rotations == "int16"
+        and metric == "angle"
+        and not linear
+        and track.slopes_written_as == "float32"
+        and track.stored_as == "float32"
+    )
+
+
+def _as_int16(
+    fit: Fit, original: tuple[Any, Any, Any], metric: str, tolerance: float, stored_as: str
+) -> Fit | None:
+    """``fit`` with its values and tangents rounded to normalized int16 steps (what a
+    player plays: ``max(c / 32767, -1)``), and its error measured again, as played, against
+    the ``original`` motion; ``None`` if a number is outside [-1, 1] (a fast rotation's
+    tangent) or the rounded fit strays beyond ``tolerance``."""
+    cubic = fit.interpolation == CUBIC
+    parts = [fit.values, *((fit.in_slopes, fit.out_slopes) if cubic else ())]
+    if any(p is None or not (np.abs(p) <= 1.0).all() for p in parts):
+        return None
+    rounded = [np.rint(np.asarray(p, dtype=np.float64) * SNORM16) / SNORM16 for p in parts]
+    new = replace(
+        fit,
+        values=rounded[0],
+        in_slopes=rounded[1] if cubic else fit.in_slopes,
+        out_slopes=rounded[2] if cubic else fit.out_slopes,
+        value_bytes=2,
+    )
+    error = float(
+        fitting.player_error(
+            original[0], original[1], new, metric=metric, stored_as=stored_as
+        ).max()
+    )
+    return replace(new, max_error=error) if error <= tolerance else None
 
 
 def _fit_group(
@@ -324,7 +394,49 @@ def _fit_group(
     first and last values (and, but for LINEAR keys, whose slopes are their chords, slopes)
     where it closes within ``tolerance`` (:func:`_closed`), the tolerance checked against
     the original motion. With ``linear`` the best LINEAR fit (STEP stays STEP), for output
-    that must be LINEAR keys."""
+    that must be LINEAR keys.
+
+    A glTF rotation (:func:`_int16`) whose tolerance leaves room for it is fitted within
+    ``tolerance`` less :data:`INT16_MARGIN`, weighed by int16 bytes, then rounded to int16
+    steps and measured against the original motion (:func:`_as_int16`): the rounded fit if
+    it is within ``tolerance``, else the float32 fit (within it too). A tighter tolerance is
+    fitted in float32 and rounded where that stays within it. Each step's result depends on
+    ``tolerance`` alone, so :func:`ladder`'s monotony holds."""
+    if not _int16(tracks[0], metric, options, linear):
+        return _fit_float(tracks, metric, tolerance, options, max_bytes, looping, linear)
+    if tolerance > 2 * INT16_MARGIN:
+        found = _fit_float(
+            tracks, metric, tolerance - INT16_MARGIN, options, max_bytes, looping, linear, 2
+        )
+    else:
+        # too tight to leave room: the float32 fit, rounded where that stays within it (keys
+        # already on int16 steps, as a second run reads them, round to themselves); fitted
+        # without max_bytes, which counts float32 bytes
+        found = _fit_float(tracks, metric, tolerance, options, None, looping, linear)
+    out: list[Fit | Verdict | str | None] = []
+    for k, (fit, track) in enumerate(zip(found, tracks, strict=True)):
+        if isinstance(fit, fitting.Fit):
+            rounded = _as_int16(fit, motion(track), metric, tolerance, track.stored_as)
+            below = None if max_bytes is None else [max_bytes[k]]
+            (fit,) = fitting.smaller_than(
+                [replace(fit, value_bytes=4) if rounded is None else rounded], below
+            )
+        out.append(fit)
+    return out
+
+
+def _fit_float(
+    tracks: Sequence[Track],
+    metric: str,
+    tolerance: float,
+    options: ReduceOptions,
+    max_bytes: Sequence[int | None] | None = None,
+    looping: AbstractSet[int] = frozenset(),
+    linear: bool = False,
+    value_bytes: int = 4,
+) -> list[Fit | Verdict | str | None]:
+    """:func:`_fit_group`'s fits at the file's float precision, weighed by ``value_bytes``
+    a value component (:func:`.fit.best_fit_below`)."""
     cyclic = [id(t) in looping for t in tracks]
     cubic = not linear or tracks[0].interpolation == STEP
     kw: dict[str, Any] = {"metric": metric, "stored_as": tracks[0].stored_as}
@@ -346,7 +458,13 @@ def _fit_group(
     try:
         if cubic:
             found = fitting.best_fit_below(
-                samples, tolerance, max_bytes, candidates=candidates, **kw, **ties
+                samples,
+                tolerance,
+                max_bytes,
+                candidates=candidates,
+                **kw,
+                **ties,
+                **({"value_bytes": value_bytes} if value_bytes != 4 else {}),
             )
         else:
             found = fitting.smaller_than(
@@ -363,12 +481,24 @@ def _fit_group(
         zip(motions, tracks, originals, cyclic, strict=True)
     ):
         try:
-            if cubic:
+            below = None if max_bytes is None else [max_bytes[k]]
+            if cubic and value_bytes != 4:
+                (fit,) = fitting.best_fit_below(
+                    [(times, values)],
+                    tolerance,
+                    below,
+                    candidates=[mask],
+                    cyclic=[loop],
+                    value_bytes=value_bytes,
+                    **kw,
+                )
+            elif cubic:
                 tie = {"cyclic": True} if loop else {}
                 fit = fitting.best_fit(times, values, tolerance, candidates=mask, **kw, **tie)
+                (fit,) = fitting.smaller_than([fit], below)
             else:
                 fit = fitting.fit_linear(times, values, tolerance, candidates=mask, **kw)
-            (fit,) = fitting.smaller_than([fit], None if max_bytes is None else [max_bytes[k]])
+                (fit,) = fitting.smaller_than([fit], below)
             fits.append(
                 _against(fit, original, (times, values, mask), metric, tolerance, kw["stored_as"])
             )
@@ -422,10 +552,14 @@ def _local_steps(path: str, options: ReduceOptions, meters_per_unit: float) -> l
     tolerances: the ladder (:func:`ladder`) of the option of ``path``, from a tenth of its
     default (:data:`LADDER_FLOOR`)."""
     name = TOLERANCE_OPTION.get(path, "tolerance")
-    default = {f.name: f.default for f in fields(ReduceOptions)}[name]
+    if name == "tolerance":  # None: the local default
+        value, default = options.local_tolerance, LOCAL_TOLERANCE
+    else:
+        value = getattr(options, name)
+        default = {f.name: f.default for f in fields(ReduceOptions)}[name]
     return [
         replace(options, **{name: step}).of(path, meters_per_unit)[1]
-        for step in ladder(getattr(options, name), LADDER_FLOOR * default)
+        for step in ladder(value, LADDER_FLOOR * default)
     ]
 
 
@@ -589,6 +723,57 @@ def _object_shares(
     return out
 
 
+#: The largest rest-pose size (metres) of the animated nodes of a file that ``reduce`` takes at
+#: its word. glTF's unit is the metre, but exporters write centimetres as metres (the Khronos
+#: Fox: 121 "metres" long): beyond this the default object-space budget and shell
+#: (:data:`retime.options.OBJECT_TOLERANCE`, :data:`~retime.options.OBJECT_SHELL`) scale
+#: with the rig, as if it were :data:`REFERENCE_SIZE` across.
+PLAUSIBLE_SIZE = 20.0
+#: The size the default budget is stated for: a person (CesiumMan's rest pose: 1.5 m).
+REFERENCE_SIZE = 1.5
+
+
+def rig_size(
+    tracks: Sequence[Track], hierarchy: Callable[[], Hierarchy | None] | None
+) -> float | None:
+    """The diagonal of the box around the rest-pose world positions of the nodes animated by
+    ``tracks`` (scene units), or ``None`` with fewer than two such nodes or no hierarchy."""
+    h = hierarchy() if hierarchy is not None else None
+    if h is None:
+        return None
+    nodes = h.index()
+    animated = sorted({nodes[t.owner[1]] for t in tracks if t.owner and t.owner[1] in nodes})
+    if len(animated) < 2:
+        return None
+    positions = tree.worlds(h, {}, 1)[0][animated, :3, 3]
+    return float(np.linalg.norm(np.ptp(positions, axis=0)))
+
+
+def object_budget(
+    tracks: Sequence[Track],
+    options: ReduceOptions,
+    meters_per_unit: float,
+    hierarchy: Callable[[], Hierarchy | None] | None,
+) -> tuple[float, float, float]:
+    """``(budget, shell, scale)``: the object-space tolerance and shell in metres, and the
+    factor the defaults were scaled by.
+
+    The defaults are 0.3 mm at 10 cm (:data:`~retime.options.OBJECT_TOLERANCE`,
+    :data:`~retime.options.OBJECT_SHELL`), for rigs whose animated nodes span at most
+    :data:`PLAUSIBLE_SIZE` in metres. A larger rig is taken to be in other units (a fox of
+    121 m is centimetres): each default not given is scaled by ``size / REFERENCE_SIZE``, so
+    that it is the same share of the rig as on a person. What is given is used as given.
+    The scale depends on the file alone, never on the tolerance (monotony holds)."""
+    scale = 1.0
+    if options.error == "object" and (options.tolerance is None or options.shell is None):
+        size = rig_size(tracks, hierarchy)
+        if size is not None and size * meters_per_unit > PLAUSIBLE_SIZE:
+            scale = size * meters_per_unit / REFERENCE_SIZE
+    budget = OBJECT_TOLERANCE * scale if options.tolerance is None else options.tolerance
+    shell = OBJECT_SHELL * scale if options.shell is None else options.shell
+    return budget, shell, scale
+
+
 #: How far above the tolerance the object-space configurations reach (:func:`_choose_config`):
 #: the split of :func:`retime.measures.hierarchy.budget` bounds the worst case, in which
 #: every joint's error points the same way at the same time; measured errors are smaller.
@@ -672,21 +857,13 @@ def _choose_config(
         fits = dict(fitted)
         fits.update({i: f[c] for i, f in by_config.items() if isinstance(f[c], fitting.Fit)})
         written = _worth_writing(tracks, fits)
-        changed = {
-            i: tracks[i].with_keys(
-                fits[i].times,
-                fits[i].values,
-                fits[i].interpolation,
-                fits[i].in_slopes,
-                fits[i].out_slopes,
-            )
-            for i in written
-        }
+        changed = {i: _written(tracks[i], fits[i]) for i in written}
         # every fitted track measured: a node whose channels all stay put is fitted with
         # its own tolerance, and what it carries must be within the budget too
         measured = set(by_config) | set(fitted)
         errors = _object_errors(tracks, changed, measured, options, meters_per_unit, hierarchy)
-        if max(errors.values(), default=0.0) > options.tolerance:
+        # the budget: _plan gives options whose tolerance is set
+        if max(errors.values(), default=0.0) > options.local_tolerance:
             continue
         total = _file_bytes(tracks, fits, written)
         if best is None or total < best[1]:
@@ -798,8 +975,17 @@ def _plan(
     reasons: list[Verdict | str | None] = [
         selection_reason(t, _paths(options.paths), include_step=True, verb=NAME) for t in tracks
     ]
+    # the object-space budget and shell in metres, the defaults scaled with the rig
+    budget, shell, scale = object_budget(tracks, options, meters_per_unit, hierarchy)
+    in_object = replace(options, tolerance=budget, shell=shell)
     # tracks a file stores at one set of times (a USD SkelAnimation): reduced together
-    shared = shared_samples.plan_shared(tracks, reasons, options, meters_per_unit, hierarchy)
+    shared = shared_samples.plan_shared(
+        tracks,
+        reasons,
+        in_object if options.error == "object" else options,
+        meters_per_unit,
+        hierarchy,
+    )
     groups: dict[tuple[str, str, str, bool], list[int]] = defaultdict(list)
     whole: list[int] = []  # USD matrix ops, fitted apart (retime.measures.matrices)
     for i, track in enumerate(tracks):
@@ -813,9 +999,9 @@ def _plan(
     outcomes: list[Outcome | None] = [None] * len(tracks)
     changed: dict[int, Track] = {}
     fitted: dict[int, Fit] = {}
-    shares = _object_shares(tracks, groups, options, meters_per_unit, hierarchy)
-    default = {f.name: f.default for f in fields(ReduceOptions)}["tolerance"]
-    configs = ladder(OBJECT_REACH * options.tolerance, LADDER_FLOOR * default) if shares else []
+    shares = _object_shares(tracks, groups, in_object, meters_per_unit, hierarchy)
+    floor = LADDER_FLOOR * LOCAL_TOLERANCE * scale
+    configs = ladder(OBJECT_REACH * budget, floor) if shares else []
     # per track measured in object space: its best fit at or below each configuration
     by_config: dict[int, list[Fit | Verdict | str]] = {}
     for (_, interpolation, _, baked), members in groups.items():
@@ -836,8 +1022,11 @@ def _plan(
         # LINEAR rotations leave a share to players that blend quaternion components
         if linear and metric == "angle":
             share *= 1.0 - fitting.BLEND_SHARE
-        own = [i for i in members if i not in shares]
-        tree_members = [i for i in members if i in shares]
+        # a track that is not baked (authored, or reduced already) keeps its local hundredth
+        # of the tolerance: a share of the object budget would let a second run add another
+        # budget's worth of error to the first's
+        own = [i for i in members if i not in shares or not baked]
+        tree_members = [i for i in members if i in shares and baked]
         if tree_members:
             steps = [
                 [shares[i] * x / meters_per_unit * share for x in reversed(configs)]
@@ -861,7 +1050,7 @@ def _plan(
     errors: dict[int, float] = {}
     if by_config:
         chosen, errors = _choose_config(
-            tracks, fitted, by_config, options, meters_per_unit, hierarchy
+            tracks, fitted, by_config, in_object, meters_per_unit, hierarchy
         )
         for i, per_config in by_config.items():
             fit = per_config[chosen] if chosen is not None else None
@@ -901,6 +1090,7 @@ def _plan(
             bytes_before=_bytes(track),
             bytes_after=fit.bytes,
             object_error=errors.get(i),
+            object_budget=budget if i in errors else None,
         )
     # LINEAR output is for players: a rotation's keys made to play right where components are
     # blended are worth writing when smaller than the track, whatever its times share
@@ -910,15 +1100,7 @@ def _plan(
         else _worth_writing(tracks, fitted)
     )
     for i in sorted(worth):
-        fit = fitted[i]
-        changed[i] = tracks[i].with_keys(
-            fit.times,
-            fit.values,
-            fit.interpolation,
-            fit.in_slopes,
-            fit.out_slopes,
-            cyclic[i] or tracks[i].loop,
-        )
+        changed[i] = _written(tracks[i], fitted[i], cyclic[i] or tracks[i].loop)
     for i in fitted.keys() - changed.keys():
         reasons[i] = unchanged("already sparse: no smaller representation within the tolerance")
     for i, result in shared.items():
@@ -964,12 +1146,22 @@ def _matrix_fit(track: Track, options: ReduceOptions, meters_per_unit: float) ->
     kept, measured = matrices_fit.fewest_samples(
         track.times,
         matrices,
-        share * options.tolerance / meters_per_unit,
+        share * options.local_tolerance / meters_per_unit,
         share * math.radians(options.angle_tolerance),
         share * options.scale_tolerance,
     )
     values = track.values[kept]
     return fitting.Fit(kept, track.times[kept], values, None, None, LINEAR, measured.share)
+
+
+def _written(track: Track, fit: Fit, loop: bool = False) -> Track:
+    """The track of ``fit``'s keys in place of ``track``; a fit rounded to int16 steps
+    (:func:`_as_int16`) is stored as ``int16``, which the glTF writer writes as a normalized
+    SHORT accessor."""
+    new = track.with_keys(
+        fit.times, fit.values, fit.interpolation, fit.in_slopes, fit.out_slopes, loop
+    )
+    return replace(new, stored_as="int16") if fit.value_bytes == 2 else new
 
 
 def _for_blending(fit: Fit, budget: float) -> Fit:
