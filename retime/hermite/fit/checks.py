@@ -25,9 +25,11 @@ from .model import METRICS, Fit, Keys, ToleranceError, Tracks, stored
 np = module("numpy")
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from numpy.typing import ArrayLike, DTypeLike
 
-    from .model import Array, Mask
+    from .model import Array, Index, Mask
 
 
 def rotation_angle(a: ArrayLike, b: ArrayLike) -> Array:
@@ -103,6 +105,39 @@ def error_of(played: Array, ref: Array, metric: str) -> Array:
     return norm(played - ref)
 
 
+def _norm4(x0: Array, x1: Array, x2: Array, x3: Array) -> Array:
+    """:func:`..playback.norm` of rows ``(x0, x1, x2, x3)`` given one component at a time.
+
+    The squares are summed as ``(x0² + x2²) + (x1² + x3²)``: the order in which numpy's
+    ``einsum`` (which ``norm`` uses) sums a row of four, in two interleaved lanes, so that
+    the lengths are ``norm``'s to the last bit (checked in ``tests/test_fit_columns.py``).
+    """
+    a = x0 * x0
+    a += x2 * x2
+    b = x1 * x1
+    b += x3 * x3
+    a += b
+    return np.sqrt(a, out=a)
+
+
+def angle_error_columns(played: Sequence[Array], refc: Array, rows: Index | None = None) -> Array:
+    """:func:`error_of` for ``angle`` with the played quaternions as four 1-D components and
+    the reference component-major (``refc`` ``(4, N)``, the samples ``rows`` of it, or all).
+
+    The same arithmetic (normalise, then ``4 atan2(min(|p-q|, |p+q|), max(...))``) without
+    the ``(n, 4)`` gathers and temporaries, which cost several times the arithmetic in numpy.
+    """
+    p0, p1, p2, p3 = played
+    length = _norm4(p0, p1, p2, p3)
+    p = [c / length for c in played]
+    q = [c if rows is None else c.take(rows) for c in refc]
+    minus = _norm4(*(a - b for a, b in zip(p, q, strict=True)))
+    plus = _norm4(*(a + b for a, b in zip(p, q, strict=True)))
+    error = np.arctan2(np.minimum(minus, plus), np.maximum(minus, plus))
+    error *= 4.0
+    return error
+
+
 def interpolate_linear(q0: Array, q1: Array, u: Array, metric: str) -> Array:
     """Straight interpolation, or glTF slerp (shorter way) for ``angle``."""
     if metric != "angle":
@@ -122,7 +157,6 @@ def play(tr: Tracks, keys: Keys, in_s: Array | None, out_s: Array | None, linear
     inside[keys.last[:-1]] = False  # from a track's last key to the next track's first
     if not (gap[inside] > 0).all():
         raise ToleranceError(f"two kept key times are equal once stored as {tr.dtype.name}")
-    vk = tr.vr[keys.idx]
     kf, kl = keys.first[tr.track], keys.last[tr.track]
     j = np.minimum(keys.num, kl - 1)
     j = np.where((tr.t < tk[j]) & (j > kf), j - 1, j)
@@ -133,13 +167,14 @@ def play(tr: Tracks, keys: Keys, in_s: Array | None, out_s: Array | None, linear
         assert in_s is not None and out_s is not None
         a = tr.rounded(in_s, "in_slopes")
         b = tr.rounded(out_s, "out_slopes")
-    if tr.metric == "distance":
+    if tr.metric == "distance" or not linear:
         # one component at a time on 1-D arrays: the same arithmetic as the (N, k) form
-        # below, without its (N, k) gathers and temporaries
+        # below (hermite_rows, error_of), without its (N, k) gathers and temporaries
         if not linear:
             basis = hermite_basis(u)
             c0, c1 = basis[2] * dt, basis[3] * dt
         total = np.zeros(u.shape)
+        played = []
         for c in range(tr.vrc.shape[0]):
             kc = tr.vrc[c].take(keys.idx)
             p0, p1 = kc.take(j), kc.take(j + 1)
@@ -147,20 +182,22 @@ def play(tr: Tracks, keys: Keys, in_s: Array | None, out_s: Array | None, linear
                 p1 -= p0
                 p1 *= u
                 p1 += p0
-                p1 -= tr.vc[c]
             else:
                 p1 *= basis[1]
                 p1 += basis[0] * p0
                 p1 += c0 * b[:, c].take(j)
                 p1 += c1 * a[:, c].take(j + 1)
-                p1 -= tr.vc[c]
+            if tr.metric != "distance":
+                played.append(p1)
+                continue
+            p1 -= tr.vc[c]
             p1 *= p1
             total += p1
+        if played:
+            return angle_error_columns(played, tr.ref_columns())
         return np.sqrt(total, out=total)
-    if linear:
-        played = interpolate_linear(vk[j], vk[j + 1], u, tr.metric)
-    else:
-        played = hermite_rows(vk[j], vk[j + 1], b[j], a[j + 1], u, dt)
+    vk = tr.vr[keys.idx]
+    played = interpolate_linear(vk[j], vk[j + 1], u, tr.metric)
     return error_of(played, tr.ref, tr.metric)
 
 

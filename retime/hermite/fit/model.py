@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..._lazy import module
 from ..interpolation import CUBIC
-from ..playback import as_stored
+from ..playback import as_stored, unit
 
 np = module("numpy")
 
@@ -107,9 +107,26 @@ class Tracks:
     #: against its first (``v_n = s v_0``: ``-1`` for a quaternion loop ending in the other
     #: hemisphere), whose last slope is then ``s`` times its first; ``None``: all open
     seam: Array | None = None
+    #: ``ref`` component-major ``(k, N)`` and the unit stored values ``unit(vr)``, once asked
+    #: for (:meth:`ref_columns`, :meth:`unit_rows`): what the rotation checks reuse
+    refc: Array | None = None
+    unitv: Array | None = None
 
     def rounded(self, x: Array, name: str) -> Array:
         return stored(x, self.dtype, name)
+
+    def ref_columns(self) -> Array:
+        """``ref`` component-major, ``(k, N)``."""
+        if self.refc is None:
+            self.refc = np.ascontiguousarray(self.ref.T)
+        return self.refc
+
+    def unit_rows(self) -> Array:
+        """``unit(vr)``: the stored quaternions as slerp takes them (a row's unit vector does
+        not depend on the others, so ``unit_rows()[a]`` is ``unit(vr[a])``, computed once)."""
+        if self.unitv is None:
+            self.unitv = unit(self.vr)
+        return self.unitv
 
 
 @dataclass

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from ..._lazy import module
 from ..curve import hermite_slopes
-from ..playback import SLERP_STRAIGHT, half_angle, hermite_basis, unit
-from .checks import error_of, play
+from ..playback import SLERP_STRAIGHT, half_angle, hermite_basis
+from .checks import angle_error_columns, error_of, play
 from .lsq import c1_slopes
 from .model import Keys, ToleranceError, Tracks
 
@@ -98,7 +98,7 @@ def cubic_window_error(tr: Tracks, a: Index, b: Index) -> Array:
             played.append(y - r)
         else:
             total += r * r
-    error = error_of(np.stack(played, axis=1), tr.ref[s], "angle") if angle else np.sqrt(total)
+    error = angle_error_columns(played, tr.ref_columns(), s) if angle else np.sqrt(total)
     return np.maximum.reduceat(error, start)
 
 
@@ -118,7 +118,7 @@ def key_error(tr: Tracks) -> Array | None:
         if not (tr.t[ends] == tr.tr[ends]).all():
             tr.key_error = np.zeros(0)
         elif tr.metric != "distance":
-            tr.key_error = error_of(unit(tr.vr), tr.ref, tr.metric)
+            tr.key_error = error_of(tr.unit_rows(), tr.ref, tr.metric)
         else:
             total = np.zeros(tr.t.shape)
             for vrc, vc in zip(tr.vrc, tr.vc, strict=True):
@@ -145,8 +145,9 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     u /= (tr.tr.take(b) - ta).take(w)
     np.clip(u, 0.0, 1.0, out=u)
     if angle:
-        played = _slerp_windows(unit(tr.vr[a]), unit(tr.vr[b]), w, u)
-        worst = np.maximum.reduceat(error_of(played, tr.ref[s], tr.metric), start)
+        unit_rows = tr.unit_rows()
+        played = _slerp_windows(unit_rows[a], unit_rows[b], w, u)
+        worst = np.maximum.reduceat(angle_error_columns(played, tr.ref_columns(), s), start)
         if ends is not None:
             worst = np.maximum(worst, np.maximum(ends.take(a), ends.take(b)))
         return worst
@@ -164,10 +165,10 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     return worst if ends is None else np.maximum(worst, ends.take(a))
 
 
-def _slerp_windows(p0: Array, p1: Array, w: Index, u: Array) -> Array:
-    """:func:`..playback.slerp` of the window ends ``p0[w]``, ``p1[w]`` at ``u``: the same
-    arithmetic, with the terms of a window's ends (the sign, the angle ``φ``, ``sin φ``)
-    computed once per window instead of once per sample."""
+def _slerp_windows(p0: Array, p1: Array, w: Index, u: Array) -> list[Array]:
+    """:func:`..playback.slerp` of the window ends ``p0[w]``, ``p1[w]`` at ``u``, as its four
+    components: the same arithmetic, with the terms of a window's ends (the sign, the angle
+    ``φ``, ``sin φ``) computed once per window instead of once per sample."""
     sign = np.where(np.einsum("ij,ij->i", p0, p1) < 0, -1.0, 1.0)[:, None]
     p1 = p1 * sign
     phi = 2.0 * half_angle(p0, p1)
@@ -177,7 +178,15 @@ def _slerp_windows(p0: Array, p1: Array, w: Index, u: Array) -> Array:
     phi, safe, straight = phi.take(w), safe.take(w), straight.take(w)
     w0 = np.where(straight, 1.0 - u, np.sin((1.0 - u) * phi) / safe)
     w1 = np.where(straight, u, np.sin(u * phi) / safe)
-    return w0[:, None] * p0[w] + w1[:, None] * p1[w]
+    played = []
+    for c in range(p0.shape[1]):
+        x = p0[:, c].take(w)
+        x *= w0
+        y = p1[:, c].take(w)
+        y *= w1
+        x += y
+        played.append(x)
+    return played
 
 
 def greedy(
