@@ -245,9 +245,11 @@ def test_search_in_lanes_finds_the_keys_of_one_search(monkeypatch, metric, fit_m
     tol = 2e-3
     kw = {"metric": metric, "candidates": candidates}
     monkeypatch.setattr(search, "LANE_CANDIDATES", 1 << 30)
+    monkeypatch.setattr(search, "LINEAR_LANE_CANDIDATES", 1 << 30)
     one_walk = fit_many(tracks, tol, **kw)
     for lane in (3, 17, 64):
         monkeypatch.setattr(search, "LANE_CANDIDATES", lane)
+        monkeypatch.setattr(search, "LINEAR_LANE_CANDIDATES", lane)
         for a, b in zip(one_walk, fit_many(tracks, tol, **kw), strict=True):
             np.testing.assert_array_equal(a.indices, b.indices)
             assert a.max_error == b.max_error

@@ -36,6 +36,11 @@ REACH_SHARE = 0.7
 #: at 256 candidates it doubled the window tests of ``reduce_20x3x32000``, at 2,048 it adds
 #: about a fifth (measured with ``benchmarks/reduce_fit.py``).
 LANE_CANDIDATES = 2048
+#: The lane of the LINEAR search: its reach is a few candidates (a key every two or three
+#: frames on dense rotations), so a lane of 2,048 takes a Python step per key for about a
+#: thousand keys, each on a few hundred tiny windows; lanes of 256 meet as soon, and took
+#: 40 % less CPU on ``reduce_20x3x32000``'s rotations (``benchmarks/reduce_fit.py``).
+LINEAR_LANE_CANDIDATES = 256
 
 
 def windows(a: Index, b: Index) -> tuple[Index, Index, Index]:
@@ -194,6 +199,7 @@ def greedy(
     window_error: Callable[[Tracks, Index, Index], Array],
     tol: float,
     free: int,
+    lane: int,
 ) -> Mask:
     """Keys by greedy farthest reach over the candidates, every track at once.
 
@@ -209,7 +215,7 @@ def greedy(
 
     The search is a walk over states ``(key, previous reach)``, each of which decides all
     that follows; one walk per track would take a Python step per key of the longest
-    track. So every track's candidates are cut into lanes of :data:`LANE_CANDIDATES`, and
+    track. So every track's candidates are cut into lanes of ``lane`` candidates, and
     all lanes of all tracks walk in lock step (one window per lane a round): first each from
     its own start over its own candidates, marking the states it passes; then each on from
     its first state beyond them until it reaches a state the lane of those candidates
@@ -239,12 +245,12 @@ def greedy(
     else:
         stop = pos
         known = free
-    # lanes: every track's candidates cut into runs of LANE_CANDIDATES, each searched from
-    # its own start at the same time (see the docstring)
+    # lanes: every track's candidates cut into runs of ``lane``, each searched from its own
+    # start at the same time (see the docstring)
     length = clast - cfirst + 1
-    per_track = np.maximum(1, length // LANE_CANDIDATES)
+    per_track = np.maximum(1, length // lane)
     lane_track = np.repeat(np.arange(cfirst.size), per_track)
-    lane_start = cfirst[lane_track] + LANE_CANDIDATES * (
+    lane_start = cfirst[lane_track] + lane * (
         np.arange(lane_track.size) - np.repeat(np.cumsum(per_track) - per_track, per_track)
     )
     lane_limit = np.append(lane_start[1:], 0)
@@ -270,9 +276,9 @@ def greedy(
     exit_at = steps.exit_at
     first_lane = np.flatnonzero(np.append(True, lane_track[1:] != lane_track[:-1]))
     entry[first_lane] = -1
-    for lane in range(lanes.size):
-        x = exit_at[lane]
-        if entry[lane] < m and x >= 0:
+    for k in range(lanes.size):
+        x = exit_at[k]
+        if entry[k] < m and x >= 0:
             entry[lane_of[x]] = x
     lane, after, runs_from, runs_to = steps.records()
     keep = after > entry[lane]
@@ -523,7 +529,7 @@ def _no_slopes(tr: Tracks, keys: Keys) -> tuple[None, None]:
 
 
 def _hermite_start(tr: Tracks) -> Mask:
-    return greedy(tr, cubic_window_error, REACH_SHARE * tr.tol, free=3)
+    return greedy(tr, cubic_window_error, REACH_SHARE * tr.tol, free=3, lane=LANE_CANDIDATES)
 
 
 def _hermite_finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
@@ -531,7 +537,7 @@ def _hermite_finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
 
 
 def _linear_start(tr: Tracks) -> Mask:
-    return greedy(tr, linear_window_error, tr.tol, free=1)
+    return greedy(tr, linear_window_error, tr.tol, free=1, lane=LINEAR_LANE_CANDIDATES)
 
 
 def _linear_finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
