@@ -105,18 +105,25 @@ def error_of(played: Array, ref: Array, metric: str) -> Array:
     return norm(played - ref)
 
 
-def _norm4(x0: Array, x1: Array, x2: Array, x3: Array) -> Array:
-    """:func:`..playback.norm` of rows ``(x0, x1, x2, x3)`` given one component at a time.
-
-    The squares are summed as ``(x0² + x2²) + (x1² + x3²)``: the order in which numpy's
-    ``einsum`` (which ``norm`` uses) sums a row of four, in two interleaved lanes, so that
-    the lengths are ``norm``'s to the last bit (checked in ``tests/test_fit_columns.py``).
-    """
-    a = x0 * x0
-    a += x2 * x2
-    b = x1 * x1
-    b += x3 * x3
+def dot4(x: Sequence[Array], y: Sequence[Array]) -> Array:
+    """The dot product of rows of four given one component at a time, summed as
+    ``(x0 y0 + x2 y2) + (x1 y1 + x3 y3)``: the order in which numpy's ``einsum`` sums a row
+    of four (in two interleaved lanes), so that the numbers are those of the row form
+    (``einsum("ij,ij->i")``, :func:`..playback.norm`) to the last bit, as
+    ``tests/test_reduce_speed.py`` checks."""
+    a = x[0] * y[0]
+    a += x[2] * y[2]
+    b = x[1] * y[1]
+    b += x[3] * y[3]
     a += b
+    return a
+
+
+def norm4(x0: Array, x1: Array, x2: Array, x3: Array) -> Array:
+    """:func:`..playback.norm` of rows ``(x0, x1, x2, x3)`` given one component at a time
+    (the sum of squares in :func:`dot4`'s order)."""
+    x = (x0, x1, x2, x3)
+    a = dot4(x, x)
     return np.sqrt(a, out=a)
 
 
@@ -128,11 +135,11 @@ def angle_error_columns(played: Sequence[Array], refc: Array, rows: Index | None
     the ``(n, 4)`` gathers and temporaries, which cost several times the arithmetic in numpy.
     """
     p0, p1, p2, p3 = played
-    length = _norm4(p0, p1, p2, p3)
+    length = norm4(p0, p1, p2, p3)
     p = [c / length for c in played]
     q = [c if rows is None else c.take(rows) for c in refc]
-    minus = _norm4(*(a - b for a, b in zip(p, q, strict=True)))
-    plus = _norm4(*(a + b for a, b in zip(p, q, strict=True)))
+    minus = norm4(*(a - b for a, b in zip(p, q, strict=True)))
+    plus = norm4(*(a + b for a, b in zip(p, q, strict=True)))
     error = np.arctan2(np.minimum(minus, plus), np.maximum(minus, plus))
     error *= 4.0
     return error

@@ -107,10 +107,12 @@ class Tracks:
     #: against its first (``v_n = s v_0``: ``-1`` for a quaternion loop ending in the other
     #: hemisphere), whose last slope is then ``s`` times its first; ``None``: all open
     seam: Array | None = None
-    #: ``ref`` component-major ``(k, N)`` and the unit stored values ``unit(vr)``, once asked
-    #: for (:meth:`ref_columns`, :meth:`unit_rows`): what the rotation checks reuse
+    #: ``ref`` component-major ``(k, N)``, the unit stored values ``unit(vr)`` and those
+    #: component-major, once asked for (:meth:`ref_columns`, :meth:`unit_rows`,
+    #: :meth:`unit_columns`): what the rotation checks reuse
     refc: Array | None = None
     unitv: Array | None = None
+    unitc: Array | None = None
 
     def rounded(self, x: Array, name: str) -> Array:
         return stored(x, self.dtype, name)
@@ -127,6 +129,12 @@ class Tracks:
         if self.unitv is None:
             self.unitv = unit(self.vr)
         return self.unitv
+
+    def unit_columns(self) -> Array:
+        """:meth:`unit_rows` component-major, ``(k, N)``."""
+        if self.unitc is None:
+            self.unitc = np.ascontiguousarray(self.unit_rows().T)
+        return self.unitc
 
 
 @dataclass

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from ..._lazy import module
 from ..curve import hermite_slopes
-from ..playback import SLERP_STRAIGHT, half_angle, hermite_basis
-from .checks import angle_error_columns, error_of, play
+from ..playback import SLERP_STRAIGHT, hermite_basis
+from .checks import angle_error_columns, dot4, error_of, norm4, play
 from .lsq import c1_slopes
 from .model import Keys, ToleranceError, Tracks
 
@@ -150,8 +150,10 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     u /= (tr.tr.take(b) - ta).take(w)
     np.clip(u, 0.0, 1.0, out=u)
     if angle:
-        unit_rows = tr.unit_rows()
-        played = _slerp_windows(unit_rows[a], unit_rows[b], w, u)
+        unit_columns = tr.unit_columns()
+        p0 = [c.take(a) for c in unit_columns]
+        p1 = [c.take(b) for c in unit_columns]
+        played = _slerp_windows(p0, p1, w, u)
         worst = np.maximum.reduceat(angle_error_columns(played, tr.ref_columns(), s), start)
         if ends is not None:
             worst = np.maximum(worst, np.maximum(ends.take(a), ends.take(b)))
@@ -170,13 +172,18 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     return worst if ends is None else np.maximum(worst, ends.take(a))
 
 
-def _slerp_windows(p0: Array, p1: Array, w: Index, u: Array) -> list[Array]:
-    """:func:`..playback.slerp` of the window ends ``p0[w]``, ``p1[w]`` at ``u``, as its four
-    components: the same arithmetic, with the terms of a window's ends (the sign, the angle
-    ``φ``, ``sin φ``) computed once per window instead of once per sample."""
-    sign = np.where(np.einsum("ij,ij->i", p0, p1) < 0, -1.0, 1.0)[:, None]
-    p1 = p1 * sign
-    phi = 2.0 * half_angle(p0, p1)
+def _slerp_windows(p0: list[Array], p1: list[Array], w: Index, u: Array) -> list[Array]:
+    """:func:`..playback.slerp` of the window ends ``p0[w]``, ``p1[w]`` at ``u``, the ends
+    and the result as four components: the same arithmetic, with the terms of a window's
+    ends (the sign, the angle ``φ``, ``sin φ``) computed once per window instead of once
+    per sample."""
+    sign = np.where(dot4(p0, p1) < 0, -1.0, 1.0)
+    p1 = [c * sign for c in p1]
+    phi = np.arctan2(
+        norm4(*(x - y for x, y in zip(p0, p1, strict=True))),
+        norm4(*(x + y for x, y in zip(p0, p1, strict=True))),
+    )
+    phi *= 2.0  # playback.half_angle, doubled
     s = np.sin(phi)
     straight = s < SLERP_STRAIGHT
     safe = np.where(straight, 1.0, s)
@@ -184,10 +191,10 @@ def _slerp_windows(p0: Array, p1: Array, w: Index, u: Array) -> list[Array]:
     w0 = np.where(straight, 1.0 - u, np.sin((1.0 - u) * phi) / safe)
     w1 = np.where(straight, u, np.sin(u * phi) / safe)
     played = []
-    for c in range(p0.shape[1]):
-        x = p0[:, c].take(w)
+    for x0, x1 in zip(p0, p1, strict=True):
+        x = x0.take(w)
         x *= w0
-        y = p1[:, c].take(w)
+        y = x1.take(w)
         y *= w1
         x += y
         played.append(x)
