@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from ..._lazy import module
 from ..curve import hermite_slopes
-from ..playback import SLERP_STRAIGHT, hermite_basis
+from ..playback import SLERP_STRAIGHT
 from .checks import angle_error_columns, dot4, error_of, norm4, play
 from .lsq import c1_slopes
 from .model import Keys, ToleranceError, Tracks
@@ -75,9 +75,20 @@ def cubic_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     t0 = tr.t[a]
     dt = tr.t[b] - t0
     dtw = dt.take(w)
-    u = (tr.t.take(s) - t0.take(w)) / dtw
-    _, h01, h10, h11 = hermite_basis(u)
-    c0, c1 = h10 * dtw, h11 * dtw
+    u = tr.t.take(s)
+    u -= t0.take(w)
+    u /= dtw
+    # hermite_basis without h00, in place: the same numbers
+    u2 = u * u
+    u3 = u2 * u
+    h01 = 3.0 * u2
+    h01 -= 2.0 * u3
+    c0 = u3 - 2.0 * u2
+    c0 += u
+    c0 *= dtw  # h10 Δ
+    u3 -= u2
+    c1 = u3
+    c1 *= dtw  # h11 Δ
     s00 = np.add.reduceat(c0 * c0, start)
     s01 = np.add.reduceat(c0 * c1, start)
     s11 = np.add.reduceat(c1 * c1, start)
@@ -92,17 +103,24 @@ def cubic_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     for comp in tr.vc:
         va = comp.take(a)
         y = comp.take(s)
-        r = y - va.take(w) - h01 * (comp.take(b) - va).take(w)
+        r = y - va.take(w)
+        d = (comp.take(b) - va).take(w)
+        d *= h01
+        r -= d
         q0 = np.add.reduceat(c0 * r, start)
         q1 = np.add.reduceat(c1 * r, start)
-        x0 = (s11 * q0 - s01 * q1) * inv
-        x1 = (s00 * q1 - s01 * q0) * inv
-        r -= c0 * x0.take(w)
-        r -= c1 * x1.take(w)
+        x = ((s11 * q0 - s01 * q1) * inv).take(w)
+        x *= c0
+        r -= x
+        x = ((s00 * q1 - s01 * q0) * inv).take(w)
+        x *= c1
+        r -= x
         if angle:
-            played.append(y - r)
+            y -= r
+            played.append(y)
         else:
-            total += r * r
+            r *= r
+            total += r
     error = angle_error_columns(played, tr.ref_columns(), s) if angle else np.sqrt(total)
     return np.maximum.reduceat(error, start)
 
