@@ -107,11 +107,9 @@ class Tracks:
     #: against its first (``v_n = s v_0``: ``-1`` for a quaternion loop ending in the other
     #: hemisphere), whose last slope is then ``s`` times its first; ``None``: all open
     seam: Array | None = None
-    #: ``ref`` component-major ``(k, N)``, the unit stored values ``unit(vr)`` and those
-    #: component-major, once asked for (:meth:`ref_columns`, :meth:`unit_rows`,
-    #: :meth:`unit_columns`): what the rotation checks reuse
+    #: ``ref`` and the unit stored values ``unit(vr)``, component-major ``(k, N)``, once
+    #: asked for (:meth:`ref_columns`, :meth:`unit_columns`): what the rotation checks reuse
     refc: Array | None = None
-    unitv: Array | None = None
     unitc: Array | None = None
 
     def rounded(self, x: Array, name: str) -> Array:
@@ -123,17 +121,12 @@ class Tracks:
             self.refc = np.ascontiguousarray(self.ref.T)
         return self.refc
 
-    def unit_rows(self) -> Array:
-        """``unit(vr)``: the stored quaternions as slerp takes them (a row's unit vector does
-        not depend on the others, so ``unit_rows()[a]`` is ``unit(vr[a])``, computed once)."""
-        if self.unitv is None:
-            self.unitv = unit(self.vr)
-        return self.unitv
-
     def unit_columns(self) -> Array:
-        """:meth:`unit_rows` component-major, ``(k, N)``."""
+        """``unit(vr)`` component-major, ``(k, N)``: the stored quaternions as slerp takes
+        them (a row's unit vector does not depend on the others, so its columns at ``a``
+        are ``unit(vr[a])``'s, computed once)."""
         if self.unitc is None:
-            self.unitc = np.ascontiguousarray(self.unit_rows().T)
+            self.unitc = np.ascontiguousarray(unit(self.vr).T)
         return self.unitc
 
 

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from ..._lazy import module
 from ..curve import hermite_slopes
-from ..playback import SLERP_STRAIGHT
+from ..playback import SLERP_STRAIGHT, unit
 from .checks import angle_error_columns, dot4, error_of, norm4, play
 from .lsq import c1_slopes
 from .model import Keys, ToleranceError, Tracks
@@ -141,7 +141,7 @@ def key_error(tr: Tracks) -> Array | None:
         if not (tr.t[ends] == tr.tr[ends]).all():
             tr.key_error = np.zeros(0)
         elif tr.metric != "distance":
-            tr.key_error = error_of(tr.unit_rows(), tr.ref, tr.metric)
+            tr.key_error = error_of(unit(tr.vr), tr.ref, tr.metric)
         else:
             total = np.zeros(tr.t.shape)
             for vrc, vc in zip(tr.vrc, tr.vc, strict=True):
