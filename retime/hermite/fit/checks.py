@@ -25,9 +25,11 @@ from .model import METRICS, Fit, Keys, ToleranceError, Tracks, stored
 np = module("numpy")
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from numpy.typing import ArrayLike, DTypeLike
 
-    from .model import Array, Mask
+    from .model import Array, Index, Mask
 
 
 def rotation_angle(a: ArrayLike, b: ArrayLike) -> Array:
@@ -103,6 +105,46 @@ def error_of(played: Array, ref: Array, metric: str) -> Array:
     return norm(played - ref)
 
 
+def dot4(x: Sequence[Array], y: Sequence[Array]) -> Array:
+    """The dot product of rows of four given one component at a time, summed as
+    ``(x0 y0 + x2 y2) + (x1 y1 + x3 y3)``: the order in which numpy's ``einsum`` sums a row
+    of four (in two interleaved lanes), so that the numbers are those of the row form
+    (``einsum("ij,ij->i")``, :func:`..playback.norm`) to the last bit, as
+    ``tests/test_reduce_speed.py`` checks."""
+    a = x[0] * y[0]
+    a += x[2] * y[2]
+    b = x[1] * y[1]
+    b += x[3] * y[3]
+    a += b
+    return a
+
+
+def norm4(x0: Array, x1: Array, x2: Array, x3: Array) -> Array:
+    """:func:`..playback.norm` of rows ``(x0, x1, x2, x3)`` given one component at a time
+    (the sum of squares in :func:`dot4`'s order)."""
+    x = (x0, x1, x2, x3)
+    a = dot4(x, x)
+    return np.sqrt(a, out=a)
+
+
+def angle_error_columns(played: Sequence[Array], refc: Array, rows: Index | None = None) -> Array:
+    """:func:`error_of` for ``angle`` with the played quaternions as four 1-D components and
+    the reference component-major (``refc`` ``(4, N)``, the samples ``rows`` of it, or all).
+
+    The same arithmetic (normalise, then ``4 atan2(min(|p-q|, |p+q|), max(...))``) without
+    the ``(n, 4)`` gathers and temporaries, which cost several times the arithmetic in numpy.
+    """
+    p0, p1, p2, p3 = played
+    length = norm4(p0, p1, p2, p3)
+    p = [c / length for c in played]
+    q = [c if rows is None else c.take(rows) for c in refc]
+    minus = norm4(*(a - b for a, b in zip(p, q, strict=True)))
+    plus = norm4(*(a + b for a, b in zip(p, q, strict=True)))
+    error = np.arctan2(np.minimum(minus, plus), np.maximum(minus, plus))
+    error *= 4.0
+    return error
+
+
 def interpolate_linear(q0: Array, q1: Array, u: Array, metric: str) -> Array:
     """Straight interpolation, or glTF slerp (shorter way) for ``angle``."""
     if metric != "angle":
@@ -122,7 +164,6 @@ def play(tr: Tracks, keys: Keys, in_s: Array | None, out_s: Array | None, linear
     inside[keys.last[:-1]] = False  # from a track's last key to the next track's first
     if not (gap[inside] > 0).all():
         raise ToleranceError(f"two kept key times are equal once stored as {tr.dtype.name}")
-    vk = tr.vr[keys.idx]
     kf, kl = keys.first[tr.track], keys.last[tr.track]
     j = np.minimum(keys.num, kl - 1)
     j = np.where((tr.t < tk[j]) & (j > kf), j - 1, j)
@@ -133,13 +174,14 @@ def play(tr: Tracks, keys: Keys, in_s: Array | None, out_s: Array | None, linear
         assert in_s is not None and out_s is not None
         a = tr.rounded(in_s, "in_slopes")
         b = tr.rounded(out_s, "out_slopes")
-    if tr.metric == "distance":
+    if tr.metric == "distance" or not linear:
         # one component at a time on 1-D arrays: the same arithmetic as the (N, k) form
-        # below, without its (N, k) gathers and temporaries
+        # below (hermite_rows, error_of), without its (N, k) gathers and temporaries
         if not linear:
             basis = hermite_basis(u)
             c0, c1 = basis[2] * dt, basis[3] * dt
         total = np.zeros(u.shape)
+        played = []
         for c in range(tr.vrc.shape[0]):
             kc = tr.vrc[c].take(keys.idx)
             p0, p1 = kc.take(j), kc.take(j + 1)
@@ -147,20 +189,22 @@ def play(tr: Tracks, keys: Keys, in_s: Array | None, out_s: Array | None, linear
                 p1 -= p0
                 p1 *= u
                 p1 += p0
-                p1 -= tr.vc[c]
             else:
                 p1 *= basis[1]
                 p1 += basis[0] * p0
                 p1 += c0 * b[:, c].take(j)
                 p1 += c1 * a[:, c].take(j + 1)
-                p1 -= tr.vc[c]
+            if tr.metric != "distance":
+                played.append(p1)
+                continue
+            p1 -= tr.vc[c]
             p1 *= p1
             total += p1
+        if played:
+            return angle_error_columns(played, tr.ref_columns())
         return np.sqrt(total, out=total)
-    if linear:
-        played = interpolate_linear(vk[j], vk[j + 1], u, tr.metric)
-    else:
-        played = hermite_rows(vk[j], vk[j + 1], b[j], a[j + 1], u, dt)
+    vk = tr.vr[keys.idx]
+    played = interpolate_linear(vk[j], vk[j + 1], u, tr.metric)
     return error_of(played, tr.ref, tr.metric)
 
 

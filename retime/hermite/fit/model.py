@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..._lazy import module
 from ..interpolation import CUBIC
-from ..playback import as_stored
+from ..playback import as_stored, unit
 
 np = module("numpy")
 
@@ -113,9 +113,27 @@ class Tracks:
     #: against its first (``v_n = s v_0``: ``-1`` for a quaternion loop ending in the other
     #: hemisphere), whose last slope is then ``s`` times its first; ``None``: all open
     seam: Array | None = None
+    #: ``ref`` and the unit stored values ``unit(vr)``, component-major ``(k, N)``, once
+    #: asked for (:meth:`ref_columns`, :meth:`unit_columns`): what the rotation checks reuse
+    refc: Array | None = None
+    unitc: Array | None = None
 
     def rounded(self, x: Array, name: str) -> Array:
         return stored(x, self.dtype, name)
+
+    def ref_columns(self) -> Array:
+        """``ref`` component-major, ``(k, N)``."""
+        if self.refc is None:
+            self.refc = np.ascontiguousarray(self.ref.T)
+        return self.refc
+
+    def unit_columns(self) -> Array:
+        """``unit(vr)`` component-major, ``(k, N)``: the stored quaternions as slerp takes
+        them (a row's unit vector does not depend on the others, so its columns at ``a``
+        are ``unit(vr[a])``'s, computed once)."""
+        if self.unitc is None:
+            self.unitc = np.ascontiguousarray(unit(self.vr).T)
+        return self.unitc
 
 
 @dataclass

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 from ..._lazy import module
 from ..curve import hermite_slopes
-from ..playback import SLERP_STRAIGHT, half_angle, hermite_basis, unit
-from .checks import error_of, play
+from ..playback import SLERP_STRAIGHT, unit
+from .checks import angle_error_columns, dot4, error_of, norm4, play
 from .lsq import c1_slopes
 from .model import Keys, ToleranceError, Tracks
 
@@ -36,6 +36,11 @@ REACH_SHARE = 0.7
 #: at 256 candidates it doubled the window tests of ``reduce_20x3x32000``, at 2,048 it adds
 #: about a fifth (measured with ``benchmarks/reduce_fit.py``).
 LANE_CANDIDATES = 2048
+#: The lane of the LINEAR search: its reach is a few candidates (a key every two or three
+#: frames on dense rotations), so a lane of 2,048 takes a Python step per key for about a
+#: thousand keys, each on a few hundred tiny windows; lanes of 256 meet as soon, and took
+#: 40 % less CPU on ``reduce_20x3x32000``'s rotations (``benchmarks/reduce_fit.py``).
+LINEAR_LANE_CANDIDATES = 256
 
 
 def windows(a: Index, b: Index) -> tuple[Index, Index, Index]:
@@ -70,9 +75,20 @@ def cubic_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     t0 = tr.t[a]
     dt = tr.t[b] - t0
     dtw = dt.take(w)
-    u = (tr.t.take(s) - t0.take(w)) / dtw
-    _, h01, h10, h11 = hermite_basis(u)
-    c0, c1 = h10 * dtw, h11 * dtw
+    u = tr.t.take(s)
+    u -= t0.take(w)
+    u /= dtw
+    # hermite_basis without h00, in place: the same numbers
+    u2 = u * u
+    u3 = u2 * u
+    h01 = 3.0 * u2
+    h01 -= 2.0 * u3
+    c0 = u3 - 2.0 * u2
+    c0 += u
+    c0 *= dtw  # h10 Δ
+    u3 -= u2
+    c1 = u3
+    c1 *= dtw  # h11 Δ
     s00 = np.add.reduceat(c0 * c0, start)
     s01 = np.add.reduceat(c0 * c1, start)
     s11 = np.add.reduceat(c1 * c1, start)
@@ -87,18 +103,25 @@ def cubic_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     for comp in tr.vc:
         va = comp.take(a)
         y = comp.take(s)
-        r = y - va.take(w) - h01 * (comp.take(b) - va).take(w)
+        r = y - va.take(w)
+        d = (comp.take(b) - va).take(w)
+        d *= h01
+        r -= d
         q0 = np.add.reduceat(c0 * r, start)
         q1 = np.add.reduceat(c1 * r, start)
-        x0 = (s11 * q0 - s01 * q1) * inv
-        x1 = (s00 * q1 - s01 * q0) * inv
-        r -= c0 * x0.take(w)
-        r -= c1 * x1.take(w)
+        x = ((s11 * q0 - s01 * q1) * inv).take(w)
+        x *= c0
+        r -= x
+        x = ((s00 * q1 - s01 * q0) * inv).take(w)
+        x *= c1
+        r -= x
         if angle:
-            played.append(y - r)
+            y -= r
+            played.append(y)
         else:
-            total += r * r
-    error = error_of(np.stack(played, axis=1), tr.ref[s], "angle") if angle else np.sqrt(total)
+            r *= r
+            total += r
+    error = angle_error_columns(played, tr.ref_columns(), s) if angle else np.sqrt(total)
     return np.maximum.reduceat(error, start)
 
 
@@ -145,8 +168,11 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     u /= (tr.tr.take(b) - ta).take(w)
     np.clip(u, 0.0, 1.0, out=u)
     if angle:
-        played = _slerp_windows(unit(tr.vr[a]), unit(tr.vr[b]), w, u)
-        worst = np.maximum.reduceat(error_of(played, tr.ref[s], tr.metric), start)
+        unit_columns = tr.unit_columns()
+        p0 = [c.take(a) for c in unit_columns]
+        p1 = [c.take(b) for c in unit_columns]
+        played = _slerp_windows(p0, p1, w, u)
+        worst = np.maximum.reduceat(angle_error_columns(played, tr.ref_columns(), s), start)
         if ends is not None:
             worst = np.maximum(worst, np.maximum(ends.take(a), ends.take(b)))
         return worst
@@ -164,20 +190,33 @@ def linear_window_error(tr: Tracks, a: Index, b: Index) -> Array:
     return worst if ends is None else np.maximum(worst, ends.take(a))
 
 
-def _slerp_windows(p0: Array, p1: Array, w: Index, u: Array) -> Array:
-    """:func:`..playback.slerp` of the window ends ``p0[w]``, ``p1[w]`` at ``u``: the same
-    arithmetic, with the terms of a window's ends (the sign, the angle ``φ``, ``sin φ``)
-    computed once per window instead of once per sample."""
-    sign = np.where(np.einsum("ij,ij->i", p0, p1) < 0, -1.0, 1.0)[:, None]
-    p1 = p1 * sign
-    phi = 2.0 * half_angle(p0, p1)
+def _slerp_windows(p0: list[Array], p1: list[Array], w: Index, u: Array) -> list[Array]:
+    """:func:`..playback.slerp` of the window ends ``p0[w]``, ``p1[w]`` at ``u``, the ends
+    and the result as four components: the same arithmetic, with the terms of a window's
+    ends (the sign, the angle ``φ``, ``sin φ``) computed once per window instead of once
+    per sample."""
+    sign = np.where(dot4(p0, p1) < 0, -1.0, 1.0)
+    p1 = [c * sign for c in p1]
+    phi = np.arctan2(
+        norm4(*(x - y for x, y in zip(p0, p1, strict=True))),
+        norm4(*(x + y for x, y in zip(p0, p1, strict=True))),
+    )
+    phi *= 2.0  # playback.half_angle, doubled
     s = np.sin(phi)
     straight = s < SLERP_STRAIGHT
     safe = np.where(straight, 1.0, s)
     phi, safe, straight = phi.take(w), safe.take(w), straight.take(w)
     w0 = np.where(straight, 1.0 - u, np.sin((1.0 - u) * phi) / safe)
     w1 = np.where(straight, u, np.sin(u * phi) / safe)
-    return w0[:, None] * p0[w] + w1[:, None] * p1[w]
+    played = []
+    for x0, x1 in zip(p0, p1, strict=True):
+        x = x0.take(w)
+        x *= w0
+        y = x1.take(w)
+        y *= w1
+        x += y
+        played.append(x)
+    return played
 
 
 def greedy(
@@ -185,6 +224,7 @@ def greedy(
     window_error: Callable[[Tracks, Index, Index], Array],
     tol: float,
     free: int,
+    lane: int,
 ) -> Mask:
     """Keys by greedy farthest reach over the candidates, every track at once.
 
@@ -200,7 +240,7 @@ def greedy(
 
     The search is a walk over states ``(key, previous reach)``, each of which decides all
     that follows; one walk per track would take a Python step per key of the longest
-    track. So every track's candidates are cut into lanes of :data:`LANE_CANDIDATES`, and
+    track. So every track's candidates are cut into lanes of ``lane`` candidates, and
     all lanes of all tracks walk in lock step (one window per lane a round): first each from
     its own start over its own candidates, marking the states it passes; then each on from
     its first state beyond them until it reaches a state the lane of those candidates
@@ -230,12 +270,12 @@ def greedy(
     else:
         stop = pos
         known = free
-    # lanes: every track's candidates cut into runs of LANE_CANDIDATES, each searched from
-    # its own start at the same time (see the docstring)
+    # lanes: every track's candidates cut into runs of ``lane``, each searched from its own
+    # start at the same time (see the docstring)
     length = clast - cfirst + 1
-    per_track = np.maximum(1, length // LANE_CANDIDATES)
+    per_track = np.maximum(1, length // lane)
     lane_track = np.repeat(np.arange(cfirst.size), per_track)
-    lane_start = cfirst[lane_track] + LANE_CANDIDATES * (
+    lane_start = cfirst[lane_track] + lane * (
         np.arange(lane_track.size) - np.repeat(np.cumsum(per_track) - per_track, per_track)
     )
     lane_limit = np.append(lane_start[1:], 0)
@@ -261,9 +301,9 @@ def greedy(
     exit_at = steps.exit_at
     first_lane = np.flatnonzero(np.append(True, lane_track[1:] != lane_track[:-1]))
     entry[first_lane] = -1
-    for lane in range(lanes.size):
-        x = exit_at[lane]
-        if entry[lane] < m and x >= 0:
+    for k in range(lanes.size):
+        x = exit_at[k]
+        if entry[k] < m and x >= 0:
             entry[lane_of[x]] = x
     lane, after, runs_from, runs_to = steps.records()
     keep = after > entry[lane]
@@ -514,7 +554,7 @@ def _no_slopes(tr: Tracks, keys: Keys) -> tuple[None, None]:
 
 
 def _hermite_start(tr: Tracks) -> Mask:
-    return greedy(tr, cubic_window_error, REACH_SHARE * tr.tol, free=3)
+    return greedy(tr, cubic_window_error, REACH_SHARE * tr.tol, free=3, lane=LANE_CANDIDATES)
 
 
 def _hermite_finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
@@ -522,7 +562,7 @@ def _hermite_finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
 
 
 def _linear_start(tr: Tracks) -> Mask:
-    return greedy(tr, linear_window_error, tr.tol, free=1)
+    return greedy(tr, linear_window_error, tr.tol, free=1, lane=LINEAR_LANE_CANDIDATES)
 
 
 def _linear_finish(tr: Tracks, is_key: Mask, budget: Index | None) -> Refined:
