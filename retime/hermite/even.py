@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from .._lazy import module
 from ._checks import as_keys
 from .curve import DEFAULT_RULE, hermite_slopes
+from .loops import closed
 from .playback import hermite_basis_derivative, vector_angle
 from .rules import _SQUARES_SAFE, chord_length
 
@@ -475,3 +476,27 @@ def chord_turns(values: ArrayLike) -> Array:
     b = np.take_along_axis(unit, np.clip(after, 0, n - 2)[..., None], axis=-2)
     angle = vector_angle(a, b)
     return np.where(ok, angle, 0.0)
+
+
+def even_closed(
+    times: ArrayLike,
+    values: ArrayLike,
+    closing: ArrayLike,
+    *,
+    held: ArrayLike | None = None,
+    **tangents: Any,
+) -> Evening:
+    """:func:`even_times` of loops whose closing key is implied, one
+    ``closing`` interval after the last (:func:`closed`): the speed is measured with the
+    seam's tangents, as the loop with that key plays, and the key times come back without
+    it. The last key keeps its time as the first does (and the ``held`` keys), so the clip
+    keeps its span and its period; the seam interval is one a player never plays as motion
+    (three.js goes from the last key to the first in no time), so there is no time to move
+    across it."""
+    t, v = closed(np.asarray(times, dtype=np.float64), np.asarray(values), closing)
+    mask = np.zeros(t.shape, dtype=bool)
+    if held is not None:
+        mask[..., :-1] = np.broadcast_to(np.asarray(held, dtype=bool), t[..., :-1].shape)
+    mask[..., -2] = True
+    found = even_times(t, v, held=mask, cyclic=True, **tangents)
+    return Evening(found.times[..., :-1], found.iterations, found.converged, found.change)

@@ -20,7 +20,7 @@ Everything here is pure numpy on keys ``(..., n)`` and ``(..., n, k)``, as in ``
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from .._lazy import module
 
@@ -28,8 +28,6 @@ np = module("numpy")
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
-
-    from .even import Evening
 
     Array = NDArray[np.float64]
 
@@ -71,29 +69,3 @@ def closed(times: Array, values: Array, interval: ArrayLike) -> tuple[Array, Arr
     v = np.asarray(values, dtype=np.float64)
     end = t[..., -1:] + np.asarray(interval, dtype=np.float64)[..., None]
     return np.concatenate([t, end], axis=-1), np.concatenate([v, v[..., :1, :]], axis=-2)
-
-
-def even_closed(
-    times: ArrayLike,
-    values: ArrayLike,
-    closing: ArrayLike,
-    *,
-    held: ArrayLike | None = None,
-    **tangents: Any,
-) -> Evening:
-    """:func:`retime.hermite.even.even_times` of loops whose closing key is implied, one
-    ``closing`` interval after the last (:func:`closed`): the speed is measured with the
-    seam's tangents, as the loop with that key plays, and the key times come back without
-    it. The last key keeps its time as the first does (and the ``held`` keys), so the clip
-    keeps its span and its period; the seam interval is one a player never plays as motion
-    (three.js goes from the last key to the first in no time), so there is no time to move
-    across it."""
-    from .even import Evening, even_times  # even imports this module's siblings
-
-    t, v = closed(np.asarray(times, dtype=np.float64), np.asarray(values), closing)
-    mask = np.zeros(t.shape, dtype=bool)
-    if held is not None:
-        mask[..., :-1] = np.broadcast_to(np.asarray(held, dtype=bool), t[..., :-1].shape)
-    mask[..., -2] = True
-    found = even_times(t, v, held=mask, cyclic=True, **tangents)
-    return Evening(found.times[..., :-1], found.iterations, found.converged, found.change)

@@ -37,11 +37,11 @@ from ..hermite.even import (
     Evening,
     chord_turns,
     derivative_planes,
+    even_closed,
     segment_derivatives,
     snap_times,
 )
 from ..hermite.even import even_times as solve
-from ..hermite.loops import even_closed
 from ..hermite.playback import as_stored, hermite_basis_derivative
 from ..hermite.warp import Keys, TimeWarp, deviation, warp_keys
 from ..options import LED_SCOPES, EvenOptions
@@ -354,7 +354,7 @@ def _solve(
 ) -> list[Evening | str]:
     """:func:`retime.hermite.even.even_times` of tracks of one shape, together (``cyclic``:
     loops' leads, whose seam is a key like the others; ``closing``: with it, their seam
-    intervals where their closing keys are implied, :func:`retime.hermite.loops.even_closed`);
+    intervals where their closing keys are implied, :func:`retime.hermite.even.even_closed`);
     a track whose keys cannot be evened (too close for their magnitude) gets the reason
     instead."""
     kw: dict[str, Any] = {

@@ -30,8 +30,7 @@ from numpy.typing import ArrayLike
 
 from .._lazy import module
 from ..hermite import RULES, hermite_slopes
-from ..hermite.even import EVEN_CONTINUITY, EVEN_ENDS, even_times
-from ..hermite.loops import even_closed
+from ..hermite.even import EVEN_CONTINUITY, EVEN_ENDS, even_closed, even_times
 from ..measures.curve import EVEN, REFERENCE, RULE, SMOOTH, Array, Curve, file_curve, hermite_coeffs
 from ..options import SmoothOptions
 from ..track import Track
