@@ -4,7 +4,8 @@
 
 On Blender's sampled exports (``fixtures/blender/*_sampled.glb``: a cube, a camera and its
 target, a 3-bone armature, the 32-bone rig of ``make_rig.py``) and CesiumMan, this runs
-``retime reduce --interpolation linear`` (default tolerances: 0.1 mm, 0.05°, 1e-4 scale) and
+``retime reduce --interpolation linear --error local`` (per-channel tolerances, the errors
+this measures: 0.1 mm, 0.05°, 1e-4 scale by default) and
 ``gltf-transform resample`` (its default ``--tolerance 1e-4``, per component), both of which
 write LINEAR keys, and measures each output's
 
@@ -51,6 +52,8 @@ TOOLS = {
         "-q",
         "--interpolation",
         "linear",
+        "--error",
+        "local",  # per-channel tolerances: the errors measured here, resample's kind
     ],
     "gltf-transform resample": lambda i, o: [
         str(BIN / "gltf-transform"),

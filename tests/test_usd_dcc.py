@@ -526,6 +526,7 @@ def test_reduce_leaves_joints_alone_and_reduces_translate_ops(tmp_path, output, 
     Blender's Bezier curves need every frame's linear sample at 0.1 mm and 0.05°); a
     translate op (and a scale op) is reduced either way."""
     looser = ("--tolerance", "0.01", "--angle-tolerance", "1") if output == "spline" else ()
+    looser = ("--error", "local", *looser)
     proc = retime(
         "reduce",
         BLENDER / "armature.usda",

@@ -231,13 +231,17 @@ def test_reduce_writes_every_array_at_the_fewest_shared_times(tmp_path):
 
 
 def test_blender_armature_comes_back_with_fewer_shared_samples_within_tolerance(tmp_path):
-    """Blender's USD armature (three joints, Bezier keys sampled at each of 61 frames): at
-    1 cm and 1 degree its joints share 32 samples (the authored keys are at 16 distinct
-    frames; between them the Bezier curves bend, which linear samples must follow), and pxr
-    plays every joint within the tolerances at every quarter frame. At the default 0.1 mm
-    and 0.05 degrees every frame is needed: the joints are kept, already sparse."""
+    """Blender's USD armature (three joints, Bezier keys sampled at each of 61 frames): at 1 cm and
+    1 degree per channel (``--error local``) its joints share 32 samples (the authored keys
+    are at 16 distinct frames; between them the Bezier curves bend, which linear samples
+    must follow), and pxr plays every joint within the tolerances at every quarter frame. At
+    the default 0.1 mm and 0.05 degrees every frame is needed: the joints are kept, already
+    sparse."""
     out = tmp_path / "a.usda"
-    result = reduce_json(ARMATURE, out, "--tolerance", "0.01", "--angle-tolerance", "1")
+    per_channel = ("--error", "local")
+    result = reduce_json(
+        ARMATURE, out, *per_channel, "--tolerance", "0.01", "--angle-tolerance", "1"
+    )
     joints = [t for t in result["changed"] if t["target"].startswith(ANIM + "[")]
     assert len(joints) == 6
     (count,) = {t["outcome"]["keys_after"] for t in joints}
@@ -259,7 +263,7 @@ def test_blender_armature_comes_back_with_fewer_shared_samples_within_tolerance(
         worst_t = max(worst_t, float(np.linalg.norm(t1 - t0, axis=-1).max()))
         worst_r = max(worst_r, float(angle_between(r0, r1).max()))
     assert worst_t <= 0.01 * (1 + 1e-6) and worst_r <= 1.0 + 1e-3
-    kept = reduce_json(ARMATURE, tmp_path / "b.usda", "--dry-run")
+    kept = reduce_json(ARMATURE, tmp_path / "b.usda", *per_channel, "--dry-run")
     reasons = [t["reason"] for t in kept["unchanged"] if t["target"].startswith(ANIM + "[")]
     assert len(reasons) == 6 and all("no fewer shared samples" in r for r in reasons)
 
@@ -417,13 +421,13 @@ def test_fewer_samples_as_the_tolerance_grows():
 
 
 def test_blender_walk_joints_come_back_at_their_authored_frames(tmp_path):
-    """Blender's USD walk (every bone keyed at frames 1, 7, 13, 19 and 25, sampled at every
-    frame): within 5 degrees and 5 cm its joints come back at exactly those five frames, the
-    first and last samples equal (the cycle closes), and pxr plays every joint within the
-    tolerance at every quarter frame."""
+    """Blender's USD walk (every bone keyed at frames 1, 7, 13, 19 and 25, sampled at every frame):
+    within 5 degrees and 5 cm per channel its joints come back at exactly those five frames,
+    the first and last samples equal (the cycle closes), and pxr plays every joint within
+    the tolerance at every quarter frame."""
     src = BLENDER / "walk.usda"
     out = tmp_path / "walk.usda"
-    reduce_json(src, out, "--tolerance", "0.05", "--angle-tolerance", "5")
+    reduce_json(src, out, "--error", "local", "--tolerance", "0.05", "--angle-tolerance", "5")
     stage = Usd.Stage.Open(str(out))
     anim = "/root/Walker/Walker/Walk"
     rotations = stage.GetPrimAtPath(anim).GetAttribute("rotations")
