@@ -23,7 +23,9 @@ Blender.
 
 from __future__ import annotations
 
+import base64
 import json
+import struct
 import subprocess
 import sys
 import zipfile
@@ -51,12 +53,21 @@ FPS = 24.0  # Blender's default scene rate, which the importer maps seconds to f
 FRAMES = np.arange(0.0, 61.0 + 1e-9, 0.25)
 
 SPARSE = ("object_sparse", "camera_sparse", "armature_sparse")
-REDUCED = {
-    "object_reduced": BLENDER_FIXTURES / "object_sampled.glb",
-    "armature_reduced": BLENDER_FIXTURES / "armature_sampled.glb",
-    "cesium_reduced": CESIUM_GLB,
-    "morph_reduced": MODELS / "AnimatedMorphCube" / "glTF-Binary" / "AnimatedMorphCube.glb",
+#: ``retime reduce`` (its defaults, then the arguments given) of each file.
+REDUCED: dict[str, tuple[Path, tuple[str, ...]]] = {
+    "object_reduced": (BLENDER_FIXTURES / "object_sampled.glb", ()),
+    "armature_reduced": (BLENDER_FIXTURES / "armature_sampled.glb", ()),
+    # per channel, the rig's Root and Mid rotations are int16 cubic keys (its Tip int16 LINEAR)
+    "armature_local": (BLENDER_FIXTURES / "armature_sampled.glb", ("--error", "local")),
+    "cesium_reduced": (CESIUM_GLB, ()),
+    "morph_reduced": (
+        MODELS / "AnimatedMorphCube" / "glTF-Binary" / "AnimatedMorphCube.glb",
+        (),
+    ),
 }
+#: The reduced files whose rotations must include normalized int16 CUBICSPLINE samplers (the
+#: default ``--rotations int16``), whose tangents the add-on must dequantize (``c / 32767``).
+INT16_CUBIC = ("armature_local", "cesium_reduced")
 #: LINEAR rotations only: Blender blends quaternions linearly, glTF (and three.js) slerps.
 LINEAR = {"cesium_linear": CESIUM_GLB}
 CASES = (*SPARSE, *REDUCED, *LINEAR)
@@ -70,10 +81,10 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Blender's sparse exports as they are and ``retime reduce`` of the sampled files."""
     out = tmp_path_factory.mktemp("reduced")
     found = {name: BLENDER_FIXTURES / f"{name}.glb" for name in SPARSE}
-    for name, src in REDUCED.items():
+    for name, (src, args) in REDUCED.items():
         found[name] = out / f"{name}.glb"
         run = subprocess.run(
-            [sys.executable, "-m", "retime", "reduce", str(src), "-o", str(found[name])],
+            [sys.executable, "-m", "retime", "reduce", str(src), "-o", str(found[name]), *args],
             capture_output=True,
             text=True,
             cwd=ROOT,
@@ -82,7 +93,27 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         assert run.returncode == 0, run.stderr
     for name, path in found.items():
         assert cubic_samplers(str(path)), f"{name}: no CUBICSPLINE sampler to test"
+    for name in INT16_CUBIC:
+        assert int16_cubic_rotations(found[name]), f"{name}: no int16 CUBICSPLINE rotation"
     return {**found, **LINEAR}
+
+
+def int16_cubic_rotations(path: Path) -> int:
+    """How many rotation channels of ``path`` are CUBICSPLINE samplers whose output is
+    normalized SHORT (glTF 2.0, 3.11: rotations may be stored as normalized integers)."""
+    doc = pygltflib.GLTF2().load(str(path))
+    found = 0
+    for anim in doc.animations:
+        for channel in anim.channels:
+            sampler = anim.samplers[channel.sampler]
+            output = doc.accessors[sampler.output]
+            found += (
+                channel.target.path == "rotation"
+                and sampler.interpolation == "CUBICSPLINE"
+                and output.componentType == pygltflib.SHORT
+                and bool(output.normalized)
+            )
+    return found
 
 
 @pytest.fixture(scope="module")
@@ -481,3 +512,66 @@ def test_reader_decodes_normalized_and_sparse_accessors():
     )
     want[where.astype(int)] = new.reshape(-1, 3)
     np.testing.assert_array_equal(np.asarray(Reader(str(sparse)).accessor(1)), want)
+
+
+def test_reader_dequantizes_reduce_int16_rotations(tmp_path):
+    """``retime reduce``'s int16 rotations (normalized SHORT, tangents included) read as the
+    spec's ``max(c / 32767, -1)`` (glTF 2.0, 3.11), not as raw integers 32767x too large."""
+    out = tmp_path / "cesium.glb"
+    run = subprocess.run(
+        [sys.executable, "-m", "retime", "reduce", str(CESIUM_GLB), "-o", str(out), "-q"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr
+    gltf = pygltflib.GLTF2().load(str(out))
+    blob = gltf.binary_blob()
+    found = cubic_samplers(str(out))
+    checked = 0
+    for (a, s), sampler in found.items():
+        acc = gltf.accessors[gltf.animations[a].samplers[s].output]
+        if acc.componentType != pygltflib.SHORT:
+            continue
+        assert acc.normalized and acc.type == "VEC4"
+        view = gltf.bufferViews[acc.bufferView]
+        stride = view.byteStride or 8
+        start = view.byteOffset + (acc.byteOffset or 0)
+        raw = np.stack(
+            [np.frombuffer(blob, "<i2", 4, start + i * stride) for i in range(acc.count)]
+        ).reshape(-1, 3, 4)
+        want = np.maximum(raw / 32767.0, -1.0)
+        np.testing.assert_array_equal(sampler.in_tangents, want[:, 0])
+        np.testing.assert_array_equal(sampler.values, want[:, 1])
+        np.testing.assert_array_equal(sampler.out_tangents, want[:, 2])
+        assert np.allclose(np.linalg.norm(sampler.values, axis=1), 1.0, atol=1e-4)
+        checked += 1
+    assert checked
+
+
+def test_reader_clamps_the_most_negative_short(tmp_path):
+    """-32768 and -32767 both read as -1 (the spec's ``max(c / 32767, -1)``)."""
+    data = struct.pack("<4h", -32768, -32767, 0, 32767)
+    doc = {
+        "asset": {"version": "2.0"},
+        "buffers": [
+            {
+                "byteLength": len(data),
+                "uri": "data:application/octet-stream;base64," + base64.b64encode(data).decode(),
+            }
+        ],
+        "bufferViews": [{"buffer": 0, "byteLength": len(data)}],
+        "accessors": [
+            {
+                "bufferView": 0,
+                "componentType": 5122,
+                "normalized": True,
+                "count": 1,
+                "type": "VEC4",
+            }
+        ],
+    }
+    path = tmp_path / "short.gltf"
+    path.write_text(json.dumps(doc))
+    assert Reader(str(path)).accessor(0) == [[-1.0, -1.0, 0.0, 1.0]]
