@@ -41,6 +41,27 @@ RUNS = {
         "0.03",
     ],
     "retime --tolerance 0.1 --shell 10 (Fox in its units)": ["--tolerance", "0.1", "--shell", "10"],
+    "retime --tolerance 0.03 --shell 10 (Fox: the default read as centimetres)": [
+        "--tolerance",
+        "0.03",
+        "--shell",
+        "10",
+    ],
+    "retime --tolerance 0.0783 --shell 7.83 (Fox: ozz's budget scaled as the default is)": [
+        "--tolerance",
+        "0.0783",
+        "--shell",
+        "7.83",
+    ],
+    "retime --tolerance 6e-4 (armature: its Root's share leaves room for int16)": [
+        "--tolerance",
+        "6e-4",
+    ],
+}
+
+#: The runs made on one asset only: the label's asset.
+ONLY = {label: "Fox" for label in RUNS if "Fox" in label} | {
+    label: "armature" for label in RUNS if "armature:" in label
 }
 
 #: The peers' rows of results.json shown beside retime's.
@@ -83,7 +104,7 @@ def main() -> None:
             src = Path(path)
             found[name] = {}
             for label, options in RUNS.items():
-                if "Fox" in label and name != "Fox":
+                if ONLY.get(label, name) != name:
                     continue
                 out = Path(work) / f"{name}-{len(found[name])}.glb"
                 run(args.retime, src, options, out)
