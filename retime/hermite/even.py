@@ -52,6 +52,13 @@ EVEN_CONTINUITY = "velocity"
 TOLERANCE = 1e-12
 MAX_ITERATIONS = 100
 
+#: Where the file's intervals differ from those in proportion to the chord lengths by more
+#: than this share (of the chord's interval) somewhere in a track, :func:`even_times` starts
+#: from the chord-proportional times instead of the file's: nearer the fixed point (on the
+#: benchmark paths one iteration of five fewer). Times already near even start from
+#: themselves, so that an even track settles in its first iteration, unchanged.
+NEAR_CHORDS = 0.05
+
 #: The least duration of a segment, as a share of the mean segment duration of its stretch
 #: (``D / m`` for ``m`` segments). A segment that does not move (a repeated value) would get
 #: no time at all; it gets this much, and the moving segments share the rest in proportion to
@@ -326,6 +333,22 @@ def _times_from(t: Array, durations: Array, stretches: _Stretches) -> Array:
     return np.where(stretches.still, t, cum) if stretches.any_still else cum
 
 
+def _start(t: Array, v: Array, stretches: _Stretches) -> Array:
+    """The times :func:`even_times` iterates from: per track the file's where its intervals
+    are within :data:`NEAR_CHORDS` of the chord-proportional ones, else those (the
+    durations :func:`_shares` gives the chord lengths ``|P_{i+1} - P_i|``, floors and held
+    keys as in every iteration). The chords are the arc lengths of the polyline, which the
+    curve's arc lengths approach as the keys get denser."""
+    current = np.diff(t, axis=1).ravel()
+    guess = _shares(chord_length(np.diff(v, axis=1)).ravel(), current, stretches)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        apart = (np.abs(current - guess) / guess).reshape(t.shape[0], -1)
+    near = ~(apart.max(axis=1) > NEAR_CHORDS)  # nan (a still stretch): kept
+    if near.all():
+        return t
+    return np.where(near[:, None], t, _times_from(t, guess, stretches))
+
+
 def even_times(
     times: ArrayLike,
     values: ArrayLike,
@@ -386,6 +409,7 @@ def even_times(
     change = np.full(tracks, np.inf)
     active = np.ones(tracks, dtype=bool)  # a track stops where it settles: alone or not alike
     lengths = np.zeros((tracks, n - 1))
+    t2 = _start(t2, v2, stretches)
     for step in range(1, max_iterations + 1):
         # only the tracks still moving are measured; a settled track's lengths are not used
         on = np.flatnonzero(active)
