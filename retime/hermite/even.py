@@ -72,6 +72,19 @@ MIN_SHARE = 0.01
 GAUSS_POINTS = 8
 GAUSS_PIECES = 4
 
+#: The pieces of the quadrature of the first iterations of :func:`even_times` (half the
+#: evaluations: on the benchmark paths within 5e-11 of the full rule's length, against
+#: 4e-8 with one piece). They only bring the times near the fixed point: a track settles
+#: only on an iteration measured with the full rule, so the times returned are the full
+#: rule's fixed point to the tolerance whatever the coarse rule's error, which can only
+#: cost iterations.
+COARSE_PIECES = 2
+
+#: A track goes on to the full rule when an iteration with the coarse one changes no
+#: interval by more than this many times the tolerance: the next change is then about a
+#: 25th of that on smooth paths (the plain iteration's rate), within the tolerance.
+COARSE_UNTIL = 30.0
+
 #: Segment evaluations (segments x quadrature nodes) per block in :func:`segment_lengths`:
 #: whole tracks, or a long track's segments a block at a time (bounds the temporaries).
 BLOCK = 1 << 17
@@ -103,12 +116,13 @@ class Evening(NamedTuple):
     change: Array
 
 
-def _gauss() -> tuple[Array, Array]:
-    """Nodes ``u`` in (0, 1) and weights summing to 1 of the composite Gauss-Legendre rule."""
+def _gauss(count: int = GAUSS_PIECES) -> tuple[Array, Array]:
+    """Nodes ``u`` in (0, 1) and weights summing to 1 of the composite Gauss-Legendre rule
+    (:data:`GAUSS_POINTS` nodes on each of ``count`` equal pieces)."""
     x, w = np.polynomial.legendre.leggauss(GAUSS_POINTS)
-    pieces = np.arange(GAUSS_PIECES)[:, None]
-    u = ((pieces + (x + 1.0) / 2.0) / GAUSS_PIECES).ravel()
-    return u, np.tile(w / (2.0 * GAUSS_PIECES), GAUSS_PIECES)
+    pieces = np.arange(count)[:, None]
+    u = ((pieces + (x + 1.0) / 2.0) / count).ravel()
+    return u, np.tile(w / (2.0 * count), count)
 
 
 def segment_derivatives(
@@ -198,14 +212,16 @@ def plane_lengths(planes: list[Array], scratch: Array | None = None) -> Array:
     return length
 
 
-def segment_lengths(times: Array, values: Array, in_slopes: Array, out_slopes: Array) -> Array:
+def segment_lengths(
+    times: Array, values: Array, in_slopes: Array, out_slopes: Array, pieces: int = GAUSS_PIECES
+) -> Array:
     """Arc length of every segment of keyed Hermite tracks, ``(..., n - 1)``:
     ``L_i = ∫_0^1 |dP/du| du`` (:func:`segment_derivatives`) by composite Gauss-Legendre
-    quadrature. Arrays as checked by the callers: ``times`` ``(..., n)``, the others
-    ``(..., n, k)``; a block of tracks at a time, to bound the temporaries (arrays made once
-    and used for every block).
+    quadrature (``pieces`` of :data:`GAUSS_POINTS` nodes). Arrays as checked by the callers:
+    ``times`` ``(..., n)``, the others ``(..., n, k)``; a block of tracks at a time, to bound
+    the temporaries (arrays made once and used for every block).
     """
-    u, w = _gauss()
+    u, w = _gauss(pieces)
     basis = np.stack(hermite_basis_derivative(u)[1:])
     n, k = values.shape[-2:]
     t2, v2 = times.reshape(-1, n), values.reshape(-1, n, k)
@@ -333,20 +349,21 @@ def _times_from(t: Array, durations: Array, stretches: _Stretches) -> Array:
     return np.where(stretches.still, t, cum) if stretches.any_still else cum
 
 
-def _start(t: Array, v: Array, stretches: _Stretches) -> Array:
+def _start(t: Array, v: Array, stretches: _Stretches) -> tuple[Array, NDArray[np.bool_]]:
     """The times :func:`even_times` iterates from: per track the file's where its intervals
     are within :data:`NEAR_CHORDS` of the chord-proportional ones, else those (the
     durations :func:`_shares` gives the chord lengths ``|P_{i+1} - P_i|``, floors and held
-    keys as in every iteration). The chords are the arc lengths of the polyline, which the
-    curve's arc lengths approach as the keys get denser."""
+    keys as in every iteration), and which tracks start from their own times. The chords
+    are the arc lengths of the polyline, which the curve's arc lengths approach as the keys
+    get denser."""
     current = np.diff(t, axis=1).ravel()
     guess = _shares(chord_length(np.diff(v, axis=1)).ravel(), current, stretches)
     with np.errstate(invalid="ignore", divide="ignore"):
         apart = (np.abs(current - guess) / guess).reshape(t.shape[0], -1)
     near = ~(apart.max(axis=1) > NEAR_CHORDS)  # nan (a still stretch): kept
     if near.all():
-        return t
-    return np.where(near[:, None], t, _times_from(t, guess, stretches))
+        return t, near
+    return np.where(near[:, None], t, _times_from(t, guess, stretches)), near
 
 
 def even_times(
@@ -409,14 +426,24 @@ def even_times(
     change = np.full(tracks, np.inf)
     active = np.ones(tracks, dtype=bool)  # a track stops where it settles: alone or not alike
     lengths = np.zeros((tracks, n - 1))
-    t2 = _start(t2, v2, stretches)
+    # a track starting from its own times is measured with the full quadrature from the
+    # first iteration on (an even track settles at once, to the times it has); the others
+    # from when the coarse one brought them near the fixed point
+    t2, full = _start(t2, v2, stretches)
     for step in range(1, max_iterations + 1):
         # only the tracks still moving are measured; a settled track's lengths are not used
         on = np.flatnonzero(active)
         in_s, out_s = hermite_slopes(
             t2[on], v2[on], rule=rule, ends=ends, continuity=continuity, cyclic=cyclic
         )
-        lengths[on] = segment_lengths(t2[on], v2[on], in_s, out_s)
+        for is_full, pieces in ((False, COARSE_PIECES), (True, GAUSS_PIECES)):
+            here = full[on] == is_full
+            if here.all():
+                lengths[on] = segment_lengths(t2[on], v2[on], in_s, out_s, pieces)
+            elif here.any():
+                rows = on[here]
+                lengths[rows] = segment_lengths(t2[rows], v2[rows], in_s[here], out_s[here], pieces)
+        measured_full = full.copy()
         current = np.diff(t2, axis=1).ravel()
         durations = _shares(lengths.ravel(), current, stretches)
         moved = np.abs(durations - current) / stretches.duration
@@ -424,7 +451,10 @@ def even_times(
         moved = np.where(moved <= stretches.resolution, 0.0, moved).reshape(tracks, n - 1)
         change = np.where(active, moved.max(axis=1), change)
         t2 = np.where(active[:, None], _times_from(t2, durations, stretches), t2)
-        settled = active & (change <= tolerance)
+        # only an iteration measured with the full quadrature settles a track
+        settled = active & (change <= tolerance) & measured_full
+        full |= active & (change <= COARSE_UNTIL * tolerance)
+        full |= step >= max_iterations // 2  # one that settles slowly: the rest full
         iterations[settled] = step
         active &= ~settled
         if not active.any():
@@ -435,7 +465,7 @@ def even_times(
     return Evening(
         t2.reshape(t.shape),
         iterations.reshape(shape),
-        (change <= tolerance).reshape(shape),
+        ~active.reshape(shape),  # settled (on an iteration with the full quadrature)
         change.reshape(shape),
     )
 
