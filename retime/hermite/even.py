@@ -85,6 +85,13 @@ COARSE_PIECES = 2
 #: 25th of that on smooth paths (the plain iteration's rate), within the tolerance.
 COARSE_UNTIL = 30.0
 
+#: Tracks of fewer segments than this use the full quadrature throughout. The tolerance is
+#: a share of the stretch's duration, so a short stretch needs each segment's length to more
+#: digits, which the coarse rule's fixed point lacks: on 2,000 random tracks of 3 to 30 keys
+#: the coarse start took a fifth more iterations than none, where an iteration costs what its
+#: array calls cost, not its nodes.
+COARSE_SEGMENTS = 1024
+
 #: Segment evaluations (segments x quadrature nodes) per block in :func:`segment_lengths`:
 #: whole tracks, or a long track's segments a block at a time (bounds the temporaries).
 BLOCK = 1 << 17
@@ -430,6 +437,7 @@ def even_times(
     # first iteration on (an even track settles at once, to the times it has); the others
     # from when the coarse one brought them near the fixed point
     t2, full = _start(t2, v2, stretches)
+    full |= n - 1 < COARSE_SEGMENTS
     for step in range(1, max_iterations + 1):
         # only the tracks still moving are measured; a settled track's lengths are not used
         on = np.flatnonzero(active)
