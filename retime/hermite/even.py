@@ -11,7 +11,8 @@ the same in every segment::
 
 within each stretch of duration ``D`` between held keys (the ends are always held). The arc
 lengths ``L_i`` depend on the times through the tangents, so the times are a fixed point
-``t = F(t)``, found by iterating ``F`` from the file's own times (:func:`even_times`). With one
+``t = F(t)``, found by iterating ``F`` from the file's own times or, where those are far from
+it, from times in proportion to the chord lengths (:func:`even_times`). With one
 slope per key (``continuity="velocity"``) the speed is continuous at every key, and the mean
 speed of every segment of a stretch is ``Σ L / D``.
 
@@ -47,7 +48,7 @@ EVEN_CONTINUITY = "velocity"
 #: The fixed point is reached when no interval changes by more than this share of its
 #: stretch's duration in one iteration (or by more than the floating point resolution of its
 #: times, where that is coarser: keys 0.01 apart at t = 256); after :data:`MAX_ITERATIONS`
-#: the iteration stops and says so (:attr:`Evening.converged`). The worked example takes 9
+#: the iteration stops and says so (:attr:`Evening.converged`). The worked example takes 8
 #: iterations.
 TOLERANCE = 1e-12
 MAX_ITERATIONS = 100
@@ -398,9 +399,11 @@ def even_times(
     Each iteration measures the segments' arc lengths with the tangents at the current times
     (:func:`segment_lengths`) and shares every stretch's duration among its segments in
     proportion to them, no segment below :data:`MIN_SHARE` of the stretch's mean (a segment
-    that does not move gets that floor). A track stops when no interval changes by more than
-    ``tolerance`` of its stretch's duration, so tracks evened together get the times each
-    gets alone. A stretch that does not move keeps its times.
+    that does not move gets that floor). It starts from :func:`_start`'s times; a long track
+    that starts from its chords measures with :data:`COARSE_PIECES` until near the fixed
+    point. A track stops when an iteration with the full quadrature changes no interval by
+    more than ``tolerance`` of its stretch's duration, so tracks evened together get the
+    times each gets alone. A stretch that does not move keeps its times.
     The times are strictly increasing; :class:`ValueError` if rounding would make two equal
     (keys too close for their magnitude).
     """
