@@ -48,7 +48,7 @@ EVEN_CONTINUITY = "velocity"
 #: The fixed point is reached when no interval changes by more than this share of its
 #: stretch's duration in one iteration (or by more than the floating point resolution of its
 #: times, where that is coarser: keys 0.01 apart at t = 256); after :data:`MAX_ITERATIONS`
-#: the iteration stops and says so (:attr:`Evening.converged`). The worked example takes 8
+#: the iteration stops and says so (:attr:`Evening.converged`). The worked example takes 7
 #: iterations.
 TOLERANCE = 1e-12
 MAX_ITERATIONS = 100
