@@ -14,6 +14,7 @@ far from zero. Pure numpy.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 from .._lazy import module
@@ -74,6 +75,49 @@ def keyed_every_frame(track: Track, frame: float | None = None) -> bool:
     if not evenly_keyed(track, 1.0):
         return False
     return float(np.median(np.diff(track.times))) <= longest * (1.0 + BAKED_SNAP)
+
+
+def keyed_every_frame_all(tracks: Sequence[Track], frame: float | None = None) -> list[bool]:
+    """:func:`keyed_every_frame` of every track, the same answers, in whole-file numpy
+    passes: the tracks with as many keys (at least :data:`BAKED_MIN_KEYS`) are stacked and
+    :func:`_every_frame_by_bounds` is taken of all their rows at once; the rows it does not
+    settle, and the tracks of too few keys, go through :func:`keyed_every_frame`. One call
+    a track was about 20 us of numpy overhead, a fifth of a second of a 10,000-prim stage."""
+    longest = frame if frame is not None else 1.0 / MIN_BAKED_RATE
+    limit = longest * (1.0 + BAKED_SNAP)
+    result: list[bool | None] = [None] * len(tracks)
+    by_length: dict[int, list[int]] = {}
+    for i, track in enumerate(tracks):
+        if track.keys >= BAKED_MIN_KEYS and track.times.ndim == 1:
+            by_length.setdefault(track.keys, []).append(i)
+    for members in by_length.values():
+        settled = _every_frame_by_bounds_rows(np.stack([tracks[i].times for i in members]), limit)
+        for i, known in zip(members, settled.tolist(), strict=True):
+            result[i] = None if known < 0 else bool(known)
+    return [
+        known if known is not None else keyed_every_frame(track, frame)
+        for track, known in zip(tracks, result, strict=True)
+    ]
+
+
+def _every_frame_by_bounds_rows(times: Any, limit: float) -> Any:
+    """:func:`_every_frame_by_bounds` of each row of ``times`` (one track's key times a
+    row): 1 (true), 0 (false) or -1 (unsettled: ``None``), by the same float64 operations
+    in the same order, so the same answers."""
+    gaps = np.diff(times, axis=1)
+    shortest, longest = gaps.min(axis=1), gaps.max(axis=1)
+    scale = np.maximum(np.abs(times[:, 0]), np.abs(times[:, -1]))
+    with np.errstate(invalid="ignore"):
+        valid = (shortest > 0) & np.isfinite(longest) & (scale * 1e-10 <= shortest)
+        spread = (1.0 + 2 * BAKED_SNAP) / (1.0 - 2 * BAKED_SNAP) * (1.0 + _MARGIN)
+        too_far = valid & (longest > spread * shortest)
+        close = valid & ~too_far & (longest - shortest <= 0.5 * BAKED_SPREAD * shortest)
+        below = close & (longest <= limit * (1.0 - _MARGIN))
+        above = close & ~below & (shortest > limit * (1.0 + _MARGIN))
+    settled = np.full(times.shape[0], -1, dtype=np.int8)
+    settled[too_far | above] = 0
+    settled[below] = 1
+    return settled
 
 
 #: Relative margins that keep :func:`_every_frame_by_bounds` clear of rounding: its answers

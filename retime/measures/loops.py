@@ -119,6 +119,25 @@ def _holds(track: Track) -> bool:
     return track.keys < 2 or bool(np.all(values == values[:1]))
 
 
+def _holding(tracks: Sequence[Track]) -> list[bool]:
+    """:func:`_holds` of every track, the same answers: the values of the tracks of one
+    shape stacked and compared with their first key at once (one call a track was about
+    10 us of numpy overhead, 0.1 s of a 10,000-prim stage)."""
+    holds = [False] * len(tracks)
+    by_shape: dict[tuple[tuple[int, ...], str], list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        if track.keys < 2:
+            holds[i] = True
+        else:
+            by_shape[(track.key_values.shape, track.key_values.dtype.str)].append(i)
+    for shape, members in by_shape.items():
+        values = np.stack([tracks[i].key_values for i in members])
+        equal = np.all(values == values[:, :1], axis=tuple(range(1, len(shape[0]) + 1)))
+        for i, same in zip(members, equal.tolist(), strict=True):
+            holds[i] = same
+    return holds
+
+
 def clip_loops(
     tracks: Sequence[Track], tolerances: Tolerances, meters_per_unit: float = 1.0
 ) -> dict[Hashable, bool]:
@@ -155,16 +174,22 @@ def clip_kinds(
             members[clip_of(track)].append(track)
     found = {}
     for clip, group in members.items():
-        moving = [t for t in group if not _holds(t)]
+        moving = [t for t, holds in zip(group, _holding(group), strict=True) if not holds]
         spans = {(float(t.key_times[0]), float(t.key_times[-1])) for t in moving}
         said = bool(moving) and all(t.loop for t in moving)
         spanned = (
             clip not in unknown and len(spans) == 1 and next(iter(spans))[1] > next(iter(spans))[0]
         )
-        shut = [closes(t, tolerances, meters_per_unit) for t in moving]
-        if said or (spanned and all(shut)):
+        if said:
             found[clip] = CLOSED
-        elif spanned and all(
+            continue
+        if not spanned:  # open whether its channels close or not: they are not compared
+            found[clip] = None
+            continue
+        shut = [closes(t, tolerances, meters_per_unit) for t in moving]
+        if all(shut):
+            found[clip] = CLOSED
+        elif all(
             s or flows_on(t, tolerances, meters_per_unit) for t, s in zip(moving, shut, strict=True)
         ):
             found[clip] = IMPLIED

@@ -144,6 +144,35 @@ def cannot_change(
     return None
 
 
+def cannot_change_all(
+    tracks: Sequence[Track], options: SmoothOptions, frame: float | None = None
+) -> list[Verdict | None]:
+    """:func:`cannot_change` of every track, the same verdicts, in whole-file numpy passes
+    (one call a track was about 15 us of numpy overhead, 0.15 s of a 10,000-prim stage):
+    the values of the tracks of one shape are stacked and compared with their first key at
+    once (:func:`_constant` only for a cubic track found constant so, for its slopes), and
+    the rest are asked :func:`retime.measures.baked.keyed_every_frame_all`."""
+    constant = [False] * len(tracks)
+    by_shape: dict[tuple[tuple[int, ...], str], list[int]] = defaultdict(list)
+    for i, track in enumerate(tracks):
+        by_shape[(track.key_values.shape, track.key_values.dtype.str)].append(i)
+    for (shape, _), members in by_shape.items():
+        values = np.stack([tracks[i].key_values for i in members])
+        axes = tuple(range(1, len(shape) + 1))
+        equal = np.all(values == values[:, :1], axis=axes).tolist()
+        for i, same in zip(members, equal, strict=True):
+            constant[i] = same and (tracks[i].interpolation != CUBIC or _constant(tracks[i]))
+    verdicts: list[Verdict | None] = [unchanged(CONSTANT) if c else None for c in constant]
+    if options.include_baked:
+        return verdicts
+    varying = [i for i, c in enumerate(constant) if not c]
+    every = baked.keyed_every_frame_all([tracks[i] for i in varying], frame)
+    for i, keyed in zip(varying, every, strict=True):
+        if keyed:
+            verdicts[i] = unchanged(BAKED)
+    return verdicts
+
+
 def skip_reason(track: Track, options: SmoothOptions) -> str | None:
     """Why ``smooth`` leaves ``track`` alone under ``options``, or ``None`` if it smooths it."""
     if track.path == "rotation" and not track.unsupported:
@@ -257,9 +286,10 @@ def plan(
     tangent across the seam at both ends (across the seam interval where the clip's closing
     key is implied)."""
     reasons: list[Verdict | str | None] = [skip_reason(t, options) for t in tracks]
-    for i, track in enumerate(tracks):
-        if reasons[i] is None:
-            reasons[i] = cannot_change(track, options, frame)
+    pending = [i for i, r in enumerate(reasons) if r is None]
+    verdicts = cannot_change_all([tracks[i] for i in pending], options, frame)
+    for i, verdict in zip(pending, verdicts, strict=True):
+        reasons[i] = verdict
     chosen = [i for i, r in enumerate(reasons) if r is None]
     cyclic, closing = (
         loops.loop_seams(tracks, options.loop, Tolerances(), meters_per_unit)
