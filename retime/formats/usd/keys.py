@@ -42,6 +42,7 @@ class KeyContext:
         self.flat: Sdf.PrimSpec | None = None
         self._clipped: list[Sdf.Path] = []  # prims with value clips, which their subtree has
         self.flat_path: Sdf.Path | None = None  # the path of the prim being read
+        self.prim_text = ""  # that path as text, made once for all its tracks
 
     def enter(self, prim: Usd.Prim) -> Sdf.PrimSpec | None:
         """Note which prim is read next, and whether its attributes can be read from the
@@ -69,6 +70,7 @@ class KeyContext:
         else:
             self.flat = spec
         self.flat_path = path
+        self.prim_text = str(path)
         return self.flat
 
     def flat_spec(self, attr: Usd.Attribute) -> bool:

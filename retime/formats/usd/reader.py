@@ -479,20 +479,25 @@ def _reducible_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]
 
 
 def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
+    """The track of a vector translate op of the prim being read (:meth:`KeyContext.enter`:
+    its path's text is made once); its type name is asked of pxr once (7 us a call)."""
     attr = prim.GetAttribute(name)
-    op_type = _op_type(attr)
+    if not attr:
+        return
+    type_name = attr.GetTypeName()
+    op_type = OP_TYPES.get(type_name.cppTypeName)
     if op_type is None or op_type.components != 3:
         return
     keys = read_keys(attr, op_type, context)
     if isinstance(keys, str):
-        yield left_alone(str(prim.GetPath()), name, keys, times=key_times(attr, context))
+        yield left_alone(context.prim_text, name, keys, times=key_times(attr, context))
     elif keys is not None:
         source = OpSource(
-            prim=str(prim.GetPath()),
+            prim=context.prim_text,
             attrs=(name,),
             axes=None,
             precision=op_type.precision,
-            type_name=str(attr.GetTypeName()),
+            type_name=str(type_name),
             spline=keys.spline,
             root_specs=(keys.root_spec,),
             keys_in_root=keys.in_root,
