@@ -28,7 +28,7 @@ from .. import _cores as cores
 from .._memory import keep_freed_memory
 from ..formats import FORMATS
 from ..results import FileResult
-from .job import Job, run_guarded
+from .job import Job, keep_last, release_last, run_guarded
 from .limits import crashed, limit_memory, remove_leftovers
 
 
@@ -166,6 +166,10 @@ def _serve(
     not for USD alone, whose allocations are pxr's (it cost a USD stage 2 to 4 %, in more
     page faults).
 
+    What a job read and planned stays alive until the next job comes
+    (:func:`retime.batch.job.keep_last`), and the worker exits (``os._exit``, as
+    multiprocessing ends every child) without freeing the last file's.
+
     Each job runs under its own memory limit (``RLIMIT_AS``, the soft limit only, so it
     may be lifted again, as it is once the job is done and before its result is sent): a
     file that makes a library allocate without bound then fails that library's allocation
@@ -182,7 +186,9 @@ def _serve(
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     cores.set_threads(threads)
     kept = False
+    keep_last()  # the last file's stage is never freed: the worker exits without it
     while (message := conn.recv()) is not None:
+        release_last()  # the file before this one, before this one's limit and reading
         job, debug = message
         if not kept and Path(job.src).suffix.lower() in FORMATS["glTF"].suffixes:
             kept = keep_freed_memory() or True  # once: it is the process's setting

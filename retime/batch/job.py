@@ -30,6 +30,27 @@ report_tangents = module("retime.measures.tangents")
 loops = module("retime.measures.loops")
 
 
+#: What the last job read and planned, while :func:`keep_last` is on (a worker's setting).
+_last: list[Any] = []
+_keeping = False
+
+
+def keep_last() -> None:
+    """From now on, keep the asset and plan of the last :meth:`Job.run` alive after it
+    returns, until :func:`release_last`: a worker process releases them before its next
+    job (so that no file's memory is held while another is worked on, and no file is read
+    from a layer pxr still holds), and exits (``os._exit``) without ever freeing the last
+    one. Freeing a stage of 10,000 prims and its tracks is about 0.05 s, a file's whole
+    cost in a one-file batch."""
+    global _keeping
+    _keeping = True
+
+
+def release_last() -> None:
+    """Free what :func:`keep_last` kept of the last job."""
+    _last.clear()
+
+
 @dataclass(frozen=True)
 class Job:
     """One file's work: ``operation`` on ``src`` under the given options, written to ``dst``.
@@ -98,6 +119,8 @@ class Job:
             ]
         if self.dst is not None and not self.dry_run:
             fmt.write(asset, plan, self.dst, output)
+        if _keeping:
+            _last[:] = [asset, plan]
         output = None if self.dst is None else str(self.dst)
         return FileResult(
             str(self.src), output, reports, time.perf_counter() - start, dry_run=self.dry_run
