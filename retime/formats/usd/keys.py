@@ -43,6 +43,8 @@ class KeyContext:
         self._clipped: list[Sdf.Path] = []  # prims with value clips, which their subtree has
         self.flat_path: Sdf.Path | None = None  # the path of the prim being read
         self.prim_text = ""  # that path as text, made once for all its tracks
+        #: the root layer's attribute paths read from, by their text (UsdDocument.spec_paths)
+        self.spec_paths: dict[str, Sdf.Path] = {}
 
     def enter(self, prim: Usd.Prim) -> Sdf.PrimSpec | None:
         """Note which prim is read next, and whether its attributes can be read from the
@@ -257,7 +259,9 @@ def _flat_keys(
     samples = _layer_samples((layer.GetAttributeAtPath(path), _NO_OFFSET), op_type, attr, context)
     if samples is None:
         return _COMPOSED
-    return Keys(*samples, context.sample_interpolation, root_spec=str(path), in_root=True)
+    text = str(path)
+    context.spec_paths[text] = path
+    return Keys(*samples, context.sample_interpolation, root_spec=text, in_root=True)
 
 
 def key_times(attr: Usd.Attribute, context: KeyContext) -> Array:

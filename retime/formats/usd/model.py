@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -221,6 +221,10 @@ class UsdDocument:
     time_codes_per_second: float
     frames_per_second: float
     spent: bool = False
+    #: The root layer's attribute paths the reader parsed, by their text (a track's
+    #: ``root_specs``): the writer authors at them without parsing the text again (an
+    #: ``Sdf.Path`` from text is 10 to 25 us, a tenth of baking a 10-key op).
+    spec_paths: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def spend(self) -> None:
         """Mark the root layer as edited; raise if it already was."""

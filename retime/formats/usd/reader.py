@@ -124,7 +124,7 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
         context = _Context(stage.GetRootLayer(), STEP if held else LINEAR, path, limits)
         with collection_paused():  # a stage gives a million short-lived Gf vectors
             tracks = [t for prim in stage.TraverseAll() for t in _prim_tracks(prim, context)]
-        document = UsdDocument(path, stage, *rates)
+        document = UsdDocument(path, stage, *rates, spec_paths=context.spec_paths)
     _check_keys([t for t in tracks if t.unsupported is None], path)
     return Asset(
         path=path,

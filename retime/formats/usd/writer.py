@@ -330,7 +330,10 @@ class _Author:
         both layers the other variants keep their own animation.
         """
         spec = source.root_specs[index]
-        return Sdf.Path(spec) if spec else Sdf.Path(source.prim).AppendProperty(source.attrs[index])
+        if not spec:
+            return Sdf.Path(source.prim).AppendProperty(source.attrs[index])
+        parsed = self.doc.spec_paths.get(spec)  # the reader's, not parsed again
+        return parsed if parsed is not None else Sdf.Path(spec)
 
     def bake(
         self, tracks: Sequence[Track], samples_per_frame: int, keys_only: bool = False
