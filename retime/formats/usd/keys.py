@@ -42,7 +42,6 @@ class KeyContext:
         self.flat: Sdf.PrimSpec | None = None
         self._clipped: list[Sdf.Path] = []  # prims with value clips, which their subtree has
         self.flat_path: Sdf.Path | None = None  # the path of the prim being read
-        self.prim_text = ""  # that path as text, made once for all its tracks
         #: the root layer's attribute paths read from, by their text (UsdDocument.spec_paths)
         self.spec_paths: dict[str, Sdf.Path] = {}
 
@@ -72,7 +71,6 @@ class KeyContext:
         else:
             self.flat = spec
         self.flat_path = path
-        self.prim_text = str(path)
         return self.flat
 
     def flat_spec(self, attr: Usd.Attribute) -> bool:

@@ -479,8 +479,8 @@ def _reducible_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]
 
 
 def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
-    """The track of a vector translate op of the prim being read (:meth:`KeyContext.enter`:
-    its path's text is made once); its type name is asked of pxr once (7 us a call)."""
+    """The track of a vector translate op; its type name is asked of pxr once (7 us a
+    call)."""
     attr = prim.GetAttribute(name)
     if not attr:
         return
@@ -490,10 +490,10 @@ def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
         return
     keys = read_keys(attr, op_type, context)
     if isinstance(keys, str):
-        yield left_alone(context.prim_text, name, keys, times=key_times(attr, context))
+        yield left_alone(str(prim.GetPath()), name, keys, times=key_times(attr, context))
     elif keys is not None:
         source = OpSource(
-            prim=context.prim_text,
+            prim=str(prim.GetPath()),
             attrs=(name,),
             axes=None,
             precision=op_type.precision,
