@@ -124,7 +124,7 @@ def read(path: Path, limits: Limits | None = None) -> Asset:
         context = _Context(stage.GetRootLayer(), STEP if held else LINEAR, path, limits)
         with collection_paused():  # a stage gives a million short-lived Gf vectors
             tracks = [t for prim in stage.TraverseAll() for t in _prim_tracks(prim, context)]
-        document = UsdDocument(path, stage, *rates)
+        document = UsdDocument(path, stage, *rates, spec_paths=context.spec_paths)
     _check_keys([t for t in tracks if t.unsupported is None], path)
     return Asset(
         path=path,
@@ -479,8 +479,13 @@ def _reducible_op(prim: Usd.Prim, op: _Op, context: _Context) -> Iterator[Track]
 
 
 def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Track]:
+    """The track of a vector translate op; its type name is asked of pxr once (7 us a
+    call)."""
     attr = prim.GetAttribute(name)
-    op_type = _op_type(attr)
+    if not attr:
+        return
+    type_name = attr.GetTypeName()
+    op_type = OP_TYPES.get(type_name.cppTypeName)
     if op_type is None or op_type.components != 3:
         return
     keys = read_keys(attr, op_type, context)
@@ -492,7 +497,7 @@ def _vector_track(prim: Usd.Prim, name: str, context: _Context) -> Iterator[Trac
             attrs=(name,),
             axes=None,
             precision=op_type.precision,
-            type_name=str(attr.GetTypeName()),
+            type_name=str(type_name),
             spline=keys.spline,
             root_specs=(keys.root_spec,),
             keys_in_root=keys.in_root,
