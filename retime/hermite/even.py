@@ -31,7 +31,7 @@ from ._checks import as_keys
 from .curve import DEFAULT_RULE, hermite_slopes
 from .loops import closed
 from .playback import hermite_basis_derivative, vector_angle
-from .rules import _SQUARES_SAFE, chord_length
+from .rules import _SQUARES_SAFE, chord_length, scaled_length
 
 np = module("numpy")
 
@@ -212,12 +212,7 @@ def plane_lengths(planes: list[Array], scratch: Array | None = None) -> Array:
         risky = (squares < low) | ~(squares < high)
     length = np.sqrt(squares, out=squares)
     if risky is not None:
-        few = np.stack([p[risky] for p in planes], axis=-1)
-        scale = np.max(np.abs(few), axis=-1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            unit = few / scale[..., None]
-            scaled = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
-        length[risky] = np.where(scale > 0, scaled, 0.0)
+        length[risky] = scaled_length(np.stack([p[risky] for p in planes], axis=-1))
     return length
 
 

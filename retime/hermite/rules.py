@@ -72,13 +72,19 @@ def chord_length(d: Array) -> Array:
     length = np.sqrt(squares)
     risky = (squares < _SQUARES_SAFE[0]) | ~(squares < _SQUARES_SAFE[1])
     if risky.any():
-        few = d[risky]
-        scale = np.max(np.abs(few), axis=-1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            unit = few / scale[..., None]
-            scaled = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
-        length[risky] = np.where(scale > 0, scaled, 0.0)
+        length[risky] = scaled_length(d[risky])
     return length
+
+
+def scaled_length(few: Array) -> Array:
+    """``|d|`` over the last axis as ``s sqrt(Σ (d_k/s)²)`` with ``s = max |d_k|`` (0 for a
+    zero chord): the length of chords whose plain sum of squares is out of the safe range
+    (:func:`chord_length`)."""
+    scale = np.max(np.abs(few), axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = few / scale[..., None]
+        scaled = scale * np.sqrt(np.einsum("...k,...k->...", unit, unit))
+    return np.where(scale > 0, scaled, 0.0)
 
 
 @tangent_rule("frame-aware", "Chen & Li 2016 eq. 6-7")

@@ -119,32 +119,12 @@ class SkelArrays:
         return None
 
 
-@dataclass(frozen=True, eq=False)
-class SkelJointSource(JointSource):
-    """One joint of a SkelAnimation's ``translations``, with all of its animation's arrays."""
-
-    animation: SkelArrays | None = None
-
-    @property
-    def shared_samples(self) -> str:
-        """What the tracks that share their sample times have in common: the prim."""
-        return self.array.prim
-
-    @property
-    def shared_problem(self) -> str | None:
-        """Why the animation's samples cannot be fewer (:attr:`SkelArrays.problem`)."""
-        return None if self.animation is None else self.animation.problem
-
-
-@dataclass(frozen=True, eq=False)
-class ElementSource:
-    """One element of a SkelAnimation's ``rotations``, ``scales`` or ``blendShapeWeights``:
-    element ``index`` of ``array``, named ``element`` (a joint, or a blend shape)."""
+class _AnimationElement:
+    """What every element of a SkelAnimation's arrays says of itself: its prim and precision
+    (its array's), and the samples it shares with the animation's other elements."""
 
     array: ArraySource
-    index: int
-    element: str
-    animation: SkelArrays
+    animation: SkelArrays | None
 
     @property
     def prim(self) -> str:
@@ -163,6 +143,24 @@ class ElementSource:
     def shared_problem(self) -> str | None:
         """Why the animation's samples cannot be fewer (:attr:`SkelArrays.problem`)."""
         return None if self.animation is None else self.animation.problem
+
+
+@dataclass(frozen=True, eq=False)
+class SkelJointSource(_AnimationElement, JointSource):
+    """One joint of a SkelAnimation's ``translations``, with all of its animation's arrays."""
+
+    animation: SkelArrays | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ElementSource(_AnimationElement):
+    """One element of a SkelAnimation's ``rotations``, ``scales`` or ``blendShapeWeights``:
+    element ``index`` of ``array``, named ``element`` (a joint, or a blend shape)."""
+
+    array: ArraySource
+    index: int
+    element: str
+    animation: SkelArrays | None
 
 
 def animation_of(track: Track) -> str | None:
