@@ -76,3 +76,32 @@ def test_local_measures_each_channel(tmp_path):
     errors, _ = _reported(result)
     assert errors == []
     assert rp.over_tolerance(rp.play(CESIUM_GLB, dst)) == []
+
+
+def test_world_transforms_that_overflow_are_measured_per_channel():
+    """A hostile chain whose scales overflow to infinity in world space has no world error
+    to split a budget over: ``budget`` says so (``None``) and reduce measures that
+    animation per channel (a fuzzed armature made numpy's SVD fail there; before, a
+    budget was split over infinite transforms)."""
+    import numpy as np
+
+    from retime.measures import hierarchy as tree
+
+    h = tree.Hierarchy(
+        parents=np.array([-1, 0, 1]),
+        translation=np.zeros((3, 3)),
+        rotation=np.tile([0.0, 0.0, 0.0, 1.0], (3, 1)),
+        scale=np.full((3, 3), 1e200),
+        keys=(0, 1, 2),
+    )
+    turning = np.tile([0.0, 0.0, 0.0, 1.0], (4, 1))
+    local = {(1, "rotation"): turning, (2, "rotation"): turning}
+    assert tree.budget(h, local, 4, 1.0, 0.1) is None
+    h = tree.Hierarchy(
+        parents=h.parents,
+        translation=h.translation,
+        rotation=h.rotation,
+        scale=np.ones((3, 3)),
+        keys=h.keys,
+    )
+    assert tree.budget(h, local, 4, 1.0, 0.1) is not None

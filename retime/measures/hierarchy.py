@@ -180,13 +180,17 @@ def budget(
     tolerance: float,
     shell: float,
     fitted: set[tuple[int, str]] | None = None,
-) -> Budget:
+) -> Budget | None:
     """Split the world budget ``tolerance`` (scene units) between the channels ``fitted``
     (default: all of ``local``) as the module docstring says. ``local`` holds the values of
     every animated channel ``(node, channel)`` at ``count`` common times (the motion the
-    lever arms are measured on); the channels not fitted are exact, and take no share."""
+    lever arms are measured on); the channels not fitted are exact, and take no share.
+    ``None`` where the world transforms are not all finite (a hostile file's scales
+    overflow along the chain): no world error can be measured there."""
     fitted = set(local) if fitted is None else fitted
     world = worlds(h, local, count)
+    if not np.isfinite(world).all():
+        return None
     lever = lever_arms(h, world, shell)
     animated = sorted({i for i, _ in fitted})
     flag = np.zeros(h.size, dtype=bool)

@@ -687,7 +687,8 @@ def _object_shares(
     measured per channel.
 
     An animation is measured in object space with ``error="object"`` when some animated
-    node of it has an animated ancestor (a chain for errors to add up along). The world
+    node of it has an animated ancestor (a chain for errors to add up along) and its world
+    transforms are finite. The world
     budget is split between its chosen tracks by :func:`retime.measures.hierarchy.budget`
     (with ``shell``), once, for a budget of one scene unit; each share is rounded down to a
     power of ``2^(1/4)``, so that tracks of nearly equal shares are fitted together. The
@@ -713,6 +714,8 @@ def _object_shares(
         local = tree.channels_at([tracks[i] for i in every], nodes, at)
         fitted = {(node_of[i], tracks[i].path) for i in mine}
         split = tree.budget(h, local, at.size, 1.0, options.shell / meters_per_unit, fitted)
+        if split is None:  # world transforms that overflow: measured per channel
+            continue
         for i in mine:
             # a channel that stays put is fitted with its own tolerance (one key, off by
             # no more than it moves); the measured error below includes it

@@ -324,6 +324,8 @@ def _object_measure(
     local = {(n, t.path): t.values for n, t in zip(nodes, group, strict=True) if n is not None}
     shell = options.shell / meters_per_unit
     budget = tree.budget(h, local, times.size, options.tolerance / meters_per_unit, shell)
+    if budget is None:  # world transforms that overflow: measured per channel
+        return None
     split = [
         None if n is None else budget.tolerances.get((n, t.path), _exact(t))
         for n, t in zip(nodes, group, strict=True)
