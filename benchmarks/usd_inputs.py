@@ -33,18 +33,16 @@ from __future__ import annotations
 import argparse
 import filecmp
 import os
-import resource
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
+from cpu_compare import timed  # noqa: E402  (CPU seconds of one command and its children)
 
 #: name -> (prims, samples a prim, keyed at every frame)
 INPUTS: dict[str, tuple[int, int, bool]] = {
@@ -114,18 +112,6 @@ def child(kind: str, src: str, dst: str) -> None:
 
 #: label -> (command, environment, output)
 Commands = dict[str, tuple[list[str], dict[str, str], Path]]
-
-
-def timed(command: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float]:
-    """(CPU seconds of the process and its children, wall seconds) of one run, in ``cwd``
-    (not a checkout: ``python -m`` puts the working folder ahead of ``PYTHONPATH``)."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    subprocess.run(command, env=env, check=True, stdout=subprocess.DEVNULL, cwd=cwd)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return cpu, wall
 
 
 def main(argv: list[str] | None = None) -> int:
