@@ -190,13 +190,10 @@ class ArraySource:
     keys_in_root: bool = False
 
 
-@dataclass(frozen=True, eq=False)
-class JointSource:
-    """One joint of an :class:`ArraySource`: element ``index``, named ``joint``."""
+class ArrayElement:
+    """One element of an :class:`ArraySource`: its prim and precision are its array's."""
 
     array: ArraySource
-    index: int
-    joint: str
 
     @property
     def prim(self) -> str:
@@ -205,6 +202,15 @@ class JointSource:
     @property
     def precision(self) -> str:
         return self.array.precision
+
+
+@dataclass(frozen=True, eq=False)
+class JointSource(ArrayElement):
+    """One joint of an :class:`ArraySource`: element ``index``, named ``joint``."""
+
+    array: ArraySource
+    index: int
+    joint: str
 
 
 @dataclass

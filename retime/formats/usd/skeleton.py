@@ -34,7 +34,7 @@ from pxr import Usd
 from ...errors import RetimeError
 from ...track import Rig, Track
 from .keys import STORED_AS, KeyContext, Keys, ValueType, key_times, read_keys
-from .model import ArraySource, JointSource, left_alone
+from .model import ArrayElement, ArraySource, JointSource, left_alone
 from .stage import in_root, winning_spec
 
 if TYPE_CHECKING:
@@ -119,20 +119,11 @@ class SkelArrays:
         return None
 
 
-class _AnimationElement:
-    """What every element of a SkelAnimation's arrays says of itself: its prim and precision
-    (its array's), and the samples it shares with the animation's other elements."""
+class _AnimationElement(ArrayElement):
+    """What every element of a SkelAnimation's arrays says of itself beside its array's prim
+    and precision: the samples it shares with the animation's other elements."""
 
-    array: ArraySource
     animation: SkelArrays | None
-
-    @property
-    def prim(self) -> str:
-        return self.array.prim
-
-    @property
-    def precision(self) -> str:
-        return self.array.precision
 
     @property
     def shared_samples(self) -> str:
